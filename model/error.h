@@ -1,0 +1,14 @@
+#pragma once
+// The one exception type of the library. Messages name the file, tensor, shape or
+// frame at fault; the C API (later) turns it into a status and a last-error string.
+#include <stdexcept>
+#include <string>
+
+namespace imutext {
+
+class Error : public std::runtime_error {
+ public:
+  explicit Error(const std::string& what) : std::runtime_error(what) {}
+};
+
+}  // namespace imutext
