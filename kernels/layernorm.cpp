@@ -1,0 +1,25 @@
+#include "kernels/layernorm.h"
+
+#include <cmath>
+#include <cstdint>
+
+namespace imutext {
+
+void layernorm_ref(const float* x, int rows, int dim, int ldx, const float* gamma,
+                   const float* beta, float eps, float* y, int ldy) {
+  for (int r = 0; r < rows; ++r) {
+    const float* xr = x + static_cast<int64_t>(r) * ldx;
+    float* yr = y + static_cast<int64_t>(r) * ldy;
+    double mean = 0.0;
+    for (int i = 0; i < dim; ++i) mean += xr[i];
+    mean /= dim;
+    double var = 0.0;
+    for (int i = 0; i < dim; ++i) var += (xr[i] - mean) * (xr[i] - mean);
+    var /= dim;
+    const double inv = 1.0 / std::sqrt(var + eps);
+    for (int i = 0; i < dim; ++i)
+      yr[i] = static_cast<float>((xr[i] - mean) * inv * gamma[i] + beta[i]);
+  }
+}
+
+}  // namespace imutext

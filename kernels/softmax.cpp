@@ -1,0 +1,25 @@
+#include "kernels/softmax.h"
+
+#include <cmath>
+#include <limits>
+
+namespace imutext {
+
+void softmax_ref(float* x, int n) {
+  float mx = -std::numeric_limits<float>::infinity();
+  for (int i = 0; i < n; ++i) mx = x[i] > mx ? x[i] : mx;
+  if (mx == -std::numeric_limits<float>::infinity()) {
+    for (int i = 0; i < n; ++i) x[i] = 0.f;
+    return;
+  }
+  double sum = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const double e = std::exp(static_cast<double>(x[i]) - mx);
+    x[i] = static_cast<float>(e);
+    sum += e;
+  }
+  const double inv = 1.0 / sum;
+  for (int i = 0; i < n; ++i) x[i] = static_cast<float>(x[i] * inv);
+}
+
+}  // namespace imutext

@@ -1,0 +1,49 @@
+#pragma once
+// The plain engine: SPEC §3–§7 for one T-frame window, composed from the scalar
+// reference kernels. It allocates freely and is written to be read next to the
+// SPEC; it is the baseline and the oracle the optimised graph is tested against.
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "model/params.h"
+
+namespace imutext {
+
+// Text input of an offline window: n labels, each with CLIP features given directly
+// (from a label bank, [n, width]) or as token ids ([n, context], run through the
+// frozen CLIP tower).
+struct WindowLabels {
+  int n = 0;
+  std::vector<int32_t> tokens;  // [n, context], or empty when `clip` is given
+  std::vector<float> clip;      // [n, width], or empty
+  std::vector<int32_t> group;   // [n], 0 = sequence label, 1 = frame label
+  std::vector<float> time;      // [n], window-local frame index
+};
+
+// The outputs of SPEC §7 for one window (names as SPEC §9).
+struct WindowOutputs {
+  std::vector<float> sigma;     // [T, 72]
+  std::vector<float> head_out;  // [T, 138]: rot6d | pos | root_vel per frame
+  std::vector<float> rotmat;    // [T, 15, 3, 3]
+  bool has_sim = false;
+  float sim = 0.f;
+};
+
+// Receives every named intermediate of SPEC §9 (name, data, shape) as it is produced.
+using TraceFn =
+    std::function<void(const std::string& name, const float* data, std::vector<int64_t> shape)>;
+
+// imu: [T, 6, 12] normalised (SPEC §1). labels: required for offline models, ignored
+// (must be null) for online ones. Throws Error on bad labels (count, group, tokens
+// without EOT, token id outside the vocabulary).
+WindowOutputs run_window_plain(const Model& model, const float* imu, const WindowLabels* labels,
+                               const TraceFn& trace = {});
+
+// The frozen CLIP tower of SPEC §5.1 for one label: tokens [context] → [width].
+// Only positions up to the first EOT are computed: the causal mask makes the rest
+// irrelevant to the EOT feature.
+std::vector<float> clip_feature_plain(const Model& model, const int32_t* tokens);
+
+}  // namespace imutext

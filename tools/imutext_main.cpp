@@ -1,0 +1,221 @@
+// imutext command-line program: run, validate, info.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "model/golden.h"
+#include "model/params.h"
+#include "model/plain_graph.h"
+#include "model/preprocess.h"
+#include "model/safetensors.h"
+#include "model/sequence.h"
+
+namespace {
+
+using namespace imutext;
+
+constexpr const char* kUsage = R"(usage:
+  imutext run --weights W.safetensors --input IN.safetensors --output OUT.safetensors
+              [--dump] [--reference REF.safetensors]
+      IN holds `imu` [L,6,12] (normalised, SPEC §1) or `imu_raw` [L,6,12] (raw; normalised
+      here) and, for offline models, label_tokens [N,77] I32, label_group [N] I32,
+      label_time [N] F32. L = T runs one window; an online model streams any other L
+      (SPEC §8). OUT holds every output of SPEC §9; --dump adds every intermediate
+      (window mode). --reference compares the outputs with a reference export.
+  imutext validate --weights W.safetensors --golden G.safetensors
+      Runs the golden's inputs and prints, per tensor, shape, max abs error and relative
+      error max|a-b|/max|ref|; exits 1 when any exceeds the SPEC §9 tolerance.
+  imutext info --weights W.safetensors
+      Prints the configuration and parameter count.
+)";
+
+struct Args {
+  std::string cmd;
+  std::map<std::string, std::string> opt;
+  bool has(const std::string& k) const { return opt.count(k) != 0; }
+  const std::string& need(const std::string& k) const {
+    auto it = opt.find(k);
+    if (it == opt.end()) throw Error("missing option --" + k + "\n" + kUsage);
+    return it->second;
+  }
+};
+
+Args parse(int argc, char** argv) {
+  if (argc < 2) throw Error(std::string("no command given\n") + kUsage);
+  Args a;
+  a.cmd = argv[1];
+  static const char* kFlags[] = {"dump"};
+  static const char* kValued[] = {"weights", "input", "output", "golden", "reference"};
+  for (int i = 2; i < argc; ++i) {
+    std::string s = argv[i];
+    if (s.rfind("--", 0) != 0) throw Error("unexpected argument '" + s + "'\n" + kUsage);
+    s = s.substr(2);
+    if (std::find(std::begin(kFlags), std::end(kFlags), s) != std::end(kFlags)) {
+      a.opt[s] = "1";
+    } else if (std::find(std::begin(kValued), std::end(kValued), s) != std::end(kValued)) {
+      if (i + 1 >= argc) throw Error("option --" + s + " needs a value");
+      a.opt[s] = argv[++i];
+    } else {
+      throw Error("unknown option --" + s + "\n" + kUsage);
+    }
+  }
+  return a;
+}
+
+void print_diffs(const std::vector<TensorDiff>& diffs) {
+  std::printf("%-36s %-16s %12s %12s %10s  %s\n", "tensor", "shape", "max_abs_err", "rel_err",
+              "tol", "status");
+  for (const auto& d : diffs)
+    std::printf("%-36s %-16s %12.3e %12.3e %10.0e  %s\n", d.name.c_str(),
+                shape_string(d.shape).c_str(), d.max_abs_err, d.rel_err, d.tolerance,
+                d.problem.empty() ? (d.ok ? "ok" : "FAIL") : ("FAIL: " + d.problem).c_str());
+}
+
+int cmd_validate(const Args& a) {
+  const Model model = Model::load(a.need("weights"));
+  const SafeTensors golden = SafeTensors::open(a.need("golden"));
+  const auto diffs = validate_plain(model, golden);
+  print_diffs(diffs);
+  const auto bad = std::count_if(diffs.begin(), diffs.end(), [](const TensorDiff& d) { return !d.ok; });
+  double worst = 0;
+  for (const auto& d : diffs) worst = std::max(worst, d.rel_err);
+  std::printf("%zu tensors, %ld above tolerance, worst rel_err %.3e\n", diffs.size(), static_cast<long>(bad), worst);
+  return bad == 0 ? 0 : 1;
+}
+
+// imu or imu_raw as [L, 6, 12], normalised.
+std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L) {
+  const bool raw = !in.has("imu") && in.has("imu_raw");
+  const std::string name = raw ? "imu_raw" : "imu";
+  if (!in.has(name)) throw Error(in.path() + ": needs a tensor 'imu' or 'imu_raw' [L,6,12]");
+  const auto& info = in.info(name);
+  if (info.shape.size() != 3 || info.shape[0] < 1 || info.shape[1] != 6 || info.shape[2] != 12)
+    throw Error(in.path() + ": tensor '" + name + "' has shape " + shape_string(info.shape) +
+                ", expected [L, 6, 12] with L >= 1");
+  L = info.shape[0];
+  std::vector<float> x = in.to_f32(name);
+  for (int64_t i = 0; i < static_cast<int64_t>(x.size()); ++i)
+    if (!std::isfinite(x[i]))
+      throw Error(in.path() + ": tensor '" + name + "' has a non-finite value at frame " +
+                  std::to_string(i / 72) + ", sensor " + std::to_string(i % 72 / 12));
+  if (!raw) return x;
+  std::vector<float> n(x.size());
+  normalize_imu(x.data(), L, cfg.acc_scale, n.data());
+  return n;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+int cmd_run(const Args& a) {
+  const Model model = Model::load(a.need("weights"));
+  const Config& cfg = model.config;
+  const SafeTensors in = SafeTensors::open(a.need("input"));
+  const std::string out_path = a.need("output");
+  int64_t L = 0;
+  std::vector<float> imu = read_imu(in, cfg, L);
+  SafeTensorsWriter w;
+  w.set_metadata("imutext.format", "1");
+  std::vector<NamedTensor> outputs;
+  int64_t windows = 0;
+  std::vector<double> ms;
+
+  if (L == cfg.frames) {
+    WindowLabels labels;
+    const bool offline = cfg.offline();
+    if (offline) {
+      const GoldenInputs gi = read_golden_inputs(model, in);  // same input names as a golden
+      labels = gi.labels;
+    }
+    std::vector<NamedTensor> dumped;
+    TraceFn trace;
+    if (a.has("dump"))
+      trace = [&](const std::string& name, const float* data, std::vector<int64_t> shape) {
+        int64_t n = 1;
+        for (int64_t s : shape) n *= s;
+        dumped.push_back({name, std::move(shape), std::vector<float>(data, data + n)});
+      };
+    const auto t0 = std::chrono::steady_clock::now();
+    const WindowOutputs o = run_window_plain(model, imu.data(), offline ? &labels : nullptr, trace);
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    windows = 1;
+    outputs = window_output_tensors(cfg, o);
+    for (auto& d : dumped) outputs.push_back(std::move(d));
+  } else {
+    if (cfg.offline())
+      throw Error(model.path + ": offline models run exactly " + std::to_string(cfg.frames) +
+                  "-frame windows for now; the input has " + std::to_string(L) + " frames");
+    const SequenceOutputs s = run_stream(cfg, imu.data(), L, [&](const float* win) {
+      return run_window_plain(model, win, nullptr);
+    });
+    windows = s.windows;
+    ms = s.window_ms;
+    WindowOutputs o{.sigma = s.sigma, .head_out = s.head_out, .rotmat = s.rotmat};
+    Config seq = cfg;
+    seq.frames = static_cast<int>(L);
+    outputs = window_output_tensors(seq, o);
+  }
+  for (const auto& t : outputs) w.add_f32(t.name, t.shape, t.data);
+  w.write(out_path);
+
+  std::printf("model     %s (%s)\n", model.path.c_str(), cfg.offline() ? "offline" : "online");
+  std::printf("frames    %ld\n", static_cast<long>(L));
+  std::printf("windows   %ld (%s)\n", static_cast<long>(windows), L == cfg.frames ? "window" : "stream");
+  std::printf("latency   %.2f ms per window (median, plain engine, 1 thread)\n", median(ms));
+  std::printf("output    %s\n", out_path.c_str());
+  if (a.has("reference")) {
+    const SafeTensors ref = SafeTensors::open(a.need("reference"));
+    std::vector<TensorDiff> diffs;
+    for (const auto& t : outputs) {
+      if (!ref.has(t.name)) continue;
+      const std::vector<float> r = ref.to_f32(t.name, t.shape);
+      diffs.push_back(compare_tensor(t.name, t.shape, t.data.data(), r.data(), static_cast<int64_t>(r.size())));
+    }
+    if (diffs.empty()) throw Error(ref.path() + ": holds none of the output tensors");
+    const auto worst = std::max_element(diffs.begin(), diffs.end(), [](const TensorDiff& x, const TensorDiff& y) {
+      return x.rel_err < y.rel_err;
+    });
+    const bool ok = std::all_of(diffs.begin(), diffs.end(), [](const TensorDiff& d) { return d.ok; });
+    std::printf("reference %s: %zu tensors, largest rel_err %.3e (%s), %s\n", ref.path().c_str(),
+                diffs.size(), worst->rel_err, worst->name.c_str(), ok ? "within SPEC tolerance" : "ABOVE TOLERANCE");
+    return ok ? 0 : 1;
+  }
+  return 0;
+}
+
+int cmd_info(const Args& a) {
+  const Model model = Model::load(a.need("weights"));
+  std::printf("file        %s\n", model.path.c_str());
+  std::printf("kind        %s\n", model.config.offline() ? "offline (text + fusion)" : "online");
+  std::printf("parameters  %zu\n", model.params.count());
+  std::printf("clip tower  %s\n", model.params.has_clip() ? "yes" : "no");
+  std::printf("config      %s\n", model.config.to_json().c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const Args a = parse(argc, argv);
+    if (a.cmd == "run") return cmd_run(a);
+    if (a.cmd == "validate") return cmd_validate(a);
+    if (a.cmd == "info") return cmd_info(a);
+    if (a.cmd == "--help" || a.cmd == "help" || a.cmd == "-h") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
+    throw Error("unknown command '" + a.cmd + "'\n" + kUsage);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "imutext: error: %s\n", e.what());
+    return 2;
+  }
+}
