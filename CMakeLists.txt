@@ -23,6 +23,9 @@ set(CMAKE_C_FLAGS_RELEASE "-O3")
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(xsimd REQUIRED)
+# Debian's xsimd 8.1 package config links a target "xtl" it does not depend on (xsimd
+# is header-only and we use none of xtl); drop it so consumers do not link -lxtl.
+set_target_properties(xsimd PROPERTIES INTERFACE_LINK_LIBRARIES "")
 find_package(OpenMP REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 

@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Command 1 of the README: install what is needed (Debian 12, apt), build, make the
+# default model files, and run the main job (the base online model streaming the
+# shipped sample IMU sequence, checked against the PyTorch reference).
+#   sudo bash tools/quickstart.sh            # everything
+#   sudo bash tools/quickstart.sh --setup    # install, build, model files; no main job
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+BUILD=${IMUTEXT_BUILD:-$ROOT/build}
+
+PACKAGES=(build-essential cmake ninja-build pkg-config git
+          libeigen3-dev libxsimd-dev nlohmann-json3-dev libgtest-dev libgmock-dev
+          libbenchmark-dev libdnnl-dev zlib1g-dev python3-torch python3-numpy)
+missing=()
+for p in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  SUDO=; [[ $(id -u) -ne 0 ]] && SUDO=sudo
+  echo "== apt-get install ${missing[*]}"
+  $SUDO apt-get update -q
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q "${missing[@]}"
+fi
+
+echo "== build ($BUILD)"
+cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release > /dev/null
+cmake --build "$BUILD" -j"$(nproc)"
+
+echo "== default model files (base, fixed seeds; tiny ones are committed)"
+/usr/bin/python3 tools/reference/make_defaults.py --base
+
+[[ "${1:-}" == "--setup" ]] && exit 0
+
+echo "== main job: base online model, SPEC §8 streaming over weights/sample_imu.safetensors"
+"$BUILD/imutext" run --weights weights/base_online.safetensors \
+  --input weights/sample_imu.safetensors --output "$BUILD/sample_poses.safetensors" \
+  --reference weights/sample_imu.ref.base_online.safetensors

@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Command 2 of the README: the whole test suite (C++ GoogleTest via ctest, and the
+# PyTorch reference's own tests). Builds first if needed.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+BUILD=${IMUTEXT_BUILD:-$ROOT/build}
+cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release > /dev/null
+cmake --build "$BUILD" -j"$(nproc)"
+echo "== reference tests (PyTorch)"
+/usr/bin/python3 -m unittest discover -s tools/reference -p 'test_*.py'
+echo "== engine tests (ctest)"
+ctest --test-dir "$BUILD" --output-on-failure -j"$(nproc)"
