@@ -1,0 +1,94 @@
+// AVX2 GEMM variant: a 6×16 register tile (two ymm per row, 12 accumulators + 2
+// weight vectors + 1 broadcast = 15 of 16 ymm) over NR = 16 panels; the same shape
+// of code as gemm_avx512.cpp. Built with the baseline flags (x86-64-v3). Intrinsics:
+// xsimd 8.1 has no masked loads/stores for the N tails.
+#include <immintrin.h>
+
+#include <algorithm>
+#include <array>
+#include <utility>
+
+#include "kernels/activation_avx2.h"
+#include "kernels/gemm.h"
+
+namespace imutext {
+namespace {
+
+constexpr int kNr = 16;
+
+// lanes [0, n) set, n clamped to [0, 8]
+__m256i lane_mask(int n) {
+  const __m256i idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  return _mm256_cmpgt_epi32(_mm256_set1_epi32(std::clamp(n, 0, 8)), idx);
+}
+
+template <int MR, int NV>
+void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel,
+          float* __restrict y, int64_t ldy, Epilogue e, int cols) {
+  __m256 acc[MR][NV];
+  for (int v = 0; v < NV; ++v) {
+    const __m256 b = _mm256_load_ps(panel + 8 * v);
+    for (int r = 0; r < MR; ++r) acc[r][v] = b;
+  }
+  const float* __restrict w = panel + kNr;
+  for (int k = 0; k < K; ++k, w += kNr) {
+    __m256 wv[NV];
+    for (int v = 0; v < NV; ++v) wv[v] = _mm256_load_ps(w + 8 * v);
+    for (int r = 0; r < MR; ++r) {
+      const __m256 xb = _mm256_broadcast_ss(x + r * ldx + k);
+      for (int v = 0; v < NV; ++v) acc[r][v] = _mm256_fmadd_ps(xb, wv[v], acc[r][v]);
+    }
+  }
+  const __m256i mask[2] = {lane_mask(cols), lane_mask(cols - 8)};
+  for (int r = 0; r < MR; ++r) {
+    float* yr = y + r * ldy;
+    for (int v = 0; v < NV; ++v) {
+      __m256 a = acc[r][v];
+      if (e == Epilogue::kBiasGelu) a = gelu_avx2(a);
+      if (e == Epilogue::kBiasResidual) a = _mm256_add_ps(a, _mm256_maskload_ps(yr + 8 * v, mask[v]));
+      _mm256_maskstore_ps(yr + 8 * v, mask[v], a);
+    }
+  }
+}
+
+using TileFn = void (*)(int, const float*, int64_t, const float*, float*, int64_t, Epilogue,
+                        int);
+
+template <int NV, int... R>
+constexpr std::array<TileFn, sizeof...(R) + 1> tile_table(std::integer_sequence<int, R...>) {
+  return {nullptr, &tile<R + 1, NV>...};
+}
+
+template <int MR>
+void run(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e,
+         int n_begin, int n_end) {
+  static constexpr auto full = tile_table<2>(std::make_integer_sequence<int, MR>{});
+  static constexpr auto half = tile_table<1>(std::make_integer_sequence<int, MR>{});
+  const int K = w.K;
+  if (n_end < 0) n_end = w.N;
+  const int blocks = (M + MR - 1) / MR, base = M / blocks, extra = M % blocks;
+  for (int n0 = n_begin; n0 < n_end; n0 += kNr) {
+    const float* panel = w.data + static_cast<size_t>(n0 / kNr) * kNr * (K + 1);
+    const int cols = std::min(kNr, n_end - n0);
+    const auto& table = cols <= 8 ? half : full;
+    int m0row = 0;
+    for (int b = 0; b < blocks; ++b) {
+      const int rows = base + (b < extra);
+      table[rows](K, x + static_cast<int64_t>(m0row) * ldx, ldx, panel,
+                  y + static_cast<int64_t>(m0row) * ldy + n0, ldy, e, cols);
+      m0row += rows;
+    }
+  }
+}
+
+constexpr GemmVariant kVariants[] = {
+    {"gemm-6x16-avx2", GemmIsa::kAvx2, 6, kNr, run<6>, true},
+};
+
+}  // namespace
+
+namespace detail {
+std::span<const GemmVariant> gemm_variants_avx2() { return kVariants; }
+}  // namespace detail
+
+}  // namespace imutext

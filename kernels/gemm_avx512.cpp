@@ -1,0 +1,100 @@
+// AVX-512 GEMM variants: an MR×32 register tile (two zmm accumulators per row) over
+// the NR = 32 packed panels of gemm.h. Intrinsics, not xsimd: xsimd 8.1 has no
+// AVX-512 FMA, masked loads/stores or scalef, which the tile and its tails need.
+//
+// Per k step the tile loads the panel's 32 weights (two zmm, in memory order) and, for
+// each row, broadcasts x[r, k] (folded into the FMA as a {1to16} memory operand) and
+// issues two vfmadd231ps: 2·MR FMAs per 2 + MR loads, all accumulators in registers.
+// MR = 12 leaves 32 − 24 − 2 = 6 zmm free. A tail panel with ≤ 16 live columns runs an
+// MR×16 tile so that N = 16, 48, 72… waste no FMAs on padding. N tails are masked
+// stores; M is cut into near-equal blocks of ≤ MR rows.
+#include <immintrin.h>
+
+#include <algorithm>
+#include <array>
+#include <utility>
+
+#include "kernels/activation_avx512.h"
+#include "kernels/gemm.h"
+
+namespace imutext {
+namespace {
+
+constexpr int kNr = 32;
+
+// One MR×(16·NV) tile: y[0..MR, 0..16·NV) = epilogue(bias + x·panel) with the columns
+// masked by m0 (first 16) and m1 (second 16).
+template <int MR, int NV>
+void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel,
+          float* __restrict y, int64_t ldy, Epilogue e, __mmask16 m0, __mmask16 m1) {
+  __m512 acc[MR][NV];
+  for (int v = 0; v < NV; ++v) {
+    const __m512 b = _mm512_load_ps(panel + 16 * v);
+    for (int r = 0; r < MR; ++r) acc[r][v] = b;
+  }
+  const float* __restrict w = panel + kNr;
+  for (int k = 0; k < K; ++k, w += kNr) {
+    __m512 wv[NV];
+    for (int v = 0; v < NV; ++v) wv[v] = _mm512_load_ps(w + 16 * v);
+    for (int r = 0; r < MR; ++r) {
+      const __m512 xb = _mm512_set1_ps(x[r * ldx + k]);
+      for (int v = 0; v < NV; ++v) acc[r][v] = _mm512_fmadd_ps(xb, wv[v], acc[r][v]);
+    }
+  }
+  const __mmask16 mask[2] = {m0, m1};
+  for (int r = 0; r < MR; ++r) {
+    float* yr = y + r * ldy;
+    for (int v = 0; v < NV; ++v) {
+      __m512 a = acc[r][v];
+      if (e == Epilogue::kBiasGelu) a = gelu_avx512(a);
+      if (e == Epilogue::kBiasResidual) a = _mm512_add_ps(a, _mm512_maskz_loadu_ps(mask[v], yr + 16 * v));
+      _mm512_mask_storeu_ps(yr + 16 * v, mask[v], a);
+    }
+  }
+}
+
+using TileFn = void (*)(int, const float*, int64_t, const float*, float*, int64_t, Epilogue,
+                        __mmask16, __mmask16);
+
+template <int NV, int... R>
+constexpr std::array<TileFn, sizeof...(R) + 1> tile_table(std::integer_sequence<int, R...>) {
+  return {nullptr, &tile<R + 1, NV>...};
+}
+
+template <int MR>
+void run(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e,
+         int n_begin, int n_end) {
+  static constexpr auto full = tile_table<2>(std::make_integer_sequence<int, MR>{});
+  static constexpr auto half = tile_table<1>(std::make_integer_sequence<int, MR>{});
+  const int K = w.K;
+  if (n_end < 0) n_end = w.N;
+  // near-equal row blocks: `blocks` of `base` or `base + 1` rows
+  const int blocks = (M + MR - 1) / MR, base = M / blocks, extra = M % blocks;
+  for (int n0 = n_begin; n0 < n_end; n0 += kNr) {
+    const float* panel = w.data + static_cast<size_t>(n0 / kNr) * kNr * (K + 1);
+    const int cols = std::min(kNr, n_end - n0);
+    const __mmask16 m0 = static_cast<__mmask16>(cols >= 16 ? 0xFFFF : (1u << cols) - 1);
+    const __mmask16 m1 = static_cast<__mmask16>(cols >= 32 ? 0xFFFF : cols <= 16 ? 0 : (1u << (cols - 16)) - 1);
+    const auto& table = cols <= 16 ? half : full;
+    int m0row = 0;
+    for (int b = 0; b < blocks; ++b) {
+      const int rows = base + (b < extra);
+      table[rows](K, x + static_cast<int64_t>(m0row) * ldx, ldx, panel,
+                  y + static_cast<int64_t>(m0row) * ldy + n0, ldy, e, m0, m1);
+      m0row += rows;
+    }
+  }
+}
+
+constexpr GemmVariant kVariants[] = {
+    {"gemm-12x32-avx512", GemmIsa::kAvx512, 12, kNr, run<12>, true},
+    {"gemm-8x32-avx512", GemmIsa::kAvx512, 8, kNr, run<8>, false},
+};
+
+}  // namespace
+
+namespace detail {
+std::span<const GemmVariant> gemm_variants_avx512() { return kVariants; }
+}  // namespace detail
+
+}  // namespace imutext
