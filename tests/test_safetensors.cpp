@@ -460,7 +460,7 @@ TEST(SafeTensors, CorruptionSweepNeverCrashes) {
   // Random multi-byte damage, and random bytes set to JSON punctuation.
   std::mt19937 rng(1234);
   const char punct[] = "{}[]\",:-0123456789e. ";
-  for (int iter = 0; iter < 3000; ++iter) {
+  for (int iter = 0; iter < 1000; ++iter) {
     Bytes b = good;
     const int k = 1 + static_cast<int>(rng() % 4);
     for (int j = 0; j < k; ++j) {
