@@ -63,3 +63,22 @@ if(IMUTEXT_BUILD_TESTS)
     IMUTEXT_CLI="$<TARGET_FILE:imutext_cli>")
   gtest_discover_tests(imutext_tests DISCOVERY_TIMEOUT 60)
 endif()
+
+# Kernel benchmarks (Google Benchmark): one binary from every bench/bench_*.cpp, with
+# bench/*_avx512.cpp compiled with the AVX-512 flags (entered only after a runtime
+# check), against oneDNN and Eigen.
+if(IMUTEXT_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  find_package(dnnl REQUIRED)
+  file(GLOB IMUTEXT_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/bench_*.cpp
+       ${CMAKE_SOURCE_DIR}/bench/*_avx512.cpp)
+  add_executable(imutext_bench_kernels ${IMUTEXT_BENCH_SOURCES} ${CMAKE_SOURCE_DIR}/bench/peak.cpp)
+  target_compile_options(imutext_bench_kernels PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
+  foreach(src IN LISTS IMUTEXT_BENCH_SOURCES)
+    if(src MATCHES "_avx512\\.cpp$")
+      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512_FLAGS}")
+    endif()
+  endforeach()
+  target_link_libraries(imutext_bench_kernels PRIVATE imutext benchmark::benchmark DNNL::dnnl
+                        Eigen3::Eigen OpenMP::OpenMP_CXX)
+endif()

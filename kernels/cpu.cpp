@@ -6,6 +6,7 @@
 namespace imutext {
 
 bool isa_supported(Isa isa) {
+  __builtin_cpu_init();  // needed when called from static initialisers
   switch (isa) {
     case Isa::kScalar: return true;
     case Isa::kAvx2:

@@ -1,0 +1,147 @@
+// GEMM at every Linear shape of the base model (SPEC §3–§7): ours (every supported
+// variant of gemm_variants(), on weights packed once), oneDNN's matmul primitive on
+// weights reordered once into its preferred layout (format_tag::any), and Eigen.
+// All fp32, bias included (kBias epilogue), single thread. Counters: GFLOPs =
+// 2·M·N·K / time, pct_peak = that as a share of the measured FMA peak (bench/peak.h).
+#include <benchmark/benchmark.h>
+
+#include <Eigen/Core>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "bench/gemm_eigen.h"
+#include "bench/peak.h"
+#include "kernels/cpu.h"
+#include "kernels/gemm.h"
+#include "oneapi/dnnl/dnnl.hpp"
+
+#define EIGEN_LINEAR_NAME eigen_linear_avx2
+#include "bench/eigen_linear.inc"
+
+namespace imutext::bench {
+namespace {
+
+struct Shape {
+  int M, K, N;
+  const char* what;
+};
+// M×K→N of every Linear in the base model (the merge has no bias in the model; here
+// every shape runs with a bias, like oneDNN's and Eigen's, to compare like for like).
+const Shape kShapes[] = {
+    {80, 72, 128, "sensor.unc.fc1"},   {80, 128, 72, "sensor.unc.fc2"},
+    {480, 16, 48, "sensor.qkv"},       {480, 16, 16, "sensor.proj"},
+    {480, 16, 64, "sensor.mlp.fc1"},   {480, 64, 16, "sensor.mlp.fc2"},
+    {80, 96, 288, "htt0.qkv"},         {80, 96, 96, "htt0.proj"},
+    {80, 96, 384, "htt0.fc1"},         {80, 384, 96, "htt0.fc2"},
+    {40, 192, 576, "htt1.qkv"},        {40, 192, 192, "htt1.proj"},
+    {40, 192, 768, "htt1.fc1"},        {40, 768, 192, "htt1.fc2"},
+    {40, 192, 192, "htt0.merge"},      {20, 384, 1152, "htt2.qkv"},
+    {20, 384, 1536, "htt2.fc1"},       {20, 1536, 384, "htt2.fc2"},
+    {20, 384, 384, "htt2.proj/restore"}, {80, 96, 138, "head.fc2"},
+    {1, 96, 96, "htt.cls"},            {8, 512, 1536, "text.qkv(8 labels)"},
+    {8, 512, 2048, "text.fc1(8)"},     {8, 2048, 512, "text.fc2(8)"},
+    {77, 512, 1536, "clip.in_proj"},   {77, 512, 2048, "clip.c_fc"},
+    {77, 2048, 512, "clip.c_proj"},
+};
+
+struct Aligned {
+  void operator()(float* p) const { std::free(p); }
+};
+using Buf = std::unique_ptr<float[], Aligned>;
+Buf alloc(size_t n) {
+  return Buf(static_cast<float*>(std::aligned_alloc(64, ((n * 4 + 63) / 64) * 64)));
+}
+std::vector<float> rnd(size_t n, unsigned seed) {
+  std::mt19937 g(seed);
+  std::uniform_real_distribution<float> d(-1.f, 1.f);
+  std::vector<float> v(n);
+  for (auto& f : v) f = d(g);
+  return v;
+}
+
+void set_counters(benchmark::State& st, const Shape& s) {
+  const double gflop = 2.0 * s.M * s.N * s.K / 1e9 * static_cast<double>(st.iterations());
+  st.counters["GFLOPs"] = benchmark::Counter(gflop, benchmark::Counter::kIsRate);
+  st.counters["pct_peak"] = benchmark::Counter(gflop * 100.0 / peak_gflops(), benchmark::Counter::kIsRate);
+}
+
+void bm_ours(benchmark::State& st, Shape s, GemmVariant v) {
+  const auto w = rnd(static_cast<size_t>(s.N) * s.K, 1), b = rnd(s.N, 2), xs = rnd(static_cast<size_t>(s.M) * s.K, 3);
+  Buf packed = alloc(gemm_packed_floats(s.N, s.K, v.isa));
+  gemm_pack(w.data(), b.data(), s.N, s.K, v.isa, packed.get());
+  const PackedGemm pw = gemm_packed(packed.get(), s.N, s.K, v.isa);
+  Buf x = alloc(static_cast<size_t>(s.M) * s.K), y = alloc(static_cast<size_t>(s.M) * s.N);
+  std::copy(xs.begin(), xs.end(), x.get());
+  for (auto _ : st) {
+    v.run(pw, x.get(), s.M, s.K, y.get(), s.N, Epilogue::kBias, 0, s.N);
+    benchmark::DoNotOptimize(y.get());
+    benchmark::ClobberMemory();
+  }
+  set_counters(st, s);
+}
+
+void bm_onednn(benchmark::State& st, Shape s) {
+  using namespace dnnl;
+  using dt = memory::data_type;
+  using tag = memory::format_tag;
+  static engine eng(engine::kind::cpu, 0);
+  stream strm(eng);
+  const memory::dim M = s.M, N = s.N, K = s.K;
+  const memory::desc src_md({M, K}, dt::f32, tag::ab), dst_md({M, N}, dt::f32, tag::ab);
+  const memory::desc bias_md({1, N}, dt::f32, tag::ab);
+  const memory::desc w_any({K, N}, dt::f32, tag::any);
+  const matmul::primitive_desc pd(matmul::desc(src_md, w_any, bias_md, dst_md), eng);
+  const matmul prim(pd);
+  auto w = rnd(static_cast<size_t>(N) * K, 1), b = rnd(N, 2), x = rnd(static_cast<size_t>(M) * K, 3);
+  std::vector<float> y(static_cast<size_t>(M) * N);
+  // nn.Linear's W [N,K] row-major is the [K,N] matrix with strides {1,K}: tag::ba.
+  memory w_user({{K, N}, dt::f32, tag::ba}, eng, w.data());
+  memory w_packed(pd.weights_desc(), eng);
+  reorder(w_user, w_packed).execute(strm, w_user, w_packed);  // once, outside the loop
+  strm.wait();
+  memory src(src_md, eng, x.data()), dst(dst_md, eng, y.data()), bias(bias_md, eng, b.data());
+  const std::unordered_map<int, memory> args = {
+      {DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, w_packed}, {DNNL_ARG_BIAS, bias}, {DNNL_ARG_DST, dst}};
+  for (auto _ : st) {
+    prim.execute(strm, args);
+    strm.wait();
+    benchmark::ClobberMemory();
+  }
+  set_counters(st, s);
+}
+
+void bm_eigen(benchmark::State& st, Shape s, bool avx512) {
+  const auto w = rnd(static_cast<size_t>(s.N) * s.K, 1), b = rnd(s.N, 2), x = rnd(static_cast<size_t>(s.M) * s.K, 3);
+  std::vector<float> y(static_cast<size_t>(s.M) * s.N);
+  for (auto _ : st) {
+    (avx512 ? eigen_linear_avx512 : eigen_linear_avx2)(x.data(), w.data(), b.data(), y.data(), s.M, s.N, s.K);
+    benchmark::DoNotOptimize(y.data());
+    benchmark::ClobberMemory();
+  }
+  set_counters(st, s);
+}
+
+// Registered at static initialisation, so the binary's main (bench_main.cpp) needs
+// no list of families.
+const bool kRegistered = [] {
+  for (const Shape& s : kShapes) {
+    const std::string base = "gemm/" + std::to_string(s.M) + "x" + std::to_string(s.K) + "x" +
+                             std::to_string(s.N) + "/";
+    for (const GemmVariant& v : gemm_variants())
+      if (v.supported() && v.isa != Isa::kScalar)
+        benchmark::RegisterBenchmark((base + std::string(v.name)).c_str(), bm_ours, s, v);
+    benchmark::RegisterBenchmark((base + "onednn").c_str(), bm_onednn, s);
+    benchmark::RegisterBenchmark((base + "eigen-avx2").c_str(), bm_eigen, s, false);
+    if (isa_supported(Isa::kAvx512))
+      benchmark::RegisterBenchmark((base + "eigen-avx512").c_str(), bm_eigen, s, true);
+  }
+  return true;
+}();
+
+}  // namespace
+
+}  // namespace imutext::bench

@@ -1,0 +1,12 @@
+#pragma once
+// The machine's single-core FP32 FMA peak, measured once per benchmark process, so
+// that every benchmark can report its share of it (counter `pct_peak`).
+namespace imutext::bench {
+
+// GFLOP/s of independent FMA chains (16 accumulators: enough to cover FMA latency ×
+// throughput on every x86 core we know) in the widest supported vector width
+// (zmm with AVX-512, else ymm). Best of several ~50 ms runs. Computed on first call.
+double peak_gflops();
+const char* peak_isa();  // "avx512" or "avx2"
+
+}  // namespace imutext::bench
