@@ -70,8 +70,8 @@ class Reader {
     const double x = v.get<double>();
     if (!std::isfinite(x) || x < 0 || (!allow_zero && x == 0) ||
         x > std::numeric_limits<float>::max()) {
-      fail(key, std::string(allow_zero ? "must be non-negative" : "must be positive") +
-                    ", found " + brief(v));
+      fail(key, std::string(allow_zero ? "must be non-negative" : "must be positive") + ", found " +
+                    brief(v));
     }
     return static_cast<float>(x);
   }
@@ -139,11 +139,13 @@ Config Config::from_json(std::string_view text, const std::string& source) {
   }
   if (!j.is_object()) throw Error(prefix + "must be a JSON object, found " + brief(j));
 
-  const Reader r(j, prefix, "",
-                 {"frames", "sensor_dim", "sensor_depth", "sensor_heads", "sensor_mlp",
-                  "unc_hidden", "sigma_floor", "dim", "depths", "heads", "window", "mlp_ratio",
-                  "text", "fusion", "joints", "acc_scale", "max_labels", "seq_label_threshold",
-                  "smooth_window", "stream_hop", "stream_emit"});
+  const Reader r(j, prefix, "", {"frames",        "sensor_dim", "sensor_depth",
+                                 "sensor_heads",  "sensor_mlp", "unc_hidden",
+                                 "sigma_floor",   "dim",        "depths",
+                                 "heads",         "window",     "mlp_ratio",
+                                 "text",          "fusion",     "joints",
+                                 "acc_scale",     "max_labels", "seq_label_threshold",
+                                 "smooth_window", "stream_hop", "stream_emit"});
   Config c;
   c.frames = r.integer("frames");
   c.sensor_dim = r.integer("sensor_dim");
@@ -166,9 +168,9 @@ Config Config::from_json(std::string_view text, const std::string& source) {
   c.stream_emit = r.integer("stream_emit", 0);
 
   if (const json* t = r.object_or_null("text")) {
-    const Reader tr(*t, prefix, "text.",
-                    {"clip_layers", "width", "heads", "vocab", "context", "layers", "mlp", "sot",
-                     "eot"});
+    const Reader tr(
+        *t, prefix, "text.",
+        {"clip_layers", "width", "heads", "vocab", "context", "layers", "mlp", "sot", "eot"});
     TextConfig tc;
     tc.clip_layers = tr.integer("clip_layers");
     tc.width = tr.integer("width");
@@ -180,10 +182,11 @@ Config Config::from_json(std::string_view text, const std::string& source) {
     tc.sot = tr.integer("sot", 0);
     tc.eot = tr.integer("eot", 0);
     if (tc.width % tc.heads != 0) {
-      tr.fail("heads", "= " + std::to_string(tc.heads) + " must divide text.width = " +
-                           std::to_string(tc.width));
+      tr.fail("heads", "= " + std::to_string(tc.heads) +
+                           " must divide text.width = " + std::to_string(tc.width));
     }
-    if (tc.width % 2 != 0) tr.fail("width", "must be even (sinusoid), found " + std::to_string(tc.width));
+    if (tc.width % 2 != 0)
+      tr.fail("width", "must be even (sinusoid), found " + std::to_string(tc.width));
     if (!fits_int(int64_t{4} * tc.width)) tr.fail("width", "is too large");
     if (tc.sot >= tc.vocab) tr.fail("sot", "must be < text.vocab = " + std::to_string(tc.vocab));
     if (tc.eot >= tc.vocab) tr.fail("eot", "must be < text.vocab = " + std::to_string(tc.vocab));
@@ -195,14 +198,15 @@ Config Config::from_json(std::string_view text, const std::string& source) {
     fc.depth = fr.integer("depth");
     fc.heads = fr.integer("heads");
     if (c.dim % fc.heads != 0) {
-      fr.fail("heads", "= " + std::to_string(fc.heads) + " must divide dim = " +
-                           std::to_string(c.dim));
+      fr.fail("heads",
+              "= " + std::to_string(fc.heads) + " must divide dim = " + std::to_string(c.dim));
     }
     c.fusion = fc;
   }
   if (c.text.has_value() != c.fusion.has_value()) {
-    throw Error(prefix + "keys 'text' and 'fusion' must be both null (online model) or both "
-                         "objects (offline model), found " +
+    throw Error(prefix +
+                "keys 'text' and 'fusion' must be both null (online model) or both "
+                "objects (offline model), found " +
                 (c.text ? "text without fusion" : "fusion without text"));
   }
 
@@ -240,8 +244,8 @@ Config Config::from_json(std::string_view text, const std::string& source) {
                           std::to_string(D));
     }
     if (L % c.stage_window(s) != 0) {
-      r.fail("window", "= " + std::to_string(c.window) + " must divide stage " +
-                           std::to_string(s) + " token count " + std::to_string(L));
+      r.fail("window", "= " + std::to_string(c.window) + " must divide stage " + std::to_string(s) +
+                           " token count " + std::to_string(L));
     }
   }
   // Head, labels, smoothing, streaming.
@@ -262,8 +266,9 @@ Config Config::from_json(std::string_view text, const std::string& source) {
     r.fail("smooth_window", "must be odd, found " + std::to_string(c.smooth_window));
   }
   if (int64_t{c.stream_emit} + c.stream_hop > c.frames) {
-    r.fail("stream_emit", "+ stream_hop = " + std::to_string(int64_t{c.stream_emit} + c.stream_hop) +
-                              " must be <= frames = " + std::to_string(c.frames));
+    r.fail("stream_emit",
+           "+ stream_hop = " + std::to_string(int64_t{c.stream_emit} + c.stream_hop) +
+               " must be <= frames = " + std::to_string(c.frames));
   }
   return c;
 }
@@ -291,10 +296,14 @@ std::string Config::to_json() const {
       {"stream_emit", stream_emit},
   };
   if (text) {
-    j["text"] = {{"clip_layers", text->clip_layers}, {"width", text->width},
-                 {"heads", text->heads},             {"vocab", text->vocab},
-                 {"context", text->context},         {"layers", text->layers},
-                 {"mlp", text->mlp},                 {"sot", text->sot},
+    j["text"] = {{"clip_layers", text->clip_layers},
+                 {"width", text->width},
+                 {"heads", text->heads},
+                 {"vocab", text->vocab},
+                 {"context", text->context},
+                 {"layers", text->layers},
+                 {"mlp", text->mlp},
+                 {"sot", text->sot},
                  {"eot", text->eot}};
   } else {
     j["text"] = nullptr;

@@ -179,16 +179,17 @@ Params Params::bind(const SafeTensors& file, const Config& cfg) {
     std::string msg = file.path() + ": weights do not match the " +
                       (cfg.offline() ? "offline" : "online") + " config";
     if (clip_missing > 0) {
-      msg += "; text.clip.* only partly present (" +
-             std::to_string(clip_expected - clip_missing) + " of " +
-             std::to_string(clip_expected) + " tensors; a file has all of them or none)";
+      msg += "; text.clip.* only partly present (" + std::to_string(clip_expected - clip_missing) +
+             " of " + std::to_string(clip_expected) + " tensors; a file has all of them or none)";
     }
-    if (!missing.empty()) msg += "; " + plural(missing.size(), "missing tensor") + ": " + name_list(missing);
+    if (!missing.empty())
+      msg += "; " + plural(missing.size(), "missing tensor") + ": " + name_list(missing);
     if (!unexpected.empty()) {
       msg += "; " + plural(unexpected.size(), "unexpected tensor") + ": " + name_list(unexpected);
     }
     for (size_t i = 0; i < problems.size() && i < 10; ++i) msg += "; " + problems[i];
-    if (problems.size() > 10) msg += "; and " + std::to_string(problems.size() - 10) + " more shape/dtype problems";
+    if (problems.size() > 10)
+      msg += "; and " + std::to_string(problems.size() - 10) + " more shape/dtype problems";
     throw Error(msg);
   }
 

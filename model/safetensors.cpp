@@ -112,13 +112,20 @@ std::string_view dtype_name(DType t) {
 
 size_t dtype_size(DType t) {
   switch (t) {
-    case DType::F32: return 4;
-    case DType::F16: return 2;
-    case DType::BF16: return 2;
-    case DType::F64: return 8;
-    case DType::I32: return 4;
-    case DType::I64: return 8;
-    case DType::U8: return 1;
+    case DType::F32:
+      return 4;
+    case DType::F16:
+      return 2;
+    case DType::BF16:
+      return 2;
+    case DType::F64:
+      return 8;
+    case DType::I32:
+      return 4;
+    case DType::I64:
+      return 8;
+    case DType::U8:
+      return 1;
   }
   return 0;
 }
@@ -142,7 +149,7 @@ struct SafeTensors::Impl {
   std::string path;
   void* map = nullptr;  // mmap'd file (open), or
   size_t map_size = 0;
-  std::vector<std::byte> owned;  // copied bytes (from_bytes)
+  std::vector<std::byte> owned;     // copied bytes (from_bytes)
   const std::byte* data = nullptr;  // start of the data section
   size_t data_size = 0;
   std::map<std::string, TensorInfo, std::less<>> tensors;
@@ -253,9 +260,8 @@ void SafeTensors::Impl::validate(const std::byte* base, size_t size) {
   for (const TensorInfo* t : order) {
     if (furthest && t->begin < furthest->end) {
       fail("tensors '" + furthest->name + "' [" + std::to_string(furthest->begin) + ", " +
-           std::to_string(furthest->end) + ") and '" + t->name + "' [" +
-           std::to_string(t->begin) + ", " + std::to_string(t->end) +
-           ") overlap in the data section");
+           std::to_string(furthest->end) + ") and '" + t->name + "' [" + std::to_string(t->begin) +
+           ", " + std::to_string(t->end) + ") overlap in the data section");
     }
     if (!furthest || t->end > furthest->end) furthest = t;
   }
@@ -276,7 +282,8 @@ void SafeTensors::Impl::parse_entry(const std::string& name, const json& v) {
   if (it == v.end()) fail(name, "missing 'dtype'");
   if (!it->is_string()) fail(name, "dtype must be a string, found " + brief(*it));
   if (!parse_dtype(it->get_ref<const std::string&>(), &t.dtype)) {
-    fail(name, "unknown dtype " + brief(*it) + ", expected one of F32, F16, BF16, F64, I32, I64, U8");
+    fail(name,
+         "unknown dtype " + brief(*it) + ", expected one of F32, F16, BF16, F64, I32, I64, U8");
   }
 
   it = v.find("shape");
@@ -377,9 +384,7 @@ std::vector<std::string> SafeTensors::names() const {
   return out;
 }
 
-const std::map<std::string, std::string>& SafeTensors::metadata() const {
-  return impl_->metadata;
-}
+const std::map<std::string, std::string>& SafeTensors::metadata() const { return impl_->metadata; }
 
 const std::string& SafeTensors::metadata_value(std::string_view key) const {
   auto it = impl_->metadata.find(std::string(key));
@@ -408,8 +413,8 @@ std::vector<float> SafeTensors::to_f32(std::string_view name) const {
       for (size_t i = 0; i < n; ++i) out[i] = bf16_to_f32(load_le<uint16_t>(p + 2 * i));
       break;
     default:
-      impl_->fail(t.name, "has dtype " + std::string(dtype_name(t.dtype)) +
-                              ", expected F32, F16 or BF16");
+      impl_->fail(t.name,
+                  "has dtype " + std::string(dtype_name(t.dtype)) + ", expected F32, F16 or BF16");
   }
   return out;
 }
@@ -444,7 +449,8 @@ std::vector<int32_t> SafeTensors::to_i32(std::string_view name) const {
       }
       break;
     default:
-      impl_->fail(t.name, "has dtype " + std::string(dtype_name(t.dtype)) + ", expected I32 or I64");
+      impl_->fail(t.name,
+                  "has dtype " + std::string(dtype_name(t.dtype)) + ", expected I32 or I64");
   }
   return out;
 }

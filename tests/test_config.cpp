@@ -45,9 +45,9 @@ const char* kBaseOnline = R"({
 
 json base_offline() {
   json j = json::parse(kBaseOnline);
-  j["text"] = {{"clip_layers", 4}, {"width", 512}, {"heads", 8},    {"vocab", 49408},
-               {"context", 77},    {"layers", 2},  {"mlp", 2048},   {"sot", 49406},
-               {"eot", 49407}};
+  j["text"] = {{"clip_layers", 4}, {"width", 512},  {"heads", 8},
+               {"vocab", 49408},   {"context", 77}, {"layers", 2},
+               {"mlp", 2048},      {"sot", 49406},  {"eot", 49407}};
   j["fusion"] = {{"depth", 2}, {"heads", 3}};
   return j;
 }
@@ -153,7 +153,8 @@ void expect_rejected(const std::function<void(json&)>& edit,
 TEST(Config, RejectsMalformedJson) {
   EXPECT_ERROR(Config::from_json("{\"frames\": 80,", "m.safetensors"),
                "m.safetensors: imutext.config: not valid JSON");
-  EXPECT_ERROR(Config::from_json("", "m.safetensors"), "m.safetensors: imutext.config: not valid JSON");
+  EXPECT_ERROR(Config::from_json("", "m.safetensors"),
+               "m.safetensors: imutext.config: not valid JSON");
   EXPECT_ERROR(Config::from_json("[80]", "m.safetensors"),
                "m.safetensors: imutext.config: must be a JSON object");
 }
@@ -166,56 +167,100 @@ TEST(Config, RejectsMissingUnknownAndMistypedKeys) {
                   {"m.safetensors: imutext.config: unknown key 'windw'"});
   expect_rejected([](json& j) { j["text"].erase("eot"); }, {"key 'text.eot' is missing"}, true);
   expect_rejected([](json& j) { j["text"]["widht"] = 1; }, {"unknown key 'text.widht'"}, true);
-  expect_rejected([](json& j) { j["fusion"]["heads2"] = 1; }, {"unknown key 'fusion.heads2'"}, true);
-  expect_rejected([](json& j) { j["window"] = 20.5; }, {"key 'window' must be an integer, found 20.5"});
+  expect_rejected([](json& j) { j["fusion"]["heads2"] = 1; }, {"unknown key 'fusion.heads2'"},
+                  true);
+  expect_rejected([](json& j) { j["window"] = 20.5; },
+                  {"key 'window' must be an integer, found 20.5"});
   expect_rejected([](json& j) { j["window"] = 20.0; }, {"key 'window' must be an integer"});
-  expect_rejected([](json& j) { j["window"] = "20"; }, {"key 'window' must be an integer, found \"20\""});
+  expect_rejected([](json& j) { j["window"] = "20"; },
+                  {"key 'window' must be an integer, found \"20\""});
   expect_rejected([](json& j) { j["window"] = true; }, {"key 'window' must be an integer"});
   expect_rejected([](json& j) { j["frames"] = 0; }, {"key 'frames' must be positive, found 0"});
   expect_rejected([](json& j) { j["sensor_dim"] = -16; }, {"key 'sensor_dim' must be positive"});
   expect_rejected([](json& j) { j["frames"] = 1ll << 40; }, {"key 'frames' is too large"});
   expect_rejected([](json& j) { j["stream_emit"] = -1; }, {"key 'stream_emit' must be >= 0"});
-  expect_rejected([](json& j) { j["sigma_floor"] = "small"; }, {"key 'sigma_floor' must be a number"});
-  expect_rejected([](json& j) { j["sigma_floor"] = -1e-4; }, {"key 'sigma_floor' must be non-negative"});
+  expect_rejected([](json& j) { j["sigma_floor"] = "small"; },
+                  {"key 'sigma_floor' must be a number"});
+  expect_rejected([](json& j) { j["sigma_floor"] = -1e-4; },
+                  {"key 'sigma_floor' must be non-negative"});
   expect_rejected([](json& j) { j["acc_scale"] = 0; }, {"key 'acc_scale' must be positive"});
   expect_rejected([](json& j) { j["depths"] = 2; }, {"key 'depths' must be an array of integers"});
   expect_rejected([](json& j) { j["depths"] = {2, 0, 2}; }, {"key 'depths'", "[1] must be in [1,"});
-  expect_rejected([](json& j) { j["heads"] = {3, 6.5, 12}; }, {"key 'heads'", "[1] must be an integer"});
+  expect_rejected(
+      [](json& j) {
+        j["heads"] = {3, 6.5, 12};
+      },
+      {"key 'heads'", "[1] must be an integer"});
   expect_rejected([](json& j) { j["text"] = 5; }, {"key 'text' must be an object or null"});
-  expect_rejected([](json& j) { j["text"]["width"] = "512"; }, {"key 'text.width' must be an integer"}, true);
+  expect_rejected([](json& j) { j["text"]["width"] = "512"; },
+                  {"key 'text.width' must be an integer"}, true);
 }
 
 TEST(Config, RejectsBrokenInvariants) {
-  expect_rejected([](json& j) { j["dim"] = 100; },
-                  {"m.safetensors: imutext.config: key 'dim' must equal 6 * sensor_dim = 96, found 100"});
-  expect_rejected([](json& j) { j["window"] = 5; j["frames"] = 80; }, {"key 'window' must be even, found 5"});
+  expect_rejected(
+      [](json& j) { j["dim"] = 100; },
+      {"m.safetensors: imutext.config: key 'dim' must equal 6 * sensor_dim = 96, found 100"});
+  expect_rejected(
+      [](json& j) {
+        j["window"] = 5;
+        j["frames"] = 80;
+      },
+      {"key 'window' must be even, found 5"});
   expect_rejected([](json& j) { j["sensor_heads"] = 3; },
                   {"key 'sensor_heads' = 3 must divide sensor_dim = 16"});
-  expect_rejected([](json& j) { j["heads"] = {3, 5, 12}; },
-                  {"key 'heads'", "[1] = 5 must divide stage 1 width 192"});
-  expect_rejected([](json& j) { j["heads"] = {3, 6}; },
-                  {"key 'heads' must have as many entries as depths (3), found 2"});
-  expect_rejected([](json& j) { j["depths"] = json::array(); j["heads"] = json::array(); },
-                  {"key 'depths' must not be empty"});
-  expect_rejected([](json& j) { j["frames"] = 82; j["stream_emit"] = 70; },
-                  {"key 'frames' = 82 must be divisible by 2^(stages-1) = 2^2"});
+  expect_rejected(
+      [](json& j) {
+        j["heads"] = {3, 5, 12};
+      },
+      {"key 'heads'", "[1] = 5 must divide stage 1 width 192"});
+  expect_rejected(
+      [](json& j) {
+        j["heads"] = {3, 6};
+      },
+      {"key 'heads' must have as many entries as depths (3), found 2"});
+  expect_rejected(
+      [](json& j) {
+        j["depths"] = json::array();
+        j["heads"] = json::array();
+      },
+      {"key 'depths' must not be empty"});
+  expect_rejected(
+      [](json& j) {
+        j["frames"] = 82;
+        j["stream_emit"] = 70;
+      },
+      {"key 'frames' = 82 must be divisible by 2^(stages-1) = 2^2"});
   expect_rejected([](json& j) { j["window"] = 12; },
                   {"key 'window' = 12 must divide stage 0 token count 80"});
   expect_rejected([](json& j) { j["fusion"] = nullptr; },
                   {"keys 'text' and 'fusion' must be both null", "text without fusion"}, true);
-  expect_rejected([](json& j) { j["fusion"] = {{"depth", 2}, {"heads", 3}}; },
-                  {"keys 'text' and 'fusion'", "fusion without text"});
+  expect_rejected(
+      [](json& j) {
+        j["fusion"] = {{"depth", 2}, {"heads", 3}};
+      },
+      {"keys 'text' and 'fusion'", "fusion without text"});
   expect_rejected([](json& j) { j["text"]["heads"] = 7; },
                   {"key 'text.heads' = 7 must divide text.width = 512"}, true);
-  expect_rejected([](json& j) { j["text"]["width"] = 15; j["text"]["heads"] = 5; },
-                  {"key 'text.width' must be even"}, true);
-  expect_rejected([](json& j) { j["text"]["eot"] = 49408; }, {"key 'text.eot' must be < text.vocab = 49408"}, true);
+  expect_rejected(
+      [](json& j) {
+        j["text"]["width"] = 15;
+        j["text"]["heads"] = 5;
+      },
+      {"key 'text.width' must be even"}, true);
+  expect_rejected([](json& j) { j["text"]["eot"] = 49408; },
+                  {"key 'text.eot' must be < text.vocab = 49408"}, true);
   expect_rejected([](json& j) { j["fusion"]["heads"] = 5; },
                   {"key 'fusion.heads' = 5 must divide dim = 96"}, true);
-  expect_rejected([](json& j) { j["joints"] = {1, 2, 3}; }, {"key 'joints' must list 15 joints, found 3"});
-  expect_rejected([](json& j) { j["joints"][3] = 24; }, {"key 'joints'", "[3] = 24 is not an SMPL joint"});
+  expect_rejected(
+      [](json& j) {
+        j["joints"] = {1, 2, 3};
+      },
+      {"key 'joints' must list 15 joints, found 3"});
+  expect_rejected([](json& j) { j["joints"][3] = 24; },
+                  {"key 'joints'", "[3] = 24 is not an SMPL joint"});
   expect_rejected([](json& j) { j["joints"][3] = 3; }, {"key 'joints' lists joint 3 twice"});
-  expect_rejected([](json& j) { j["smooth_window"] = 14; }, {"key 'smooth_window' must be odd, found 14"});
+  expect_rejected([](json& j) { j["smooth_window"] = 14; },
+                  {"key 'smooth_window' must be odd, found 14"});
   expect_rejected([](json& j) { j["stream_emit"] = 76; },
                   {"key 'stream_emit' + stream_hop = 81 must be <= frames = 80"});
   // Width overflow with many stages is caught, not wrapped.

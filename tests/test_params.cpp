@@ -51,7 +51,8 @@ TEST(Sha256, NistVectors) {
   EXPECT_EQ(sha("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
   EXPECT_EQ(sha("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
             "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
-  EXPECT_EQ(sha("abcdefghbcdefghicdefghijdefghijkefghijklfghijklmghijklmnhijklmnoijklmnopjklmnopqklmnopqrlmnopqrsmnopqrstnopqrstu"),
+  EXPECT_EQ(sha("abcdefghbcdefghicdefghijdefghijkefghijklfghijklmghijklmnhijklmnoijklmnopjklmnopqkl"
+                "mnopqrlmnopqrsmnopqrstnopqrstu"),
             "cf5b16a778af8380036ce59e7b0492370b249b11e8f07a51afac45037afee9d1");
   EXPECT_EQ(sha(std::string(1000000, 'a')),
             "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
@@ -91,8 +92,9 @@ const char* kBaseOnline = R"({
 
 Config base_offline() {
   json j = json::parse(kBaseOnline);
-  j["text"] = {{"clip_layers", 4}, {"width", 512}, {"heads", 8},  {"vocab", 49408}, {"context", 77},
-               {"layers", 2},      {"mlp", 2048},  {"sot", 49406}, {"eot", 49407}};
+  j["text"] = {{"clip_layers", 4}, {"width", 512},  {"heads", 8},
+               {"vocab", 49408},   {"context", 77}, {"layers", 2},
+               {"mlp", 2048},      {"sot", 49406},  {"eot", 49407}};
   j["fusion"] = {{"depth", 2}, {"heads", 3}};
   return Config::from_json(j.dump(), "base");
 }
@@ -119,7 +121,8 @@ constexpr int64_t c = 16, C = 96, H = 128, m = 64, I = 20, R = 4;
 int64_t base_online_count() {
   const int64_t unc = (72 * H + H) + (H * 72 + 72);
   const int64_t embed = 6 * 12 * c + 6 * c + 6 * c;
-  const int64_t sblock = 2 * c + 2 * c + (3 * c * c + 3 * c) + (c * c + c) + (m * c + m) + (c * m + c);
+  const int64_t sblock =
+      2 * c + 2 * c + (3 * c * c + 3 * c) + (c * c + c) + (m * c + m) + (c * m + c);
   const int64_t sensor = unc + embed + 2 * sblock + 2 * c;
   auto hblock = [](int64_t D, int64_t heads) {
     return 2 * D + 2 * D + (3 * D * D + 3 * D) + (D * D + D) + (R * D * D + R * D) +
@@ -168,9 +171,10 @@ TEST(ExpectedParams, BaseOffline) {
   const Config cfg = base_offline();
   constexpr int64_t w = 512, V = 49408, ctx = 77, tm = 2048, fh = 3;
   const int64_t clip = V * w + ctx * w +
-                       4 * (2 * w + (3 * w * w + 3 * w) + (w * w + w) + 2 * w + (4 * w * w + 4 * w) +
-                            (4 * w * w + w));
-  const int64_t tblock = 2 * w + (3 * w * w + 3 * w) + (w * w + w) + 2 * w + (tm * w + tm) + (w * tm + w);
+                       4 * (2 * w + (3 * w * w + 3 * w) + (w * w + w) + 2 * w +
+                            (4 * w * w + 4 * w) + (4 * w * w + w));
+  const int64_t tblock =
+      2 * w + (3 * w * w + 3 * w) + (w * w + w) + 2 * w + (tm * w + tm) + (w * tm + w);
   const int64_t text = 2 * w + w + 2 * tblock + 2 * w + (w * C + C);
   const int64_t fblock = 4 * (2 * C) + (3 * C * C + 3 * C) + (C * C + C) + (2 * I - 1) * fh +
                          (C * C + C) + (2 * C * C + 2 * C) + (C * C + C) + (R * C * C + R * C) +
@@ -241,7 +245,8 @@ Config tiny(bool offline) { return Config::from_json(tiny_json(offline), "tiny")
 
 std::vector<float> values_for(size_t index, int64_t n) {
   std::vector<float> v(static_cast<size_t>(n));
-  for (size_t k = 0; k < v.size(); ++k) v[k] = static_cast<float>((index * 31 + k) % 17) / 8.f - 1.f;
+  for (size_t k = 0; k < v.size(); ++k)
+    v[k] = static_cast<float>((index * 31 + k) % 17) / 8.f - 1.f;
   return v;
 }
 
@@ -252,7 +257,8 @@ int64_t numel(const Shape& s) {
 }
 
 // A writer holding every expected tensor of `cfg`, minus `skip`, with the metadata.
-SafeTensorsWriter model_writer(bool offline, bool with_clip, const std::set<std::string>& skip = {}) {
+SafeTensorsWriter model_writer(bool offline, bool with_clip,
+                               const std::set<std::string>& skip = {}) {
   SafeTensorsWriter w;
   const auto specs = expected_params(tiny(offline), with_clip);
   for (size_t i = 0; i < specs.size(); ++i) {
@@ -264,7 +270,9 @@ SafeTensorsWriter model_writer(bool offline, bool with_clip, const std::set<std:
   return w;
 }
 
-SafeTensors mem(const SafeTensorsWriter& w) { return SafeTensors::from_bytes(w.bytes(), "tiny.safetensors"); }
+SafeTensors mem(const SafeTensorsWriter& w) {
+  return SafeTensors::from_bytes(w.bytes(), "tiny.safetensors");
+}
 
 TEST(Params, BindsEveryTensorAsF32) {
   for (bool offline : {false, true}) {
@@ -296,10 +304,10 @@ TEST(Params, ReportsMissingTensorsAllOfThem) {
   EXPECT_ERROR(Params::bind(mem(model_writer(false, false, {"htt.norm.bias"})), cfg),
                "tiny.safetensors: weights do not match the online config",
                "1 missing tensor: 'htt.norm.bias'");
-  EXPECT_ERROR(Params::bind(mem(model_writer(false, false,
-                                             {"htt.norm.bias", "sensor.pos", "head.fc2.weight"})),
-                            cfg),
-               "3 missing tensors", "'htt.norm.bias'", "'sensor.pos'", "'head.fc2.weight'");
+  EXPECT_ERROR(
+      Params::bind(
+          mem(model_writer(false, false, {"htt.norm.bias", "sensor.pos", "head.fc2.weight"})), cfg),
+      "3 missing tensors", "'htt.norm.bias'", "'sensor.pos'", "'head.fc2.weight'");
   // Many missing: the first ten by name, then a count.
   std::set<std::string> skip;
   for (const auto& p : expected_params(cfg, false)) {
@@ -317,7 +325,8 @@ TEST(Params, ReportsUnexpectedWrongShapeAndDtype) {
   w.add_f32("sensor.nrom.bias", {4}, std::vector<float>(4));
   w.add_f32("extra", {1}, std::vector<float>(1));
   // Both kinds in one message, so a typo shows as the pair.
-  EXPECT_ERROR(Params::bind(mem(w), cfg), "tiny.safetensors", "1 missing tensor: 'sensor.norm.bias'",
+  EXPECT_ERROR(Params::bind(mem(w), cfg), "tiny.safetensors",
+               "1 missing tensor: 'sensor.norm.bias'",
                "2 unexpected tensors: 'extra', 'sensor.nrom.bias'");
 
   SafeTensorsWriter ws = model_writer(false, false, {"head.fc1.weight"});
@@ -327,10 +336,12 @@ TEST(Params, ReportsUnexpectedWrongShapeAndDtype) {
 
   SafeTensorsWriter wd = model_writer(false, false, {"htt.cls.bias"});
   wd.add_i32("htt.cls.bias", {24}, std::vector<int32_t>(24));
-  EXPECT_ERROR(Params::bind(mem(wd), cfg), "tensor 'htt.cls.bias' has dtype I32, expected F32, F16 or BF16");
+  EXPECT_ERROR(Params::bind(mem(wd), cfg),
+               "tensor 'htt.cls.bias' has dtype I32, expected F32, F16 or BF16");
 
   // An offline file against the online config: every text/fusion tensor is unexpected.
-  const size_t extra = expected_params(tiny(true), true).size() - expected_params(cfg, false).size();
+  const size_t extra =
+      expected_params(tiny(true), true).size() - expected_params(cfg, false).size();
   EXPECT_ERROR(Params::bind(mem(model_writer(true, true)), cfg),
                std::to_string(extra) + " unexpected tensors", "'fusion.blocks.0.mlp.fc1.bias'");
   // And the other way round.
@@ -339,9 +350,10 @@ TEST(Params, ReportsUnexpectedWrongShapeAndDtype) {
 }
 
 TEST(Params, RejectsPartialClip) {
-  EXPECT_ERROR(Params::bind(mem(model_writer(true, true, {"text.clip.positional_embedding"})), tiny(true)),
-               "tiny.safetensors", "text.clip.* only partly present (13 of 14 tensors",
-               "1 missing tensor: 'text.clip.positional_embedding'");
+  EXPECT_ERROR(
+      Params::bind(mem(model_writer(true, true, {"text.clip.positional_embedding"})), tiny(true)),
+      "tiny.safetensors", "text.clip.* only partly present (13 of 14 tensors",
+      "1 missing tensor: 'text.clip.positional_embedding'");
 }
 
 std::string temp_path(const std::string& name) { return ::testing::TempDir() + name; }
@@ -365,7 +377,8 @@ TEST(Model, LoadsAndDigestsClip) {
   std::map<std::string, std::vector<float>> clip;
   const auto specs = expected_params(tiny(true), true);
   for (size_t i = 0; i < specs.size(); ++i) {
-    if (specs[i].name.starts_with("text.clip.")) clip[specs[i].name] = values_for(i, numel(specs[i].shape));
+    if (specs[i].name.starts_with("text.clip."))
+      clip[specs[i].name] = values_for(i, numel(specs[i].shape));
   }
   Sha256 h;
   for (const auto& [_, v] : clip) h.update(std::as_bytes(std::span<const float>(v)));
@@ -419,7 +432,8 @@ TEST(Model, LoadsF16File) {
   Sha256 h;
   for (const auto& [name, span] : where) {
     if (name.starts_with("text.clip.")) {
-      h.update(std::as_bytes(std::span<const uint16_t>(data.data() + span.first, span.second - span.first)));
+      h.update(std::as_bytes(
+          std::span<const uint16_t>(data.data() + span.first, span.second - span.first)));
     }
   }
   EXPECT_EQ(m.clip_digest, h.hex_digest());

@@ -139,8 +139,8 @@ TEST(SafeTensors, WriteThenOpenMapped) {
 
 TEST(SafeTensors, OpenRejectsMissingEmptyAndTinyFiles) {
   const std::string dir = ::testing::TempDir();
-  EXPECT_ERROR(SafeTensors::open(dir + "does-not-exist.safetensors"),
-               "does-not-exist.safetensors", "cannot open");
+  EXPECT_ERROR(SafeTensors::open(dir + "does-not-exist.safetensors"), "does-not-exist.safetensors",
+               "cannot open");
   EXPECT_ERROR(SafeTensors::open(dir), "not a regular file");
   const std::string empty = dir + "imutext_empty.safetensors";
   { std::ofstream(empty, std::ios::binary); }
@@ -235,27 +235,33 @@ TEST(SafeTensors, BF16DecodesExactly) {
 
 TEST(SafeTensors, I64ToI32RangeChecked) {
   const std::vector<int64_t> ok{0, -5, 2147483647, -2147483648LL};
-  const Bytes good = assemble(R"({"t":{"dtype":"I64","shape":[4],"data_offsets":[0,32]}})", raw_of(ok));
+  const Bytes good =
+      assemble(R"({"t":{"dtype":"I64","shape":[4],"data_offsets":[0,32]}})", raw_of(ok));
   EXPECT_EQ(parse(good).to_i32("t"), (std::vector<int32_t>{0, -5, 2147483647, -2147483647 - 1}));
   const std::vector<int64_t> big{1, 2147483648LL};
-  const Bytes bad = assemble(R"({"t":{"dtype":"I64","shape":[2],"data_offsets":[0,16]}})", raw_of(big));
+  const Bytes bad =
+      assemble(R"({"t":{"dtype":"I64","shape":[2],"data_offsets":[0,16]}})", raw_of(big));
   EXPECT_ERROR(parse(bad).to_i32("t"), "mem.safetensors", "'t'", "element 1", "2147483648", "I32");
   const std::vector<int64_t> small{-2147483649LL};
-  const Bytes bad2 = assemble(R"({"t":{"dtype":"I64","shape":[1],"data_offsets":[0,8]}})", raw_of(small));
+  const Bytes bad2 =
+      assemble(R"({"t":{"dtype":"I64","shape":[1],"data_offsets":[0,8]}})", raw_of(small));
   EXPECT_ERROR(parse(bad2).to_i32("t"), "'t'", "element 0", "-2147483649");
 }
 
 TEST(SafeTensors, WrongDtypeAndShapeAndName) {
   const SafeTensors f = parse(sample_writer().bytes());
-  EXPECT_ERROR(f.to_f32("labels"), "mem.safetensors", "'labels'", "I32", "expected F32, F16 or BF16");
-  EXPECT_ERROR(f.to_i32("weights.b"), "mem.safetensors", "'weights.b'", "F32", "expected I32 or I64");
+  EXPECT_ERROR(f.to_f32("labels"), "mem.safetensors", "'labels'", "I32",
+               "expected F32, F16 or BF16");
+  EXPECT_ERROR(f.to_i32("weights.b"), "mem.safetensors", "'weights.b'", "F32",
+               "expected I32 or I64");
   EXPECT_ERROR(f.to_f32("weights.b", std::vector<int64_t>{3, 2}), "mem.safetensors",
                "tensor 'weights.b' has shape [2, 3], expected [3, 2]");
   EXPECT_EQ(f.to_f32("weights.b", std::vector<int64_t>{2, 3}).size(), 6u);
   EXPECT_ERROR(f.info("nope"), "mem.safetensors: no tensor 'nope'");
   EXPECT_ERROR(f.raw("nope"), "no tensor 'nope'");
   EXPECT_ERROR(f.to_f32("nope"), "no tensor 'nope'");
-  EXPECT_ERROR(f.metadata_value("imutext.config"), "mem.safetensors", "no metadata 'imutext.config'");
+  EXPECT_ERROR(f.metadata_value("imutext.config"), "mem.safetensors",
+               "no metadata 'imutext.config'");
 }
 
 // --- rejection paths ---------------------------------------------------------------
@@ -290,7 +296,8 @@ TEST(SafeTensors, RejectsBadHeaderLength) {
   std::memset(b.data(), 0xFF, 8);
   EXPECT_ERROR(parse(b), "mem.safetensors", "header length 18446744073709551615", "past the end");
   // 2^63 and 2^32: no overflow in 8 + n either.
-  EXPECT_ERROR(parse(assemble(kOneTensor, zeros(16), 1ull << 63)), "header length 9223372036854775808");
+  EXPECT_ERROR(parse(assemble(kOneTensor, zeros(16), 1ull << 63)),
+               "header length 9223372036854775808");
   EXPECT_ERROR(parse(assemble(kOneTensor, zeros(16), 1ull << 32)), "header length 4294967296");
 }
 
@@ -298,7 +305,8 @@ TEST(SafeTensors, RejectsBadJson) {
   EXPECT_ERROR(parse(assemble(R"({"x": )")), "mem.safetensors", "header is not valid JSON");
   EXPECT_ERROR(parse(assemble(R"({"x":1} trailing)")), "header is not valid JSON");
   EXPECT_ERROR(parse(assemble("{\"\xff\xfe\":1}")), "header is not valid JSON");
-  EXPECT_ERROR(parse(assemble("[1,2]")), "mem.safetensors", "header must be a JSON object, found an array");
+  EXPECT_ERROR(parse(assemble("[1,2]")), "mem.safetensors",
+               "header must be a JSON object, found an array");
   EXPECT_ERROR(parse(assemble("\"str\"")), "header must be a JSON object, found a string");
   EXPECT_ERROR(parse(assemble(R"({"a":{"dtype":"F32","shape":[],"data_offsets":[0,4]},)"
                               R"("a":{"dtype":"F32","shape":[],"data_offsets":[4,8]}})",
@@ -351,8 +359,9 @@ TEST(SafeTensors, RejectsBadEntries) {
                "begin after end");
   EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4],"data_offsets":[8,24]})"), "mem.safetensors",
                "tensor 'x'", "data_offsets [8, 24]", "past the data section (16 bytes");
-  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4],"data_offsets":[18446744073709551600,18446744073709551615]})"),
-               "tensor 'x'", "past the data section");
+  EXPECT_ERROR(
+      one(R"({"dtype":"F32","shape":[4],"data_offsets":[18446744073709551600,18446744073709551615]})"),
+      "tensor 'x'", "past the data section");
   EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4],"data_offsets":[0,12]})"), "mem.safetensors",
                "tensor 'x'", "hold 12 bytes, expected 16", "[4]", "F32");
   EXPECT_ERROR(one(R"({"dtype":"F16","shape":[4],"data_offsets":[0,16]})"), "tensor 'x'",
