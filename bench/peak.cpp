@@ -3,7 +3,7 @@
 #include <immintrin.h>
 
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 
 #include "kernels/cpu.h"
 
@@ -44,10 +44,14 @@ double measure() {
   const int lanes = wide ? 16 : 8;
   const long iters = 4'000'000;  // 64M FMA instructions, ~20–40 ms
   double best = 0;
-  for (int rep = 0; rep < 7; ++rep) {
-    const auto t0 = std::chrono::steady_clock::now();
+  for (int rep = 0; rep < 15; ++rep) {
+    // thread CPU time, like the benchmarks' counters: on a shared machine, time spent
+    // descheduled must not count against the peak
+    timespec t0, t1;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t0);
     g_sink = wide ? run512(iters) : run256(iters);
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t1);
+    const double s = (t1.tv_sec - t0.tv_sec) + 1e-9 * (t1.tv_nsec - t0.tv_nsec);
     best = std::max(best, 16.0 * iters * lanes * 2.0 / s / 1e9);
   }
   return best;

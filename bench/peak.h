@@ -5,7 +5,7 @@ namespace imutext::bench {
 
 // GFLOP/s of independent FMA chains (16 accumulators: enough to cover FMA latency ×
 // throughput on every x86 core we know) in the widest supported vector width
-// (zmm with AVX-512, else ymm). Best of several ~50 ms runs. Computed on first call.
+// (zmm with AVX-512, else ymm). Best of 15 runs of ~30 ms thread CPU time. Computed on first call.
 double peak_gflops();
 const char* peak_isa();  // "avx512" or "avx2"
 

@@ -8,9 +8,11 @@
 //   erfc(z) = t·exp(−z² − 1.26551223 + t·P(t)),  t = 1/(1 + z/2).
 // The relative-error form keeps GELU accurate in the left tail, where x·Φ(x) is tiny.
 // GELU(x) = x·e for x ≤ 0 and x − x·e for x > 0, with e = ½·erfc(|x|/√2).
-// Measured (tests/test_gemm.cpp VectorMath, 1.45M points: every 4099th float bit
-// pattern plus a dense grid on [-10, 10]): max |erf_avx512 − erf(double)| = 3.5e-7
-// (near 0, where 1 − erfc cancels), max |gelu_avx512 − GELU(double)| = 2.4e-7.
+// Measured over all 2^32 float bit patterns (a one-off sweep; tests/test_gemm.cpp
+// VectorMath repeats it on a strided subset plus a dense grid):
+//   max |erf_avx512(x)  − erf(x) in double|  = 3.8e-7  (near 0, where 1 − erfc cancels)
+//   max |gelu_avx512(x) − GELU(x) in double| = 2.4e-7  (x ≈ 4.08)
+// and NaN in gives NaN out for every NaN pattern. The AVX2 version measures the same.
 #include <immintrin.h>
 
 #include <cstdint>

@@ -22,33 +22,83 @@ __m256i lane_mask(int n) {
   return _mm256_cmpgt_epi32(_mm256_set1_epi32(std::clamp(n, 0, 8)), idx);
 }
 
-template <int MR, int NV>
-void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel,
-          float* __restrict y, int64_t ldy, Epilogue e, int cols) {
-  __m256 acc[MR][NV];
-  for (int v = 0; v < NV; ++v) {
-    const __m256 b = _mm256_load_ps(panel + 8 * v);
-    for (int r = 0; r < MR; ++r) acc[r][v] = b;
-  }
-  const float* __restrict w = panel + kNr;
-  for (int k = 0; k < K; ++k, w += kNr) {
-    __m256 wv[NV];
-    for (int v = 0; v < NV; ++v) wv[v] = _mm256_load_ps(w + 8 * v);
-    for (int r = 0; r < MR; ++r) {
-      const __m256 xb = _mm256_broadcast_ss(x + r * ldx + k);
-      for (int v = 0; v < NV; ++v) acc[r][v] = _mm256_fmadd_ps(xb, wv[v], acc[r][v]);
-    }
-  }
+// y[r, 0..cols) (op)= epilogue(out[r, ·]) for a parked MR×(8·NV) tile.
+__attribute__((noinline)) void epilogue_avx2(const float* out, int rows, int nv, float* y,
+                                             int64_t ldy, Epilogue e, int cols) {
   const __m256i mask[2] = {lane_mask(cols), lane_mask(cols - 8)};
-  for (int r = 0; r < MR; ++r) {
+  for (int r = 0; r < rows; ++r) {
     float* yr = y + r * ldy;
-    for (int v = 0; v < NV; ++v) {
-      __m256 a = acc[r][v];
+    for (int v = 0; v < nv; ++v) {
+      __m256 a = _mm256_load_ps(out + (r * nv + v) * 8);
       if (e == Epilogue::kBiasGelu) a = gelu_avx2(a);
       if (e == Epilogue::kBiasResidual) a = _mm256_add_ps(a, _mm256_maskload_ps(yr + 8 * v, mask[v]));
       _mm256_maskstore_ps(yr + 8 * v, mask[v], a);
     }
   }
+}
+
+template <int MR, int NV>
+void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel,
+          float* __restrict y, int64_t ldy, Epilogue e, int cols) {
+  // Fewer than 8 accumulators would wait on FMA latency: keep C partial sums over k
+  // (k mod C) for the small tiles. C = 1 keeps a plain loop: GCC 12 spills the 6×16
+  // tile's accumulators on every k step if the K tail loop sits next to it.
+  constexpr int C = MR * NV >= 8 ? 1 : MR * NV >= 4 ? 2 : 4;
+  __m256 acc[MR][NV];
+  const float* __restrict w = panel + kNr;
+  if constexpr (C == 1) {
+    for (int v = 0; v < NV; ++v) {
+      const __m256 b = _mm256_load_ps(panel + 8 * v);
+      for (int r = 0; r < MR; ++r) acc[r][v] = b;
+    }
+    for (int k = 0; k < K; ++k, w += kNr) {
+      __m256 wv[NV];
+      for (int v = 0; v < NV; ++v) wv[v] = _mm256_load_ps(w + 8 * v);
+      for (int r = 0; r < MR; ++r) {
+        const __m256 xb = _mm256_set1_ps(x[r * ldx + k]);
+        for (int v = 0; v < NV; ++v) acc[r][v] = _mm256_fmadd_ps(xb, wv[v], acc[r][v]);
+      }
+    }
+  } else {
+    __m256 part[C][MR][NV];
+    for (int v = 0; v < NV; ++v) {
+      const __m256 b = _mm256_load_ps(panel + 8 * v);
+      for (int r = 0; r < MR; ++r) {
+        part[0][r][v] = b;
+        for (int c = 1; c < C; ++c) part[c][r][v] = _mm256_setzero_ps();
+      }
+    }
+    int k = 0;
+    for (; k + C <= K; k += C, w += C * kNr) {
+      for (int c = 0; c < C; ++c) {
+        __m256 wv[NV];
+        for (int v = 0; v < NV; ++v) wv[v] = _mm256_load_ps(w + c * kNr + 8 * v);
+        for (int r = 0; r < MR; ++r) {
+          const __m256 xb = _mm256_set1_ps(x[r * ldx + k + c]);
+          for (int v = 0; v < NV; ++v) part[c][r][v] = _mm256_fmadd_ps(xb, wv[v], part[c][r][v]);
+        }
+      }
+    }
+    for (; k < K; ++k, w += kNr) {
+      for (int v = 0; v < NV; ++v) {
+        const __m256 wv = _mm256_load_ps(w + 8 * v);
+        for (int r = 0; r < MR; ++r)
+          part[0][r][v] = _mm256_fmadd_ps(_mm256_set1_ps(x[r * ldx + k]), wv, part[0][r][v]);
+      }
+    }
+    for (int r = 0; r < MR; ++r)
+      for (int v = 0; v < NV; ++v) {
+        acc[r][v] = part[0][r][v];
+        for (int c = 1; c < C; ++c) acc[r][v] = _mm256_add_ps(acc[r][v], part[c][r][v]);
+      }
+  }
+  // Park the sums in a stack tile and run the epilogue from there: with the GELU
+  // inlined next to the K loop, GCC 12 otherwise spills every accumulator to the
+  // stack on each k step (16 ymm are not enough for both).
+  alignas(32) float out[MR][8 * NV];
+  for (int r = 0; r < MR; ++r)
+    for (int v = 0; v < NV; ++v) _mm256_store_ps(&out[r][8 * v], acc[r][v]);
+  epilogue_avx2(&out[0][0], MR, NV, y, ldy, e, cols);
 }
 
 using TileFn = void (*)(int, const float*, int64_t, const float*, float*, int64_t, Epilogue,

@@ -5,7 +5,9 @@
 // Per k step the tile loads the panel's 32 weights (two zmm, in memory order) and, for
 // each row, broadcasts x[r, k] (folded into the FMA as a {1to16} memory operand) and
 // issues two vfmadd231ps: 2·MR FMAs per 2 + MR loads, all accumulators in registers.
-// MR = 12 leaves 32 − 24 − 2 = 6 zmm free. A tail panel with ≤ 16 live columns runs an
+// MR = 12 leaves 32 − 24 − 2 = 6 zmm free; the K loop is unrolled by 2 (no spills:
+// checked with objdump, 48 vfmadd231ps zmm and 28 loads per iteration of
+// tile<12, 2>, no stack access). A tail panel with ≤ 16 live columns runs an
 // MR×16 tile so that N = 16, 48, 72… waste no FMAs on padding. N tails are masked
 // stores; M is cut into near-equal blocks of ≤ MR rows.
 #include <immintrin.h>
@@ -27,25 +29,45 @@ constexpr int kNr = 32;
 template <int MR, int NV>
 void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel,
           float* __restrict y, int64_t ldy, Epilogue e, __mmask16 m0, __mmask16 m1) {
-  __m512 acc[MR][NV];
+  // A tile of fewer than 8 accumulators would wait on FMA latency (4 cycles, 2 per
+  // cycle), so small tiles (M = 1…3) keep C independent partial sums over k mod C.
+  constexpr int C = MR * NV >= 8 ? 1 : MR * NV >= 4 ? 2 : 4;
+  __m512 acc[C][MR][NV];
   for (int v = 0; v < NV; ++v) {
     const __m512 b = _mm512_load_ps(panel + 16 * v);
-    for (int r = 0; r < MR; ++r) acc[r][v] = b;
-  }
-  const float* __restrict w = panel + kNr;
-  for (int k = 0; k < K; ++k, w += kNr) {
-    __m512 wv[NV];
-    for (int v = 0; v < NV; ++v) wv[v] = _mm512_load_ps(w + 16 * v);
     for (int r = 0; r < MR; ++r) {
-      const __m512 xb = _mm512_set1_ps(x[r * ldx + k]);
-      for (int v = 0; v < NV; ++v) acc[r][v] = _mm512_fmadd_ps(xb, wv[v], acc[r][v]);
+      acc[0][r][v] = b;
+      for (int c = 1; c < C; ++c) acc[c][r][v] = _mm512_setzero_ps();
     }
   }
+  const float* __restrict w = panel + kNr;
+  int k = 0;
+#pragma GCC unroll 2
+  for (; k + C <= K; k += C, w += C * kNr) {
+    for (int c = 0; c < C; ++c) {
+      __m512 wv[NV];
+      for (int v = 0; v < NV; ++v) wv[v] = _mm512_load_ps(w + c * kNr + 16 * v);
+      for (int r = 0; r < MR; ++r) {
+        const __m512 xb = _mm512_set1_ps(x[r * ldx + k + c]);
+        for (int v = 0; v < NV; ++v) acc[c][r][v] = _mm512_fmadd_ps(xb, wv[v], acc[c][r][v]);
+      }
+    }
+  }
+  for (; k < K; ++k, w += kNr) {  // K tail when C > 1
+    for (int v = 0; v < NV; ++v) {
+      const __m512 wv = _mm512_load_ps(w + 16 * v);
+      for (int r = 0; r < MR; ++r)
+        acc[0][r][v] = _mm512_fmadd_ps(_mm512_set1_ps(x[r * ldx + k]), wv, acc[0][r][v]);
+    }
+  }
+  for (int c = 1; c < C; ++c)
+    for (int r = 0; r < MR; ++r)
+      for (int v = 0; v < NV; ++v) acc[0][r][v] = _mm512_add_ps(acc[0][r][v], acc[c][r][v]);
   const __mmask16 mask[2] = {m0, m1};
   for (int r = 0; r < MR; ++r) {
     float* yr = y + r * ldy;
     for (int v = 0; v < NV; ++v) {
-      __m512 a = acc[r][v];
+      __m512 a = acc[0][r][v];
       if (e == Epilogue::kBiasGelu) a = gelu_avx512(a);
       if (e == Epilogue::kBiasResidual) a = _mm512_add_ps(a, _mm512_maskz_loadu_ps(mask[v], yr + 16 * v));
       _mm512_mask_storeu_ps(yr + 16 * v, mask[v], a);
