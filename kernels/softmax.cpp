@@ -23,3 +23,38 @@ void softmax_ref(float* x, int n) {
 }
 
 }  // namespace imutext
+
+// ---------------------------------------------------------------------------------
+// Fast path: variants table and dispatch.
+#include <vector>
+
+#include "kernels/eltwise_impl.h"
+
+namespace imutext {
+namespace {
+constexpr SoftmaxVariant kScalarVariants[] = {
+    {"softmax-2pass-scalar", Isa::kScalar, &vec::softmax_t<vec::VecScalar>},
+};
+}  // namespace
+
+std::span<const SoftmaxVariant> softmax_variants() {
+  static const std::vector<SoftmaxVariant> all = [] {
+    std::vector<SoftmaxVariant> v;
+    for (auto s : {detail::softmax_variants_avx512(), detail::softmax_variants_avx2(),
+                   std::span<const SoftmaxVariant>(kScalarVariants)})
+      v.insert(v.end(), s.begin(), s.end());
+    return v;
+  }();
+  return all;
+}
+
+void softmax(float* x, int n) {
+  static const SoftmaxFn fn = [] {
+    for (const SoftmaxVariant& v : softmax_variants())
+      if (v.isa == best_isa()) return v.run;
+    return kScalarVariants[0].run;
+  }();
+  fn(x, n);
+}
+
+}  // namespace imutext

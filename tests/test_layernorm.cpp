@@ -1,0 +1,103 @@
+// LayerNorm family: every supported variant against layernorm_ref (double) at the base
+// shapes (SPEC §2: dims 16, 96, 192, 384, 512, 768 with rows 480, 80, 40, 20, 8, 77),
+// every dim 1…40 and a few odd ones, odd strides, in place, sentinels around the rows.
+// Inputs have a mean offset (3 + U(−1,1)) so that the centring matters.
+// Tolerance per element, with x̂ = (x − mean)/σ the exact normalised value:
+//   |y − ref| ≤ 2·(dim + 4)·ε·|γ_i|·(|x̂_i| + max_k|x_k|/σ) + 2ε·|ref| + 1e-6·|γ_i|·[σ² ≲ eps]
+// (float sums of dim terms for the mean and the variance; the mean's absolute error
+// max|x|·dim·ε/σ enters every output through the centring). ε = 2^-23.
+#include <gtest/gtest.h>
+
+#include <cfloat>
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "kernels/layernorm.h"
+
+namespace imutext {
+namespace {
+
+struct Case {
+  int rows, dim, ldx = 0, ldy = 0;
+  bool inplace = false;
+  float offset = 3.f, spread = 1.f;
+};
+
+void check(const LayerNormVariant& v, const Case& c, unsigned seed) {
+  const int ldx = c.ldx ? c.ldx : c.dim, ldy = c.inplace ? ldx : (c.ldy ? c.ldy : c.dim);
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1.f, 1.f);
+  std::vector<float> x(static_cast<size_t>(c.rows) * ldx + 1), g(c.dim), b(c.dim);
+  for (float& f : x) f = c.offset + c.spread * u(rng);
+  for (float& f : g) f = (0.5f + 0.5f * (u(rng) + 1.f)) * (u(rng) < 0 ? -1.f : 1.f);
+  for (float& f : b) f = u(rng);
+  std::vector<float> ref(static_cast<size_t>(c.rows) * c.dim);
+  layernorm_ref(x.data(), c.rows, c.dim, ldx, g.data(), b.data(), 1e-5f, ref.data(), c.dim);
+  std::vector<float> ybuf = c.inplace ? x : std::vector<float>(static_cast<size_t>(c.rows) * ldy + 1, 999.f);
+  const std::vector<float> y_before = ybuf;
+  v.run(c.inplace ? ybuf.data() : x.data(), c.rows, c.dim, ldx, g.data(), b.data(), 1e-5f, ybuf.data(), ldy);
+  for (int r = 0; r < c.rows; ++r) {
+    const float* xr = x.data() + static_cast<size_t>(r) * ldx;
+    double mean = 0, var = 0, amax = 0;
+    for (int i = 0; i < c.dim; ++i) mean += xr[i], amax = std::max(amax, std::fabs(double(xr[i])));
+    mean /= c.dim;
+    for (int i = 0; i < c.dim; ++i) var += (xr[i] - mean) * (xr[i] - mean);
+    var /= c.dim;
+    const double sigma = std::sqrt(var + 1e-5);
+    for (int i = 0; i < ldy; ++i) {
+      const float y = ybuf[static_cast<size_t>(r) * ldy + i];
+      if (i >= c.dim) {  // outside the row: untouched
+        ASSERT_EQ(y, y_before[static_cast<size_t>(r) * ldy + i]) << v.name;
+        continue;
+      }
+      const double xh = (xr[i] - mean) / sigma, rf = ref[static_cast<size_t>(r) * c.dim + i];
+      const double tol = 2.0 * (c.dim + 4) * FLT_EPSILON * std::fabs(g[i]) * (std::fabs(xh) + amax / sigma) +
+                         2.0 * FLT_EPSILON * std::fabs(rf);
+      ASSERT_NEAR(y, rf, tol) << v.name << " rows=" << c.rows << " dim=" << c.dim << " r=" << r << " i=" << i;
+    }
+  }
+  if (!c.inplace) ASSERT_EQ(ybuf.back(), 999.f);
+}
+
+class LayerNorm : public ::testing::TestWithParam<LayerNormVariant> {};
+
+TEST_P(LayerNorm, BaseShapes) {
+  const Case cases[] = {{480, 16}, {80, 96}, {40, 192}, {20, 384}, {8, 512}, {77, 768}};
+  unsigned seed = 1;
+  for (const Case& c : cases) check(GetParam(), c, seed++);
+}
+
+TEST_P(LayerNorm, TailsStridesInPlace) {
+  unsigned seed = 100;
+  for (int dim = 1; dim <= 40; ++dim) {
+    check(GetParam(), {3, dim}, seed++);
+    check(GetParam(), {3, dim, dim + 3, dim + 5}, seed++);
+    check(GetParam(), {2, dim, dim + 1, 0, true}, seed++);
+  }
+  for (int dim : {47, 63, 65, 100, 777}) {
+    check(GetParam(), {5, dim, dim + 7, dim + 1}, seed++);
+    check(GetParam(), {5, dim, 0, 0, false, 0.f, 100.f}, seed++);
+  }
+  check(GetParam(), {4, 96, 96, 96, false, 5.f, 0.f}, seed++);  // constant rows: var 0
+}
+
+std::vector<LayerNormVariant> supported() {
+  std::vector<LayerNormVariant> out;
+  for (const auto& v : layernorm_variants())
+    if (v.supported()) out.push_back(v);
+  return out;
+}
+INSTANTIATE_TEST_SUITE_P(All, LayerNorm, ::testing::ValuesIn(supported()),
+                         [](const auto& info) { return std::string(info.param.name.substr(16)); });
+
+TEST(LayerNormDispatch, EntryPoint) {
+  std::vector<float> x(96 * 3), g(96, 1.f), b(96, 0.f), y(96 * 3), r(96 * 3);
+  for (size_t i = 0; i < x.size(); ++i) x[i] = std::sin(0.1f * i);
+  layernorm(x.data(), 3, 96, 96, g.data(), b.data(), 1e-5f, y.data(), 96);
+  layernorm_ref(x.data(), 3, 96, 96, g.data(), b.data(), 1e-5f, r.data(), 96);
+  for (size_t i = 0; i < y.size(); ++i) EXPECT_NEAR(y[i], r[i], 1e-5f);
+}
+
+}  // namespace
+}  // namespace imutext

@@ -1,0 +1,92 @@
+// Softmax family: every supported variant against softmax_ref (double) on rows of
+// length 0…70, 77, 128, 1000, with −inf entries, all −inf, and wide logit ranges.
+// Tolerance per entry: |p − ref| ≤ (n + 8 + |x_i − max|)·ε·ref + 1e-37, ε = 2^-23:
+// the float sum (n terms), the vector exp (≤ 2 ulp) and the scale, plus the rounding of
+// x − max in float, whose absolute error ε·|x − max| becomes a relative error of e^(·).
+#include <gtest/gtest.h>
+
+#include <cfloat>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include "kernels/softmax.h"
+
+namespace imutext {
+namespace {
+
+constexpr float kNegInf = -std::numeric_limits<float>::infinity();
+
+class Softmax : public ::testing::TestWithParam<SoftmaxVariant> {};
+
+void check(const SoftmaxVariant& v, const std::vector<float>& x) {
+  const int n = static_cast<int>(x.size());
+  std::vector<float> ref = x, buf(n + 2, 555.f);
+  softmax_ref(ref.data(), n);
+  std::copy(x.begin(), x.end(), buf.begin() + 1);
+  v.run(buf.data() + 1, n);
+  ASSERT_EQ(buf[0], 555.f);
+  ASSERT_EQ(buf[n + 1], 555.f);
+  float mx = kNegInf;
+  for (float f : x) mx = std::max(mx, f);
+  for (int i = 0; i < n; ++i) {
+    const float y = buf[i + 1];
+    if (x[i] == kNegInf || mx == kNegInf) {
+      ASSERT_EQ(y, 0.f) << v.name << " n=" << n << " i=" << i;  // exactly 0
+      continue;
+    }
+    const double tol = (n + 8 + std::fabs(double(x[i]) - mx)) * FLT_EPSILON * ref[i] + 1e-37;
+    ASSERT_NEAR(y, ref[i], tol) << v.name << " n=" << n << " i=" << i << " x=" << x[i];
+  }
+}
+
+TEST_P(Softmax, MatchesReference) {
+  const SoftmaxVariant& v = GetParam();
+  std::mt19937 rng(7);
+  std::vector<int> sizes;
+  for (int n = 0; n <= 70; ++n) sizes.push_back(n);
+  for (int n : {77, 128, 1000}) sizes.push_back(n);
+  for (int n : sizes)
+    for (float scale : {1.f, 10.f, 60.f}) {
+      std::uniform_real_distribution<float> d(-scale, scale);
+      std::vector<float> x(n);
+      for (float& f : x) f = d(rng);
+      check(v, x);
+      for (int i = 0; i < n; i += 3) x[i] = kNegInf;  // masked entries
+      check(v, x);
+    }
+}
+
+TEST_P(Softmax, AllMaskedAndSingle) {
+  const SoftmaxVariant& v = GetParam();
+  for (int n : {1, 5, 16, 17, 33})
+    check(v, std::vector<float>(n, kNegInf));
+  std::vector<float> one(20, kNegInf);
+  one[13] = 3.f;  // a single live key gets weight exactly 1
+  std::vector<float> y = one;
+  v.run(y.data(), 20);
+  for (int i = 0; i < 20; ++i) EXPECT_EQ(y[i], i == 13 ? 1.f : 0.f);
+  std::vector<float> big = {1e4f, -1e4f, 88.f, -FLT_MAX, 1e4f};
+  check(v, big);
+}
+
+std::vector<SoftmaxVariant> supported() {
+  std::vector<SoftmaxVariant> out;
+  for (const auto& v : softmax_variants())
+    if (v.supported()) out.push_back(v);
+  return out;
+}
+INSTANTIATE_TEST_SUITE_P(All, Softmax, ::testing::ValuesIn(supported()),
+                         [](const auto& info) { return std::string(info.param.name.substr(14)); });
+
+TEST(SoftmaxDispatch, EntryPoint) {
+  std::vector<float> x = {1.f, 2.f, kNegInf, 3.f}, r = x;
+  softmax(x.data(), 4);
+  softmax_ref(r.data(), 4);
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(x[i], r[i], 1e-6f);
+  EXPECT_EQ(x[2], 0.f);
+}
+
+}  // namespace
+}  // namespace imutext
