@@ -24,8 +24,10 @@ class Net {
   // y[M, N] (=, GELU, or +=) x[M, K]·Wᵀ + b for the Linear `prefix`.
   void linear(const std::string& prefix, const float* x, int M, float* y,
               Epilogue epi = Epilogue::kBias) const {
-    const auto w = p_.get(prefix + ".weight");
-    const std::string bname = prefix + ".bias";
+    // nn.MultiheadAttention names its packed projection in_proj_weight / in_proj_bias.
+    const bool packed = prefix.size() >= 7 && prefix.compare(prefix.size() - 7, 7, "in_proj") == 0;
+    const auto w = p_.get(prefix + (packed ? "_weight" : ".weight"));
+    const std::string bname = prefix + (packed ? "_bias" : ".bias");
     const float* b = p_.has(bname) ? p_.ptr(bname) : nullptr;
     // The only bias-free Linear (merge.reduction) is square, [2D, 2D].
     const int N = b ? static_cast<int>(p_.get(bname).size())

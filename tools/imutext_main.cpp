@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <map>
 #include <string>
@@ -14,6 +15,7 @@
 #include "model/preprocess.h"
 #include "model/safetensors.h"
 #include "model/sequence.h"
+#include "model/session.h"
 
 namespace {
 
@@ -21,7 +23,7 @@ using namespace imutext;
 
 constexpr const char* kUsage = R"(usage:
   imutext run --weights W.safetensors --input IN.safetensors --output OUT.safetensors
-              [--dump] [--reference REF.safetensors]
+              [--dump] [--reference REF.safetensors] [--engine fast|plain] [--threads N]
       IN holds `imu` [L,6,12] (normalised, SPEC §1) or `imu_raw` [L,6,12] (raw; normalised
       here) and, for offline models, label_tokens [N,77] I32, label_group [N] I32,
       label_time [N] F32. L = T runs one window; an online model streams any other L
@@ -31,7 +33,11 @@ constexpr const char* kUsage = R"(usage:
       Runs the golden's inputs and prints, per tensor, shape, max abs error and relative
       error max|a-b|/max|ref|; exits 1 when any exceeds the SPEC §9 tolerance.
   imutext info --weights W.safetensors
-      Prints the configuration and parameter count.
+      Prints the configuration, parameter count, packed and arena bytes.
+  imutext bench --weights W.safetensors [--threads N] [--runs R] [--labels K]
+      Times the planned window graph in-process on a fixed input (offline models: K
+      bank-style labels, default 8) and prints median and p99 ms per window; the last
+      line is `median_ms=<x> p99_ms=<y> gflops=<z>`.
 )";
 
 struct Args {
@@ -50,7 +56,8 @@ Args parse(int argc, char** argv) {
   Args a;
   a.cmd = argv[1];
   static const char* kFlags[] = {"dump"};
-  static const char* kValued[] = {"weights", "input", "output", "golden", "reference"};
+  static const char* kValued[] = {"weights", "input", "output", "golden", "reference",
+                                  "threads", "runs", "labels", "engine"};
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];
     if (s.rfind("--", 0) != 0) throw Error("unexpected argument '" + s + "'\n" + kUsage);
@@ -115,11 +122,36 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
+int int_option(const Args& a, const std::string& k, int def, int lo, int hi) {
+  if (!a.has(k)) return def;
+  const std::string& v = a.opt.at(k);
+  char* end = nullptr;
+  const long x = std::strtol(v.c_str(), &end, 10);
+  if (v.empty() || *end || x < lo || x > hi)
+    throw Error("--" + k + " must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                "], got '" + v + "'");
+  return static_cast<int>(x);
+}
+
 int cmd_run(const Args& a) {
   const Model model = Model::load(a.need("weights"));
   const Config& cfg = model.config;
   const SafeTensors in = SafeTensors::open(a.need("input"));
   const std::string out_path = a.need("output");
+  const std::string engine = a.has("engine") ? a.opt.at("engine") : "fast";
+  if (engine != "fast" && engine != "plain") throw Error("--engine must be fast or plain, got '" + engine + "'");
+  // --dump needs the named intermediates, which only the plain engine traces.
+  const bool plain = engine == "plain" || a.has("dump");
+  const int threads = int_option(a, "threads", 2, 1, 256);
+  std::shared_ptr<const CompiledModel> cm;
+  std::unique_ptr<Session> session;
+  if (!plain) {
+    cm = CompiledModel::compile(model);
+    session = std::make_unique<Session>(cm, SessionOptions{.threads = threads});
+  }
+  const auto run_window = [&](const float* win, const WindowLabels* lb, const TraceFn& trace) {
+    return plain ? run_window_plain(model, win, lb, trace) : session->run(win, lb);
+  };
   int64_t L = 0;
   std::vector<float> imu = read_imu(in, cfg, L);
   SafeTensorsWriter w;
@@ -144,7 +176,7 @@ int cmd_run(const Args& a) {
         dumped.push_back({name, std::move(shape), std::vector<float>(data, data + n)});
       };
     const auto t0 = std::chrono::steady_clock::now();
-    const WindowOutputs o = run_window_plain(model, imu.data(), offline ? &labels : nullptr, trace);
+    const WindowOutputs o = run_window(imu.data(), offline ? &labels : nullptr, trace);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     windows = 1;
     outputs = window_output_tensors(cfg, o);
@@ -154,7 +186,7 @@ int cmd_run(const Args& a) {
       throw Error(model.path + ": offline models run exactly " + std::to_string(cfg.frames) +
                   "-frame windows for now; the input has " + std::to_string(L) + " frames");
     const SequenceOutputs s = run_stream(cfg, imu.data(), L, [&](const float* win) {
-      return run_window_plain(model, win, nullptr);
+      return run_window(win, nullptr, {});
     });
     windows = s.windows;
     ms = s.window_ms;
@@ -169,7 +201,8 @@ int cmd_run(const Args& a) {
   std::printf("model     %s (%s)\n", model.path.c_str(), cfg.offline() ? "offline" : "online");
   std::printf("frames    %ld\n", static_cast<long>(L));
   std::printf("windows   %ld (%s)\n", static_cast<long>(windows), L == cfg.frames ? "window" : "stream");
-  std::printf("latency   %.2f ms per window (median, plain engine, 1 thread)\n", median(ms));
+  std::printf("latency   %.3f ms per window (median; %s engine, %d thread%s)\n", median(ms),
+              plain ? "plain" : "fast", plain ? 1 : threads, (plain ? 1 : threads) == 1 ? "" : "s");
   std::printf("output    %s\n", out_path.c_str());
   if (a.has("reference")) {
     const SafeTensors ref = SafeTensors::open(a.need("reference"));
@@ -191,12 +224,68 @@ int cmd_run(const Args& a) {
   return 0;
 }
 
+// A fixed, deterministic input window: small accelerations, rotations about one axis.
+std::vector<float> bench_window(const Config& cfg) {
+  std::vector<float> raw(static_cast<size_t>(cfg.frames) * 72), imu(raw.size());
+  for (int t = 0; t < cfg.frames; ++t)
+    for (int s = 0; s < 6; ++s) {
+      float* f = raw.data() + t * 72 + s * 12;
+      const float a = 0.02f * t + 0.3f * s, ca = std::cos(a), sa = std::sin(a);
+      f[0] = std::sin(0.1f * t + s), f[1] = std::cos(0.07f * t), f[2] = 0.5f * std::sin(0.05f * t * s);
+      const float R[9] = {ca, -sa, 0, sa, ca, 0, 0, 0, 1};
+      std::copy_n(R, 9, f + 3);
+    }
+  normalize_imu(raw.data(), cfg.frames, cfg.acc_scale, imu.data());
+  return imu;
+}
+
+int cmd_bench(const Args& a) {
+  const Model model = Model::load(a.need("weights"));
+  const Config& cfg = model.config;
+  const int threads = int_option(a, "threads", 2, 1, 256);
+  const int runs = int_option(a, "runs", 1000, 1, 10000000);
+  const int nl = int_option(a, "labels", 8, 0, cfg.max_labels);
+  const auto cm = CompiledModel::compile(model);
+  Session s(cm, {.threads = threads});
+  const std::vector<float> imu = bench_window(cfg);
+  WindowLabels labels;
+  if (cfg.offline()) {  // bank-style labels: fixed pseudo-random CLIP features
+    labels.n = nl;
+    labels.clip.resize(static_cast<size_t>(nl) * cfg.text->width);
+    for (size_t i = 0; i < labels.clip.size(); ++i) labels.clip[i] = std::sin(0.37f * i);
+    for (int i = 0; i < nl; ++i) labels.group.push_back(i % 2), labels.time.push_back(10.f * i);
+  }
+  const WindowLabels* lb = cfg.offline() ? &labels : nullptr;
+  for (int i = 0; i < std::min(50, runs); ++i) s.run(imu.data(), lb);  // warm-up
+  std::vector<double> ms(runs);
+  for (int i = 0; i < runs; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    s.run(imu.data(), lb);
+    ms[i] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  }
+  std::sort(ms.begin(), ms.end());
+  const double med = ms[ms.size() / 2], p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+  const double flops = cm->window_flops(cfg.offline() ? nl : 0);
+  std::printf("model    %s (%s%s)\n", model.path.c_str(), cfg.offline() ? "offline, labels " : "online",
+              cfg.offline() ? std::to_string(nl).c_str() : "");
+  std::printf("isa      %s, threads %d, runs %d\n", std::string(isa_name(cm->isa())).c_str(), threads, runs);
+  std::printf("work     %.1f MFLOP per window\n", flops / 1e6);
+  std::printf("window   median %.3f ms, p99 %.3f ms, min %.3f ms\n", med, p99, ms.front());
+  std::printf("median_ms=%.4f p99_ms=%.4f gflops=%.1f\n", med, p99, flops / (med * 1e6));
+  return 0;
+}
+
 int cmd_info(const Args& a) {
   const Model model = Model::load(a.need("weights"));
+  const auto cm = CompiledModel::compile(model);
+  const Session s(cm, {.threads = 1});
   std::printf("file        %s\n", model.path.c_str());
   std::printf("kind        %s\n", model.config.offline() ? "offline (text + fusion)" : "online");
   std::printf("parameters  %zu\n", model.params.count());
   std::printf("clip tower  %s\n", model.params.has_clip() ? "yes" : "no");
+  std::printf("prepacked   %zu bytes (%s panels, tables)\n", cm->packed_bytes(), std::string(isa_name(cm->isa())).c_str());
+  std::printf("arena       %zu bytes per session\n", s.arena_bytes());
+  std::printf("work        %.1f MFLOP per window\n", cm->window_flops(8) / 1e6);
   std::printf("config      %s\n", model.config.to_json().c_str());
   return 0;
 }
@@ -209,6 +298,7 @@ int main(int argc, char** argv) {
     if (a.cmd == "run") return cmd_run(a);
     if (a.cmd == "validate") return cmd_validate(a);
     if (a.cmd == "info") return cmd_info(a);
+    if (a.cmd == "bench") return cmd_bench(a);
     if (a.cmd == "--help" || a.cmd == "help" || a.cmd == "-h") {
       std::fputs(kUsage, stdout);
       return 0;

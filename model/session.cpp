@@ -1,0 +1,503 @@
+#include "model/session.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "kernels/activation.h"
+#include "kernels/attention.h"
+#include "kernels/layernorm.h"
+#include "kernels/pose.h"
+#include "model/preprocess.h"
+
+namespace imutext {
+namespace {
+
+constexpr float kLnEps = 1e-5f;
+constexpr size_t kAlign = 16;  // floats: 64 bytes
+
+size_t round_up(size_t n) { return (n + kAlign - 1) / kAlign * kAlign; }
+
+// Thread tid's contiguous share of n items.
+struct Range {
+  int b, e;
+  bool empty() const { return b >= e; }
+};
+Range share(int n, int tid, int nt) {
+  const int q = n / nt, r = n % nt;
+  const int b = tid * q + std::min(tid, r);
+  return {b, b + q + (tid < r ? 1 : 0)};
+}
+
+using Linear = CompiledModel::Linear;
+using Norm = CompiledModel::Norm;
+using Block = CompiledModel::Block;
+
+// One Linear split across the team: by rows when there are enough of them (every
+// thread streams the whole panel set from L2), else by whole output panels.
+void linear(const Linear& l, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int tid,
+            int nt) {
+  if (nt == 1) return gemm(l.w, x, M, ldx, y, ldy, e);
+  if (M >= 64) {
+    const Range r = share(M, tid, nt);
+    if (!r.empty())
+      gemm(l.w, x + static_cast<size_t>(r.b) * ldx, r.e - r.b, ldx, y + static_cast<size_t>(r.b) * ldy,
+           ldy, e);
+    return;
+  }
+  const int panels = (l.w.N + l.w.nr - 1) / l.w.nr;
+  const Range p = share(panels, tid, nt);
+  if (!p.empty()) gemm(l.w, x, M, ldx, y, ldy, e, p.b * l.w.nr, std::min(p.e * l.w.nr, l.w.N));
+}
+
+void layernorm(const Norm& n, const float* x, int rows, float* y, int tid, int nt) {
+  const Range r = share(rows, tid, nt);
+  if (!r.empty())
+    imutext::layernorm(x + static_cast<size_t>(r.b) * n.dim, r.e - r.b, n.dim, n.dim, n.g, n.b,
+                       kLnEps, y + static_cast<size_t>(r.b) * n.dim, n.dim);
+}
+
+#define BARRIER _Pragma("omp barrier")
+
+}  // namespace
+
+// ---- storage ---------------------------------------------------------------------------
+AlignedFloats::AlignedFloats(size_t n) : n_(n) {
+  void* p = std::aligned_alloc(64, std::max<size_t>(round_up(n) * sizeof(float), 64));
+  if (!p) throw Error("out of memory allocating " + std::to_string(n * sizeof(float)) + " bytes");
+  std::memset(p, 0, round_up(n) * sizeof(float));
+  p_.reset(static_cast<float*>(p));
+}
+void AlignedFloats::Free::operator()(float* p) const { std::free(p); }
+
+// ---- plan: CompiledModel ---------------------------------------------------------------
+namespace {
+
+// Lays out everything the plan owns in one buffer: first count, then fill.
+class Packer {
+ public:
+  Packer(const Params& p, Isa isa) : p_(p), isa_(isa) {}
+  void begin_fill(float* base) { base_ = base, off_ = 0, filling_ = true; }
+  size_t floats() const { return off_; }
+
+  Linear linear(const std::string& prefix, int N, int K, bool bias = true) {
+    const size_t n = gemm_packed_floats(N, K, isa_);
+    float* dst = take(n);
+    if (dst) gemm_pack(p_.ptr(prefix + ".weight"), bias ? p_.ptr(prefix + ".bias") : nullptr, N, K, isa_, dst);
+    return {gemm_packed(dst, N, K, isa_)};
+  }
+  Norm norm(const std::string& prefix, int dim) {
+    return {p_.ptr(prefix + ".weight"), p_.ptr(prefix + ".bias"), dim};
+  }
+  float* take(size_t n) {
+    float* r = filling_ ? base_ + off_ : nullptr;
+    off_ += round_up(n);
+    return r;
+  }
+
+ private:
+  const Params& p_;
+  Isa isa_;
+  float* base_ = nullptr;
+  size_t off_ = 0;
+  bool filling_ = false;
+};
+
+}  // namespace
+
+std::shared_ptr<const CompiledModel> CompiledModel::compile(const Model& m, Isa isa) {
+  std::shared_ptr<CompiledModel> cm(new CompiledModel(m, isa));
+  const Config& cfg = m.config;
+  const Params& p = m.params;
+  const int T = cfg.frames, C = cfg.dim, c = cfg.sensor_dim;
+  Packer pk(p, isa);
+  // Two passes over the same code: the first counts floats, the second fills them.
+  for (int pass = 0; pass < 2; ++pass) {
+    if (pass == 1) {
+      cm->packed_ = AlignedFloats(pk.floats());
+      pk.begin_fill(cm->packed_.data());
+    }
+    auto transformer_block = [&](const std::string& pre, int D, int hidden, const char* attn) {
+      Block b;
+      b.norm1 = pk.norm(pre + ".norm1", D);
+      b.norm2 = pk.norm(pre + ".norm2", D);
+      b.qkv = pk.linear(pre + "." + attn + ".qkv", 3 * D, D);
+      b.proj = pk.linear(pre + "." + attn + ".proj", D, D);
+      b.fc1 = pk.linear(pre + ".mlp.fc1", hidden, D);
+      b.fc2 = pk.linear(pre + ".mlp.fc2", D, hidden);
+      return b;
+    };
+    auto window_table = [&](Block& b, const std::string& bias, int L, int heads, int window, int shift) {
+      b.shift = shift;
+      float* t = pk.take(window_attention_table_floats(L, heads, window));
+      if (t) window_attention_table(p.ptr(bias), L, heads, window, cfg.window, shift, t);
+      b.table = t;
+    };
+    cm->unc_fc1 = pk.linear("sensor.unc.fc1", cfg.unc_hidden, 72);
+    cm->unc_fc2 = pk.linear("sensor.unc.fc2", 72, cfg.unc_hidden);
+    cm->embed_w = p.ptr("sensor.embed.weight");
+    if (float* add = pk.take(6 * c)) {
+      for (int i = 0; i < 6 * c; ++i) add[i] = p.ptr("sensor.embed.bias")[i] + p.ptr("sensor.pos")[i];
+      cm->embed_add = add;
+    }
+    cm->sensor_blocks.clear();
+    for (int b = 0; b < cfg.sensor_depth; ++b)
+      cm->sensor_blocks.push_back(transformer_block("sensor.blocks." + std::to_string(b), c, cfg.sensor_mlp, "attn"));
+    cm->sensor_norm = pk.norm("sensor.norm", c);
+
+    cm->stages.clear();
+    for (int s = 0; s < cfg.stages(); ++s) {
+      Stage st{cfg.stage_tokens(s), cfg.stage_width(s), cfg.heads[s], cfg.stage_window(s), {}, {}, {}};
+      for (int b = 0; b < cfg.depths[s]; ++b) {
+        const std::string pre = "htt.stages." + std::to_string(s) + ".blocks." + std::to_string(b);
+        Block blk = transformer_block(pre, st.D, cfg.mlp_ratio * st.D, "attn");
+        const int shift = (b % 2 == 1 && cfg.stage_shifts(s)) ? st.window / 2 : 0;
+        window_table(blk, pre + ".attn.rel_bias", st.L, st.heads, st.window, shift);
+        st.blocks.push_back(blk);
+      }
+      if (s + 1 < cfg.stages()) {
+        const std::string pre = "htt.stages." + std::to_string(s) + ".merge";
+        st.merge_norm = pk.norm(pre + ".norm", 2 * st.D);
+        st.merge = pk.linear(pre + ".reduction", 2 * st.D, 2 * st.D, /*bias=*/false);
+      }
+      cm->stages.push_back(std::move(st));
+    }
+    const int Dl = cfg.stage_width(cfg.stages() - 1);
+    cm->htt_norm = pk.norm("htt.norm", Dl);
+    cm->restore = pk.linear("htt.restore", Dl, Dl);
+    cm->cls = pk.linear("htt.cls", C, C);
+
+    if (cfg.offline()) {
+      const TextConfig& tc = *cfg.text;
+      cm->text_blocks.clear();
+      for (int b = 0; b < tc.layers; ++b)
+        cm->text_blocks.push_back(transformer_block("text.blocks." + std::to_string(b), tc.width, tc.mlp, "attn"));
+      cm->text_norm = pk.norm("text.norm", tc.width);
+      cm->text_proj = pk.linear("text.proj", C, tc.width);
+      cm->text_cls = p.ptr("text.cls");
+      cm->text_group = p.ptr("text.group");
+      cm->fusion_group1 = p.ptr("fusion.group") + C;
+      if (float* add = pk.take(static_cast<size_t>(T) * C)) {
+        for (int t = 0; t < T; ++t) {
+          sinusoid(t, C, add + static_cast<size_t>(t) * C, false);
+          for (int d = 0; d < C; ++d) add[t * C + d] += p.ptr("fusion.group")[d];
+        }
+        cm->fusion_add = add;
+      }
+      cm->fusion_blocks.clear();
+      for (int b = 0; b < cfg.fusion->depth; ++b) {
+        const std::string pre = "fusion.blocks." + std::to_string(b);
+        Block blk = transformer_block(pre, C, cfg.mlp_ratio * C, "wattn");
+        blk.norm_text = pk.norm(pre + ".norm_text", C);
+        blk.norm3 = pk.norm(pre + ".norm3", C);
+        blk.xq = pk.linear(pre + ".xattn.q", C, C);
+        blk.xkv = pk.linear(pre + ".xattn.kv", 2 * C, C);
+        blk.xproj = pk.linear(pre + ".xattn.proj", C, C);
+        window_table(blk, pre + ".wattn.rel_bias", T, cfg.fusion->heads, cfg.stage_window(0), 0);
+        cm->fusion_blocks.push_back(blk);
+      }
+    }
+    cm->head_fc1 = pk.linear("head.fc1", C, C);
+    cm->head_fc2 = pk.linear("head.fc2", cfg.head_out(), C);
+  }
+  return cm;
+}
+
+double CompiledModel::window_flops(int n_labels) const {
+  const Config& cfg = config();
+  const double T = cfg.frames, C = cfg.dim, c = cfg.sensor_dim;
+  auto lin = [](double M, double N, double K) { return 2 * M * N * K; };
+  double f = lin(T, cfg.unc_hidden, 72) + lin(T, 72, cfg.unc_hidden) + lin(T * 6, c, 12);
+  for (int b = 0; b < cfg.sensor_depth; ++b)
+    f += lin(6 * T, 4 * c, c) + lin(6 * T, 2 * cfg.sensor_mlp, c) + 2 * (2 * T * 36 * c);
+  for (int s = 0; s < cfg.stages(); ++s) {
+    const double L = cfg.stage_tokens(s), D = cfg.stage_width(s), I = cfg.stage_window(s);
+    f += cfg.depths[s] * (lin(L, 4 * D, D) + lin(L, 2 * cfg.mlp_ratio * D, D) + 2 * (2 * L * I * D));
+    if (s + 1 < cfg.stages()) f += lin(L / 2, 2 * D, 2 * D);
+  }
+  const double Dl = cfg.stage_width(cfg.stages() - 1);
+  f += lin(cfg.stage_tokens(cfg.stages() - 1), Dl, Dl);
+  if (cfg.offline()) {
+    const double n = n_labels + 1, w = cfg.text->width;
+    f += lin(1, C, C);
+    f += cfg.text->layers * (lin(n, 4 * w, w) + lin(n, 2 * cfg.text->mlp, w) + 2 * (2 * n * n * w));
+    f += lin(n, C, w);
+    f += cfg.fusion->depth * (lin(T, 4 * C, C) + 2 * (2 * T * cfg.stage_window(0) * C) + lin(T, 2 * C, C) +
+                              lin(n, 2 * C, C) + 2 * (2 * T * n * C) + lin(T, 2 * cfg.mlp_ratio * C, C));
+  }
+  f += lin(T, C, C) + lin(T, cfg.head_out(), C);
+  return f;
+}
+
+// ---- run: Session ----------------------------------------------------------------------
+Session::Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt)
+    : cm_(std::move(cm)), opt_(opt) {
+  if (opt_.threads < 1) throw Error("session: threads must be >= 1, got " + std::to_string(opt_.threads));
+  const Config& cfg = cm_->config();
+  const size_t T = cfg.frames, R = T * cfg.dim;
+  size_t hid = std::max({static_cast<size_t>(cfg.mlp_ratio) * R, T * 6 * cfg.sensor_mlp,
+                         T * cfg.unc_hidden, R});
+  size_t nmax = 0, w = 0, tmlp = 0;
+  if (cfg.offline()) nmax = cfg.max_labels + 1, w = cfg.text->width, tmlp = cfg.text->mlp;
+  // Buffers by role, each reused by every op of that role: the residual stream x, its
+  // normed copy n, qkv, attention output, MLP hidden; the text side likewise.
+  const size_t sizes[] = {R, R, 3 * R, R, hid, T * 72, T * 6, nmax * 2 * cfg.dim, nmax * cfg.dim,
+                          nmax * cfg.dim, nmax * w, nmax * w, nmax * 3 * w, nmax * w, nmax * tmlp,
+                          static_cast<size_t>(cfg.dim), static_cast<size_t>(cfg.dim)};
+  float** ptrs[] = {&x_, &n_, &qkv_, &att_, &hid_, &sigma_, &u_, &kv_, &m_, &mt_, &tx_, &tn_,
+                    &tqkv_, &tatt_, &thid_, &mean_, &cls_};
+  size_t total = 0;
+  for (size_t s : sizes) total += round_up(s);
+  arena_ = AlignedFloats(total);
+  size_t off = 0;
+  for (size_t i = 0; i < std::size(sizes); ++i) {
+    *ptrs[i] = arena_.data() + off;
+    off += round_up(sizes[i]);
+  }
+  out_.sigma.assign(T * 72, 0.f);
+  out_.head_out.assign(T * cfg.head_out(), 0.f);
+  out_.rotmat.assign(T * 135, 0.f);
+}
+
+const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) {
+  const Config& cfg = cm_->config();
+  if (cfg.offline() && !labels) throw Error(cm_->model().path + ": an offline model needs labels");
+  if (!cfg.offline() && labels) throw Error(cm_->model().path + ": an online model takes no labels");
+  WindowLabels from_tokens;
+  if (labels && labels->clip.empty()) {
+    // Token ids only: run the (plain, allocating) CLIP tower once, then the graph.
+    from_tokens = *labels;
+    from_tokens.clip.resize(static_cast<size_t>(labels->n) * cfg.text->width);
+    if (labels->tokens.size() != static_cast<size_t>(labels->n) * cfg.text->context)
+      throw Error("labels: label_tokens must be [" + std::to_string(labels->n) + ", " +
+                  std::to_string(cfg.text->context) + "]");
+    for (int i = 0; i < labels->n; ++i) {
+      const auto f = clip_feature_plain(cm_->model(), labels->tokens.data() + static_cast<size_t>(i) * cfg.text->context);
+      std::copy(f.begin(), f.end(), from_tokens.clip.begin() + static_cast<size_t>(i) * cfg.text->width);
+    }
+    labels = &from_tokens;
+  }
+  if (labels) {
+    if (labels->n < 0 || labels->n > cfg.max_labels)
+      throw Error("labels: " + std::to_string(labels->n) + " labels, at most max_labels = " +
+                  std::to_string(cfg.max_labels));
+    if (labels->clip.size() != static_cast<size_t>(labels->n) * cfg.text->width ||
+        labels->group.size() != static_cast<size_t>(labels->n) || labels->time.size() != static_cast<size_t>(labels->n))
+      throw Error("labels: clip features, group and time must have one entry per label");
+    for (int i = 0; i < labels->n; ++i)
+      if (labels->group[i] != 0 && labels->group[i] != 1)
+        throw Error("labels: label " + std::to_string(i) + " has group " + std::to_string(labels->group[i]) +
+                    ", expected 0 or 1");
+  }
+  const int nt = opt_.threads;
+  if (nt == 1) {
+    forward(0, 1, imu, labels);
+  } else {
+#pragma omp parallel num_threads(nt)
+    forward(omp_get_thread_num(), omp_get_num_threads(), imu, labels);
+  }
+  return out_;
+}
+
+// SPEC §3–§7, section by section. Every op is split by (tid, nt); BARRIER marks where
+// an op reads what another thread wrote.
+void Session::forward(int tid, int nt, const float* imu, const WindowLabels* labels) {
+  const CompiledModel& cm = *cm_;
+  const Config& cfg = cm.config();
+  const int T = cfg.frames, C = cfg.dim, c = cfg.sensor_dim, Y = cfg.head_out();
+  const Range frames = share(T, tid, nt);
+  // Local copies: the residual stream and its normed copy swap roles once (below).
+  float* x = x_;
+  float* n = n_;
+
+  // §3.1 Uncertainty σ = softplus(fc2(GELU(fc1(x)))) + floor; u_k = Σ σ per sensor.
+  linear(cm.unc_fc1, imu, T, 72, hid_, cfg.unc_hidden, Epilogue::kBiasGelu, tid, nt);
+  BARRIER
+  linear(cm.unc_fc2, hid_, T, cfg.unc_hidden, sigma_, 72, Epilogue::kBias, tid, nt);
+  BARRIER
+  for (int t = frames.b; t < frames.e; ++t) {
+    float* s = sigma_ + t * 72;
+    softplus_floor(s, 72, cfg.sigma_floor);
+    for (int k = 0; k < 6; ++k) {
+      float acc = 0.f;
+      for (int j = 0; j < 12; ++j) acc += s[k * 12 + j];
+      u_[t * 6 + k] = acc;
+    }
+    // §3.3 Embedding z_s = x_s·E[s] + (e[s] + pos[s]), into x as [T·6, c].
+    for (int k = 0; k < 6; ++k) {
+      float* z = x + (t * 6 + k) * c;
+      std::copy_n(cm.embed_add + k * c, c, z);
+      for (int j = 0; j < 12; ++j) {
+        const float v = imu[t * 72 + k * 12 + j];
+        const float* e = cm.embed_w + (k * 12 + j) * c;
+        for (int i = 0; i < c; ++i) z[i] += v * e[i];
+      }
+    }
+  }
+  BARRIER
+  // §3.4 UGSA blocks.
+  const int rows = T * 6;
+  for (const Block& b : cm.sensor_blocks) {
+    layernorm(b.norm1, x, rows, n, tid, nt);
+    BARRIER
+    linear(b.qkv, n, rows, c, qkv_, 3 * c, Epilogue::kBias, tid, nt);
+    BARRIER
+    ugsa_attention(qkv_, u_, T, c, cfg.sensor_heads, att_, frames.b, frames.e);
+    BARRIER
+    linear(b.proj, att_, rows, c, x, c, Epilogue::kBiasResidual, tid, nt);
+    BARRIER
+    layernorm(b.norm2, x, rows, n, tid, nt);
+    BARRIER
+    linear(b.fc1, n, rows, c, hid_, cfg.sensor_mlp, Epilogue::kBiasGelu, tid, nt);
+    BARRIER
+    linear(b.fc2, hid_, rows, cfg.sensor_mlp, x, c, Epilogue::kBiasResidual, tid, nt);
+    BARRIER
+  }
+  // §3.5 O = flatten(LN(z)): [T·6, c] is [T, C]; written back into x for the HTT.
+  layernorm(cm.sensor_norm, x, rows, n, tid, nt);
+  BARRIER
+  std::swap(x, n);  // every thread swaps its own copy of the pointers alike
+  // (x/n are members: swap once, by thread 0, after all threads passed the barrier)
+
+  // §4 HTT stages.
+  for (size_t s = 0; s < cm.stages.size(); ++s) {
+    const auto& st = cm.stages[s];
+    const int L = st.L, D = st.D, items = st.heads * (L / st.window);
+    for (const Block& b : st.blocks) {
+      layernorm(b.norm1, x, L, n, tid, nt);
+      BARRIER
+      linear(b.qkv, n, L, D, qkv_, 3 * D, Epilogue::kBias, tid, nt);
+      BARRIER
+      const Range it = share(items, tid, nt);
+      window_attention(qkv_, att_, L, D, st.heads, st.window, b.shift, b.table, it.b, it.e);
+      BARRIER
+      linear(b.proj, att_, L, D, x, D, Epilogue::kBiasResidual, tid, nt);
+      BARRIER
+      layernorm(b.norm2, x, L, n, tid, nt);
+      BARRIER
+      linear(b.fc1, n, L, D, hid_, cfg.mlp_ratio * D, Epilogue::kBiasGelu, tid, nt);
+      BARRIER
+      linear(b.fc2, hid_, L, cfg.mlp_ratio * D, x, D, Epilogue::kBiasResidual, tid, nt);
+      BARRIER
+    }
+    if (s + 1 < cm.stages.size()) {
+      // Patch merge: x [L, D] read as [L/2, 2D] (the pairs are adjacent rows).
+      layernorm(st.merge_norm, x, L / 2, n, tid, nt);
+      BARRIER
+      linear(st.merge, n, L / 2, 2 * D, x, 2 * D, Epilogue::kBias, tid, nt);
+      BARRIER
+    }
+  }
+  // Restore: [T/2^(S−1), D_last] is [T, C] in memory.
+  const auto& last = cm.stages.back();
+  layernorm(cm.htt_norm, x, last.L, n, tid, nt);
+  BARRIER
+  linear(cm.restore, n, last.L, last.D, x, last.D, Epilogue::kBias, tid, nt);
+  BARRIER
+
+  if (labels) {
+    const int N = labels->n, w = cfg.text->width, R = N + 1;
+    // Sensor CLS for the agreement score: cls(mean_t F).
+    if (tid == 0) {
+      for (int i = 0; i < C; ++i) {
+        float acc = 0.f;
+        for (int t = 0; t < T; ++t) acc += x[t * C + i];
+        mean_[i] = acc / T;
+      }
+      gemm(cm.cls.w, mean_, 1, C, cls_, C, Epilogue::kBias);
+    }
+    // §5 text: w̄_i = clip_i + sinusoid_w(time_i) + group[g_i], CLS first.
+    if (tid == 0) {
+      std::copy_n(cm.text_cls, w, tx_);
+      for (int i = 0; i < N; ++i) {
+        float* r = tx_ + static_cast<size_t>(i + 1) * w;
+        const float* g = cm.text_group + labels->group[i] * w;
+        std::copy_n(labels->clip.data() + static_cast<size_t>(i) * w, w, r);
+        sinusoid(labels->time[i], w, r, true);
+        for (int d = 0; d < w; ++d) r[d] += g[d];
+      }
+    }
+    BARRIER
+    for (const Block& b : cm.text_blocks) {
+      layernorm(b.norm1, tx_, R, tn_, tid, nt);
+      BARRIER
+      linear(b.qkv, tn_, R, w, tqkv_, 3 * w, Epilogue::kBias, tid, nt);
+      BARRIER
+      const Range q = share(R, tid, nt);
+      self_attention(tqkv_, R, w, cfg.text->heads, false, nullptr, tatt_, q.b, q.e);
+      BARRIER
+      linear(b.proj, tatt_, R, w, tx_, w, Epilogue::kBiasResidual, tid, nt);
+      BARRIER
+      layernorm(b.norm2, tx_, R, tn_, tid, nt);
+      BARRIER
+      linear(b.fc1, tn_, R, w, thid_, cfg.text->mlp, Epilogue::kBiasGelu, tid, nt);
+      BARRIER
+      linear(b.fc2, thid_, R, cfg.text->mlp, tx_, w, Epilogue::kBiasResidual, tid, nt);
+      BARRIER
+    }
+    layernorm(cm.text_norm, tx_, R, tn_, tid, nt);
+    BARRIER
+    linear(cm.text_proj, tn_, R, w, m_, C, Epilogue::kBias, tid, nt);
+    BARRIER
+    // §6 fusion inputs. sim = cos(F_cls, M_0) before m_ gets its group and sinusoid.
+    if (tid == 0) {
+      double ab = 0, aa = 0, bb = 0;
+      for (int i = 0; i < C; ++i) ab += double(cls_[i]) * m_[i], aa += double(cls_[i]) * cls_[i], bb += double(m_[i]) * m_[i];
+      out_.sim = static_cast<float>(ab / std::sqrt(std::max(aa * bb, 1e-16)));
+      out_.has_sim = true;
+      for (int i = 0; i < R; ++i) {
+        float* r = m_ + static_cast<size_t>(i) * C;
+        for (int d = 0; d < C; ++d) r[d] += cm.fusion_group1[d];
+        if (i >= 1) sinusoid(labels->time[i - 1], C, r, true);
+      }
+    }
+    for (int t = frames.b; t < frames.e; ++t)
+      for (int d = 0; d < C; ++d) x[t * C + d] += cm.fusion_add[t * C + d];
+    BARRIER
+    const int items = cfg.fusion->heads * (T / cfg.stage_window(0));
+    for (const Block& b : cm.fusion_blocks) {
+      layernorm(b.norm1, x, T, n, tid, nt);
+      layernorm(b.norm_text, m_, R, mt_, tid, nt);
+      BARRIER
+      linear(b.qkv, n, T, C, qkv_, 3 * C, Epilogue::kBias, tid, nt);
+      linear(b.xkv, mt_, R, C, kv_, 2 * C, Epilogue::kBias, tid, nt);
+      BARRIER
+      const Range it = share(items, tid, nt);
+      window_attention(qkv_, att_, T, C, cfg.fusion->heads, cfg.stage_window(0), 0, b.table, it.b, it.e);
+      BARRIER
+      linear(b.proj, att_, T, C, x, C, Epilogue::kBiasResidual, tid, nt);
+      BARRIER
+      layernorm(b.norm2, x, T, n, tid, nt);
+      BARRIER
+      linear(b.xq, n, T, C, qkv_, C, Epilogue::kBias, tid, nt);
+      BARRIER
+      cross_attention(qkv_, kv_, T, R, C, cfg.fusion->heads, nullptr, att_, frames.b, frames.e);
+      BARRIER
+      linear(b.xproj, att_, T, C, x, C, Epilogue::kBiasResidual, tid, nt);
+      BARRIER
+      layernorm(b.norm3, x, T, n, tid, nt);
+      BARRIER
+      linear(b.fc1, n, T, C, hid_, cfg.mlp_ratio * C, Epilogue::kBiasGelu, tid, nt);
+      BARRIER
+      linear(b.fc2, hid_, T, cfg.mlp_ratio * C, x, C, Epilogue::kBiasResidual, tid, nt);
+      BARRIER
+    }
+  }
+
+  // §7 head and 6D → rotation matrices.
+  linear(cm.head_fc1, x, T, C, n, C, Epilogue::kBiasGelu, tid, nt);
+  BARRIER
+  linear(cm.head_fc2, n, T, C, out_.head_out.data(), Y, Epilogue::kBias, tid, nt);
+  BARRIER
+  for (int t = frames.b; t < frames.e; ++t) {
+    std::copy_n(sigma_ + t * 72, 72, out_.sigma.data() + t * 72);
+    for (int j = 0; j < 15; ++j)
+      rot6d_to_rotmat_ref(out_.head_out.data() + t * Y + j * 6, out_.rotmat.data() + (t * 15 + j) * 9);
+  }
+}
+
+}  // namespace imutext

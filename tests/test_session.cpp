@@ -1,0 +1,167 @@
+// The planned graph (Session): goldens, determinism across thread counts and runs,
+// no heap allocation in run(), concurrent sessions sharing one model.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <filesystem>
+#include <new>
+#include <thread>
+
+#include "model/golden.h"
+#include "model/session.h"
+
+// ---- allocation counting: every operator new and malloc in this binary ----------------
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_allocs{0};
+}  // namespace
+
+extern "C" void* __libc_malloc(size_t);
+extern "C" void* malloc(size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
+  return __libc_malloc(n);
+}
+void* operator new(size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = __libc_malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, size_t) noexcept { std::free(p); }
+
+namespace imutext {
+namespace {
+
+const std::string kDir = IMUTEXT_WEIGHTS_DIR;
+
+struct Loaded {
+  Model model;
+  SafeTensors golden;
+  GoldenInputs in;
+};
+
+Loaded load(const std::string& stem) {
+  Model m = Model::load(kDir + "/" + stem + ".safetensors");
+  SafeTensors g = SafeTensors::open(kDir + "/" + stem + ".golden.safetensors");
+  GoldenInputs in = read_golden_inputs(m, g);
+  return {std::move(m), std::move(g), std::move(in)};
+}
+
+bool have(const std::string& stem) {
+  return std::filesystem::exists(kDir + "/" + stem + ".golden.safetensors") &&
+         std::filesystem::exists(kDir + "/" + stem + ".safetensors");
+}
+
+// Labels as a bank supplies them (CLIP features), from the golden's own tower output,
+// so the Session's text path is checked without the plain CLIP tower.
+WindowLabels bank_labels(const Loaded& l) {
+  WindowLabels b = l.in.labels;
+  b.tokens.clear();
+  b.clip = l.golden.to_f32("text.clip.out");
+  return b;
+}
+
+void expect_matches_golden(const Loaded& l, const WindowOutputs& o) {
+  for (const auto& t : window_output_tensors(l.model.config, o)) {
+    if (!l.golden.has(t.name)) continue;
+    const auto ref = l.golden.to_f32(t.name, t.shape);
+    const auto d = compare_tensor(t.name, t.shape, t.data.data(), ref.data(), static_cast<int64_t>(ref.size()));
+    EXPECT_TRUE(d.ok) << t.name << ": rel_err " << d.rel_err << " tol " << d.tolerance;
+  }
+}
+
+class SessionGolden : public ::testing::TestWithParam<std::tuple<std::string, int>> {};
+
+TEST_P(SessionGolden, MatchesReference) {
+  const auto [stem, threads] = GetParam();
+  if (!have(stem)) GTEST_SKIP() << "no " << stem << " golden (base files are made by command 1)";
+  const Loaded l = load(stem);
+  Session s(CompiledModel::compile(l.model), {.threads = threads});
+  const WindowLabels bank = l.in.has_labels ? bank_labels(l) : WindowLabels{};
+  expect_matches_golden(l, s.run(l.in.imu.data(), l.in.has_labels ? &bank : nullptr));
+  if (l.in.has_labels)  // and from token ids (the plain CLIP tower feeds the session)
+    expect_matches_golden(l, s.run(l.in.imu.data(), &l.in.labels));
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    All, SessionGolden,
+    ::testing::Combine(::testing::Values("tiny_online_default", "tiny_online_stress", "tiny_offline_default",
+                                         "tiny_offline_stress", "base_online", "base_online_stress",
+                                         "base_offline"),
+                       ::testing::Values(1, 2)));
+
+TEST(Session, BitIdenticalAcrossThreadCountsAndRuns) {
+  for (const char* stem : {"tiny_online_stress", "tiny_offline_stress", "base_online"}) {
+    if (!have(stem)) continue;
+    const Loaded l = load(stem);
+    const auto cm = CompiledModel::compile(l.model);
+    const WindowLabels bank = l.in.has_labels ? bank_labels(l) : WindowLabels{};
+    const WindowLabels* lb = l.in.has_labels ? &bank : nullptr;
+    Session one(cm, {.threads = 1}), two(cm, {.threads = 2});
+    const WindowOutputs a = one.run(l.in.imu.data(), lb);
+    const WindowOutputs b = two.run(l.in.imu.data(), lb);
+    const WindowOutputs c = two.run(l.in.imu.data(), lb);
+    EXPECT_EQ(a.head_out, b.head_out) << stem;
+    EXPECT_EQ(a.sigma, b.sigma) << stem;
+    EXPECT_EQ(a.rotmat, b.rotmat) << stem;
+    EXPECT_EQ(a.sim, b.sim) << stem;
+    EXPECT_EQ(b.head_out, c.head_out) << stem;
+  }
+}
+
+TEST(Session, RunAllocatesNothing) {
+  for (const char* stem : {"tiny_online_stress", "tiny_offline_stress"}) {
+    if (!have(stem)) GTEST_SKIP() << "no " << stem;
+    const Loaded l = load(stem);
+    const WindowLabels bank = l.in.has_labels ? bank_labels(l) : WindowLabels{};
+    const WindowLabels* lb = l.in.has_labels ? &bank : nullptr;
+    for (int threads : {1, 2}) {
+      Session s(CompiledModel::compile(l.model), {.threads = threads});
+      for (int i = 0; i < 10; ++i) s.run(l.in.imu.data(), lb);  // warm-up (OpenMP pool)
+      g_allocs = 0;
+      g_counting = true;
+      for (int i = 0; i < 1000; ++i) s.run(l.in.imu.data(), lb);
+      g_counting = false;
+      EXPECT_EQ(g_allocs.load(), 0) << stem << ", " << threads << " threads";
+    }
+  }
+}
+
+TEST(Session, TwoSessionsOnTwoThreadsShareOneModel) {
+  if (!have("tiny_online_stress")) GTEST_SKIP() << "no tiny golden";
+  const Loaded l = load("tiny_online_stress");
+  const auto cm = CompiledModel::compile(l.model);
+  WindowOutputs ra, rb;
+  std::thread ta([&] {
+    Session s(cm, {.threads = 1});
+    for (int i = 0; i < 50; ++i) ra = s.run(l.in.imu.data());
+  });
+  std::thread tb([&] {
+    Session s(cm, {.threads = 1});
+    for (int i = 0; i < 50; ++i) rb = s.run(l.in.imu.data());
+  });
+  ta.join();
+  tb.join();
+  expect_matches_golden(l, ra);
+  expect_matches_golden(l, rb);
+  EXPECT_EQ(ra.head_out, rb.head_out);
+}
+
+TEST(Session, RejectsBadLabels) {
+  if (!have("tiny_offline_default")) GTEST_SKIP() << "no tiny golden";
+  const Loaded l = load("tiny_offline_default");
+  Session s(CompiledModel::compile(l.model), {.threads = 1});
+  EXPECT_THROW(s.run(l.in.imu.data(), nullptr), Error);
+  WindowLabels bad = bank_labels(l);
+  bad.group[0] = 7;
+  try {
+    s.run(l.in.imu.data(), &bad);
+    FAIL() << "group 7 accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("group 7"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace imutext
