@@ -113,3 +113,102 @@ void cross_attention_ref(const float* q, const float* kv, int T, int Nk, int C, 
 }
 
 }  // namespace imutext
+
+// ---------------------------------------------------------------------------------
+// Fast paths: the window table, argument checks, variants table and dispatch.
+#include <stdexcept>
+#include <string>
+
+#include "kernels/attention_impl.h"
+
+namespace imutext {
+namespace {
+
+using AS = vec::Attention<vec::VecScalar>;
+constexpr AttentionVariant kScalarVariants[] = {
+    {"attention-kt-scalar", Isa::kScalar, &AS::window, &AS::ugsa, &AS::self, &AS::cross},
+};
+
+const AttentionVariant& best() {
+  static const AttentionVariant* b = [] {
+    for (const AttentionVariant& v : attention_variants())
+      if (v.isa == best_isa()) return &v;
+    return &kScalarVariants[0];
+  }();
+  return *b;
+}
+
+void require(bool ok, const char* what) {
+  if (!ok) throw std::invalid_argument(std::string("imutext attention: ") + what);
+}
+void check_heads(int width, int heads, int max_dh) {
+  require(heads > 0 && width > 0 && width % heads == 0, "heads must divide the width");
+  require(width / heads <= max_dh, "head width above the limit (kernels/attention.h)");
+}
+void check_range(int b, int e, int n) { require(0 <= b && b <= e && e <= n, "bad row/item range"); }
+
+}  // namespace
+
+std::span<const AttentionVariant> attention_variants() {
+  static const std::vector<AttentionVariant> all = [] {
+    std::vector<AttentionVariant> v;
+    for (auto s : {detail::attention_variants_avx512(), detail::attention_variants_avx2(),
+                   std::span<const AttentionVariant>(kScalarVariants)})
+      v.insert(v.end(), s.begin(), s.end());
+    return v;
+  }();
+  return all;
+}
+
+size_t window_attention_table_floats(int L, int heads, int window) {
+  return static_cast<size_t>(heads) * static_cast<size_t>(L / window) * window * window;
+}
+
+void window_attention_table(const float* rel_bias, int L, int heads, int window, int bias_window,
+                            int shift, float* dst) {
+  require(window > 0 && L % window == 0 && window <= bias_window, "bad window");
+  const int I = window, nw = L / I;
+  for (int h = 0; h < heads; ++h)
+    for (int w = 0; w < nw; ++w)
+      for (int i = 0; i < I; ++i)
+        for (int j = 0; j < I; ++j) {
+          const int si = w * I + i, sj = w * I + j;
+          float v = rel_bias[(i - j + bias_window - 1) * heads + h];
+          if (shift > 0 && shift_region(si, L, I) != shift_region(sj, L, I)) v = kExcluded;
+          dst[((static_cast<size_t>(h) * nw + w) * I + i) * I + j] = v;
+        }
+}
+
+void window_attention(const float* qkv, float* out, int L, int D, int heads, int window, int shift,
+                      const float* table, int item_begin, int item_end) {
+  require(window > 0 && window <= kAttnMaxWindow && L % window == 0, "window must divide L, ≤ 64");
+  require(shift >= 0 && shift < L, "bad shift");
+  check_heads(D, heads, kAttnMaxHeadDim);
+  check_range(item_begin, item_end, heads * (L / window));
+  best().window(qkv, out, L, D, heads, window, shift, table, item_begin, item_end);
+}
+
+void ugsa_attention(const float* qkv, const float* u, int T, int c, int heads, float* out,
+                    int t_begin, int t_end) {
+  check_heads(c, heads, kUgsaMaxHeadDim);
+  check_range(t_begin, t_end, T);
+  best().ugsa(qkv, u, T, c, heads, out, t_begin, t_end);
+}
+
+void self_attention(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid,
+                    float* out, int q_begin, int q_end) {
+  require(L > 0 && L <= kAttnMaxKeys, "L above kAttnMaxKeys");
+  check_heads(w, heads, kAttnMaxHeadDim);
+  check_range(q_begin, q_end, L);
+  best().self(qkv, L, w, heads, causal, key_valid, out, q_begin, q_end);
+}
+
+void cross_attention(const float* q, const float* kv, int T, int Nk, int C, int heads,
+                     const uint8_t* key_valid, float* out, int t_begin, int t_end) {
+  require(Nk > 0 && Nk <= kAttnMaxKeys, "Nk above kAttnMaxKeys");
+  check_heads(C, heads, kAttnMaxHeadDim);
+  check_range(t_begin, t_end, T);
+  best().cross(q, kv, T, Nk, C, heads, key_valid, out, t_begin, t_end);
+}
+
+}  // namespace imutext
