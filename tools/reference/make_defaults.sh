@@ -1,0 +1,74 @@
+#!/usr/bin/env bash
+# Regenerate the default model files in weights/ from fixed seeds.
+#
+#   tools/reference/make_defaults.sh           tiny files (committed, except
+#                                              tiny_offline_default.*, see weights/README.md)
+#   tools/reference/make_defaults.sh --base    also the base files (not committed)
+#   add --force to rebuild files that are already newer than the scripts
+#
+# Every step is deterministic, so re-running gives byte-identical files. A file is
+# skipped when it exists and is newer than every script in tools/reference/.
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+W=$(cd "$here/../.." && pwd)/weights
+PY=${PYTHON:-/usr/bin/python3}
+base=0 force=0
+for arg in "$@"; do
+  case $arg in
+    --base) base=1 ;;
+    --force) force=1 ;;
+    *) echo "usage: $0 [--base] [--force]" >&2; exit 2 ;;
+  esac
+done
+mkdir -p "$W"
+newest=$(ls -t "$here"/*.py "$here"/make_defaults.sh | head -n 1)
+
+fresh() {  # all given files exist and are newer than the newest script
+  [ "$force" = 0 ] || return 1
+  for f in "$@"; do [ -e "$f" ] && [ "$f" -nt "$newest" ] || return 1; done
+}
+
+export_model() {  # name, then export.py arguments
+  local name=$1; shift
+  local w="$W/$name.safetensors" g="$W/$name.golden.safetensors"
+  if fresh "$w" "$g"; then echo "$name: up to date"; return; fi
+  echo "$name: $PY export.py $*"
+  "$PY" "$here/export.py" "$@" --out-weights "$w" --out-golden "$g" | grep -E "self-check|FAIL|wrote"
+}
+
+stream_ref() {  # model name
+  local ref="$W/sample_imu.ref.$1.safetensors"
+  if fresh "$ref" && [ "$ref" -nt "$W/sample_imu.safetensors" ] && [ "$ref" -nt "$W/$1.safetensors" ]; then echo "sample_imu.ref.$1: up to date"; return; fi
+  "$PY" "$here/stream.py" --weights "$W/$1.safetensors" --input "$W/sample_imu.safetensors" --out "$ref"
+}
+
+# Tiny models. Weights are F16 so that the committed set fits in 2.9 MB; each
+# golden is computed from the F16-rounded parameters, so it is exact for its file.
+export_model tiny_online_default  --config tiny --variant online  --init default --seed 1 --dtype f16
+export_model tiny_online_stress   --config tiny --variant online  --init stress  --seed 2 --dtype f16
+export_model tiny_offline_default --config tiny --variant offline --init default --seed 3 --dtype f16
+export_model tiny_offline_stress  --config tiny --variant offline --init stress  --seed 4 --dtype f16
+
+if fresh "$W/sample_imu.safetensors"; then echo "sample_imu: up to date"
+else "$PY" "$here/synth.py" --frames 317 --seed 7 --out "$W/sample_imu.safetensors"; fi
+stream_ref tiny_online_default
+
+if [ "$base" = 1 ]; then
+  export_model base_online        --config base --variant online  --init default --seed 11
+  export_model base_offline       --config base --variant offline --init default --seed 12
+  export_model base_online_stress --config base --variant online  --init stress  --seed 13
+  stream_ref base_online
+fi
+
+# The committed files must stay under 2.9 MB together.
+cd "$W"
+committed=(tiny_online_default.safetensors tiny_online_default.golden.safetensors
+           tiny_online_stress.safetensors tiny_online_stress.golden.safetensors
+           tiny_offline_stress.safetensors tiny_offline_stress.golden.safetensors
+           sample_imu.safetensors sample_imu.ref.tiny_online_default.safetensors
+           README.md .gitignore)
+existing=()
+for f in "${committed[@]}"; do [ -e "$f" ] && existing+=("$f"); done
+total=$(du -cb "${existing[@]}" | tail -n 1 | cut -f 1)
+echo "committed files: $total bytes"
+[ "$total" -lt 2900000 ] || { echo "over the 2.9 MB budget" >&2; exit 1; }
