@@ -28,7 +28,7 @@ cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release > /dev/null
 cmake --build "$BUILD" -j"$(nproc)"
 
 echo "== default model files (base, fixed seeds; tiny ones are committed)"
-/usr/bin/python3 tools/reference/make_defaults.py --base
+bash tools/reference/make_defaults.sh --base
 
 [[ "${1:-}" == "--setup" ]] && exit 0
 
