@@ -58,6 +58,16 @@ if [ "$base" = 1 ]; then
   export_model base_offline       --config base --variant offline --init default --seed 12
   export_model base_online_stress --config base --variant online  --init stress  --seed 13
   stream_ref base_online
+  # A label bank for the base offline model (needs CLIP's vocabulary from ../shared).
+  bank="$W/base_offline.bank.safetensors"
+  vocab="$W/../../shared/data/clip/bpe_simple_vocab_16e6.txt.gz"
+  if [ ! -e "$vocab" ]; then echo "base_offline.bank: skipped, no CLIP vocabulary at $vocab"
+  elif fresh "$bank" && [ "$bank" -nt "$W/base_offline.safetensors" ] && [ "$bank" -nt "$W/sample_labels.txt" ]; then
+    echo "base_offline.bank: up to date"
+  else
+    "$PY" "$here/build_bank.py" --weights "$W/base_offline.safetensors" --labels "$W/sample_labels.txt" \
+      --vocab "$vocab" --out "$bank"
+  fi
 fi
 
 # The committed files must stay under 2.9 MB together.
