@@ -2,6 +2,8 @@
 // validation with its message.
 #include <gtest/gtest.h>
 
+#include "tests/test_util.h"
+
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -12,24 +14,6 @@
 namespace imutext {
 namespace {
 
-::testing::AssertionResult throws_with(const std::function<void()>& f,
-                                       std::initializer_list<std::string_view> words) {
-  try {
-    f();
-  } catch (const Error& e) {
-    const std::string what = e.what();
-    for (std::string_view w : words) {
-      if (what.find(w) == std::string::npos) {
-        return ::testing::AssertionFailure() << "message \"" << what << "\" lacks \"" << w << "\"";
-      }
-    }
-    return ::testing::AssertionSuccess();
-  } catch (const std::exception& e) {
-    return ::testing::AssertionFailure() << "threw a non-imutext exception: " << e.what();
-  }
-  return ::testing::AssertionFailure() << "did not throw";
-}
-#define EXPECT_ERROR(stmt, ...) EXPECT_TRUE(throws_with([&] { stmt; }, {__VA_ARGS__}))
 
 using nlohmann::json;
 

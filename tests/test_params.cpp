@@ -1,6 +1,8 @@
 // The SPEC §9 parameter list, binding a file to a config, Model::load, and SHA-256.
 #include <gtest/gtest.h>
 
+#include "tests/test_util.h"
+
 #include <cstring>
 #include <filesystem>
 #include <functional>
@@ -16,24 +18,6 @@
 namespace imutext {
 namespace {
 
-::testing::AssertionResult throws_with(const std::function<void()>& f,
-                                       std::initializer_list<std::string_view> words) {
-  try {
-    f();
-  } catch (const Error& e) {
-    const std::string what = e.what();
-    for (std::string_view w : words) {
-      if (what.find(w) == std::string::npos) {
-        return ::testing::AssertionFailure() << "message \"" << what << "\" lacks \"" << w << "\"";
-      }
-    }
-    return ::testing::AssertionSuccess();
-  } catch (const std::exception& e) {
-    return ::testing::AssertionFailure() << "threw a non-imutext exception: " << e.what();
-  }
-  return ::testing::AssertionFailure() << "did not throw";
-}
-#define EXPECT_ERROR(stmt, ...) EXPECT_TRUE(throws_with([&] { stmt; }, {__VA_ARGS__}))
 
 using nlohmann::json;
 using Shape = std::vector<int64_t>;

@@ -2,6 +2,8 @@
 // path of open()/from_bytes() with its message, and a corruption sweep.
 #include <gtest/gtest.h>
 
+#include "tests/test_util.h"
+
 #include <bit>
 #include <chrono>
 #include <cmath>
@@ -19,25 +21,6 @@
 namespace imutext {
 namespace {
 
-// Runs f; passes when it throws imutext::Error whose message holds every word.
-::testing::AssertionResult throws_with(const std::function<void()>& f,
-                                       std::initializer_list<std::string_view> words) {
-  try {
-    f();
-  } catch (const Error& e) {
-    const std::string what = e.what();
-    for (std::string_view w : words) {
-      if (what.find(w) == std::string::npos) {
-        return ::testing::AssertionFailure() << "message \"" << what << "\" lacks \"" << w << "\"";
-      }
-    }
-    return ::testing::AssertionSuccess();
-  } catch (const std::exception& e) {
-    return ::testing::AssertionFailure() << "threw a non-imutext exception: " << e.what();
-  }
-  return ::testing::AssertionFailure() << "did not throw";
-}
-#define EXPECT_ERROR(stmt, ...) EXPECT_TRUE(throws_with([&] { stmt; }, {__VA_ARGS__}))
 
 using Bytes = std::vector<std::byte>;
 

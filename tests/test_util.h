@@ -1,0 +1,33 @@
+#pragma once
+// Helpers shared by the test files.
+#include <gtest/gtest.h>
+
+#include <functional>
+#include <initializer_list>
+#include <string>
+#include <string_view>
+
+#include "model/error.h"
+
+namespace imutext {
+
+// Runs f; passes when it throws imutext::Error whose message holds every word.
+inline ::testing::AssertionResult throws_with(const std::function<void()>& f,
+                                              std::initializer_list<std::string_view> words) {
+  try {
+    f();
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    for (std::string_view w : words)
+      if (what.find(w) == std::string::npos)
+        return ::testing::AssertionFailure() << "message \"" << what << "\" lacks \"" << w << "\"";
+    return ::testing::AssertionSuccess();
+  } catch (const std::exception& e) {
+    return ::testing::AssertionFailure() << "threw a non-imutext exception: " << e.what();
+  }
+  return ::testing::AssertionFailure() << "did not throw";
+}
+
+}  // namespace imutext
+
+#define EXPECT_ERROR(stmt, ...) EXPECT_TRUE(::imutext::throws_with([&] { stmt; }, {__VA_ARGS__}))
