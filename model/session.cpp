@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -61,7 +62,25 @@ void layernorm(const Norm& n, const float* x, int rows, float* y, int tid, int n
                        kLnEps, y + static_cast<size_t>(r.b) * n.dim, n.dim);
 }
 
-#define BARRIER _Pragma("omp barrier")
+// Per-op timing (SessionOptions::profile): thread 0 charges the time since its last
+// lap to the kind of op that just ended; barriers are charged as waiting.
+struct Lap {
+  bool on;
+  double* ms;
+  std::chrono::steady_clock::time_point t = std::chrono::steady_clock::now();
+  void operator()(OpKind k) {
+    if (!on) return;
+    const auto n = std::chrono::steady_clock::now();
+    ms[static_cast<int>(k)] += std::chrono::duration<double, std::milli>(n - t).count();
+    t = n;
+  }
+};
+
+#define BARRIER                  \
+  {                              \
+    _Pragma("omp barrier");      \
+    lap(OpKind::kBarrier);       \
+  }
 
 }  // namespace
 
@@ -294,6 +313,7 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
                     ", expected 0 or 1");
   }
   const int nt = opt_.threads;
+  if (opt_.profile) ++profile_.windows;
   if (nt == 1) {
     forward(0, 1, imu, labels);
   } else {
@@ -313,11 +333,14 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
   // Local copies: the residual stream and its normed copy swap roles once (below).
   float* x = x_;
   float* n = n_;
+  Lap lap{opt_.profile && tid == 0, profile_.ms.data()};
 
   // §3.1 Uncertainty σ = softplus(fc2(GELU(fc1(x)))) + floor; u_k = Σ σ per sensor.
   linear(cm.unc_fc1, imu, T, 72, hid_, cfg.unc_hidden, Epilogue::kBiasGelu, tid, nt);
+  lap(OpKind::kGemm);
   BARRIER
   linear(cm.unc_fc2, hid_, T, cfg.unc_hidden, sigma_, 72, Epilogue::kBias, tid, nt);
+  lap(OpKind::kGemm);
   BARRIER
   for (int t = frames.b; t < frames.e; ++t) {
     float* s = sigma_ + t * 72;
@@ -338,27 +361,36 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
       }
     }
   }
+  lap(OpKind::kElementwise);
   BARRIER
   // §3.4 UGSA blocks.
   const int rows = T * 6;
   for (const Block& b : cm.sensor_blocks) {
     layernorm(b.norm1, x, rows, n, tid, nt);
+    lap(OpKind::kNorm);
     BARRIER
     linear(b.qkv, n, rows, c, qkv_, 3 * c, Epilogue::kBias, tid, nt);
+    lap(OpKind::kGemm);
     BARRIER
     ugsa_attention(qkv_, u_, T, c, cfg.sensor_heads, att_, frames.b, frames.e);
+    lap(OpKind::kAttention);
     BARRIER
     linear(b.proj, att_, rows, c, x, c, Epilogue::kBiasResidual, tid, nt);
+    lap(OpKind::kGemm);
     BARRIER
     layernorm(b.norm2, x, rows, n, tid, nt);
+    lap(OpKind::kNorm);
     BARRIER
     linear(b.fc1, n, rows, c, hid_, cfg.sensor_mlp, Epilogue::kBiasGelu, tid, nt);
+    lap(OpKind::kGemm);
     BARRIER
     linear(b.fc2, hid_, rows, cfg.sensor_mlp, x, c, Epilogue::kBiasResidual, tid, nt);
+    lap(OpKind::kGemm);
     BARRIER
   }
   // §3.5 O = flatten(LN(z)): [T·6, c] is [T, C]; written back into x for the HTT.
   layernorm(cm.sensor_norm, x, rows, n, tid, nt);
+  lap(OpKind::kNorm);
   BARRIER
   std::swap(x, n);  // every thread swaps its own copy of the pointers alike
   // (x/n are members: swap once, by thread 0, after all threads passed the barrier)
@@ -369,34 +401,45 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
     const int L = st.L, D = st.D, items = st.heads * (L / st.window);
     for (const Block& b : st.blocks) {
       layernorm(b.norm1, x, L, n, tid, nt);
+      lap(OpKind::kNorm);
       BARRIER
       linear(b.qkv, n, L, D, qkv_, 3 * D, Epilogue::kBias, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
       const Range it = share(items, tid, nt);
       window_attention(qkv_, att_, L, D, st.heads, st.window, b.shift, b.table, it.b, it.e);
+      lap(OpKind::kAttention);
       BARRIER
       linear(b.proj, att_, L, D, x, D, Epilogue::kBiasResidual, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
       layernorm(b.norm2, x, L, n, tid, nt);
+      lap(OpKind::kNorm);
       BARRIER
       linear(b.fc1, n, L, D, hid_, cfg.mlp_ratio * D, Epilogue::kBiasGelu, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
       linear(b.fc2, hid_, L, cfg.mlp_ratio * D, x, D, Epilogue::kBiasResidual, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
     }
     if (s + 1 < cm.stages.size()) {
       // Patch merge: x [L, D] read as [L/2, 2D] (the pairs are adjacent rows).
       layernorm(st.merge_norm, x, L / 2, n, tid, nt);
+      lap(OpKind::kNorm);
       BARRIER
       linear(st.merge, n, L / 2, 2 * D, x, 2 * D, Epilogue::kBias, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
     }
   }
   // Restore: [T/2^(S−1), D_last] is [T, C] in memory.
   const auto& last = cm.stages.back();
   layernorm(cm.htt_norm, x, last.L, n, tid, nt);
+  lap(OpKind::kNorm);
   BARRIER
   linear(cm.restore, n, last.L, last.D, x, last.D, Epilogue::kBias, tid, nt);
+  lap(OpKind::kGemm);
   BARRIER
 
   if (labels) {
@@ -409,6 +452,7 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
         mean_[i] = acc / T;
       }
       gemm(cm.cls.w, mean_, 1, C, cls_, C, Epilogue::kBias);
+      lap(OpKind::kGemm);
     }
     // §5 text: w̄_i = clip_i + sinusoid_w(time_i) + group[g_i], CLS first.
     if (tid == 0) {
@@ -421,27 +465,37 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
         for (int d = 0; d < w; ++d) r[d] += g[d];
       }
     }
+    lap(OpKind::kElementwise);
     BARRIER
     for (const Block& b : cm.text_blocks) {
       layernorm(b.norm1, tx_, R, tn_, tid, nt);
+      lap(OpKind::kNorm);
       BARRIER
       linear(b.qkv, tn_, R, w, tqkv_, 3 * w, Epilogue::kBias, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
       const Range q = share(R, tid, nt);
       self_attention(tqkv_, R, w, cfg.text->heads, false, nullptr, tatt_, q.b, q.e);
+      lap(OpKind::kAttention);
       BARRIER
       linear(b.proj, tatt_, R, w, tx_, w, Epilogue::kBiasResidual, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
       layernorm(b.norm2, tx_, R, tn_, tid, nt);
+      lap(OpKind::kNorm);
       BARRIER
       linear(b.fc1, tn_, R, w, thid_, cfg.text->mlp, Epilogue::kBiasGelu, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
       linear(b.fc2, thid_, R, cfg.text->mlp, tx_, w, Epilogue::kBiasResidual, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
     }
     layernorm(cm.text_norm, tx_, R, tn_, tid, nt);
+    lap(OpKind::kNorm);
     BARRIER
     linear(cm.text_proj, tn_, R, w, m_, C, Epilogue::kBias, tid, nt);
+    lap(OpKind::kGemm);
     BARRIER
     // §6 fusion inputs. sim = cos(F_cls, M_0) before m_ gets its group and sinusoid.
     if (tid == 0) {
@@ -457,47 +511,64 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
     }
     for (int t = frames.b; t < frames.e; ++t)
       for (int d = 0; d < C; ++d) x[t * C + d] += cm.fusion_add[t * C + d];
+    lap(OpKind::kElementwise);
     BARRIER
     const int items = cfg.fusion->heads * (T / cfg.stage_window(0));
     for (const Block& b : cm.fusion_blocks) {
       layernorm(b.norm1, x, T, n, tid, nt);
+      lap(OpKind::kNorm);
       layernorm(b.norm_text, m_, R, mt_, tid, nt);
+      lap(OpKind::kNorm);
       BARRIER
       linear(b.qkv, n, T, C, qkv_, 3 * C, Epilogue::kBias, tid, nt);
+      lap(OpKind::kGemm);
       linear(b.xkv, mt_, R, C, kv_, 2 * C, Epilogue::kBias, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
       const Range it = share(items, tid, nt);
       window_attention(qkv_, att_, T, C, cfg.fusion->heads, cfg.stage_window(0), 0, b.table, it.b, it.e);
+      lap(OpKind::kAttention);
       BARRIER
       linear(b.proj, att_, T, C, x, C, Epilogue::kBiasResidual, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
       layernorm(b.norm2, x, T, n, tid, nt);
+      lap(OpKind::kNorm);
       BARRIER
       linear(b.xq, n, T, C, qkv_, C, Epilogue::kBias, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
       cross_attention(qkv_, kv_, T, R, C, cfg.fusion->heads, nullptr, att_, frames.b, frames.e);
+      lap(OpKind::kAttention);
       BARRIER
       linear(b.xproj, att_, T, C, x, C, Epilogue::kBiasResidual, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
       layernorm(b.norm3, x, T, n, tid, nt);
+      lap(OpKind::kNorm);
       BARRIER
       linear(b.fc1, n, T, C, hid_, cfg.mlp_ratio * C, Epilogue::kBiasGelu, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
       linear(b.fc2, hid_, T, cfg.mlp_ratio * C, x, C, Epilogue::kBiasResidual, tid, nt);
+      lap(OpKind::kGemm);
       BARRIER
     }
   }
 
   // §7 head and 6D → rotation matrices.
   linear(cm.head_fc1, x, T, C, n, C, Epilogue::kBiasGelu, tid, nt);
+  lap(OpKind::kGemm);
   BARRIER
   linear(cm.head_fc2, n, T, C, out_.head_out.data(), Y, Epilogue::kBias, tid, nt);
+  lap(OpKind::kGemm);
   BARRIER
   for (int t = frames.b; t < frames.e; ++t) {
     std::copy_n(sigma_ + t * 72, 72, out_.sigma.data() + t * 72);
     for (int j = 0; j < 15; ++j)
       rot6d_to_rotmat_ref(out_.head_out.data() + t * Y + j * 6, out_.rotmat.data() + (t * 15 + j) * 9);
   }
+  lap(OpKind::kElementwise);
 }
 
 }  // namespace imutext

@@ -8,6 +8,7 @@
 // at an offset computed once; run() allocates nothing and executes the whole window in
 // one OpenMP parallel region, each op split statically across the threads, with a
 // barrier only where an op reads what the previous one wrote.
+#include <array>
 #include <cstddef>
 #include <memory>
 #include <vector>
@@ -92,6 +93,18 @@ class CompiledModel {
 
 struct SessionOptions {
   int threads = 2;
+  bool profile = false;  // per-op-kind timing on thread 0 (a clock read per op)
+};
+
+enum class OpKind { kGemm, kAttention, kNorm, kElementwise, kBarrier, kCount };
+inline const char* op_kind_name(OpKind k) {
+  constexpr const char* names[] = {"gemm", "attention", "layernorm", "element-wise", "barrier wait"};
+  return names[static_cast<int>(k)];
+}
+// Milliseconds per op kind summed over `windows` runs (thread 0's view).
+struct SessionProfile {
+  std::array<double, static_cast<int>(OpKind::kCount)> ms{};
+  long windows = 0;
 };
 
 class Session {
@@ -106,6 +119,7 @@ class Session {
 
   size_t arena_bytes() const { return arena_.size() * sizeof(float); }
   int threads() const { return opt_.threads; }
+  const SessionProfile& profile() const { return profile_; }
 
  private:
   void forward(int tid, int nt, const float* imu, const WindowLabels* labels);
@@ -116,6 +130,7 @@ class Session {
   float *x_, *n_, *qkv_, *att_, *hid_, *sigma_, *u_, *kv_, *m_, *mt_, *tx_, *tn_, *tqkv_, *tatt_,
       *thid_, *mean_, *cls_;
   WindowOutputs out_;
+  SessionProfile profile_;
 };
 
 }  // namespace imutext

@@ -34,10 +34,11 @@ constexpr const char* kUsage = R"(usage:
       error max|a-b|/max|ref|; exits 1 when any exceeds the SPEC §9 tolerance.
   imutext info --weights W.safetensors
       Prints the configuration, parameter count, packed and arena bytes.
-  imutext bench --weights W.safetensors [--threads N] [--runs R] [--labels K]
+  imutext bench --weights W.safetensors [--threads N] [--runs R] [--labels K] [--profile]
       Times the planned window graph in-process on a fixed input (offline models: K
       bank-style labels, default 8) and prints median and p99 ms per window; the last
-      line is `median_ms=<x> p99_ms=<y> gflops=<z>`.
+      line is `median_ms=<x> p99_ms=<y> gflops=<z>`. --profile adds a per-op-kind
+      breakdown (GEMM, attention, layernorm, element-wise, barrier wait).
 )";
 
 struct Args {
@@ -55,7 +56,7 @@ Args parse(int argc, char** argv) {
   if (argc < 2) throw Error(std::string("no command given\n") + kUsage);
   Args a;
   a.cmd = argv[1];
-  static const char* kFlags[] = {"dump"};
+  static const char* kFlags[] = {"dump", "profile"};
   static const char* kValued[] = {"weights", "input", "output", "golden", "reference",
                                   "threads", "runs", "labels", "engine"};
   for (int i = 2; i < argc; ++i) {
@@ -247,6 +248,7 @@ int cmd_bench(const Args& a) {
   const int nl = int_option(a, "labels", 8, 0, cfg.max_labels);
   const auto cm = CompiledModel::compile(model);
   Session s(cm, {.threads = threads});
+  Session prof(cm, {.threads = threads, .profile = true});
   const std::vector<float> imu = bench_window(cfg);
   WindowLabels labels;
   if (cfg.offline()) {  // bank-style labels: fixed pseudo-random CLIP features
@@ -266,6 +268,16 @@ int cmd_bench(const Args& a) {
   std::sort(ms.begin(), ms.end());
   const double med = ms[ms.size() / 2], p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
   const double flops = cm->window_flops(cfg.offline() ? nl : 0);
+  if (a.has("profile")) {  // a separate session, so the timed runs carry no clock reads
+    for (int i = 0; i < runs; ++i) prof.run(imu.data(), lb);
+    const SessionProfile& p = prof.profile();
+    double total = 0;
+    for (double v : p.ms) total += v;
+    std::printf("per-op breakdown (thread 0, %ld windows, %.3f ms per window):\n", p.windows, total / p.windows);
+    for (int k = 0; k < static_cast<int>(OpKind::kCount); ++k)
+      std::printf("  %-13s %7.3f ms  %5.1f %%\n", op_kind_name(static_cast<OpKind>(k)), p.ms[k] / p.windows,
+                  100 * p.ms[k] / total);
+  }
   std::printf("model    %s (%s%s)\n", model.path.c_str(), cfg.offline() ? "offline, labels " : "online",
               cfg.offline() ? std::to_string(nl).c_str() : "");
   std::printf("isa      %s, threads %d, runs %d\n", std::string(isa_name(cm->isa())).c_str(), threads, runs);
