@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <new>
@@ -10,6 +11,7 @@
 
 #include "model/golden.h"
 #include "model/session.h"
+#include "model/stream.h"
 
 // ---- allocation counting: every operator new and malloc in this binary ----------------
 namespace {
@@ -126,6 +128,47 @@ TEST(Session, RunAllocatesNothing) {
       EXPECT_EQ(g_allocs.load(), 0) << stem << ", " << threads << " threads";
     }
   }
+}
+
+// Stream: after construction, push/poll/finish allocate nothing (callback and poll mode).
+TEST(Session, StreamPushAllocatesNothing) {
+  if (!have("tiny_online_stress")) GTEST_SKIP() << "no tiny golden";
+  const Loaded l = load("tiny_online_stress");
+  const auto cm = CompiledModel::compile(l.model);
+  std::vector<float> raw(72 * 600);
+  for (int f = 0; f < 600; ++f)
+    for (int s = 0; s < 6; ++s) {
+      float* x = raw.data() + f * 72 + s * 12;
+      const float a = 0.01f * f + s, c = std::cos(a), sn = std::sin(a);
+      x[0] = std::sin(0.1f * f), x[1] = 0.2f * s, x[2] = -0.1f;
+      const float R[9] = {c, -sn, 0, sn, c, 0, 0, 0, 1};
+      std::copy_n(R, 9, x + 3);
+    }
+  for (int threads : {1, 2})
+    for (bool poll : {false, true}) {
+      double sum = 0;
+      int64_t got = 0;
+      StreamOptions opt{.threads = threads};
+      if (!poll) opt.on_pose = [&](const StreamPose& p) { sum += p.head_out[0]; ++got; };
+      Stream st(cm, opt);
+      StreamPose p;
+      for (int f = 0; f < 100; ++f) {  // warm-up (OpenMP pool)
+        st.push(raw.data() + f * 72);
+        while (poll && st.poll(p)) ++got;
+      }
+      g_allocs = 0;
+      g_counting = true;
+      for (int f = 100; f < 600; ++f) {
+        st.push(raw.data() + f * 72);
+        while (poll && st.poll(p)) sum += p.head_out[0], ++got;
+      }
+      st.finish();
+      while (poll && st.poll(p)) sum += p.head_out[0], ++got;
+      g_counting = false;
+      EXPECT_EQ(g_allocs.load(), 0) << threads << " threads, " << (poll ? "poll" : "callback");
+      EXPECT_EQ(got, 600);
+      EXPECT_TRUE(std::isfinite(sum));
+    }
 }
 
 TEST(Session, TwoSessionsOnTwoThreadsShareOneModel) {
