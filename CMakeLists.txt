@@ -28,6 +28,7 @@ find_package(xsimd REQUIRED)
 set_target_properties(xsimd PROPERTIES INTERFACE_LINK_LIBRARIES "")
 find_package(OpenMP REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(ZLIB REQUIRED)
 
 file(GLOB IMUTEXT_KERNEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/kernels/*.cpp)
 file(GLOB IMUTEXT_MODEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/model/*.cpp)
@@ -36,7 +37,7 @@ target_include_directories(imutext PUBLIC
   $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}>
   $<INSTALL_INTERFACE:include>)
 target_compile_options(imutext PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
-target_link_libraries(imutext PUBLIC OpenMP::OpenMP_CXX PRIVATE xsimd nlohmann_json::nlohmann_json Eigen3::Eigen)
+target_link_libraries(imutext PUBLIC OpenMP::OpenMP_CXX PRIVATE xsimd nlohmann_json::nlohmann_json Eigen3::Eigen ZLIB::ZLIB)
 foreach(src IN LISTS IMUTEXT_KERNEL_SOURCES IMUTEXT_MODEL_SOURCES)
   if(src MATCHES "_avx512\\.cpp$")
     set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512_FLAGS}")
