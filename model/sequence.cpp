@@ -119,6 +119,41 @@ std::vector<SelectedLabel> select_labels(const Config& cfg, const std::vector<Se
   return out;
 }
 
+std::vector<SequenceLabel> read_sequence_labels(const Config& cfg, const SafeTensors& in) {
+  std::vector<SequenceLabel> out;
+  if (!cfg.offline()) throw Error("labels: an online model takes no labels");
+  if (!in.has("label_tokens")) return out;
+  const int ctx = cfg.text->context;
+  const auto& ti = in.info("label_tokens");
+  if (ti.shape.size() != 2 || ti.shape[1] != ctx)
+    throw Error(in.path() + ": label_tokens has shape " + shape_string(ti.shape) + ", expected [N, " +
+                std::to_string(ctx) + "]");
+  const int64_t N = ti.shape[0];
+  const auto need = [&](const char* name, std::vector<int64_t> shape) {
+    if (!in.has(name)) throw Error(in.path() + ": label_tokens needs " + name + " " + shape_string(shape));
+    if (in.info(name).shape != shape)
+      throw Error(in.path() + ": " + name + " has shape " + shape_string(in.info(name).shape) + ", expected " +
+                  shape_string(shape));
+    return in.to_i32(name);
+  };
+  const auto tokens = in.to_i32("label_tokens");
+  const auto group = need("label_group", {N});
+  const auto span = need("label_span", {N, 2});
+  for (int64_t i = 0; i < N; ++i) {
+    SequenceLabel l;
+    l.group = group[i];
+    l.tokens.assign(tokens.begin() + i * ctx, tokens.begin() + (i + 1) * ctx);
+    if (span[i * 2] != -1 || span[i * 2 + 1] != -1) {
+      l.has_span = true, l.start = span[i * 2], l.end = span[i * 2 + 1];
+      if (l.start < 0 || l.end < l.start)
+        throw Error(in.path() + ": label_span of label " + std::to_string(i) + " is [" + std::to_string(l.start) +
+                    ", " + std::to_string(l.end) + "), expected 0 <= start <= end (or -1, -1)");
+    }
+    out.push_back(std::move(l));
+  }
+  return out;
+}
+
 SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
                              const std::vector<SequenceLabel>& labels, const LabeledWindowRunner& run) {
   const Config& cfg = model.config;

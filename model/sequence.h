@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "model/plain_graph.h"
+#include "model/safetensors.h"
 
 namespace imutext {
 
@@ -69,6 +70,12 @@ struct SelectedLabel {
 // max_labels. Throws on a group other than 0/1 or a frame label without a span.
 std::vector<SelectedLabel> select_labels(const Config& cfg, const std::vector<SequenceLabel>& labels,
                                          int64_t n, int64_t t0);
+
+// Sequence labels from an input file: label_tokens [N, context] I32, label_group [N] I32
+// and label_span [N, 2] I32/I64 in frames ([-1, -1]: no span, sequence labels only).
+// Texts are not stored, so equal token ids count as equal text. A file without
+// label_tokens has no labels. Throws naming the tensor on a bad shape.
+std::vector<SequenceLabel> read_sequence_labels(const Config& cfg, const SafeTensors& in);
 
 // SPEC §8 offline driver: windows of T with hop T, the last one right-aligned to the end,
 // a sequence shorter than T padded with its last frame; per window the labels of
