@@ -5,9 +5,12 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <map>
 #include <string>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "model/golden.h"
 #include "model/params.h"
@@ -16,6 +19,7 @@
 #include "model/safetensors.h"
 #include "model/sequence.h"
 #include "model/session.h"
+#include "model/stream.h"
 
 namespace {
 
@@ -23,12 +27,19 @@ using namespace imutext;
 
 constexpr const char* kUsage = R"(usage:
   imutext run --weights W.safetensors --input IN.safetensors --output OUT.safetensors
-              [--dump] [--reference REF.safetensors] [--engine fast|plain] [--threads N]
+              [--mode window|stream|offline] [--labels LABELS.json] [--dump]
+              [--reference REF.safetensors] [--engine fast|plain] [--threads N]
       IN holds `imu` [L,6,12] (normalised, SPEC §1) or `imu_raw` [L,6,12] (raw; normalised
-      here) and, for offline models, label_tokens [N,77] I32, label_group [N] I32,
-      label_time [N] F32. L = T runs one window; an online model streams any other L
-      (SPEC §8). OUT holds every output of SPEC §9; --dump adds every intermediate
-      (window mode). --reference compares the outputs with a reference export.
+      here), any L >= 1. Modes: window (L = T, one window; offline models read
+      label_tokens [N,77] I32, label_group [N] I32, label_time [N] F32), stream (SPEC §8
+      online streaming, online models), offline (SPEC §8 offline driver with §5 label
+      selection and §7 smoothing; labels from IN: label_tokens, label_group and
+      label_span [N,2] frames, -1 -1 = whole sequence, or from --labels: a JSON list of
+      {"text", "group", "start"/"end" frames or "start_s"/"end_s" seconds, "tokens"}).
+      Default: window when L = T, else stream (online) or offline (offline models).
+      OUT holds the outputs of SPEC §9 with L frames (offline: also *_smoothed and
+      sim [windows]); --dump adds every intermediate (window mode). --reference
+      compares the outputs with a reference export.
   imutext validate --weights W.safetensors --golden G.safetensors
       Runs the golden's inputs and prints, per tensor, shape, max abs error and relative
       error max|a-b|/max|ref|; exits 1 when any exceeds the SPEC §9 tolerance.
@@ -58,7 +69,7 @@ Args parse(int argc, char** argv) {
   a.cmd = argv[1];
   static const char* kFlags[] = {"dump", "profile"};
   static const char* kValued[] = {"weights", "input", "output", "golden", "reference",
-                                  "threads", "runs", "labels", "engine"};
+                                  "threads", "runs", "labels", "engine", "mode"};
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];
     if (s.rfind("--", 0) != 0) throw Error("unexpected argument '" + s + "'\n" + kUsage);
@@ -107,10 +118,8 @@ std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L
                 ", expected [L, 6, 12] with L >= 1");
   L = info.shape[0];
   std::vector<float> x = in.to_f32(name);
-  for (int64_t i = 0; i < static_cast<int64_t>(x.size()); ++i)
-    if (!std::isfinite(x[i]))
-      throw Error(in.path() + ": tensor '" + name + "' has a non-finite value at frame " +
-                  std::to_string(i / 72) + ", sensor " + std::to_string(i % 72 / 12));
+  // Finite values and orthonormal rotations (model/stream.h), naming frame and sensor.
+  for (int64_t f = 0; f < L; ++f) check_frame(x.data() + f * 72, f, (in.path() + ": " + name).c_str());
   if (!raw) return x;
   std::vector<float> n(x.size());
   normalize_imu(x.data(), L, cfg.acc_scale, n.data());
@@ -134,6 +143,59 @@ int int_option(const Args& a, const std::string& k, int def, int lo, int hi) {
   return static_cast<int>(x);
 }
 
+// --labels labels.json: [{"text", "group" (0 sequence, 1 frame), "start"/"end" in frames
+// or "start_s"/"end_s" in seconds (optional for sequence labels), "tokens" [context ids]}].
+// Until the tokenizer lands every label needs "tokens"; labels whose span is empty after
+// rounding are dropped with a warning (SPEC §5).
+std::vector<SequenceLabel> read_labels_json(const std::string& path, const Config& cfg) {
+  std::ifstream f(path);
+  if (!f) throw Error(path + ": cannot open the labels file");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(f);
+  } catch (const std::exception& e) {
+    throw Error(path + ": not valid JSON: " + e.what());
+  }
+  if (!j.is_array()) throw Error(path + ": expected a JSON list of labels");
+  std::vector<SequenceLabel> out;
+  for (size_t i = 0; i < j.size(); ++i) {
+    const auto& e = j[i];
+    const std::string at = path + ": label " + std::to_string(i);
+    if (!e.is_object() || !e.contains("text") || !e["text"].is_string() || !e.contains("group") ||
+        !e["group"].is_number_integer())
+      throw Error(at + ": needs \"text\" (string) and \"group\" (0 or 1)");
+    SequenceLabel l;
+    l.text = e["text"].get<std::string>();
+    l.group = e["group"].get<int>();
+    if (e.contains("start_s") || e.contains("end_s")) {
+      if (!e.contains("start_s") || !e.contains("end_s") || !e["start_s"].is_number() || !e["end_s"].is_number())
+        throw Error(at + ": needs both \"start_s\" and \"end_s\" (seconds)");
+      l.has_span = true;
+      if (!span_frames(e["start_s"].get<double>(), e["end_s"].get<double>(), l.start, l.end)) {
+        std::fprintf(stderr, "imutext: warning: %s (\"%s\") has an empty span after rounding to frames; dropped\n",
+                     at.c_str(), l.text.c_str());
+        continue;
+      }
+    } else if (e.contains("start") || e.contains("end")) {
+      if (!e.contains("start") || !e.contains("end") || !e["start"].is_number_integer() ||
+          !e["end"].is_number_integer())
+        throw Error(at + ": needs both \"start\" and \"end\" (frames, integers)");
+      l.has_span = true;
+      l.start = e["start"].get<int64_t>(), l.end = e["end"].get<int64_t>();
+      if (l.start >= l.end) {
+        std::fprintf(stderr, "imutext: warning: %s (\"%s\") has an empty span; dropped\n", at.c_str(), l.text.c_str());
+        continue;
+      }
+    }
+    if (!e.contains("tokens"))
+      throw Error(at + " (\"" + l.text + "\"): no \"tokens\"; text-only labels need the tokenizer (not built yet)");
+    l.tokens = e["tokens"].get<std::vector<int32_t>>();
+    l.tokens.resize(static_cast<size_t>(cfg.text->context), 0);
+    out.push_back(std::move(l));
+  }
+  return out;
+}
+
 int cmd_run(const Args& a) {
   const Model model = Model::load(a.need("weights"));
   const Config& cfg = model.config;
@@ -141,6 +203,21 @@ int cmd_run(const Args& a) {
   const std::string out_path = a.need("output");
   const std::string engine = a.has("engine") ? a.opt.at("engine") : "fast";
   if (engine != "fast" && engine != "plain") throw Error("--engine must be fast or plain, got '" + engine + "'");
+  int64_t L = 0;
+  std::vector<float> imu = read_imu(in, cfg, L);
+  // Mode: window when L = T, else stream (online) or offline (offline models).
+  std::string mode = a.has("mode") ? a.opt.at("mode") : L == cfg.frames ? "window" : cfg.offline() ? "offline" : "stream";
+  if (mode != "window" && mode != "stream" && mode != "offline")
+    throw Error("--mode must be window, stream or offline, got '" + mode + "'");
+  if (mode == "window" && L != cfg.frames)
+    throw Error("--mode window needs exactly " + std::to_string(cfg.frames) + " frames; the input has " +
+                std::to_string(L) + " (use --mode " + (cfg.offline() ? "offline" : "stream") + ")");
+  if (mode == "stream" && cfg.offline())
+    throw Error(model.path + ": --mode stream is for online models (SPEC §8); use --mode offline");
+  if (mode == "offline" && !cfg.offline())
+    throw Error(model.path + ": --mode offline needs an offline model (text + fusion); use --mode stream");
+  if (a.has("dump") && mode != "window") throw Error("--dump is for --mode window");
+  if (a.has("labels") && mode != "offline") throw Error("--labels is for --mode offline");
   // --dump needs the named intermediates, which only the plain engine traces.
   const bool plain = engine == "plain" || a.has("dump");
   const int threads = int_option(a, "threads", 2, 1, 256);
@@ -153,21 +230,15 @@ int cmd_run(const Args& a) {
   const auto run_window = [&](const float* win, const WindowLabels* lb, const TraceFn& trace) {
     return plain ? run_window_plain(model, win, lb, trace) : session->run(win, lb);
   };
-  int64_t L = 0;
-  std::vector<float> imu = read_imu(in, cfg, L);
   SafeTensorsWriter w;
   w.set_metadata("imutext.format", "1");
   std::vector<NamedTensor> outputs;
   int64_t windows = 0;
   std::vector<double> ms;
 
-  if (L == cfg.frames) {
+  if (mode == "window") {
     WindowLabels labels;
-    const bool offline = cfg.offline();
-    if (offline) {
-      const GoldenInputs gi = read_golden_inputs(model, in);  // same input names as a golden
-      labels = gi.labels;
-    }
+    if (cfg.offline()) labels = read_golden_inputs(model, in).labels;  // same input names as a golden
     std::vector<NamedTensor> dumped;
     TraceFn trace;
     if (a.has("dump"))
@@ -177,31 +248,38 @@ int cmd_run(const Args& a) {
         dumped.push_back({name, std::move(shape), std::vector<float>(data, data + n)});
       };
     const auto t0 = std::chrono::steady_clock::now();
-    const WindowOutputs o = run_window(imu.data(), offline ? &labels : nullptr, trace);
+    const WindowOutputs o = run_window(imu.data(), cfg.offline() ? &labels : nullptr, trace);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     windows = 1;
     outputs = window_output_tensors(cfg, o);
     for (auto& d : dumped) outputs.push_back(std::move(d));
   } else {
-    if (cfg.offline())
-      throw Error(model.path + ": offline models run exactly " + std::to_string(cfg.frames) +
-                  "-frame windows for now; the input has " + std::to_string(L) + " frames");
-    const SequenceOutputs s = run_stream(cfg, imu.data(), L, [&](const float* win) {
-      return run_window(win, nullptr, {});
-    });
+    SequenceOutputs s;
+    if (mode == "stream") {
+      s = run_stream(cfg, imu.data(), L, [&](const float* win) { return run_window(win, nullptr, {}); });
+    } else {
+      if (in.has("label_time") && !in.has("label_span"))
+        throw Error(in.path() + ": --mode offline takes label spans (label_span [N,2] frames, -1 -1 = whole "
+                    "sequence), not per-window label_time");
+      const std::vector<SequenceLabel> labels =
+          a.has("labels") ? read_labels_json(a.opt.at("labels"), cfg) : read_sequence_labels(cfg, in);
+      s = run_sequence(model, imu.data(), L, labels,
+                       [&](const float* win, const WindowLabels& lb) { return run_window(win, &lb, {}); });
+    }
     windows = s.windows;
     ms = s.window_ms;
-    WindowOutputs o{.sigma = s.sigma, .head_out = s.head_out, .rotmat = s.rotmat};
     Config seq = cfg;
     seq.frames = static_cast<int>(L);
-    outputs = window_output_tensors(seq, o);
+    // Offline: window_output_tensors smooths over the L stitched frames, as SPEC §7 asks.
+    outputs = window_output_tensors(seq, {.sigma = s.sigma, .head_out = s.head_out, .rotmat = s.rotmat});
+    if (mode == "offline") outputs.push_back({"sim", {static_cast<int64_t>(s.sim.size())}, s.sim});
   }
   for (const auto& t : outputs) w.add_f32(t.name, t.shape, t.data);
   w.write(out_path);
 
   std::printf("model     %s (%s)\n", model.path.c_str(), cfg.offline() ? "offline" : "online");
   std::printf("frames    %ld\n", static_cast<long>(L));
-  std::printf("windows   %ld (%s)\n", static_cast<long>(windows), L == cfg.frames ? "window" : "stream");
+  std::printf("windows   %ld (%s)\n", static_cast<long>(windows), mode.c_str());
   std::printf("latency   %.3f ms per window (median; %s engine, %d thread%s)\n", median(ms),
               plain ? "plain" : "fast", plain ? 1 : threads, (plain ? 1 : threads) == 1 ? "" : "s");
   std::printf("output    %s\n", out_path.c_str());
