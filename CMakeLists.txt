@@ -83,3 +83,11 @@ if(IMUTEXT_BUILD_BENCH)
   target_link_libraries(imutext_bench_kernels PRIVATE imutext benchmark::benchmark DNNL::dnnl
                         Eigen3::Eigen OpenMP::OpenMP_CXX)
 endif()
+
+# Peer comparison driver child (bench/peers/run.sh): the imutext side of the
+# PyTorch / ONNX Runtime side-by-side benchmark.
+if(IMUTEXT_BUILD_BENCH)
+  add_executable(imutext_peer bench/peers/imutext_peer.cpp)
+  target_compile_options(imutext_peer PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
+  target_link_libraries(imutext_peer PRIVATE imutext)
+endif()
