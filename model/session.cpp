@@ -14,52 +14,23 @@
 #include "kernels/layernorm.h"
 #include "kernels/pose.h"
 #include "model/preprocess.h"
+#include "model/team.h"
 
 namespace imutext {
 namespace {
 
-constexpr float kLnEps = 1e-5f;
-constexpr size_t kAlign = 16;  // floats: 64 bytes
-
-size_t round_up(size_t n) { return (n + kAlign - 1) / kAlign * kAlign; }
-
-// Thread tid's contiguous share of n items.
-struct Range {
-  int b, e;
-  bool empty() const { return b >= e; }
-};
-Range share(int n, int tid, int nt) {
-  const int q = n / nt, r = n % nt;
-  const int b = tid * q + std::min(tid, r);
-  return {b, b + q + (tid < r ? 1 : 0)};
-}
-
+using team::Range;
+using team::round_up;
+using team::share;
 using Linear = CompiledModel::Linear;
 using Norm = CompiledModel::Norm;
 using Block = CompiledModel::Block;
 
-// One Linear split across the team: by rows when there are enough of them (every
-// thread streams the whole panel set from L2), else by whole output panels.
-void linear(const Linear& l, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int tid,
-            int nt) {
-  if (nt == 1) return gemm(l.w, x, M, ldx, y, ldy, e);
-  if (M >= 64) {
-    const Range r = share(M, tid, nt);
-    if (!r.empty())
-      gemm(l.w, x + static_cast<size_t>(r.b) * ldx, r.e - r.b, ldx, y + static_cast<size_t>(r.b) * ldy,
-           ldy, e);
-    return;
-  }
-  const int panels = (l.w.N + l.w.nr - 1) / l.w.nr;
-  const Range p = share(panels, tid, nt);
-  if (!p.empty()) gemm(l.w, x, M, ldx, y, ldy, e, p.b * l.w.nr, std::min(p.e * l.w.nr, l.w.N));
+void linear(const Linear& l, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int tid, int nt) {
+  team::linear(l.w, x, M, ldx, y, ldy, e, tid, nt);
 }
-
 void layernorm(const Norm& n, const float* x, int rows, float* y, int tid, int nt) {
-  const Range r = share(rows, tid, nt);
-  if (!r.empty())
-    imutext::layernorm(x + static_cast<size_t>(r.b) * n.dim, r.e - r.b, n.dim, n.dim, n.g, n.b,
-                       kLnEps, y + static_cast<size_t>(r.b) * n.dim, n.dim);
+  team::layernorm(n.g, n.b, n.dim, x, rows, y, tid, nt);
 }
 
 // Per-op timing (SessionOptions::profile): thread 0 charges the time since its last
@@ -284,6 +255,13 @@ Session::Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt)
 
 const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) {
   const Config& cfg = cm_->config();
+  // Input scan (T·72 floats, cheap next to the graph): a NaN or Inf reading would turn
+  // every output it reaches into NaN, so the window is refused, naming frame and sensor.
+  check_window_finite(imu, cfg.frames, cm_->model().path);
+  if (labels)
+    for (size_t i = 0; i < labels->time.size(); ++i)
+      if (!std::isfinite(labels->time[i]))
+        throw Error("labels: label " + std::to_string(i) + " has a non-finite time");
   if (cfg.offline() && !labels) throw Error(cm_->model().path + ": an offline model needs labels");
   if (!cfg.offline() && labels) throw Error(cm_->model().path + ": an online model takes no labels");
   WindowLabels from_tokens;
