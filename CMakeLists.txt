@@ -12,6 +12,26 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(IMUTEXT_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(IMUTEXT_BUILD_BENCH "Build the Google Benchmark binaries" ON)
+# Robustness builds (tools/sanitize.sh, tools/fuzz.sh). IMUTEXT_SANITIZE instruments
+# every target: "address,undefined" or "thread". IMUTEXT_FUZZ (clang only) builds the
+# libFuzzer targets of tests/fuzz with ASan+UBSan and coverage on the library.
+set(IMUTEXT_SANITIZE "" CACHE STRING "Sanitizers for every target: address,undefined | thread")
+option(IMUTEXT_FUZZ "Build the libFuzzer targets in tests/fuzz (clang)" OFF)
+if(IMUTEXT_FUZZ AND NOT IMUTEXT_SANITIZE)
+  set(IMUTEXT_SANITIZE "address,undefined")
+endif()
+if(IMUTEXT_SANITIZE)
+  add_compile_options(-fsanitize=${IMUTEXT_SANITIZE} -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=${IMUTEXT_SANITIZE})
+  add_compile_definitions(IMUTEXT_SANITIZED=1)
+endif()
+if(IMUTEXT_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "IMUTEXT_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++-14")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # Baseline ISA is x86-64-v3 (AVX2+FMA); AVX-512 code lives only in files named
 # *_avx512.cpp, compiled with extra flags and entered through runtime dispatch, so the
@@ -49,6 +69,11 @@ set_target_properties(imutext_cli PROPERTIES OUTPUT_NAME imutext)
 target_compile_options(imutext_cli PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
 target_link_libraries(imutext_cli PRIVATE imutext nlohmann_json::nlohmann_json)
 
+# The C example of the C API (model/imutext.h): streams a recorded sequence.
+add_executable(imutext_stream_example tools/stream_example.c)
+target_compile_options(imutext_stream_example PRIVATE -Wall -Wextra)
+target_link_libraries(imutext_stream_example PRIVATE imutext)
+
 if(IMUTEXT_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
@@ -63,6 +88,23 @@ if(IMUTEXT_BUILD_TESTS)
     IMUTEXT_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
     IMUTEXT_CLI="$<TARGET_FILE:imutext_cli>")
   gtest_discover_tests(imutext_tests DISCOVERY_TIMEOUT 60)
+  add_test(NAME c_stream_example
+           COMMAND imutext_stream_example ${CMAKE_SOURCE_DIR}/weights/tiny_online_default.safetensors
+                   ${CMAKE_SOURCE_DIR}/weights/sample_imu.safetensors)
+  set_tests_properties(c_stream_example PROPERTIES PASS_REGULAR_EXPRESSION "frames in 317, out 317, in order")
+endif()
+
+# libFuzzer targets: one binary per tests/fuzz/fuzz_*.cpp (tools/fuzz.sh runs them).
+if(IMUTEXT_FUZZ)
+  file(GLOB IMUTEXT_FUZZ_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/fuzz/fuzz_*.cpp)
+  foreach(src IN LISTS IMUTEXT_FUZZ_SOURCES)
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${name} ${src})
+    target_compile_options(${name} PRIVATE ${IMUTEXT_BASE_FLAGS})
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+    target_link_libraries(${name} PRIVATE imutext)
+    target_compile_definitions(${name} PRIVATE IMUTEXT_WEIGHTS_DIR="${CMAKE_SOURCE_DIR}/weights")
+  endforeach()
 endif()
 
 # Kernel benchmarks (Google Benchmark): one binary from every bench/bench_*.cpp, with

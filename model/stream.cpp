@@ -160,7 +160,7 @@ void Stream::run_and_deliver() {
 
 void Stream::accept(const float* imu) {
   if (!opt_.on_pose && core_.would_run_next() && q_cap_ - q_count_ < static_cast<size_t>(cm_->config().stream_hop))
-    throw Error("stream: poll queue full (" + std::to_string(q_count_) + " of " + std::to_string(q_cap_) +
+    throw QueueFull("stream: poll queue full (" + std::to_string(q_count_) + " of " + std::to_string(q_cap_) +
                 " poses): poll() before pushing frame " + std::to_string(core_.received()));
   if (core_.push(imu)) run_and_deliver();
 }
@@ -182,7 +182,7 @@ void Stream::finish() {
   if (core_.finished()) throw Error("stream: finish() called twice");
   if (core_.received() == 0) throw Error("stream: finish() with no frame pushed");
   if (!opt_.on_pose && q_cap_ - q_count_ < static_cast<size_t>(core_.pending()))
-    throw Error("stream: poll queue lacks room for the " + std::to_string(core_.pending()) +
+    throw QueueFull("stream: poll queue lacks room for the " + std::to_string(core_.pending()) +
                 " frames finish() emits (" + std::to_string(q_count_) + " of " + std::to_string(q_cap_) +
                 " queued): poll() first");
   core_.finish();

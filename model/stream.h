@@ -30,6 +30,12 @@ constexpr float kRotationTolerance = 1e-2f;
 // orthonormal rotations. Throws Error "<what> frame <f>, sensor <s> (<name>): ...".
 void check_frame(const float* frame, int64_t frame_index, const char* what = "imu");
 
+// Thrown by Stream when the poll queue lacks room (the stream is unchanged: poll, retry).
+class QueueFull : public Error {
+ public:
+  using Error::Error;
+};
+
 class StreamCore {
  public:
   explicit StreamCore(const Config& cfg);

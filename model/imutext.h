@@ -1,0 +1,118 @@
+/* imutext C API: plain C, no exception crosses it.
+ *
+ * Every function returns an imutext_status; on failure imutext_last_error() gives a
+ * message (per thread, valid until the next failing call on that thread) naming the
+ * file, tensor, frame or sensor at fault. Handles are opaque. A model handle may be
+ * freed while sessions and streams made from it live (they keep what they need).
+ * A session or stream is used by one thread at a time; several may share one model.
+ *
+ * Frames are [6][12] floats per SPEC §1: per sensor (root, left lower leg, right lower
+ * leg, left wrist, right wrist, head) acceleration (3, m/s², world frame, gravity
+ * removed) then the sensor-to-world rotation matrix (9, row-major). Readings are
+ * validated: finite values, max|RᵀR − I| <= 1e-2 and det R > 0.
+ */
+#ifndef IMUTEXT_H
+#define IMUTEXT_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef enum imutext_status {
+  IMUTEXT_OK = 0,
+  IMUTEXT_ERROR_ARGUMENT = 1,  /* a null pointer or out-of-range argument */
+  IMUTEXT_ERROR = 2,           /* bad file, bad input, wrong state (the message says which) */
+  IMUTEXT_ERROR_QUEUE_FULL = 3,/* stream poll queue full: poll, then retry the push/finish */
+  IMUTEXT_ERROR_BUFFER = 4,    /* a caller buffer is too small */
+  IMUTEXT_ERROR_MEMORY = 5,
+  IMUTEXT_ERROR_INTERNAL = 6
+} imutext_status;
+
+typedef struct imutext_model imutext_model;
+typedef struct imutext_session imutext_session;
+typedef struct imutext_stream imutext_stream;
+
+typedef struct imutext_model_info {
+  int frames;      /* T */
+  int offline;     /* 1: text + fusion (labels needed), 0: online (streaming) */
+  int stream_hop;  /* SPEC §8 */
+  int stream_emit;
+  int head_out;    /* 138 floats per frame: rot6d [15,6] | pos [15,3] | root_vel [3] */
+  int label_width; /* CLIP feature width (offline), else 0 */
+  int label_context;
+  int max_labels;
+} imutext_model_info;
+
+/* The message of the last failure on this thread ("" when none). */
+const char* imutext_last_error(void);
+
+imutext_status imutext_model_load(const char* path, imutext_model** out);
+imutext_status imutext_model_info_get(const imutext_model* model, imutext_model_info* info);
+imutext_status imutext_model_free(imutext_model* model); /* NULL is fine */
+
+/* SPEC §1 normalisation of `frames` raw frames (validated) into out [frames][6][12]. */
+imutext_status imutext_normalize(const imutext_model* model, const float* raw, int64_t frames, float* out);
+
+/* -- one window ------------------------------------------------------------------- */
+typedef struct imutext_labels { /* offline models: n labels of one window */
+  int n;
+  const float* clip;     /* [n][label_width] CLIP features (a bank), or NULL … */
+  const int32_t* tokens; /* … [n][label_context] token ids */
+  const int32_t* group;  /* [n]: 0 sequence, 1 frame label */
+  const float* time;     /* [n]: window-local frame */
+} imutext_labels;
+
+typedef struct imutext_window_out { /* caller buffers, each may be NULL */
+  float* sigma;    /* [T][72] */
+  float* head_out; /* [T][138] */
+  float* rotmat;   /* [T][15][3][3] */
+  float sim;       /* offline models */
+} imutext_window_out;
+
+imutext_status imutext_session_create(const imutext_model* model, int threads, imutext_session** out);
+/* imu: [T][6][12] normalised; labels NULL for online models. */
+imutext_status imutext_session_run(imutext_session* s, const float* imu, const imutext_labels* labels,
+                                   imutext_window_out* out);
+imutext_status imutext_session_destroy(imutext_session* s);
+
+/* -- streaming (SPEC §8, online models) --------------------------------------------- */
+typedef struct imutext_pose { /* valid during the callback, or until the next poll/push */
+  int64_t frame;
+  const float* head_out; /* [138] */
+  const float* rotmat;   /* [15][3][3] */
+  const float* sigma;    /* [72] */
+} imutext_pose;
+typedef void (*imutext_pose_fn)(const imutext_pose* pose, void* user);
+
+typedef struct imutext_stream_options {
+  int threads;         /* 0: 1 */
+  int queue_capacity;  /* poll mode; 0: T + stream_hop */
+  imutext_pose_fn on_pose; /* NULL: poll mode */
+  void* user;
+} imutext_stream_options;
+
+imutext_status imutext_stream_create(const imutext_model* model, const imutext_stream_options* opt,
+                                     imutext_stream** out);
+/* One raw frame [6][12]; a rejected frame leaves the stream unchanged. */
+imutext_status imutext_stream_push(imutext_stream* s, const float* raw);
+imutext_status imutext_stream_push_normalized(imutext_stream* s, const float* imu);
+/* Pads with the last frame until every real frame has been delivered. */
+imutext_status imutext_stream_finish(imutext_stream* s);
+/* Poll mode: *got = 1 and *pose filled, or *got = 0 when nothing waits. */
+imutext_status imutext_stream_poll(imutext_stream* s, imutext_pose* pose, int* got);
+imutext_status imutext_stream_destroy(imutext_stream* s);
+
+/* -- files ----------------------------------------------------------------------------- */
+/* Reads tensor `name` of a safetensors file as float32 (F32/F16/BF16). Fills shape[0..8)
+ * and *ndim; with buf NULL only the shape is returned. IMUTEXT_ERROR_BUFFER when
+ * `capacity` (floats) is below the element count. */
+imutext_status imutext_read_f32(const char* path, const char* name, float* buf, size_t capacity,
+                                int64_t shape[8], int* ndim);
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* IMUTEXT_H */
