@@ -13,6 +13,7 @@
 #include "kernels/attention.h"
 #include "kernels/layernorm.h"
 #include "kernels/pose.h"
+#include "model/clip.h"
 #include "model/preprocess.h"
 #include "model/team.h"
 
@@ -248,10 +249,17 @@ Session::Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt)
     *ptrs[i] = arena_.data() + off;
     off += round_up(sizes[i]);
   }
+  if (cfg.offline() && cm_->model().params.has_clip()) {
+    tower_ = std::make_unique<ClipTower>(cm_->model(), opt_.threads, cm_->isa());
+    clip_.assign(static_cast<size_t>(cfg.max_labels) * cfg.text->width, 0.f);
+  }
   out_.sigma.assign(T * 72, 0.f);
   out_.head_out.assign(T * cfg.head_out(), 0.f);
   out_.rotmat.assign(T * 135, 0.f);
 }
+
+Session::~Session() = default;
+Session::Session(Session&&) noexcept = default;
 
 const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) {
   const Config& cfg = cm_->config();
@@ -264,27 +272,31 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
         throw Error("labels: label " + std::to_string(i) + " has a non-finite time");
   if (cfg.offline() && !labels) throw Error(cm_->model().path + ": an offline model needs labels");
   if (!cfg.offline() && labels) throw Error(cm_->model().path + ": an online model takes no labels");
-  WindowLabels from_tokens;
-  if (labels && labels->clip.empty()) {
-    // Token ids only: run the (plain, allocating) CLIP tower once, then the graph.
-    from_tokens = *labels;
-    from_tokens.clip.resize(static_cast<size_t>(labels->n) * cfg.text->width);
-    if (labels->tokens.size() != static_cast<size_t>(labels->n) * cfg.text->context)
-      throw Error("labels: label_tokens must be [" + std::to_string(labels->n) + ", " +
-                  std::to_string(cfg.text->context) + "]");
-    for (int i = 0; i < labels->n; ++i) {
-      const auto f = clip_feature_plain(cm_->model(), labels->tokens.data() + static_cast<size_t>(i) * cfg.text->context);
-      std::copy(f.begin(), f.end(), from_tokens.clip.begin() + static_cast<size_t>(i) * cfg.text->width);
+  const float* clip = nullptr;  // [n, width] CLIP features: from the bank or the tower
+  if (labels) {
+    if (labels->n < 0 || labels->n > cfg.max_labels)
+      throw Error("labels: " + std::to_string(labels->n) + " labels, at most max_labels = " +
+                  std::to_string(cfg.max_labels));
+    clip = labels->clip.data();
+    if (labels->clip.empty()) {
+      // Token ids only: the session's CLIP tower (optimised kernels, no allocation).
+      if (!tower_) throw Error(cm_->model().path + ": labels given as tokens, but the model has no CLIP tower; give bank features");
+      if (labels->tokens.size() != static_cast<size_t>(labels->n) * cfg.text->context)
+        throw Error("labels: label_tokens must be [" + std::to_string(labels->n) + ", " +
+                    std::to_string(cfg.text->context) + "]");
+      tower_->run(labels->tokens.data(), labels->n, clip_.data());
+      clip = clip_.data();
+    } else if (labels->clip.size() != static_cast<size_t>(labels->n) * cfg.text->width) {
+      throw Error("labels: CLIP features must be [" + std::to_string(labels->n) + ", " +
+                  std::to_string(cfg.text->width) + "]");
     }
-    labels = &from_tokens;
   }
   if (labels) {
     if (labels->n < 0 || labels->n > cfg.max_labels)
       throw Error("labels: " + std::to_string(labels->n) + " labels, at most max_labels = " +
                   std::to_string(cfg.max_labels));
-    if (labels->clip.size() != static_cast<size_t>(labels->n) * cfg.text->width ||
-        labels->group.size() != static_cast<size_t>(labels->n) || labels->time.size() != static_cast<size_t>(labels->n))
-      throw Error("labels: clip features, group and time must have one entry per label");
+    if (labels->group.size() != static_cast<size_t>(labels->n) || labels->time.size() != static_cast<size_t>(labels->n))
+      throw Error("labels: group and time must have one entry per label");
     for (int i = 0; i < labels->n; ++i)
       if (labels->group[i] != 0 && labels->group[i] != 1)
         throw Error("labels: label " + std::to_string(i) + " has group " + std::to_string(labels->group[i]) +
@@ -293,17 +305,17 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
   const int nt = opt_.threads;
   if (opt_.profile) ++profile_.windows;
   if (nt == 1) {
-    forward(0, 1, imu, labels);
+    forward(0, 1, imu, labels, clip);
   } else {
 #pragma omp parallel num_threads(nt)
-    forward(omp_get_thread_num(), omp_get_num_threads(), imu, labels);
+    forward(omp_get_thread_num(), omp_get_num_threads(), imu, labels, clip);
   }
   return out_;
 }
 
 // SPEC §3–§7, section by section. Every op is split by (tid, nt); BARRIER marks where
 // an op reads what another thread wrote.
-void Session::forward(int tid, int nt, const float* imu, const WindowLabels* labels) {
+void Session::forward(int tid, int nt, const float* imu, const WindowLabels* labels, const float* clip) {
   const CompiledModel& cm = *cm_;
   const Config& cfg = cm.config();
   const int T = cfg.frames, C = cfg.dim, c = cfg.sensor_dim, Y = cfg.head_out();
@@ -438,7 +450,7 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
       for (int i = 0; i < N; ++i) {
         float* r = tx_ + static_cast<size_t>(i + 1) * w;
         const float* g = cm.text_group + labels->group[i] * w;
-        std::copy_n(labels->clip.data() + static_cast<size_t>(i) * w, w, r);
+        std::copy_n(clip + static_cast<size_t>(i) * w, w, r);
         sinusoid(labels->time[i], w, r, true);
         for (int d = 0; d < w; ++d) r[d] += g[d];
       }

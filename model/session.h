@@ -107,14 +107,18 @@ struct SessionProfile {
   long windows = 0;
 };
 
+class ClipTower;
+
 class Session {
  public:
   // The Model behind `cm` must outlive the session.
   Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt = {});
+  ~Session();
+  Session(Session&&) noexcept;
 
   // imu: [T, 6, 12] normalised (SPEC §1). labels: offline models only; CLIP features
-  // from a bank in labels->clip (tokens alone run the plain CLIP tower first, which
-  // allocates). Returns outputs owned by the session, valid until the next run().
+  // from a bank in labels->clip, or token ids alone, run through the session's CLIP
+  // tower. Returns outputs owned by the session, valid until the next run().
   const WindowOutputs& run(const float* imu, const WindowLabels* labels = nullptr);
 
   size_t arena_bytes() const { return arena_.size() * sizeof(float); }
@@ -122,7 +126,7 @@ class Session {
   const SessionProfile& profile() const { return profile_; }
 
  private:
-  void forward(int tid, int nt, const float* imu, const WindowLabels* labels);
+  void forward(int tid, int nt, const float* imu, const WindowLabels* labels, const float* clip);
   std::shared_ptr<const CompiledModel> cm_;
   SessionOptions opt_;
   AlignedFloats arena_;
@@ -131,6 +135,8 @@ class Session {
       *thid_, *mean_, *cls_;
   WindowOutputs out_;
   SessionProfile profile_;
+  std::unique_ptr<ClipTower> tower_;  // offline models with CLIP weights
+  std::vector<float> clip_;           // [max_labels, width] tower output
 };
 
 }  // namespace imutext
