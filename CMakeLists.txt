@@ -57,7 +57,9 @@ target_include_directories(imutext PUBLIC
   $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}>
   $<INSTALL_INTERFACE:include>)
 target_compile_options(imutext PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
-target_link_libraries(imutext PUBLIC OpenMP::OpenMP_CXX PRIVATE xsimd nlohmann_json::nlohmann_json Eigen3::Eigen ZLIB::ZLIB)
+# Header-only dependencies only at build time, so the installed package does not need them.
+target_link_libraries(imutext PUBLIC OpenMP::OpenMP_CXX PRIVATE $<BUILD_INTERFACE:xsimd>
+                      $<BUILD_INTERFACE:nlohmann_json::nlohmann_json> $<BUILD_INTERFACE:Eigen3::Eigen> ZLIB::ZLIB)
 foreach(src IN LISTS IMUTEXT_KERNEL_SOURCES IMUTEXT_MODEL_SOURCES)
   if(src MATCHES "_avx512\\.cpp$")
     set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512_FLAGS}")
@@ -73,6 +75,23 @@ target_link_libraries(imutext_cli PRIVATE imutext nlohmann_json::nlohmann_json)
 add_executable(imutext_stream_example tools/stream_example.c)
 target_compile_options(imutext_stream_example PRIVATE -Wall -Wextra)
 target_link_libraries(imutext_stream_example PRIVATE imutext)
+
+# Installation: static library, headers, CMake package (find_package(imutext) →
+# imutext::imutext) and pkg-config file (imutext.pc, relocatable).
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS imutext EXPORT imutextTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY model/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/model FILES_MATCHING PATTERN "*.h")
+install(DIRECTORY kernels/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/kernels FILES_MATCHING PATTERN "*.h")
+install(EXPORT imutextTargets NAMESPACE imutext:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/imutext)
+configure_package_config_file(cmake/imutextConfig.cmake.in ${CMAKE_BINARY_DIR}/imutextConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/imutext)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/imutextConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/imutextConfig.cmake ${CMAKE_BINARY_DIR}/imutextConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/imutext)
+configure_file(cmake/imutext.pc.in ${CMAKE_BINARY_DIR}/imutext.pc @ONLY)
+install(FILES ${CMAKE_BINARY_DIR}/imutext.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+install(TARGETS imutext_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 if(IMUTEXT_BUILD_TESTS)
   enable_testing()
@@ -92,6 +111,11 @@ if(IMUTEXT_BUILD_TESTS)
            COMMAND imutext_stream_example ${CMAKE_SOURCE_DIR}/weights/tiny_online_default.safetensors
                    ${CMAKE_SOURCE_DIR}/weights/sample_imu.safetensors)
   set_tests_properties(c_stream_example PROPERTIES PASS_REGULAR_EXPRESSION "frames in 317, out 317, in order")
+  add_test(NAME install_and_consume
+           COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DSRC=${CMAKE_SOURCE_DIR}
+                   -DWEIGHTS=${CMAKE_SOURCE_DIR}/weights/tiny_online_default.safetensors
+                   -P ${CMAKE_SOURCE_DIR}/tests/consumer/run.cmake)
+  set_tests_properties(install_and_consume PROPERTIES TIMEOUT 300)
 endif()
 
 # libFuzzer targets: one binary per tests/fuzz/fuzz_*.cpp (tools/fuzz.sh runs them).
