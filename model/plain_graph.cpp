@@ -348,9 +348,26 @@ std::vector<float> clip_feature_plain(const Model& model, const int32_t* tokens)
   return Buf(x.begin() + static_cast<size_t>(eot) * w, x.begin() + static_cast<size_t>(L) * w);
 }
 
+void check_window_finite(const float* imu, int frames, const std::string& source) {
+  static const char* const kSensorNames[6] = {"root/pelvis", "left lower leg", "right lower leg",
+                                              "left wrist",  "right wrist",    "head"};
+  const size_t n = static_cast<size_t>(frames) * 72;
+  bool bad = false;
+  for (size_t i = 0; i < n; ++i) bad |= !(std::fabs(imu[i]) <= 3.4028235e38f);  // NaN fails too
+  if (!bad) return;
+  for (size_t i = 0; i < n; ++i) {
+    if (std::isfinite(imu[i])) continue;
+    const int t = static_cast<int>(i / 72), s = static_cast<int>(i % 72 / 12), j = static_cast<int>(i % 12);
+    throw Error(source + ": window frame " + std::to_string(t) + ", sensor " + std::to_string(s) + " (" +
+                kSensorNames[s] + "): " + (j < 3 ? "acceleration" : "rotation") + " value " +
+                std::to_string(j) + " is " + (std::isnan(imu[i]) ? "NaN" : "infinite"));
+  }
+}
+
 WindowOutputs run_window_plain(const Model& model, const float* imu, const WindowLabels* labels,
                                const TraceFn& trace) {
   const Config& cfg = model.config;
+  check_window_finite(imu, cfg.frames, model.path);
   if (cfg.offline() && !labels) throw Error(model.path + ": an offline model needs labels");
   if (!cfg.offline() && labels) throw Error(model.path + ": an online model takes no labels");
   if (labels) check_labels(cfg, *labels);

@@ -41,6 +41,11 @@ using TraceFn =
 WindowOutputs run_window_plain(const Model& model, const float* imu, const WindowLabels* labels,
                                const TraceFn& trace = {});
 
+// Throws Error("<source>: window frame F, sensor S (<name>): acceleration|rotation
+// value J is not finite") on the first NaN or ±Inf of imu [frames, 72]. Both engines
+// call it first: one bad reading would make every output it reaches NaN.
+void check_window_finite(const float* imu, int frames, const std::string& source);
+
 // The frozen CLIP tower of SPEC §5.1 for one label: tokens [context] → [width].
 // Only positions up to the first EOT are computed: the causal mask makes the rest
 // irrelevant to the EOT feature.
