@@ -1,0 +1,142 @@
+// Text as input: bank, cache and tower give the same features; text → tokens → outputs
+// matches the PyTorch export with real CLIP text; labels files as users write them.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "model/golden.h"
+#include "model/session.h"
+#include "model/text.h"
+#include "tests/test_util.h"
+
+namespace imutext {
+namespace {
+
+const std::string kDir = IMUTEXT_WEIGHTS_DIR;
+const std::string kVocab = std::string(IMUTEXT_SHARED_DIR) + "/data/clip/bpe_simple_vocab_16e6.txt.gz";
+
+bool have_base() {
+  return std::filesystem::exists(kDir + "/base_offline.golden.safetensors") &&
+         std::filesystem::exists(kDir + "/base_offline.bank.safetensors") && std::filesystem::exists(kVocab);
+}
+
+std::vector<std::string> golden_texts(const SafeTensors& g) {
+  const nlohmann::json meta = nlohmann::json::parse(g.metadata_value("imutext.golden"));
+  std::vector<std::string> t;
+  for (const auto& s : meta.at("labels")) t.push_back(s);
+  return t;
+}
+
+TEST(Text, BankCacheAndTowerAgree) {
+  if (!have_base()) GTEST_SKIP() << "needs the base offline files (command 1) and " << kVocab;
+  const Model m = Model::load(kDir + "/base_offline.safetensors");
+  const ClipTokenizer tok = ClipTokenizer::from_gz(kVocab);
+  const LabelBank bank = LabelBank::load(kDir + "/base_offline.bank.safetensors", m);
+  const SafeTensors g = SafeTensors::open(kDir + "/base_offline.golden.safetensors");
+  const auto texts = golden_texts(g);
+  const size_t w = m.config.text->width, n = texts.size();
+  std::vector<float> tower(n * w), cached(n * w), banked(n * w);
+  LabelEncoder plain(m, &tok, nullptr, 2);
+  plain.encode(texts, tower.data());
+  EXPECT_EQ(plain.stats().tower_labels, static_cast<int64_t>(n));
+  plain.encode(texts, cached.data());
+  EXPECT_EQ(plain.stats().cache_hits, static_cast<int64_t>(n));
+  EXPECT_EQ(tower, cached) << "a cache hit must return the tower's own bits";
+  LabelEncoder with_bank(m, &tok, &bank, 2);
+  with_bank.encode(texts, banked.data());
+  EXPECT_EQ(with_bank.stats().bank_hits, static_cast<int64_t>(n));
+  EXPECT_EQ(with_bank.stats().tower_labels, 0);
+  const auto d = compare_tensor("clip", {}, tower.data(), banked.data(), static_cast<int64_t>(tower.size()));
+  EXPECT_LT(d.rel_err, 1e-4) << "C++ tower vs PyTorch-built bank";
+  const auto ref = g.to_f32("text.clip.out");
+  EXPECT_LT(compare_tensor("clip", {}, tower.data(), ref.data(), static_cast<int64_t>(ref.size())).rel_err, 1e-4);
+}
+
+TEST(Text, FromTextToOutputsMatchesReference) {
+  if (!have_base()) GTEST_SKIP() << "needs the base offline files (command 1) and " << kVocab;
+  const Model m = Model::load(kDir + "/base_offline.safetensors");
+  const ClipTokenizer tok = ClipTokenizer::from_gz(kVocab);
+  const SafeTensors g = SafeTensors::open(kDir + "/base_offline.golden.safetensors");
+  GoldenInputs in = read_golden_inputs(m, g);
+  const auto texts = golden_texts(g);
+  ASSERT_EQ(static_cast<int>(texts.size()), in.labels.n);
+  // Our tokenizer reproduces the exporter's ids exactly...
+  std::vector<int32_t> ids;
+  for (const auto& t : texts) {
+    const auto v = tok.tokenize(t, m.config.text->context);
+    ids.insert(ids.end(), v.begin(), v.end());
+  }
+  EXPECT_EQ(ids, in.labels.tokens);
+  // ...and text → features → window matches the PyTorch outputs.
+  LabelEncoder enc(m, &tok, nullptr, 2);
+  in.labels.clip.resize(texts.size() * m.config.text->width);
+  enc.encode(texts, in.labels.clip.data());
+  in.labels.tokens.clear();
+  Session s(CompiledModel::compile(m), {.threads = 2});
+  const WindowOutputs& o = s.run(in.imu.data(), &in.labels);
+  for (const auto& t : window_output_tensors(m.config, o)) {
+    if (!g.has(t.name)) continue;
+    const auto r = g.to_f32(t.name, t.shape);
+    const auto d = compare_tensor(t.name, t.shape, t.data.data(), r.data(), static_cast<int64_t>(r.size()));
+    EXPECT_TRUE(d.ok) << t.name << " rel_err " << d.rel_err;
+  }
+}
+
+TEST(Text, CacheIsBoundedLeastRecentlyUsed) {
+  if (!have_base()) GTEST_SKIP() << "needs the base offline files (command 1) and " << kVocab;
+  const Model m = Model::load(kDir + "/base_offline.safetensors");
+  const ClipTokenizer tok = ClipTokenizer::from_gz(kVocab);
+  LabelEncoder enc(m, &tok, nullptr, 1, /*cache_capacity=*/2);
+  std::vector<float> f(3 * m.config.text->width);
+  const std::vector<std::string> abc = {"walk", "sit down", "wave"};
+  enc.encode(abc, f.data());
+  EXPECT_EQ(enc.cache_size(), 2u);
+  enc.encode(std::vector<std::string>{"wave"}, f.data());  // most recent: cached
+  EXPECT_EQ(enc.stats().cache_hits, 1);
+  enc.encode(std::vector<std::string>{"walk"}, f.data());  // evicted first: tower again
+  EXPECT_EQ(enc.stats().tower_labels, 4);
+  LabelEncoder none(m, nullptr, nullptr, 1);
+  EXPECT_ERROR(none.encode(std::vector<std::string>{"jump"}, f.data()), "'jump'", "not in the label bank");
+}
+
+std::string write_json(const std::string& name, const std::string& body) {
+  const std::string p = (std::filesystem::temp_directory_path() / name).string();
+  std::ofstream(p) << body;
+  return p;
+}
+
+TEST(Text, LabelsFileListAndBabel) {
+  std::vector<std::string> warn;
+  auto l = read_labels_json(write_json("l1.json", R"([
+    {"text": "walk", "group": "frame", "start": 0.5, "end": 2.0},
+    {"text": "a person exercises", "group": "sequence"},
+    {"text": "jump", "group": 1, "start": 10, "end": 30, "unit": "frames"},
+    {"text": "blink", "group": "frame", "start": 1.0, "end": 1.004}])"),
+                            &warn);
+  ASSERT_EQ(l.size(), 3u);
+  EXPECT_EQ(l[0].start, 30);  // floor(0.5·60 + 0.5)
+  EXPECT_EQ(l[0].end, 120);
+  EXPECT_EQ(l[1].group, 0);
+  EXPECT_FALSE(l[1].has_span);
+  EXPECT_EQ(l[2].start, 10);
+  ASSERT_EQ(warn.size(), 1u);
+  EXPECT_NE(warn[0].find("blink"), std::string::npos);
+  auto b = read_labels_json(write_json("l2.json", R"({"seq_ann": {"labels": [{"raw_label": "dance"}]},
+    "frame_ann": {"labels": [{"raw_label": "spin", "start_t": 1.0, "end_t": 1.5}]}})"),
+                            nullptr);
+  ASSERT_EQ(b.size(), 2u);
+  EXPECT_EQ(b[0].text, "spin");
+  EXPECT_EQ(b[0].start, 60);
+  EXPECT_EQ(b[1].text, "dance");
+  EXPECT_ERROR(read_labels_json(write_json("l3.json", R"([{"group": "frame"}])"), nullptr), "label 0", "text");
+  EXPECT_ERROR(read_labels_json(write_json("l4.json", R"([{"text": "x", "group": "pose"}])"), nullptr), "group");
+  EXPECT_ERROR(read_labels_json(write_json("l5.json", R"([{"text": "x", "group": "frame"}])"), nullptr),
+               "frame label needs");
+  EXPECT_ERROR(read_labels_json(write_json("l6.json", R"([{"text": "x")"), nullptr), "not valid JSON");
+  EXPECT_ERROR(read_labels_json("/nonexistent/l.json", nullptr), "cannot open");
+}
+
+}  // namespace
+}  // namespace imutext
