@@ -3,7 +3,7 @@
 //
 //   imutext_peer --weights W.safetensors --inputs DIR --threads N
 //
-// DIR holds the fixed window written by bench/peers/export.py: imu.f32 [T,6,12] and,
+// DIR holds the fixed window written by bench/peers/peer_export.py: imu.f32 [T,6,12] and,
 // for offline models, clip.f32 [N,w] (bank CLIP features), group.i32 [N], time.f32 [N],
 // plus meta.json (its "n_labels" is passed as --labels N by the driver).
 // Prints "ready imutext <isa>", then serves stdin:

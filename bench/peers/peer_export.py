@@ -16,7 +16,7 @@ looked up in the label bank (weights/base_offline.bank.safetensors), i.e. bank C
 features, as imutext runs them. The wrapper is checked against the golden (eager) and
 TorchScript against eager before anything is written.
 
-    /usr/bin/python3 bench/peers/export.py [--force] [--cases online,offline]
+    /usr/bin/python3 bench/peers/peer_export.py [--force] [--cases online,offline]
 """
 import argparse
 import json
@@ -148,8 +148,10 @@ def write_inputs(case, inputs, meta):
 def export_case(case, force):
     ts_path, onnx_path = OUT / f"{case}.ts.pt", OUT / f"{case}.onnx"
     meta_path = OUT / case / "meta.json"
+    sources = [WEIGHTS / f for f in CASES[case] if f] + [Path(__file__), Path(M.__file__)]
     if not force and ts_path.exists() and meta_path.exists() and \
-            "onnx" in json.loads(meta_path.read_text()):
+            "onnx" in json.loads(meta_path.read_text()) and \
+            all(f.stat().st_mtime < ts_path.stat().st_mtime for f in sources):
         print(f"[export] {case}: up to date ({OUT.relative_to(ROOT)})")
         return
     t0 = time.time()

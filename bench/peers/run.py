@@ -1,0 +1,395 @@
+"""Side-by-side benchmark: imutext vs PyTorch (eager, TorchScript) vs ONNX Runtime on the
+same exported model and the same input window, in one run (run with /usr/bin/python3;
+bench/peers/run.sh prepares everything and calls this).
+
+Each (engine, threads) is a persistent child process speaking a line protocol on
+stdin/stdout ("run" -> one inference, prints its in-process elapsed ms; "out PREFIX" ->
+writes the outputs). The driver interleaves the children of a case round-robin
+(every round all engines once, in a fresh seeded random order), waits --gap-ms between
+two requests so that no engine's idle thread pool still spins while the next one runs,
+and takes median / p10 / p90 of the timed runs after warm-up. Every engine's outputs are
+then compared with PyTorch eager at 1 thread: max|a-b| / max|ref| per output tensor
+(head output, rotmat, sigma, sim), the largest reported.
+
+Peer children run with OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE removed from their
+environment (only theirs), OMP_NUM_THREADS / OPENBLAS_NUM_THREADS = threads, and the
+PyTorch children with an OpenBLAS build on LD_LIBRARY_PATH (--openblas-dir).
+"""
+import argparse
+import datetime
+import json
+import os
+import platform
+import random
+import re
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+OUT = HERE / "out"
+CASE_TITLES = {"online": "base online window (80 frames)",
+               "offline": "base offline window, 8 bank labels"}
+# The CLIP tower case (8 labels x 77 tokens) comes with the text issue: add its name
+# here and in peer_export.CASES, and give each child a way to run it.
+ENGINES = ["imutext", "pytorch-eager", "torchscript", "onnxruntime"]
+REF = ("pytorch-eager", 1)
+
+
+def sh(cmd):
+    try:
+        return subprocess.run(cmd, shell=True, capture_output=True, text=True, timeout=60).stdout.strip()
+    except Exception:  # noqa: BLE001
+        return ""
+
+
+class Child:
+    def __init__(self, case, engine, threads, argv, env, cwd):
+        self.case, self.engine, self.threads = case, engine, threads
+        logdir = OUT / "logs"
+        logdir.mkdir(parents=True, exist_ok=True)
+        self.log = open(logdir / f"{case}.{engine}.t{threads}.stderr", "w")
+        self.p = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                  stderr=self.log, env=env, cwd=cwd, text=True, bufsize=1)
+        self.ready = self._line()
+        if not self.ready.startswith("ready"):
+            raise RuntimeError(f"{engine} t{threads}: {self.ready or 'exited'} "
+                               f"(see {self.log.name})")
+        self.ms = []
+
+    def _line(self):
+        line = self.p.stdout.readline()
+        return line.strip()
+
+    def request(self, cmd):
+        self.p.stdin.write(cmd + "\n")
+        self.p.stdin.flush()
+        line = self._line()
+        if not line or line.startswith("error"):
+            raise RuntimeError(f"{self.engine} t{self.threads}: {line or 'exited'}")
+        return line
+
+    def run(self):
+        return float(self.request("run"))
+
+    def close(self):
+        try:
+            self.p.stdin.write("quit\n")
+            self.p.stdin.flush()
+            self.p.wait(timeout=20)
+        except Exception:  # noqa: BLE001
+            self.p.kill()
+        self.log.close()
+
+
+def child_env(threads, openblas_dir, torch_child):
+    env = dict(os.environ)
+    # These two slow OpenBLAS on this CPU: removed for the peer children only.
+    env.pop("OPENBLAS_CORETYPE", None)
+    env.pop("OPENBLAS_L2_SIZE", None)
+    env["OMP_NUM_THREADS"] = str(threads)
+    env["OPENBLAS_NUM_THREADS"] = str(threads)
+    if torch_child and openblas_dir:
+        env["LD_LIBRARY_PATH"] = openblas_dir + (":" + env["LD_LIBRARY_PATH"]
+                                                 if env.get("LD_LIBRARY_PATH") else "")
+    return env
+
+
+def start_children(case, threads_list, a, skipped):
+    meta = json.loads((OUT / case / "meta.json").read_text())
+    kids = []
+    for engine in ENGINES:
+        for n in threads_list:
+            if engine == "imutext":
+                argv = [a.imutext_peer, "--weights", meta["weights"], "--inputs", str(OUT / case),
+                        "--threads", str(n), "--labels", str(meta.get("n_labels", 0))]
+            elif engine in ("pytorch-eager", "torchscript"):
+                argv = [sys.executable, str(HERE / "torch_peer.py"), "--engine",
+                        "eager" if engine == "pytorch-eager" else "torchscript",
+                        "--case", case, "--threads", str(n)]
+            else:
+                if not meta.get("onnx", {}).get("ok"):
+                    skipped.append((case, engine, meta.get("onnx", {}).get("error", "no export")))
+                    continue
+                argv = ["node", str(HERE / "ort_peer.js"), "--model", meta["onnx"]["path"],
+                        "--inputs", str(OUT / case), "--threads", str(n)]
+            env = child_env(n, a.openblas_dir, engine in ("pytorch-eager", "torchscript"))
+            try:
+                kids.append(Child(case, engine, n, argv, env, str(HERE)))
+                print(f"[run] {case}: {engine} t{n}: {kids[-1].ready}", flush=True)
+            except Exception as e:  # noqa: BLE001
+                skipped.append((case, f"{engine} t{n}", str(e)))
+                print(f"[run] {case}: {engine} t{n} did not start: {e}", flush=True)
+    return kids, meta
+
+
+def read_outputs(prefix, names):
+    out = {}
+    for n in names:
+        p = Path(f"{prefix}.{n}.f32")
+        out[n] = np.fromfile(p, "<f4").astype(np.float64) if p.exists() else None
+    return out
+
+
+def rel_err(a, b):
+    if a is None or a.shape != b.shape:
+        return float("inf")
+    if not np.all(np.isfinite(a)):
+        return float("inf")
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-30))
+
+
+def bench_case(case, a, skipped):
+    kids, meta = start_children(case, a.threads, a, skipped)
+    try:
+        gap = a.gap_ms / 1e3
+        t0 = time.time()
+        rounds = a.warmup + a.runs
+        order = random.Random(1234)
+        for r in range(rounds):
+            for kid in order.sample(kids, len(kids)):   # a fresh order every round
+                time.sleep(gap)
+                ms = kid.run()
+                if r >= a.warmup:
+                    kid.ms.append(ms)
+            if r == a.warmup - 1:
+                print(f"[run] {case}: warm-up done ({a.warmup} rounds, {time.time() - t0:.0f} s)", flush=True)
+        print(f"[run] {case}: {a.runs} timed rounds x {len(kids)} engines in "
+              f"{time.time() - t0:.0f} s", flush=True)
+        outdir = OUT / "outputs"
+        outdir.mkdir(parents=True, exist_ok=True)
+        outs = {}
+        for kid in kids:
+            prefix = outdir / f"{case}.{kid.engine}.t{kid.threads}"
+            for f in outdir.glob(prefix.name + ".*.f32"):
+                f.unlink()
+            kid.request(f"out {prefix}")
+            outs[(kid.engine, kid.threads)] = read_outputs(prefix, meta["outputs"])
+    finally:
+        for kid in kids:
+            kid.close()
+    if REF not in outs:
+        raise SystemExit(f"{case}: the reference engine {REF} did not run")
+    ref = outs[REF]
+    # The eager child (OpenBLAS) against the exporter's eager run (checked equal to the
+    # golden, system BLAS): only rounding may differ, within SPEC §9's 1e-4.
+    golden_ref = read_outputs(OUT / case / "ref", meta["outputs"])
+    e = max(rel_err(ref[n], golden_ref[n]) for n in meta["outputs"])
+    print(f"[run] {case}: eager child vs golden: max rel err {e:.1e}", flush=True)
+    if e > 1e-4:
+        raise SystemExit(f"{case}: the eager child disagrees with the golden ({e:.2e})")
+    rows = []
+    for kid in kids:
+        errs = {n: rel_err(outs[(kid.engine, kid.threads)][n], ref[n]) for n in meta["outputs"]}
+        ms = sorted(kid.ms)
+        q = statistics.quantiles(ms, n=10, method="inclusive")
+        rows.append({"case": case, "engine": kid.engine, "threads": kid.threads,
+                     "median_ms": statistics.median(ms), "p10_ms": q[0], "p90_ms": q[-1],
+                     "max_rel_err": max(errs.values()), "rel_err": errs, "runs": len(ms),
+                     "version": kid.ready.removeprefix("ready ").strip()})
+    return rows
+
+
+def speedups(rows):
+    """speed-up = (fastest peer median at the same case and thread count) / median."""
+    for r in rows:
+        peers = [p["median_ms"] for p in rows if p["case"] == r["case"] and
+                 p["threads"] == r["threads"] and p["engine"] != "imutext" and
+                 p["max_rel_err"] <= TOL]
+        r["speedup_vs_best_peer"] = (min(peers) / r["median_ms"]) if peers else None
+
+
+TOL = 1e-3   # SPEC §9 rotmat tolerance; the largest any output may differ by to count
+
+
+def markdown(rows, info, skipped):
+    lines = []
+    for case in dict.fromkeys(r["case"] for r in rows):
+        lines += [f"**{case}** — {CASE_TITLES.get(case, case)}", "",
+                  "| engine | threads | median ms | p10 ms | p90 ms | speed-up vs best peer | max rel. error |",
+                  "|---|---:|---:|---:|---:|---:|---:|"]
+        for r in sorted((r for r in rows if r["case"] == case),
+                        key=lambda r: (ENGINES.index(r["engine"]), r["threads"])):
+            su = f"{r['speedup_vs_best_peer']:.2f}×" if r["speedup_vs_best_peer"] else "—"
+            err = f"{r['max_rel_err']:.1e}" if r["engine"] != REF[0] or r["threads"] != REF[1] \
+                else "0 (reference)"
+            if r["max_rel_err"] > TOL:
+                err += " **WRONG**"
+            name = f"**{r['engine']}**" if r["engine"] == "imutext" else r["engine"]
+            lines.append(f"| {name} | {r['threads']} | {r['median_ms']:.3f} | {r['p10_ms']:.3f} | "
+                         f"{r['p90_ms']:.3f} | {su} | {err} |")
+        lines.append("")
+    for case, what, why in skipped:
+        lines.append(f"- not measured: {case} / {what}: {why[:300]}")
+    if skipped:
+        lines.append("")
+    return "\n".join(lines)
+
+
+def ratio_lines(rows):
+    out = []
+    for case in dict.fromkeys(r["case"] for r in rows):
+        for n in sorted({r["threads"] for r in rows if r["case"] == case}):
+            ours = [r for r in rows if r["case"] == case and r["threads"] == n and r["engine"] == "imutext"]
+            if not ours:
+                continue
+            parts = []
+            for r in rows:
+                if r["case"] == case and r["threads"] == n and r["engine"] != "imutext":
+                    parts.append(f"{r['engine']} {r['median_ms'] / ours[0]['median_ms']:.1f}×")
+            out.append(f"- {case}, {n} thread{'s' if n > 1 else ''}: imutext "
+                       f"{ours[0]['median_ms']:.3f} ms; peers take " + ", ".join(parts) + " as long")
+    return "\n".join(out)
+
+
+def section(rows, info, skipped, a):
+    return "\n".join([
+        "## Peer comparison", "",
+        "imutext against PyTorch 1.13 (eager and TorchScript) and ONNX Runtime on the same "
+        "exported base model and the same input window, measured in one interleaved run "
+        "(`bench/peers/`). Time is the inference call inside each engine's own process; "
+        "speed-up = fastest peer's median at the same thread count ÷ this row's median; "
+        "max rel. error = max|a−b| / max|ref| over head output, rotmat, sigma (and sim) "
+        "against PyTorch eager at 1 thread.", "",
+        f"- date: {info['date']}",
+        f"- machine: {info['cpu']}, {info['cores']} cores, shared: {info['load']} "
+        "(other engineers' builds and tests ran alongside)",
+        f"- versions: {info['versions']}",
+        f"- method: {a.runs} timed rounds after {a.warmup} warm-up rounds, engines interleaved "
+        f"(each round every engine once, seeded random order), {a.gap_ms:g} ms pause before each "
+        "request (idle OpenMP / ORT pools spin a few ms after a run); "
+        "OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE unset for the peer processes only; "
+        "PyTorch with `torch.set_num_threads(n)`, one inter-op thread, "
+        "OMP_NUM_THREADS = OPENBLAS_NUM_THREADS = n; ONNX Runtime CPU EP, "
+        "graphOptimizationLevel 'all', intraOpNumThreads n",
+        f"- command: `{info['command']}`", "",
+        markdown(rows, info, skipped),
+        "Ratios (peer median ÷ imutext median):", "",
+        ratio_lines(rows), "",
+        "![peer comparison](peers/results.png)", ""])
+
+
+def replace_section(path, text, heading="## Peer comparison"):
+    """Replace the section starting at `heading` (up to the next '## ' heading) or append it."""
+    old = path.read_text() if path.exists() else ""
+    pat = re.compile(rf"^{re.escape(heading)}\n.*?(?=^## |\Z)", re.S | re.M)
+    new = pat.sub(lambda _: text.rstrip("\n") + "\n\n", old, count=1) if pat.search(old) else \
+        old.rstrip("\n") + "\n\n" + text.rstrip("\n") + "\n"
+    path.write_text(new.rstrip("\n") + "\n")
+
+
+def update_readme(path, table_md, info):
+    """Only the block between the peers markers inside README's own section."""
+    begin, end = "<!-- peers:begin -->", "<!-- peers:end -->"
+    old = path.read_text()
+    if begin not in old or end not in old:
+        print(f"[run] {path.name}: no {begin} block, table not copied there", flush=True)
+        return
+    block = f"{begin}\nMeasured {info['date']} on {info['cpu']} ({info['cores']} cores):\n\n" \
+            f"{table_md.rstrip()}\n{end}"
+    path.write_text(old[:old.index(begin)] + block + old[old.index(end) + len(end):])
+
+
+def chart(rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    fig, axes = plt.subplots(1, len(cases), figsize=(6.2 * len(cases), 4.2), squeeze=False)
+    colors = {1: "#4c72b0", 2: "#dd8452"}
+    for ax, case in zip(axes[0], cases):
+        threads = sorted({r["threads"] for r in rows if r["case"] == case})
+        width = 0.8 / len(threads)
+        for j, n in enumerate(threads):
+            xs, meds, lo, hi = [], [], [], []
+            for i, e in enumerate(ENGINES):
+                r = [r for r in rows if r["case"] == case and r["engine"] == e and r["threads"] == n]
+                if r:
+                    xs.append(i + (j - (len(threads) - 1) / 2) * width)
+                    meds.append(r[0]["median_ms"])
+                    lo.append(r[0]["median_ms"] - r[0]["p10_ms"])
+                    hi.append(r[0]["p90_ms"] - r[0]["median_ms"])
+            bars = ax.bar(xs, meds, width, yerr=[lo, hi], capsize=3, color=colors.get(n),
+                          label=f"{n} thread{'s' if n > 1 else ''}")
+            ax.bar_label(bars, labels=[f"{m:.2f}" for m in meds], fontsize=7, padding=2)
+        ax.set_xticks(range(len(ENGINES)), ENGINES, fontsize=8)
+        ax.set_ylabel("ms per window (median, p10–p90)")
+        ax.set_title(CASE_TITLES.get(case, case), fontsize=10)
+        ax.legend(fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def machine_info(a, rows):
+    cpu = sh("lscpu | sed -n 's/^Model name: *//p'") or platform.processor()
+    cores = sh("nproc") or str(os.cpu_count())
+    ready = {}
+    for r in rows:
+        ready.setdefault(r["engine"], r["version"])
+    parts = []
+    if "imutext" in ready:   # "imutext avx512 threads 1"
+        commit = sh(f"git -C {ROOT} rev-parse --short HEAD")
+        dirty = "+local changes" if sh(f"git -C {ROOT} status --porcelain -uno -- model kernels") else ""
+        parts.append(f"imutext {commit}{dirty} ({ready['imutext'].split()[1]} kernels, "
+                     f"{sh('c++ --version | head -1')})")
+    if "pytorch-eager" in ready:   # "torch 1.13.0a0 eager intra=1 openblas=0.3.21 core=X threads=1"
+        kv = dict(w.split("=", 1) for w in ready["pytorch-eager"].split() if "=" in w)
+        blas = (f"OpenBLAS {kv['openblas']} (core {kv['core']})" if "openblas" in kv
+                else kv.get("blas", "?"))
+        parts.append(f"PyTorch {ready['pytorch-eager'].split()[1]} (Debian) with {blas}")
+    if "onnxruntime" in ready:
+        parts.append(f"{ready['onnxruntime']} (Node {sh('node --version')})")
+    parts.append(f"Python {platform.python_version()}, NumPy {np.__version__}")
+    return {"date": datetime.datetime.now().strftime("%Y-%m-%d %H:%M"), "cpu": cpu, "cores": cores,
+            "versions": "; ".join(parts), "command": a.command}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--cases", default="online,offline")
+    ap.add_argument("--threads", default="1,2")
+    ap.add_argument("--runs", type=int, default=300)
+    ap.add_argument("--warmup", type=int, default=20)
+    ap.add_argument("--gap-ms", type=float, default=10.0)
+    ap.add_argument("--imutext-peer", default=str(ROOT / "build-peers" / "imutext_peer"))
+    ap.add_argument("--openblas-dir", default="", help="directory with OpenBLAS's libblas.so.3 "
+                    "for the PyTorch children (empty: the system BLAS)")
+    ap.add_argument("--command", default="bash bench/peers/run.sh")
+    ap.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md, "
+                    "README.md, results.json and results.png alone")
+    a = ap.parse_args()
+    a.threads = [int(x) for x in a.threads.split(",")]
+    if a.runs < 300:
+        print("[run] note: fewer than 300 timed runs", flush=True)
+    rows, skipped = [], []
+    a.load_before = os.getloadavg()
+    for case in a.cases.split(","):
+        rows += bench_case(case, a, skipped)
+    speedups(rows)
+    info = machine_info(a, rows)
+    info["load"] = "load average (1 min) {:.1f} at start, {:.1f} at end".format(
+        a.load_before[0], os.getloadavg()[0])
+    md = section(rows, info, skipped, a)
+    print(md)
+    if a.no_write:
+        return
+    (HERE / "results.json").write_text(json.dumps(
+        [{k: r[k] for k in ("case", "engine", "threads", "median_ms", "p10_ms", "p90_ms",
+                            "max_rel_err", "speedup_vs_best_peer", "rel_err", "runs")}
+         for r in rows], indent=1) + "\n")
+    chart(rows, HERE / "results.png")
+    replace_section(ROOT / "bench" / "RESULTS.md", md)
+    update_readme(ROOT / "README.md", markdown(rows, info, skipped) + "\n" + ratio_lines(rows), info)
+    print("[run] wrote bench/peers/results.json, bench/peers/results.png, bench/RESULTS.md "
+          "(## Peer comparison), README.md (peers block)", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# Peer comparison, one command: imutext vs PyTorch 1.13 (eager, TorchScript) vs ONNX
+# Runtime (onnxruntime-node 1.30) on the same base model and window.
+#
+#   bash bench/peers/run.sh [run.py options, e.g. --runs 500 --cases online]
+#
+# Installs what it needs (Debian packages, the npm package), makes the base weights if
+# missing, exports TorchScript/ONNX into bench/peers/out/ if missing, builds the C++
+# peer (build-peers/, -j2), runs bench/peers/run.py and writes bench/peers/results.json,
+# bench/peers/results.png, the "## Peer comparison" section of bench/RESULTS.md and the
+# table block in README.md.
+set -euo pipefail
+HERE=$(cd "$(dirname "$0")" && pwd)
+ROOT=$(cd "$HERE/../.." && pwd)
+BUILD=${IMUTEXT_PEERS_BUILD:-$ROOT/build-peers}
+OUT=$HERE/out
+PY=/usr/bin/python3
+cd "$ROOT"
+
+SUDO=; [[ $(id -u) -ne 0 ]] && SUDO=sudo
+need=()
+for p in python3-torch python3-numpy python3-matplotlib libgfortran5 cmake ninja-build \
+         libeigen3-dev libxsimd-dev nlohmann-json3-dev libbenchmark-dev libdnnl-dev \
+         libgtest-dev libgmock-dev zlib1g-dev; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || need+=("$p")
+done
+# Node.js with npm: any install (Debian's nodejs + npm packages when there is none).
+command -v node > /dev/null || need+=(nodejs)
+command -v npm > /dev/null || need+=(npm)
+if ((${#need[@]})); then
+  echo "== apt-get install ${need[*]}"
+  $SUDO apt-get update -q
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q "${need[@]}"
+fi
+
+# PyTorch on Debian links the system libblas.so.3, which here is the reference BLAS
+# (~2 GFLOP/s). For PyTorch at its best the PyTorch children load Debian's OpenBLAS
+# (libopenblas0-openmp: it shares PyTorch's libgomp pool; the pthread build's own pool
+# fights the OpenMP one at 2 threads) from a private copy extracted under out/, through
+# LD_LIBRARY_PATH in those processes only: the machine's BLAS selection is not changed.
+OB=$OUT/openblas/usr/lib/x86_64-linux-gnu/openblas-openmp
+if [[ ! -e $OB/libblas.so.3 ]]; then
+  echo "== OpenBLAS for the PyTorch peers (apt-get download libopenblas0-openmp, extract to out/openblas)"
+  mkdir -p "$OUT/openblas/deb"
+  (cd "$OUT/openblas/deb" && rm -f ./*.deb && apt-get download libopenblas0-openmp 2>&1 | grep -v "^W: Download is performed unsandboxed" || true)
+  dpkg-deb -x "$OUT"/openblas/deb/libopenblas0-openmp_*.deb "$OUT/openblas"
+fi
+
+if [[ ! -d $HERE/node_modules/onnxruntime-node ]]; then
+  echo "== npm ci onnxruntime-node (ONNXRUNTIME_NODE_INSTALL=skip: the install step downloads nothing)"
+  (cd "$HERE" && ONNXRUNTIME_NODE_INSTALL=skip npm ci --no-audit --no-fund)
+fi
+
+if [[ ! -e weights/base_online.safetensors || ! -e weights/base_offline.golden.safetensors ||
+      ! -e weights/base_offline.bank.safetensors ]]; then
+  echo "== base model files (tools/quickstart.sh command 1's model step)"
+  bash tools/reference/make_defaults.sh --base
+fi
+
+echo "== exports (TorchScript, ONNX opset 17) in bench/peers/out/"
+$PY "$HERE/peer_export.py"
+
+echo "== build imutext_peer ($BUILD, -j2)"
+cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release -DIMUTEXT_BUILD_BENCH=ON > /dev/null
+cmake --build "$BUILD" -j2 --target imutext_peer
+
+echo "== run"
+$PY "$HERE/run.py" --imutext-peer "$BUILD/imutext_peer" --openblas-dir "$OB" \
+  --command "bash bench/peers/run.sh${*:+ $*}" "$@"
