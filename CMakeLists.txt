@@ -66,7 +66,7 @@ foreach(src IN LISTS IMUTEXT_KERNEL_SOURCES IMUTEXT_MODEL_SOURCES)
   endif()
 endforeach()
 
-add_executable(imutext_cli tools/imutext_main.cpp)
+add_executable(imutext_cli tools/imutext_main.cpp tools/cli_bench_stream.cpp)
 set_target_properties(imutext_cli PROPERTIES OUTPUT_NAME imutext)
 target_compile_options(imutext_cli PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
 target_link_libraries(imutext_cli PRIVATE imutext nlohmann_json::nlohmann_json)

@@ -20,6 +20,7 @@
 #include "model/sequence.h"
 #include "model/session.h"
 #include "model/stream.h"
+#include "tools/cli_bench_stream.h"
 
 namespace {
 
@@ -50,6 +51,11 @@ constexpr const char* kUsage = R"(usage:
       bank-style labels, default 8) and prints median and p99 ms per window; the last
       line is `median_ms=<x> p99_ms=<y> gflops=<z>`. --profile adds a per-op-kind
       breakdown (GEMM, attention, layernorm, element-wise, barrier wait).
+  imutext bench --stream --weights W.safetensors [--threads N] [--hops H] [--realtime S]
+      SPEC §8 streaming of a synthetic 60 Hz sequence (online models): per-hop latency
+      (median, p99, max over H hops, default 10000, frames pushed back to back) and
+      process CPU time per second of input, back to back and paced in real time for
+      S seconds (default 10; 0 skips).
 )";
 
 struct Args {
@@ -67,9 +73,9 @@ Args parse(int argc, char** argv) {
   if (argc < 2) throw Error(std::string("no command given\n") + kUsage);
   Args a;
   a.cmd = argv[1];
-  static const char* kFlags[] = {"dump", "profile"};
+  static const char* kFlags[] = {"dump", "profile", "stream"};
   static const char* kValued[] = {"weights", "input", "output", "golden", "reference",
-                                  "threads", "runs", "labels", "engine", "mode"};
+                                  "threads", "runs", "labels", "engine", "mode", "hops", "realtime"};
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];
     if (s.rfind("--", 0) != 0) throw Error("unexpected argument '" + s + "'\n" + kUsage);
@@ -319,6 +325,12 @@ std::vector<float> bench_window(const Config& cfg) {
 }
 
 int cmd_bench(const Args& a) {
+  if (a.has("stream")) {  // SPEC §8 streaming: per-hop latency, CPU per second of input
+    const Model model = Model::load(a.need("weights"));
+    const int hops = int_option(a, "hops", 10000, 1, 100000000);
+    const int rt = int_option(a, "realtime", 10, 0, 100000);
+    return bench_stream(model, int_option(a, "threads", 1, 1, 256), hops, rt);
+  }
   const Model model = Model::load(a.need("weights"));
   const Config& cfg = model.config;
   const int threads = int_option(a, "threads", 2, 1, 256);
