@@ -1,0 +1,49 @@
+"""Unit tests of sequence.py: SPEC §5 label selection and the §8 offline window layout
+(the same cases as tests/test_sequence.cpp SelectLabelsRules)."""
+import sys
+import unittest
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import sequence as S  # noqa: E402
+
+CFG = {"frames": 80, "seq_label_threshold": 15, "max_labels": 32}
+
+
+def lab(text, group, s=None, e=None):
+    d = {"text": text, "group": group}
+    if s is not None:
+        d.update(start=s, end=e)
+    return d
+
+
+class SelectLabels(unittest.TestCase):
+    def test_frame_labels_sorted_merged(self):
+        ls = [lab("b", 1, 30, 50), lab("a", 1, 10, 20), lab("a", 1, 15, 40), lab("c", 1, 90, 100),
+              lab("a", 1, 60, 70), lab("s", 0)]
+        self.assertEqual(S.select_labels(CFG, ls, 200, 0),
+                         [(1, 1, 25.0), (0, 1, 40.0), (4, 1, 65.0), (5, 0, 40.0)])
+        self.assertEqual(S.select_labels(CFG, ls, 200, 120), [(5, 0, 40.0)])
+
+    def test_many_sequence_labels(self):
+        seq = [lab(f"s{i}", 0, i * 3, 80 - i % 4) for i in range(16)]
+        self.assertEqual([s[0] for s in S.select_labels(CFG, seq, 80, 0)], [0, 1, 2, 3, 4, 5])
+        self.assertEqual(len(S.select_labels(CFG, seq[:14], 80, 0)), 14)
+
+    def test_max_labels(self):
+        cfg = dict(CFG, max_labels=3)
+        many = [lab("s", 0), lab("x", 1, 0, 5), lab("y", 1, 1, 5), lab("z", 1, 2, 5)]
+        self.assertEqual([s[0] for s in S.select_labels(cfg, many, 80, 0)], [1, 2, 3])
+
+    def test_spans_and_windows(self):
+        self.assertEqual(S.span_frames(0.5, 1.0), (30, 60))
+        kept = S.normalise_labels([lab("x", 1, 5, 5), lab("y", 0), {"text": "z", "group": 1,
+                                                                   "start_s": 1.0, "end_s": 1.005}])
+        self.assertEqual([k["text"] for k in kept], ["y"])
+        self.assertEqual(S.window_starts(37, 80), [0])
+        self.assertEqual(S.window_starts(160, 80), [0, 80])
+        self.assertEqual(S.window_starts(167, 80), [0, 80, 87])
+
+
+if __name__ == "__main__":
+    unittest.main()
