@@ -39,7 +39,8 @@ void LabelEncoder::encode(std::span<const std::string> texts, float* out) {
   if (misses.empty()) return;
   if (!tower_ || !tokenizer_)
     throw Error("label '" + texts[misses[0]] + "' is not in the label bank, and " +
-                (!tower_ ? model_.path + " has no CLIP weights to encode it" : std::string("no CLIP vocabulary was given")));
+                (!tower_ ? model_.path + " has no CLIP weights to encode it"
+                         : std::string("no CLIP vocabulary was given to the tokenizer (--vocab)")));
   // One tower batch (at most max_labels per run) for every miss.
   const size_t batch = static_cast<size_t>(model_.config.max_labels);
   std::vector<int32_t> tokens;
@@ -93,7 +94,8 @@ double number(const nlohmann::json& o, const char* key, const std::string& where
 
 }  // namespace
 
-std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector<std::string>* warnings) {
+std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector<std::string>* warnings,
+                                            int context) {
   std::ifstream f(path);
   if (!f) throw Error(path + ": cannot open the labels file");
   std::stringstream ss;
@@ -111,7 +113,7 @@ std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector
       if (!j.contains(ann) || j[ann].is_null()) return;
       for (const auto& l : j[ann].at("labels")) {
         nlohmann::json e = {{"text", l.value("raw_label", l.value("proc_label", ""))}, {"group", group}};
-        if (l.contains("start_t")) e["start"] = l["start_t"], e["end"] = l["end_t"];
+        if (l.contains("start_t")) e["start_s"] = l["start_t"], e["end_s"] = l["end_t"];
         list.push_back(e);
       }
     };
@@ -130,17 +132,20 @@ std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector
     l.text = e["text"].get<std::string>();
     if (l.text.empty()) throw Error(where + ": empty text");
     l.group = parse_group(e.value("group", nlohmann::json("frame")), where);
-    const std::string unit = e.value("unit", std::string("seconds"));
-    if (unit != "seconds" && unit != "frames") throw Error(where + ": \"unit\" must be \"seconds\" or \"frames\"");
-    if (e.contains("start") != e.contains("end")) throw Error(where + ": give both \"start\" and \"end\", or neither");
-    if (e.contains("start")) {
-      const double s = number(e, "start", where), t = number(e, "end", where);
+    // "start"/"end" are frames (integers), "start_s"/"end_s" seconds (SPEC §5 rounding).
+    const bool secs = e.contains("start_s") || e.contains("end_s");
+    const char* k0 = secs ? "start_s" : "start";
+    const char* k1 = secs ? "end_s" : "end";
+    if (e.contains(k0) != e.contains(k1))
+      throw Error(where + ": give both \"" + k0 + "\" and \"" + k1 + "\", or neither");
+    if (e.contains(k0)) {
+      const double s = number(e, k0, where), t = number(e, k1, where);
       l.has_span = true;
-      if (unit == "frames") {
+      if (!secs) {
         l.start = static_cast<int64_t>(s), l.end = static_cast<int64_t>(t);
-        if (l.start != s || l.end != t) throw Error(where + ": frame spans must be integers");
+        if (l.start != s || l.end != t) throw Error(where + ": \"start\"/\"end\" are frames and must be integers");
       } else if (!span_frames(s, t, l.start, l.end)) {
-        if (warnings) warnings->push_back(where + " ('" + l.text + "'): span is empty after rounding to frames, dropped");
+        if (warnings) warnings->push_back(where + " ('" + l.text + "'): empty span after rounding to frames, dropped");
         continue;
       }
       if (l.end <= l.start) {
@@ -149,6 +154,17 @@ std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector
       }
     } else if (l.group == 1) {
       throw Error(where + " ('" + l.text + "'): a frame label needs \"start\" and \"end\"");
+    }
+    if (e.contains("tokens")) {  // token ids given directly (SOT … EOT), padded to the context
+      if (!e["tokens"].is_array()) throw Error(where + ": \"tokens\" must be a list of ids");
+      for (const auto& t : e["tokens"]) {
+        if (!t.is_number_integer()) throw Error(where + ": \"tokens\" must be integers");
+        l.tokens.push_back(t.get<int32_t>());
+      }
+      if (static_cast<int>(l.tokens.size()) > context)
+        throw Error(where + ": " + std::to_string(l.tokens.size()) + " tokens, more than the context " +
+                    std::to_string(context));
+      l.tokens.resize(static_cast<size_t>(context), 0);
     }
     out.push_back(std::move(l));
   }

@@ -50,13 +50,15 @@ class LabelEncoder {
 
 // A labels file as users have them (JSON), either
 //   a list: [{"text": "walk", "group": "frame" | "sequence" | 1 | 0,
-//             "start": 1.5, "end": 3.0, "unit": "seconds" | "frames"}, …]
-//   (start/end optional for sequence labels; unit defaults to seconds), or
+//             "start_s": 1.5, "end_s": 3.0   (seconds)  or  "start": 90, "end": 180 (frames),
+//             "tokens": [49406, …, 49407]}, …]
+//   (spans optional for sequence labels; "tokens" optional, padded to `context`), or
 //   a BABEL annotation object: {"seq_ann": {"labels": [{"raw_label": …}]},
 //   "frame_ann": {"labels": [{"raw_label": …, "start_t": s, "end_t": s}]}}.
 // Spans in seconds become frames by SPEC §5 rounding; a frame label whose span is
 // empty after rounding is dropped and named in `warnings`. Throws Error naming the
 // file and the entry on anything malformed.
-std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector<std::string>* warnings);
+std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector<std::string>* warnings,
+                                            int context = 77);
 
 }  // namespace imutext

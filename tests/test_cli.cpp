@@ -8,6 +8,10 @@
 #include <filesystem>
 #include <string>
 
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "model/golden.h"
 #include "model/safetensors.h"
 
 namespace imutext {
@@ -121,6 +125,67 @@ TEST(Cli, BenchPrintsMachineReadableLastLine) {
   const auto last = r.out.substr(r.out.rfind("median_ms="));
   EXPECT_NE(last.find("p99_ms="), std::string::npos) << r.out;
   EXPECT_NE(last.find("gflops="), std::string::npos) << r.out;
+}
+
+const std::string kClip = std::string(IMUTEXT_SHARED_DIR) + "/data/clip";
+
+TEST(Cli, TokenizeMatchesClipCases) {
+  if (!std::filesystem::exists(kClip + "/tokenizer_cases.json")) GTEST_SKIP() << "no " << kClip;
+  std::ifstream f(kClip + "/tokenizer_cases.json");
+  const auto cases = nlohmann::json::parse(f)["cases"];
+  std::string args, want;
+  int n = 0;
+  for (const auto& c : cases) {
+    if (c["ids"].size() > 77 || n == 12) continue;
+    const std::string text = c["text"];
+    if (text.find('\'') != std::string::npos || text.find('\\') != std::string::npos) continue;  // keep the shell quoting simple
+    args += " '" + text + "'";
+    for (size_t i = 0; i < c["ids"].size(); ++i) want += (i ? " " : "") + std::to_string(c["ids"][i].get<int>());
+    want += "\n";
+    ++n;
+  }
+  const Result r = sh("tokenize --vocab " + kClip + "/bpe_simple_vocab_16e6.txt.gz" + args);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(r.out, want);
+  const Result none = sh("tokenize --vocab " + kClip + "/bpe_simple_vocab_16e6.txt.gz");
+  EXPECT_EQ(none.code, 2);
+}
+
+TEST(Cli, BankBuildEqualsReferenceBuilderAndFeedsRun) {
+  const std::string ref_bank = kDir + "/base_offline.bank.safetensors";
+  if (!have("base_offline.bank.safetensors") || !std::filesystem::exists(kClip)) GTEST_SKIP() << "needs command 1's base files";
+  const std::string vocab = kClip + "/bpe_simple_vocab_16e6.txt.gz", bank = tmp("cpp.bank.safetensors");
+  Result r = sh("bank build --weights " + kDir + "/base_offline.safetensors --labels " + kDir +
+                "/sample_labels.txt --output " + bank + " --vocab " + vocab);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const SafeTensors a = SafeTensors::open(bank), b = SafeTensors::open(ref_bank);
+  EXPECT_EQ(nlohmann::json::parse(a.metadata_value("imutext.bank_labels")),
+            nlohmann::json::parse(b.metadata_value("imutext.bank_labels")));
+  EXPECT_EQ(a.metadata_value("imutext.clip_digest"), b.metadata_value("imutext.clip_digest"));
+  const auto fa = a.to_f32("bank.features"), fb = b.to_f32("bank.features");
+  ASSERT_EQ(fa.size(), fb.size());
+  EXPECT_LT(compare_tensor("bank", {}, fa.data(), fb.data(), static_cast<int64_t>(fa.size())).rel_err, 1e-4);
+  // Labels as text: from the bank, or through the tokenizer and tower: same poses.
+  const std::string js = tmp("text_labels.json");
+  std::ofstream(js) << R"([{"text": "walk", "group": "frame", "start_s": 0.0, "end_s": 2.5},
+    {"text": "turn left", "group": "frame", "start_s": 2.5, "end_s": 4.0},
+    {"text": "a person walks in a circle and waves", "group": "sequence"}])";
+  const std::string base = "run --weights " + kDir + "/base_offline.safetensors --input " + kDir +
+                           "/sample_imu.safetensors --labels " + js;
+  r = sh(base + " --bank " + bank + " --output " + tmp("ob.safetensors"));
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("3 from the bank"), std::string::npos) << r.out;
+  r = sh(base + " --vocab " + vocab + " --output " + tmp("ot.safetensors"));
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("3 through the CLIP tower"), std::string::npos) << r.out;
+  const SafeTensors ob = SafeTensors::open(tmp("ob.safetensors")), ot = SafeTensors::open(tmp("ot.safetensors"));
+  for (const char* n : {"rot6d_smoothed", "sim"}) {
+    const auto x = ob.to_f32(n), y = ot.to_f32(n);
+    EXPECT_LT(compare_tensor(n, {}, x.data(), y.data(), static_cast<int64_t>(x.size())).rel_err, 1e-4) << n;
+  }
+  r = sh(base + " --output " + tmp("on.safetensors"));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("'walk'"), std::string::npos) << r.out;
 }
 
 }  // namespace

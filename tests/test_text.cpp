@@ -110,10 +110,10 @@ std::string write_json(const std::string& name, const std::string& body) {
 TEST(Text, LabelsFileListAndBabel) {
   std::vector<std::string> warn;
   auto l = read_labels_json(write_json("l1.json", R"([
-    {"text": "walk", "group": "frame", "start": 0.5, "end": 2.0},
+    {"text": "walk", "group": "frame", "start_s": 0.5, "end_s": 2.0},
     {"text": "a person exercises", "group": "sequence"},
-    {"text": "jump", "group": 1, "start": 10, "end": 30, "unit": "frames"},
-    {"text": "blink", "group": "frame", "start": 1.0, "end": 1.004}])"),
+    {"text": "jump", "group": 1, "start": 10, "end": 30, "tokens": [49406, 3538, 49407]},
+    {"text": "blink", "group": "frame", "start_s": 1.0, "end_s": 1.004}])"),
                             &warn);
   ASSERT_EQ(l.size(), 3u);
   EXPECT_EQ(l[0].start, 30);  // floor(0.5·60 + 0.5)
@@ -121,6 +121,12 @@ TEST(Text, LabelsFileListAndBabel) {
   EXPECT_EQ(l[1].group, 0);
   EXPECT_FALSE(l[1].has_span);
   EXPECT_EQ(l[2].start, 10);
+  ASSERT_EQ(l[2].tokens.size(), 77u);
+  EXPECT_EQ(l[2].tokens[1], 3538);
+  EXPECT_EQ(l[2].tokens[3], 0);
+  EXPECT_ERROR(read_labels_json(write_json("l7.json", R"([{"text": "x", "group": 1, "start": 0.5, "end": 3}])"),
+                                nullptr),
+               "frames", "integers");
   ASSERT_EQ(warn.size(), 1u);
   EXPECT_NE(warn[0].find("blink"), std::string::npos);
   auto b = read_labels_json(write_json("l2.json", R"({"seq_ann": {"labels": [{"raw_label": "dance"}]},

@@ -19,6 +19,7 @@
 #include "model/safetensors.h"
 #include "model/sequence.h"
 #include "model/session.h"
+#include "model/text.h"
 #include "model/stream.h"
 #include "tools/cli_bench_stream.h"
 
@@ -28,7 +29,7 @@ using namespace imutext;
 
 constexpr const char* kUsage = R"(usage:
   imutext run --weights W.safetensors --input IN.safetensors --output OUT.safetensors
-              [--mode window|stream|offline] [--labels LABELS.json] [--dump]
+              [--mode window|stream|offline] [--labels LABELS.json [--bank B] [--vocab V]] [--dump]
               [--reference REF.safetensors] [--engine fast|plain] [--threads N]
       IN holds `imu` [L,6,12] (normalised, SPEC §1) or `imu_raw` [L,6,12] (raw; normalised
       here), any L >= 1. Modes: window (L = T, one window; offline models read
@@ -41,6 +42,11 @@ constexpr const char* kUsage = R"(usage:
       OUT holds the outputs of SPEC §9 with L frames (offline: also *_smoothed and
       sim [windows]); --dump adds every intermediate (window mode). --reference
       compares the outputs with a reference export.
+  imutext tokenize --vocab bpe_simple_vocab_16e6.txt.gz [--truncate] TEXT…
+      CLIP BPE ids of each TEXT, one line each, SOT … EOT, unpadded. A text over the
+      77-token context is an error unless --truncate (then it ends with EOT, as CLIP).
+  imutext bank build --weights W.safetensors --labels labels.txt --output bank.safetensors [--vocab V]
+      A SPEC §5 label bank: one label per line through the tokenizer and the CLIP tower.
   imutext validate --weights W.safetensors --golden G.safetensors
       Runs the golden's inputs and prints, per tensor, shape, max abs error and relative
       error max|a-b|/max|ref|; exits 1 when any exceeds the SPEC §9 tolerance.
@@ -61,6 +67,7 @@ constexpr const char* kUsage = R"(usage:
 struct Args {
   std::string cmd;
   std::map<std::string, std::string> opt;
+  std::vector<std::string> pos;  // positional arguments (tokenize TEXT…, bank build)
   bool has(const std::string& k) const { return opt.count(k) != 0; }
   const std::string& need(const std::string& k) const {
     auto it = opt.find(k);
@@ -73,12 +80,15 @@ Args parse(int argc, char** argv) {
   if (argc < 2) throw Error(std::string("no command given\n") + kUsage);
   Args a;
   a.cmd = argv[1];
-  static const char* kFlags[] = {"dump", "profile", "stream"};
+  static const char* kFlags[] = {"dump", "profile", "stream", "truncate"};
   static const char* kValued[] = {"weights", "input", "output", "golden", "reference",
-                                  "threads", "runs", "labels", "engine", "mode", "hops", "realtime"};
+                                  "threads", "runs", "labels", "engine", "mode", "hops", "realtime", "bank", "vocab"};
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];
-    if (s.rfind("--", 0) != 0) throw Error("unexpected argument '" + s + "'\n" + kUsage);
+    if (s.rfind("--", 0) != 0) {  // positional: `tokenize` texts, `bank build`
+      a.pos.push_back(s);
+      continue;
+    }
     s = s.substr(2);
     if (std::find(std::begin(kFlags), std::end(kFlags), s) != std::end(kFlags)) {
       a.opt[s] = "1";
@@ -149,57 +159,25 @@ int int_option(const Args& a, const std::string& k, int def, int lo, int hi) {
   return static_cast<int>(x);
 }
 
-// --labels labels.json: [{"text", "group" (0 sequence, 1 frame), "start"/"end" in frames
-// or "start_s"/"end_s" in seconds (optional for sequence labels), "tokens" [context ids]}].
-// Until the tokenizer lands every label needs "tokens"; labels whose span is empty after
-// rounding are dropped with a warning (SPEC §5).
-std::vector<SequenceLabel> read_labels_json(const std::string& path, const Config& cfg) {
-  std::ifstream f(path);
-  if (!f) throw Error(path + ": cannot open the labels file");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(f);
-  } catch (const std::exception& e) {
-    throw Error(path + ": not valid JSON: " + e.what());
-  }
-  if (!j.is_array()) throw Error(path + ": expected a JSON list of labels");
-  std::vector<SequenceLabel> out;
-  for (size_t i = 0; i < j.size(); ++i) {
-    const auto& e = j[i];
-    const std::string at = path + ": label " + std::to_string(i);
-    if (!e.is_object() || !e.contains("text") || !e["text"].is_string() || !e.contains("group") ||
-        !e["group"].is_number_integer())
-      throw Error(at + ": needs \"text\" (string) and \"group\" (0 or 1)");
-    SequenceLabel l;
-    l.text = e["text"].get<std::string>();
-    l.group = e["group"].get<int>();
-    if (e.contains("start_s") || e.contains("end_s")) {
-      if (!e.contains("start_s") || !e.contains("end_s") || !e["start_s"].is_number() || !e["end_s"].is_number())
-        throw Error(at + ": needs both \"start_s\" and \"end_s\" (seconds)");
-      l.has_span = true;
-      if (!span_frames(e["start_s"].get<double>(), e["end_s"].get<double>(), l.start, l.end)) {
-        std::fprintf(stderr, "imutext: warning: %s (\"%s\") has an empty span after rounding to frames; dropped\n",
-                     at.c_str(), l.text.c_str());
-        continue;
-      }
-    } else if (e.contains("start") || e.contains("end")) {
-      if (!e.contains("start") || !e.contains("end") || !e["start"].is_number_integer() ||
-          !e["end"].is_number_integer())
-        throw Error(at + ": needs both \"start\" and \"end\" (frames, integers)");
-      l.has_span = true;
-      l.start = e["start"].get<int64_t>(), l.end = e["end"].get<int64_t>();
-      if (l.start >= l.end) {
-        std::fprintf(stderr, "imutext: warning: %s (\"%s\") has an empty span; dropped\n", at.c_str(), l.text.c_str());
-        continue;
-      }
-    }
-    if (!e.contains("tokens"))
-      throw Error(at + " (\"" + l.text + "\"): no \"tokens\"; text-only labels need the tokenizer (not built yet)");
-    l.tokens = e["tokens"].get<std::vector<int32_t>>();
-    l.tokens.resize(static_cast<size_t>(cfg.text->context), 0);
-    out.push_back(std::move(l));
-  }
-  return out;
+// Labels without tokens get CLIP features from --bank, else the tokenizer (--vocab) and
+// the model's CLIP tower, through one LabelEncoder (cache: each text encoded once).
+void resolve_label_features(const Model& model, const Args& a, std::vector<SequenceLabel>& labels, int threads) {
+  std::vector<std::string> texts;
+  std::vector<size_t> which;
+  for (size_t i = 0; i < labels.size(); ++i)
+    if (labels[i].tokens.empty() && labels[i].clip.empty()) texts.push_back(labels[i].text), which.push_back(i);
+  if (texts.empty()) return;
+  std::unique_ptr<LabelBank> bank;
+  std::unique_ptr<ClipTokenizer> tok;
+  if (a.has("bank")) bank = std::make_unique<LabelBank>(LabelBank::load(a.opt.at("bank"), model));
+  if (a.has("vocab")) tok = std::make_unique<ClipTokenizer>(ClipTokenizer::from_gz(a.opt.at("vocab")));
+  LabelEncoder enc(model, tok.get(), bank.get(), threads);
+  const size_t w = model.config.text->width;
+  std::vector<float> f(texts.size() * w);
+  enc.encode(texts, f.data());
+  for (size_t k = 0; k < which.size(); ++k) labels[which[k]].clip.assign(f.begin() + k * w, f.begin() + (k + 1) * w);
+  std::printf("labels    %zu texts: %ld from the bank, %ld through the CLIP tower\n", texts.size(),
+              static_cast<long>(enc.stats().bank_hits), static_cast<long>(enc.stats().tower_labels));
 }
 
 int cmd_run(const Args& a) {
@@ -267,8 +245,12 @@ int cmd_run(const Args& a) {
       if (in.has("label_time") && !in.has("label_span"))
         throw Error(in.path() + ": --mode offline takes label spans (label_span [N,2] frames, -1 -1 = whole "
                     "sequence), not per-window label_time");
-      const std::vector<SequenceLabel> labels =
-          a.has("labels") ? read_labels_json(a.opt.at("labels"), cfg) : read_sequence_labels(cfg, in);
+      std::vector<std::string> warnings;
+      std::vector<SequenceLabel> labels = a.has("labels")
+                                              ? read_labels_json(a.opt.at("labels"), &warnings, cfg.text->context)
+                                              : read_sequence_labels(cfg, in);
+      for (const auto& wmsg : warnings) std::fprintf(stderr, "imutext: warning: %s\n", wmsg.c_str());
+      resolve_label_features(model, a, labels, threads);
       s = run_sequence(model, imu.data(), L, labels,
                        [&](const float* win, const WindowLabels& lb) { return run_window(win, &lb, {}); });
     }
@@ -377,6 +359,51 @@ int cmd_bench(const Args& a) {
   return 0;
 }
 
+int cmd_tokenize(const Args& a) {
+  if (a.pos.empty()) throw Error(std::string("tokenize needs at least one TEXT\n") + kUsage);
+  const ClipTokenizer tok = ClipTokenizer::from_gz(a.need("vocab"));
+  for (const std::string& text : a.pos) {
+    std::vector<int32_t> ids = tok.tokenize(text, 77, a.has("truncate"));  // throws when too long
+    // SOT … EOT unpadded; the length comes from encode(): a text may hold a literal EOT.
+    ids.resize(std::min<size_t>(77, tok.encode(text).size() + 2));
+    for (size_t i = 0; i < ids.size(); ++i) std::printf(i ? " %d" : "%d", ids[i]);
+    std::printf("\n");
+  }
+  return 0;
+}
+
+// imutext bank build: label texts (one per line) through the tokenizer and the CLIP
+// tower into a SPEC §5 bank file, with the model's CLIP digest.
+int cmd_bank(const Args& a) {
+  if (a.pos.size() != 1 || a.pos[0] != "build") throw Error(std::string("usage: imutext bank build …\n") + kUsage);
+  const Model model = Model::load(a.need("weights"));
+  if (!model.config.offline()) throw Error(model.path + ": an online model has no text encoder, so no bank");
+  const std::string vocab = a.has("vocab") ? a.opt.at("vocab") : "../shared/data/clip/bpe_simple_vocab_16e6.txt.gz";
+  const ClipTokenizer tok = ClipTokenizer::from_gz(vocab);
+  std::ifstream f(a.need("labels"));
+  if (!f) throw Error(a.opt.at("labels") + ": cannot open the labels file");
+  std::vector<std::string> texts;
+  for (std::string line; std::getline(f, line);) {
+    const size_t b = line.find_first_not_of(" \t\r"), e = line.find_last_not_of(" \t\r");
+    if (b == std::string::npos) continue;
+    const std::string t = line.substr(b, e - b + 1);
+    if (std::find(texts.begin(), texts.end(), t) == texts.end()) texts.push_back(t);
+  }
+  if (texts.empty()) throw Error(a.opt.at("labels") + ": no labels");
+  LabelEncoder enc(model, &tok, nullptr, int_option(a, "threads", 2, 1, 256), 0);
+  const int w = model.config.text->width;
+  std::vector<float> feats(texts.size() * static_cast<size_t>(w));
+  enc.encode(texts, feats.data());
+  SafeTensorsWriter out;
+  out.add_f32("bank.features", {static_cast<int64_t>(texts.size()), w}, feats);
+  out.set_metadata("imutext.format", "1");
+  out.set_metadata("imutext.bank_labels", nlohmann::json(texts).dump());
+  if (!model.clip_digest.empty()) out.set_metadata("imutext.clip_digest", model.clip_digest);
+  out.write(a.need("output"));
+  std::printf("wrote %s: bank.features [%zu, %d]\n", a.opt.at("output").c_str(), texts.size(), w);
+  return 0;
+}
+
 int cmd_info(const Args& a) {
   const Model model = Model::load(a.need("weights"));
   const auto cm = CompiledModel::compile(model);
@@ -397,10 +424,14 @@ int cmd_info(const Args& a) {
 int main(int argc, char** argv) {
   try {
     const Args a = parse(argc, argv);
+    if (!a.pos.empty() && a.cmd != "tokenize" && a.cmd != "bank")
+      throw Error("unexpected argument '" + a.pos[0] + "'\n" + kUsage);
     if (a.cmd == "run") return cmd_run(a);
     if (a.cmd == "validate") return cmd_validate(a);
     if (a.cmd == "info") return cmd_info(a);
     if (a.cmd == "bench") return cmd_bench(a);
+    if (a.cmd == "tokenize") return cmd_tokenize(a);
+    if (a.cmd == "bank") return cmd_bank(a);
     if (a.cmd == "--help" || a.cmd == "help" || a.cmd == "-h") {
       std::fputs(kUsage, stdout);
       return 0;
