@@ -157,6 +157,9 @@ def bench_case(case, a, skipped):
                 ms = kid.run()
                 if r >= a.warmup:
                     kid.ms.append(ms)
+            if r >= a.warmup and (r - a.warmup + 1) % 100 == 0:
+                print(f"[run] {case}: {r - a.warmup + 1}/{a.runs} timed rounds "
+                      f"({time.time() - t0:.0f} s)", flush=True)
             if r == a.warmup - 1:
                 print(f"[run] {case}: warm-up done ({a.warmup} rounds, {time.time() - t0:.0f} s)", flush=True)
         print(f"[run] {case}: {a.runs} timed rounds x {len(kids)} engines in "
