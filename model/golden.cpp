@@ -7,6 +7,7 @@
 
 #include "kernels/pose.h"
 #include "model/preprocess.h"
+#include "model/session.h"
 
 namespace imutext {
 
@@ -96,6 +97,20 @@ std::vector<NamedTensor> window_output_tensors(const Config& cfg, const WindowOu
 }
 
 std::vector<TensorDiff> validate_plain(const Model& model, const SafeTensors& golden) {
+  return validate_with(model, golden, [&](const float* imu, const WindowLabels* labels, const TraceFn& trace) {
+    return run_window_plain(model, imu, labels, trace);
+  });
+}
+
+std::vector<TensorDiff> validate_session(const Model& model, const SafeTensors& golden, int threads) {
+  Session s(CompiledModel::compile(model), {.threads = threads});
+  return validate_with(model, golden, [&](const float* imu, const WindowLabels* labels, const TraceFn& trace) {
+    s.set_trace(trace);
+    return s.run(imu, labels);
+  });
+}
+
+std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& golden, const TracedRunner& run) {
   const GoldenInputs in = read_golden_inputs(model, golden);
   std::map<std::string, NamedTensor> produced;
   const TraceFn trace = [&](const std::string& name, const float* data, std::vector<int64_t> shape) {
@@ -103,8 +118,7 @@ std::vector<TensorDiff> validate_plain(const Model& model, const SafeTensors& go
     for (int64_t s : shape) n *= s;
     produced[name] = {name, std::move(shape), std::vector<float>(data, data + n)};
   };
-  const WindowOutputs out =
-      run_window_plain(model, in.imu.data(), in.has_labels ? &in.labels : nullptr, trace);
+  const WindowOutputs out = run(in.imu.data(), in.has_labels ? &in.labels : nullptr, trace);
   for (auto& t : window_output_tensors(model.config, out)) produced[t.name] = std::move(t);
   if (!in.imu_raw.empty()) {
     std::vector<float> norm(in.imu_raw.size());

@@ -2,6 +2,7 @@
 // Numerics against a reference export (SPEC §9): run the engine on a golden file's
 // inputs and compare every output and named intermediate the golden holds.
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -46,8 +47,15 @@ struct NamedTensor {
 // head.out and, for offline models, the smoothed ones (smoothing over the window).
 std::vector<NamedTensor> window_output_tensors(const Config& cfg, const WindowOutputs& out);
 
-// Runs the plain engine on the golden's inputs and compares every tensor in the
-// golden except the inputs; also checks SPEC §1 normalisation (imu_raw → imu).
+// Runs an engine on the golden's inputs and compares every tensor in the golden except
+// the inputs (outputs and every traced intermediate); also checks SPEC §1
+// normalisation (imu_raw → imu). A golden tensor the engine did not produce fails.
+using TracedRunner =
+    std::function<WindowOutputs(const float* imu, const WindowLabels* labels, const TraceFn& trace)>;
+std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& golden, const TracedRunner& run);
+// The plain engine (scalar references).
 std::vector<TensorDiff> validate_plain(const Model& model, const SafeTensors& golden);
+// The planned graph (optimised kernels), `threads` threads.
+std::vector<TensorDiff> validate_session(const Model& model, const SafeTensors& golden, int threads);
 
 }  // namespace imutext

@@ -48,6 +48,15 @@ struct Lap {
   }
 };
 
+// Named intermediates for numerics checks (Session::set_trace): thread 0 reports the
+// buffer once every thread has finished writing it, and the team waits until it has
+// been read. Off (the default) this is one branch per point.
+#define TRACE(name, ptr, ...)                                                \
+  if (trace_) {                                                              \
+    if (tid == 0) trace_(name, ptr, std::vector<int64_t>{__VA_ARGS__});      \
+    _Pragma("omp barrier");                                                  \
+  }
+
 #define BARRIER                  \
   {                              \
     _Pragma("omp barrier");      \
@@ -353,6 +362,8 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
   }
   lap(OpKind::kElementwise);
   BARRIER
+  TRACE("sensor.u", u_, T, 6);
+  TRACE("sensor.embed.out", x, T, 6, c);
   // §3.4 UGSA blocks.
   const int rows = T * 6;
   for (const Block& b : cm.sensor_blocks) {
@@ -377,13 +388,14 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
     linear(b.fc2, hid_, rows, cfg.sensor_mlp, x, c, Epilogue::kBiasResidual, tid, nt);
     lap(OpKind::kGemm);
     BARRIER
+    TRACE("sensor.blocks." + std::to_string(&b - cm.sensor_blocks.data()) + ".out", x, T, 6, c);
   }
   // §3.5 O = flatten(LN(z)): [T·6, c] is [T, C]; written back into x for the HTT.
   layernorm(cm.sensor_norm, x, rows, n, tid, nt);
   lap(OpKind::kNorm);
   BARRIER
-  std::swap(x, n);  // every thread swaps its own copy of the pointers alike
-  // (x/n are members: swap once, by thread 0, after all threads passed the barrier)
+  std::swap(x, n);  // thread-local pointers: every thread swaps alike
+  TRACE("sensor.out", x, T, C);
 
   // §4 HTT stages.
   for (size_t s = 0; s < cm.stages.size(); ++s) {
@@ -412,7 +424,9 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
       linear(b.fc2, hid_, L, cfg.mlp_ratio * D, x, D, Epilogue::kBiasResidual, tid, nt);
       lap(OpKind::kGemm);
       BARRIER
+      TRACE("htt.stages." + std::to_string(s) + ".blocks." + std::to_string(&b - st.blocks.data()) + ".out", x, L, D);
     }
+    TRACE("htt.stages." + std::to_string(s) + ".out", x, L, D);
     if (s + 1 < cm.stages.size()) {
       // Patch merge: x [L, D] read as [L/2, 2D] (the pairs are adjacent rows).
       layernorm(st.merge_norm, x, L / 2, n, tid, nt);
@@ -421,6 +435,7 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
       linear(st.merge, n, L / 2, 2 * D, x, 2 * D, Epilogue::kBias, tid, nt);
       lap(OpKind::kGemm);
       BARRIER
+      TRACE("htt.stages." + std::to_string(s) + ".merge.out", x, L / 2, 2 * D);
     }
   }
   // Restore: [T/2^(S−1), D_last] is [T, C] in memory.
@@ -431,19 +446,22 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
   linear(cm.restore, n, last.L, last.D, x, last.D, Epilogue::kBias, tid, nt);
   lap(OpKind::kGemm);
   BARRIER
+  TRACE("htt.out", x, T, C);
 
+  // Sensor CLS, cls(mean_t F), on thread 0: for the agreement score (offline models),
+  // or when traced. Thread 0 also builds the text input next, so no barrier here.
+  if ((labels || trace_) && tid == 0) {
+    for (int i = 0; i < C; ++i) {
+      float acc = 0.f;
+      for (int t = 0; t < T; ++t) acc += x[t * C + i];
+      mean_[i] = acc / T;
+    }
+    gemm(cm.cls.w, mean_, 1, C, cls_, C, Epilogue::kBias);
+    lap(OpKind::kGemm);
+  }
+  TRACE("htt.cls.out", cls_, C);
   if (labels) {
     const int N = labels->n, w = cfg.text->width, R = N + 1;
-    // Sensor CLS for the agreement score: cls(mean_t F).
-    if (tid == 0) {
-      for (int i = 0; i < C; ++i) {
-        float acc = 0.f;
-        for (int t = 0; t < T; ++t) acc += x[t * C + i];
-        mean_[i] = acc / T;
-      }
-      gemm(cm.cls.w, mean_, 1, C, cls_, C, Epilogue::kBias);
-      lap(OpKind::kGemm);
-    }
     // §5 text: w̄_i = clip_i + sinusoid_w(time_i) + group[g_i], CLS first.
     if (tid == 0) {
       std::copy_n(cm.text_cls, w, tx_);
@@ -457,6 +475,8 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
     }
     lap(OpKind::kElementwise);
     BARRIER
+    TRACE("text.clip.out", clip, N, w);
+    TRACE("text.in", tx_, R, w);
     for (const Block& b : cm.text_blocks) {
       layernorm(b.norm1, tx_, R, tn_, tid, nt);
       lap(OpKind::kNorm);
@@ -480,6 +500,7 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
       linear(b.fc2, thid_, R, cfg.text->mlp, tx_, w, Epilogue::kBiasResidual, tid, nt);
       lap(OpKind::kGemm);
       BARRIER
+      TRACE("text.blocks." + std::to_string(&b - cm.text_blocks.data()) + ".out", tx_, R, w);
     }
     layernorm(cm.text_norm, tx_, R, tn_, tid, nt);
     lap(OpKind::kNorm);
@@ -487,6 +508,7 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
     linear(cm.text_proj, tn_, R, w, m_, C, Epilogue::kBias, tid, nt);
     lap(OpKind::kGemm);
     BARRIER
+    TRACE("text.out", m_, R, C);
     // §6 fusion inputs. sim = cos(F_cls, M_0) before m_ gets its group and sinusoid.
     if (tid == 0) {
       double ab = 0, aa = 0, bb = 0;
@@ -503,6 +525,8 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
       for (int d = 0; d < C; ++d) x[t * C + d] += cm.fusion_add[t * C + d];
     lap(OpKind::kElementwise);
     BARRIER
+    TRACE("fusion.in", x, T, C);
+    TRACE("fusion.text_in", m_, R, C);
     const int items = cfg.fusion->heads * (T / cfg.stage_window(0));
     for (const Block& b : cm.fusion_blocks) {
       layernorm(b.norm1, x, T, n, tid, nt);
@@ -543,7 +567,9 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
       linear(b.fc2, hid_, T, cfg.mlp_ratio * C, x, C, Epilogue::kBiasResidual, tid, nt);
       lap(OpKind::kGemm);
       BARRIER
+      TRACE("fusion.blocks." + std::to_string(&b - cm.fusion_blocks.data()) + ".out", x, T, C);
     }
+    TRACE("fusion.out", x, T, C);
   }
 
   // §7 head and 6D → rotation matrices.
@@ -553,6 +579,7 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
   linear(cm.head_fc2, n, T, C, out_.head_out.data(), Y, Epilogue::kBias, tid, nt);
   lap(OpKind::kGemm);
   BARRIER
+  TRACE("head.out", out_.head_out.data(), T, Y);
   for (int t = frames.b; t < frames.e; ++t) {
     std::copy_n(sigma_ + t * 72, 72, out_.sigma.data() + t * 72);
     for (int j = 0; j < 15; ++j)

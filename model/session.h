@@ -124,6 +124,9 @@ class Session {
   size_t arena_bytes() const { return arena_.size() * sizeof(float); }
   int threads() const { return opt_.threads; }
   const SessionProfile& profile() const { return profile_; }
+  // Reports every named intermediate of SPEC §9 during run() (for `imutext validate
+  // --engine fast`); an empty function turns it off. Tracing allocates.
+  void set_trace(TraceFn trace) { trace_ = std::move(trace); }
 
  private:
   void forward(int tid, int nt, const float* imu, const WindowLabels* labels, const float* clip);
@@ -135,6 +138,7 @@ class Session {
       *thid_, *mean_, *cls_;
   WindowOutputs out_;
   SessionProfile profile_;
+  TraceFn trace_;
   std::unique_ptr<ClipTower> tower_;  // offline models with CLIP weights
   std::vector<float> clip_;           // [max_labels, width] tower output
 };

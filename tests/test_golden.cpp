@@ -16,12 +16,13 @@ const std::string kDir = IMUTEXT_WEIGHTS_DIR;
 
 bool exists(const std::string& f) { return std::filesystem::exists(kDir + "/" + f); }
 
-void expect_golden(const std::string& stem) {
+// engine: 0 plain, else the planned graph on that many threads.
+void expect_golden(const std::string& stem, int engine = 0) {
   const std::string w = stem + ".safetensors", g = stem + ".golden.safetensors";
   if (!exists(w) || !exists(g)) GTEST_SKIP() << "no " << kDir << "/" << g << " (made by command 1)";
   const Model model = Model::load(kDir + "/" + w);
   const SafeTensors golden = SafeTensors::open(kDir + "/" + g);
-  const auto diffs = validate_plain(model, golden);
+  const auto diffs = engine == 0 ? validate_plain(model, golden) : validate_session(model, golden, engine);
   ASSERT_GT(diffs.size(), 20u) << "the golden holds too few tensors to be a real check";
   for (const auto& d : diffs)
     EXPECT_TRUE(d.ok) << d.name << " " << shape_string(d.shape) << ": rel_err " << d.rel_err
@@ -35,6 +36,18 @@ TEST(Golden, TinyOfflineStress) { expect_golden("tiny_offline_stress"); }
 TEST(Golden, BaseOnline) { expect_golden("base_online"); }
 TEST(Golden, BaseOnlineStress) { expect_golden("base_online_stress"); }
 TEST(Golden, BaseOffline) { expect_golden("base_offline"); }
+
+// The planned graph (optimised kernels): every output and traced intermediate.
+class FastGolden : public ::testing::TestWithParam<std::tuple<std::string, int>> {};
+TEST_P(FastGolden, EveryTensor) { expect_golden(std::get<0>(GetParam()), std::get<1>(GetParam())); }
+INSTANTIATE_TEST_SUITE_P(All, FastGolden,
+                         ::testing::Combine(::testing::Values("tiny_online_default", "tiny_online_stress",
+                                                              "tiny_offline_default", "tiny_offline_stress",
+                                                              "base_online", "base_online_stress", "base_offline"),
+                                            ::testing::Values(1, 2)),
+                         [](const auto& info) {
+                           return std::get<0>(info.param) + "_threads" + std::to_string(std::get<1>(info.param));
+                         });
 
 // The offline golden must cover every intermediate SPEC §9 names for a text model.
 TEST(Golden, OfflineGoldenCoversSpecNames) {

@@ -47,8 +47,8 @@ constexpr const char* kUsage = R"(usage:
       77-token context is an error unless --truncate (then it ends with EOT, as CLIP).
   imutext bank build --weights W.safetensors --labels labels.txt --output bank.safetensors [--vocab V]
       A SPEC §5 label bank: one label per line through the tokenizer and the CLIP tower.
-  imutext validate --weights W.safetensors --golden G.safetensors
-      Runs the golden's inputs and prints, per tensor, shape, max abs error and relative
+  imutext validate --weights W.safetensors --golden G.safetensors [--engine fast|plain] [--threads N]
+      Runs the golden's inputs (on the optimised graph, or the plain engine) and prints, per tensor, shape, max abs error and relative
       error max|a-b|/max|ref|; exits 1 when any exceeds the SPEC §9 tolerance.
   imutext info --weights W.safetensors
       Prints the configuration, parameter count, packed and arena bytes.
@@ -111,10 +111,25 @@ void print_diffs(const std::vector<TensorDiff>& diffs) {
                 d.problem.empty() ? (d.ok ? "ok" : "FAIL") : ("FAIL: " + d.problem).c_str());
 }
 
+int int_option(const Args& a, const std::string& k, int def, int lo, int hi) {
+  if (!a.has(k)) return def;
+  const std::string& v = a.opt.at(k);
+  char* end = nullptr;
+  const long x = std::strtol(v.c_str(), &end, 10);
+  if (v.empty() || *end || x < lo || x > hi)
+    throw Error("--" + k + " must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                "], got '" + v + "'");
+  return static_cast<int>(x);
+}
+
 int cmd_validate(const Args& a) {
   const Model model = Model::load(a.need("weights"));
   const SafeTensors golden = SafeTensors::open(a.need("golden"));
-  const auto diffs = validate_plain(model, golden);
+  const std::string engine = a.has("engine") ? a.opt.at("engine") : "fast";
+  if (engine != "fast" && engine != "plain") throw Error("--engine must be fast or plain, got '" + engine + "'");
+  const auto diffs = engine == "plain" ? validate_plain(model, golden)
+                                       : validate_session(model, golden, int_option(a, "threads", 2, 1, 256));
+  std::printf("engine: %s\n", engine == "plain" ? "plain (scalar references)" : "fast (planned graph, optimised kernels)");
   print_diffs(diffs);
   const auto bad = std::count_if(diffs.begin(), diffs.end(), [](const TensorDiff& d) { return !d.ok; });
   double worst = 0;
@@ -148,16 +163,6 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-int int_option(const Args& a, const std::string& k, int def, int lo, int hi) {
-  if (!a.has(k)) return def;
-  const std::string& v = a.opt.at(k);
-  char* end = nullptr;
-  const long x = std::strtol(v.c_str(), &end, 10);
-  if (v.empty() || *end || x < lo || x > hi)
-    throw Error("--" + k + " must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
-                "], got '" + v + "'");
-  return static_cast<int>(x);
-}
 
 // Labels without tokens get CLIP features from --bank, else the tokenizer (--vocab) and
 // the model's CLIP tower, through one LabelEncoder (cache: each text encoded once).
