@@ -37,3 +37,45 @@ void smooth_ref(const float* x, int T, int channels, int window, float* y) {
 }
 
 }  // namespace imutext
+
+// ---------------------------------------------------------------------------------
+// Fast path: variants table and dispatch.
+#include <vector>
+
+#include "kernels/pose_impl.h"
+
+namespace imutext {
+namespace {
+constexpr PoseVariant kScalarVariants[] = {
+    {"pose-scalar", Isa::kScalar, &pose::rot6d_to_rotmat_t<pose::PoseScalar>,
+     &pose::smooth_t<pose::PoseScalar>},
+};
+
+const PoseVariant& best_pose_variant() {
+  static const PoseVariant* best = [] {
+    for (const PoseVariant& v : pose_variants())
+      if (v.isa == best_isa()) return &v;
+    return &kScalarVariants[0];
+  }();
+  return *best;
+}
+}  // namespace
+
+std::span<const PoseVariant> pose_variants() {
+  static const std::vector<PoseVariant> all = [] {
+    std::vector<PoseVariant> v;
+    for (auto s : {detail::pose_variants_avx512(), detail::pose_variants_avx2(),
+                   std::span<const PoseVariant>(kScalarVariants)})
+      v.insert(v.end(), s.begin(), s.end());
+    return v;
+  }();
+  return all;
+}
+
+void rot6d_to_rotmat(const float* r6, int n, float* R) { best_pose_variant().rot6d(r6, n, R); }
+
+void smooth(const float* x, int T, int channels, int window, float* y) {
+  best_pose_variant().smooth(x, T, channels, window, y);
+}
+
+}  // namespace imutext

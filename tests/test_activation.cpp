@@ -24,6 +24,10 @@
 #include "kernels/activation.h"
 
 namespace imutext {
+
+// gtest prints the parameter with this (found by ADL): ctest shows the variant's name.
+void PrintTo(const ActivationVariant& v, std::ostream* os) { *os << v.name; }
+
 namespace {
 
 float from_bits(uint32_t u) {

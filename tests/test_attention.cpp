@@ -23,6 +23,10 @@
 #include "kernels/attention.h"
 
 namespace imutext {
+
+// gtest prints the parameter with this (found by ADL): ctest shows the variant's name.
+void PrintTo(const AttentionVariant& v, std::ostream* os) { *os << v.name; }
+
 namespace {
 
 std::vector<float> rnd(size_t n, unsigned seed, float lo = -2.f, float hi = 2.f) {

@@ -16,6 +16,10 @@
 #include "kernels/layernorm.h"
 
 namespace imutext {
+
+// gtest prints the parameter with this (found by ADL): ctest shows the variant's name.
+void PrintTo(const LayerNormVariant& v, std::ostream* os) { *os << v.name; }
+
 namespace {
 
 struct Case {

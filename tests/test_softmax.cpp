@@ -14,6 +14,10 @@
 #include "kernels/softmax.h"
 
 namespace imutext {
+
+// gtest prints the parameter with this (found by ADL): ctest shows the variant's name.
+void PrintTo(const SoftmaxVariant& v, std::ostream* os) { *os << v.name; }
+
 namespace {
 
 constexpr float kNegInf = -std::numeric_limits<float>::infinity();
