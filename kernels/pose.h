@@ -22,8 +22,9 @@ void rot6d_to_rotmat_ref(const float* r, float* R);
 void smooth_ref(const float* x, int T, int channels, int window, float* y);
 
 // n 6D vectors r6 [n, 6] → n matrices R [n, 3, 3], each as rot6d_to_rotmat_ref, with the
-// same operations in the same order (IEEE sqrt and division, no FMA): equal to the
-// reference bit for bit on every non-NaN input, zero vectors included. Vectorised across
+// same operations in the same order (IEEE sqrt and division, no FMA): a few ulp from
+// the reference (whose mul+add the compiler contracts to FMAs), times the conditioning
+// ‖r[3:6]‖/‖u‖ in b2 and b3; zero vectors give zeros as there. Vectorised across
 // the n vectors (a stack transpose of W = 16 / 8 at a time). No allocation.
 void rot6d_to_rotmat(const float* r6, int n, float* R);
 

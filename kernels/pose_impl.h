@@ -7,7 +7,8 @@
 // rot6d: W vectors at a time are transposed on the stack into six component registers,
 // Gram–Schmidt runs lane-wise with the reference's operations in the reference's order
 // (mul and add, no FMA; IEEE sqrt and division; max(‖v‖, 1e-12)), so each lane is the
-// reference's result bit for bit; the nine outputs are transposed back. The tail pads
+// reference's result up to the FMAs the compiler puts in the reference; the nine outputs
+// are transposed back. The tail pads
 // with zero vectors (finite by the clamp) and stores only the lanes that exist.
 //
 // smooth: per block of W channels, a running sum over time in double (two registers of
