@@ -582,8 +582,7 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
   TRACE("head.out", out_.head_out.data(), T, Y);
   for (int t = frames.b; t < frames.e; ++t) {
     std::copy_n(sigma_ + t * 72, 72, out_.sigma.data() + t * 72);
-    for (int j = 0; j < 15; ++j)
-      rot6d_to_rotmat_ref(out_.head_out.data() + t * Y + j * 6, out_.rotmat.data() + (t * 15 + j) * 9);
+    rot6d_to_rotmat(out_.head_out.data() + t * Y, 15, out_.rotmat.data() + t * 135);  // 15 joints
   }
   lap(OpKind::kElementwise);
 }
