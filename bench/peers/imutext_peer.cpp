@@ -6,9 +6,13 @@
 // DIR holds the fixed window written by bench/peers/peer_export.py: imu.f32 [T,6,12] and,
 // for offline models, clip.f32 [N,w] (bank CLIP features), group.i32 [N], time.f32 [N],
 // plus meta.json (its "n_labels" is passed as --labels N by the driver).
+// With --tokens FILE (the clip case: tokens.i32 [N,context], N = --labels) it runs the
+// frozen CLIP text tower instead, ClipTower::run -> features [N,width]; the tower stops
+// each label at its first EOT (the causal mask makes later positions irrelevant).
 // Prints "ready imutext <isa>", then serves stdin:
 //   run          -> one Session::run on the fixed input, prints elapsed ms (steady_clock)
 //   out PREFIX   -> one run; writes PREFIX.{head_out,rotmat,sigma[,sim]}.f32
+//                   (clip case: PREFIX.features.f32)
 //   quit         -> exits
 #include <chrono>
 #include <cstdio>
@@ -18,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "model/clip.h"
 #include "model/params.h"
 #include "model/session.h"
 
@@ -49,9 +54,49 @@ std::string option(int argc, char** argv, const std::string& name, const char* d
 
 }  // namespace
 
+int clip_main(int argc, char** argv) {
+  using namespace imutext;
+  const Model model = Model::load(option(argc, argv, "weights"));
+  const Config& cfg = model.config;
+  if (!cfg.offline()) throw std::runtime_error("clip case: the model has no text tower");
+  const int threads = std::stoi(option(argc, argv, "threads", "1"));
+  const int n = std::stoi(option(argc, argv, "labels", "0"));
+  if (n < 1) throw std::runtime_error("clip case: pass --labels N");
+  const size_t ctx = static_cast<size_t>(cfg.text->context), width = static_cast<size_t>(cfg.text->width);
+  const std::vector<int32_t> tokens = read_raw<int32_t>(option(argc, argv, "tokens"), n * ctx);
+  std::vector<float> features(n * width);
+  ClipTower tower(model, threads);
+  tower.run(tokens.data(), n, features.data());
+  std::printf("ready imutext %s threads %d rows %lld of %lld\n", std::string(isa_name(best_isa())).c_str(),
+              threads, static_cast<long long>(tower.last_rows()),
+              static_cast<long long>(tower.last_full_rows()));
+  std::fflush(stdout);
+  std::string line;
+  while (std::getline(std::cin, line)) {
+    if (line == "run") {
+      const auto t0 = std::chrono::steady_clock::now();
+      tower.run(tokens.data(), n, features.data());
+      const auto t1 = std::chrono::steady_clock::now();
+      std::printf("%.6f\n", std::chrono::duration<double, std::milli>(t1 - t0).count());
+    } else if (line.rfind("out ", 0) == 0) {
+      tower.run(tokens.data(), n, features.data());
+      write_raw(line.substr(4) + ".features.f32", features.data(), features.size());
+      std::printf("ok\n");
+    } else if (line == "quit") {
+      break;
+    } else {
+      std::printf("error unknown command %s\n", line.c_str());
+    }
+    std::fflush(stdout);
+  }
+  return 0;
+}
+
 int main(int argc, char** argv) {
   using namespace imutext;
   try {
+    for (int i = 1; i < argc; ++i)
+      if (std::string(argv[i]) == "--tokens") return clip_main(argc, argv);
     const Model model = Model::load(option(argc, argv, "weights"));
     const Config& cfg = model.config;
     const std::string dir = option(argc, argv, "inputs");

@@ -37,8 +37,14 @@ async function main() {
   const dir = arg('inputs');
   const threads = parseInt(arg('threads', '1'), 10);
   const meta = JSON.parse(fs.readFileSync(path.join(dir, 'meta.json'), 'utf8'));
-  const feeds = {imu: new ort.Tensor('float32', readRaw(path.join(dir, 'imu.f32'), Float32Array),
-                                     meta.shapes.imu)};
+  const feeds = {};
+  if (meta.shapes.tokens) {   // clip case: tokens [N,77] int64
+    feeds.tokens = new ort.Tensor('int64', readRaw(path.join(dir, 'tokens.i64'), BigInt64Array),
+                                  meta.shapes.tokens);
+  } else {
+    feeds.imu = new ort.Tensor('float32', readRaw(path.join(dir, 'imu.f32'), Float32Array),
+                               meta.shapes.imu);
+  }
   if (meta.shapes.clip) {
     feeds.clip = new ort.Tensor('float32', readRaw(path.join(dir, 'clip.f32'), Float32Array),
                                 meta.shapes.clip);

@@ -5,11 +5,13 @@ For each case it writes, under bench/peers/out/:
   <case>.onnx        ONNX opset 17 of the same wrapper (if it exports)
   <case>/            the fixed input window as raw little-endian files (imu.f32 [80,6,12];
                      offline also clip.f32 [N,w], group.i64 / group.i32 [N], time.f32 [N])
-                     and meta.json (shapes, weights path, export status)
+                     and meta.json (shapes, weights path, export status); clip: tokens.i64 /
+                     tokens.i32 [8,77] (the golden's label_tokens)
 The wrapper runs one normalised window to the SPEC §7 outputs the C++ Session gives:
 head output y [T,138], rotmat [T,15,3,3], sigma [T,72] and (offline) sim. No
 smoothing (the Session does not smooth either), and online models skip the sensor CLS
-(SPEC §4 lets online engines skip it; the Session does).
+(SPEC §4 lets online engines skip it; the Session does). The clip case is the frozen
+CLIP text tower alone (ClipBatch below): tokens [8,77] -> features [8,512].
 
 Inputs are the golden files' windows; the offline labels are the golden's 8 label texts
 looked up in the label bank (weights/base_offline.bank.safetensors), i.e. bank CLIP
@@ -37,12 +39,13 @@ import safetensors_io  # noqa: E402
 OUT = Path(__file__).resolve().parent / "out"
 WEIGHTS = ROOT / "weights"
 
-# case -> (weights, golden, bank or None). The CLIP tower case (8 labels x 77 tokens)
-# is left for the text issue: add an entry here with a wrapper that takes tokens.
+# case -> (weights, golden, bank or None). "clip" is the frozen CLIP text tower alone on
+# the golden's 8 labels x 77 tokens (label_tokens -> text.clip.out).
 CASES = {
     "online": ("base_online.safetensors", "base_online.golden.safetensors", None),
     "offline": ("base_offline.safetensors", "base_offline.golden.safetensors",
                 "base_offline.bank.safetensors"),
+    "clip": ("base_offline.safetensors", "base_offline.golden.safetensors", None),
 }
 
 
@@ -99,8 +102,45 @@ class OfflineWindow(nn.Module):
         return y, M.split_outputs(y, J)["rotmat"], sigma, sim
 
 
+class ClipBatch(nn.Module):
+    """tokens [N,context] int64 -> features [N,w]: the reference's frozen CLIP blocks
+    (model.text.clip, same modules and weights) run the way CLIP itself runs them: one
+    [context, N, w] batch over all 77 positions under the causal mask, then the feature
+    at each row's first EOT (no ln_final). The reference CLIPText.forward loops over the
+    labels in Python on each one's own prefix (a per-label list that tracing would bake
+    in); the causal mask makes both give the same EOT features (checked against the
+    golden's text.clip.out)."""
+
+    def __init__(self, clip):
+        super().__init__()
+        self.c = clip
+
+    def forward(self, tokens):
+        c = self.c
+        L = tokens.shape[1]
+        mask = torch.full((L, L), float("-inf"), dtype=c.positional_embedding.dtype).triu(1)
+        x = (c.token_embedding(tokens) + c.positional_embedding[:L]).permute(1, 0, 2)
+        for blk in c.transformer.resblocks:
+            x = blk(x, mask)
+        first_eot = (tokens == c.eot).int().argmax(-1)
+        return (x.permute(1, 0, 2)[torch.arange(tokens.shape[0]), first_eot],)
+
+
 OUTPUT_NAMES = {"online": ["head_out", "rotmat", "sigma"],
-                "offline": ["head_out", "rotmat", "sigma", "sim"]}
+                "offline": ["head_out", "rotmat", "sigma", "sim"],
+                "clip": ["features"]}
+
+
+INPUT_NAMES = {"online": ["imu"], "offline": ["imu", "clip", "group", "time"],
+               "clip": ["tokens"]}
+
+
+def make_wrapper(case, model, meta):
+    if case == "online":
+        return OnlineWindow(model)
+    if case == "offline":
+        return OfflineWindow(model, meta["n_labels"])
+    return ClipBatch(model.text.clip)
 
 
 def case_inputs(case):
@@ -108,6 +148,10 @@ def case_inputs(case):
     g, gmeta = safetensors_io.load(str(WEIGHTS / gname))
     inputs = {"imu": g["imu"].float().contiguous()}
     meta = {"case": case, "weights": str(WEIGHTS / wname), "golden": str(WEIGHTS / gname)}
+    if case == "clip":
+        inputs = {"tokens": g["label_tokens"].long().contiguous()}
+        meta["n_labels"] = int(inputs["tokens"].shape[0])
+        return inputs, g, meta
     if bname is not None:
         labels = json.loads(gmeta["imutext.golden"])["labels"]
         bank, bmeta = safetensors_io.load(str(WEIGHTS / bname))
@@ -125,6 +169,8 @@ def case_inputs(case):
 
 
 def golden_outputs(case, g):
+    if case == "clip":
+        return [g["text.clip.out"]]
     out = [g["head.out"], g["rotmat"], g["sigma"]]
     if case == "offline":
         out.append(g["sim"])
@@ -134,6 +180,13 @@ def golden_outputs(case, g):
 def write_inputs(case, inputs, meta):
     d = OUT / case
     d.mkdir(parents=True, exist_ok=True)
+    meta["shapes"] = {k: list(v.shape) for k, v in inputs.items()}
+    meta["outputs"] = OUTPUT_NAMES[case]
+    if case == "clip":
+        inputs["tokens"].numpy().astype("<i8").tofile(d / "tokens.i64")
+        inputs["tokens"].numpy().astype("<i4").tofile(d / "tokens.i32")
+        (d / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
+        return
     inputs["imu"].numpy().astype("<f4").tofile(d / "imu.f32")
     meta["shapes"] = {k: list(v.shape) for k, v in inputs.items()}
     if "clip" in inputs:
@@ -156,10 +209,9 @@ def export_case(case, force):
         return
     t0 = time.time()
     inputs, g, meta = case_inputs(case)
-    model, _ = M.load_model(meta["weights"], need_clip=False)
-    wrapper = (OnlineWindow(model) if case == "online"
-               else OfflineWindow(model, meta["n_labels"])).eval()
-    names = ["imu"] if case == "online" else ["imu", "clip", "group", "time"]
+    model, _ = M.load_model(meta["weights"], need_clip=case == "clip")
+    wrapper = make_wrapper(case, model, meta).eval()
+    names = INPUT_NAMES[case]
     args = tuple(inputs[n] for n in names)
     with torch.no_grad():
         ref = wrapper(*args)

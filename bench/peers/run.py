@@ -34,9 +34,13 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 OUT = HERE / "out"
 CASE_TITLES = {"online": "base online window (80 frames)",
-               "offline": "base offline window, 8 bank labels"}
-# The CLIP tower case (8 labels x 77 tokens) comes with the text issue: add its name
-# here and in peer_export.CASES, and give each child a way to run it.
+               "offline": "base offline window, 8 bank labels",
+               "clip": "frozen CLIP tower on 8 labels × 77 tokens"}
+CASE_NOTES = {"clip": "PyTorch eager / TorchScript / ONNX run all 77 positions of the 8 labels "
+              "as one batch under the causal mask (as CLIP does) and take each label's "
+              "first-EOT feature; imutext's `ClipTower` computes only the positions up to each "
+              "label's first EOT (the causal mask makes the later ones irrelevant to it), "
+              "{rows}. Error = max|a−b| / max|ref| over the [8,512] features."}
 ENGINES = ["imutext", "pytorch-eager", "torchscript", "onnxruntime"]
 REF = ("pytorch-eager", 1)
 
@@ -105,7 +109,11 @@ def start_children(case, threads_list, a, skipped):
     kids = []
     for engine in ENGINES:
         for n in threads_list:
-            if engine == "imutext":
+            if engine == "imutext" and case == "clip":
+                argv = [a.imutext_peer, "--weights", meta["weights"], "--tokens",
+                        str(OUT / case / "tokens.i32"), "--threads", str(n),
+                        "--labels", str(meta["n_labels"])]
+            elif engine == "imutext":
                 argv = [a.imutext_peer, "--weights", meta["weights"], "--inputs", str(OUT / case),
                         "--threads", str(n), "--labels", str(meta.get("n_labels", 0))]
             elif engine in ("pytorch-eager", "torchscript"):
@@ -194,7 +202,8 @@ def bench_case(case, a, skipped):
         rows.append({"case": case, "engine": kid.engine, "threads": kid.threads,
                      "median_ms": statistics.median(ms), "p10_ms": q[0], "p90_ms": q[-1],
                      "max_rel_err": max(errs.values()), "rel_err": errs, "runs": len(ms),
-                     "version": kid.ready.removeprefix("ready ").strip()})
+                     "version": kid.ready.removeprefix("ready ").strip(),
+                     "date": datetime.datetime.now().strftime("%Y-%m-%d %H:%M")})
     return rows
 
 
@@ -213,7 +222,20 @@ TOL = 1e-3   # SPEC §9 rotmat tolerance; the largest any output may differ by t
 def markdown(rows, info, skipped):
     lines = []
     for case in dict.fromkeys(r["case"] for r in rows):
-        lines += [f"**{case}** — {CASE_TITLES.get(case, case)}", "",
+        c = [r for r in rows if r["case"] == case]
+        how = f"{c[0].get('runs')} timed rounds"
+        if c[0].get("date"):
+            how += f", measured {c[0]['date']}"
+        if c[0].get("load"):
+            how += f", {c[0]['load']}"
+        lines += [f"**{case}** — {CASE_TITLES.get(case, case)} ({how})", ""]
+        if case in CASE_NOTES:
+            rr = [r for r in c if r["engine"] == "imutext" and r.get("version")]
+            m = re.search(r"rows (\d+) of (\d+)", rr[0]["version"]) if rr else None
+            rows_txt = (f"{m.group(1)} of the {m.group(2)} token rows" if m else
+                        "not all token rows")
+            lines += [CASE_NOTES[case].format(rows=rows_txt), ""]
+        lines += [
                   "| engine | threads | median ms | p10 ms | p90 ms | speed-up vs best peer | max rel. error |",
                   "|---|---:|---:|---:|---:|---:|---:|"]
         for r in sorted((r for r in rows if r["case"] == case),
@@ -257,20 +279,23 @@ def section(rows, info, skipped, a):
         "exported base model and the same input window, measured in one interleaved run "
         "(`bench/peers/`). Time is the inference call inside each engine's own process; "
         "speed-up = fastest peer's median at the same thread count ÷ this row's median; "
-        "max rel. error = max|a−b| / max|ref| over head output, rotmat, sigma (and sim) "
-        "against PyTorch eager at 1 thread.", "",
+        "max rel. error = max|a−b| / max|ref| over head output, rotmat, sigma (and sim; "
+        "the clip case: the features) against PyTorch eager at 1 thread.", "",
         f"- date: {info['date']}",
-        f"- machine: {info['cpu']}, {info['cores']} cores, shared: {info['load']} "
-        "(other engineers' builds and tests ran alongside)",
+        f"- machine: {info['cpu']}, {info['cores']} cores, shared "
+        "(other engineers' builds and tests ran alongside; load per case below)",
         f"- versions: {info['versions']}",
-        f"- method: {a.runs} timed rounds after {a.warmup} warm-up rounds, engines interleaved "
+        f"- method: per case, the timed rounds given with it after {a.warmup} warm-up rounds "
+        "(a case's engines all in one interleaved run; cases may come from separate runs, "
+        "each case's date and load are given with it), engines interleaved "
         f"(each round every engine once, seeded random order), {a.gap_ms:g} ms pause before each "
         "request (idle OpenMP / ORT pools spin a few ms after a run); "
         "OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE unset for the peer processes only; "
         "PyTorch with `torch.set_num_threads(n)`, one inter-op thread, "
         "OMP_NUM_THREADS = OPENBLAS_NUM_THREADS = n; ONNX Runtime CPU EP, "
         "graphOptimizationLevel 'all', intraOpNumThreads n",
-        f"- command: `{info['command']}`", "",
+        f"- command: `{info['command']}`" + (f" (older cases: {info['older']})"
+                                             if info.get("older") else ""), "",
         markdown(rows, info, skipped),
         "Ratios (peer median ÷ imutext median):", "",
         ratio_lines(rows), "",
@@ -354,6 +379,24 @@ def machine_info(a, rows):
             "versions": "; ".join(parts), "command": a.command}
 
 
+JSON_KEYS = ("case", "engine", "threads", "median_ms", "p10_ms", "p90_ms", "max_rel_err",
+             "speedup_vs_best_peer", "rel_err", "runs", "date", "load", "version", "command")
+
+
+def merge_previous(rows, a):
+    """Rows of this run, plus results.json's rows of the cases not run now (kept as they
+    were measured), in case order online, offline, clip."""
+    for r in rows:
+        r["command"] = a.command
+    path = HERE / "results.json"
+    old = json.loads(path.read_text()) if path.exists() and not a.no_merge else []
+    now = {r["case"] for r in rows}
+    merged = [r for r in old if r["case"] not in now] + rows
+    order = list(CASE_TITLES)
+    merged.sort(key=lambda r: order.index(r["case"]) if r["case"] in order else len(order))
+    return merged
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cases", default="online,offline")
@@ -365,6 +408,8 @@ def main():
     ap.add_argument("--openblas-dir", default="", help="directory with OpenBLAS's libblas.so.3 "
                     "for the PyTorch children (empty: the system BLAS)")
     ap.add_argument("--command", default="bash bench/peers/run.sh")
+    ap.add_argument("--no-merge", action="store_true", help="drop results.json's rows of the "
+                    "cases not run now (default: keep them, replace only the cases run)")
     ap.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md, "
                     "README.md, results.json and results.png alone")
     a = ap.parse_args()
@@ -375,18 +420,25 @@ def main():
     a.load_before = os.getloadavg()
     for case in a.cases.split(","):
         rows += bench_case(case, a, skipped)
-    speedups(rows)
-    info = machine_info(a, rows)
-    info["load"] = "load average (1 min) {:.1f} at start, {:.1f} at end".format(
+    load = "load average (1 min) {:.1f} at start, {:.1f} at end".format(
         a.load_before[0], os.getloadavg()[0])
+    for r in rows:
+        r["load"] = load
+    info = machine_info(a, rows)
+    info["load"] = load
+    rows = merge_previous(rows, a)
+    older = sorted({r.get("command") for r in rows if r.get("command") and r.get("command") != a.command})
+    info["older"] = "; ".join(f"`{c}`" for c in older)
+    dates = sorted({r["date"] for r in rows if r.get("date")})
+    if len(dates) > 1:
+        info["date"] = f"{dates[0]} – {dates[-1]} (per case below)"
+    speedups(rows)
     md = section(rows, info, skipped, a)
     print(md)
     if a.no_write:
         return
     (HERE / "results.json").write_text(json.dumps(
-        [{k: r[k] for k in ("case", "engine", "threads", "median_ms", "p10_ms", "p90_ms",
-                            "max_rel_err", "speedup_vs_best_peer", "rel_err", "runs")}
-         for r in rows], indent=1) + "\n")
+        [{k: r[k] for k in JSON_KEYS if k in r} for r in rows], indent=1) + "\n")
     chart(rows, HERE / "results.png")
     replace_section(ROOT / "bench" / "RESULTS.md", md)
     update_readme(ROOT / "README.md", markdown(rows, info, skipped) + "\n" + ratio_lines(rows), info)

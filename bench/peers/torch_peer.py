@@ -1,9 +1,9 @@
 """PyTorch peer for bench/peers/run.py (run with /usr/bin/python3).
 
-    torch_peer.py --engine eager|torchscript --case online|offline --threads N
+    torch_peer.py --engine eager|torchscript --case online|offline|clip --threads N
 
 eager: the reference model (tools/reference/model.py) inside the window wrapper of
-peer_export.py. torchscript: bench/peers/out/<case>.ts.pt (trace + freeze). Both run under
+peer_export.py (clip: its ClipBatch, all 77 positions in one batch). torchscript: bench/peers/out/<case>.ts.pt (trace + freeze). Both run under
 torch.no_grad with torch.set_num_threads(N) and one inter-op thread; the driver also
 sets OMP_NUM_THREADS / OPENBLAS_NUM_THREADS = N in this process's environment before
 start. Prints "ready ...", then serves stdin lines:
@@ -56,17 +56,18 @@ def main():
     d = E.OUT / a.case
     meta = json.loads((d / "meta.json").read_text())
     sh = meta["shapes"]
-    imu = torch.from_numpy(np.fromfile(d / "imu.f32", "<f4").reshape(sh["imu"]))
-    args = [imu]
+    if "tokens" in sh:   # clip case: tokens [N,77] int64
+        args = [torch.from_numpy(np.fromfile(d / "tokens.i64", "<i8").reshape(sh["tokens"]))]
+    else:
+        args = [torch.from_numpy(np.fromfile(d / "imu.f32", "<f4").reshape(sh["imu"]))]
     if "clip" in sh:
         args += [torch.from_numpy(np.fromfile(d / "clip.f32", "<f4").reshape(sh["clip"])),
                  torch.from_numpy(np.fromfile(d / "group.i64", "<i8").reshape(sh["group"])),
                  torch.from_numpy(np.fromfile(d / "time.f32", "<f4").reshape(sh["time"]))]
     if a.engine == "eager":
         import model as M  # noqa: E402
-        model, _ = M.load_model(meta["weights"], need_clip=False)
-        fn = (E.OnlineWindow(model) if a.case == "online"
-              else E.OfflineWindow(model, meta["n_labels"])).eval()
+        model, _ = M.load_model(meta["weights"], need_clip=a.case == "clip")
+        fn = E.make_wrapper(a.case, model, meta).eval()
     else:
         fn = torch.jit.load(str(E.OUT / f"{a.case}.ts.pt")).eval()
     names = meta["outputs"]
