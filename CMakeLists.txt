@@ -127,7 +127,8 @@ if(IMUTEXT_FUZZ)
     target_compile_options(${name} PRIVATE ${IMUTEXT_BASE_FLAGS})
     target_link_options(${name} PRIVATE -fsanitize=fuzzer)
     target_link_libraries(${name} PRIVATE imutext)
-    target_compile_definitions(${name} PRIVATE IMUTEXT_WEIGHTS_DIR="${CMAKE_SOURCE_DIR}/weights")
+    target_compile_definitions(${name} PRIVATE IMUTEXT_WEIGHTS_DIR="${CMAKE_SOURCE_DIR}/weights"
+                               IMUTEXT_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
   endforeach()
 endif()
 
@@ -148,6 +149,8 @@ if(IMUTEXT_BUILD_BENCH)
   endforeach()
   target_link_libraries(imutext_bench_kernels PRIVATE imutext benchmark::benchmark DNNL::dnnl
                         Eigen3::Eigen OpenMP::OpenMP_CXX)
+  # Model-level benchmarks (CLIP tower, offline window) read weights/ from the source tree.
+  target_compile_definitions(imutext_bench_kernels PRIVATE IMUTEXT_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 endif()
 
 # Peer comparison driver child (bench/peers/run.sh): the imutext side of the
