@@ -333,6 +333,36 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
   float* x = x_;
   float* n = n_;
   Lap lap{opt_.profile && tid == 0, profile_.ms.data()};
+  // The two pre-LN sub-blocks every transformer block of the model is made of.
+  // x += proj(attention(qkv(LN1(x)))), `attend` doing this thread's share of the attention:
+  const auto attention_block = [&](const Block& b, float* xs, float* ns, float* qkv, float* att, int rows, int D,
+                                   const auto& attend) {
+    layernorm(b.norm1, xs, rows, ns, tid, nt);
+    lap(OpKind::kNorm);
+    BARRIER
+    linear(b.qkv, ns, rows, D, qkv, 3 * D, Epilogue::kBias, tid, nt);
+    lap(OpKind::kGemm);
+    BARRIER
+    attend();
+    lap(OpKind::kAttention);
+    BARRIER
+    linear(b.proj, att, rows, D, xs, D, Epilogue::kBiasResidual, tid, nt);
+    lap(OpKind::kGemm);
+    BARRIER
+  };
+  // x += fc2(GELU(fc1(norm(x)))).
+  const auto mlp_block = [&](const Block& b, const Norm& norm, float* xs, float* ns, float* hid, int rows, int D,
+                             int hidden) {
+    layernorm(norm, xs, rows, ns, tid, nt);
+    lap(OpKind::kNorm);
+    BARRIER
+    linear(b.fc1, ns, rows, D, hid, hidden, Epilogue::kBiasGelu, tid, nt);
+    lap(OpKind::kGemm);
+    BARRIER
+    linear(b.fc2, hid, rows, hidden, xs, D, Epilogue::kBiasResidual, tid, nt);
+    lap(OpKind::kGemm);
+    BARRIER
+  };
 
   // §3.1 Uncertainty σ = softplus(fc2(GELU(fc1(x)))) + floor; u_k = Σ σ per sensor.
   linear(cm.unc_fc1, imu, T, 72, hid_, cfg.unc_hidden, Epilogue::kBiasGelu, tid, nt);
@@ -367,27 +397,9 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
   // §3.4 UGSA blocks.
   const int rows = T * 6;
   for (const Block& b : cm.sensor_blocks) {
-    layernorm(b.norm1, x, rows, n, tid, nt);
-    lap(OpKind::kNorm);
-    BARRIER
-    linear(b.qkv, n, rows, c, qkv_, 3 * c, Epilogue::kBias, tid, nt);
-    lap(OpKind::kGemm);
-    BARRIER
-    ugsa_attention(qkv_, u_, T, c, cfg.sensor_heads, att_, frames.b, frames.e);
-    lap(OpKind::kAttention);
-    BARRIER
-    linear(b.proj, att_, rows, c, x, c, Epilogue::kBiasResidual, tid, nt);
-    lap(OpKind::kGemm);
-    BARRIER
-    layernorm(b.norm2, x, rows, n, tid, nt);
-    lap(OpKind::kNorm);
-    BARRIER
-    linear(b.fc1, n, rows, c, hid_, cfg.sensor_mlp, Epilogue::kBiasGelu, tid, nt);
-    lap(OpKind::kGemm);
-    BARRIER
-    linear(b.fc2, hid_, rows, cfg.sensor_mlp, x, c, Epilogue::kBiasResidual, tid, nt);
-    lap(OpKind::kGemm);
-    BARRIER
+    attention_block(b, x, n, qkv_, att_, rows, c,
+                    [&] { ugsa_attention(qkv_, u_, T, c, cfg.sensor_heads, att_, frames.b, frames.e); });
+    mlp_block(b, b.norm2, x, n, hid_, rows, c, cfg.sensor_mlp);
     TRACE("sensor.blocks." + std::to_string(&b - cm.sensor_blocks.data()) + ".out", x, T, 6, c);
   }
   // §3.5 O = flatten(LN(z)): [T·6, c] is [T, C]; written back into x for the HTT.
@@ -402,28 +414,11 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
     const auto& st = cm.stages[s];
     const int L = st.L, D = st.D, items = st.heads * (L / st.window);
     for (const Block& b : st.blocks) {
-      layernorm(b.norm1, x, L, n, tid, nt);
-      lap(OpKind::kNorm);
-      BARRIER
-      linear(b.qkv, n, L, D, qkv_, 3 * D, Epilogue::kBias, tid, nt);
-      lap(OpKind::kGemm);
-      BARRIER
-      const Range it = share(items, tid, nt);
-      window_attention(qkv_, att_, L, D, st.heads, st.window, b.shift, b.table, it.b, it.e);
-      lap(OpKind::kAttention);
-      BARRIER
-      linear(b.proj, att_, L, D, x, D, Epilogue::kBiasResidual, tid, nt);
-      lap(OpKind::kGemm);
-      BARRIER
-      layernorm(b.norm2, x, L, n, tid, nt);
-      lap(OpKind::kNorm);
-      BARRIER
-      linear(b.fc1, n, L, D, hid_, cfg.mlp_ratio * D, Epilogue::kBiasGelu, tid, nt);
-      lap(OpKind::kGemm);
-      BARRIER
-      linear(b.fc2, hid_, L, cfg.mlp_ratio * D, x, D, Epilogue::kBiasResidual, tid, nt);
-      lap(OpKind::kGemm);
-      BARRIER
+      attention_block(b, x, n, qkv_, att_, L, D, [&] {
+        const Range it = share(items, tid, nt);
+        window_attention(qkv_, att_, L, D, st.heads, st.window, b.shift, b.table, it.b, it.e);
+      });
+      mlp_block(b, b.norm2, x, n, hid_, L, D, cfg.mlp_ratio * D);
       TRACE("htt.stages." + std::to_string(s) + ".blocks." + std::to_string(&b - st.blocks.data()) + ".out", x, L, D);
     }
     TRACE("htt.stages." + std::to_string(s) + ".out", x, L, D);
@@ -478,28 +473,11 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
     TRACE("text.clip.out", clip, N, w);
     TRACE("text.in", tx_, R, w);
     for (const Block& b : cm.text_blocks) {
-      layernorm(b.norm1, tx_, R, tn_, tid, nt);
-      lap(OpKind::kNorm);
-      BARRIER
-      linear(b.qkv, tn_, R, w, tqkv_, 3 * w, Epilogue::kBias, tid, nt);
-      lap(OpKind::kGemm);
-      BARRIER
-      const Range q = share(R, tid, nt);
-      self_attention(tqkv_, R, w, cfg.text->heads, false, nullptr, tatt_, q.b, q.e);
-      lap(OpKind::kAttention);
-      BARRIER
-      linear(b.proj, tatt_, R, w, tx_, w, Epilogue::kBiasResidual, tid, nt);
-      lap(OpKind::kGemm);
-      BARRIER
-      layernorm(b.norm2, tx_, R, tn_, tid, nt);
-      lap(OpKind::kNorm);
-      BARRIER
-      linear(b.fc1, tn_, R, w, thid_, cfg.text->mlp, Epilogue::kBiasGelu, tid, nt);
-      lap(OpKind::kGemm);
-      BARRIER
-      linear(b.fc2, thid_, R, cfg.text->mlp, tx_, w, Epilogue::kBiasResidual, tid, nt);
-      lap(OpKind::kGemm);
-      BARRIER
+      attention_block(b, tx_, tn_, tqkv_, tatt_, R, w, [&] {
+        const Range q = share(R, tid, nt);
+        self_attention(tqkv_, R, w, cfg.text->heads, false, nullptr, tatt_, q.b, q.e);
+      });
+      mlp_block(b, b.norm2, tx_, tn_, thid_, R, w, cfg.text->mlp);
       TRACE("text.blocks." + std::to_string(&b - cm.text_blocks.data()) + ".out", tx_, R, w);
     }
     layernorm(cm.text_norm, tx_, R, tn_, tid, nt);
@@ -558,15 +536,7 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
       linear(b.xproj, att_, T, C, x, C, Epilogue::kBiasResidual, tid, nt);
       lap(OpKind::kGemm);
       BARRIER
-      layernorm(b.norm3, x, T, n, tid, nt);
-      lap(OpKind::kNorm);
-      BARRIER
-      linear(b.fc1, n, T, C, hid_, cfg.mlp_ratio * C, Epilogue::kBiasGelu, tid, nt);
-      lap(OpKind::kGemm);
-      BARRIER
-      linear(b.fc2, hid_, T, cfg.mlp_ratio * C, x, C, Epilogue::kBiasResidual, tid, nt);
-      lap(OpKind::kGemm);
-      BARRIER
+      mlp_block(b, b.norm3, x, n, hid_, T, C, cfg.mlp_ratio * C);
       TRACE("fusion.blocks." + std::to_string(&b - cm.fusion_blocks.data()) + ".out", x, T, C);
     }
     TRACE("fusion.out", x, T, C);
