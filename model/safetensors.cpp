@@ -265,6 +265,23 @@ void SafeTensors::Impl::validate(const std::byte* base, size_t size) {
     }
     if (!furthest || t->end > furthest->end) furthest = t;
   }
+  // And, as the reference implementation requires, no holes: the non-empty tensors
+  // tile the data section exactly. Otherwise a header length off by a few bytes (the
+  // JSON is space-padded, so N-1 still parses) would shift every tensor silently.
+  size_t covered = 0;
+  for (const TensorInfo* t : order) {
+    if (t->begin != covered) {
+      fail("data section bytes [" + std::to_string(covered) + ", " + std::to_string(t->begin) +
+           ") belong to no tensor (before '" + t->name +
+           "'; corrupt data_offsets or header length)");
+    }
+    covered = t->end;
+  }
+  if (covered != data_size) {
+    fail("data section has " + std::to_string(data_size - covered) + " bytes after the last tensor (" +
+         std::to_string(data_size) + " bytes, tensors end at " + std::to_string(covered) +
+         "; wrong header length or trailing garbage)");
+  }
 }
 
 void SafeTensors::Impl::parse_entry(const std::string& name, const json& v) {

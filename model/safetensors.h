@@ -39,7 +39,8 @@ class SafeTensors {
   // Maps and validates `path`: header length against the file size, JSON syntax,
   // every entry's dtype, shape (non-negative, product without overflow),
   // data_offsets (inside the data section, size = numel * dtype size, no two tensors
-  // overlapping), __metadata__ (string to string). Throws Error.
+  // overlapping, and the non-empty tensors tiling the data section with no hole and
+  // nothing after the last), __metadata__ (string to string). Throws Error.
   static SafeTensors open(const std::string& path);
   // Same validation on bytes in memory (the fuzzer and corruption tests use it);
   // `label` stands in for the path in messages. The bytes are copied.

@@ -331,7 +331,11 @@ TEST(SafeTensors, RejectsBadEntries) {
   EXPECT_ERROR(one(R"({"dtype":"F64","shape":[2305843009213693952],"data_offsets":[0,16]})"),
                "tensor 'x'", "too many elements");
   // A zero dimension makes huge others harmless.
-  EXPECT_NO_THROW(one(R"({"dtype":"F32","shape":[0,9223372036854775807],"data_offsets":[0,0]})"));
+  EXPECT_NO_THROW(one(R"({"dtype":"F32","shape":[0,9223372036854775807],"data_offsets":[0,0]})", 0));
+  // Bytes no tensor covers are refused (a header length off by one still parses: the
+  // JSON is space-padded): after the last tensor, and between two.
+  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[0],"data_offsets":[0,0]})", 16), "16 bytes after the last tensor");
+  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[2],"data_offsets":[8,16]})", 16), "bytes [0, 8) belong to no tensor");
   EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4],"data_offsets":[0]})"), "tensor 'x'",
                "data_offsets must be [begin, end]");
   EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4],"data_offsets":[-4,12]})"), "tensor 'x'",
