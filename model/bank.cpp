@@ -7,7 +7,13 @@ namespace imutext {
 LabelBank LabelBank::load(const std::string& path, const Model& model) {
   if (!model.config.offline())
     throw Error(path + ": label banks are for offline models; " + model.path + " is online");
-  const SafeTensors f = SafeTensors::open(path);
+  return from_file(SafeTensors::open(path), model);
+}
+
+LabelBank LabelBank::from_file(const SafeTensors& f, const Model& model) {
+  const std::string& path = f.path();
+  if (!model.config.offline())
+    throw Error(path + ": label banks are for offline models; " + model.path + " is online");
   const std::string& fmt = f.metadata_value("imutext.format");
   if (fmt != "1") throw Error(path + ": imutext.format is '" + fmt + "', expected '1'");
   const int w = model.config.text->width;

@@ -20,6 +20,8 @@ class LabelBank {
   // other CLIP weights would give silently wrong features). Throws Error naming the
   // file and the problem.
   static LabelBank load(const std::string& path, const Model& model);
+  // The same checks on an opened file (SafeTensors::from_bytes in the fuzzer).
+  static LabelBank from_file(const SafeTensors& file, const Model& model);
 
   // The feature row of `text` (exact match), or an empty span when absent.
   std::span<const float> find(std::string_view text) const;

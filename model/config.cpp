@@ -4,6 +4,7 @@
 // graph relies on are checked here once.
 #include "model/config.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
@@ -121,6 +122,11 @@ json float_json(float f) {
 }
 
 bool fits_int(int64_t x) { return x <= std::numeric_limits<int>::max(); }
+
+// Resource limits on keys no tensor backs (see the end of from_json).
+constexpr int kMaxFrames = 4096;   // window length: 68 s at 60 Hz
+constexpr int kMaxLabels = 1024;   // labels per window
+constexpr int kMaxDepth = 256;     // blocks per encoder / stage
 
 }  // namespace
 
@@ -269,6 +275,52 @@ Config Config::from_json(std::string_view text, const std::string& source) {
     r.fail("stream_emit",
            "+ stream_hop = " + std::to_string(int64_t{c.stream_emit} + c.stream_hop) +
                " must be <= frames = " + std::to_string(c.frames));
+  }
+
+  // Resource limits. The parameter sizes are backed by the file's own bytes (bind
+  // checks every shape), but these keys size buffers and loops without any tensor to
+  // back them: a few bytes of JSON must not claim gigabytes of arena, millions of
+  // expected tensors, or int offsets past 2^31. Generous next to SPEC §2 (80 frames,
+  // depth 2, 32 labels).
+  if (c.sigma_floor <= 0.f) {
+    r.fail("sigma_floor", "must be positive (u_k = sum of sigma divides the UGSA logits), found 0");
+  }
+  if (c.frames > kMaxFrames) {
+    r.fail("frames", "= " + std::to_string(c.frames) + " exceeds the limit of " +
+                         std::to_string(kMaxFrames));
+  }
+  if (c.max_labels > kMaxLabels) {
+    r.fail("max_labels", "= " + std::to_string(c.max_labels) + " exceeds the limit of " +
+                             std::to_string(kMaxLabels));
+  }
+  auto depth_limit = [&](const Reader& rd, const std::string& key, int v) {
+    if (v > kMaxDepth) {
+      rd.fail(key, "= " + std::to_string(v) + " exceeds the limit of " + std::to_string(kMaxDepth) +
+                       " blocks");
+    }
+  };
+  depth_limit(r, "sensor_depth", c.sensor_depth);
+  for (int d : c.depths) depth_limit(r, "depths", d);
+  if (c.fusion) depth_limit(r, "fusion.depth", c.fusion->depth);
+  if (c.text) {
+    depth_limit(r, "text.layers", c.text->layers);
+    depth_limit(r, "text.clip_layers", c.text->clip_layers);
+  }
+  // Every activation of one window is indexed with int: T·C·max(3, mlp_ratio) (HTT,
+  // the same at every stage since L·D = T·C), T·6·sensor_mlp, T·unc_hidden, and the
+  // text side (max_labels+1)·max(3w, mlp, 2C).
+  const int64_t T = c.frames;
+  int64_t widest = std::max({T * c.dim * std::max(3, c.mlp_ratio), T * 6 * c.sensor_mlp,
+                             T * 6 * 3 * c.sensor_dim, T * c.unc_hidden, T * 138});
+  if (c.text) {
+    widest = std::max(widest, int64_t{c.max_labels + 1} *
+                                  std::max({int64_t{3} * c.text->width, int64_t{c.text->mlp},
+                                            int64_t{2} * c.dim}));
+  }
+  if (widest > std::numeric_limits<int>::max()) {
+    r.fail("frames", "= " + std::to_string(c.frames) +
+                         " with these widths needs activations of " + std::to_string(widest) +
+                         " floats, past the 2^31 limit of one buffer");
   }
   return c;
 }

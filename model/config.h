@@ -35,7 +35,9 @@ struct Config {
   // sizes, dim == 6*sensor_dim, heads dividing widths, depths/heads same length,
   // window even, frames divisible by 2^(S-1) and each stage's token count a multiple
   // of its window, text and fusion both present or both null, 15 joints,
-  // smooth_window odd, stream_emit + stream_hop <= frames. `source` (a file name)
+  // smooth_window odd, stream_emit + stream_hop <= frames; and resource limits on
+  // what no tensor backs: sigma_floor > 0, frames <= 4096, max_labels <= 1024, at most
+  // 256 blocks per encoder/stage, every activation buffer < 2^31 floats. `source` (a file name)
   // prefixes every error: "<source>: imutext.config: key 'window' must be even".
   static Config from_json(std::string_view json, const std::string& source);
   std::string to_json() const;

@@ -213,8 +213,10 @@ size_t Params::count() const {
   return n;
 }
 
-Model Model::load(const std::string& path) {
-  const SafeTensors file = SafeTensors::open(path);
+Model Model::load(const std::string& path) { return from_file(SafeTensors::open(path)); }
+
+Model Model::from_file(const SafeTensors& file) {
+  const std::string& path = file.path();
   const std::string& format = file.metadata_value("imutext.format");
   if (format != "1") {
     throw Error(path + ": metadata 'imutext.format' is '" + format +

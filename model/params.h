@@ -51,6 +51,8 @@ struct Model {
   std::string clip_digest;  // hex, empty when the file has no text.clip.*
 
   static Model load(const std::string& path);
+  // The same on an opened file (SafeTensors::from_bytes in the fuzzer); path = file.path().
+  static Model from_file(const SafeTensors& file);
 };
 
 }  // namespace imutext
