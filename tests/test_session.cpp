@@ -14,11 +14,23 @@
 #include "model/stream.h"
 
 // ---- allocation counting: every operator new and malloc in this binary ----------------
+// Not in sanitizer builds: ASan/TSan own malloc and operator new (memory from
+// __libc_malloc freed through the sanitizer's free is a reported error), so there the
+// overrides are left out and g_allocs stays 0 (the zero-allocation tests pass vacuously).
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define IMUTEXT_NO_ALLOC_COUNT 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__) || defined(IMUTEXT_SANITIZED)
+#define IMUTEXT_NO_ALLOC_COUNT 1
+#endif
 namespace {
 std::atomic<bool> g_counting{false};
 std::atomic<long> g_allocs{0};
 }  // namespace
 
+#if !defined(IMUTEXT_NO_ALLOC_COUNT)
 extern "C" void* __libc_malloc(size_t);
 extern "C" void* malloc(size_t n) {
   if (g_counting.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
@@ -31,6 +43,7 @@ void* operator new(size_t n) {
 }
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, size_t) noexcept { std::free(p); }
+#endif  // !IMUTEXT_NO_ALLOC_COUNT
 
 namespace imutext {
 namespace {
@@ -203,6 +216,22 @@ TEST(Session, RejectsBadLabels) {
     FAIL() << "group 7 accepted";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("group 7"), std::string::npos) << e.what();
+  }
+}
+
+// Labels as token ids: the session's CLIP tower runs inside run(), still allocation-free.
+TEST(Session, TokenLabelsRunTowerWithoutAllocating) {
+  if (!have("tiny_offline_stress")) GTEST_SKIP() << "no tiny golden";
+  const Loaded l = load("tiny_offline_stress");
+  for (int threads : {1, 2}) {
+    Session s(CompiledModel::compile(l.model), {.threads = threads});
+    expect_matches_golden(l, s.run(l.in.imu.data(), &l.in.labels));
+    for (int i = 0; i < 10; ++i) s.run(l.in.imu.data(), &l.in.labels);
+    g_allocs = 0;
+    g_counting = true;
+    for (int i = 0; i < 200; ++i) s.run(l.in.imu.data(), &l.in.labels);
+    g_counting = false;
+    EXPECT_EQ(g_allocs.load(), 0) << threads << " threads";
   }
 }
 
