@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# libFuzzer runs (README "Robustness"): builds tests/fuzz/fuzz_* with clang-14
+# (-fsanitize=fuzzer,address,undefined; coverage on the whole library), makes seed
+# corpora from the committed files (tests/fuzz/make_seeds.py), and runs every target
+# for a bounded time. Fails on any crash, leak, timeout, out-of-memory or sanitizer
+# report; the offending input is left in build-fuzz/artifacts/<target>/ (keep it under
+# tests/fuzz/regressions/<target>/ once fixed: tests/test_corruption.cpp replays it).
+#   tools/fuzz.sh [seconds per target (60)] [target...]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+SECS=${1:-${IMUTEXT_FUZZ_SECONDS:-60}}
+shift || true
+B=$ROOT/build-fuzz
+JOBS=${IMUTEXT_JOBS:-2}
+
+echo "== fuzz build ($B, clang-14)"
+cmake -S "$ROOT" -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
+  -DIMUTEXT_FUZZ=ON -DIMUTEXT_BUILD_TESTS=OFF -DIMUTEXT_BUILD_BENCH=OFF > /dev/null
+cmake --build "$B" -j"$JOBS"
+targets=("$@")
+if ((${#targets[@]} == 0)); then
+  for f in "$B"/fuzz_*; do [[ -x $f ]] && targets+=("$(basename "$f" | sed 's/^fuzz_//')"); done
+fi
+/usr/bin/python3 tests/fuzz/make_seeds.py "$B/corpus" > /dev/null
+
+fail=0
+summary=()
+for t in "${targets[@]}"; do
+  mkdir -p "$B/corpus/$t" "$B/artifacts/$t"
+  log=$B/fuzz_$t.log
+  echo "== fuzz_$t: ${SECS} s"
+  set +e
+  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+    "$B/fuzz_$t" -max_total_time="$SECS" -timeout=20 -rss_limit_mb=2560 -max_len=524288 \
+    -print_final_stats=1 -artifact_prefix="$B/artifacts/$t/" "$B/corpus/$t" > "$log" 2>&1
+  rc=$?
+  set -e
+  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
+  cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*' || echo "?")
+  if ((rc != 0)); then
+    fail=1
+    echo "!! fuzz_$t FAILED (exit $rc); log $log; artifacts:"
+    ls "$B/artifacts/$t/"
+    grep -E 'ERROR|FUZZ FINDING|SUMMARY|runtime error' "$log" | head -20
+  fi
+  summary+=("fuzz_$t: $execs executions in ${SECS} s, coverage $cov edges, exit $rc")
+done
+echo "== fuzz summary"
+printf '%s\n' "${summary[@]}"
+exit $fail

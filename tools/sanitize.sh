@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# Sanitizer runs (README "Robustness"):
+#   1. ASan + UBSan (gcc, RelWithDebInfo, -fno-sanitize-recover): the whole GoogleTest
+#      suite through ctest, leak detection on.
+#   2. TSan (clang-14, libomp): the concurrency tests (two Sessions on two std::threads,
+#      2-thread sessions bit-identical to 1-thread ones, goldens on 2 threads, Stream,
+#      the tokenizer's shared cache). OpenMP: the library's parallel region runs on
+#      clang's libomp with LLVM's Archer OMPT tool (libarcher.so) loaded, which tells
+#      TSan about OpenMP barriers and region fork/join, so the 2-thread OpenMP graph is
+#      checked too rather than hidden behind suppressions (libgomp under TSan reports
+#      its own uninstrumented barriers as races).
+#   tools/sanitize.sh [asan|tsan]...     (default: both)
+# Build dirs build-asan, build-tsan; IMUTEXT_JOBS (default 2) parallel jobs.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+JOBS=${IMUTEXT_JOBS:-2}
+steps=("$@")
+((${#steps[@]})) || steps=(asan tsan)
+
+run_asan() {
+  local B=$ROOT/build-asan
+  echo "== ASan+UBSan build ($B)"
+  cmake -S "$ROOT" -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DIMUTEXT_SANITIZE=address,undefined -DIMUTEXT_BUILD_BENCH=OFF > /dev/null
+  cmake --build "$B" -j"$JOBS"
+  echo "== ASan+UBSan: the whole suite"
+  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:detect_stack_use_after_return=1:strict_init_order=1 \
+  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+    ctest --test-dir "$B" --output-on-failure -j"$JOBS" --timeout 900
+}
+
+run_tsan() {
+  local B=$ROOT/build-tsan
+  local ARCHER=${IMUTEXT_ARCHER:-/usr/lib/llvm-14/lib/libarcher.so}
+  [[ -f $ARCHER ]] || { echo "sanitize.sh: $ARCHER missing (libomp-14-dev)"; exit 1; }
+  echo "== TSan build ($B, clang-14 + libomp)"
+  cmake -S "$ROOT" -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
+    -DIMUTEXT_SANITIZE=thread -DIMUTEXT_BUILD_BENCH=OFF > /dev/null
+  cmake --build "$B" -j"$JOBS" --target imutext_tests
+  echo "== TSan: concurrency tests (OpenMP via Archer)"
+  OMP_TOOL_LIBRARIES=$ARCHER ARCHER_OPTIONS=verbose=1 \
+  TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:history_size=4 \
+    "$B/imutext_tests" \
+    --gtest_filter='Session.*:All/SessionGolden.*tiny*:Stream.*:*Thread*:*Concurren*'
+}
+
+for s in "${steps[@]}"; do
+  start=$SECONDS
+  case $s in
+    asan) run_asan ;;
+    tsan) run_tsan ;;
+    *) echo "sanitize.sh: unknown step $s (asan, tsan)"; exit 2 ;;
+  esac
+  echo "== $s: $((SECONDS - start)) s"
+done
