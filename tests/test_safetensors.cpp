@@ -468,7 +468,12 @@ TEST(SafeTensors, CorruptionSweepNeverCrashes) {
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_GT(rejected, 0u);
   EXPECT_GT(loaded, 0u);  // e.g. flips inside the padding or the float data
-  EXPECT_LT(secs, 2.0) << "sweep took " << secs << " s";
+#ifdef IMUTEXT_SANITIZED
+  const double limit = 10.0;  // ASan/TSan builds on a shared 2-core machine: 3-5x slower
+#else
+  const double limit = 2.0;
+#endif
+  EXPECT_LT(secs, limit) << "sweep took " << secs << " s";
   std::printf("corruption sweep: %zu loaded, %zu rejected, %.3f s\n", loaded, rejected, secs);
 }
 

@@ -32,7 +32,8 @@ std::vector<float> tagged_frame(float tag) {
 // Brute force, straight from SPEC §8: for n = hop, 2hop, …: window [n−T, n), frames
 // clamped into [0, L), emitted frames n−T+emit+k within [0, L), until all are emitted.
 TEST(StreamCore, MatchesSpecScheduleForManyLengthsAndConfigs) {
-  for (auto [T, hop, emit] : {std::tuple{80, 5, 70}, {16, 3, 10}, {8, 8, 0}, {10, 1, 9}, {12, 4, 3}}) {
+  for (auto [T0, hop, emit] : {std::tuple{80, 5, 70}, {16, 3, 10}, {8, 8, 0}, {10, 1, 9}, {12, 4, 3}}) {
+    const int T = T0;  // a plain variable: clang 14 cannot capture structured bindings
     Config cfg;
     cfg.frames = T, cfg.stream_hop = hop, cfg.stream_emit = emit;
     for (int64_t L : {1, 2, 4, 5, 7, 9, 16, 79, 80, 81, 84, 85, 163, 317}) {

@@ -7,8 +7,9 @@
 #      the tokenizer's shared cache). OpenMP: the library's parallel region runs on
 #      clang's libomp with LLVM's Archer OMPT tool (libarcher.so) loaded, which tells
 #      TSan about OpenMP barriers and region fork/join, so the 2-thread OpenMP graph is
-#      checked too rather than hidden behind suppressions (libgomp under TSan reports
-#      its own uninstrumented barriers as races).
+#      checked too (libgomp under TSan reports its own uninstrumented barriers as
+#      races). One suppression: called_from_lib:libomp.so.5 (libomp's internal pthread
+#      calls, uninstrumented); nothing in imutext code is suppressed.
 #   tools/sanitize.sh [asan|tsan]...     (default: both)
 # Build dirs build-asan, build-tsan; IMUTEXT_JOBS (default 2) parallel jobs.
 set -euo pipefail
@@ -24,10 +25,13 @@ run_asan() {
   cmake -S "$ROOT" -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DIMUTEXT_SANITIZE=address,undefined -DIMUTEXT_BUILD_BENCH=OFF > /dev/null
   cmake --build "$B" -j"$JOBS"
-  echo "== ASan+UBSan: the whole suite"
+  # install_and_consume builds an uninstrumented consumer against the installed
+  # (instrumented) library: it cannot link without -fsanitize, so it is left out here
+  # (the Release suite of tools/test.sh runs it).
+  echo "== ASan+UBSan: the whole suite (but install_and_consume)"
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:detect_stack_use_after_return=1:strict_init_order=1 \
   UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-    ctest --test-dir "$B" --output-on-failure -j"$JOBS" --timeout 900
+    ctest --test-dir "$B" --output-on-failure -j"$JOBS" --timeout 900 -E '^install_and_consume$'
 }
 
 run_tsan() {
@@ -39,9 +43,14 @@ run_tsan() {
     -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
     -DIMUTEXT_SANITIZE=thread -DIMUTEXT_BUILD_BENCH=OFF > /dev/null
   cmake --build "$B" -j"$JOBS" --target imutext_tests
+  # libomp itself is not instrumented: its own pthread calls (mutexes it initialises in
+  # a worker and locks in the master) are reported unless ignored. called_from_lib
+  # ignores only the interceptors called from inside libomp; the library's code inside
+  # parallel regions stays checked, with Archer supplying the barrier semantics.
+  printf 'called_from_lib:libomp.so.5\n' > "$B/tsan.supp"
   echo "== TSan: concurrency tests (OpenMP via Archer)"
   OMP_TOOL_LIBRARIES=$ARCHER ARCHER_OPTIONS=verbose=1 \
-  TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:history_size=4 \
+  TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:history_size=4:suppressions=$B/tsan.supp \
     "$B/imutext_tests" \
     --gtest_filter='Session.*:All/SessionGolden.*tiny*:Stream.*:*Thread*:*Concurren*'
 }

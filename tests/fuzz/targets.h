@@ -4,6 +4,7 @@
 // same code (tests/test_corruption.cpp). Contract of every body: any input either
 // works or throws imutext::Error; anything else (another exception, a crash, a
 // sanitizer report, a violated invariant -> abort) is a finding.
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -128,9 +129,9 @@ inline int bank_one(const uint8_t* d, size_t n) {
 // Byte 0 picks a mode: raw little-endian floats (any bit pattern: NaN, Inf, subnormal,
 // 1e38), or bytes scaled into [-s, s] for s from 1 to 1e30 (huge but finite), with
 // non-orthonormal rotations either way. The window goes to Session::run (fast graph,
-// 1 and 2 threads) and every 8th input to run_window_plain too; a Stream gets the same
-// frames (its validation refuses bad ones). Finite inputs bounded by 1e3 must give
-// finite outputs.
+// 1 thread; every 4th input also 2 threads), every 8th input to run_window_plain too,
+// and every 16th input's first 12 frames to a Stream (its validation refuses bad
+// ones). Finite inputs bounded by 1e3 must give finite outputs.
 struct SessionFixture {
   Model model = Model::load(std::string(IMUTEXT_WEIGHTS_DIR) + "/tiny_online_stress.safetensors");
   std::shared_ptr<const CompiledModel> cm = CompiledModel::compile(model);
@@ -166,7 +167,10 @@ inline int session_one(const uint8_t* d, size_t n) {
   bool finite = true, moderate = true;
   for (float x : imu) finite &= std::isfinite(x), moderate &= std::fabs(x) <= 1e3f;
   const bool check = finite && moderate;
+  // Every input on 1 thread; every 4th also on 2 (OpenMP), so the 60 s budget is
+  // spent mostly on inputs rather than on thread wake-ups under ASan.
   for (Session* s : {&fx.one, &fx.two}) {
+    if (s == &fx.two && mode % 4 != 2) continue;
     try {
       const WindowOutputs& o = s->run(imu.data());
       if (!finite) finding("Session::run accepted a non-finite window");
@@ -186,9 +190,9 @@ inline int session_one(const uint8_t* d, size_t n) {
       if (finite) finding("run_window_plain refused a finite window");
     }
   }
-  if (mode % 4 == 1) {  // Stream::push: each frame validated (finite, orthonormal)
+  if (mode % 16 == 1) {  // Stream::push: each frame validated (finite, orthonormal)
     Stream st(fx.cm, {.threads = 1, .on_pose = [](const StreamPose&) {}});
-    for (int t = 0; t < T; ++t) {
+    for (int t = 0; t < std::min(T, 12); ++t) {
       try {
         st.push(imu.data() + static_cast<size_t>(t) * 72);
       } catch (const Error&) {
