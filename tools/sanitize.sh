@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Sanitizer runs (README "Robustness"):
-#   1. ASan + UBSan (gcc, RelWithDebInfo, -fno-sanitize-recover): the whole GoogleTest
-#      suite through ctest, leak detection on.
+#   1. ASan + UBSan (clang-14, RelWithDebInfo, -fno-sanitize-recover): the whole
+#      GoogleTest suite through ctest, leak detection on. (clang: the instrumented
+#      build took 433 s of CPU here; gcc 12's was several times that.)
 #   2. TSan (clang-14, libomp): the concurrency tests (two Sessions on two std::threads,
 #      2-thread sessions bit-identical to 1-thread ones, goldens on 2 threads, Stream,
 #      the tokenizer's shared cache). OpenMP: the library's parallel region runs on
@@ -23,6 +24,7 @@ run_asan() {
   local B=$ROOT/build-asan
   echo "== ASan+UBSan build ($B)"
   cmake -S "$ROOT" -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
     -DIMUTEXT_SANITIZE=address,undefined -DIMUTEXT_BUILD_BENCH=OFF > /dev/null
   cmake --build "$B" -j"$JOBS"
   # install_and_consume builds an uninstrumented consumer against the installed
