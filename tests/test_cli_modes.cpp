@@ -8,6 +8,7 @@
 #include <string>
 
 #include "model/safetensors.h"
+#include "tests/test_util.h"
 
 namespace imutext {
 namespace {
@@ -15,19 +16,8 @@ namespace {
 const std::string kDir = IMUTEXT_WEIGHTS_DIR;
 const std::string kCli = IMUTEXT_CLI;
 
-struct Result {
-  int code;
-  std::string out;
-};
-
-Result sh(const std::string& args) {
-  FILE* p = popen((kCli + " " + args + " 2>&1").c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf;
-  while (size_t n = fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
-  const int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using Result = CliResult;
+Result sh(const std::string& args) { return run_cli(kCli, args); }
 
 std::string tmp(const std::string& name) {
   return (std::filesystem::temp_directory_path() / ("imutext_modes_" + name)).string();

@@ -2,6 +2,8 @@
 // Helpers shared by the test files.
 #include <gtest/gtest.h>
 
+#include <array>
+#include <cstdio>
 #include <functional>
 #include <initializer_list>
 #include <string>
@@ -26,6 +28,20 @@ inline ::testing::AssertionResult throws_with(const std::function<void()>& f,
     return ::testing::AssertionFailure() << "threw a non-imutext exception: " << e.what();
   }
   return ::testing::AssertionFailure() << "did not throw";
+}
+
+// The imutext CLI (IMUTEXT_CLI) run as a user would: exit code and combined output.
+struct CliResult {
+  int code;
+  std::string out;
+};
+inline CliResult run_cli(const std::string& cli, const std::string& args) {
+  FILE* p = popen((cli + " " + args + " 2>&1").c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf;
+  while (size_t n = fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
+  const int status = pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
 }
 
 }  // namespace imutext
