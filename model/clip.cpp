@@ -15,6 +15,7 @@ ClipTower::ClipTower(const Model& model, int threads, Isa isa) : model_(model), 
   if (!cfg.offline() || !model.params.has_clip())
     throw Error(model.path + ": no text.clip.* tensors, so no CLIP tower (use a label bank)");
   if (threads < 1) throw Error("clip tower: threads must be >= 1, got " + std::to_string(threads));
+  check_fast_engine_limits(cfg, model.path);
   const TextConfig& tc = *cfg.text;
   const int w = tc.width;
   const Params& p = model.params;

@@ -167,7 +167,9 @@ imutext_status imutext_stream_create(const imutext_model* model, const imutext_s
     st->m = model->m;
     st->fn = o.on_pose;
     st->user = o.user;
-    StreamOptions so{.threads = o.threads ? o.threads : 1, .queue_capacity = o.queue_capacity};
+    StreamOptions so;
+    so.threads = o.threads ? o.threads : 1;
+    so.queue_capacity = o.queue_capacity;
     if (o.on_pose) {
       imutext_stream* raw = st.get();
       so.on_pose = [raw](const StreamPose& p) {

@@ -11,6 +11,7 @@
 #include <array>
 #include <cstddef>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "kernels/cpu.h"
@@ -38,6 +39,13 @@ class AlignedFloats {
   std::unique_ptr<float, Free> p_;
   size_t n_ = 0;
 };
+
+// The fast engine's attention kernels keep keys and logits in fixed stack buffers
+// (kernels/attention.h: window ≤ 64, keys ≤ 128, head width ≤ 128, UGSA head width
+// ≤ 64). A config within Config's own limits may still exceed these; this throws
+// Error naming the file, the config key and the limit (the plain engine has no such
+// bounds). Called by CompiledModel::compile and ClipTower.
+void check_fast_engine_limits(const Config& cfg, const std::string& source);
 
 class CompiledModel {
  public:

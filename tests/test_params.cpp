@@ -13,6 +13,8 @@
 #include <vector>
 
 #include "model/params.h"
+#include "model/plain_graph.h"
+#include "model/session.h"
 #include "model/sha256.h"
 
 namespace imutext {
@@ -240,18 +242,22 @@ int64_t numel(const Shape& s) {
   return n;
 }
 
-// A writer holding every expected tensor of `cfg`, minus `skip`, with the metadata.
-SafeTensorsWriter model_writer(bool offline, bool with_clip,
+// A writer holding every expected tensor of the config `cfg_json`, minus `skip`, with
+// the metadata.
+SafeTensorsWriter model_writer(const std::string& cfg_json, bool with_clip,
                                const std::set<std::string>& skip = {}) {
   SafeTensorsWriter w;
-  const auto specs = expected_params(tiny(offline), with_clip);
+  const auto specs = expected_params(Config::from_json(cfg_json, "test config"), with_clip);
   for (size_t i = 0; i < specs.size(); ++i) {
     if (skip.contains(specs[i].name)) continue;
     w.add_f32(specs[i].name, specs[i].shape, values_for(i, numel(specs[i].shape)));
   }
   w.set_metadata("imutext.format", "1");
-  w.set_metadata("imutext.config", tiny_json(offline));
+  w.set_metadata("imutext.config", cfg_json);
   return w;
+}
+SafeTensorsWriter model_writer(bool offline, bool with_clip, const std::set<std::string>& skip = {}) {
+  return model_writer(tiny_json(offline), with_clip, skip);
 }
 
 SafeTensors mem(const SafeTensorsWriter& w) {
@@ -489,6 +495,65 @@ TEST(Model, LoadsCommittedWeights) {
       EXPECT_EQ(m.clip_digest.empty(), !m.params.has_clip());
     } catch (const Error& e) {
       ADD_FAILURE() << e.what();
+    }
+  }
+}
+
+}  // namespace
+}  // namespace imutext
+
+namespace imutext {
+namespace {
+
+// Configs that Config accepts (and the plain engine runs) but that exceed the fast
+// attention kernels' fixed buffers (kernels/attention.h): CompiledModel::compile
+// refuses each naming the key, the value and the limit; the same config at the limit
+// compiles. Before this check they failed inside Session::run with a bare
+// std::invalid_argument from the kernel.
+TEST(FastEngineLimits, CompileNamesTheKeyAtTheLimitItCompiles) {
+  struct Case {
+    const char* key;       // the key the error must name ("" = must compile)
+    const char* value;     // the value it must quote
+    bool offline;
+    std::function<void(json&)> edit;
+  };
+  const Case cases[] = {
+      {"window", "66", false, [](json& j) { j["frames"] = 264, j["window"] = 66; }},
+      {"", "", false, [](json& j) { j["frames"] = 256, j["window"] = 64; }},
+      {"heads", "144", false, [](json& j) { j["sensor_dim"] = 24, j["dim"] = 144, j["heads"] = {1, 2}; }},
+      {"", "", false, [](json& j) { j["sensor_dim"] = 24, j["dim"] = 144, j["heads"] = {2, 4}; }},
+      {"sensor_dim", "66", false,
+       [](json& j) { j["sensor_dim"] = 66, j["sensor_heads"] = 1, j["dim"] = 396, j["heads"] = {4, 8}; }},
+      {"max_labels", "129", true, [](json& j) { j["max_labels"] = 128; }},
+      {"", "", true, [](json& j) { j["max_labels"] = 127; }},
+      {"text.context", "129", true, [](json& j) { j["text"]["context"] = 129; }},
+      {"text.heads", "130", true, [](json& j) { j["text"]["width"] = 130, j["text"]["heads"] = 1; }},
+      {"fusion.heads", "144", true,
+       [](json& j) { j["sensor_dim"] = 24, j["dim"] = 144, j["heads"] = {2, 4}, j["fusion"]["heads"] = 1; }},
+  };
+  for (const Case& c : cases) {
+    json j = json::parse(tiny_json(c.offline));
+    c.edit(j);
+    SCOPED_TRACE(j.dump());
+    const Model m = Model::from_file(
+        SafeTensors::from_bytes(model_writer(j.dump(), false).bytes(), "limits.safetensors"));
+    std::vector<float> imu(static_cast<size_t>(m.config.frames) * 72, 0.f);
+    if (*c.key == 0) {  // at the limit: compiles, and the kernels accept it at run time
+      WindowLabels lb;  // as many bank-feature labels as the config allows
+      if (c.offline) {
+        lb.n = m.config.max_labels;
+        lb.clip.assign(static_cast<size_t>(lb.n) * m.config.text->width, 0.1f);
+        lb.group.assign(lb.n, 1);
+        lb.time.assign(lb.n, 3.f);
+      }
+      Session s(CompiledModel::compile(m));
+      EXPECT_NO_THROW(s.run(imu.data(), c.offline ? &lb : nullptr));
+      continue;
+    }
+    const std::string key = std::string("'") + c.key + "'";
+    EXPECT_ERROR(CompiledModel::compile(m), "limits.safetensors", key, c.value, "--engine plain");
+    if (!c.offline) {  // the plain engine has no such bound
+      EXPECT_NO_THROW(run_window_plain(m, imu.data(), nullptr));
     }
   }
 }
