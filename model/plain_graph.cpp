@@ -364,13 +364,39 @@ void check_window_finite(const float* imu, int frames, const std::string& source
   }
 }
 
+void check_window_inputs(const Config& cfg, const float* imu, const WindowLabels* labels,
+                         const std::string& source) {
+  check_window_finite(imu, cfg.frames, source);
+  if (cfg.offline() && !labels) throw Error(source + ": an offline model needs labels");
+  if (!cfg.offline() && labels) throw Error(source + ": an online model takes no labels");
+  if (labels) check_labels(cfg, *labels);
+}
+
+namespace {
+void check_finite(const std::vector<float>& v, int per_frame, const char* name, const std::string& source) {
+  bool bad = false;
+  for (float x : v) bad |= !(std::fabs(x) <= 3.4028235e38f);  // NaN fails too
+  if (!bad) return;
+  for (size_t i = 0; i < v.size(); ++i) {
+    if (std::isfinite(v[i])) continue;
+    throw Error(source + ": output '" + name + "' frame " + std::to_string(i / per_frame) + " value " +
+                std::to_string(i % per_frame) + " is " + (std::isnan(v[i]) ? "NaN" : "infinite") +
+                " (the weights or the input overflow float)");
+  }
+}
+}  // namespace
+
+void check_window_outputs(const Config& cfg, const WindowOutputs& out, const std::string& source) {
+  check_finite(out.sigma, 72, "sigma", source);
+  check_finite(out.head_out, cfg.head_out(), "head_out", source);
+  check_finite(out.rotmat, 135, "rotmat", source);
+  if (out.has_sim && !std::isfinite(out.sim)) throw Error(source + ": output 'sim' is not finite");
+}
+
 WindowOutputs run_window_plain(const Model& model, const float* imu, const WindowLabels* labels,
                                const TraceFn& trace) {
   const Config& cfg = model.config;
-  check_window_finite(imu, cfg.frames, model.path);
-  if (cfg.offline() && !labels) throw Error(model.path + ": an offline model needs labels");
-  if (!cfg.offline() && labels) throw Error(model.path + ": an online model takes no labels");
-  if (labels) check_labels(cfg, *labels);
+  check_window_inputs(cfg, imu, labels, model.path);
   const Net net(model.params);
   const int T = cfg.frames, C = cfg.dim, Y = cfg.head_out();
 
@@ -397,6 +423,7 @@ WindowOutputs run_window_plain(const Model& model, const float* imu, const Windo
       rot6d_to_rotmat_ref(out.head_out.data() + static_cast<size_t>(t) * Y + j * 6,
                           out.rotmat.data() + (static_cast<size_t>(t) * 15 + j) * 9);
   out.sigma = std::move(sensor.sigma);
+  check_window_outputs(cfg, out, model.path);
   return out;
 }
 

@@ -46,6 +46,19 @@ WindowOutputs run_window_plain(const Model& model, const float* imu, const Windo
 // call it first: one bad reading would make every output it reaches NaN.
 void check_window_finite(const float* imu, int frames, const std::string& source);
 
+// Everything both engines check before a window: check_window_finite, labels present
+// exactly for offline models, and for labels: count ≤ max_labels, one group (0 or 1)
+// and one finite time per label, tokens or CLIP features of the configured shape.
+// Allocates only to build an error message.
+void check_window_inputs(const Config& cfg, const float* imu, const WindowLabels* labels,
+                         const std::string& source);
+
+// After a window: every output finite, else Error naming the output, frame and value
+// ("<source>: output 'rotmat' frame 12 value 40 is NaN"). Finite inputs can still
+// overflow with extreme weights; a NaN pose must not reach the caller silently. Both
+// engines call it (a scan of T·345 floats: ≈0.1 % of a base window).
+void check_window_outputs(const Config& cfg, const WindowOutputs& out, const std::string& source);
+
 // The frozen CLIP tower of SPEC §5.1 for one label: tokens [context] → [width].
 // Only positions up to the first EOT are computed: the causal mask makes the rest
 // irrelevant to the EOT feature.

@@ -298,42 +298,17 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
   const Config& cfg = cm_->config();
   // Input scan (T·72 floats, cheap next to the graph): a NaN or Inf reading would turn
   // every output it reaches into NaN, so the window is refused, naming frame and sensor.
-  check_window_finite(imu, cfg.frames, cm_->model().path);
-  if (labels)
-    for (size_t i = 0; i < labels->time.size(); ++i)
-      if (!std::isfinite(labels->time[i]))
-        throw Error("labels: label " + std::to_string(i) + " has a non-finite time");
-  if (cfg.offline() && !labels) throw Error(cm_->model().path + ": an offline model needs labels");
-  if (!cfg.offline() && labels) throw Error(cm_->model().path + ": an online model takes no labels");
+  const std::string& source = cm_->model().path;
+  check_window_inputs(cfg, imu, labels, source);
   const float* clip = nullptr;  // [n, width] CLIP features: from the bank or the tower
   if (labels) {
-    if (labels->n < 0 || labels->n > cfg.max_labels)
-      throw Error("labels: " + std::to_string(labels->n) + " labels, at most max_labels = " +
-                  std::to_string(cfg.max_labels));
     clip = labels->clip.data();
     if (labels->clip.empty()) {
       // Token ids only: the session's CLIP tower (optimised kernels, no allocation).
-      if (!tower_) throw Error(cm_->model().path + ": labels given as tokens, but the model has no CLIP tower; give bank features");
-      if (labels->tokens.size() != static_cast<size_t>(labels->n) * cfg.text->context)
-        throw Error("labels: label_tokens must be [" + std::to_string(labels->n) + ", " +
-                    std::to_string(cfg.text->context) + "]");
+      if (!tower_) throw Error(source + ": labels given as tokens, but the model has no CLIP tower; give bank features");
       tower_->run(labels->tokens.data(), labels->n, clip_.data());
       clip = clip_.data();
-    } else if (labels->clip.size() != static_cast<size_t>(labels->n) * cfg.text->width) {
-      throw Error("labels: CLIP features must be [" + std::to_string(labels->n) + ", " +
-                  std::to_string(cfg.text->width) + "]");
     }
-  }
-  if (labels) {
-    if (labels->n < 0 || labels->n > cfg.max_labels)
-      throw Error("labels: " + std::to_string(labels->n) + " labels, at most max_labels = " +
-                  std::to_string(cfg.max_labels));
-    if (labels->group.size() != static_cast<size_t>(labels->n) || labels->time.size() != static_cast<size_t>(labels->n))
-      throw Error("labels: group and time must have one entry per label");
-    for (int i = 0; i < labels->n; ++i)
-      if (labels->group[i] != 0 && labels->group[i] != 1)
-        throw Error("labels: label " + std::to_string(i) + " has group " + std::to_string(labels->group[i]) +
-                    ", expected 0 or 1");
   }
   const int nt = opt_.threads;
   if (opt_.profile) ++profile_.windows;
@@ -343,6 +318,7 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
 #pragma omp parallel num_threads(nt)
     forward(omp_get_thread_num(), omp_get_num_threads(), imu, labels, clip);
   }
+  check_window_outputs(cfg, out_, source);
   return out_;
 }
 

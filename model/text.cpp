@@ -1,6 +1,7 @@
 #include "model/text.h"
 
 #include <cmath>
+#include <cstdint>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -84,13 +85,16 @@ int parse_group(const nlohmann::json& g, const std::string& where) {
   throw Error(where + ": \"group\" must be \"sequence\" (0) or \"frame\" (1), got " + g.dump());
 }
 
-double number(const nlohmann::json& o, const char* key, const std::string& where) {
+double number(const nlohmann::json& o, const char* key, double max, const std::string& where) {
   const auto& v = o.at(key);
   if (!v.is_number()) throw Error(where + ": \"" + key + "\" must be a number, got " + v.dump());
   const double d = v.get<double>();
   if (!std::isfinite(d) || d < 0) throw Error(where + ": \"" + key + "\" must be finite and >= 0");
+  if (d > max) throw Error(where + ": \"" + key + "\" = " + v.dump() + " is past the limit of " + std::to_string(max));
   return d;
 }
+
+constexpr double kMaxSpanFrames = 1e9;  // 193 days at 60 Hz
 
 }  // namespace
 
@@ -100,9 +104,14 @@ std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector
   if (!f) throw Error(path + ": cannot open the labels file");
   std::stringstream ss;
   ss << f.rdbuf();
+  return parse_labels_json(ss.str(), path, warnings, context);
+}
+
+std::vector<SequenceLabel> parse_labels_json(std::string_view text, const std::string& path,
+                                             std::vector<std::string>* warnings, int context) {
   nlohmann::json j;
   try {
-    j = nlohmann::json::parse(ss.str());
+    j = nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
     throw Error(path + ": not valid JSON: " + e.what());
   }
@@ -111,9 +120,15 @@ std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector
     nlohmann::json list = nlohmann::json::array();
     auto take = [&](const char* ann, const char* group) {
       if (!j.contains(ann) || j[ann].is_null()) return;
-      for (const auto& l : j[ann].at("labels")) {
-        nlohmann::json e = {{"text", l.value("raw_label", l.value("proc_label", ""))}, {"group", group}};
-        if (l.contains("start_t")) e["start_s"] = l["start_t"], e["end_s"] = l["end_t"];
+      const std::string where = path + ": \"" + ann + "\"";
+      if (!j[ann].is_object() || !j[ann].contains("labels") || !j[ann]["labels"].is_array())
+        throw Error(where + " must be an object with a list \"labels\"");
+      for (const auto& l : j[ann]["labels"]) {
+        if (!l.is_object()) throw Error(where + ": every label must be an object, got " + l.dump());
+        nlohmann::json e = {{"text", l.value("raw_label", l.value("proc_label", nlohmann::json("")))},
+                            {"group", group}};
+        if (l.contains("start_t")) e["start_s"] = l["start_t"];
+        if (l.contains("end_t")) e["end_s"] = l["end_t"];
         list.push_back(e);
       }
     };
@@ -139,7 +154,8 @@ std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector
     if (e.contains(k0) != e.contains(k1))
       throw Error(where + ": give both \"" + k0 + "\" and \"" + k1 + "\", or neither");
     if (e.contains(k0)) {
-      const double s = number(e, k0, where), t = number(e, k1, where);
+      const double max = secs ? kMaxSpanFrames / 60 : kMaxSpanFrames;
+      const double s = number(e, k0, max, where), t = number(e, k1, max, where);
       l.has_span = true;
       if (!secs) {
         l.start = static_cast<int64_t>(s), l.end = static_cast<int64_t>(t);
@@ -158,7 +174,8 @@ std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector
     if (e.contains("tokens")) {  // token ids given directly (SOT … EOT), padded to the context
       if (!e["tokens"].is_array()) throw Error(where + ": \"tokens\" must be a list of ids");
       for (const auto& t : e["tokens"]) {
-        if (!t.is_number_integer()) throw Error(where + ": \"tokens\" must be integers");
+        if (!t.is_number_integer() || t.get<int64_t>() < 0 || t.get<int64_t>() > INT32_MAX)
+          throw Error(where + ": \"tokens\" must be non-negative integers, got " + t.dump());
         l.tokens.push_back(t.get<int32_t>());
       }
       if (static_cast<int>(l.tokens.size()) > context)

@@ -6,6 +6,7 @@
 #include <list>
 #include <span>
 #include <string>
+#include <string_view>
 #include <unordered_map>
 #include <vector>
 
@@ -58,7 +59,12 @@ class LabelEncoder {
 // Spans in seconds become frames by SPEC §5 rounding; a frame label whose span is
 // empty after rounding is dropped and named in `warnings`. Throws Error naming the
 // file and the entry on anything malformed.
+// Spans are bounded: frames ≤ 1e9, seconds ≤ 1e9/60 (beyond that the rounding to
+// int64 frames would overflow).
 std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector<std::string>* warnings,
                                             int context = 77);
+// The same on the file's text; `source` names it in errors.
+std::vector<SequenceLabel> parse_labels_json(std::string_view text, const std::string& source,
+                                             std::vector<std::string>* warnings, int context = 77);
 
 }  // namespace imutext

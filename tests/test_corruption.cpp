@@ -280,6 +280,7 @@ TEST(FuzzRegressions, Replay) {
     if (target == "bank") body = fuzz::bank_one;
     if (target == "session") body = fuzz::session_one;
     if (target == "tokenizer") body = fuzz::tokenizer_one;
+    if (target == "labels") body = fuzz::labels_one;
     ASSERT_NE(body, nullptr) << "unknown fuzz target directory " << sub.path();
     for (const auto& e : fs::directory_iterator(sub.path())) {
       const auto b = read_bytes(e.path());

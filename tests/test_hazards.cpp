@@ -221,5 +221,23 @@ TEST(Hazards, NonFiniteLabelTimeIsRejected) {
   EXPECT_ERROR(run_window_plain(*e.model, e.imu.data(), &lb), "label 0", "non-finite time");
 }
 
+// Finite input, weights that overflow float: every head.fc2 weight 3e38 makes head_out
+// infinite. Neither engine returns the non-finite pose: both refuse the window naming
+// the output (sigma comes first and is still finite, so head_out is named).
+TEST(Hazards, OverflowingOutputIsRefusedNamingTheOutput) {
+  for (const char* stem : kStems) {
+    const Edited e = edited(stem, [](const std::string& name, std::vector<float>& v) {
+      if (name == "head.fc2.weight")
+        for (float& x : v) x = 3e38f;
+    });
+    const WindowLabels* lb = e.model->config.offline() ? &e.labels : nullptr;
+    for (int threads : {1, 2}) {
+      Session s(e.cm, {.threads = threads});
+      EXPECT_ERROR(s.run(e.imu.data(), lb), "output 'head_out' frame", "overflow") << stem;
+    }
+    EXPECT_ERROR(run_window_plain(*e.model, e.imu.data(), lb), "output 'head_out' frame", "overflow") << stem;
+  }
+}
+
 }  // namespace
 }  // namespace imutext

@@ -16,7 +16,8 @@
 // ---- allocation counting: every operator new and malloc in this binary ----------------
 // Not in sanitizer builds: ASan/TSan own malloc and operator new (memory from
 // __libc_malloc freed through the sanitizer's free is a reported error), so there the
-// overrides are left out and g_allocs stays 0 (the zero-allocation tests pass vacuously).
+// overrides are left out: the zero-allocation tests still run their loops (for the
+// sanitizers to check) but count nothing, and report themselves skipped.
 #if defined(__has_feature)
 #if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
 #define IMUTEXT_NO_ALLOC_COUNT 1
@@ -28,7 +29,16 @@
 namespace {
 std::atomic<bool> g_counting{false};
 std::atomic<long> g_allocs{0};
+#if defined(IMUTEXT_NO_ALLOC_COUNT)
+constexpr bool kCounting = false;
+#else
+constexpr bool kCounting = true;
+#endif
 }  // namespace
+#define EXPECT_NO_ALLOCS() \
+  if (kCounting) EXPECT_EQ(g_allocs.load(), 0)
+#define SKIP_IF_NOT_COUNTED() \
+  if (!kCounting) GTEST_SKIP() << "allocation hooks are off under the sanitizers (the Release suite counts)"
 
 #if !defined(IMUTEXT_NO_ALLOC_COUNT)
 extern "C" void* __libc_malloc(size_t);
@@ -138,9 +148,10 @@ TEST(Session, RunAllocatesNothing) {
       g_counting = true;
       for (int i = 0; i < 1000; ++i) s.run(l.in.imu.data(), lb);
       g_counting = false;
-      EXPECT_EQ(g_allocs.load(), 0) << stem << ", " << threads << " threads";
+      EXPECT_NO_ALLOCS() << stem << ", " << threads << " threads";
     }
   }
+  SKIP_IF_NOT_COUNTED();
 }
 
 // Stream: after construction, push/poll/finish allocate nothing (callback and poll mode).
@@ -178,10 +189,11 @@ TEST(Session, StreamPushAllocatesNothing) {
       st.finish();
       while (poll && st.poll(p)) sum += p.head_out[0], ++got;
       g_counting = false;
-      EXPECT_EQ(g_allocs.load(), 0) << threads << " threads, " << (poll ? "poll" : "callback");
+      EXPECT_NO_ALLOCS() << threads << " threads, " << (poll ? "poll" : "callback");
       EXPECT_EQ(got, 600);
       EXPECT_TRUE(std::isfinite(sum));
     }
+  SKIP_IF_NOT_COUNTED();
 }
 
 TEST(Session, TwoSessionsOnTwoThreadsShareOneModel) {
@@ -231,8 +243,9 @@ TEST(Session, TokenLabelsRunTowerWithoutAllocating) {
     g_counting = true;
     for (int i = 0; i < 200; ++i) s.run(l.in.imu.data(), &l.in.labels);
     g_counting = false;
-    EXPECT_EQ(g_allocs.load(), 0) << threads << " threads";
+    EXPECT_NO_ALLOCS() << threads << " threads";
   }
+  SKIP_IF_NOT_COUNTED();
 }
 
 }  // namespace

@@ -144,5 +144,25 @@ TEST(Text, LabelsFileListAndBabel) {
   EXPECT_ERROR(read_labels_json("/nonexistent/l.json", nullptr), "cannot open");
 }
 
+// Malformed structure and absurd numbers: an Error naming the file and the entry
+// (these threw nlohmann's own exceptions or cast 1e300 to int64, undefined behaviour).
+TEST(Text, LabelsFileHostileInput) {
+  auto parse = [](const char* text) { return parse_labels_json(text, "bad.json", nullptr); };
+  EXPECT_ERROR(parse(R"({"frame_ann": {"labels": [1]}})"), "bad.json", "\"frame_ann\"", "must be an object");
+  EXPECT_ERROR(parse(R"({"seq_ann": {"text": "walk"}})"), "bad.json", "\"seq_ann\"", "list \"labels\"");
+  EXPECT_ERROR(parse(R"({"frame_ann": {"labels": [{"raw_label": "a", "start_t": 1}]}})"), "label 0",
+               "both \"start_s\" and \"end_s\"");
+  EXPECT_ERROR(parse(R"([{"text": "w", "group": 1, "start_s": 1e300, "end_s": 1e301}])"), "label 0",
+               "\"start_s\"", "past the limit");
+  EXPECT_ERROR(parse(R"([{"text": "w", "group": 1, "start": 0, "end": 1e30}])"), "label 0", "\"end\"",
+               "past the limit");
+  EXPECT_ERROR(parse(R"([{"text": "w", "group": 0, "tokens": [49406, -1]}])"), "label 0", "non-negative");
+  EXPECT_ERROR(parse(R"([{"text": "w", "group": 0, "tokens": [4294967296]}])"), "label 0", "non-negative");
+  // At the limit: accepted (1e9 frames; 1e9/60 s rounds to 1e9 frames).
+  const auto ok = parse(R"([{"text": "w", "group": 1, "start": 0, "end": 1000000000}])");
+  ASSERT_EQ(ok.size(), 1u);
+  EXPECT_EQ(ok[0].end, 1000000000);
+}
+
 }  // namespace
 }  // namespace imutext

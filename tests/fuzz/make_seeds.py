@@ -8,6 +8,7 @@ big is committed): tools/fuzz.sh runs `make_seeds.py <corpus dir>` before fuzzin
   bank/         label banks for the tiny offline model (with and without a digest)
   session/      windows: mode byte + the goldens' imu as raw floats, and scaled bytes
   tokenizer/    the lines of weights/sample_labels.txt and a few awkward texts
+  labels/       labels files: the list form (frames, seconds, tokens) and BABEL's form
 """
 import json
 import os
@@ -111,6 +112,18 @@ def main(out):
         import gzip
         head = gzip.open(gz, "rt", encoding="utf-8").read().split("\n")[:300]
         put(d, "merges", bytes([4]) + "\n".join(head).encode())
+    # labels (parse_labels_json): the forms README documents for --labels
+    d = os.path.join(out, "labels")
+    put(d, "list.json", json.dumps([
+        {"text": "walk", "group": "frame", "start": 0, "end": 90},
+        {"text": "sit down", "group": "frame", "start_s": 1.5, "end_s": 3.0},
+        {"text": "dance", "group": "sequence"},
+        {"text": "wave", "group": 1, "start": 10, "end": 20, "tokens": [49406, 320, 49407]}]))
+    put(d, "babel.json", json.dumps({
+        "seq_ann": {"labels": [{"raw_label": "walk and turn", "proc_label": "walk"}]},
+        "frame_ann": {"labels": [{"raw_label": "turn left", "start_t": 0.5, "end_t": 1.25},
+                                 {"proc_label": "stand", "start_t": 2, "end_t": 2.001}]}}))
+    put(d, "empty.json", "[]")
     print("seeds in", out)
 
 

@@ -23,6 +23,7 @@
 #include "model/safetensors.h"
 #include "model/session.h"
 #include "model/stream.h"
+#include "model/text.h"
 #include "model/tokenizer.h"
 
 #ifndef IMUTEXT_WEIGHTS_DIR
@@ -101,6 +102,33 @@ inline int config_one(const uint8_t* d, size_t n) {
   if (back.to_json() != c.to_json()) finding("to_json(from_json(to_json(c))) != to_json(c)");
   const auto specs = expected_params(c, c.offline());
   if (specs.empty()) finding("accepted config expects no tensors");
+  try {  // the fast engine's own bounds: an Error or nothing
+    check_fast_engine_limits(c, "fuzz");
+  } catch (const Error&) {
+  }
+  return 0;
+}
+
+// fuzz_labels: parse_labels_json (the --labels file: list or BABEL form) on arbitrary
+// text. Every label returned has a text, group 0 or 1, a span with 0 <= start < end
+// when it has one (always for frame labels), and `context` tokens or none.
+inline int labels_one(const uint8_t* d, size_t n) {
+  const std::string_view text(reinterpret_cast<const char*>(d), n);
+  constexpr int kContext = 77;
+  std::vector<std::string> warnings;
+  std::vector<SequenceLabel> labels;
+  try {
+    labels = parse_labels_json(text, "fuzz.labels.json", &warnings, kContext);
+  } catch (const Error&) {
+    return 0;
+  }
+  for (const SequenceLabel& l : labels) {
+    if (l.text.empty()) finding("labels: a label with an empty text");
+    if (l.group != 0 && l.group != 1) finding("labels: group not 0 or 1");
+    if (l.group == 1 && !l.has_span) finding("labels: a frame label without a span");
+    if (l.has_span && !(0 <= l.start && l.start < l.end)) finding("labels: span not 0 <= start < end");
+    if (!l.tokens.empty() && l.tokens.size() != static_cast<size_t>(kContext)) finding("labels: tokens not padded");
+  }
   return 0;
 }
 
@@ -131,7 +159,8 @@ inline int bank_one(const uint8_t* d, size_t n) {
 // non-orthonormal rotations either way. The window goes to Session::run (fast graph,
 // 1 thread; every 4th input also 2 threads), every 8th input to run_window_plain too,
 // and every 16th input's first 12 frames to a Stream (its validation refuses bad
-// ones). Finite inputs bounded by 1e3 must give finite outputs.
+// ones). Returned outputs are always finite; finite inputs bounded by 1e3 are always
+// accepted; larger ones may be refused only for overflowing outputs.
 struct SessionFixture {
   Model model = Model::load(std::string(IMUTEXT_WEIGHTS_DIR) + "/tiny_online_stress.safetensors");
   std::shared_ptr<const CompiledModel> cm = CompiledModel::compile(model);
@@ -146,6 +175,11 @@ inline bool all_finite(const std::vector<float>& v) {
   for (float x : v)
     if (!std::isfinite(x)) return false;
   return true;
+}
+// A finite window may be refused only for outputs overflowing float
+// (check_window_outputs), and only when some reading is beyond ±1e3.
+inline bool overflow_allowed(const Error& e, bool moderate_input) {
+  return !moderate_input && std::string_view(e.what()).find("output '") != std::string_view::npos;
 }
 inline int session_one(const uint8_t* d, size_t n) {
   if (n < 1) return 0;
@@ -174,20 +208,20 @@ inline int session_one(const uint8_t* d, size_t n) {
     try {
       const WindowOutputs& o = s->run(imu.data());
       if (!finite) finding("Session::run accepted a non-finite window");
-      if (check && (!all_finite(o.head_out) || !all_finite(o.sigma) || !all_finite(o.rotmat)))
-        finding("Session::run: finite input within 1e3 gave non-finite outputs");
-    } catch (const Error&) {
-      if (finite) finding("Session::run refused a finite window");
+      if (!all_finite(o.head_out) || !all_finite(o.sigma) || !all_finite(o.rotmat))
+        finding("Session::run returned non-finite outputs");
+    } catch (const Error& e) {
+      if (finite && !overflow_allowed(e, check)) finding("Session::run refused a finite window");
     }
   }
   if (mode % 8 == 0) {
     try {
       const WindowOutputs o = run_window_plain(fx.model, imu.data(), nullptr);
       if (!finite) finding("run_window_plain accepted a non-finite window");
-      if (check && (!all_finite(o.head_out) || !all_finite(o.sigma) || !all_finite(o.rotmat)))
-        finding("run_window_plain: finite input within 1e3 gave non-finite outputs");
-    } catch (const Error&) {
-      if (finite) finding("run_window_plain refused a finite window");
+      if (!all_finite(o.head_out) || !all_finite(o.sigma) || !all_finite(o.rotmat))
+        finding("run_window_plain returned non-finite outputs");
+    } catch (const Error& e) {
+      if (finite && !overflow_allowed(e, check)) finding("run_window_plain refused a finite window");
     }
   }
   if (mode % 16 == 1) {  // Stream::push: each frame validated (finite, orthonormal)
