@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "kernels/activation.h"
+#include "kernels/gemm_driver.h"
 
 namespace imutext {
 
@@ -63,46 +64,42 @@ void gemm_pack(const float* w, const float* bias, int N, int K, GemmIsa isa, flo
 
 // ---------------------------------------------------------------------------------
 // Scalar variant: the packed layout walked with plain loops (MR×8 tile, float
-// accumulators like the SIMD variants). The portable path; not tuned.
+// accumulators like the SIMD variants) by the shared driver (gemm_driver.h). The
+// portable path; not tuned.
 
 namespace {
 
 constexpr int kScalarMr = 4, kScalarNr = 8;
 
-void gemm_scalar_4x8(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy,
-                     Epilogue e, int n_begin, int n_end) {
-  const int K = w.K;
-  if (n_end < 0) n_end = w.N;
-  for (int n0 = n_begin; n0 < n_end; n0 += kScalarNr) {
-    const float* panel = w.data + static_cast<size_t>(n0 / kScalarNr) * kScalarNr * (K + 1);
-    const int cols = std::min(kScalarNr, n_end - n0);
-    for (int m0 = 0; m0 < M; m0 += kScalarMr) {
-      const int rows = std::min(kScalarMr, M - m0);
-      float acc[kScalarMr][kScalarNr];
-      for (int r = 0; r < kScalarMr; ++r)
-        for (int j = 0; j < kScalarNr; ++j) acc[r][j] = panel[j];
-      const float* pw = panel + kScalarNr;
-      for (int k = 0; k < K; ++k, pw += kScalarNr)
-        for (int r = 0; r < rows; ++r) {
-          const float xv = x[static_cast<int64_t>(m0 + r) * ldx + k];
-          for (int j = 0; j < kScalarNr; ++j) acc[r][j] += xv * pw[j];
-        }
-      for (int r = 0; r < rows; ++r) {
-        float* yr = y + static_cast<int64_t>(m0 + r) * ldy + n0;
-        for (int j = 0; j < cols; ++j) {
-          switch (e) {
-            case Epilogue::kBias: yr[j] = acc[r][j]; break;
-            case Epilogue::kBiasGelu: yr[j] = gelu_ref(acc[r][j]); break;
-            case Epilogue::kBiasResidual: yr[j] += acc[r][j]; break;
-          }
+template <int MR, int NV>
+struct ScalarTile {
+  static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
+                  int cols) {
+    float acc[MR][kScalarNr];
+    for (int r = 0; r < MR; ++r)
+      for (int j = 0; j < kScalarNr; ++j) acc[r][j] = panel[j];
+    const float* pw = panel + kScalarNr;
+    for (int k = 0; k < K; ++k, pw += kScalarNr)
+      for (int r = 0; r < MR; ++r) {
+        const float xv = x[r * ldx + k];
+        for (int j = 0; j < NV * kScalarNr / 2; ++j) acc[r][j] += xv * pw[j];
+      }
+    for (int r = 0; r < MR; ++r) {
+      float* yr = y + r * ldy;
+      for (int j = 0; j < cols; ++j) {
+        switch (e) {
+          case Epilogue::kBias: yr[j] = acc[r][j]; break;
+          case Epilogue::kBiasGelu: yr[j] = gelu_ref(acc[r][j]); break;
+          case Epilogue::kBiasResidual: yr[j] += acc[r][j]; break;
         }
       }
     }
   }
-}
+};
 
 constexpr GemmVariant kScalarVariants[] = {
-    {"gemm-4x8-scalar", GemmIsa::kScalar, kScalarMr, kScalarNr, gemm_scalar_4x8, true},
+    {"gemm-4x8-scalar", GemmIsa::kScalar, kScalarMr, kScalarNr, detail::gemm_panels<ScalarTile, kScalarMr, kScalarNr>,
+     true},
 };
 
 }  // namespace

@@ -1,15 +1,14 @@
 // AVX2 GEMM variant: a 6×16 register tile (two ymm per row, 12 accumulators + 2
 // weight vectors + 1 broadcast = 15 of 16 ymm) over NR = 16 panels; the same shape
-// of code as gemm_avx512.cpp. Built with the baseline flags (x86-64-v3). Intrinsics:
+// of code as gemm_avx512.cpp, the same driver loop (kernels/gemm_driver.h). Built with the baseline flags (x86-64-v3). Intrinsics:
 // xsimd 8.1 has no masked loads/stores for the N tails.
 #include <immintrin.h>
 
 #include <algorithm>
-#include <array>
-#include <utility>
 
 #include "kernels/activation_avx2.h"
 #include "kernels/gemm.h"
+#include "kernels/gemm_driver.h"
 
 namespace imutext {
 namespace {
@@ -101,38 +100,16 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
   epilogue_avx2(&out[0][0], MR, NV, y, ldy, e, cols);
 }
 
-using TileFn = void (*)(int, const float*, int64_t, const float*, float*, int64_t, Epilogue,
-                        int);
-
-template <int NV, int... R>
-constexpr std::array<TileFn, sizeof...(R) + 1> tile_table(std::integer_sequence<int, R...>) {
-  return {nullptr, &tile<R + 1, NV>...};
-}
-
-template <int MR>
-void run(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e,
-         int n_begin, int n_end) {
-  static constexpr auto full = tile_table<2>(std::make_integer_sequence<int, MR>{});
-  static constexpr auto half = tile_table<1>(std::make_integer_sequence<int, MR>{});
-  const int K = w.K;
-  if (n_end < 0) n_end = w.N;
-  const int blocks = (M + MR - 1) / MR, base = M / blocks, extra = M % blocks;
-  for (int n0 = n_begin; n0 < n_end; n0 += kNr) {
-    const float* panel = w.data + static_cast<size_t>(n0 / kNr) * kNr * (K + 1);
-    const int cols = std::min(kNr, n_end - n0);
-    const auto& table = cols <= 8 ? half : full;
-    int m0row = 0;
-    for (int b = 0; b < blocks; ++b) {
-      const int rows = base + (b < extra);
-      table[rows](K, x + static_cast<int64_t>(m0row) * ldx, ldx, panel,
-                  y + static_cast<int64_t>(m0row) * ldy + n0, ldy, e, cols);
-      m0row += rows;
-    }
+template <int MR, int NV>
+struct Tile {
+  static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
+                  int cols) {
+    tile<MR, NV>(K, x, ldx, panel, y, ldy, e, cols);
   }
-}
+};
 
 constexpr GemmVariant kVariants[] = {
-    {"gemm-6x16-avx2", GemmIsa::kAvx2, 6, kNr, run<6>, true},
+    {"gemm-6x16-avx2", GemmIsa::kAvx2, 6, kNr, detail::gemm_panels<Tile, 6, kNr>, true},
 };
 
 }  // namespace

@@ -9,15 +9,12 @@
 // checked with objdump, 48 vfmadd231ps zmm and 28 loads per iteration of
 // tile<12, 2>, no stack access). A tail panel with ≤ 16 live columns runs an
 // MR×16 tile so that N = 16, 48, 72… waste no FMAs on padding. N tails are masked
-// stores; M is cut into near-equal blocks of ≤ MR rows.
+// stores; the panel and row-block loop is kernels/gemm_driver.h.
 #include <immintrin.h>
-
-#include <algorithm>
-#include <array>
-#include <utility>
 
 #include "kernels/activation_avx512.h"
 #include "kernels/gemm.h"
+#include "kernels/gemm_driver.h"
 
 namespace imutext {
 namespace {
@@ -75,42 +72,19 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
   }
 }
 
-using TileFn = void (*)(int, const float*, int64_t, const float*, float*, int64_t, Epilogue,
-                        __mmask16, __mmask16);
-
-template <int NV, int... R>
-constexpr std::array<TileFn, sizeof...(R) + 1> tile_table(std::integer_sequence<int, R...>) {
-  return {nullptr, &tile<R + 1, NV>...};
-}
-
-template <int MR>
-void run(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e,
-         int n_begin, int n_end) {
-  static constexpr auto full = tile_table<2>(std::make_integer_sequence<int, MR>{});
-  static constexpr auto half = tile_table<1>(std::make_integer_sequence<int, MR>{});
-  const int K = w.K;
-  if (n_end < 0) n_end = w.N;
-  // near-equal row blocks: `blocks` of `base` or `base + 1` rows
-  const int blocks = (M + MR - 1) / MR, base = M / blocks, extra = M % blocks;
-  for (int n0 = n_begin; n0 < n_end; n0 += kNr) {
-    const float* panel = w.data + static_cast<size_t>(n0 / kNr) * kNr * (K + 1);
-    const int cols = std::min(kNr, n_end - n0);
-    const __mmask16 m0 = static_cast<__mmask16>(cols >= 16 ? 0xFFFF : (1u << cols) - 1);
-    const __mmask16 m1 = static_cast<__mmask16>(cols >= 32 ? 0xFFFF : cols <= 16 ? 0 : (1u << (cols - 16)) - 1);
-    const auto& table = cols <= 16 ? half : full;
-    int m0row = 0;
-    for (int b = 0; b < blocks; ++b) {
-      const int rows = base + (b < extra);
-      table[rows](K, x + static_cast<int64_t>(m0row) * ldx, ldx, panel,
-                  y + static_cast<int64_t>(m0row) * ldy + n0, ldy, e, m0, m1);
-      m0row += rows;
-    }
+// The driver's tile interface: the N-tail masks from the live column count.
+template <int MR, int NV>
+struct Tile {
+  static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
+                  int cols) {
+    const auto lanes = [](int n) { return static_cast<__mmask16>(n >= 16 ? 0xFFFF : n <= 0 ? 0 : (1u << n) - 1); };
+    tile<MR, NV>(K, x, ldx, panel, y, ldy, e, lanes(cols), lanes(cols - 16));
   }
-}
+};
 
 constexpr GemmVariant kVariants[] = {
-    {"gemm-12x32-avx512", GemmIsa::kAvx512, 12, kNr, run<12>, true},
-    {"gemm-8x32-avx512", GemmIsa::kAvx512, 8, kNr, run<8>, false},
+    {"gemm-12x32-avx512", GemmIsa::kAvx512, 12, kNr, detail::gemm_panels<Tile, 12, kNr>, true},
+    {"gemm-8x32-avx512", GemmIsa::kAvx512, 8, kNr, detail::gemm_panels<Tile, 8, kNr>, false},
 };
 
 }  // namespace
