@@ -10,12 +10,19 @@ namespace imutext {
 
 class Sha256 {
  public:
-  Sha256();
+  // kBest uses the x86 SHA extensions when the CPU has them (5.6× the portable code on
+  // Zen 5, bench/bench_sha256.cpp: the 152 MB CLIP digest of a base offline model was
+  // most of its load time), else the portable compression; kPortable always the
+  // latter (the tests' oracle).
+  enum class Impl { kBest, kPortable };
+  explicit Sha256(Impl impl = Impl::kBest);
   void update(std::span<const std::byte> data);
   std::string hex_digest();  // finalises; lower-case hex, 64 characters
+  static bool sha_extensions_supported();
 
  private:
-  void block(const uint8_t* p);
+  void blocks(const uint8_t* p, size_t n);
+  bool shani_;
   std::array<uint32_t, 8> h_;
   std::array<uint8_t, 64> buf_{};
   size_t buf_len_ = 0;

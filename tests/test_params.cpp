@@ -25,7 +25,7 @@ using nlohmann::json;
 using Shape = std::vector<int64_t>;
 
 std::string sha(std::string_view s) {
-  Sha256 h;
+  Sha256 h(Sha256::Impl::kPortable);
   h.update(std::as_bytes(std::span<const char>(s.data(), s.size())));
   return h.hex_digest();
 }
@@ -42,6 +42,27 @@ TEST(Sha256, NistVectors) {
             "cf5b16a778af8380036ce59e7b0492370b249b11e8f07a51afac45037afee9d1");
   EXPECT_EQ(sha(std::string(1000000, 'a')),
             "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+}
+
+// The SHA-extension path against the portable one (itself checked by the NIST
+// vectors above): every length 0..300, split updates, and 1 MB of pseudo-random bytes.
+TEST(Sha256, ShaExtensionsMatchPortable) {
+  if (!Sha256::sha_extensions_supported()) GTEST_SKIP() << "this CPU has no SHA extensions";
+  std::string msg;
+  uint32_t r = 1;
+  for (int i = 0; i < (1 << 20); ++i) msg += static_cast<char>((r = r * 1664525u + 1013904223u) >> 24);
+  auto digest = [&](Sha256::Impl impl, size_t n, size_t cut) {
+    Sha256 h(impl);
+    h.update(std::as_bytes(std::span<const char>(msg.data(), cut)));
+    h.update(std::as_bytes(std::span<const char>(msg.data() + cut, n - cut)));
+    return h.hex_digest();
+  };
+  for (size_t n = 0; n <= 300; ++n)
+    ASSERT_EQ(digest(Sha256::Impl::kBest, n, n / 3), digest(Sha256::Impl::kPortable, n, n / 2)) << n;
+  EXPECT_EQ(digest(Sha256::Impl::kBest, msg.size(), 12345), digest(Sha256::Impl::kPortable, msg.size(), 0));
+  Sha256 nist(Sha256::Impl::kBest);
+  nist.update(std::as_bytes(std::span<const char>("abc", 3)));
+  EXPECT_EQ(nist.hex_digest(), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
 }
 
 TEST(Sha256, MultiUpdateEqualsSingleUpdate) {
