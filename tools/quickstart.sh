@@ -11,7 +11,8 @@ BUILD=${IMUTEXT_BUILD:-$ROOT/build}
 
 PACKAGES=(build-essential cmake ninja-build pkg-config git
           libeigen3-dev libxsimd-dev nlohmann-json3-dev libgtest-dev libgmock-dev
-          libbenchmark-dev libdnnl-dev zlib1g-dev libclang-rt-14-dev python3-torch python3-numpy)
+          libbenchmark-dev libdnnl-dev zlib1g-dev python3-torch python3-numpy
+          clang-14 libclang-rt-14-dev libomp-14-dev)  # the last three: sanitizers and fuzzing
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
