@@ -3,6 +3,8 @@
 // and the per-frame conversion must give back the true body-frame (a, R).
 #include <gtest/gtest.h>
 
+#include <string>
+
 #include <cmath>
 #include <random>
 
@@ -113,7 +115,12 @@ TEST_P(CalibrationKnown, RecoversAlignmentOffsetsAndBodyFrames) {
 
 INSTANTIATE_TEST_SUITE_P(All, CalibrationKnown,
                          ::testing::Combine(::testing::Values(AccelUnit::MetersPerSecond2, AccelUnit::G),
-                                            ::testing::Values(AccelFrame::World, AccelFrame::Device)));
+                                            ::testing::Values(AccelFrame::World, AccelFrame::Device)),
+                         [](const auto& info) {
+                           // (no structured binding: its comma would split the macro argument)
+                           return std::string(std::get<0>(info.param) == AccelUnit::G ? "g" : "mps2") + "_" +
+                                  (std::get<1>(info.param) == AccelFrame::World ? "world" : "device");
+                         });
 
 TEST(Calibration, CustomTposeBonesAndBadInput) {
   Calibration cal;

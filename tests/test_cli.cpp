@@ -22,13 +22,9 @@ const std::string kDir = IMUTEXT_WEIGHTS_DIR;
 const std::string kCli = IMUTEXT_CLI;
 
 using Result = CliResult;
-Result sh(const std::string& args) { return run_cli(kCli, args); }
-
-std::string tmp(const std::string& name) {
-  return (std::filesystem::temp_directory_path() / ("imutext_cli_" + name)).string();
-}
-
-bool have(const std::string& f) { return std::filesystem::exists(kDir + "/" + f); }
+using cli::have;
+using cli::sh;
+std::string tmp(const std::string& name) { return cli::tmp("imutext_cli_", name); }
 
 TEST(Cli, ValidatePassesOnGolden) {
   if (!have("tiny_offline_stress.golden.safetensors")) GTEST_SKIP() << "no tiny golden";

@@ -17,12 +17,9 @@ const std::string kDir = IMUTEXT_WEIGHTS_DIR;
 const std::string kCli = IMUTEXT_CLI;
 
 using Result = CliResult;
-Result sh(const std::string& args) { return run_cli(kCli, args); }
-
-std::string tmp(const std::string& name) {
-  return (std::filesystem::temp_directory_path() / ("imutext_modes_" + name)).string();
-}
-bool have(const std::string& f) { return std::filesystem::exists(kDir + "/" + f); }
+using cli::have;
+using cli::sh;
+std::string tmp(const std::string& name) { return cli::tmp("imutext_modes_", name); }
 
 TEST(CliModes, OfflineSequenceMatchesReferenceByDefault) {
   if (!have("sequence.ref.tiny_offline_stress.safetensors")) GTEST_SKIP() << "no sequence golden";

@@ -2,6 +2,7 @@
 // validation with its message.
 #include <gtest/gtest.h>
 
+#include "tests/base_config.h"
 #include "tests/test_util.h"
 
 #include <functional>
@@ -17,24 +18,8 @@ namespace {
 
 using nlohmann::json;
 
-// SPEC §2, written out by hand (not produced by to_json).
-const char* kBaseOnline = R"({
-  "frames": 80, "sensor_dim": 16, "sensor_depth": 2, "sensor_heads": 2, "sensor_mlp": 64,
-  "unc_hidden": 128, "sigma_floor": 1e-4, "dim": 96, "depths": [2, 2, 2], "heads": [3, 6, 12],
-  "window": 20, "mlp_ratio": 4, "text": null, "fusion": null,
-  "joints": [1, 2, 3, 4, 5, 6, 9, 12, 13, 14, 15, 16, 17, 18, 19], "acc_scale": 30,
-  "max_labels": 32, "seq_label_threshold": 15, "smooth_window": 15,
-  "stream_hop": 5, "stream_emit": 70
-})";
-
-json base_offline() {
-  json j = json::parse(kBaseOnline);
-  j["text"] = {{"clip_layers", 4}, {"width", 512},  {"heads", 8},
-               {"vocab", 49408},   {"context", 77}, {"layers", 2},
-               {"mlp", 2048},      {"sot", 49406},  {"eot", 49407}};
-  j["fusion"] = {{"depth", 2}, {"heads", 3}};
-  return j;
-}
+using test::kBaseOnline;
+json base_offline() { return test::base_offline_json(); }
 
 Config parse(const json& j) { return Config::from_json(j.dump(), "m.safetensors"); }
 

@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdio>
+#include <filesystem>
 #include <functional>
 #include <initializer_list>
 #include <string>
@@ -43,6 +44,18 @@ inline CliResult run_cli(const std::string& cli, const std::string& args) {
   const int status = pclose(p);
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
 }
+
+#if defined(IMUTEXT_CLI) && defined(IMUTEXT_WEIGHTS_DIR)
+// The CLI tests' shorthands: the CLI on `args`, a temp path per test file (`prefix`
+// keeps test files from clobbering each other's outputs), a committed file present.
+namespace cli {
+inline CliResult sh(const std::string& args) { return run_cli(IMUTEXT_CLI, args); }
+inline std::string tmp(const std::string& prefix, const std::string& name) {
+  return (std::filesystem::temp_directory_path() / (prefix + name)).string();
+}
+inline bool have(const std::string& f) { return std::filesystem::exists(std::string(IMUTEXT_WEIGHTS_DIR) + "/" + f); }
+}  // namespace cli
+#endif
 
 }  // namespace imutext
 
