@@ -1,11 +1,13 @@
 // GEMM at every Linear shape of the base model (SPEC §3–§7): ours (every supported
 // variant of gemm_variants(), on weights packed once), oneDNN's matmul primitive on
 // weights reordered once into its preferred layout (format_tag::any), and Eigen.
-// All fp32, bias included (kBias epilogue), single thread. Counters: GFLOPs =
+// All fp32, bias included (kBias epilogue), single thread; ".../cold" is ours with the
+// weights out of cache, as in the graph. Counters: GFLOPs =
 // 2·M·N·K / time, pct_peak = that as a share of the measured FMA peak (bench/peak.h).
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -84,6 +86,29 @@ void bm_ours(benchmark::State& st, Shape s, GemmVariant v) {
   set_counters(st, s);
 }
 
+// The default variant with the weights cold, as in the graph, where a window streams
+// 20 MB of prepacked weights (base online) through a 1 MB L2: enough packed copies to
+// fill 64 MB, a different one every call, so each call reads its weights from L3 or
+// DRAM. The hot/cold ratio is the cache cost of the shape.
+void bm_ours_cold(benchmark::State& st, Shape s, GemmVariant v) {
+  const auto w = rnd(static_cast<size_t>(s.N) * s.K, 1), b = rnd(s.N, 2), xs = rnd(static_cast<size_t>(s.M) * s.K, 3);
+  const size_t floats = gemm_packed_floats(s.N, s.K, v.isa);
+  const size_t copies = std::max<size_t>(2, (64u << 20) / (floats * sizeof(float)));
+  Buf packed = alloc(floats * copies);
+  for (size_t c = 0; c < copies; ++c) gemm_pack(w.data(), b.data(), s.N, s.K, v.isa, packed.get() + c * floats);
+  Buf x = alloc(static_cast<size_t>(s.M) * s.K), y = alloc(static_cast<size_t>(s.M) * s.N);
+  std::copy(xs.begin(), xs.end(), x.get());
+  size_t c = 0;
+  for (auto _ : st) {
+    const PackedGemm pw = gemm_packed(packed.get() + c * floats, s.N, s.K, v.isa);
+    c = c + 1 == copies ? 0 : c + 1;
+    v.run(pw, x.get(), s.M, s.K, y.get(), s.N, Epilogue::kBias, 0, s.N);
+    benchmark::DoNotOptimize(y.get());
+    benchmark::ClobberMemory();
+  }
+  set_counters(st, s);
+}
+
 void bm_onednn(benchmark::State& st, Shape s) {
   using namespace dnnl;
   using dt = memory::data_type;
@@ -132,8 +157,11 @@ const bool kRegistered = [] {
     const std::string base = "gemm/" + std::to_string(s.M) + "x" + std::to_string(s.K) + "x" +
                              std::to_string(s.N) + "/";
     for (const GemmVariant& v : gemm_variants())
-      if (v.supported() && v.isa != Isa::kScalar)
+      if (v.supported() && v.isa != Isa::kScalar) {
         benchmark::RegisterBenchmark((base + std::string(v.name)).c_str(), bm_ours, s, v);
+        if (v.isa == best_isa() && v.is_default)
+          benchmark::RegisterBenchmark((base + std::string(v.name) + "/cold").c_str(), bm_ours_cold, s, v);
+      }
     benchmark::RegisterBenchmark((base + "onednn").c_str(), bm_onednn, s);
     benchmark::RegisterBenchmark((base + "eigen-avx2").c_str(), bm_eigen, s, false);
     if (isa_supported(Isa::kAvx512))

@@ -71,7 +71,7 @@ namespace {
 
 constexpr int kScalarMr = 4, kScalarNr = 8;
 
-template <int MR, int NV>
+template <int MR, int NV, bool /*PF: unused*/>
 struct ScalarTile {
   static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
                   int cols) {

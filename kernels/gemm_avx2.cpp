@@ -100,7 +100,7 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
   epilogue_avx2(&out[0][0], MR, NV, y, ldy, e, cols);
 }
 
-template <int MR, int NV>
+template <int MR, int NV, bool /*PF: no software prefetch here (not measured on AVX2)*/>
 struct Tile {
   static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
                   int cols) {

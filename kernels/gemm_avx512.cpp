@@ -20,10 +20,19 @@ namespace imutext {
 namespace {
 
 constexpr int kNr = 32;
+// Software prefetch distance, floats ahead in the packed weights (4 KB, 32 k steps),
+// issued by the first row block of each panel (gemm_driver.h). In the graph the
+// weights are cold (20 MB per base window through a 1 MB L2), and the hardware
+// prefetcher alone left the cold M = 20…80 shapes at 95–130 GFLOP/s; with this they
+// run 1.1–1.3× faster (bench "…/cold"), the base online window 3.6 % and the offline
+// one 8–16 % faster (bench/RESULTS.md). Panels are contiguous, so the address runs on
+// into the next panel; past the end of the buffer a prefetch is harmless (it never
+// faults). 4 KB measured better than 8 KB.
+constexpr int kPrefetch = 1024;
 
 // One MR×(16·NV) tile: y[0..MR, 0..16·NV) = epilogue(bias + x·panel) with the columns
 // masked by m0 (first 16) and m1 (second 16).
-template <int MR, int NV>
+template <int MR, int NV, bool PF>
 void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel,
           float* __restrict y, int64_t ldy, Epilogue e, __mmask16 m0, __mmask16 m1) {
   // A tile of fewer than 8 accumulators would wait on FMA latency (4 cycles, 2 per
@@ -42,6 +51,10 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
 #pragma GCC unroll 2
   for (; k + C <= K; k += C, w += C * kNr) {
     for (int c = 0; c < C; ++c) {
+      if constexpr (PF) {
+        _mm_prefetch(reinterpret_cast<const char*>(w + c * kNr + kPrefetch), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(w + c * kNr + kPrefetch + 16), _MM_HINT_T0);
+      }
       __m512 wv[NV];
       for (int v = 0; v < NV; ++v) wv[v] = _mm512_load_ps(w + c * kNr + 16 * v);
       for (int r = 0; r < MR; ++r) {
@@ -73,18 +86,18 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
 }
 
 // The driver's tile interface: the N-tail masks from the live column count.
-template <int MR, int NV>
+template <int MR, int NV, bool PF>
 struct Tile {
   static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
                   int cols) {
     const auto lanes = [](int n) { return static_cast<__mmask16>(n >= 16 ? 0xFFFF : n <= 0 ? 0 : (1u << n) - 1); };
-    tile<MR, NV>(K, x, ldx, panel, y, ldy, e, lanes(cols), lanes(cols - 16));
+    tile<MR, NV, PF>(K, x, ldx, panel, y, ldy, e, lanes(cols), lanes(cols - 16));
   }
 };
 
 constexpr GemmVariant kVariants[] = {
-    {"gemm-12x32-avx512", GemmIsa::kAvx512, 12, kNr, detail::gemm_panels<Tile, 12, kNr>, true},
-    {"gemm-8x32-avx512", GemmIsa::kAvx512, 8, kNr, detail::gemm_panels<Tile, 8, kNr>, false},
+    {"gemm-12x32-avx512", GemmIsa::kAvx512, 12, kNr, detail::gemm_panels<Tile, 12, kNr, true>, true},
+    {"gemm-8x32-avx512", GemmIsa::kAvx512, 8, kNr, detail::gemm_panels<Tile, 8, kNr, true>, false},
 };
 
 }  // namespace
