@@ -41,91 +41,124 @@ struct Attention {
       for (int j = nk; j < ldk; ++j) Kt[d * ldk + j] = 0.f;
   }
 
-  // One query row against keys [0, nk): logits scale·q·k_j + add[j] (add may be null),
-  // softmax, out[0, dh) = Σ_j p_j·v_j. S: scratch of ≥ round_up(nk) floats.
-  template <class ValFn>
-  static void attend(const float* q, const float* Kt, int ldk, int dh, int nk, float scale,
-                     const float* add, ValFn value, float* S, float* out) {
-    const int nkp = round_up(nk);
+  // Query rows handled together. One row alone is a chain of dependent FMAs (Σ_d over
+  // two accumulators for 20–32 keys, then Σ_j in P·V) and of horizontal reductions:
+  // IPC ≈ 0.4 (callgrind: 280 instructions per row, ≈ 630 cycles). kRows rows give
+  // the FMA pipes kRows independent chains; AVX2 (16 registers) takes 2.
+  static constexpr int kRows = W == 8 ? 2 : 4;
+
+  // Rows r < NR against the same keys: logits scale·q_r·k_j + add_r[j] (add_r may be
+  // null) for j < nk[r], softmax, out_r[0, dh) = Σ_j p_rj·v_j, a key whose weight is
+  // exactly 0 contributing nothing (as in the references, even when v_j is not finite).
+  // S: scratch of NR × kMaxKeysPad floats.
+  template <int NR, class ValFn>
+  static void attend(const float* const* q, const float* Kt, int ldk, int dh, const int* nk, float scale,
+                     const float* const* add, ValFn value, float* S, float* const* out) {
+    int nk_max = 0;
+    for (int r = 0; r < NR; ++r) nk_max = std::max(nk_max, nk[r]);
+    const int nkp = round_up(nk_max);
     const R sc = V::set1(scale);
     for (int c0 = 0; c0 < nkp; c0 += kCh * W) {
       const int nb = std::min(kCh, (nkp - c0) / W);
-      R acc[kCh];
-      for (int b = 0; b < kCh; ++b) acc[b] = V::zero();
+      R acc[NR][kCh];
+      for (int r = 0; r < NR; ++r)
+        for (int b = 0; b < kCh; ++b) acc[r][b] = V::zero();
       const float* kt = Kt + c0;
-      if (nb == kCh) {
-        for (int d = 0; d < dh; ++d, kt += ldk) {
-          const R qd = V::set1(q[d]);
+      for (int d = 0; d < dh; ++d, kt += ldk) {
+        R k[kCh];
 #pragma GCC unroll 4
-          for (int b = 0; b < kCh; ++b) acc[b] = V::fmadd(qd, V::load(kt + b * W), acc[b]);
-        }
-      } else {
-        for (int d = 0; d < dh; ++d, kt += ldk) {
-          const R qd = V::set1(q[d]);
+        for (int b = 0; b < kCh; ++b)
+          if (b < nb) k[b] = V::load(kt + b * W);
+#pragma GCC unroll 4
+        for (int r = 0; r < NR; ++r) {
+          const R qd = V::set1(q[r][d]);
 #pragma GCC unroll 4
           for (int b = 0; b < kCh; ++b)
-            if (b < nb) acc[b] = V::fmadd(qd, V::load(kt + b * W), acc[b]);
+            if (b < nb) acc[r][b] = V::fmadd(qd, k[b], acc[r][b]);
         }
       }
-      for (int b = 0; b < nb; ++b) {
-        const int j0 = c0 + b * W, rem = nk - j0;  // rem ≥ 1
-        const R a = add ? (rem >= W ? V::load(add + j0) : V::load_n(add + j0, rem)) : V::zero();
-        V::store(S + j0, V::fmadd(acc[b], sc, a));
-      }
-    }
-    for (int j = nk; j < nkp; ++j) S[j] = kNegInf;
-    // softmax over S[0, nkp): max, then exp-store-and-sum
-    R m = V::set1(kNegInf);
-    for (int j = 0; j < nkp; j += W) m = V::max(m, V::load(S + j));
-    const float mx = V::hmax(m);
-    if (mx == kNegInf) {  // every key excluded: output 0 (as softmax_ref's zeros)
-      for (int d = 0; d < dh; ++d) out[d] = 0.f;
-      return;
-    }
-    const R M = V::set1(mx);
-    R s = V::zero();
-    for (int j = 0; j < nkp; j += W) {
-      const R e = V::exp(V::sub(V::load(S + j), M));
-      V::store(S + j, e);
-      s = V::add(s, e);
-    }
-    const R inv = V::set1(1.f / V::hsum(s));
-    // out = inv · Σ_j e_j v_j, vector over d in chunks of kCh registers
-    for (int d0 = 0; d0 < dh; d0 += kCh * W) {
-      const int rem = dh - d0;
-      R acc[kCh];
-      for (int b = 0; b < kCh; ++b) acc[b] = V::zero();
-      if (rem >= kCh * W) {
-        for (int j = 0; j < nk; ++j) {
-          if (S[j] == 0.f) continue;
-          const R p = V::set1(S[j]);
-          const float* v = value(j) + d0;
-#pragma GCC unroll 4
-          for (int b = 0; b < kCh; ++b) acc[b] = V::fmadd(p, V::load(v + b * W), acc[b]);
-        }
-#pragma GCC unroll 4
-        for (int b = 0; b < kCh; ++b) V::store(out + d0 + b * W, V::mul(acc[b], inv));
-      } else {
-        const int nb = (rem + W - 1) / W;
-        for (int j = 0; j < nk; ++j) {
-          if (S[j] == 0.f) continue;
-          const R p = V::set1(S[j]);
-          const float* v = value(j) + d0;
-#pragma GCC unroll 4
-          for (int b = 0; b < kCh; ++b) {
-            if (b >= nb) break;
-            const int n = rem - b * W;
-            acc[b] = V::fmadd(p, n >= W ? V::load(v + b * W) : V::load_n(v + b * W, n), acc[b]);
+      for (int r = 0; r < NR; ++r)
+        for (int b = 0; b < nb; ++b) {
+          const int j0 = c0 + b * W, rem = nk[r] - j0;
+          float* sr = S + r * kMaxKeysPad + j0;
+          if (rem <= 0) {
+            V::store(sr, V::set1(kNegInf));
+            continue;
           }
+          const R a = add[r] ? (rem >= W ? V::load(add[r] + j0) : V::load_n(add[r] + j0, rem)) : V::zero();
+          V::store(sr, V::fmadd(acc[r][b], sc, a));
+          for (int j = rem; j < W; ++j) sr[j] = kNegInf;
         }
+    }
+    // softmax of each row over S_r[0, nkp): max, then exp-store-and-sum
+    R m[NR], sum[NR];
+    for (int r = 0; r < NR; ++r) m[r] = V::set1(kNegInf), sum[r] = V::zero();
+    for (int j = 0; j < nkp; j += W)
+      for (int r = 0; r < NR; ++r) m[r] = V::max(m[r], V::load(S + r * kMaxKeysPad + j));
+    R M[NR];
+    bool none[NR];  // every key excluded: output 0 (as softmax_ref's zeros)
+    for (int r = 0; r < NR; ++r) {
+      const float mx = V::hmax(m[r]);
+      none[r] = mx == kNegInf;
+      M[r] = V::set1(none[r] ? 0.f : mx);
+    }
+    for (int j = 0; j < nkp; j += W)
+      for (int r = 0; r < NR; ++r) {
+        float* sr = S + r * kMaxKeysPad + j;
+        const R e = V::exp_softmax(V::sub(V::load(sr), M[r]));  // −inf → 0, no denormals
+        V::store(sr, e);
+        sum[r] = V::add(sum[r], e);
+      }
+    R inv[NR];
+    for (int r = 0; r < NR; ++r) inv[r] = V::set1(none[r] ? 0.f : 1.f / V::hsum(sum[r]));
+    // out_r = inv_r · Σ_j e_rj v_j, a vector over d in chunks of kCh registers
+    for (int d0 = 0; d0 < dh; d0 += kCh * W) {
+      const int rem = dh - d0, nb = std::min(kCh, (rem + W - 1) / W);
+      R acc[NR][kCh];
+      for (int r = 0; r < NR; ++r)
+        for (int b = 0; b < kCh; ++b) acc[r][b] = V::zero();
+      for (int j = 0; j < nk_max; ++j) {
+        const float* v = value(j) + d0;
+        R vv[kCh];
+#pragma GCC unroll 4
+        for (int b = 0; b < kCh; ++b)
+          if (b < nb) vv[b] = rem - b * W >= W ? V::load(v + b * W) : V::load_n(v + b * W, rem - b * W);
+#pragma GCC unroll 4
+        for (int r = 0; r < NR; ++r) {
+          const float p = S[r * kMaxKeysPad + j];
+#pragma GCC unroll 4
+          for (int b = 0; b < kCh; ++b)
+            if (b < nb) acc[r][b] = V::fmadd_nz(p, vv[b], acc[r][b]);
+        }
+      }
+      for (int r = 0; r < NR; ++r)
         for (int b = 0; b < nb; ++b) {
           const int n = rem - b * W;
+          const R o = V::mul(acc[r][b], inv[r]);
           if (n >= W)
-            V::store(out + d0 + b * W, V::mul(acc[b], inv));
+            V::store(out[r] + d0 + b * W, o);
           else
-            V::store_n(out + d0 + b * W, V::mul(acc[b], inv), n);
+            V::store_n(out[r] + d0 + b * W, o, n);
         }
-      }
+    }
+  }
+
+  // Rows [0, n) through attend in groups of kRows, the tail one row at a time. row(i,
+  // q, nk, add, out) fills row i's query, key count, additive row and output.
+  template <class RowFn, class ValFn>
+  static void attend_all(int n, const float* Kt, int ldk, int dh, float scale, RowFn row, ValFn value, float* S) {
+    const float* q[kRows];
+    const float* add[kRows];
+    float* out[kRows];
+    int nk[kRows];
+    int i = 0;
+    for (; i + kRows <= n; i += kRows) {
+      for (int r = 0; r < kRows; ++r) row(i + r, q[r], nk[r], add[r], out[r]);
+      attend<kRows>(q, Kt, ldk, dh, nk, scale, add, value, S, out);
+    }
+    for (; i < n; ++i) {
+      row(i, q[0], nk[0], add[0], out[0]);
+      attend<1>(q, Kt, ldk, dh, nk, scale, add, value, S, out);
     }
   }
 
@@ -134,7 +167,7 @@ struct Attention {
     const int dh = D / heads, nw = L / I, ld = 3 * D, ldk = round_up(I);
     const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
     alignas(64) float Kt[kAttnMaxHeadDim * ((kAttnMaxWindow + 15) / 16 * 16)];
-    alignas(64) float S[(kAttnMaxWindow + 15) / 16 * 16];
+    alignas(64) float S[kRows * kMaxKeysPad];
     const float* vrow[kAttnMaxWindow];
     int tok[kAttnMaxWindow];
     for (int item = item_begin; item < item_end; ++item) {
@@ -144,9 +177,15 @@ struct Attention {
       transpose_keys([&](int j) { return kbase + static_cast<int64_t>(tok[j]) * ld; }, I, dh, ldk, Kt);
       for (int j = 0; j < I; ++j) vrow[j] = qkv + static_cast<int64_t>(tok[j]) * ld + 2 * D + h * dh;
       const float* tab = table + static_cast<int64_t>(item) * I * I;
-      for (int i = 0; i < I; ++i)
-        attend(qkv + static_cast<int64_t>(tok[i]) * ld + h * dh, Kt, ldk, dh, I, scale, tab + i * I,
-               [&](int j) { return vrow[j]; }, S, out + static_cast<int64_t>(tok[i]) * D + h * dh);
+      attend_all(
+          I, Kt, ldk, dh, scale,
+          [&](int i, const float*& q, int& nk, const float*& add, float*& o) {
+            q = qkv + static_cast<int64_t>(tok[i]) * ld + h * dh;
+            nk = I;
+            add = tab + i * I;
+            o = out + static_cast<int64_t>(tok[i]) * D + h * dh;
+          },
+          [&](int j) { return vrow[j]; }, S);
     }
   }
 
@@ -155,7 +194,7 @@ struct Attention {
     const int dh = w / heads, ld = 3 * w, ldk = round_up(L);
     const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
     alignas(64) float Kt[kAttnMaxHeadDim * kMaxKeysPad];
-    alignas(64) float S[kMaxKeysPad];
+    alignas(64) float S[kRows * kMaxKeysPad];
     alignas(64) float madd[kMaxKeysPad];
     if (key_valid)
       for (int j = 0; j < L; ++j) madd[j] = key_valid[j] ? 0.f : kNegInf;
@@ -165,10 +204,16 @@ struct Attention {
       const float* kbase = qkv + w + h * dh;
       const float* vbase = qkv + 2 * w + h * dh;
       transpose_keys([&](int j) { return kbase + static_cast<int64_t>(j) * ld; }, nk_all, dh, ldk, Kt);
-      for (int i = q_begin; i < q_end; ++i)
-        attend(qkv + static_cast<int64_t>(i) * ld + h * dh, Kt, ldk, dh, causal ? i + 1 : L, scale,
-               add, [&](int j) { return vbase + static_cast<int64_t>(j) * ld; }, S,
-               out + static_cast<int64_t>(i) * w + h * dh);
+      attend_all(
+          q_end - q_begin, Kt, ldk, dh, scale,
+          [&](int r, const float*& q, int& nk, const float*& a, float*& o) {
+            const int i = q_begin + r;
+            q = qkv + static_cast<int64_t>(i) * ld + h * dh;
+            nk = causal ? i + 1 : L;
+            a = add;
+            o = out + static_cast<int64_t>(i) * w + h * dh;
+          },
+          [&](int j) { return vbase + static_cast<int64_t>(j) * ld; }, S);
     }
   }
 
@@ -178,7 +223,7 @@ struct Attention {
     const int dh = C / heads, ldk = round_up(Nk);
     const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
     alignas(64) float Kt[kAttnMaxHeadDim * kMaxKeysPad];
-    alignas(64) float S[kMaxKeysPad];
+    alignas(64) float S[kRows * kMaxKeysPad];
     alignas(64) float madd[kMaxKeysPad];
     if (key_valid)
       for (int j = 0; j < Nk; ++j) madd[j] = key_valid[j] ? 0.f : kNegInf;
@@ -187,10 +232,16 @@ struct Attention {
       const float* kbase = kv + h * dh;
       const float* vbase = kv + C + h * dh;
       transpose_keys([&](int j) { return kbase + static_cast<int64_t>(j) * 2 * C; }, Nk, dh, ldk, Kt);
-      for (int t = t_begin; t < t_end; ++t)
-        attend(q + static_cast<int64_t>(t) * C + h * dh, Kt, ldk, dh, Nk, scale, add,
-               [&](int j) { return vbase + static_cast<int64_t>(j) * 2 * C; }, S,
-               out + static_cast<int64_t>(t) * C + h * dh);
+      attend_all(
+          t_end - t_begin, Kt, ldk, dh, scale,
+          [&](int r, const float*& qr, int& nk, const float*& a, float*& o) {
+            const int t = t_begin + r;
+            qr = q + static_cast<int64_t>(t) * C + h * dh;
+            nk = Nk;
+            a = add;
+            o = out + static_cast<int64_t>(t) * C + h * dh;
+          },
+          [&](int j) { return vbase + static_cast<int64_t>(j) * 2 * C; }, S);
     }
   }
 
@@ -239,7 +290,7 @@ struct Attention {
           }
           R sum = V::zero();
           for (int k = 0; k < 6; ++k) {
-            s[k] = V::exp(V::sub(s[k], m));
+            s[k] = V::exp_softmax(V::sub(s[k], m));
             sum = V::add(sum, s[k]);
           }
           V::store(scr, sum);

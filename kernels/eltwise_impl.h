@@ -63,7 +63,8 @@ void layernorm_t(const float* x, int rows, int dim, int ldx, const float* gamma,
 }
 
 // Softmax in place: pass 1 max, pass 2 e = exp(x − max) stored and summed, then a
-// scale by 1/sum. −inf entries give exactly 0 (exp_v(−inf) = 0); all −inf → zeros.
+// scale by 1/sum. −inf entries give exactly 0 (exp_softmax: also anything below e^−86
+// of the max); all −inf → zeros.
 template <class V>
 void softmax_t(float* x, int n) {
   using R = typename V::R;
@@ -82,12 +83,12 @@ void softmax_t(float* x, int n) {
   R s = V::zero();
   i = 0;
   for (; i + W <= n; i += W) {
-    const R e = V::exp(V::sub(V::load(x + i), M));
+    const R e = V::exp_softmax(V::sub(V::load(x + i), M));
     V::store(x + i, e);
     s = V::add(s, e);
   }
   if (i < n) {
-    const R e = V::exp(V::sub(V::load_n(x + i, n - i, kNegInf), M));
+    const R e = V::exp_softmax(V::sub(V::load_n(x + i, n - i, kNegInf), M));
     V::store_n(x + i, e, n - i);
     s = V::add(s, e);
   }

@@ -79,6 +79,20 @@ inline fb<A> exp_v(fb<A> x) {
   return xsimd::select(!(x == x), x, y);  // NaN (xsimd 8.1 isnan and != are ordered compares)
 }
 
+// exp of softmax arguments (x − row max ≤ 0): a weight below e^−86 ≈ 4e−38 (under 1e−37
+// of the row's largest) is exactly 0 instead of a denormal, and the polynomial never
+// sees an argument whose result would be denormal. Why: every vector op producing a
+// denormal costs a microcode assist here (Zen 5: window attention, whose −inf padding
+// and mask lanes all went through exp_v's denormal range, ran 1.7–2× slower).
+// −inf → 0, NaN → NaN.
+inline constexpr float kSoftmaxExpMin = -86.f;
+template <class A>
+inline fb<A> exp_softmax_v(fb<A> x) {
+  using B = fb<A>;
+  const B y = exp_v(xsimd::max(x, B(kSoftmaxExpMin)));
+  return xsimd::select(x < B(kSoftmaxExpMin), B(0.f), xsimd::select(x == x, y, x));
+}
+
 // log1p(e) for e ∈ [0, 1] as 2·atanh(s), s = e/(2+e) ∈ [0, 1/3]: odd series in s to
 // s^15 (next term < 1.4e-8 relative). Relative error ≈ 2 ulp, no cancellation at e → 0.
 template <class A>
@@ -149,6 +163,10 @@ struct VecAvx512 {
   static R mul(R a, R b) { return _mm512_mul_ps(a, b); }
   static R max(R a, R b) { return _mm512_max_ps(a, b); }
   static R fmadd(R a, R b, R c) { return _mm512_fmadd_ps(a, b, c); }
+  // c + p·b, or c itself when p == 0 (so 0·Inf adds nothing); branch-free by mask.
+  static R fmadd_nz(float p, R b, R c) {
+    return _mm512_mask3_fmadd_ps(_mm512_set1_ps(p), b, c, static_cast<__mmask16>(-(p != 0.f)));
+  }
   static float hsum(R v) { return _mm512_reduce_add_ps(v); }
   static float hmax(R v) { return _mm512_reduce_max_ps(v); }
   // base[idx[l]] for every lane.
@@ -156,6 +174,7 @@ struct VecAvx512 {
     return _mm512_i32gather_ps(_mm512_loadu_si512(idx), base, 4);
   }
   static R exp(R x) { return exp_v<arch>(x); }
+  static R exp_softmax(R x) { return exp_softmax_v<arch>(x); }
   static R gelu(R x) { return gelu_avx512(x); }
   static R quick_gelu(R x) { return quick_gelu_v<arch>(x); }
   static R softplus_floor(R x, R f) { return softplus_floor_v<arch>(x, f); }
@@ -184,6 +203,8 @@ struct VecAvx2 {
   static R mul(R a, R b) { return _mm256_mul_ps(a, b); }
   static R max(R a, R b) { return _mm256_max_ps(a, b); }
   static R fmadd(R a, R b, R c) { return _mm256_fmadd_ps(a, b, c); }
+  // c + p·b, or c itself when p == 0 (so 0·Inf adds nothing).
+  static R fmadd_nz(float p, R b, R c) { return p != 0.f ? _mm256_fmadd_ps(_mm256_set1_ps(p), b, c) : c; }
   static float hsum(R v) {
     __m128 s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
     s = _mm_add_ps(s, _mm_movehl_ps(s, s));
@@ -200,6 +221,7 @@ struct VecAvx2 {
     return _mm256_i32gather_ps(base, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(idx)), 4);
   }
   static R exp(R x) { return exp_v<arch>(x); }
+  static R exp_softmax(R x) { return exp_softmax_v<arch>(x); }
   static R gelu(R x) { return gelu_avx2(x); }
   static R quick_gelu(R x) { return quick_gelu_v<arch>(x); }
   static R softplus_floor(R x, R f) { return softplus_floor_v<arch>(x, f); }
@@ -224,10 +246,12 @@ struct VecScalar {
   static R mul(R a, R b) { return a * b; }
   static R max(R a, R b) { return a > b ? a : b; }
   static R fmadd(R a, R b, R c) { return std::fma(a, b, c); }
+  static R fmadd_nz(float p, R b, R c) { return p != 0.f ? std::fma(p, b, c) : c; }
   static float hsum(R v) { return v; }
   static float hmax(R v) { return v; }
   static R gather(const float* base, const int32_t* idx) { return base[idx[0]]; }
   static R exp(R x) { return static_cast<float>(std::exp(static_cast<double>(x))); }
+  static R exp_softmax(R x) { return x < kSoftmaxExpMin ? 0.f : exp(x); }
   static R gelu(R x) { return gelu_ref(x); }
   static R quick_gelu(R x) { return quick_gelu_ref(x); }
   static R softplus_floor(R x, R f) { return softplus_ref(x) + f; }

@@ -81,6 +81,31 @@ std::vector<SoftmaxVariant> supported() {
     if (v.supported()) out.push_back(v);
   return out;
 }
+// exp_softmax: a weight under e^−86 of the row's largest is exactly 0, never a
+// denormal (denormal results cost a microcode assist per vector op on this core), the
+// ones just above are normal and match the reference; a NaN logit stays NaN.
+TEST_P(Softmax, TinyWeightsAreZeroNotDenormalNaNPropagates) {
+  const SoftmaxVariant& v = GetParam();
+  for (int n : {5, 16, 20, 33}) {
+    std::vector<float> x(n);
+    for (int i = 0; i < n; ++i) x[i] = -6.f * static_cast<float>(i);  // 0, −6, …, down to −192
+    std::vector<float> ref = x;
+    softmax_ref(ref.data(), n);
+    std::vector<float> y = x;
+    v.run(y.data(), n);
+    for (int i = 0; i < n; ++i) {
+      EXPECT_FALSE(std::fpclassify(y[i]) == FP_SUBNORMAL) << v.name << " i=" << i << " y=" << y[i];
+      if (x[i] < -86.f)
+        EXPECT_EQ(y[i], 0.f) << v.name << " i=" << i;
+      else
+        EXPECT_NEAR(y[i], ref[i], 1e-6 * ref[i] + 1e-37) << v.name << " i=" << i;
+    }
+    x[n / 2] = std::nanf("");
+    v.run(x.data(), n);
+    EXPECT_TRUE(std::isnan(x[n / 2])) << v.name << " n=" << n;
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(All, Softmax, ::testing::ValuesIn(supported()),
                          [](const auto& info) { return std::string(info.param.name.substr(14)); });
 
