@@ -20,15 +20,16 @@ namespace imutext {
 namespace {
 
 constexpr int kNr = 32;
-// Software prefetch distance, floats ahead in the packed weights (4 KB, 32 k steps),
+// Software prefetch distance, floats ahead in the packed weights (2 KB, 16 k steps),
 // issued by the first row block of each panel (gemm_driver.h). In the graph the
 // weights are cold (20 MB per base window through a 1 MB L2), and the hardware
 // prefetcher alone left the cold M = 20…80 shapes at 95–130 GFLOP/s; with this they
 // run 1.1–1.3× faster (bench "…/cold"), the base online window 3.6 % and the offline
 // one 8–16 % faster (bench/RESULTS.md). Panels are contiguous, so the address runs on
 // into the next panel; past the end of the buffer a prefetch is harmless (it never
-// faults). 4 KB measured better than 8 KB.
-constexpr int kPrefetch = 1024;
+// faults). Distances tried, interleaved: 1 and 2 KB alike, 4 KB ≈ 5 % slower on the
+// window (though better than 8 KB on isolated cold shapes), 2 KB ≥ 4 KB on every cold shape.
+constexpr int kPrefetch = 512;
 
 // One MR×(16·NV) tile: y[0..MR, 0..16·NV) = epilogue(bias + x·panel) with the columns
 // masked by m0 (first 16) and m1 (second 16).
