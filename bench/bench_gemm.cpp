@@ -87,7 +87,7 @@ void bm_ours(benchmark::State& st, Shape s, GemmVariant v) {
 }
 
 // The default variant with the weights cold, as in the graph, where a window streams
-// 20 MB of prepacked weights (base online) through a 1 MB L2: enough packed copies to
+// 20 MB of prepacked weights (base online) through a 1–2 MB L2: enough packed copies to
 // fill 64 MB, a different one every call, so each call reads its weights from L3 or
 // DRAM. The hot/cold ratio is the cache cost of the shape.
 void bm_ours_cold(benchmark::State& st, Shape s, GemmVariant v) {

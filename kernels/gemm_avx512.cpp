@@ -22,7 +22,7 @@ namespace {
 constexpr int kNr = 32;
 // Software prefetch distance, floats ahead in the packed weights (2 KB, 16 k steps),
 // issued by the first row block of each panel (gemm_driver.h). In the graph the
-// weights are cold (20 MB per base window through a 1 MB L2), and the hardware
+// weights are cold (20 MB per base window through a 1–2 MB L2), and the hardware
 // prefetcher alone left the cold M = 20…80 shapes at 95–130 GFLOP/s; with this they
 // run 1.1–1.3× faster (bench "…/cold"), the base online window 3.6 % and the offline
 // one 8–16 % faster (bench/RESULTS.md). Panels are contiguous, so the address runs on

@@ -283,7 +283,7 @@ def section(rows, info, skipped, a):
         "the clip case: the features) against PyTorch eager at 1 thread.", "",
         f"- date: {info['date']}",
         f"- machine: {info['cpu']}, {info['cores']} cores, shared "
-        "(other engineers' builds and tests ran alongside; load per case below)",
+        "(a VM shared with the host's other tenants; load average per case below)",
         f"- versions: {info['versions']}",
         f"- method: per case, the timed rounds given with it after {a.warmup} warm-up rounds "
         "(a case's engines all in one interleaved run; cases may come from separate runs, "
