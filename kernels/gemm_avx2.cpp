@@ -14,6 +14,10 @@ namespace imutext {
 namespace {
 
 constexpr int kNr = 16;
+// Software prefetch of the packed weights, as in gemm_avx512.cpp (first row block of
+// each panel; one 64-byte line per k step, the panel row): 2 KB ahead. Base online
+// window with IMUTEXT_ISA=avx2, interleaved: 3.93–4.80 → 3.60–3.85 ms.
+constexpr int kPrefetch = 512;
 
 // lanes [0, n) set, n clamped to [0, 8]
 __m256i lane_mask(int n) {
@@ -36,7 +40,7 @@ __attribute__((noinline)) void epilogue_avx2(const float* out, int rows, int nv,
   }
 }
 
-template <int MR, int NV>
+template <int MR, int NV, bool PF>
 void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel,
           float* __restrict y, int64_t ldy, Epilogue e, int cols) {
   // Fewer than 8 accumulators would wait on FMA latency: keep C partial sums over k
@@ -51,6 +55,7 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
       for (int r = 0; r < MR; ++r) acc[r][v] = b;
     }
     for (int k = 0; k < K; ++k, w += kNr) {
+      if constexpr (PF) _mm_prefetch(reinterpret_cast<const char*>(w + kPrefetch), _MM_HINT_T0);
       __m256 wv[NV];
       for (int v = 0; v < NV; ++v) wv[v] = _mm256_load_ps(w + 8 * v);
       for (int r = 0; r < MR; ++r) {
@@ -70,6 +75,7 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
     int k = 0;
     for (; k + C <= K; k += C, w += C * kNr) {
       for (int c = 0; c < C; ++c) {
+        if constexpr (PF) _mm_prefetch(reinterpret_cast<const char*>(w + c * kNr + kPrefetch), _MM_HINT_T0);
         __m256 wv[NV];
         for (int v = 0; v < NV; ++v) wv[v] = _mm256_load_ps(w + c * kNr + 8 * v);
         for (int r = 0; r < MR; ++r) {
@@ -100,16 +106,16 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
   epilogue_avx2(&out[0][0], MR, NV, y, ldy, e, cols);
 }
 
-template <int MR, int NV, bool /*PF: no software prefetch here (not measured on AVX2)*/>
+template <int MR, int NV, bool PF>
 struct Tile {
   static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
                   int cols) {
-    tile<MR, NV>(K, x, ldx, panel, y, ldy, e, cols);
+    tile<MR, NV, PF>(K, x, ldx, panel, y, ldy, e, cols);
   }
 };
 
 constexpr GemmVariant kVariants[] = {
-    {"gemm-6x16-avx2", GemmIsa::kAvx2, 6, kNr, detail::gemm_panels<Tile, 6, kNr>, true},
+    {"gemm-6x16-avx2", GemmIsa::kAvx2, 6, kNr, detail::gemm_panels<Tile, 6, kNr, true>, true},
 };
 
 }  // namespace
