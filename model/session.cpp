@@ -38,13 +38,28 @@ void layernorm(const Norm& n, const float* x, int rows, float* y, int tid, int n
 // lap to the kind of op that just ended; barriers are charged as waiting.
 struct Lap {
   bool on;
-  double* ms;
+  SessionProfile* p;
   std::chrono::steady_clock::time_point t = std::chrono::steady_clock::now();
-  void operator()(OpKind k) {
-    if (!on) return;
+  double since_last() {
     const auto n = std::chrono::steady_clock::now();
-    ms[static_cast<int>(k)] += std::chrono::duration<double, std::milli>(n - t).count();
+    const double d = std::chrono::duration<double, std::milli>(n - t).count();
     t = n;
+    return d;
+  }
+  void operator()(OpKind k) {
+    if (on) p->ms[static_cast<int>(k)] += since_last();
+  }
+  // A GEMM just ended: its kind's total and its shape's row.
+  void gemm(int M, int K, int N) {
+    if (!on) return;
+    const double d = since_last();
+    p->ms[static_cast<int>(OpKind::kGemm)] += d;
+    for (SessionProfile::Gemm& g : p->gemms)
+      if (g.M == M && g.K == K && g.N == N) {
+        g.ms += d, ++g.calls;
+        return;
+      }
+    if (p->gemms.size() < p->gemms.capacity()) p->gemms.push_back({M, K, N, d, 1});
   }
 };
 
@@ -261,6 +276,7 @@ double CompiledModel::window_flops(int n_labels) const {
 Session::Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt)
     : cm_(std::move(cm)), opt_(opt) {
   if (opt_.threads < 1) throw Error("session: threads must be >= 1, got " + std::to_string(opt_.threads));
+  if (opt_.profile) profile_.gemms.reserve(128);  // more than the distinct shapes of any graph
   const Config& cfg = cm_->config();
   const size_t T = cfg.frames, R = T * cfg.dim;
   size_t hid = std::max({static_cast<size_t>(cfg.mlp_ratio) * R, T * 6 * cfg.sensor_mlp,
@@ -332,7 +348,12 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
   // Local copies: the residual stream and its normed copy swap roles once (below).
   float* x = x_;
   float* n = n_;
-  Lap lap{opt_.profile && tid == 0, profile_.ms.data()};
+  Lap lap{opt_.profile && tid == 0, &profile_};
+  // A Linear of this thread's share, then its lap (per shape when profiling).
+  const auto mm = [&](const Linear& l, const float* in, int M, int ldx, float* y, int ldy, Epilogue e) {
+    linear(l, in, M, ldx, y, ldy, e, tid, nt);
+    lap.gemm(M, l.w.K, l.w.N);
+  };
   // The two pre-LN sub-blocks every transformer block of the model is made of.
   // x += proj(attention(qkv(LN1(x)))), `attend` doing this thread's share of the attention:
   const auto attention_block = [&](const Block& b, float* xs, float* ns, float* qkv, float* att, int rows, int D,
@@ -340,14 +361,12 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
     layernorm(b.norm1, xs, rows, ns, tid, nt);
     lap(OpKind::kNorm);
     BARRIER
-    linear(b.qkv, ns, rows, D, qkv, 3 * D, Epilogue::kBias, tid, nt);
-    lap(OpKind::kGemm);
+    mm(b.qkv, ns, rows, D, qkv, 3 * D, Epilogue::kBias);
     BARRIER
     attend();
     lap(OpKind::kAttention);
     BARRIER
-    linear(b.proj, att, rows, D, xs, D, Epilogue::kBiasResidual, tid, nt);
-    lap(OpKind::kGemm);
+    mm(b.proj, att, rows, D, xs, D, Epilogue::kBiasResidual);
     BARRIER
   };
   // x += fc2(GELU(fc1(norm(x)))).
@@ -356,20 +375,16 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
     layernorm(norm, xs, rows, ns, tid, nt);
     lap(OpKind::kNorm);
     BARRIER
-    linear(b.fc1, ns, rows, D, hid, hidden, Epilogue::kBiasGelu, tid, nt);
-    lap(OpKind::kGemm);
+    mm(b.fc1, ns, rows, D, hid, hidden, Epilogue::kBiasGelu);
     BARRIER
-    linear(b.fc2, hid, rows, hidden, xs, D, Epilogue::kBiasResidual, tid, nt);
-    lap(OpKind::kGemm);
+    mm(b.fc2, hid, rows, hidden, xs, D, Epilogue::kBiasResidual);
     BARRIER
   };
 
   // §3.1 Uncertainty σ = softplus(fc2(GELU(fc1(x)))) + floor; u_k = Σ σ per sensor.
-  linear(cm.unc_fc1, imu, T, 72, hid_, cfg.unc_hidden, Epilogue::kBiasGelu, tid, nt);
-  lap(OpKind::kGemm);
+  mm(cm.unc_fc1, imu, T, 72, hid_, cfg.unc_hidden, Epilogue::kBiasGelu);
   BARRIER
-  linear(cm.unc_fc2, hid_, T, cfg.unc_hidden, sigma_, 72, Epilogue::kBias, tid, nt);
-  lap(OpKind::kGemm);
+  mm(cm.unc_fc2, hid_, T, cfg.unc_hidden, sigma_, 72, Epilogue::kBias);
   BARRIER
   for (int t = frames.b; t < frames.e; ++t) {
     float* s = sigma_ + t * 72;
@@ -427,8 +442,7 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
       layernorm(st.merge_norm, x, L / 2, n, tid, nt);
       lap(OpKind::kNorm);
       BARRIER
-      linear(st.merge, n, L / 2, 2 * D, x, 2 * D, Epilogue::kBias, tid, nt);
-      lap(OpKind::kGemm);
+      mm(st.merge, n, L / 2, 2 * D, x, 2 * D, Epilogue::kBias);
       BARRIER
       TRACE("htt.stages." + std::to_string(s) + ".merge.out", x, L / 2, 2 * D);
     }
@@ -438,8 +452,7 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
   layernorm(cm.htt_norm, x, last.L, n, tid, nt);
   lap(OpKind::kNorm);
   BARRIER
-  linear(cm.restore, n, last.L, last.D, x, last.D, Epilogue::kBias, tid, nt);
-  lap(OpKind::kGemm);
+  mm(cm.restore, n, last.L, last.D, x, last.D, Epilogue::kBias);
   BARRIER
   TRACE("htt.out", x, T, C);
 
@@ -452,7 +465,7 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
       mean_[i] = acc / T;
     }
     gemm(cm.cls.w, mean_, 1, C, cls_, C, Epilogue::kBias);
-    lap(OpKind::kGemm);
+    lap.gemm(1, C, C);
   }
   TRACE("htt.cls.out", cls_, C);
   if (labels) {
@@ -483,8 +496,7 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
     layernorm(cm.text_norm, tx_, R, tn_, tid, nt);
     lap(OpKind::kNorm);
     BARRIER
-    linear(cm.text_proj, tn_, R, w, m_, C, Epilogue::kBias, tid, nt);
-    lap(OpKind::kGemm);
+    mm(cm.text_proj, tn_, R, w, m_, C, Epilogue::kBias);
     BARRIER
     TRACE("text.out", m_, R, C);
     // §6 fusion inputs. sim = cos(F_cls, M_0) before m_ gets its group and sinusoid.
@@ -512,29 +524,24 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
       layernorm(b.norm_text, m_, R, mt_, tid, nt);
       lap(OpKind::kNorm);
       BARRIER
-      linear(b.qkv, n, T, C, qkv_, 3 * C, Epilogue::kBias, tid, nt);
-      lap(OpKind::kGemm);
-      linear(b.xkv, mt_, R, C, kv_, 2 * C, Epilogue::kBias, tid, nt);
-      lap(OpKind::kGemm);
+      mm(b.qkv, n, T, C, qkv_, 3 * C, Epilogue::kBias);
+      mm(b.xkv, mt_, R, C, kv_, 2 * C, Epilogue::kBias);
       BARRIER
       const Range it = share(items, tid, nt);
       window_attention(qkv_, att_, T, C, cfg.fusion->heads, cfg.stage_window(0), 0, b.table, it.b, it.e);
       lap(OpKind::kAttention);
       BARRIER
-      linear(b.proj, att_, T, C, x, C, Epilogue::kBiasResidual, tid, nt);
-      lap(OpKind::kGemm);
+      mm(b.proj, att_, T, C, x, C, Epilogue::kBiasResidual);
       BARRIER
       layernorm(b.norm2, x, T, n, tid, nt);
       lap(OpKind::kNorm);
       BARRIER
-      linear(b.xq, n, T, C, qkv_, C, Epilogue::kBias, tid, nt);
-      lap(OpKind::kGemm);
+      mm(b.xq, n, T, C, qkv_, C, Epilogue::kBias);
       BARRIER
       cross_attention(qkv_, kv_, T, R, C, cfg.fusion->heads, nullptr, att_, frames.b, frames.e);
       lap(OpKind::kAttention);
       BARRIER
-      linear(b.xproj, att_, T, C, x, C, Epilogue::kBiasResidual, tid, nt);
-      lap(OpKind::kGemm);
+      mm(b.xproj, att_, T, C, x, C, Epilogue::kBiasResidual);
       BARRIER
       mlp_block(b, b.norm3, x, n, hid_, T, C, cfg.mlp_ratio * C);
       TRACE("fusion.blocks." + std::to_string(&b - cm.fusion_blocks.data()) + ".out", x, T, C);
@@ -543,11 +550,9 @@ void Session::forward(int tid, int nt, const float* imu, const WindowLabels* lab
   }
 
   // §7 head and 6D → rotation matrices.
-  linear(cm.head_fc1, x, T, C, n, C, Epilogue::kBiasGelu, tid, nt);
-  lap(OpKind::kGemm);
+  mm(cm.head_fc1, x, T, C, n, C, Epilogue::kBiasGelu);
   BARRIER
-  linear(cm.head_fc2, n, T, C, out_.head_out.data(), Y, Epilogue::kBias, tid, nt);
-  lap(OpKind::kGemm);
+  mm(cm.head_fc2, n, T, C, out_.head_out.data(), Y, Epilogue::kBias);
   BARRIER
   TRACE("head.out", out_.head_out.data(), T, Y);
   for (int t = frames.b; t < frames.e; ++t) {

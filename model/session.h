@@ -109,10 +109,18 @@ inline const char* op_kind_name(OpKind k) {
   constexpr const char* names[] = {"gemm", "attention", "layernorm", "element-wise", "barrier wait"};
   return names[static_cast<int>(k)];
 }
-// Milliseconds per op kind summed over `windows` runs (thread 0's view).
+// Milliseconds per op kind summed over `windows` runs (thread 0's view), and the GEMM
+// share split by shape (M×K→N, in the order the graph first runs them): what each
+// Linear achieves inside the graph, next to the isolated hot/cold benchmarks.
 struct SessionProfile {
   std::array<double, static_cast<int>(OpKind::kCount)> ms{};
   long windows = 0;
+  struct Gemm {
+    int M, K, N;
+    double ms;
+    long calls;
+  };
+  std::vector<Gemm> gemms;  // capacity reserved at construction: run() does not allocate
 };
 
 class ClipTower;

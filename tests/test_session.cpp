@@ -216,6 +216,38 @@ TEST(Session, TwoSessionsOnTwoThreadsShareOneModel) {
   EXPECT_EQ(ra.head_out, rb.head_out);
 }
 
+// Profiling: every Linear of the SPEC graph is counted once per window under its
+// shape, and the per-shape times add up to the GEMM total. Expected count from the
+// config: σ (2) + sensor blocks (4 each) + HTT blocks (4 each) + merges (stages − 1)
+// + restore (1) + head (2).
+TEST(Session, ProfileCountsEveryLinearByShape) {
+  if (!have("tiny_online_stress")) GTEST_SKIP() << "no tiny golden";
+  const Loaded l = load("tiny_online_stress");
+  const Config& c = l.model.config;
+  int blocks = 0;
+  for (int d : c.depths) blocks += d;
+  const long per_window = 2 + 4L * c.sensor_depth + 4L * blocks + (c.stages() - 1) + 1 + 2;
+  for (int threads : {1, 2}) {
+    Session s(CompiledModel::compile(l.model), {.threads = threads, .profile = true});
+    constexpr int kRuns = 5;
+    for (int i = 0; i < kRuns; ++i) s.run(l.in.imu.data());
+    const SessionProfile& p = s.profile();
+    EXPECT_EQ(p.windows, kRuns);
+    long calls = 0;
+    double ms = 0;
+    for (const auto& g : p.gemms) {
+      calls += g.calls;
+      ms += g.ms;
+      EXPECT_EQ(g.calls % kRuns, 0) << g.M << "x" << g.K << "->" << g.N;
+      EXPECT_TRUE(g.N == 72 || g.N == c.head_out() || g.N % c.dim == 0 || g.N == c.unc_hidden ||
+                  g.N % c.sensor_dim == 0)
+          << g.N;
+    }
+    EXPECT_EQ(calls, per_window * kRuns) << threads << " threads";
+    EXPECT_NEAR(ms, p.ms[static_cast<int>(OpKind::kGemm)], 1e-9 * ms + 1e-12) << threads << " threads";
+  }
+}
+
 TEST(Session, RejectsBadLabels) {
   if (!have("tiny_offline_default")) GTEST_SKIP() << "no tiny golden";
   const Loaded l = load("tiny_offline_default");

@@ -56,7 +56,8 @@ constexpr const char* kUsage = R"(usage:
       Times the planned window graph in-process on a fixed input (offline models: K
       bank-style labels, default 8) and prints median and p99 ms per window; the last
       line is `median_ms=<x> p99_ms=<y> gflops=<z>`. --profile adds a per-op-kind
-      breakdown (GEMM, attention, layernorm, element-wise, barrier wait).
+      breakdown (GEMM, attention, layernorm, element-wise, barrier wait) and the GEMM
+      time per shape M x K -> N with its in-graph GFLOP/s.
   imutext bench --stream --weights W.safetensors [--threads N] [--hops H] [--realtime S]
       SPEC §8 streaming of a synthetic 60 Hz sequence (online models): per-hop latency
       (median, p99, max over H hops, default 10000, frames pushed back to back) and
@@ -354,6 +355,15 @@ int cmd_bench(const Args& a) {
     for (int k = 0; k < static_cast<int>(OpKind::kCount); ++k)
       std::printf("  %-13s %7.3f ms  %5.1f %%\n", op_kind_name(static_cast<OpKind>(k)), p.ms[k] / p.windows,
                   100 * p.ms[k] / total);
+    // GFLOP/s: the whole GEMM's work over thread 0's time in it (with N threads each
+    // thread does about 1/N of it; compare 1-thread rows with bench "gemm/…[/cold]").
+    std::printf("per GEMM shape (thread 0; GFLOP/s = whole GEMM / thread 0's time):\n");
+    std::printf("  %-16s %6s %10s %8s\n", "M x K -> N", "calls", "us/window", "GFLOP/s");
+    for (const SessionProfile::Gemm& g : p.gemms) {
+      const double per_call_ms = g.ms / g.calls;
+      std::printf("  %4d x %4d -> %4d %6.1f %10.1f %8.1f\n", g.M, g.K, g.N, static_cast<double>(g.calls) / p.windows,
+                  1e3 * g.ms / p.windows, 2.0 * g.M * g.K * g.N / (per_call_ms * 1e6));
+    }
   }
   std::printf("model    %s (%s%s)\n", model.path.c_str(), cfg.offline() ? "offline, labels " : "online",
               cfg.offline() ? std::to_string(nl).c_str() : "");
