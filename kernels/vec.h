@@ -82,8 +82,9 @@ inline fb<A> exp_v(fb<A> x) {
 // exp of softmax arguments (x − row max ≤ 0): a weight below e^−86 ≈ 4e−38 (under 1e−37
 // of the row's largest) is exactly 0 instead of a denormal, and the polynomial never
 // sees an argument whose result would be denormal. Why: every vector op producing a
-// denormal costs a microcode assist (measured on an Intel Xeon: window attention, whose −inf padding
-// and mask lanes all went through exp_v's denormal range, ran 1.7–2× slower).
+// denormal costs a microcode assist (measured on an Intel Xeon: window attention,
+// whose −inf padding and mask lanes all went through exp_v's denormal range, ran
+// 1.7–2× slower).
 // −inf → 0, NaN → NaN.
 inline constexpr float kSoftmaxExpMin = -86.f;
 template <class A>

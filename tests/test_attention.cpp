@@ -143,6 +143,23 @@ TEST_P(Attention, Cross) {
   }
 }
 
+// A masked key (weight exactly 0) contributes nothing, even when its value row is not
+// finite: as in the references (0·Inf would be NaN). Row groups of 4 and the tail row.
+TEST_P(Attention, MaskedKeyWithInfiniteValueContributesNothing) {
+  const AttentionVariant& v = GetParam();
+  const int T = 7, Nk = 9, C = 96, heads = 3;
+  const auto q = rnd(static_cast<size_t>(T) * C, 501);
+  auto kv = rnd(static_cast<size_t>(Nk) * 2 * C, 502);
+  std::vector<uint8_t> valid(Nk, 1);
+  valid[4] = 0;
+  for (int d = 0; d < C; ++d) kv[4 * 2 * C + C + d] = INFINITY;  // key 4's value row
+  std::vector<float> ref(static_cast<size_t>(T) * C), out(ref.size(), 1e9f);
+  cross_attention_ref(q.data(), kv.data(), T, Nk, C, heads, valid.data(), ref.data());
+  v.cross(q.data(), kv.data(), T, Nk, C, heads, valid.data(), out.data(), 0, T);
+  for (float f : out) ASSERT_TRUE(std::isfinite(f)) << v.name;
+  expect_close(out, ref, tol(C / heads, Nk, 1.0 / std::sqrt(C / heads)), std::string(v.name) + " inf value");
+}
+
 TEST_P(Attention, Self) {
   const AttentionVariant& v = GetParam();
   struct C { int L, w, heads; bool causal; int mask; } cases[] = {
