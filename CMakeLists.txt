@@ -50,8 +50,8 @@ find_package(OpenMP REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
 
-file(GLOB IMUTEXT_KERNEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/kernels/*.cpp)
-file(GLOB IMUTEXT_MODEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/model/*.cpp)
+file(GLOB_RECURSE IMUTEXT_KERNEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/kernels/*.cpp)
+file(GLOB_RECURSE IMUTEXT_MODEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/model/*.cpp)
 add_library(imutext STATIC ${IMUTEXT_KERNEL_SOURCES} ${IMUTEXT_MODEL_SOURCES})
 target_include_directories(imutext PUBLIC
   $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}>
@@ -66,7 +66,8 @@ foreach(src IN LISTS IMUTEXT_KERNEL_SOURCES IMUTEXT_MODEL_SOURCES)
   endif()
 endforeach()
 
-add_executable(imutext_cli tools/imutext_main.cpp tools/cli_bench_stream.cpp)
+file(GLOB IMUTEXT_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/cli/*.cpp)
+add_executable(imutext_cli ${IMUTEXT_CLI_SOURCES})
 set_target_properties(imutext_cli PROPERTIES OUTPUT_NAME imutext)
 target_compile_options(imutext_cli PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
 target_link_libraries(imutext_cli PRIVATE imutext nlohmann_json::nlohmann_json)

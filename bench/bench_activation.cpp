@@ -8,8 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "kernels/activation.h"
-#include "kernels/softmax.h"
+#include "kernels/activation/activation.h"
+#include "kernels/softmax/softmax.h"
 
 namespace imutext::bench {
 namespace {

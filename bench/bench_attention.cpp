@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "bench/peak.h"
-#include "kernels/attention.h"
+#include "kernels/attention/attention.h"
 
 namespace imutext::bench {
 namespace {

@@ -17,8 +17,8 @@
 
 #include "bench/gemm_eigen.h"
 #include "bench/peak.h"
-#include "kernels/cpu.h"
-#include "kernels/gemm.h"
+#include "kernels/common/cpu.h"
+#include "kernels/gemm/gemm.h"
 #include "oneapi/dnnl/dnnl.hpp"
 
 #define EIGEN_LINEAR_NAME eigen_linear_avx2

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "kernels/layernorm.h"
+#include "kernels/layernorm/layernorm.h"
 
 namespace imutext::bench {
 namespace {

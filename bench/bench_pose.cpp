@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "kernels/pose.h"
+#include "kernels/pose/pose.h"
 
 namespace imutext::bench {
 namespace {

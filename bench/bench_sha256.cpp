@@ -7,7 +7,7 @@
 #include <cstddef>
 #include <vector>
 
-#include "model/sha256.h"
+#include "model/io/sha256.h"
 
 namespace imutext::bench {
 namespace {

@@ -8,9 +8,9 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 
-#include "model/golden.h"
-#include "model/session.h"
-#include "model/text.h"
+#include "model/drivers/golden.h"
+#include "model/graph/session.h"
+#include "model/text/text.h"
 
 namespace imutext {
 namespace {

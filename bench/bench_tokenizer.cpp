@@ -10,7 +10,7 @@
 #include <memory>
 #include <string>
 
-#include "model/tokenizer.h"
+#include "model/text/tokenizer.h"
 
 namespace imutext::bench {
 namespace {

@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <ctime>
 
-#include "kernels/cpu.h"
+#include "kernels/common/cpu.h"
 
 namespace imutext::bench {
 namespace {

@@ -21,7 +21,7 @@
 #include <limits>
 #include <vector>
 
-#include "kernels/activation.h"
+#include "kernels/activation/activation.h"
 
 namespace imutext {
 

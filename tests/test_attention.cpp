@@ -20,7 +20,7 @@
 #include <stdexcept>
 #include <vector>
 
-#include "kernels/attention.h"
+#include "kernels/attention/attention.h"
 
 namespace imutext {
 

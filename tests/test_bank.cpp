@@ -5,8 +5,8 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
-#include "model/bank.h"
-#include "model/golden.h"
+#include "model/text/bank.h"
+#include "model/drivers/golden.h"
 
 namespace imutext {
 namespace {

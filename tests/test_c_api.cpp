@@ -7,9 +7,9 @@
 #include <string>
 #include <vector>
 
-#include "model/golden.h"
-#include "model/imutext.h"
-#include "model/safetensors.h"
+#include "model/drivers/golden.h"
+#include "model/api/imutext.h"
+#include "model/io/safetensors.h"
 
 namespace imutext {
 namespace {

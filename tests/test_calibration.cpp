@@ -8,9 +8,9 @@
 #include <cmath>
 #include <random>
 
-#include "model/calibration.h"
-#include "model/error.h"
-#include "model/preprocess.h"
+#include "model/drivers/calibration.h"
+#include "model/io/error.h"
+#include "model/drivers/preprocess.h"
 
 namespace imutext {
 namespace {

@@ -11,8 +11,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "model/golden.h"
-#include "model/safetensors.h"
+#include "model/drivers/golden.h"
+#include "model/io/safetensors.h"
 #include "tests/test_util.h"
 
 namespace imutext {

@@ -7,7 +7,7 @@
 #include <fstream>
 #include <string>
 
-#include "model/safetensors.h"
+#include "model/io/safetensors.h"
 #include "tests/test_util.h"
 
 namespace imutext {

@@ -4,8 +4,8 @@
 
 #include <filesystem>
 
-#include "model/clip.h"
-#include "model/golden.h"
+#include "model/text/clip.h"
+#include "model/drivers/golden.h"
 #include "tests/test_util.h"
 
 namespace imutext {

@@ -9,8 +9,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "model/config.h"
-#include "model/error.h"
+#include "model/io/config.h"
+#include "model/io/error.h"
 
 namespace imutext {
 namespace {

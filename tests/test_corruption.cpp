@@ -32,9 +32,9 @@
 #include <string>
 #include <vector>
 
-#include "model/config.h"
-#include "model/params.h"
-#include "model/safetensors.h"
+#include "model/io/config.h"
+#include "model/io/params.h"
+#include "model/io/safetensors.h"
 #include "tests/fuzz/targets.h"
 #include "tests/test_util.h"
 

@@ -20,10 +20,10 @@
 #include <string>
 #include <vector>
 
-#include "kernels/activation.h"
-#include "kernels/activation_simd.h"
-#include "kernels/cpu.h"
-#include "kernels/gemm.h"
+#include "kernels/activation/activation.h"
+#include "kernels/activation/gelu_vec.h"
+#include "kernels/common/cpu.h"
+#include "kernels/gemm/gemm.h"
 
 namespace imutext {
 namespace {

@@ -5,9 +5,9 @@
 #include <filesystem>
 #include <string>
 
-#include "model/golden.h"
-#include "model/preprocess.h"
-#include "model/sequence.h"
+#include "model/drivers/golden.h"
+#include "model/drivers/preprocess.h"
+#include "model/drivers/sequence.h"
 
 namespace imutext {
 namespace {

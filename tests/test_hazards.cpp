@@ -13,11 +13,11 @@
 #include <string>
 #include <vector>
 
-#include "kernels/attention.h"
-#include "model/golden.h"
-#include "model/plain_graph.h"
-#include "model/safetensors.h"
-#include "model/session.h"
+#include "kernels/attention/attention.h"
+#include "model/drivers/golden.h"
+#include "model/graph/plain_graph.h"
+#include "model/io/safetensors.h"
+#include "model/graph/session.h"
 #include "tests/test_util.h"
 
 namespace imutext {

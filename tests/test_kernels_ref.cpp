@@ -8,13 +8,13 @@
 #include <random>
 #include <vector>
 
-#include "kernels/activation.h"
-#include "kernels/attention.h"
-#include "kernels/gemm.h"
-#include "kernels/layernorm.h"
-#include "kernels/pose.h"
-#include "kernels/softmax.h"
-#include "model/preprocess.h"
+#include "kernels/activation/activation.h"
+#include "kernels/attention/attention.h"
+#include "kernels/gemm/gemm.h"
+#include "kernels/layernorm/layernorm.h"
+#include "kernels/pose/pose.h"
+#include "kernels/softmax/softmax.h"
+#include "model/drivers/preprocess.h"
 
 namespace imutext {
 namespace {

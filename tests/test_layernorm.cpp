@@ -13,7 +13,7 @@
 #include <random>
 #include <vector>
 
-#include "kernels/layernorm.h"
+#include "kernels/layernorm/layernorm.h"
 
 namespace imutext {
 

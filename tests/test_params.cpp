@@ -13,10 +13,10 @@
 #include <string>
 #include <vector>
 
-#include "model/params.h"
-#include "model/plain_graph.h"
-#include "model/session.h"
-#include "model/sha256.h"
+#include "model/io/params.h"
+#include "model/graph/plain_graph.h"
+#include "model/graph/session.h"
+#include "model/io/sha256.h"
 
 namespace imutext {
 namespace {

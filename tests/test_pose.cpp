@@ -23,7 +23,7 @@
 #include <string>
 #include <vector>
 
-#include "kernels/pose.h"
+#include "kernels/pose/pose.h"
 
 namespace imutext {
 

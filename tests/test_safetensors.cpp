@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "model/safetensors.h"
+#include "model/io/safetensors.h"
 
 namespace imutext {
 namespace {

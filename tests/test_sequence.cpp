@@ -5,10 +5,10 @@
 
 #include <filesystem>
 
-#include "model/golden.h"
-#include "model/preprocess.h"
-#include "model/sequence.h"
-#include "model/session.h"
+#include "model/drivers/golden.h"
+#include "model/drivers/preprocess.h"
+#include "model/drivers/sequence.h"
+#include "model/graph/session.h"
 
 namespace imutext {
 namespace {

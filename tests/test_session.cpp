@@ -9,9 +9,9 @@
 #include <new>
 #include <thread>
 
-#include "model/golden.h"
-#include "model/session.h"
-#include "model/stream.h"
+#include "model/drivers/golden.h"
+#include "model/graph/session.h"
+#include "model/drivers/stream.h"
 
 // ---- allocation counting: every operator new and malloc in this binary ----------------
 // Not in sanitizer builds: ASan/TSan own malloc and operator new (memory from

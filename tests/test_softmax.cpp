@@ -11,7 +11,7 @@
 #include <random>
 #include <vector>
 
-#include "kernels/softmax.h"
+#include "kernels/softmax/softmax.h"
 
 namespace imutext {
 

@@ -8,10 +8,10 @@
 #include <filesystem>
 #include <limits>
 
-#include "model/golden.h"
-#include "model/preprocess.h"
-#include "model/sequence.h"
-#include "model/stream.h"
+#include "model/drivers/golden.h"
+#include "model/drivers/preprocess.h"
+#include "model/drivers/sequence.h"
+#include "model/drivers/stream.h"
 
 namespace imutext {
 namespace {

@@ -6,9 +6,9 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "model/golden.h"
-#include "model/session.h"
-#include "model/text.h"
+#include "model/drivers/golden.h"
+#include "model/graph/session.h"
+#include "model/text/text.h"
 #include "tests/test_util.h"
 
 namespace imutext {

@@ -2,7 +2,7 @@
 // pre-tokenising tests were computed with Python 3.11's html, str.lower() and the `regex`
 // module (CLIP's regex, re.IGNORECASE); the 141 cases of ../shared/data/clip are CLIP's own
 // ids. Tests that need that folder skip when it is absent.
-#include "model/tokenizer.h"
+#include "model/text/tokenizer.h"
 
 #include <gtest/gtest.h>
 
@@ -14,7 +14,7 @@
 #include <thread>
 #include <vector>
 
-#include "model/error.h"
+#include "model/io/error.h"
 
 namespace {
 

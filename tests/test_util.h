@@ -10,7 +10,7 @@
 #include <string>
 #include <string_view>
 
-#include "model/error.h"
+#include "model/io/error.h"
 
 namespace imutext {
 

@@ -9,7 +9,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "model/imutext.h"
+#include "model/api/imutext.h"
 
 struct state {
   long long next; /* the frame expected next */

@@ -22,9 +22,9 @@
 #include <string>
 #include <vector>
 
-#include "model/clip.h"
-#include "model/params.h"
-#include "model/session.h"
+#include "model/text/clip.h"
+#include "model/io/params.h"
+#include "model/graph/session.h"
 
 namespace {
 

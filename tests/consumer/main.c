@@ -2,7 +2,7 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "model/imutext.h"
+#include "model/api/imutext.h"
 
 int main(int argc, char** argv) {
   if (argc < 2) return 2;

@@ -3,7 +3,7 @@
 #include <cstdio>
 #include <vector>
 
-#include "model/stream.h"
+#include "model/drivers/stream.h"
 
 int main(int argc, char** argv) {
   if (argc < 2) return 2;

@@ -17,14 +17,14 @@
 #include <string_view>
 #include <vector>
 
-#include "model/bank.h"
-#include "model/config.h"
-#include "model/params.h"
-#include "model/safetensors.h"
-#include "model/session.h"
-#include "model/stream.h"
-#include "model/text.h"
-#include "model/tokenizer.h"
+#include "model/text/bank.h"
+#include "model/io/config.h"
+#include "model/io/params.h"
+#include "model/io/safetensors.h"
+#include "model/graph/session.h"
+#include "model/drivers/stream.h"
+#include "model/text/text.h"
+#include "model/text/tokenizer.h"
 
 #ifndef IMUTEXT_WEIGHTS_DIR
 #error "IMUTEXT_WEIGHTS_DIR must point at weights/"

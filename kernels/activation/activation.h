@@ -1,0 +1,46 @@
+#pragma once
+// Element-wise activations: scalar references (PyTorch semantics), then the fast
+// in-place entry points dispatched on best_isa(), then the variants table.
+#include <span>
+#include <string_view>
+
+#include "kernels/common/cpu.h"
+
+namespace imutext {
+
+// Exact GELU, x·Φ(x) = 0.5·x·(1 + erf(x/√2)), as nn.GELU() (approximate='none').
+float gelu_ref(float x);
+// F.softplus with beta 1, threshold 20: x when x > 20, else log1p(exp(x)).
+float softplus_ref(float x);
+// CLIP's QuickGELU: x·sigmoid(1.702·x).
+float quick_gelu_ref(float x);
+
+void gelu_ref(float* x, int n);
+void quick_gelu_ref(float* x, int n);
+
+// Fast paths, in place, any n ≥ 0, no allocation. GELU is the vector erfc-based GELU
+// of activation_avx512.h / activation_avx2.h (the GEMM epilogue's), |err| ≤ 1e-6
+// absolute. quick_gelu and softplus use the vector exp of kernels/vec.h; their
+// relative errors are stated and measured in tests/test_activation.cpp. NaN passes
+// through all three.
+void gelu(float* x, int n);
+void quick_gelu(float* x, int n);
+void softplus_floor(float* x, int n, float floor);  // x = softplus(x) (beta 1, threshold 20, as F.softplus) + floor
+
+struct ActivationVariant {
+  std::string_view name;  // "activation-avx512"
+  Isa isa;
+  void (*gelu)(float* x, int n);
+  void (*quick_gelu)(float* x, int n);
+  void (*softplus_floor)(float* x, int n, float floor);
+  void (*exp)(const float* x, float* y, int n);  // the vector exp itself (for tests)
+  bool supported() const { return isa_supported(isa); }
+};
+std::span<const ActivationVariant> activation_variants();
+
+namespace detail {
+std::span<const ActivationVariant> activation_variants_avx512();  // activation_ops_avx512.cpp
+std::span<const ActivationVariant> activation_variants_avx2();    // activation_ops_avx2.cpp
+}  // namespace detail
+
+}  // namespace imutext

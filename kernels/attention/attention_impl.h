@@ -1,0 +1,314 @@
+#pragma once
+// Templated bodies of the attention family on a register traits type V (kernels/vec.h),
+// compiled once per ISA (attention_avx512.cpp, attention_avx2.cpp, attention.cpp for
+// VecScalar). Everything lives in fixed-size stack buffers; nothing allocates.
+//
+// Window, self- and cross-attention share one row core (attend): per head the keys are
+// transposed once into Kt[d][j] (row stride ldk = keys rounded up to the vector), so the
+// logits of a query are a vector over keys, Σ_d q[d]·Kt[d][:] (broadcast-FMA, no
+// horizontal reduction per key); the softmax runs on that logit vector in registers'
+// width; P·V is a vector over the head width, skipping keys whose weight is exactly 0.
+// UGSA instead puts frames on the SIMD axis (6 keys only): gathers from the [T·6, 3c]
+// layout, everything per frame in lanes, outputs scattered through a stack buffer.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+#include "kernels/attention/attention.h"
+#include "kernels/common/vec.h"
+
+namespace imutext::vec {
+
+template <class V>
+struct Attention {
+  using R = typename V::R;
+  static constexpr int W = V::W;
+  static constexpr float kNegInf = -std::numeric_limits<float>::infinity();
+  static constexpr int kCh = 4;  // register blocks per chunk (QK over keys, PV over d)
+  static constexpr int kMaxKeysPad = (kAttnMaxKeys + 15) / 16 * 16;
+
+  static int round_up(int n) { return (n + W - 1) / W * W; }
+
+  // Kt[d·ldk + j] = key(j)[d] for j < nk, zeros for j ∈ [nk, ldk).
+  template <class KeyFn>
+  static void transpose_keys(KeyFn key, int nk, int dh, int ldk, float* Kt) {
+    for (int j = 0; j < nk; ++j) {
+      const float* k = key(j);
+      for (int d = 0; d < dh; ++d) Kt[d * ldk + j] = k[d];
+    }
+    for (int d = 0; d < dh; ++d)
+      for (int j = nk; j < ldk; ++j) Kt[d * ldk + j] = 0.f;
+  }
+
+  // Query rows handled together. One row alone is a chain of dependent FMAs (Σ_d over
+  // two accumulators for 20–32 keys, then Σ_j in P·V) and of horizontal reductions:
+  // IPC ≈ 0.4 (callgrind: 280 instructions per row, ≈ 630 cycles). kRows rows give
+  // the FMA pipes kRows independent chains; AVX2 (16 registers) takes 2.
+  static constexpr int kRows = W == 8 ? 2 : 4;
+
+  // Rows r < NR against the same keys: logits scale·q_r·k_j + add_r[j] (add_r may be
+  // null) for j < nk[r], softmax, out_r[0, dh) = Σ_j p_rj·v_j, a key whose weight is
+  // exactly 0 contributing nothing (as in the references, even when v_j is not finite).
+  // S: scratch of NR × kMaxKeysPad floats.
+  template <int NR, class ValFn>
+  static void attend(const float* const* q, const float* Kt, int ldk, int dh, const int* nk, float scale,
+                     const float* const* add, ValFn value, float* S, float* const* out) {
+    int nk_max = 0;
+    for (int r = 0; r < NR; ++r) nk_max = std::max(nk_max, nk[r]);
+    const int nkp = round_up(nk_max);
+    const R sc = V::set1(scale);
+    for (int c0 = 0; c0 < nkp; c0 += kCh * W) {
+      const int nb = std::min(kCh, (nkp - c0) / W);
+      R acc[NR][kCh];
+      for (int r = 0; r < NR; ++r)
+        for (int b = 0; b < kCh; ++b) acc[r][b] = V::zero();
+      const float* kt = Kt + c0;
+      for (int d = 0; d < dh; ++d, kt += ldk) {
+        R k[kCh];
+#pragma GCC unroll 4
+        for (int b = 0; b < kCh; ++b)
+          if (b < nb) k[b] = V::load(kt + b * W);
+#pragma GCC unroll 4
+        for (int r = 0; r < NR; ++r) {
+          const R qd = V::set1(q[r][d]);
+#pragma GCC unroll 4
+          for (int b = 0; b < kCh; ++b)
+            if (b < nb) acc[r][b] = V::fmadd(qd, k[b], acc[r][b]);
+        }
+      }
+      for (int r = 0; r < NR; ++r)
+        for (int b = 0; b < nb; ++b) {
+          const int j0 = c0 + b * W, rem = nk[r] - j0;
+          float* sr = S + r * kMaxKeysPad + j0;
+          if (rem <= 0) {
+            V::store(sr, V::set1(kNegInf));
+            continue;
+          }
+          const R a = add[r] ? (rem >= W ? V::load(add[r] + j0) : V::load_n(add[r] + j0, rem)) : V::zero();
+          V::store(sr, V::fmadd(acc[r][b], sc, a));
+          for (int j = rem; j < W; ++j) sr[j] = kNegInf;
+        }
+    }
+    // softmax of each row over S_r[0, nkp): max, then exp-store-and-sum
+    R m[NR], sum[NR];
+    for (int r = 0; r < NR; ++r) m[r] = V::set1(kNegInf), sum[r] = V::zero();
+    for (int j = 0; j < nkp; j += W)
+      for (int r = 0; r < NR; ++r) m[r] = V::max(m[r], V::load(S + r * kMaxKeysPad + j));
+    R M[NR];
+    bool none[NR];  // every key excluded: output 0 (as softmax_ref's zeros)
+    for (int r = 0; r < NR; ++r) {
+      const float mx = V::hmax(m[r]);
+      none[r] = mx == kNegInf;
+      M[r] = V::set1(none[r] ? 0.f : mx);
+    }
+    for (int j = 0; j < nkp; j += W)
+      for (int r = 0; r < NR; ++r) {
+        float* sr = S + r * kMaxKeysPad + j;
+        const R e = V::exp_softmax(V::sub(V::load(sr), M[r]));  // −inf → 0, no denormals
+        V::store(sr, e);
+        sum[r] = V::add(sum[r], e);
+      }
+    R inv[NR];
+    for (int r = 0; r < NR; ++r) inv[r] = V::set1(none[r] ? 0.f : 1.f / V::hsum(sum[r]));
+    // out_r = inv_r · Σ_j e_rj v_j, a vector over d in chunks of kCh registers
+    for (int d0 = 0; d0 < dh; d0 += kCh * W) {
+      const int rem = dh - d0, nb = std::min(kCh, (rem + W - 1) / W);
+      R acc[NR][kCh];
+      for (int r = 0; r < NR; ++r)
+        for (int b = 0; b < kCh; ++b) acc[r][b] = V::zero();
+      for (int j = 0; j < nk_max; ++j) {
+        const float* v = value(j) + d0;
+        R vv[kCh];
+#pragma GCC unroll 4
+        for (int b = 0; b < kCh; ++b)
+          if (b < nb) vv[b] = rem - b * W >= W ? V::load(v + b * W) : V::load_n(v + b * W, rem - b * W);
+#pragma GCC unroll 4
+        for (int r = 0; r < NR; ++r) {
+          const float p = S[r * kMaxKeysPad + j];
+#pragma GCC unroll 4
+          for (int b = 0; b < kCh; ++b)
+            if (b < nb) acc[r][b] = V::fmadd_nz(p, vv[b], acc[r][b]);
+        }
+      }
+      for (int r = 0; r < NR; ++r)
+        for (int b = 0; b < nb; ++b) {
+          const int n = rem - b * W;
+          const R o = V::mul(acc[r][b], inv[r]);
+          if (n >= W)
+            V::store(out[r] + d0 + b * W, o);
+          else
+            V::store_n(out[r] + d0 + b * W, o, n);
+        }
+    }
+  }
+
+  // Rows [0, n) through attend in groups of kRows, the tail one row at a time. row(i,
+  // q, nk, add, out) fills row i's query, key count, additive row and output.
+  template <class RowFn, class ValFn>
+  static void attend_all(int n, const float* Kt, int ldk, int dh, float scale, RowFn row, ValFn value, float* S) {
+    const float* q[kRows];
+    const float* add[kRows];
+    float* out[kRows];
+    int nk[kRows];
+    int i = 0;
+    for (; i + kRows <= n; i += kRows) {
+      for (int r = 0; r < kRows; ++r) row(i + r, q[r], nk[r], add[r], out[r]);
+      attend<kRows>(q, Kt, ldk, dh, nk, scale, add, value, S, out);
+    }
+    for (; i < n; ++i) {
+      row(i, q[0], nk[0], add[0], out[0]);
+      attend<1>(q, Kt, ldk, dh, nk, scale, add, value, S, out);
+    }
+  }
+
+  static void window(const float* qkv, float* out, int L, int D, int heads, int I, int shift,
+                     const float* table, int item_begin, int item_end) {
+    const int dh = D / heads, nw = L / I, ld = 3 * D, ldk = round_up(I);
+    const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
+    alignas(64) float Kt[kAttnMaxHeadDim * ((kAttnMaxWindow + 15) / 16 * 16)];
+    alignas(64) float S[kRows * kMaxKeysPad];
+    const float* vrow[kAttnMaxWindow];
+    int tok[kAttnMaxWindow];
+    for (int item = item_begin; item < item_end; ++item) {
+      const int h = item / nw, w0 = (item % nw) * I;
+      for (int j = 0; j < I; ++j) tok[j] = (w0 + j + shift) % L;  // roll(x, −shift)
+      const float* kbase = qkv + D + h * dh;
+      transpose_keys([&](int j) { return kbase + static_cast<int64_t>(tok[j]) * ld; }, I, dh, ldk, Kt);
+      for (int j = 0; j < I; ++j) vrow[j] = qkv + static_cast<int64_t>(tok[j]) * ld + 2 * D + h * dh;
+      const float* tab = table + static_cast<int64_t>(item) * I * I;
+      attend_all(
+          I, Kt, ldk, dh, scale,
+          [&](int i, const float*& q, int& nk, const float*& add, float*& o) {
+            q = qkv + static_cast<int64_t>(tok[i]) * ld + h * dh;
+            nk = I;
+            add = tab + i * I;
+            o = out + static_cast<int64_t>(tok[i]) * D + h * dh;
+          },
+          [&](int j) { return vrow[j]; }, S);
+    }
+  }
+
+  static void self(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid,
+                   float* out, int q_begin, int q_end) {
+    const int dh = w / heads, ld = 3 * w, ldk = round_up(L);
+    const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
+    alignas(64) float Kt[kAttnMaxHeadDim * kMaxKeysPad];
+    alignas(64) float S[kRows * kMaxKeysPad];
+    alignas(64) float madd[kMaxKeysPad];
+    if (key_valid)
+      for (int j = 0; j < L; ++j) madd[j] = key_valid[j] ? 0.f : kNegInf;
+    const float* add = key_valid ? madd : nullptr;
+    const int nk_all = causal ? q_end : L;  // keys any query of the range can see
+    for (int h = 0; h < heads; ++h) {
+      const float* kbase = qkv + w + h * dh;
+      const float* vbase = qkv + 2 * w + h * dh;
+      transpose_keys([&](int j) { return kbase + static_cast<int64_t>(j) * ld; }, nk_all, dh, ldk, Kt);
+      attend_all(
+          q_end - q_begin, Kt, ldk, dh, scale,
+          [&](int r, const float*& q, int& nk, const float*& a, float*& o) {
+            const int i = q_begin + r;
+            q = qkv + static_cast<int64_t>(i) * ld + h * dh;
+            nk = causal ? i + 1 : L;
+            a = add;
+            o = out + static_cast<int64_t>(i) * w + h * dh;
+          },
+          [&](int j) { return vbase + static_cast<int64_t>(j) * ld; }, S);
+    }
+  }
+
+  static void cross(const float* q, const float* kv, int T, int Nk, int C, int heads,
+                    const uint8_t* key_valid, float* out, int t_begin, int t_end) {
+    (void)T;
+    const int dh = C / heads, ldk = round_up(Nk);
+    const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
+    alignas(64) float Kt[kAttnMaxHeadDim * kMaxKeysPad];
+    alignas(64) float S[kRows * kMaxKeysPad];
+    alignas(64) float madd[kMaxKeysPad];
+    if (key_valid)
+      for (int j = 0; j < Nk; ++j) madd[j] = key_valid[j] ? 0.f : kNegInf;
+    const float* add = key_valid ? madd : nullptr;
+    for (int h = 0; h < heads; ++h) {
+      const float* kbase = kv + h * dh;
+      const float* vbase = kv + C + h * dh;
+      transpose_keys([&](int j) { return kbase + static_cast<int64_t>(j) * 2 * C; }, Nk, dh, ldk, Kt);
+      attend_all(
+          t_end - t_begin, Kt, ldk, dh, scale,
+          [&](int r, const float*& qr, int& nk, const float*& a, float*& o) {
+            const int t = t_begin + r;
+            qr = q + static_cast<int64_t>(t) * C + h * dh;
+            nk = Nk;
+            a = add;
+            o = out + static_cast<int64_t>(t) * C + h * dh;
+          },
+          [&](int j) { return vbase + static_cast<int64_t>(j) * 2 * C; }, S);
+    }
+  }
+
+  // UGSA: W frames per step in the lanes. Tail frames repeat the last frame of the
+  // range (gathers stay in bounds) and are not written.
+  static void ugsa(const float* qkv, const float* u, int T, int c, int heads, float* out, int t_begin,
+                   int t_end) {
+    (void)T;
+    const int dh = c / heads, ld = 3 * c, fstride = 6 * ld;
+    const float sq = static_cast<float>(std::sqrt(static_cast<double>(dh)));
+    alignas(64) int32_t fidx[W], uidx[W];
+    alignas(64) float Kr[6 * kUgsaMaxHeadDim * W], Vr[6 * kUgsaMaxHeadDim * W];
+    alignas(64) float ob[kUgsaMaxHeadDim * W];
+    alignas(64) float scr[6 * W];
+    for (int t0 = t_begin; t0 < t_end; t0 += W) {
+      const int nt = std::min(W, t_end - t0);
+      for (int l = 0; l < W; ++l) {
+        const int t = std::min(t0 + l, t_end - 1);
+        fidx[l] = t * fstride;
+        uidx[l] = t * 6;
+      }
+      R sck[6];  // 1/(sqrt(dh)·u_k) per lane
+      for (int k = 0; k < 6; ++k) {
+        V::store(scr + k * W, V::mul(V::set1(sq), V::gather(u + k, uidx)));
+        for (int l = 0; l < W; ++l) scr[k * W + l] = 1.f / scr[k * W + l];
+        sck[k] = V::load(scr + k * W);
+      }
+      for (int h = 0; h < heads; ++h) {
+        for (int k = 0; k < 6; ++k)
+          for (int d = 0; d < dh; ++d) {
+            V::store(Kr + (k * dh + d) * W, V::gather(qkv + k * ld + c + h * dh + d, fidx));
+            V::store(Vr + (k * dh + d) * W, V::gather(qkv + k * ld + 2 * c + h * dh + d, fidx));
+          }
+        for (int jq = 0; jq < 6; ++jq) {
+          R s[6];
+          for (int k = 0; k < 6; ++k) s[k] = V::zero();
+          const float* qb = qkv + jq * ld + h * dh;
+          for (int d = 0; d < dh; ++d) {
+            const R qd = V::gather(qb + d, fidx);
+            for (int k = 0; k < 6; ++k) s[k] = V::fmadd(qd, V::load(Kr + (k * dh + d) * W), s[k]);
+          }
+          R m = V::set1(kNegInf);
+          for (int k = 0; k < 6; ++k) {
+            s[k] = V::mul(s[k], sck[k]);
+            m = V::max(m, s[k]);
+          }
+          R sum = V::zero();
+          for (int k = 0; k < 6; ++k) {
+            s[k] = V::exp_softmax(V::sub(s[k], m));
+            sum = V::add(sum, s[k]);
+          }
+          V::store(scr, sum);
+          for (int l = 0; l < W; ++l) scr[l] = 1.f / scr[l];
+          const R inv = V::load(scr);
+          for (int d = 0; d < dh; ++d) {
+            R o = V::zero();
+            for (int k = 0; k < 6; ++k) o = V::fmadd(s[k], V::load(Vr + (k * dh + d) * W), o);
+            V::store(ob + d * W, V::mul(o, inv));
+          }
+          for (int l = 0; l < nt; ++l) {
+            float* o = out + (static_cast<int64_t>(t0 + l) * 6 + jq) * c + h * dh;
+            for (int d = 0; d < dh; ++d) o[d] = ob[d * W + l];
+          }
+        }
+      }
+    }
+  }
+};
+
+}  // namespace imutext::vec

@@ -1,0 +1,41 @@
+#pragma once
+// LayerNorm over the last axis (nn.LayerNorm, biased variance, affine).
+//
+//   layernorm_ref          the scalar oracle (double)
+//   layernorm              the fast entry point, dispatched on best_isa() (kernels/cpu.h)
+//   layernorm_variants()   every variant (scalar, avx2, avx512), for tests and benchmarks
+#include <span>
+#include <string_view>
+
+#include "kernels/common/cpu.h"
+
+namespace imutext {
+
+// y[r, :] = (x[r, :] − mean) / sqrt(var + eps) · gamma + beta for each of `rows`
+// rows of width `dim`. Two-pass (mean, then centred variance) in double.
+// x and y may alias.
+void layernorm_ref(const float* x, int rows, int dim, int ldx, const float* gamma,
+                   const float* beta, float eps, float* y, int ldy);
+
+// Same contract as layernorm_ref, computed two-pass (mean, then centred variance) in
+// float, per row, in the widest supported ISA. x and y may alias exactly (ldx == ldy);
+// rows are independent, so threads split by rows. No allocation.
+void layernorm(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta,
+               float eps, float* y, int ldy);
+
+using LayerNormFn = void (*)(const float* x, int rows, int dim, int ldx, const float* gamma,
+                             const float* beta, float eps, float* y, int ldy);
+struct LayerNormVariant {
+  std::string_view name;  // "layernorm-2pass-avx512"
+  Isa isa;
+  LayerNormFn run;
+  bool supported() const { return isa_supported(isa); }
+};
+std::span<const LayerNormVariant> layernorm_variants();
+
+namespace detail {
+std::span<const LayerNormVariant> layernorm_variants_avx512();  // layernorm_avx512.cpp
+std::span<const LayerNormVariant> layernorm_variants_avx2();    // layernorm_avx2.cpp
+}  // namespace detail
+
+}  // namespace imutext

@@ -1,0 +1,14 @@
+// LayerNorm, avx2 variant: the template of kernels/eltwise_impl.h on vec::VecAvx2.
+#include "kernels/common/eltwise_impl.h"
+#include "kernels/layernorm/layernorm.h"
+
+namespace imutext {
+namespace {
+constexpr LayerNormVariant kVariants[] = {
+    {"layernorm-2pass-avx2", Isa::kAvx2, &vec::layernorm_t<vec::VecAvx2>},
+};
+}  // namespace
+namespace detail {
+std::span<const LayerNormVariant> layernorm_variants_avx2() { return kVariants; }
+}  // namespace detail
+}  // namespace imutext

@@ -1,0 +1,14 @@
+// Pose family, avx2 variant: the templates of kernels/pose_impl.h on pose::PoseAvx2.
+#include "kernels/pose/pose.h"
+#include "kernels/pose/pose_impl.h"
+
+namespace imutext {
+namespace {
+constexpr PoseVariant kVariants[] = {
+    {"pose-stack8-avx2", Isa::kAvx2, &pose::rot6d_to_rotmat_t<pose::PoseAvx2>, &pose::smooth_t<pose::PoseAvx2>},
+};
+}  // namespace
+namespace detail {
+std::span<const PoseVariant> pose_variants_avx2() { return kVariants; }
+}  // namespace detail
+}  // namespace imutext

@@ -1,0 +1,21 @@
+// Pose family, avx512 variant: the templates of kernels/pose_impl.h on pose::PoseAvx512.
+// GCC 12 false positive inside its own _mm512_undefined_ps() (bug 105593), as in
+// layernorm_avx512.cpp.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+#include "kernels/pose/pose.h"
+#include "kernels/pose/pose_impl.h"
+
+namespace imutext {
+namespace {
+constexpr PoseVariant kVariants[] = {
+    {"pose-stack16-avx512", Isa::kAvx512, &pose::rot6d_to_rotmat_t<pose::PoseAvx512>,
+     &pose::smooth_t<pose::PoseAvx512>},
+};
+}  // namespace
+namespace detail {
+std::span<const PoseVariant> pose_variants_avx512() { return kVariants; }
+}  // namespace detail
+}  // namespace imutext

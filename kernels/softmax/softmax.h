@@ -1,0 +1,32 @@
+#pragma once
+// Softmax over a row, in place. Entries equal to −inf are excluded (weight exactly 0);
+// a row with every entry excluded becomes all zeros rather than NaN.
+#include <span>
+#include <string_view>
+
+#include "kernels/common/cpu.h"
+
+namespace imutext {
+
+void softmax_ref(float* x, int n);
+
+// Fast entry point, same contract, in the widest supported ISA. Two passes: max, then
+// exp-store-and-sum fused; then a scale by 1/sum. The exp is the vector exp of
+// kernels/vec.h (≈ 1.5 ulp). −inf entries get exactly 0; all −inf → zeros. Any n ≥ 0.
+void softmax(float* x, int n);
+
+using SoftmaxFn = void (*)(float* x, int n);
+struct SoftmaxVariant {
+  std::string_view name;  // "softmax-2pass-avx512"
+  Isa isa;
+  SoftmaxFn run;
+  bool supported() const { return isa_supported(isa); }
+};
+std::span<const SoftmaxVariant> softmax_variants();
+
+namespace detail {
+std::span<const SoftmaxVariant> softmax_variants_avx512();
+std::span<const SoftmaxVariant> softmax_variants_avx2();
+}  // namespace detail
+
+}  // namespace imutext

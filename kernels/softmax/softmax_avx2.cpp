@@ -1,0 +1,14 @@
+// Softmax, avx2 variant: the template of kernels/eltwise_impl.h on vec::VecAvx2.
+#include "kernels/common/eltwise_impl.h"
+#include "kernels/softmax/softmax.h"
+
+namespace imutext {
+namespace {
+constexpr SoftmaxVariant kVariants[] = {
+    {"softmax-2pass-avx2", Isa::kAvx2, &vec::softmax_t<vec::VecAvx2>},
+};
+}  // namespace
+namespace detail {
+std::span<const SoftmaxVariant> softmax_variants_avx2() { return kVariants; }
+}  // namespace detail
+}  // namespace imutext

@@ -1,0 +1,157 @@
+#include "model/drivers/golden.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+
+#include "kernels/pose/pose.h"
+#include "model/drivers/preprocess.h"
+#include "model/graph/session.h"
+
+namespace imutext {
+
+double golden_tolerance(const std::string& name) {
+  return name.rfind("rotmat", 0) == 0 ? 1e-3 : 1e-4;
+}
+
+TensorDiff compare_tensor(const std::string& name, const std::vector<int64_t>& shape,
+                          const float* engine, const float* ref, int64_t n) {
+  TensorDiff d;
+  d.name = name;
+  d.shape = shape;
+  d.tolerance = golden_tolerance(name);
+  bool nan = false;
+  for (int64_t i = 0; i < n; ++i) {
+    if (!std::isfinite(engine[i]) || !std::isfinite(ref[i])) nan = true;
+    d.max_abs_err = std::max(d.max_abs_err, std::fabs(static_cast<double>(engine[i]) - ref[i]));
+    d.max_ref = std::max(d.max_ref, std::fabs(static_cast<double>(ref[i])));
+  }
+  d.rel_err = d.max_ref > 0 ? d.max_abs_err / d.max_ref : d.max_abs_err;
+  if (nan) {
+    d.rel_err = std::numeric_limits<double>::infinity();
+    d.problem = "non-finite value";
+  }
+  d.ok = d.rel_err <= d.tolerance;
+  return d;
+}
+
+GoldenInputs read_golden_inputs(const Model& model, const SafeTensors& golden) {
+  const Config& cfg = model.config;
+  const int64_t T = cfg.frames;
+  GoldenInputs in;
+  const std::vector<int64_t> imu_shape{T, 6, 12};
+  in.imu = golden.to_f32("imu", imu_shape);
+  if (golden.has("imu_raw")) in.imu_raw = golden.to_f32("imu_raw", imu_shape);
+  if (cfg.offline()) {
+    const auto& ti = golden.info("label_tokens");
+    if (ti.shape.size() != 2 || ti.shape[1] != cfg.text->context)
+      throw Error(golden.path() + ": tensor 'label_tokens' has shape " + shape_string(ti.shape) +
+                  ", expected [N, " + std::to_string(cfg.text->context) + "]");
+    const int64_t N = ti.shape[0];
+    in.has_labels = true;
+    in.labels.n = static_cast<int>(N);
+    in.labels.tokens = golden.to_i32("label_tokens");
+    in.labels.group = golden.to_i32("label_group");
+    in.labels.time = golden.to_f32("label_time", std::vector<int64_t>{N});
+    if (static_cast<int64_t>(in.labels.group.size()) != N)
+      throw Error(golden.path() + ": tensor 'label_group' must have " + std::to_string(N) +
+                  " entries");
+  }
+  return in;
+}
+
+std::vector<NamedTensor> window_output_tensors(const Config& cfg, const WindowOutputs& out) {
+  const int64_t T = cfg.frames, Y = cfg.head_out();
+  std::vector<NamedTensor> r;
+  // Splits y [T, 138] into rot6d | pos | root_vel and adds the rotation matrices.
+  auto split = [&](const std::vector<float>& y, const std::vector<float>& rotmat,
+                   const std::string& suffix) {
+    NamedTensor rot6d{"rot6d" + suffix, {T, 15, 6}, {}}, pos{"pos" + suffix, {T, 15, 3}, {}},
+        vel{"root_vel" + suffix, {T, 3}, {}};
+    for (int64_t t = 0; t < T; ++t) {
+      const float* row = y.data() + t * Y;
+      rot6d.data.insert(rot6d.data.end(), row, row + 90);
+      pos.data.insert(pos.data.end(), row + 90, row + 135);
+      vel.data.insert(vel.data.end(), row + 135, row + 138);
+    }
+    r.push_back(std::move(rot6d));
+    r.push_back({"rotmat" + suffix, {T, 15, 3, 3}, rotmat});
+    r.push_back(std::move(pos));
+    r.push_back(std::move(vel));
+  };
+  r.push_back({"sigma", {T, 72}, out.sigma});
+  r.push_back({"head.out", {T, Y}, out.head_out});
+  split(out.head_out, out.rotmat, "");
+  if (out.has_sim) r.push_back({"sim", {}, {out.sim}});
+  if (cfg.offline()) {
+    std::vector<float> ys(out.head_out.size()), rs(out.rotmat.size());
+    smooth_ref(out.head_out.data(), static_cast<int>(T), static_cast<int>(Y), cfg.smooth_window,
+               ys.data());
+    for (int64_t t = 0; t < T; ++t)
+      for (int j = 0; j < 15; ++j) rot6d_to_rotmat_ref(ys.data() + t * Y + j * 6, rs.data() + (t * 15 + j) * 9);
+    r.push_back({"head.out_smoothed", {T, Y}, ys});
+    split(ys, rs, "_smoothed");
+  }
+  return r;
+}
+
+std::vector<TensorDiff> validate_plain(const Model& model, const SafeTensors& golden) {
+  return validate_with(model, golden, [&](const float* imu, const WindowLabels* labels, const TraceFn& trace) {
+    return run_window_plain(model, imu, labels, trace);
+  });
+}
+
+std::vector<TensorDiff> validate_session(const Model& model, const SafeTensors& golden, int threads) {
+  Session s(CompiledModel::compile(model), {.threads = threads});
+  return validate_with(model, golden, [&](const float* imu, const WindowLabels* labels, const TraceFn& trace) {
+    s.set_trace(trace);
+    return s.run(imu, labels);
+  });
+}
+
+std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& golden, const TracedRunner& run) {
+  const GoldenInputs in = read_golden_inputs(model, golden);
+  std::map<std::string, NamedTensor> produced;
+  const TraceFn trace = [&](const std::string& name, const float* data, std::vector<int64_t> shape) {
+    int64_t n = 1;
+    for (int64_t s : shape) n *= s;
+    produced[name] = {name, std::move(shape), std::vector<float>(data, data + n)};
+  };
+  const WindowOutputs out = run(in.imu.data(), in.has_labels ? &in.labels : nullptr, trace);
+  for (auto& t : window_output_tensors(model.config, out)) produced[t.name] = std::move(t);
+  if (!in.imu_raw.empty()) {
+    std::vector<float> norm(in.imu_raw.size());
+    normalize_imu(in.imu_raw.data(), model.config.frames, model.config.acc_scale, norm.data());
+    produced["imu"] = {"imu", {model.config.frames, 6, 12}, std::move(norm)};
+  }
+
+  static const char* kInputs[] = {"imu_raw", "label_tokens", "label_group", "label_time"};
+  std::vector<TensorDiff> diffs;
+  for (const std::string& name : golden.names()) {
+    if (std::find(std::begin(kInputs), std::end(kInputs), name) != std::end(kInputs)) continue;
+    const auto& info = golden.info(name);
+    auto it = produced.find(name);
+    if (it == produced.end()) {
+      TensorDiff d;
+      d.name = name, d.shape = info.shape, d.tolerance = golden_tolerance(name);
+      d.problem = "not produced by the engine";
+      diffs.push_back(d);
+      continue;
+    }
+    if (it->second.shape != info.shape) {
+      TensorDiff d;
+      d.name = name, d.shape = info.shape, d.tolerance = golden_tolerance(name);
+      d.problem = "engine shape " + shape_string(it->second.shape) + ", golden " +
+                  shape_string(info.shape);
+      diffs.push_back(d);
+      continue;
+    }
+    const std::vector<float> ref = golden.to_f32(name);
+    diffs.push_back(compare_tensor(name, info.shape, it->second.data.data(), ref.data(),
+                                   static_cast<int64_t>(ref.size())));
+  }
+  return diffs;
+}
+
+}  // namespace imutext

@@ -1,0 +1,61 @@
+#pragma once
+// Numerics against a reference export (SPEC §9): run the engine on a golden file's
+// inputs and compare every output and named intermediate the golden holds.
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "model/io/params.h"
+#include "model/graph/plain_graph.h"
+#include "model/io/safetensors.h"
+
+namespace imutext {
+
+struct TensorDiff {
+  std::string name;
+  std::vector<int64_t> shape;
+  double max_abs_err = 0;  // max |engine − ref|
+  double max_ref = 0;      // max |ref|
+  double rel_err = 0;      // max_abs_err / max_ref (max_abs_err when max_ref == 0)
+  double tolerance = 0;    // SPEC §9: 1e-4, rotmat* 1e-3
+  bool ok = false;
+  std::string problem;  // set when the engine did not produce the tensor or the shape differs
+};
+
+// SPEC §9 tolerance for a tensor name.
+double golden_tolerance(const std::string& name);
+// Relative error max|a−b| / max|ref|; NaN anywhere gives +inf.
+TensorDiff compare_tensor(const std::string& name, const std::vector<int64_t>& shape,
+                          const float* engine, const float* ref, int64_t n);
+
+// The window inputs a golden holds: imu (normalised) and, for offline models, labels.
+struct GoldenInputs {
+  std::vector<float> imu_raw, imu;  // [T, 6, 12]
+  bool has_labels = false;
+  WindowLabels labels;
+};
+GoldenInputs read_golden_inputs(const Model& model, const SafeTensors& golden);
+
+// Named tensors an engine produced for one window (outputs and intermediates).
+struct NamedTensor {
+  std::string name;
+  std::vector<int64_t> shape;
+  std::vector<float> data;
+};
+// The SPEC §9 output tensors of one window: sigma, rot6d, rotmat, pos, root_vel, sim,
+// head.out and, for offline models, the smoothed ones (smoothing over the window).
+std::vector<NamedTensor> window_output_tensors(const Config& cfg, const WindowOutputs& out);
+
+// Runs an engine on the golden's inputs and compares every tensor in the golden except
+// the inputs (outputs and every traced intermediate); also checks SPEC §1
+// normalisation (imu_raw → imu). A golden tensor the engine did not produce fails.
+using TracedRunner =
+    std::function<WindowOutputs(const float* imu, const WindowLabels* labels, const TraceFn& trace)>;
+std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& golden, const TracedRunner& run);
+// The plain engine (scalar references).
+std::vector<TensorDiff> validate_plain(const Model& model, const SafeTensors& golden);
+// The planned graph (optimised kernels), `threads` threads.
+std::vector<TensorDiff> validate_session(const Model& model, const SafeTensors& golden, int threads);
+
+}  // namespace imutext

@@ -1,0 +1,222 @@
+#include "model/drivers/sequence.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <string>
+
+#include "kernels/pose/pose.h"
+#include "model/drivers/stream.h"
+
+namespace imutext {
+
+namespace {
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void alloc_outputs(SequenceOutputs& out, int64_t L, int Y) {
+  out.frames = L;
+  out.sigma.assign(static_cast<size_t>(L) * 72, 0.f);
+  out.head_out.assign(static_cast<size_t>(L) * Y, 0.f);
+  out.rotmat.assign(static_cast<size_t>(L) * 135, 0.f);
+}
+
+// Window positions [pos, pos+count) → frames [frame, frame+count).
+void copy_frames(const WindowOutputs& w, int pos, int64_t frame, int64_t count, int Y, SequenceOutputs& out) {
+  std::copy_n(w.sigma.data() + static_cast<size_t>(pos) * 72, count * 72, out.sigma.data() + frame * 72);
+  std::copy_n(w.head_out.data() + static_cast<size_t>(pos) * Y, count * Y, out.head_out.data() + frame * Y);
+  std::copy_n(w.rotmat.data() + static_cast<size_t>(pos) * 135, count * 135, out.rotmat.data() + frame * 135);
+}
+}  // namespace
+
+SequenceOutputs run_stream(const Config& cfg, const float* imu, int64_t L, const WindowRunner& run) {
+  if (L < 1) throw Error("stream: the sequence has no frames");
+  if (cfg.offline()) throw Error("stream: SPEC §8 streaming is for online models");
+  const int Y = cfg.head_out();
+  SequenceOutputs out;
+  alloc_outputs(out, L, Y);
+  StreamCore core(cfg);
+  const auto deliver = [&] {
+    const auto t0 = std::chrono::steady_clock::now();
+    const WindowOutputs w = run(core.window());
+    out.window_ms.push_back(ms_since(t0));
+    ++out.windows;
+    copy_frames(w, core.emit_pos(), core.emit_frame(), core.emit_count(), Y, out);
+    core.commit();
+  };
+  for (int64_t f = 0; f < L; ++f) {
+    check_frame(imu + f * 72, f);
+    if (core.push(imu + f * 72)) deliver();
+  }
+  core.finish();
+  while (core.pad()) deliver();
+  return out;
+}
+
+bool span_frames(double start_s, double end_s, int64_t& start, int64_t& end) {
+  start = static_cast<int64_t>(std::floor(start_s * 60.0 + 0.5));
+  end = static_cast<int64_t>(std::floor(end_s * 60.0 + 0.5));
+  return start < end;
+}
+
+namespace {
+bool same_text(const SequenceLabel& a, const SequenceLabel& b) {
+  if (!a.text.empty() || !b.text.empty()) return a.text == b.text;
+  return a.tokens == b.tokens;
+}
+}  // namespace
+
+std::vector<SelectedLabel> select_labels(const Config& cfg, const std::vector<SequenceLabel>& labels,
+                                         int64_t n, int64_t t0) {
+  const int64_t t1 = t0 + cfg.frames;
+  struct Cand {
+    int index;
+    int64_t start, end;
+  };
+  std::vector<Cand> frame, seq;
+  for (int i = 0; i < static_cast<int>(labels.size()); ++i) {
+    const SequenceLabel& l = labels[i];
+    if (l.group != 0 && l.group != 1)
+      throw Error("labels: label " + std::to_string(i) + " has group " + std::to_string(l.group) +
+                  ", expected 0 (sequence) or 1 (frame)");
+    if (l.group == 1 && !l.has_span) throw Error("labels: frame label " + std::to_string(i) + " has no span");
+    const int64_t s = l.has_span ? l.start : 0, e = l.has_span ? l.end : n;
+    if (std::max(s, t0) >= std::min(e, t1)) continue;  // no overlap (or an empty span)
+    (l.group == 1 ? frame : seq).push_back({i, s, e});
+  }
+  const auto by_start = [](const Cand& a, const Cand& b) {
+    return a.start != b.start ? a.start < b.start : a.index < b.index;
+  };
+  // Frame labels: sorted, equal texts in a row merged into the first (hull of spans).
+  std::sort(frame.begin(), frame.end(), by_start);
+  std::vector<Cand> kept;
+  for (const Cand& c : frame) {
+    if (!kept.empty() && same_text(labels[kept.back().index], labels[c.index])) {
+      kept.back().start = std::min(kept.back().start, c.start);
+      kept.back().end = std::max(kept.back().end, c.end);
+    } else {
+      kept.push_back(c);
+    }
+  }
+  // Sequence labels: all below the threshold, else the ⌈k/3⌉ with the largest overlap.
+  const auto overlap = [&](const Cand& c) { return std::min(c.end, t1) - std::max(c.start, t0); };
+  if (static_cast<int>(seq.size()) >= cfg.seq_label_threshold) {
+    const size_t keep = (seq.size() + 2) / 3;
+    std::stable_sort(seq.begin(), seq.end(), [&](const Cand& a, const Cand& b) { return overlap(a) > overlap(b); });
+    seq.resize(keep);  // seq was in file order, and the sort is stable: ties keep file order
+  }
+  std::sort(seq.begin(), seq.end(), by_start);
+  std::vector<SelectedLabel> out;
+  for (const auto* list : {&kept, &seq})
+    for (const Cand& c : *list) {
+      if (static_cast<int>(out.size()) == cfg.max_labels) break;
+      const int64_t lo = std::max(c.start, t0), hi = std::min(c.end, t1);
+      out.push_back({c.index, labels[c.index].group, c.start, c.end,
+                     static_cast<float>(0.5 * static_cast<double>(lo + hi) - static_cast<double>(t0))});
+    }
+  return out;
+}
+
+std::vector<SequenceLabel> read_sequence_labels(const Config& cfg, const SafeTensors& in) {
+  std::vector<SequenceLabel> out;
+  if (!cfg.offline()) throw Error("labels: an online model takes no labels");
+  if (!in.has("label_tokens")) return out;
+  const int ctx = cfg.text->context;
+  const auto& ti = in.info("label_tokens");
+  if (ti.shape.size() != 2 || ti.shape[1] != ctx)
+    throw Error(in.path() + ": label_tokens has shape " + shape_string(ti.shape) + ", expected [N, " +
+                std::to_string(ctx) + "]");
+  const int64_t N = ti.shape[0];
+  const auto need = [&](const char* name, std::vector<int64_t> shape) {
+    if (!in.has(name)) throw Error(in.path() + ": label_tokens needs " + name + " " + shape_string(shape));
+    if (in.info(name).shape != shape)
+      throw Error(in.path() + ": " + name + " has shape " + shape_string(in.info(name).shape) + ", expected " +
+                  shape_string(shape));
+    return in.to_i32(name);
+  };
+  const auto tokens = in.to_i32("label_tokens");
+  const auto group = need("label_group", {N});
+  const auto span = need("label_span", {N, 2});
+  for (int64_t i = 0; i < N; ++i) {
+    SequenceLabel l;
+    l.group = group[i];
+    l.tokens.assign(tokens.begin() + i * ctx, tokens.begin() + (i + 1) * ctx);
+    if (span[i * 2] != -1 || span[i * 2 + 1] != -1) {
+      l.has_span = true, l.start = span[i * 2], l.end = span[i * 2 + 1];
+      if (l.start < 0 || l.end < l.start)
+        throw Error(in.path() + ": label_span of label " + std::to_string(i) + " is [" + std::to_string(l.start) +
+                    ", " + std::to_string(l.end) + "), expected 0 <= start <= end (or -1, -1)");
+    }
+    out.push_back(std::move(l));
+  }
+  return out;
+}
+
+SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
+                             const std::vector<SequenceLabel>& labels, const LabeledWindowRunner& run) {
+  const Config& cfg = model.config;
+  if (!cfg.offline()) throw Error(model.path + ": the offline sequence driver needs an offline model");
+  if (L < 1) throw Error("sequence: the sequence has no frames");
+  for (int64_t f = 0; f < L; ++f) check_frame(imu + f * 72, f);
+  const int T = cfg.frames, Y = cfg.head_out(), w = cfg.text->width, ctx = cfg.text->context;
+  // CLIP features once per label.
+  std::vector<std::vector<float>> clip(labels.size());
+  for (size_t i = 0; i < labels.size(); ++i) {
+    if (!labels[i].clip.empty()) {
+      if (labels[i].clip.size() != static_cast<size_t>(w))
+        throw Error("labels: label " + std::to_string(i) + " has " + std::to_string(labels[i].clip.size()) +
+                    " CLIP features, expected " + std::to_string(w));
+      clip[i] = labels[i].clip;
+    } else {
+      if (labels[i].tokens.size() != static_cast<size_t>(ctx))
+        throw Error("labels: label " + std::to_string(i) + " needs " + std::to_string(ctx) +
+                    " token ids or CLIP features");
+      clip[i] = clip_feature_plain(model, labels[i].tokens.data());
+    }
+  }
+  SequenceOutputs out;
+  alloc_outputs(out, L, Y);
+  // Window starts: 0, T, 2T, … while the window fits, then one right-aligned at L−T.
+  std::vector<int64_t> starts;
+  if (L <= T) {
+    starts.push_back(0);
+  } else {
+    for (int64_t t0 = 0; t0 + T <= L; t0 += T) starts.push_back(t0);
+    if (L % T) starts.push_back(L - T);
+  }
+  std::vector<float> window(static_cast<size_t>(T) * 72);
+  WindowLabels lb;
+  for (const int64_t t0 : starts) {
+    for (int i = 0; i < T; ++i)
+      std::copy_n(imu + std::min<int64_t>(t0 + i, L - 1) * 72, 72, window.data() + static_cast<size_t>(i) * 72);
+    const auto sel = select_labels(cfg, labels, L, t0);
+    lb.n = static_cast<int>(sel.size());
+    lb.tokens.clear();
+    lb.clip.resize(sel.size() * w);
+    lb.group.resize(sel.size());
+    lb.time.resize(sel.size());
+    for (size_t k = 0; k < sel.size(); ++k) {
+      std::copy(clip[sel[k].index].begin(), clip[sel[k].index].end(), lb.clip.begin() + k * w);
+      lb.group[k] = sel[k].group;
+      lb.time[k] = sel[k].time;
+    }
+    const auto tm = std::chrono::steady_clock::now();
+    const WindowOutputs o = run(window.data(), lb);
+    out.window_ms.push_back(ms_since(tm));
+    ++out.windows;
+    out.window_t0.push_back(t0);
+    out.sim.push_back(o.sim);
+    copy_frames(o, 0, t0, std::min<int64_t>(T, L - t0), Y, out);  // later windows overwrite
+  }
+  out.head_out_smoothed.resize(out.head_out.size());
+  smooth_ref(out.head_out.data(), static_cast<int>(L), Y, cfg.smooth_window, out.head_out_smoothed.data());
+  out.rotmat_smoothed.resize(out.rotmat.size());
+  for (int64_t t = 0; t < L; ++t)
+    for (int j = 0; j < 15; ++j)
+      rot6d_to_rotmat_ref(out.head_out_smoothed.data() + t * Y + j * 6, out.rotmat_smoothed.data() + (t * 15 + j) * 9);
+  return out;
+}
+
+}  // namespace imutext

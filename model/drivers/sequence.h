@@ -1,0 +1,88 @@
+#pragma once
+// Sequences of any length (SPEC §8), and SPEC §5 label selection. The window runner is
+// a parameter, so the same drivers serve the plain engine and the optimised session.
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "model/graph/plain_graph.h"
+#include "model/io/safetensors.h"
+
+namespace imutext {
+
+// Runs one normalised T-frame window ([T, 6, 12]) and returns its outputs.
+using WindowRunner = std::function<WindowOutputs(const float* imu)>;
+// The same for offline models: labels selected for the window, CLIP features filled in.
+using LabeledWindowRunner = std::function<WindowOutputs(const float* imu, const WindowLabels& labels)>;
+
+// Per-frame outputs of a sequence of L frames.
+struct SequenceOutputs {
+  int64_t frames = 0;
+  int64_t windows = 0;           // graph runs
+  std::vector<float> sigma;      // [L, 72]
+  std::vector<float> head_out;   // [L, 138]
+  std::vector<float> rotmat;     // [L, 15, 3, 3]
+  // Offline only (run_sequence): smoothing over the stitched sequence (SPEC §7), one
+  // sim and one start frame t0 per window.
+  std::vector<float> head_out_smoothed;  // [L, 138]
+  std::vector<float> rotmat_smoothed;    // [L, 15, 3, 3], from the smoothed 6D
+  std::vector<float> sim;                // [windows]
+  std::vector<int64_t> window_t0;        // [windows]
+  std::vector<double> window_ms;  // wall time of each graph run
+};
+
+// SPEC §8 online streaming over a whole recorded sequence: imu [L, 6, 12] normalised
+// readings (SPEC §1 is per frame, so normalising first is the same). The schedule is
+// StreamCore's (model/stream.h), the one implementation of the emission rule. Every
+// frame is validated (check_frame).
+SequenceOutputs run_stream(const Config& cfg, const float* imu, int64_t L, const WindowRunner& run);
+
+// A label of a sequence (SPEC §5). Spans are [start, end) in frames; span_frames()
+// converts seconds. Two labels have "equal text" when their `text` is equal, or, when
+// both texts are empty, when their token ids are equal (a tokenizer is deterministic).
+struct SequenceLabel {
+  std::string text;
+  int group = 0;          // 0 = sequence label, 1 = frame label
+  bool has_span = false;  // frame labels need one; sequence labels without span cover [0, n)
+  int64_t start = 0, end = 0;
+  std::vector<int32_t> tokens;  // [context], or empty when `clip` is given
+  std::vector<float> clip;      // [width] (from a bank), or empty
+};
+
+// [floor(start_s·60 + 0.5), floor(end_s·60 + 0.5)); false when empty after rounding
+// (SPEC §5: the label is then dropped with a warning, the caller's to print).
+bool span_frames(double start_s, double end_s, int64_t& start, int64_t& end);
+
+// One selected label of a window.
+struct SelectedLabel {
+  int index = 0;               // into the label list (the first of a merged run)
+  int group = 0;
+  int64_t start = 0, end = 0;  // span after merging (frames)
+  float time = 0;              // midpoint of the overlap with the window, relative to t0
+};
+
+// SPEC §5 label selection for the window [t0, t0+T) of a sequence of n real frames:
+// frame labels overlapping the window, sorted by (start, file index), equal texts in a
+// row merged (span = hull); sequence labels overlapping the window (no span: [0, n)),
+// all when fewer than seq_label_threshold, else the ⌈k/3⌉ with the largest overlap
+// (ties: file order), sorted by (start, file index); frame labels first; at most
+// max_labels. Throws on a group other than 0/1 or a frame label without a span.
+std::vector<SelectedLabel> select_labels(const Config& cfg, const std::vector<SequenceLabel>& labels,
+                                         int64_t n, int64_t t0);
+
+// Sequence labels from an input file: label_tokens [N, context] I32, label_group [N] I32
+// and label_span [N, 2] I32/I64 in frames ([-1, -1]: no span, sequence labels only).
+// Texts are not stored, so equal token ids count as equal text. A file without
+// label_tokens has no labels. Throws naming the tensor on a bad shape.
+std::vector<SequenceLabel> read_sequence_labels(const Config& cfg, const SafeTensors& in);
+
+// SPEC §8 offline driver: windows of T with hop T, the last one right-aligned to the end,
+// a sequence shorter than T padded with its last frame; per window the labels of
+// select_labels(); overlapping frames from the later window; SPEC §7 smoothing over the
+// stitched head output. Labels with tokens and no `clip` run the model's CLIP tower once
+// each (then `run` sees CLIP features only). imu [L, 6, 12] normalised, validated.
+SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
+                             const std::vector<SequenceLabel>& labels, const LabeledWindowRunner& run);
+
+}  // namespace imutext

@@ -1,0 +1,201 @@
+#include "model/drivers/stream.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "model/drivers/preprocess.h"
+
+namespace imutext {
+
+namespace {
+const char* const kSensorNames[6] = {"root/pelvis", "left lower leg", "right lower leg",
+                                     "left wrist",  "right wrist",    "head"};
+constexpr int kPoseFloats = 72 + 138 + 135;  // sigma | head_out | rotmat
+}  // namespace
+
+void check_frame(const float* frame, int64_t frame_index, const char* what) {
+  for (int s = 0; s < 6; ++s) {
+    const float* x = frame + s * 12;
+    const auto where = [&] {
+      return std::string(what) + " frame " + std::to_string(frame_index) + ", sensor " + std::to_string(s) +
+             " (" + kSensorNames[s] + ")";
+    };
+    for (int j = 0; j < 12; ++j)
+      if (!std::isfinite(x[j]))
+        throw Error(where() + ": " + (j < 3 ? "acceleration" : "rotation") + " value " + std::to_string(j) +
+                    " is not finite");
+    const float* R = x + 3;  // row-major
+    double worst = 0;
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) {
+        double d = 0;  // (RᵀR)[a][b] = Σ_k R[k][a] R[k][b]
+        for (int k = 0; k < 3; ++k) d += static_cast<double>(R[k * 3 + a]) * R[k * 3 + b];
+        worst = std::max(worst, std::abs(d - (a == b ? 1.0 : 0.0)));
+      }
+    const double det = static_cast<double>(R[0]) * (R[4] * R[8] - R[5] * R[7]) -
+                       static_cast<double>(R[1]) * (R[3] * R[8] - R[5] * R[6]) +
+                       static_cast<double>(R[2]) * (R[3] * R[7] - R[4] * R[6]);
+    if (worst > kRotationTolerance || det <= 0) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, ": rotation is not orthonormal (max|R^T R - I| = %.3g, det = %.3g; need <= %.0e and > 0)",
+                    worst, det, static_cast<double>(kRotationTolerance));
+      throw Error(where() + buf);
+    }
+  }
+}
+
+// ---- StreamCore: the SPEC §8 emission rule ------------------------------------------------
+
+StreamCore::StreamCore(const Config& cfg)
+    : T_(cfg.frames),
+      hop_(cfg.stream_hop),
+      emit0_(cfg.stream_emit),
+      ring_(static_cast<size_t>(cfg.frames) * 72),
+      first_(72),
+      window_(static_cast<size_t>(cfg.frames) * 72) {
+  if (hop_ < 1 || emit0_ < 0 || emit0_ + hop_ > T_)
+    throw Error("stream: need stream_hop >= 1 and 0 <= stream_emit <= frames - stream_hop");
+}
+
+bool StreamCore::would_run_next() const {
+  const int64_t n = n_ + 1;
+  return n % hop_ == 0 && n - T_ + emit0_ + hop_ > 0;
+}
+
+bool StreamCore::advance() {
+  ++n_;
+  if (n_ % hop_ != 0) return false;
+  // Window [n−T, n) emits positions emit0 … emit0+hop−1 = frames n−T+emit0+k; only real
+  // frames (0 ≤ f < received) are emitted.
+  const int64_t first = n_ - T_ + emit0_;
+  const int64_t lo = std::max<int64_t>(first, 0), hi = std::min<int64_t>(first + hop_, received_);
+  if (hi <= lo) return false;  // nothing real to emit: no run
+  if (lo != emitted_)
+    throw Error("stream: internal error, frame " + std::to_string(lo) + " due while " +
+                std::to_string(emitted_) + " frames were emitted");
+  for (int i = 0; i < T_; ++i) {
+    const int64_t f = n_ - T_ + i;
+    const float* src = f < 0 ? first_.data() : ring_.data() + static_cast<size_t>(f % T_) * 72;
+    std::copy_n(src, 72, window_.data() + static_cast<size_t>(i) * 72);
+  }
+  emit_frame_ = lo;
+  emit_pos_ = emit0_ + static_cast<int>(lo - first);
+  emit_count_ = static_cast<int>(hi - lo);
+  return true;
+}
+
+bool StreamCore::push(const float* frame) {
+  if (finished_) throw Error("stream: frame " + std::to_string(received_) + " pushed after finish()");
+  std::copy_n(frame, 72, ring_.data() + static_cast<size_t>(n_ % T_) * 72);
+  if (n_ == 0) std::copy_n(frame, 72, first_.data());
+  ++received_;
+  return advance();
+}
+
+void StreamCore::finish() {
+  if (finished_) throw Error("stream: finish() called twice");
+  if (received_ == 0) throw Error("stream: finish() with no frame pushed");
+  finished_ = true;
+}
+
+bool StreamCore::pad() {
+  if (!finished_) throw Error("stream: pad() before finish()");
+  while (emitted_ < received_) {
+    // Copy of the last real frame as virtual frame n.
+    const float* last = ring_.data() + static_cast<size_t>((received_ - 1) % T_) * 72;
+    float* dst = ring_.data() + static_cast<size_t>(n_ % T_) * 72;
+    if (dst != last) std::copy_n(last, 72, dst);
+    if (advance()) return true;
+  }
+  return false;
+}
+
+// ---- Stream --------------------------------------------------------------------------------
+
+Stream::Stream(std::shared_ptr<const CompiledModel> cm, StreamOptions opt)
+    : cm_(std::move(cm)), opt_(std::move(opt)), session_(cm_, {.threads = opt_.threads}), core_(cm_->config()),
+      norm_(72) {
+  const Config& cfg = cm_->config();
+  if (cfg.offline())
+    throw Error(cm_->model().path + ": streaming (SPEC §8) is for online models; this one has text and fusion");
+  if (!opt_.on_pose) {
+    if (opt_.queue_capacity < 0) throw Error("stream: queue_capacity must be >= 0");
+    q_cap_ = opt_.queue_capacity ? static_cast<size_t>(opt_.queue_capacity)
+                                 : static_cast<size_t>(cfg.frames + cfg.stream_hop);
+    if (q_cap_ < static_cast<size_t>(cfg.stream_hop))
+      throw Error("stream: queue_capacity " + std::to_string(q_cap_) + " is below stream_hop " +
+                  std::to_string(cfg.stream_hop));
+    q_data_.resize(q_cap_ * kPoseFloats);
+    q_frame_.resize(q_cap_);
+  }
+}
+
+void Stream::run_and_deliver() {
+  const Config& cfg = cm_->config();
+  const int Y = cfg.head_out();
+  const WindowOutputs& w = session_.run(core_.window());
+  ++windows_;
+  for (int k = 0; k < core_.emit_count(); ++k) {
+    const int pos = core_.emit_pos() + k;
+    const int64_t f = core_.emit_frame() + k;
+    const float* sig = w.sigma.data() + static_cast<size_t>(pos) * 72;
+    const float* y = w.head_out.data() + static_cast<size_t>(pos) * Y;
+    const float* r = w.rotmat.data() + static_cast<size_t>(pos) * 135;
+    if (opt_.on_pose) {
+      opt_.on_pose(StreamPose{f, y, r, sig});
+    } else {
+      const size_t slot = (q_head_ + q_count_) % q_cap_;
+      float* d = q_data_.data() + slot * kPoseFloats;
+      std::copy_n(sig, 72, d);
+      std::copy_n(y, 138, d + 72);
+      std::copy_n(r, 135, d + 72 + 138);
+      q_frame_[slot] = f;
+      ++q_count_;
+    }
+  }
+  core_.commit();
+}
+
+void Stream::accept(const float* imu) {
+  if (!opt_.on_pose && core_.would_run_next() && q_cap_ - q_count_ < static_cast<size_t>(cm_->config().stream_hop))
+    throw QueueFull("stream: poll queue full (" + std::to_string(q_count_) + " of " + std::to_string(q_cap_) +
+                " poses): poll() before pushing frame " + std::to_string(core_.received()));
+  if (core_.push(imu)) run_and_deliver();
+}
+
+void Stream::push(const float* raw) {
+  if (core_.finished()) throw Error("stream: frame " + std::to_string(core_.received()) + " pushed after finish()");
+  check_frame(raw, core_.received(), "raw imu");
+  normalize_imu(raw, 1, cm_->config().acc_scale, norm_.data());
+  accept(norm_.data());
+}
+
+void Stream::push_normalized(const float* imu) {
+  if (core_.finished()) throw Error("stream: frame " + std::to_string(core_.received()) + " pushed after finish()");
+  check_frame(imu, core_.received(), "imu");
+  accept(imu);
+}
+
+void Stream::finish() {
+  if (core_.finished()) throw Error("stream: finish() called twice");
+  if (core_.received() == 0) throw Error("stream: finish() with no frame pushed");
+  if (!opt_.on_pose && q_cap_ - q_count_ < static_cast<size_t>(core_.pending()))
+    throw QueueFull("stream: poll queue lacks room for the " + std::to_string(core_.pending()) +
+                " frames finish() emits (" + std::to_string(q_count_) + " of " + std::to_string(q_cap_) +
+                " queued): poll() first");
+  core_.finish();
+  while (core_.pad()) run_and_deliver();
+}
+
+bool Stream::poll(StreamPose& out) {
+  if (q_count_ == 0) return false;
+  const float* d = q_data_.data() + q_head_ * kPoseFloats;
+  out = StreamPose{q_frame_[q_head_], d + 72, d + 72 + 138, d};
+  q_head_ = (q_head_ + 1) % q_cap_;
+  --q_count_;
+  return true;
+}
+
+}  // namespace imutext

@@ -1,0 +1,96 @@
+#pragma once
+// safetensors files: a memory-mapped, fully validated reader and a small writer.
+// Format: 8-byte little-endian header length N, N bytes of JSON header, then the data
+// section. Every check happens in open(), before any tensor is touched, so a bad file
+// is rejected with a message naming the file and the tensor and never read out of
+// bounds.
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "model/io/error.h"
+
+namespace imutext {
+
+enum class DType { F32, F16, BF16, F64, I32, I64, U8 };
+
+std::string_view dtype_name(DType t);
+size_t dtype_size(DType t);
+
+struct TensorInfo {
+  std::string name;
+  DType dtype;
+  std::vector<int64_t> shape;
+  size_t begin = 0;  // byte offsets inside the data section, [begin, end)
+  size_t end = 0;
+  int64_t numel() const;
+};
+
+// "[80, 6, 12]": shapes in error messages.
+std::string shape_string(std::span<const int64_t> shape);
+
+class SafeTensors {
+ public:
+  // Maps and validates `path`: header length against the file size, JSON syntax,
+  // every entry's dtype, shape (non-negative, product without overflow),
+  // data_offsets (inside the data section, size = numel * dtype size, no two tensors
+  // overlapping, and the non-empty tensors tiling the data section with no hole and
+  // nothing after the last), __metadata__ (string to string). Throws Error.
+  static SafeTensors open(const std::string& path);
+  // Same validation on bytes in memory (the fuzzer and corruption tests use it);
+  // `label` stands in for the path in messages. The bytes are copied.
+  static SafeTensors from_bytes(std::span<const std::byte> bytes, const std::string& label);
+
+  SafeTensors(SafeTensors&&) noexcept;
+  SafeTensors& operator=(SafeTensors&&) noexcept;
+  ~SafeTensors();
+
+  const std::string& path() const;
+  bool has(std::string_view name) const;
+  // Throws Error("<file>: no tensor '<name>'") when absent.
+  const TensorInfo& info(std::string_view name) const;
+  std::vector<std::string> names() const;  // sorted
+  const std::map<std::string, std::string>& metadata() const;
+  // Throws Error naming the file and key when absent.
+  const std::string& metadata_value(std::string_view key) const;
+
+  std::span<const std::byte> raw(std::string_view name) const;
+  // Converted copies. to_f32 accepts F32, F16 and BF16 (F16 with subnormals, Inf and
+  // NaN as IEEE); to_i32 accepts I32 and I64 (range-checked). Wrong dtype throws.
+  std::vector<float> to_f32(std::string_view name) const;
+  std::vector<int32_t> to_i32(std::string_view name) const;
+  // Checks the shape too: Error("<file>: tensor '<name>' has shape [..], expected [..]").
+  std::vector<float> to_f32(std::string_view name, std::span<const int64_t> expected_shape) const;
+
+ private:
+  struct Impl;
+  explicit SafeTensors(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// Writes F32 / I32 tensors (outputs of `imutext run`, banks, test files). Tensors are
+// written in name order, header padded with spaces to a multiple of 8.
+class SafeTensorsWriter {
+ public:
+  void add_f32(const std::string& name, std::vector<int64_t> shape, std::span<const float> data);
+  void add_i32(const std::string& name, std::vector<int64_t> shape, std::span<const int32_t> data);
+  void set_metadata(const std::string& key, const std::string& value);
+  std::vector<std::byte> bytes() const;
+  void write(const std::string& path) const;  // throws Error naming the path
+
+ private:
+  struct Entry {
+    DType dtype;
+    std::vector<int64_t> shape;
+    std::vector<std::byte> data;
+  };
+  std::map<std::string, Entry> tensors_;
+  std::map<std::string, std::string> metadata_;
+};
+
+}  // namespace imutext

@@ -1,0 +1,70 @@
+#pragma once
+// Text as a first-class input (SPEC §5): label texts → CLIP features through a label
+// bank, an in-process cache, or the tokenizer and the CLIP tower, whichever has them;
+// and label files as users have them.
+#include <cstdint>
+#include <list>
+#include <span>
+#include <string>
+#include <string_view>
+#include <unordered_map>
+#include <vector>
+
+#include "model/text/bank.h"
+#include "model/text/clip.h"
+#include "model/drivers/sequence.h"
+#include "model/text/tokenizer.h"
+
+namespace imutext {
+
+// Resolves label texts to CLIP features: the bank entry when the text is in the bank
+// (exact match), else the cache, else one CLIP-tower batch for all the misses of a
+// call. The result is the same whichever path gives it (the bank holds the tower's
+// own output). Cache policy: least recently used, at most `cache_capacity` texts;
+// inserting allocates (a label's tower runs once, not per window).
+class LabelEncoder {
+ public:
+  // tokenizer and bank may be null; a text found in neither needs both a tokenizer and
+  // CLIP weights in the model, else encode() throws naming the text.
+  LabelEncoder(const Model& model, const ClipTokenizer* tokenizer, const LabelBank* bank, int threads = 2,
+               size_t cache_capacity = 1024);
+
+  // out: [texts.size(), width].
+  void encode(std::span<const std::string> texts, float* out);
+
+  struct Stats {
+    int64_t bank_hits = 0, cache_hits = 0, tower_labels = 0;
+  };
+  const Stats& stats() const { return stats_; }
+  size_t cache_size() const { return lru_.size(); }
+
+ private:
+  const Model& model_;
+  const ClipTokenizer* tokenizer_;
+  const LabelBank* bank_;
+  std::unique_ptr<ClipTower> tower_;
+  size_t capacity_;
+  std::list<std::pair<std::string, std::vector<float>>> lru_;  // front = most recent
+  std::unordered_map<std::string, decltype(lru_)::iterator> index_;
+  Stats stats_;
+};
+
+// A labels file as users have them (JSON), either
+//   a list: [{"text": "walk", "group": "frame" | "sequence" | 1 | 0,
+//             "start_s": 1.5, "end_s": 3.0   (seconds)  or  "start": 90, "end": 180 (frames),
+//             "tokens": [49406, …, 49407]}, …]
+//   (spans optional for sequence labels; "tokens" optional, padded to `context`), or
+//   a BABEL annotation object: {"seq_ann": {"labels": [{"raw_label": …}]},
+//   "frame_ann": {"labels": [{"raw_label": …, "start_t": s, "end_t": s}]}}.
+// Spans in seconds become frames by SPEC §5 rounding; a frame label whose span is
+// empty after rounding is dropped and named in `warnings`. Throws Error naming the
+// file and the entry on anything malformed.
+// Spans are bounded: frames ≤ 1e9, seconds ≤ 1e9/60 (beyond that the rounding to
+// int64 frames would overflow).
+std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector<std::string>* warnings,
+                                            int context = 77);
+// The same on the file's text; `source` names it in errors.
+std::vector<SequenceLabel> parse_labels_json(std::string_view text, const std::string& source,
+                                             std::vector<std::string>* warnings, int context = 77);
+
+}  // namespace imutext
