@@ -1,5 +1,7 @@
 #include "kernels/activation/activation.h"
 
+#include "kernels/common/registry.h"
+
 #include <cmath>
 
 namespace imutext {
@@ -70,5 +72,12 @@ std::span<const ActivationVariant> activation_variants() {
 void gelu(float* x, int n) { best().gelu(x, n); }
 void quick_gelu(float* x, int n) { best().quick_gelu(x, n); }
 void softplus_floor(float* x, int n, float floor) { best().softplus_floor(x, n, floor); }
+
+const ActivationVariant& activation_variant(Isa isa) {
+  static const ActivationVariant* v[3] = {&registry::variant_for(activation_variants(), Isa::kScalar, "activation"),
+                                  &registry::variant_for(activation_variants(), Isa::kAvx2, "activation"),
+                                  &registry::variant_for(activation_variants(), Isa::kAvx512, "activation")};
+  return *v[static_cast<int>(isa)];
+}
 
 }  // namespace imutext

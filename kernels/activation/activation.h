@@ -37,6 +37,8 @@ struct ActivationVariant {
   bool supported() const { return isa_supported(isa); }
 };
 std::span<const ActivationVariant> activation_variants();
+// The variant of `isa` a compiled model runs (kernels/common/registry.h).
+const ActivationVariant& activation_variant(Isa isa);
 
 namespace detail {
 std::span<const ActivationVariant> activation_variants_avx512();  // activation_ops_avx512.cpp

@@ -1,5 +1,7 @@
 #include "kernels/attention/attention.h"
 
+#include "kernels/common/registry.h"
+
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -209,6 +211,13 @@ void cross_attention(const float* q, const float* kv, int T, int Nk, int C, int 
   check_heads(C, heads, kAttnMaxHeadDim);
   check_range(t_begin, t_end, T);
   best().cross(q, kv, T, Nk, C, heads, key_valid, out, t_begin, t_end);
+}
+
+const AttentionVariant& attention_variant(Isa isa) {
+  static const AttentionVariant* v[3] = {&registry::variant_for(attention_variants(), Isa::kScalar, "attention"),
+                                  &registry::variant_for(attention_variants(), Isa::kAvx2, "attention"),
+                                  &registry::variant_for(attention_variants(), Isa::kAvx512, "attention")};
+  return *v[static_cast<int>(isa)];
 }
 
 }  // namespace imutext

@@ -99,6 +99,8 @@ struct AttentionVariant {
   bool supported() const { return isa_supported(isa); }
 };
 std::span<const AttentionVariant> attention_variants();
+// The variant of `isa` a compiled model runs (kernels/common/registry.h).
+const AttentionVariant& attention_variant(Isa isa);
 
 namespace detail {
 std::span<const AttentionVariant> attention_variants_avx512();  // attention_avx512.cpp

@@ -1,5 +1,7 @@
 #include "kernels/gemm/gemm.h"
 
+#include "kernels/common/registry.h"
+
 #include <algorithm>
 #include <cassert>
 #include <cstring>
@@ -139,6 +141,13 @@ void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy
   assert(ldx >= w.K && n_end <= w.N && n_begin <= n_end);
   if (M <= 0 || n_begin >= n_end) return;
   fns[static_cast<int>(w.isa)](w, x, M, ldx, y, ldy, e, n_begin, n_end);
+}
+
+const GemmVariant& gemm_variant(Isa isa) {
+  static const GemmVariant* v[3] = {&registry::variant_for(gemm_variants(), Isa::kScalar, "gemm"),
+                                  &registry::variant_for(gemm_variants(), Isa::kAvx2, "gemm"),
+                                  &registry::variant_for(gemm_variants(), Isa::kAvx512, "gemm")};
+  return *v[static_cast<int>(isa)];
 }
 
 }  // namespace imutext

@@ -98,6 +98,8 @@ struct GemmVariant {
   bool supported() const { return isa_supported(isa); }
 };
 std::span<const GemmVariant> gemm_variants();
+// The variant of `isa` a compiled model runs (kernels/common/registry.h).
+const GemmVariant& gemm_variant(Isa isa);
 
 namespace detail {
 // Per-ISA entry points, each defined in its own translation unit (gemm.cpp,

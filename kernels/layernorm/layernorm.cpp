@@ -1,5 +1,7 @@
 #include "kernels/layernorm/layernorm.h"
 
+#include "kernels/common/registry.h"
+
 #include <cmath>
 #include <cstdint>
 
@@ -57,6 +59,13 @@ void layernorm(const float* x, int rows, int dim, int ldx, const float* gamma, c
     return kScalarVariants[0].run;
   }();
   fn(x, rows, dim, ldx, gamma, beta, eps, y, ldy);
+}
+
+const LayerNormVariant& layernorm_variant(Isa isa) {
+  static const LayerNormVariant* v[3] = {&registry::variant_for(layernorm_variants(), Isa::kScalar, "layernorm"),
+                                  &registry::variant_for(layernorm_variants(), Isa::kAvx2, "layernorm"),
+                                  &registry::variant_for(layernorm_variants(), Isa::kAvx512, "layernorm")};
+  return *v[static_cast<int>(isa)];
 }
 
 }  // namespace imutext

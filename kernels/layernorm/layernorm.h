@@ -32,6 +32,8 @@ struct LayerNormVariant {
   bool supported() const { return isa_supported(isa); }
 };
 std::span<const LayerNormVariant> layernorm_variants();
+// The variant of `isa` a compiled model runs (kernels/common/registry.h).
+const LayerNormVariant& layernorm_variant(Isa isa);
 
 namespace detail {
 std::span<const LayerNormVariant> layernorm_variants_avx512();  // layernorm_avx512.cpp

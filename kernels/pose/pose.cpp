@@ -1,5 +1,7 @@
 #include "kernels/pose/pose.h"
 
+#include "kernels/common/registry.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -76,6 +78,13 @@ void rot6d_to_rotmat(const float* r6, int n, float* R) { best_pose_variant().rot
 
 void smooth(const float* x, int T, int channels, int window, float* y) {
   best_pose_variant().smooth(x, T, channels, window, y);
+}
+
+const PoseVariant& pose_variant(Isa isa) {
+  static const PoseVariant* v[3] = {&registry::variant_for(pose_variants(), Isa::kScalar, "pose"),
+                                  &registry::variant_for(pose_variants(), Isa::kAvx2, "pose"),
+                                  &registry::variant_for(pose_variants(), Isa::kAvx512, "pose")};
+  return *v[static_cast<int>(isa)];
 }
 
 }  // namespace imutext

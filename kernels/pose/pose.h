@@ -43,6 +43,8 @@ struct PoseVariant {
   bool supported() const { return isa_supported(isa); }
 };
 std::span<const PoseVariant> pose_variants();
+// The variant of `isa` a compiled model runs (kernels/common/registry.h).
+const PoseVariant& pose_variant(Isa isa);
 
 namespace detail {
 std::span<const PoseVariant> pose_variants_avx512();  // pose_avx512.cpp

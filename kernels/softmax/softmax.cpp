@@ -1,5 +1,7 @@
 #include "kernels/softmax/softmax.h"
 
+#include "kernels/common/registry.h"
+
 #include <cmath>
 #include <limits>
 
@@ -55,6 +57,13 @@ void softmax(float* x, int n) {
     return kScalarVariants[0].run;
   }();
   fn(x, n);
+}
+
+const SoftmaxVariant& softmax_variant(Isa isa) {
+  static const SoftmaxVariant* v[3] = {&registry::variant_for(softmax_variants(), Isa::kScalar, "softmax"),
+                                  &registry::variant_for(softmax_variants(), Isa::kAvx2, "softmax"),
+                                  &registry::variant_for(softmax_variants(), Isa::kAvx512, "softmax")};
+  return *v[static_cast<int>(isa)];
 }
 
 }  // namespace imutext

@@ -23,6 +23,8 @@ struct SoftmaxVariant {
   bool supported() const { return isa_supported(isa); }
 };
 std::span<const SoftmaxVariant> softmax_variants();
+// The variant of `isa` a compiled model runs (kernels/common/registry.h).
+const SoftmaxVariant& softmax_variant(Isa isa);
 
 namespace detail {
 std::span<const SoftmaxVariant> softmax_variants_avx512();
