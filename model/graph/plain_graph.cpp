@@ -198,29 +198,6 @@ HttOut htt(const Net& net, const Config& cfg, Buf x, const TraceFn& trace) {
 }
 
 // ---- §5 Text encoder -------------------------------------------------------------------
-void check_labels(const Config& cfg, const WindowLabels& lb) {
-  const TextConfig& tc = *cfg.text;
-  if (lb.n < 0 || lb.n > cfg.max_labels)
-    throw Error("labels: " + std::to_string(lb.n) + " labels, at most max_labels = " +
-                std::to_string(cfg.max_labels) + " allowed");
-  if (lb.group.size() != static_cast<size_t>(lb.n) || lb.time.size() != static_cast<size_t>(lb.n))
-    throw Error("labels: label_group and label_time must have one entry per label (" +
-                std::to_string(lb.n) + ")");
-  if (lb.clip.empty() && lb.tokens.size() != static_cast<size_t>(lb.n) * tc.context)
-    throw Error("labels: label_tokens must be [" + std::to_string(lb.n) + ", " +
-                std::to_string(tc.context) + "]");
-  if (!lb.clip.empty() && lb.clip.size() != static_cast<size_t>(lb.n) * tc.width)
-    throw Error("labels: CLIP features must be [" + std::to_string(lb.n) + ", " +
-                std::to_string(tc.width) + "]");
-  for (int i = 0; i < lb.n; ++i) {
-    if (lb.group[i] != 0 && lb.group[i] != 1)
-      throw Error("labels: label " + std::to_string(i) + " has group " +
-                  std::to_string(lb.group[i]) + ", expected 0 (sequence) or 1 (frame)");
-    if (!std::isfinite(lb.time[i]))
-      throw Error("labels: label " + std::to_string(i) + " has a non-finite time");
-  }
-}
-
 Buf text_encoder(const Net& net, const Model& model, const WindowLabels& lb, const TraceFn& trace) {
   const Config& cfg = model.config;
   const TextConfig& tc = *cfg.text;
@@ -346,51 +323,6 @@ std::vector<float> clip_feature_plain(const Model& model, const int32_t* tokens)
     net.linear(p + ".mlp.c_proj", h.data(), L, x.data(), Epilogue::kBiasResidual);
   }
   return Buf(x.begin() + static_cast<size_t>(eot) * w, x.begin() + static_cast<size_t>(L) * w);
-}
-
-void check_window_finite(const float* imu, int frames, const std::string& source) {
-  static const char* const kSensorNames[6] = {"root/pelvis", "left lower leg", "right lower leg",
-                                              "left wrist",  "right wrist",    "head"};
-  const size_t n = static_cast<size_t>(frames) * 72;
-  bool bad = false;
-  for (size_t i = 0; i < n; ++i) bad |= !(std::fabs(imu[i]) <= 3.4028235e38f);  // NaN fails too
-  if (!bad) return;
-  for (size_t i = 0; i < n; ++i) {
-    if (std::isfinite(imu[i])) continue;
-    const int t = static_cast<int>(i / 72), s = static_cast<int>(i % 72 / 12), j = static_cast<int>(i % 12);
-    throw Error(source + ": window frame " + std::to_string(t) + ", sensor " + std::to_string(s) + " (" +
-                kSensorNames[s] + "): " + (j < 3 ? "acceleration" : "rotation") + " value " +
-                std::to_string(j) + " is " + (std::isnan(imu[i]) ? "NaN" : "infinite"));
-  }
-}
-
-void check_window_inputs(const Config& cfg, const float* imu, const WindowLabels* labels,
-                         const std::string& source) {
-  check_window_finite(imu, cfg.frames, source);
-  if (cfg.offline() && !labels) throw Error(source + ": an offline model needs labels");
-  if (!cfg.offline() && labels) throw Error(source + ": an online model takes no labels");
-  if (labels) check_labels(cfg, *labels);
-}
-
-namespace {
-void check_finite(const std::vector<float>& v, int per_frame, const char* name, const std::string& source) {
-  bool bad = false;
-  for (float x : v) bad |= !(std::fabs(x) <= 3.4028235e38f);  // NaN fails too
-  if (!bad) return;
-  for (size_t i = 0; i < v.size(); ++i) {
-    if (std::isfinite(v[i])) continue;
-    throw Error(source + ": output '" + name + "' frame " + std::to_string(i / per_frame) + " value " +
-                std::to_string(i % per_frame) + " is " + (std::isnan(v[i]) ? "NaN" : "infinite") +
-                " (the weights or the input overflow float)");
-  }
-}
-}  // namespace
-
-void check_window_outputs(const Config& cfg, const WindowOutputs& out, const std::string& source) {
-  check_finite(out.sigma, 72, "sigma", source);
-  check_finite(out.head_out, cfg.head_out(), "head_out", source);
-  check_finite(out.rotmat, 135, "rotmat", source);
-  if (out.has_sim && !std::isfinite(out.sim)) throw Error(source + ": output 'sim' is not finite");
 }
 
 WindowOutputs run_window_plain(const Model& model, const float* imu, const WindowLabels* labels,

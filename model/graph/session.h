@@ -1,133 +1,80 @@
 #pragma once
 // The fixed-shape graph: load → plan → run.
 //
-// CompiledModel is the plan's shared, read-only half: every Linear prepacked into GEMM
-// panels, every window-attention bias and shift mask combined into one table, constant
-// additive tables (embedding bias + position, fusion sinusoid + group) folded. Many
-// Sessions may share one CompiledModel. A Session owns one arena with every activation
-// at an offset computed once; run() allocates nothing and executes the whole window in
-// one OpenMP parallel region, each op split statically across the threads, with a
-// barrier only where an op reads what the previous one wrote.
-#include <array>
+// CompiledModel is the plan's shared, read-only half: the window graph as a list of
+// ops (model/graph/plan.h) with every Linear prepacked into GEMM panels, every
+// window-attention bias and shift mask combined into one table, constant additive
+// tables folded, and one kernel variant per op for the model's ISA. Many Sessions may
+// share one CompiledModel. A Session owns one arena with every activation at an offset
+// computed once; run() allocates nothing and runs the plan in one OpenMP region.
 #include <cstddef>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "kernels/common/cpu.h"
-#include "kernels/gemm/gemm.h"
+#include "model/graph/plan.h"
+#include "model/graph/window.h"
+#include "model/graph/window_graph.h"
 #include "model/io/params.h"
-#include "model/graph/plain_graph.h"
 
 namespace imutext {
 
-// 64-byte aligned float storage, allocated once.
-class AlignedFloats {
- public:
-  AlignedFloats() = default;
-  explicit AlignedFloats(size_t n);
-  AlignedFloats(AlignedFloats&&) noexcept = default;
-  AlignedFloats& operator=(AlignedFloats&&) noexcept = default;
-  float* data() { return p_.get(); }
-  const float* data() const { return p_.get(); }
-  size_t size() const { return n_; }
-
- private:
-  struct Free {
-    void operator()(float* p) const;
-  };
-  std::unique_ptr<float, Free> p_;
-  size_t n_ = 0;
+struct CompileOptions {
+  Isa isa = best_isa();  // every kernel family of the model runs this ISA's variants
 };
-
-// The fast engine's attention kernels keep keys and logits in fixed stack buffers
-// (kernels/attention.h: window ≤ 64, keys ≤ 128, head width ≤ 128, UGSA head width
-// ≤ 64). A config within Config's own limits may still exceed these; this throws
-// Error naming the file, the config key and the limit (the plain engine has no such
-// bounds). Called by CompiledModel::compile and ClipTower.
-void check_fast_engine_limits(const Config& cfg, const std::string& source);
 
 class CompiledModel {
  public:
+  // Plans and packs `model` for opt.isa. Throws Error when the config exceeds the fast
+  // kernels' limits (check_fast_engine_limits), std::invalid_argument when the machine
+  // cannot run opt.isa.
+  static std::shared_ptr<const CompiledModel> compile(std::shared_ptr<const Model> model, CompileOptions opt = {});
+  // The same on a model the caller keeps alive for as long as the compiled model lives.
   static std::shared_ptr<const CompiledModel> compile(const Model& model, Isa isa = best_isa());
 
-  const Model& model() const { return model_; }
-  const Config& config() const { return model_.config; }
-  Isa isa() const { return isa_; }
+  const Model& model() const { return *model_; }
+  std::shared_ptr<const Model> model_ptr() const { return model_; }
+  const Config& config() const { return model_->config; }
+  Isa isa() const { return plan_.isa; }
   size_t packed_bytes() const { return packed_.size() * sizeof(float); }
-  // Multiply-adds ×2 of one window (online; offline with n_labels bank labels),
-  // counted from the config.
+  // Multiply-adds ×2 of one window (online; offline with n_labels labels), summed over
+  // the plan's ops.
   double window_flops(int n_labels) const;
-
-  // -- the plan, read by Session ------------------------------------------------------
-  struct Linear {
-    PackedGemm w;
-  };
-  struct Norm {
-    const float* g;
-    const float* b;
-    int dim;
-  };
-  struct Block {  // pre-LN transformer block (sensor, HTT, text, fusion)
-    Norm norm1, norm2, norm_text, norm3;
-    Linear qkv, proj, fc1, fc2;
-    Linear xq, xkv, xproj;    // fusion cross-attention
-    const float* table = nullptr;  // window attention bias + mask
-    int shift = 0;
-  };
-  struct Stage {
-    int L, D, heads, window;
-    std::vector<Block> blocks;
-    Norm merge_norm{};
-    Linear merge{};
-  };
-  Linear unc_fc1, unc_fc2, restore, cls, head_fc1, head_fc2, text_proj;
-  const float* embed_w = nullptr;    // [6, 12, c]
-  const float* embed_add = nullptr;  // [6, c]: embed.bias + pos
-  std::vector<Block> sensor_blocks, text_blocks, fusion_blocks;
-  Norm sensor_norm{}, htt_norm{}, text_norm{};
-  std::vector<Stage> stages;
-  const float* fusion_add = nullptr;  // [T, C]: sinusoid_C(t) + fusion.group[0]
-  const float* fusion_group1 = nullptr;
-  const float* text_cls = nullptr;
-  const float* text_group = nullptr;
+  const plan::Plan& plan() const { return plan_; }
+  const WindowBuffers& buffers() const { return bufs_; }
+  static plan::Vars vars(int n_labels);
 
  private:
-  CompiledModel(const Model& m, Isa isa) : model_(m), isa_(isa) {}
-  const Model& model_;
-  Isa isa_;
+  CompiledModel() = default;
+  std::shared_ptr<const Model> model_;
   AlignedFloats packed_;  // every packed panel, table and folded constant
+  plan::Plan plan_;
+  WindowBuffers bufs_;
 };
+
+// The model's GEMMs (M, K, N, epilogue) in graph order, each shape once, from the plan
+// of `cfg` built without weights: what the kernel tests and benchmarks run.
+struct GemmShape {
+  int M, K, N;
+  Epilogue epilogue;
+  std::string label;  // the first Linear with this shape
+};
+std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels = 0);
 
 struct SessionOptions {
   int threads = 2;
-  bool profile = false;  // per-op-kind timing on thread 0 (a clock read per op)
+  bool profile = false;  // per-op timing on thread 0 (a clock read per op)
 };
 
-enum class OpKind { kGemm, kAttention, kNorm, kElementwise, kBarrier, kCount };
-inline const char* op_kind_name(OpKind k) {
-  constexpr const char* names[] = {"gemm", "attention", "layernorm", "element-wise", "barrier wait"};
-  return names[static_cast<int>(k)];
-}
-// Milliseconds per op kind summed over `windows` runs (thread 0's view), and the GEMM
-// share split by shape (M×K→N, in the order the graph first runs them): what each
-// Linear achieves inside the graph, next to the isolated hot/cold benchmarks.
-struct SessionProfile {
-  std::array<double, static_cast<int>(OpKind::kCount)> ms{};
-  long windows = 0;
-  struct Gemm {
-    int M, K, N;
-    double ms;
-    long calls;
-  };
-  std::vector<Gemm> gemms;  // capacity reserved at construction: run() does not allocate
-};
+using OpKind = plan::OpKind;
+using plan::op_kind_name;
+using SessionProfile = plan::Profile;
 
 class ClipTower;
 
 class Session {
  public:
-  // The Model behind `cm` must outlive the session.
   Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt = {});
   ~Session();
   Session(Session&&) noexcept;
@@ -140,18 +87,16 @@ class Session {
   size_t arena_bytes() const { return arena_.size() * sizeof(float); }
   int threads() const { return opt_.threads; }
   const SessionProfile& profile() const { return profile_; }
+  const CompiledModel& compiled() const { return *cm_; }
   // Reports every named intermediate of SPEC §9 during run() (for `imutext validate
   // --engine fast`); an empty function turns it off. Tracing allocates.
   void set_trace(TraceFn trace) { trace_ = std::move(trace); }
 
  private:
-  void forward(int tid, int nt, const float* imu, const WindowLabels* labels, const float* clip);
   std::shared_ptr<const CompiledModel> cm_;
   SessionOptions opt_;
   AlignedFloats arena_;
-  // Offsets into the arena (floats), fixed at construction.
-  float *x_, *n_, *qkv_, *att_, *hid_, *sigma_, *u_, *kv_, *m_, *mt_, *tx_, *tn_, *tqkv_, *tatt_,
-      *thid_, *mean_, *cls_;
+  plan::Run run_;
   WindowOutputs out_;
   SessionProfile profile_;
   TraceFn trace_;

@@ -49,7 +49,12 @@ struct Config {
   // The window actually used in stage s: I, or L when L <= I (then no shift).
   int stage_window(int s) const;
   bool stage_shifts(int s) const { return stage_tokens(s) > window; }
-  int head_out() const { return 15 * 6 + 15 * 3 + 3; }  // 138
+  // SPEC §1/§7 sizes: 6 sensors × (3 acceleration + 9 rotation) per frame in, 15
+  // joints out (6D rotation + position each) plus the pelvis velocity.
+  static constexpr int imu_floats() { return 72; }
+  static constexpr int n_joints() { return 15; }                                  // = joints.size()
+  static constexpr int rotmat_floats() { return n_joints() * 9; }                   // 135
+  static constexpr int head_out() { return n_joints() * 6 + n_joints() * 3 + 3; }  // 138
 };
 
 }  // namespace imutext

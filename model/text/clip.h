@@ -1,21 +1,24 @@
 #pragma once
-// The frozen CLIP text tower (SPEC §5.1) on the optimised kernels: N labels × context
-// tokens as one batch. Only positions up to each label's first EOT are computed — the
-// causal mask makes the rest irrelevant to the EOT feature — and all labels' live
-// positions are packed into one row set, so every Linear is one GEMM over the batch.
+// The frozen CLIP text tower (SPEC §5.1) on the optimised kernels, planned by the same
+// planner as the window graph (model/graph/plan.h): N labels × context tokens as one
+// batch. Only positions up to each label's first EOT are computed — the causal mask
+// makes the rest irrelevant to the EOT feature — and all labels' live positions are
+// packed into one row set, so every Linear is one GEMM over the batch.
 #include <cstdint>
 #include <memory>
 #include <vector>
 
+#include "model/graph/plan.h"
 #include "model/io/params.h"
-#include "model/graph/session.h"
 
 namespace imutext {
 
 class ClipTower {
  public:
   // Prepacks the text.clip.* Linears and plans an arena for up to cfg.max_labels
-  // labels. Throws Error when the model has no CLIP weights. `model` must outlive it.
+  // labels. Throws Error when the model has no CLIP weights.
+  explicit ClipTower(std::shared_ptr<const Model> model, int threads = 2, Isa isa = best_isa());
+  // The same on a model the caller keeps alive for as long as the tower lives.
   explicit ClipTower(const Model& model, int threads = 2, Isa isa = best_isa());
 
   // tokens: [n, context] (SOT, BPE ids, EOT, zero padding); features: [n, width].
@@ -28,21 +31,16 @@ class ClipTower {
   int64_t last_full_rows() const { return last_full_rows_; }
   size_t arena_bytes() const { return arena_.size() * sizeof(float); }
   size_t packed_bytes() const { return packed_.size() * sizeof(float); }
+  const plan::Plan& plan() const { return plan_; }
 
  private:
-  void forward(int tid, int nt, int n, float* features);
-  struct Layer {
-    const float *ln1_g, *ln1_b, *ln2_g, *ln2_b;
-    PackedGemm in_proj, out_proj, c_fc, c_proj;
-  };
-  const Model& model_;
+  std::shared_ptr<const Model> model_;
   int threads_;
-  std::vector<Layer> layers_;
   AlignedFloats packed_, arena_;
-  float *x_, *n_, *qkv_, *att_, *hid_;
+  plan::Plan plan_;
+  plan::Run run_;
+  int tokens_buf_ = -1, features_buf_ = -1;
   std::vector<int> len_, off_;  // per label: live positions (EOT index + 1), first row
-  int rows_ = 0;
-  const int32_t* tokens_ = nullptr;
   int64_t last_rows_ = 0, last_full_rows_ = 0;
 };
 

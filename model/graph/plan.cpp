@@ -1,0 +1,493 @@
+#include "model/graph/plan.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+
+#include "model/drivers/preprocess.h"
+#include "model/graph/team.h"
+
+namespace imutext {
+
+using team::Range;
+using team::round_up;
+using team::share;
+
+AlignedFloats::AlignedFloats(size_t n) : n_(n) {
+  void* p = std::aligned_alloc(64, std::max<size_t>(round_up(n) * sizeof(float), 64));
+  if (!p) throw Error("out of memory allocating " + std::to_string(n * sizeof(float)) + " bytes");
+  std::memset(p, 0, round_up(n) * sizeof(float));
+  p_.reset(static_cast<float*>(p));
+}
+void AlignedFloats::Free::operator()(float* p) const { std::free(p); }
+
+void check_fast_engine_limits(const Config& c, const std::string& source) {
+  auto over = [&](const std::string& key, const std::string& what, int v, int limit) {
+    if (v <= limit) return;
+    throw Error(source + ": imutext.config: key '" + key + "' gives " + what + " " + std::to_string(v) +
+                ", above the fast engine's limit of " + std::to_string(limit) +
+                " (kernels/attention/attention.h); the plain engine (--engine plain) has no such limit");
+  };
+  over("sensor_dim", "a UGSA head width (sensor_dim / sensor_heads) of", c.sensor_dim / c.sensor_heads,
+       kUgsaMaxHeadDim);
+  for (int s = 0; s < c.stages(); ++s) {
+    const std::string at = " at stage " + std::to_string(s) + " of";
+    over("window", "an attention window" + at, c.stage_window(s), kAttnMaxWindow);
+    over("heads", "a head width (stage width / heads)" + at, c.stage_width(s) / c.heads[s], kAttnMaxHeadDim);
+  }
+  if (!c.offline()) return;
+  const TextConfig& t = *c.text;
+  // Text self-attention and fusion cross-attention see the labels plus the CLS token.
+  over("max_labels", "attention keys (max_labels + 1):", c.max_labels + 1, kAttnMaxKeys);
+  over("text.heads", "a head width (text.width / text.heads) of", t.width / t.heads, kAttnMaxHeadDim);
+  over("text.context", "CLIP attention keys (text.context):", t.context, kAttnMaxKeys);
+  over("fusion.heads", "a head width (dim / fusion.heads) of", c.dim / c.fusion->heads, kAttnMaxHeadDim);
+}
+
+namespace plan {
+
+const char* op_kind_name(OpKind k) {
+  constexpr const char* names[] = {"gemm", "attention", "layernorm", "element-wise", "barrier wait"};
+  return names[static_cast<int>(k)];
+}
+
+// ---- builder ---------------------------------------------------------------------------
+
+int Builder::buffer(const std::string& name, size_t floats) {
+  plan_.buffers.push_back({name, floats, false});
+  return static_cast<int>(plan_.buffers.size()) - 1;
+}
+int Builder::external(const std::string& name) {
+  plan_.buffers.push_back({name, 0, true});
+  return static_cast<int>(plan_.buffers.size()) - 1;
+}
+float* Builder::take(size_t n) {
+  float* r = base_ ? base_ + off_ : nullptr;
+  off_ += round_up(n);
+  return r;
+}
+
+Op& Builder::op(OpCode code, OpKind kind, Split split, std::vector<int> reads, std::vector<int> writes) {
+  Op o{};
+  o.code = code, o.kind = kind, o.split = split;
+  o.reads = std::move(reads), o.writes = std::move(writes);
+  plan_.ops.push_back(std::move(o));
+  return plan_.ops.back();
+}
+
+void Builder::trace(const std::string& name, int buf, std::vector<Dim> shape) {
+  plan_.ops.back().traces.push_back({name, buf, std::move(shape)});
+}
+
+void Builder::linear(const std::string& prefix, int in, int out, Dim M, int K, int N, Epilogue e, bool bias,
+                     std::string weight, std::string bias_name) {
+  if (weight.empty()) weight = prefix + ".weight";
+  if (bias_name.empty()) bias_name = prefix + ".bias";
+  const GemmVariant& v = gemm_variant(isa_);
+  float* dst = take(gemm_packed_floats(N, K, isa_));
+  if (dst && p_) gemm_pack(p_->ptr(weight), bias ? p_->ptr(bias_name) : nullptr, N, K, isa_, dst);
+  std::vector<int> reads{in};
+  if (e == Epilogue::kBiasResidual) reads.push_back(out);
+  Op& o = op(OpCode::kLinear, OpKind::kGemm, Split::kGemm, std::move(reads), {out});
+  o.label = prefix;
+  o.in = in, o.out = out, o.M = M, o.K = K, o.N = N, o.epilogue = e;
+  o.ldx = K, o.ldy = N;
+  o.w = gemm_packed(dst, N, K, isa_);
+  o.gemm = v.run;
+}
+
+void Builder::layernorm(const std::string& prefix, int in, int out, Dim rows, int dim, std::string gamma,
+                        std::string beta) {
+  if (gamma.empty()) gamma = prefix + ".weight";
+  if (beta.empty()) beta = prefix + ".bias";
+  Op& o = op(OpCode::kLayerNorm, OpKind::kNorm, Split::kRows, {in}, {out});
+  o.label = prefix;
+  o.in = in, o.out = out, o.M = rows, o.K = dim;
+  o.c0 = param(gamma), o.c1 = param(beta);
+  o.layernorm = layernorm_variant(isa_).run;
+}
+
+void Builder::ugsa(int qkv, int u, int out, int T, int c, int heads) {
+  Op& o = op(OpCode::kUgsaAttention, OpKind::kAttention, Split::kRows, {qkv, u}, {out});
+  o.in = qkv, o.in2 = u, o.out = out, o.M = T, o.K = c, o.heads = heads;
+  o.attention = &attention_variant(isa_);
+}
+
+void Builder::window_attention(const std::string& rel_bias, int qkv, int out, int L, int D, int heads, int window,
+                               int bias_window, int shift) {
+  float* t = take(window_attention_table_floats(L, heads, window));
+  if (t && p_) window_attention_table(p_->ptr(rel_bias), L, heads, window, bias_window, shift, t);
+  Op& o = op(OpCode::kWindowAttention, OpKind::kAttention, Split::kItems, {qkv}, {out});
+  o.label = rel_bias;
+  o.in = qkv, o.out = out, o.M = L, o.K = D, o.heads = heads, o.window = window, o.shift = shift, o.c0 = t;
+  o.attention = &attention_variant(isa_);
+}
+
+void Builder::self_attention(int qkv, int out, Dim L, int w, int heads) {
+  Op& o = op(OpCode::kSelfAttention, OpKind::kAttention, Split::kRows, {qkv}, {out});
+  o.in = qkv, o.out = out, o.M = L, o.keys = L, o.K = w, o.heads = heads;
+  o.attention = &attention_variant(isa_);
+}
+
+void Builder::cross_attention(int q, int kv, int out, int T, Dim Nk, int C, int heads) {
+  Op& o = op(OpCode::kCrossAttention, OpKind::kAttention, Split::kRows, {q, kv}, {out});
+  o.in = q, o.in2 = kv, o.out = out, o.M = T, o.keys = Nk, o.K = C, o.heads = heads;
+  o.attention = &attention_variant(isa_);
+}
+
+namespace {
+
+// A barrier follows an op when the next op reads what the team wrote since the last
+// barrier, or writes what it read or wrote (thread 0 after thread 0 needs none: one
+// thread, program order). Conservative on purpose: rows split alike are not exempted.
+void derive_barriers(Plan& p) {
+  const size_t nb = p.buffers.size();
+  std::vector<uint8_t> wr(nb), rd(nb);  // bit 0: by the team, bit 1: by thread 0 alone
+  auto hazard = [&](const Op& o) {
+    const uint8_t other = o.split == Split::kThread0 ? 1 : 3;  // what this op conflicts with
+    for (int b : o.reads)
+      if (wr[b] & other) return true;
+    for (int b : o.writes)
+      if ((wr[b] | rd[b]) & other) return true;
+    return false;
+  };
+  for (size_t i = 0; i < p.ops.size(); ++i) {
+    Op& o = p.ops[i];
+    const uint8_t who = o.split == Split::kThread0 ? 2 : 1;
+    for (int b : o.reads) rd[b] |= who;
+    for (int b : o.writes) wr[b] |= who;
+    const bool last = i + 1 == p.ops.size();
+    if (!last && hazard(p.ops[i + 1])) {
+      o.barrier_after = true;
+      std::fill(wr.begin(), wr.end(), 0);
+      std::fill(rd.begin(), rd.end(), 0);
+    }
+  }
+}
+
+}  // namespace
+
+Plan build(const Params* params, Isa isa, AlignedFloats& packed, const std::function<void(Builder&)>& spec) {
+  Builder fill(params, isa);
+  if (params) {  // shapes only: one pass, nothing packed
+    Builder count(params, isa);
+    spec(count);
+    packed = AlignedFloats(count.off_);
+    fill.base_ = packed.data();
+  }
+  spec(fill);
+  fill.plan_.isa = isa;
+  derive_barriers(fill.plan_);
+  return std::move(fill.plan_);
+}
+
+// ---- counts ----------------------------------------------------------------------------
+
+double Op::flops(const Vars& v) const {
+  const double m = M.at(v), k = keys.at(v);
+  switch (code) {
+    case OpCode::kLinear: return 2 * m * N * K;
+    case OpCode::kSensorCls: return 2.0 * N * K;
+    case OpCode::kSensorInput: return 2 * m * 6 * 12 * K;  // the embedding, [12] → [c] per sensor
+    case OpCode::kUgsaAttention: return 2 * (2 * m * 36 * K);  // 6 × 6 pairs per frame
+    case OpCode::kWindowAttention: return 2 * (2 * m * window * K);
+    case OpCode::kSelfAttention:
+    case OpCode::kCrossAttention: return 2 * (2 * m * k * K);
+    default: return 0;  // element-wise work is not counted (as ONNX's FLOP counts)
+  }
+}
+
+double Op::bytes_read(const Vars& v) const {
+  const double m = M.at(v);
+  switch (code) {
+    case OpCode::kLinear:
+      return 4.0 * (gemm_packed_floats(N, K, w.isa) + m * K + (epilogue == Epilogue::kBiasResidual ? m * N : 0));
+    case OpCode::kLayerNorm: return 4.0 * (m * K + 2 * K);
+    case OpCode::kWindowAttention: return 4.0 * (3 * m * K + heads * m * window);
+    case OpCode::kUgsaAttention:
+    case OpCode::kSelfAttention: return 4.0 * 3 * m * K;
+    case OpCode::kCrossAttention: return 4.0 * (m * K + 2 * keys.at(v) * K);
+    default: return 0;
+  }
+}
+
+size_t Plan::arena_floats() const {
+  size_t n = 0;
+  for (const Buffer& b : buffers) n += b.external ? 0 : round_up(b.floats);
+  return n;
+}
+int Plan::barriers() const {
+  int n = 0;
+  for (const Op& o : ops) n += o.barrier_after;
+  return n;
+}
+double Plan::flops(const Vars& v) const {
+  double f = 0;
+  for (const Op& o : ops)
+    if (!o.trace_only) f += o.flops(v);
+  return f;
+}
+
+void Profile::reset(const Plan& p) {
+  ms = {};
+  windows = 0;
+  op_ms.assign(p.ops.size(), 0.0);
+  gemms.clear();
+  gemms.reserve(p.ops.size());  // at most one shape per op: the run never allocates
+}
+
+void plan_arena(const Plan& p, AlignedFloats& arena, Run& run) {
+  arena = AlignedFloats(p.arena_floats());
+  run.bufs.assign(p.buffers.size(), nullptr);
+  size_t off = 0;
+  for (size_t i = 0; i < p.buffers.size(); ++i) {
+    if (p.buffers[i].external) continue;
+    run.bufs[i] = arena.data() + off;
+    off += round_up(p.buffers[i].floats);
+  }
+}
+
+// ---- ops -------------------------------------------------------------------------------
+namespace {
+
+// One Linear split across the team: by rows when there are enough of them (every
+// thread streams the whole panel set from L2), else by whole output panels.
+void team_linear(const Op& o, const float* x, int M, float* y, int tid, int nt) {
+  const PackedGemm& w = o.w;
+  if (M <= 0) return;
+  if (nt == 1) return o.gemm(w, x, M, o.ldx, y, o.ldy, o.epilogue, 0, w.N);
+  if (M >= 64) {
+    const Range r = share(M, tid, nt);
+    if (!r.empty())
+      o.gemm(w, x + static_cast<size_t>(r.b) * o.ldx, r.e - r.b, o.ldx, y + static_cast<size_t>(r.b) * o.ldy,
+             o.ldy, o.epilogue, 0, w.N);
+    return;
+  }
+  const int panels = (w.N + w.nr - 1) / w.nr;
+  const Range p = share(panels, tid, nt);
+  if (!p.empty()) o.gemm(w, x, M, o.ldx, y, o.ldy, o.epilogue, p.b * w.nr, std::min(p.e * w.nr, w.N));
+}
+
+void exec(const Op& o, const Run& r, int tid, int nt) {
+  float* const* B = r.bufs.data();
+  const int M = o.M.at(r.vars);
+  switch (o.code) {
+    case OpCode::kLinear: return team_linear(o, B[o.in], M, B[o.out], tid, nt);
+    case OpCode::kLayerNorm: {
+      const Range s = share(M, tid, nt);
+      if (!s.empty())
+        o.layernorm(B[o.in] + static_cast<size_t>(s.b) * o.K, s.e - s.b, o.K, o.K, o.c0, o.c1, team::kLnEps,
+                    B[o.out] + static_cast<size_t>(s.b) * o.K, o.K);
+      return;
+    }
+    case OpCode::kUgsaAttention: {
+      const Range s = share(M, tid, nt);
+      return o.attention->ugsa(B[o.in], B[o.in2], M, o.K, o.heads, B[o.out], s.b, s.e);
+    }
+    case OpCode::kWindowAttention: {
+      const Range s = share(o.heads * (M / o.window), tid, nt);
+      return o.attention->window(B[o.in], B[o.out], M, o.K, o.heads, o.window, o.shift, o.c0, s.b, s.e);
+    }
+    case OpCode::kSelfAttention: {
+      const Range s = share(M, tid, nt);
+      return o.attention->self(B[o.in], M, o.K, o.heads, false, nullptr, B[o.out], s.b, s.e);
+    }
+    case OpCode::kCrossAttention: {
+      const Range s = share(M, tid, nt);
+      return o.attention->cross(B[o.in], B[o.in2], M, o.keys.at(r.vars), o.K, o.heads, nullptr, B[o.out], s.b,
+                                s.e);
+    }
+    case OpCode::kSensorInput: {
+      // in: imu [T, 72], in2: σ [T, 72] (pre-activation in, σ out), aux: u [T, 6],
+      // out: z [T·6, c]; c0: E [6, 12, c], c1: e + pos [6, c]; f: σ floor.
+      const int c = o.K;
+      const Range s = share(M, tid, nt);
+      const float* imu = B[o.in];
+      for (int t = s.b; t < s.e; ++t) {
+        float* sg = B[o.in2] + t * 72;
+        o.activation->softplus_floor(sg, 72, o.f);
+        for (int k = 0; k < 6; ++k) {
+          float acc = 0.f;
+          for (int j = 0; j < 12; ++j) acc += sg[k * 12 + j];
+          B[o.aux][t * 6 + k] = acc;
+        }
+        for (int k = 0; k < 6; ++k) {
+          float* z = B[o.out] + (t * 6 + k) * c;
+          std::copy_n(o.c1 + k * c, c, z);
+          for (int j = 0; j < 12; ++j) {
+            const float v = imu[t * 72 + k * 12 + j];
+            const float* e = o.c0 + (k * 12 + j) * c;
+            for (int i = 0; i < c; ++i) z[i] += v * e[i];
+          }
+        }
+      }
+      return;
+    }
+    case OpCode::kSensorCls: {
+      // in: F [T, C] (T = M), aux: mean_t F [C], out: cls(mean) [C].
+      if (tid != 0) return;
+      const int C = o.K;
+      const float* x = B[o.in];
+      for (int i = 0; i < C; ++i) {
+        float acc = 0.f;
+        for (int t = 0; t < M; ++t) acc += x[t * C + i];
+        B[o.aux][i] = acc / M;
+      }
+      return o.gemm(o.w, B[o.aux], 1, C, B[o.out], C, Epilogue::kBias, 0, o.w.N);
+    }
+    case OpCode::kTextInput: {
+      // in: clip [n, w], out: text rows [n+1, w]; c0: text.cls, c1: text.group [2, w].
+      if (tid != 0) return;
+      const WindowLabels& lb = *r.labels;
+      const int w = o.K;
+      std::copy_n(o.c0, w, B[o.out]);
+      for (int i = 0; i < lb.n; ++i) {
+        float* row = B[o.out] + static_cast<size_t>(i + 1) * w;
+        const float* g = o.c1 + lb.group[i] * w;
+        std::copy_n(B[o.in] + static_cast<size_t>(i) * w, w, row);
+        sinusoid(lb.time[i], w, row, true);
+        for (int d = 0; d < w; ++d) row[d] += g[d];
+      }
+      return;
+    }
+    case OpCode::kFusionText: {
+      // in: F_cls [C], out: M [n+1, C] (M_0 first); c0: fusion.group[1].
+      if (tid != 0) return;
+      const int C = o.K, R = M;
+      const float* a = B[o.in];
+      float* m = B[o.out];
+      double ab = 0, aa = 0, bb = 0;
+      for (int i = 0; i < C; ++i) ab += double(a[i]) * m[i], aa += double(a[i]) * a[i], bb += double(m[i]) * m[i];
+      r.out->sim = static_cast<float>(ab / std::sqrt(std::max(aa * bb, 1e-16)));
+      r.out->has_sim = true;
+      for (int i = 0; i < R; ++i) {
+        float* row = m + static_cast<size_t>(i) * C;
+        for (int d = 0; d < C; ++d) row[d] += o.c0[d];
+        if (i >= 1) sinusoid(r.labels->time[i - 1], C, row, true);
+      }
+      return;
+    }
+    case OpCode::kAddTable: {
+      const Range s = share(M, tid, nt);
+      float* x = B[o.out];
+      for (size_t i = static_cast<size_t>(s.b) * o.K; i < static_cast<size_t>(s.e) * o.K; ++i) x[i] += o.c0[i];
+      return;
+    }
+    case OpCode::kPoseOutput: {
+      // in: head out [T, Y], in2: σ [T, 72]; out: rotmat [T, J·9], aux: σ out [T, 72].
+      const Range s = share(M, tid, nt);
+      const int Y = o.K, J = o.N;
+      for (int t = s.b; t < s.e; ++t) {
+        std::copy_n(B[o.in2] + t * 72, 72, B[o.aux] + t * 72);
+        o.pose->rot6d(B[o.in] + t * Y, J, B[o.out] + static_cast<size_t>(t) * J * 9);
+      }
+      return;
+    }
+    case OpCode::kClipEmbed: {
+      // out: x [rows, w]; c0: token_embedding, c1: positional_embedding.
+      const int w = o.K;
+      for (int i = tid; i < r.vars[static_cast<int>(Var::kLabels)]; i += nt)
+        for (int j = 0; j < r.len[i]; ++j) {
+          const float* e = o.c0 + static_cast<size_t>(r.tokens[static_cast<size_t>(i) * r.context + j]) * w;
+          float* row = B[o.out] + static_cast<size_t>(r.off[i] + j) * w;
+          for (int d = 0; d < w; ++d) row[d] = e[d] + o.c1[j * w + d];
+        }
+      return;
+    }
+    case OpCode::kClipAttention: {
+      const int w = o.K;
+      for (int i = tid; i < r.vars[static_cast<int>(Var::kLabels)]; i += nt)
+        o.attention->self(B[o.in] + static_cast<size_t>(r.off[i]) * 3 * w, r.len[i], w, o.heads, /*causal=*/true,
+                          nullptr, B[o.out] + static_cast<size_t>(r.off[i]) * w, 0, r.len[i]);
+      return;
+    }
+    case OpCode::kQuickGelu: {
+      const Range s = share(M, tid, nt);
+      if (!s.empty()) o.activation->quick_gelu(B[o.out] + static_cast<size_t>(s.b) * o.N, (s.e - s.b) * o.N);
+      return;
+    }
+    case OpCode::kClipGather: {
+      const int w = o.K;
+      for (int i = tid; i < r.vars[static_cast<int>(Var::kLabels)]; i += nt)
+        std::copy_n(B[o.in] + static_cast<size_t>(r.off[i] + r.len[i] - 1) * w, w,
+                    B[o.out] + static_cast<size_t>(i) * w);
+      return;
+    }
+  }
+}
+
+// Thread 0's clock: each op's time since the previous lap is charged to its kind, its
+// index and (GEMMs) its shape; barrier waits to their own kind.
+struct Lap {
+  Profile* p;
+  std::chrono::steady_clock::time_point t = std::chrono::steady_clock::now();
+  double since_last() {
+    const auto n = std::chrono::steady_clock::now();
+    const double d = std::chrono::duration<double, std::milli>(n - t).count();
+    t = n;
+    return d;
+  }
+  void op(const Op& o, size_t i, const Vars& v) {
+    if (!p) return;
+    const double d = since_last();
+    p->ms[static_cast<int>(o.kind)] += d;
+    p->op_ms[i] += d;
+    if (o.kind != OpKind::kGemm) return;
+    const int M = o.code == OpCode::kSensorCls ? 1 : o.M.at(v);
+    for (Profile::Gemm& g : p->gemms)
+      if (g.M == M && g.K == o.K && g.N == o.N) {
+        g.ms += d, ++g.calls;
+        return;
+      }
+    if (p->gemms.size() < p->gemms.capacity()) p->gemms.push_back({M, o.K, o.N, d, 1});
+  }
+  void barrier() {
+    if (p) p->ms[static_cast<int>(OpKind::kBarrier)] += since_last();
+  }
+};
+
+void run_ops(const Plan& p, const Run& r, int tid, int nt, Profile* profile, const TraceFn* trace) {
+  Lap lap{tid == 0 ? profile : nullptr};
+  const bool tracing = trace && *trace;
+  for (size_t i = 0; i < p.ops.size(); ++i) {
+    const Op& o = p.ops[i];
+    if (!o.trace_only || tracing) {
+      exec(o, r, tid, nt);
+      lap.op(o, i, r.vars);
+    }
+    if (o.barrier_after) {
+#pragma omp barrier
+      lap.barrier();
+    }
+    // Traced: every thread has finished the op, thread 0 reports, the team waits until
+    // it has been read (tracing allocates; it is for numerics checks, not speed).
+    if (tracing && !o.traces.empty()) {
+      if (!o.barrier_after) {
+#pragma omp barrier
+      }
+      if (tid == 0)
+        for (const Trace& t : o.traces) {
+          std::vector<int64_t> shape;
+          for (const Dim& d : t.shape) shape.push_back(d.at(r.vars));
+          (*trace)(t.name, r.bufs[t.buf], std::move(shape));
+        }
+#pragma omp barrier
+    }
+  }
+}
+
+}  // namespace
+
+void run_plan(const Plan& p, const Run& r, int threads, Profile* profile, const TraceFn* trace) {
+  if (profile) ++profile->windows;
+  if (threads == 1) return run_ops(p, r, 0, 1, profile, trace);
+#pragma omp parallel num_threads(threads)
+  run_ops(p, r, omp_get_thread_num(), omp_get_num_threads(), profile, trace);
+}
+
+}  // namespace plan
+}  // namespace imutext

@@ -1,0 +1,231 @@
+#pragma once
+// The graph as data (ggml's graph, XNNPACK's runtime): an ordered list of ops, each
+// with its kernel variant resolved once for the model's ISA, its packed weights, the
+// arena buffers it reads and writes, its shape, its thread split, its SPEC §9 trace
+// names, and its FLOPs and bytes. Built by code that reads like the SPEC (one call
+// per op, in order: model/graph/window_graph.cpp, model/text/clip.cpp); run by one
+// loop (run_plan) inside one OpenMP region. Barriers are derived from the buffers the
+// ops touch, never placed by hand; profiling, tracing and FLOP counts are each written
+// once, here, from the plan.
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "kernels/activation/activation.h"
+#include "kernels/attention/attention.h"
+#include "kernels/common/cpu.h"
+#include "kernels/gemm/gemm.h"
+#include "kernels/layernorm/layernorm.h"
+#include "kernels/pose/pose.h"
+#include "model/graph/window.h"
+#include "model/io/params.h"
+
+namespace imutext {
+
+// 64-byte aligned float storage, allocated once, zeroed.
+class AlignedFloats {
+ public:
+  AlignedFloats() = default;
+  explicit AlignedFloats(size_t n);
+  AlignedFloats(AlignedFloats&&) noexcept = default;
+  AlignedFloats& operator=(AlignedFloats&&) noexcept = default;
+  float* data() { return p_.get(); }
+  const float* data() const { return p_.get(); }
+  size_t size() const { return n_; }
+
+ private:
+  struct Free {
+    void operator()(float* p) const;
+  };
+  std::unique_ptr<float, Free> p_;
+  size_t n_ = 0;
+};
+
+// The fast engine's attention kernels keep keys and logits in fixed stack buffers
+// (kernels/attention/attention.h). A config within Config's own limits may still
+// exceed them; this throws Error naming the file, the config key and the limit (the
+// plain engine has no such bounds). Called when a plan is compiled.
+void check_fast_engine_limits(const Config& cfg, const std::string& source);
+
+namespace plan {
+
+// Row counts only known per run: an offline window's labels, the CLIP tower's rows.
+enum class Var : uint8_t { kNone, kLabels, kTextRows, kClipRows, kCount };
+using Vars = std::array<int, static_cast<int>(Var::kCount)>;
+struct Dim {
+  int fixed = 0;
+  Var var = Var::kNone;
+  Dim(int n = 0) : fixed(n) {}  // NOLINT: a fixed size reads as a number
+  Dim(Var v, int plus = 0) : fixed(plus), var(v) {}
+  int at(const Vars& v) const { return fixed + (var == Var::kNone ? 0 : v[static_cast<int>(var)]); }
+};
+
+// What kind of work an op is, for the profile.
+enum class OpKind : uint8_t { kGemm, kAttention, kNorm, kElementwise, kBarrier, kCount };
+const char* op_kind_name(OpKind k);
+
+enum class OpCode : uint8_t {
+  kLinear,           // y (=, GELU, +=) x·Wᵀ + b
+  kLayerNorm,        // y = LN(x)
+  kUgsaAttention,    // §3.4
+  kWindowAttention,  // §4, §6 (bias + shift mask table)
+  kSelfAttention,    // §5 text blocks (no mask)
+  kCrossAttention,   // §6
+  kSensorInput,      // §3.1 σ = softplus(·) + floor, u_k = Σσ; §3.3 embedding z
+  kSensorCls,        // cls(mean_t F): one row, thread 0
+  kTextInput,        // §5 CLS | clip + sinusoid + group, thread 0
+  kFusionText,       // §6 sim = cos(F_cls, M_0), then M += group + sinusoid, thread 0
+  kAddTable,         // x[t] += table[t] by rows
+  kPoseOutput,       // §7 σ out, 6D → rotation matrices
+  kClipEmbed,        // §5.1 token + position embedding of the live positions
+  kClipAttention,    // §5.1 causal self-attention per label
+  kQuickGelu,        // in place, by rows
+  kClipGather,       // §5.1 the EOT row of each label
+};
+
+// How an op's work is shared by the team.
+enum class Split : uint8_t {
+  kGemm,     // by rows when M ≥ 64, else by output panels (team_linear)
+  kRows,     // contiguous rows
+  kItems,    // contiguous work items (window attention: head × window)
+  kThread0,  // thread 0 alone
+  kLabels,   // label i on thread i mod nt
+};
+
+struct Trace {
+  std::string name;
+  int buf;
+  std::vector<Dim> shape;
+};
+
+struct Op {
+  OpCode code;
+  OpKind kind;
+  Split split;
+  std::string label;  // "htt.stages.1.blocks.0.mlp.fc1": the weights' prefix, for profiles
+  int in = -1, in2 = -1, out = -1, aux = -1;  // buffer ids (roles per OpCode, plan.cpp)
+  std::vector<int> reads, writes;   // buffers, for the barrier derivation
+  Dim M;     // rows: GEMM M, LayerNorm rows, attention queries, element-wise frames
+  Dim keys;  // attention keys (cross-attention: the text rows)
+  int K = 0, N = 0, ldx = 0, ldy = 0;
+  // Kernels, resolved once for the plan's ISA.
+  PackedGemm w;
+  GemmFn gemm = nullptr;
+  Epilogue epilogue = Epilogue::kBias;
+  LayerNormFn layernorm = nullptr;
+  const AttentionVariant* attention = nullptr;
+  const ActivationVariant* activation = nullptr;
+  const PoseVariant* pose = nullptr;
+  // Constants (LN γ/β, attention table, embedding tables, …) and small parameters.
+  const float* c0 = nullptr;
+  const float* c1 = nullptr;
+  const float* c2 = nullptr;
+  int heads = 0, window = 0, shift = 0;
+  float f = 0.f;
+  bool trace_only = false;     // runs only when tracing (the online sensor CLS)
+  bool barrier_after = false;  // derived: the next op touches what this team wrote
+  std::vector<Trace> traces;
+
+  double flops(const Vars& v) const;       // multiply-adds × 2
+  double bytes_read(const Vars& v) const;  // weights + input activations
+};
+
+struct Buffer {
+  std::string name;
+  size_t floats = 0;     // 0 for external buffers
+  bool external = false;  // bound per run (the input window, outputs, CLIP features)
+};
+
+struct Plan {
+  Isa isa = Isa::kScalar;
+  std::vector<Buffer> buffers;
+  std::vector<Op> ops;
+  size_t arena_floats() const;
+  int barriers() const;
+  double flops(const Vars& v) const;
+};
+
+// Builds a plan: one call per op, in graph order. The spec function is run twice
+// (count, then fill) so that every packed panel and table lands in one buffer sized
+// exactly; with params == nullptr nothing is packed (a shapes-only plan, for tests
+// and benchmarks that want the model's GEMM shapes from a Config alone).
+class Builder {
+ public:
+  Builder(const Params* params, Isa isa) : p_(params), isa_(isa) {}
+
+  int buffer(const std::string& name, size_t floats);
+  int external(const std::string& name);
+  const float* param(const std::string& name) const { return p_ ? p_->ptr(name) : nullptr; }
+  // Storage in the packed buffer (nullptr in the counting pass or shapes-only).
+  float* take(size_t floats);
+
+  void linear(const std::string& prefix, int in, int out, Dim M, int K, int N, Epilogue e, bool bias = true,
+              std::string weight = "", std::string bias_name = "");
+  void layernorm(const std::string& prefix, int in, int out, Dim rows, int dim, std::string gamma = "",
+                 std::string beta = "");
+  void ugsa(int qkv, int u, int out, int T, int c, int heads);
+  void window_attention(const std::string& rel_bias, int qkv, int out, int L, int D, int heads, int window,
+                        int bias_window, int shift);
+  void self_attention(int qkv, int out, Dim L, int w, int heads);
+  void cross_attention(int q, int kv, int out, int T, Dim Nk, int C, int heads);
+  // Element-wise and model-specific ops: code, split, buffers read and written.
+  Op& op(OpCode code, OpKind kind, Split split, std::vector<int> reads, std::vector<int> writes);
+  void trace(const std::string& name, int buf, std::vector<Dim> shape);
+
+  Isa isa() const { return isa_; }
+  const ActivationVariant& activation() const { return activation_variant(isa_); }
+  const PoseVariant& pose() const { return pose_variant(isa_); }
+
+ private:
+  friend Plan build(const Params*, Isa, AlignedFloats&, const std::function<void(Builder&)>&);
+  const Params* p_;
+  Isa isa_;
+  float* base_ = nullptr;
+  size_t off_ = 0;
+  Plan plan_;
+};
+
+// Runs `spec` (count pass, then fill pass), packs into `packed`, derives the barriers.
+Plan build(const Params* params, Isa isa, AlignedFloats& packed, const std::function<void(Builder&)>& spec);
+
+// Per-run bindings of a plan.
+struct Run {
+  std::vector<float*> bufs;  // by buffer id: arena slots, then externals
+  Vars vars{};
+  const WindowLabels* labels = nullptr;
+  WindowOutputs* out = nullptr;          // kFusionText writes out->sim
+  const int32_t* tokens = nullptr;       // CLIP: [labels, context]
+  const int* len = nullptr;              // CLIP: live positions per label
+  const int* off = nullptr;              // CLIP: first row per label
+  int context = 0;
+};
+
+// Milliseconds per op kind and per op summed over `windows` runs (thread 0's view),
+// and the GEMM share split by shape (M×K→N, in the order the graph first runs them).
+struct Profile {
+  std::array<double, static_cast<int>(OpKind::kCount)> ms{};
+  std::vector<double> op_ms;  // by op index, sized when profiling is turned on
+  long windows = 0;
+  struct Gemm {
+    int M, K, N;
+    double ms;
+    long calls;
+  };
+  std::vector<Gemm> gemms;  // capacity reserved: running does not allocate
+  void reset(const Plan& p);
+};
+
+// Lays out the plan's arena buffers in `arena` (one allocation) and fills run.bufs for
+// them; externals are left null for the caller to bind.
+void plan_arena(const Plan& p, AlignedFloats& arena, Run& run);
+
+// The run loop: every op in order on `threads` threads (one OpenMP region), a barrier
+// where the plan says, tracing and profiling when asked. No allocation unless tracing.
+void run_plan(const Plan& p, const Run& run, int threads, Profile* profile, const TraceFn* trace);
+
+}  // namespace plan
+}  // namespace imutext

@@ -1,0 +1,201 @@
+// The window graph of SPEC §3–§7 as a plan: one builder call per op, in SPEC order.
+// Everything the run needs — packed panels, window-attention tables, folded constant
+// tables, buffer roles, barriers — comes out of this one description.
+#include "model/graph/window_graph.h"
+
+#include <algorithm>
+#include <string>
+
+#include "model/drivers/preprocess.h"
+
+namespace imutext {
+
+using plan::Builder;
+using plan::Dim;
+using plan::OpCode;
+using plan::OpKind;
+using plan::Split;
+using plan::Var;
+
+void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
+  const int T = cfg.frames, C = cfg.dim, c = cfg.sensor_dim, F = cfg.imu_floats();
+  const size_t R = static_cast<size_t>(T) * C;
+  // Buffers by role, each reused by every op of that role: the residual stream x, its
+  // normed copy n, qkv, attention output, MLP hidden; the text side likewise.
+  const size_t hid = std::max({static_cast<size_t>(cfg.mlp_ratio) * R, static_cast<size_t>(T) * 6 * cfg.sensor_mlp,
+                               static_cast<size_t>(T) * cfg.unc_hidden, R});
+  b.imu = g.external("imu");
+  b.head = g.external("head_out");
+  b.sigma_out = g.external("sigma");
+  b.rotmat = g.external("rotmat");
+  int x = g.buffer("x", R), n = g.buffer("n", R);
+  const int qkv = g.buffer("qkv", 3 * R), att = g.buffer("att", R), h = g.buffer("hid", hid);
+  const int sigma = g.buffer("sigma", static_cast<size_t>(T) * F), u = g.buffer("u", static_cast<size_t>(T) * 6);
+
+  // x += proj(attention(qkv(LN1(x)))), `attend` adding the attention op itself.
+  auto attention_block = [&](const std::string& pre, const char* attn, int xs, int ns, int q, int a, Dim rows, int D,
+                             auto attend) {
+    g.layernorm(pre + ".norm1", xs, ns, rows, D);
+    g.linear(pre + "." + attn + ".qkv", ns, q, rows, D, 3 * D, Epilogue::kBias);
+    attend();
+    g.linear(pre + "." + attn + ".proj", a, xs, rows, D, D, Epilogue::kBiasResidual);
+  };
+  // x += fc2(GELU(fc1(norm(x)))).
+  auto mlp_block = [&](const std::string& pre, const std::string& norm, int xs, int ns, int hs, Dim rows, int D,
+                       int hidden) {
+    g.layernorm(pre + "." + norm, xs, ns, rows, D);
+    g.linear(pre + ".mlp.fc1", ns, hs, rows, D, hidden, Epilogue::kBiasGelu);
+    g.linear(pre + ".mlp.fc2", hs, xs, rows, hidden, D, Epilogue::kBiasResidual);
+  };
+
+  // §3.1 Uncertainty σ = softplus(fc2(GELU(fc1(x)))) + floor; u_k = Σ σ per sensor;
+  // §3.3 embedding z_s = x_s·E[s] + (e[s] + pos[s]), into x as [T·6, c].
+  g.linear("sensor.unc.fc1", b.imu, h, T, F, cfg.unc_hidden, Epilogue::kBiasGelu);
+  g.linear("sensor.unc.fc2", h, sigma, T, cfg.unc_hidden, F, Epilogue::kBias);
+  {
+    float* add = g.take(static_cast<size_t>(6) * c);
+    if (add && g.param("sensor.pos"))
+      for (int i = 0; i < 6 * c; ++i) add[i] = g.param("sensor.embed.bias")[i] + g.param("sensor.pos")[i];
+    plan::Op& o = g.op(OpCode::kSensorInput, OpKind::kElementwise, Split::kRows, {b.imu, sigma}, {sigma, u, x});
+    o.label = "sensor.embed";
+    o.in = b.imu, o.in2 = sigma, o.aux = u, o.out = x, o.M = T, o.K = c;
+    o.c0 = g.param("sensor.embed.weight"), o.c1 = add, o.f = cfg.sigma_floor;
+    o.activation = &g.activation();
+    g.trace("sensor.u", u, {T, 6});
+    g.trace("sensor.embed.out", x, {T, 6, c});
+  }
+  // §3.4 UGSA blocks over the T·6 sensor tokens.
+  for (int i = 0; i < cfg.sensor_depth; ++i) {
+    const std::string pre = "sensor.blocks." + std::to_string(i);
+    attention_block(pre, "attn", x, n, qkv, att, T * 6, c, [&] { g.ugsa(qkv, u, att, T, c, cfg.sensor_heads); });
+    mlp_block(pre, "norm2", x, n, h, T * 6, c, cfg.sensor_mlp);
+    g.trace(pre + ".out", x, {T, 6, c});
+  }
+  // §3.5 O = flatten(LN(z)): [T·6, c] is [T, C]; the normed copy becomes the stream.
+  g.layernorm("sensor.norm", x, n, T * 6, c);
+  std::swap(x, n);
+  g.trace("sensor.out", x, {T, C});
+
+  // §4 HTT stages of Swin blocks, window attention alternately shifted.
+  for (int s = 0; s < cfg.stages(); ++s) {
+    const int L = cfg.stage_tokens(s), D = cfg.stage_width(s), I = cfg.stage_window(s);
+    const std::string st = "htt.stages." + std::to_string(s);
+    for (int i = 0; i < cfg.depths[s]; ++i) {
+      const std::string pre = st + ".blocks." + std::to_string(i);
+      const int shift = (i % 2 == 1 && cfg.stage_shifts(s)) ? I / 2 : 0;
+      attention_block(pre, "attn", x, n, qkv, att, L, D, [&] {
+        g.window_attention(pre + ".attn.rel_bias", qkv, att, L, D, cfg.heads[s], I, cfg.window, shift);
+      });
+      mlp_block(pre, "norm2", x, n, h, L, D, cfg.mlp_ratio * D);
+      g.trace(pre + ".out", x, {L, D});
+    }
+    g.trace(st + ".out", x, {L, D});
+    if (s + 1 < cfg.stages()) {
+      // Patch merge: x [L, D] read as [L/2, 2D] (the pairs are adjacent rows).
+      g.layernorm(st + ".merge.norm", x, n, L / 2, 2 * D);
+      g.linear(st + ".merge.reduction", n, x, L / 2, 2 * D, 2 * D, Epilogue::kBias, /*bias=*/false);
+      g.trace(st + ".merge.out", x, {L / 2, 2 * D});
+    }
+  }
+  // Restore: [T/2^(S−1), D_last] is [T, C] in memory.
+  const int Ll = cfg.stage_tokens(cfg.stages() - 1), Dl = cfg.stage_width(cfg.stages() - 1);
+  g.layernorm("htt.norm", x, n, Ll, Dl);
+  g.linear("htt.restore", n, x, Ll, Dl, Dl, Epilogue::kBias);
+  g.trace("htt.out", x, {T, C});
+
+  // Sensor CLS, cls(mean_t F): for the agreement score (offline models), or traced.
+  const int mean = g.buffer("mean", C), cls = g.buffer("cls", C);
+  {
+    const GemmVariant& v = gemm_variant(g.isa());
+    float* dst = g.take(gemm_packed_floats(C, C, g.isa()));
+    if (dst && g.param("htt.cls.weight")) gemm_pack(g.param("htt.cls.weight"), g.param("htt.cls.bias"), C, C, g.isa(), dst);
+    plan::Op& o = g.op(OpCode::kSensorCls, OpKind::kGemm, Split::kThread0, {x}, {mean, cls});
+    o.label = "htt.cls";
+    o.in = x, o.aux = mean, o.out = cls, o.M = T, o.K = C, o.N = C;
+    o.w = gemm_packed(dst, C, C, g.isa()), o.gemm = v.run;
+    o.trace_only = !cfg.offline();
+    g.trace("htt.cls.out", cls, {C});
+  }
+
+  if (cfg.offline()) {
+    const TextConfig& tc = *cfg.text;
+    const int w = tc.width;
+    const size_t nmax = static_cast<size_t>(cfg.max_labels) + 1;
+    const Dim rows(Var::kTextRows);  // the labels and the CLS token
+    b.clip = g.external("clip");
+    const int tx = g.buffer("text.x", nmax * w), tn = g.buffer("text.n", nmax * w);
+    const int tqkv = g.buffer("text.qkv", nmax * 3 * w), tatt = g.buffer("text.att", nmax * w);
+    const int thid = g.buffer("text.hid", nmax * tc.mlp);
+    const int m = g.buffer("m", nmax * C), mt = g.buffer("m.n", nmax * C), kv = g.buffer("kv", nmax * 2 * C);
+    // §5 text: w̄_i = clip_i + sinusoid_w(time_i) + group[g_i], CLS first.
+    {
+      plan::Op& o = g.op(OpCode::kTextInput, OpKind::kElementwise, Split::kThread0, {b.clip}, {tx});
+      o.label = "text.in";
+      o.in = b.clip, o.out = tx, o.M = rows, o.K = w, o.c0 = g.param("text.cls"), o.c1 = g.param("text.group");
+      g.trace("text.clip.out", b.clip, {Dim(Var::kLabels), w});
+      g.trace("text.in", tx, {rows, w});
+    }
+    for (int i = 0; i < tc.layers; ++i) {
+      const std::string pre = "text.blocks." + std::to_string(i);
+      attention_block(pre, "attn", tx, tn, tqkv, tatt, rows, w, [&] { g.self_attention(tqkv, tatt, rows, w, tc.heads); });
+      mlp_block(pre, "norm2", tx, tn, thid, rows, w, tc.mlp);
+      g.trace(pre + ".out", tx, {rows, w});
+    }
+    g.layernorm("text.norm", tx, tn, rows, w);
+    g.linear("text.proj", tn, m, rows, w, C, Epilogue::kBias);
+    g.trace("text.out", m, {rows, C});
+
+    // §6 fusion inputs: sim = cos(F_cls, M_0) before M gets its group and sinusoid;
+    // F += sinusoid_C(t) + group[0], folded into one table at load.
+    {
+      plan::Op& o = g.op(OpCode::kFusionText, OpKind::kElementwise, Split::kThread0, {cls, m}, {m});
+      o.label = "fusion.text_in";
+      o.in = cls, o.out = m, o.M = rows, o.K = C;
+      o.c0 = g.param("fusion.group") ? g.param("fusion.group") + C : nullptr;
+    }
+    {
+      float* add = g.take(R);
+      if (add && g.param("fusion.group"))
+        for (int t = 0; t < T; ++t) {
+          sinusoid(t, C, add + static_cast<size_t>(t) * C, false);
+          for (int d = 0; d < C; ++d) add[t * C + d] += g.param("fusion.group")[d];
+        }
+      plan::Op& o = g.op(OpCode::kAddTable, OpKind::kElementwise, Split::kRows, {x}, {x});
+      o.label = "fusion.in";
+      o.out = x, o.M = T, o.K = C, o.c0 = add;
+      g.trace("fusion.in", x, {T, C});
+      g.trace("fusion.text_in", m, {rows, C});
+    }
+    const int heads = cfg.fusion->heads, I = cfg.stage_window(0);
+    for (int i = 0; i < cfg.fusion->depth; ++i) {
+      const std::string pre = "fusion.blocks." + std::to_string(i);
+      // Window self-attention over frames, with the text rows normed alongside.
+      g.layernorm(pre + ".norm1", x, n, T, C);
+      g.layernorm(pre + ".norm_text", m, mt, rows, C);
+      g.linear(pre + ".wattn.qkv", n, qkv, T, C, 3 * C, Epilogue::kBias);
+      g.linear(pre + ".xattn.kv", mt, kv, rows, C, 2 * C, Epilogue::kBias);
+      g.window_attention(pre + ".wattn.rel_bias", qkv, att, T, C, heads, I, cfg.window, 0);
+      g.linear(pre + ".wattn.proj", att, x, T, C, C, Epilogue::kBiasResidual);
+      // Cross-attention from frames to the text rows.
+      g.layernorm(pre + ".norm2", x, n, T, C);
+      g.linear(pre + ".xattn.q", n, qkv, T, C, C, Epilogue::kBias);
+      g.cross_attention(qkv, kv, att, T, rows, C, heads);
+      g.linear(pre + ".xattn.proj", att, x, T, C, C, Epilogue::kBiasResidual);
+      mlp_block(pre, "norm3", x, n, h, T, C, cfg.mlp_ratio * C);
+      g.trace(pre + ".out", x, {T, C});
+    }
+    g.trace("fusion.out", x, {T, C});
+  }
+
+  // §7 head, σ out and 6D → rotation matrices.
+  const int Y = cfg.head_out();
+  g.linear("head.fc1", x, n, T, C, C, Epilogue::kBiasGelu);
+  g.linear("head.fc2", n, b.head, T, C, Y, Epilogue::kBias);
+  g.trace("head.out", b.head, {T, Y});
+  plan::Op& o = g.op(OpCode::kPoseOutput, OpKind::kElementwise, Split::kRows, {b.head, sigma}, {b.rotmat, b.sigma_out});
+  o.label = "head.rotmat";
+  o.in = b.head, o.in2 = sigma, o.out = b.rotmat, o.aux = b.sigma_out, o.M = T, o.K = Y, o.N = cfg.n_joints();
+  o.pose = &g.pose();
+}
+
+}  // namespace imutext
