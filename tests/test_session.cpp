@@ -96,13 +96,16 @@ void expect_matches_golden(const Loaded& l, const WindowOutputs& o) {
   }
 }
 
-class SessionGolden : public ::testing::TestWithParam<std::tuple<std::string, int>> {};
+// Every golden, 1 and 2 threads, on each ISA the machine has: the ISA given to compile
+// applies to every kernel family (test_plan.cpp checks each op's variant).
+class SessionGolden : public ::testing::TestWithParam<std::tuple<std::string, int, Isa>> {};
 
 TEST_P(SessionGolden, MatchesReference) {
-  const auto [stem, threads] = GetParam();
+  const auto [stem, threads, isa] = GetParam();
+  if (!isa_supported(isa)) GTEST_SKIP() << isa_name(isa) << " not supported on this machine";
   if (!have(stem)) GTEST_SKIP() << "no " << stem << " golden (base files are made by command 1)";
   const Loaded l = load(stem);
-  Session s(CompiledModel::compile(l.model), {.threads = threads});
+  Session s(CompiledModel::compile(l.model, isa), {.threads = threads});
   const WindowLabels bank = l.in.has_labels ? bank_labels(l) : WindowLabels{};
   expect_matches_golden(l, s.run(l.in.imu.data(), l.in.has_labels ? &bank : nullptr));
   if (l.in.has_labels)  // and from token ids (the plain CLIP tower feeds the session)
@@ -114,7 +117,11 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Combine(::testing::Values("tiny_online_default", "tiny_online_stress", "tiny_offline_default",
                                          "tiny_offline_stress", "base_online", "base_online_stress",
                                          "base_offline"),
-                       ::testing::Values(1, 2)));
+                       ::testing::Values(1, 2), ::testing::Values(Isa::kScalar, Isa::kAvx2, Isa::kAvx512)),
+    [](const auto& info) {
+      return std::get<0>(info.param) + "_t" + std::to_string(std::get<1>(info.param)) + "_" +
+             std::string(isa_name(std::get<2>(info.param)));
+    });
 
 TEST(Session, BitIdenticalAcrossThreadCountsAndRuns) {
   for (const char* stem : {"tiny_online_stress", "tiny_offline_stress", "base_online"}) {

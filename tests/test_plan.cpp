@@ -1,0 +1,179 @@
+// The plan (model/graph/plan.h): every op runs the compiled ISA's variants, the derived
+// barriers cover every hazard and none is superfluous (checked pairwise, independently
+// of the planner's cumulative rule), FLOPs match the SPEC counted by hand, and the
+// GEMM shapes the kernel tests and benchmarks take from it are the model's.
+#include <gtest/gtest.h>
+
+#include <set>
+#include <string>
+#include <tuple>
+
+#include "model/graph/session.h"
+#include "model/text/clip.h"
+#include "tests/base_config.h"
+#include "tests/test_util.h"
+
+namespace imutext {
+namespace {
+
+std::string weights(const std::string& stem) { return std::string(IMUTEXT_WEIGHTS_DIR) + "/" + stem + ".safetensors"; }
+
+Config base_config(bool offline) {
+  const std::string j = offline ? test::base_offline_json().dump() : std::string(test::kBaseOnline);
+  return Config::from_json(j, "base");
+}
+
+// Two ops conflict when one writes what the other reads or writes (thread 0 after
+// thread 0 never does: program order on one thread).
+bool conflict(const plan::Op& a, const plan::Op& b) {
+  if (a.split == plan::Split::kThread0 && b.split == plan::Split::kThread0) return false;
+  auto meets = [](const std::vector<int>& x, const std::vector<int>& y) {
+    for (int i : x)
+      for (int j : y)
+        if (i == j) return true;
+    return false;
+  };
+  return meets(a.writes, b.reads) || meets(a.writes, b.writes) || meets(a.reads, b.writes);
+}
+
+void expect_barriers_exact(const plan::Plan& p, const std::string& what) {
+  ASSERT_FALSE(p.ops.empty());
+  size_t seg = 0;  // first op of the current barrier-free segment
+  for (size_t j = 0; j < p.ops.size(); ++j) {
+    for (size_t i = seg; i < j; ++i)
+      EXPECT_FALSE(conflict(p.ops[i], p.ops[j])) << what << ": op " << i << " (" << p.ops[i].label << ") and op "
+                                                 << j << " (" << p.ops[j].label << ") with no barrier between";
+    if (p.ops[j].barrier_after) {
+      // Needed: the next op conflicts with some op of the segment this barrier closes.
+      ASSERT_LT(j + 1, p.ops.size()) << what << ": barrier after the last op";
+      bool needed = false;
+      for (size_t i = seg; i <= j; ++i) needed |= conflict(p.ops[i], p.ops[j + 1]);
+      EXPECT_TRUE(needed) << what << ": superfluous barrier after op " << j << " (" << p.ops[j].label << ")";
+      seg = j + 1;
+    }
+  }
+}
+
+TEST(Plan, BarriersCoverEveryHazardAndNoMore) {
+  for (const char* stem : {"tiny_online_stress", "tiny_offline_stress"}) {
+    const auto cm = CompiledModel::compile(std::make_shared<const Model>(Model::load(weights(stem))));
+    expect_barriers_exact(cm->plan(), stem);
+  }
+  const Model m = Model::load(weights("tiny_offline_stress"));
+  ClipTower tower(m, 2);
+  expect_barriers_exact(tower.plan(), "CLIP tower");
+  // The base online window. The hand-placed schedule the plan replaced waited 68 times
+  // per window (2 + 1 uncertainty/embedding, 7 per block × 8 blocks, 1 sensor norm,
+  // 2 per merge × 2, 2 restore, 2 head).
+  AlignedFloats none;
+  WindowBuffers b;
+  const Config cfg = base_config(false);
+  const plan::Plan p = plan::build(nullptr, Isa::kScalar, none, [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
+  expect_barriers_exact(p, "base online");
+  EXPECT_EQ(p.barriers(), 2 + 1 + 7 * (cfg.sensor_depth + 6) + 1 + 2 * 2 + 2 + 2);
+}
+
+class PlanIsa : public ::testing::TestWithParam<Isa> {};
+
+TEST_P(PlanIsa, EveryOpRunsTheCompiledIsa) {
+  const Isa isa = GetParam();
+  if (!isa_supported(isa)) GTEST_SKIP() << isa_name(isa) << " not supported here";
+  const auto cm = CompiledModel::compile(std::make_shared<const Model>(Model::load(weights("tiny_offline_stress"))),
+                                         {.isa = isa});
+  EXPECT_EQ(cm->isa(), isa);
+  int checked = 0;
+  for (const plan::Op& o : cm->plan().ops) {
+    if (o.gemm) {
+      EXPECT_EQ(o.gemm, gemm_variant(isa).run) << o.label;
+      EXPECT_EQ(o.w.isa, isa) << o.label;
+      ++checked;
+    }
+    if (o.layernorm) {
+      EXPECT_EQ(o.layernorm, layernorm_variant(isa).run) << o.label;
+      ++checked;
+    }
+    if (o.attention) {
+      EXPECT_EQ(o.attention, &attention_variant(isa)) << o.label;
+      ++checked;
+    }
+    if (o.activation) {
+      EXPECT_EQ(o.activation, &activation_variant(isa)) << o.label;
+      ++checked;
+    }
+    if (o.pose) {
+      EXPECT_EQ(o.pose, &pose_variant(isa)) << o.label;
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 40);
+  const Model m = Model::load(weights("tiny_offline_stress"));
+  ClipTower tower(m, 1, isa);
+  for (const plan::Op& o : tower.plan().ops)
+    if (o.gemm) EXPECT_EQ(o.gemm, gemm_variant(isa).run) << o.label;
+}
+
+INSTANTIATE_TEST_SUITE_P(All, PlanIsa, ::testing::Values(Isa::kScalar, Isa::kAvx2, Isa::kAvx512),
+                         [](const auto& info) { return std::string(isa_name(info.param)); });
+
+// SPEC §3–§7 FLOPs counted by hand (multiply-adds × 2), as the graph's cost model.
+double hand_flops(const Config& cfg, int n_labels) {
+  const double T = cfg.frames, C = cfg.dim, c = cfg.sensor_dim;
+  auto lin = [](double M, double N, double K) { return 2 * M * N * K; };
+  double f = lin(T, cfg.unc_hidden, 72) + lin(T, 72, cfg.unc_hidden) + lin(T * 6, c, 12);
+  for (int b = 0; b < cfg.sensor_depth; ++b)
+    f += lin(6 * T, 4 * c, c) + lin(6 * T, 2 * cfg.sensor_mlp, c) + 2 * (2 * T * 36 * c);
+  for (int s = 0; s < cfg.stages(); ++s) {
+    const double L = cfg.stage_tokens(s), D = cfg.stage_width(s), I = cfg.stage_window(s);
+    f += cfg.depths[s] * (lin(L, 4 * D, D) + lin(L, 2 * cfg.mlp_ratio * D, D) + 2 * (2 * L * I * D));
+    if (s + 1 < cfg.stages()) f += lin(L / 2, 2 * D, 2 * D);
+  }
+  const double Dl = cfg.stage_width(cfg.stages() - 1);
+  f += lin(cfg.stage_tokens(cfg.stages() - 1), Dl, Dl);
+  if (cfg.offline()) {
+    const double n = n_labels + 1, w = cfg.text->width;
+    f += lin(1, C, C);
+    f += cfg.text->layers * (lin(n, 4 * w, w) + lin(n, 2 * cfg.text->mlp, w) + 2 * (2 * n * n * w));
+    f += lin(n, C, w);
+    f += cfg.fusion->depth * (lin(T, 4 * C, C) + 2 * (2 * T * cfg.stage_window(0) * C) + lin(T, 2 * C, C) +
+                              lin(n, 2 * C, C) + 2 * (2 * T * n * C) + lin(T, 2 * cfg.mlp_ratio * C, C));
+  }
+  return f + lin(T, C, C) + lin(T, cfg.head_out(), C);
+}
+
+TEST(Plan, FlopsMatchTheSpecCountedByHand) {
+  for (bool offline : {false, true}) {
+    const Config cfg = base_config(offline);
+    AlignedFloats none;
+    WindowBuffers b;
+    const plan::Plan p = plan::build(nullptr, Isa::kScalar, none, [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
+    for (int n : {0, 1, 8, 32}) {
+      if (!offline && n) continue;
+      EXPECT_NEAR(p.flops(CompiledModel::vars(n)), hand_flops(cfg, n), 1e-9 * hand_flops(cfg, n))
+          << (offline ? "offline" : "online") << ", " << n << " labels";
+    }
+  }
+  EXPECT_NEAR(hand_flops(base_config(false), 0), 279.2e6, 0.05e6);  // README's base window
+}
+
+TEST(Plan, GemmShapesAreTheModels) {
+  const std::vector<GemmShape> on = window_gemm_shapes(base_config(false));
+  std::set<std::tuple<int, int, int>> got;
+  std::set<std::tuple<int, int, int, Epilogue>> distinct;
+  for (const GemmShape& s : on) got.insert({s.M, s.K, s.N}), distinct.insert({s.M, s.K, s.N, s.epilogue});
+  EXPECT_EQ(distinct.size(), on.size()) << "a shape and epilogue listed twice";
+  // SPEC §2 base online: the uncertainty MLP, UGSA blocks, the three HTT stages, head.
+  for (const auto& s : std::vector<std::tuple<int, int, int>>{{80, 72, 128},  {80, 128, 72},  {480, 16, 48},
+                                                              {480, 16, 16},  {480, 16, 64},  {480, 64, 16},
+                                                              {80, 96, 288},  {80, 384, 96},  {40, 192, 576},
+                                                              {20, 384, 1536}, {20, 1536, 384}, {40, 192, 192},
+                                                              {20, 384, 384}, {80, 96, 138}})
+    EXPECT_TRUE(got.count(s)) << std::get<0>(s) << "x" << std::get<1>(s) << "->" << std::get<2>(s);
+  const std::vector<GemmShape> off = window_gemm_shapes(base_config(true), 8);
+  bool text = false;
+  for (const GemmShape& s : off) text |= s.M == 9 && s.K == 512 && s.N == 1536;  // text qkv, 8 labels + CLS
+  EXPECT_TRUE(text);
+  EXPECT_GT(off.size(), on.size());
+}
+
+}  // namespace
+}  // namespace imutext
