@@ -82,8 +82,10 @@ target_link_libraries(imutext_stream_example PRIVATE imutext)
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 install(TARGETS imutext EXPORT imutextTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(DIRECTORY model/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/model FILES_MATCHING PATTERN "*.h")
-install(DIRECTORY kernels/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/kernels FILES_MATCHING PATTERN "*.h")
+# Only the public API is installed: the C API, the C++ API and its error type
+# (model/api/). The consumer test (tests/consumer) builds against nothing else.
+install(FILES model/api/imutext.h model/api/imutext.hpp model/api/error.h
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/model/api)
 install(EXPORT imutextTargets NAMESPACE imutext:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/imutext)
 configure_package_config_file(cmake/imutextConfig.cmake.in ${CMAKE_BINARY_DIR}/imutextConfig.cmake
                               INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/imutext)

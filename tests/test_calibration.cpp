@@ -9,7 +9,7 @@
 #include <random>
 
 #include "model/drivers/calibration.h"
-#include "model/io/error.h"
+#include "model/api/error.h"
 #include "model/drivers/preprocess.h"
 
 namespace imutext {

@@ -10,7 +10,7 @@
 #include <string>
 
 #include "model/io/config.h"
-#include "model/io/error.h"
+#include "model/api/error.h"
 
 namespace imutext {
 namespace {

@@ -14,7 +14,7 @@
 #include <thread>
 #include <vector>
 
-#include "model/io/error.h"
+#include "model/api/error.h"
 
 namespace {
 

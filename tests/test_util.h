@@ -10,7 +10,7 @@
 #include <string>
 #include <string_view>
 
-#include "model/io/error.h"
+#include "model/api/error.h"
 
 namespace imutext {
 

@@ -3,7 +3,7 @@
 #include <Eigen/Dense>
 #include <string>
 
-#include "model/io/error.h"
+#include "model/api/error.h"
 #include "model/drivers/preprocess.h"
 #include "model/drivers/stream.h"
 

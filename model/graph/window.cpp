@@ -3,7 +3,7 @@
 #include <cmath>
 #include <string>
 
-#include "model/io/error.h"
+#include "model/api/error.h"
 
 namespace imutext {
 namespace {

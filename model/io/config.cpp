@@ -12,7 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
-#include "model/io/error.h"
+#include "model/api/error.h"
 
 namespace imutext {
 namespace {

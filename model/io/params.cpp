@@ -3,7 +3,7 @@
 
 #include <set>
 
-#include "model/io/error.h"
+#include "model/api/error.h"
 #include "model/io/sha256.h"
 
 namespace imutext {

@@ -13,7 +13,7 @@
 #include <string_view>
 #include <vector>
 
-#include "model/io/error.h"
+#include "model/api/error.h"
 
 namespace imutext {
 

@@ -11,7 +11,7 @@
 #include <unordered_map>
 #include <utility>
 
-#include "model/io/error.h"
+#include "model/api/error.h"
 
 namespace imutext {
 

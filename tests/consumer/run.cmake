@@ -13,6 +13,12 @@ function(run)
 endfunction()
 file(REMOVE_RECURSE ${prefix} ${cbuild})
 run(${CMAKE_COMMAND} --install ${BUILD} --prefix ${prefix})
+# Only the public API headers are installed (the consumers below build on them alone).
+file(GLOB_RECURSE headers RELATIVE ${prefix}/include ${prefix}/include/*)
+list(SORT headers)
+if(NOT headers STREQUAL "model/api/error.h;model/api/imutext.h;model/api/imutext.hpp")
+  message(FATAL_ERROR "installed headers are not the public API: ${headers}")
+endif()
 run(${CMAKE_COMMAND} -S ${SRC}/tests/consumer -B ${cbuild} -G Ninja -DCMAKE_PREFIX_PATH=${prefix}
     -DCMAKE_BUILD_TYPE=Release)
 run(${CMAKE_COMMAND} --build ${cbuild} -j2)
