@@ -1,0 +1,99 @@
+// imutext bench: the planned window graph timed in-process (--profile: per-op kinds and
+// GEMM shapes); --stream is bench_stream.cpp.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "model/drivers/preprocess.h"
+#include "model/graph/session.h"
+#include "model/io/params.h"
+#include "tools/cli/bench_stream.h"
+#include "tools/cli/cli_common.h"
+
+namespace imutext::cli {
+
+namespace {
+
+// A fixed, deterministic input window: small accelerations, rotations about one axis.
+std::vector<float> bench_window(const Config& cfg) {
+  std::vector<float> raw(static_cast<size_t>(cfg.frames) * 72), imu(raw.size());
+  for (int t = 0; t < cfg.frames; ++t)
+    for (int s = 0; s < 6; ++s) {
+      float* f = raw.data() + t * 72 + s * 12;
+      const float a = 0.02f * t + 0.3f * s, ca = std::cos(a), sa = std::sin(a);
+      f[0] = std::sin(0.1f * t + s), f[1] = std::cos(0.07f * t), f[2] = 0.5f * std::sin(0.05f * t * s);
+      const float R[9] = {ca, -sa, 0, sa, ca, 0, 0, 0, 1};
+      std::copy_n(R, 9, f + 3);
+    }
+  normalize_imu(raw.data(), cfg.frames, cfg.acc_scale, imu.data());
+  return imu;
+}
+
+}  // namespace
+
+int cmd_bench(const Args& a) {
+  if (a.has("stream")) {  // SPEC §8 streaming: per-hop latency, CPU per second of input
+    const Model model = Model::load(a.need("weights"));
+    const int hops = int_option(a, "hops", 10000, 1, 100000000);
+    const int rt = int_option(a, "realtime", 10, 0, 100000);
+    return bench_stream(model, int_option(a, "threads", 1, 1, 256), hops, rt);
+  }
+  const Model model = Model::load(a.need("weights"));
+  const Config& cfg = model.config;
+  const int threads = int_option(a, "threads", 2, 1, 256);
+  const int runs = int_option(a, "runs", 1000, 1, 10000000);
+  const int nl = int_option(a, "labels", 8, 0, cfg.max_labels);
+  const auto cm = CompiledModel::compile(model);
+  Session s(cm, {.threads = threads});
+  Session prof(cm, {.threads = threads, .profile = true});
+  const std::vector<float> imu = bench_window(cfg);
+  WindowLabels labels;
+  if (cfg.offline()) {  // bank-style labels: fixed pseudo-random CLIP features
+    labels.n = nl;
+    labels.clip.resize(static_cast<size_t>(nl) * cfg.text->width);
+    for (size_t i = 0; i < labels.clip.size(); ++i) labels.clip[i] = std::sin(0.37f * i);
+    for (int i = 0; i < nl; ++i) labels.group.push_back(i % 2), labels.time.push_back(10.f * i);
+  }
+  const WindowLabels* lb = cfg.offline() ? &labels : nullptr;
+  for (int i = 0; i < std::min(50, runs); ++i) s.run(imu.data(), lb);  // warm-up
+  std::vector<double> ms(runs);
+  for (int i = 0; i < runs; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    s.run(imu.data(), lb);
+    ms[i] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  }
+  std::sort(ms.begin(), ms.end());
+  const double med = ms[ms.size() / 2], p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+  const double flops = cm->window_flops(cfg.offline() ? nl : 0);
+  if (a.has("profile")) {  // a separate session, so the timed runs carry no clock reads
+    for (int i = 0; i < runs; ++i) prof.run(imu.data(), lb);
+    const SessionProfile& p = prof.profile();
+    double total = 0;
+    for (double v : p.ms) total += v;
+    std::printf("per-op breakdown (thread 0, %ld windows, %.3f ms per window):\n", p.windows, total / p.windows);
+    for (int k = 0; k < static_cast<int>(OpKind::kCount); ++k)
+      std::printf("  %-13s %7.3f ms  %5.1f %%\n", op_kind_name(static_cast<OpKind>(k)), p.ms[k] / p.windows,
+                  100 * p.ms[k] / total);
+    // GFLOP/s: the whole GEMM's work over thread 0's time in it (with N threads each
+    // thread does about 1/N of it; compare 1-thread rows with bench "gemm/…[/cold]").
+    std::printf("per GEMM shape (thread 0; GFLOP/s = whole GEMM / thread 0's time):\n");
+    std::printf("  %-16s %6s %10s %8s\n", "M x K -> N", "calls", "us/window", "GFLOP/s");
+    for (const SessionProfile::Gemm& g : p.gemms) {
+      const double per_call_ms = g.ms / g.calls;
+      std::printf("  %4d x %4d -> %4d %6.1f %10.1f %8.1f\n", g.M, g.K, g.N, static_cast<double>(g.calls) / p.windows,
+                  1e3 * g.ms / p.windows, 2.0 * g.M * g.K * g.N / (per_call_ms * 1e6));
+    }
+  }
+  std::printf("model    %s (%s%s)\n", model.path.c_str(), cfg.offline() ? "offline, labels " : "online",
+              cfg.offline() ? std::to_string(nl).c_str() : "");
+  std::printf("isa      %s, threads %d, runs %d\n", std::string(isa_name(cm->isa())).c_str(), threads, runs);
+  std::printf("work     %.1f MFLOP per window\n", flops / 1e6);
+  std::printf("window   median %.3f ms, p99 %.3f ms, min %.3f ms\n", med, p99, ms.front());
+  std::printf("median_ms=%.4f p99_ms=%.4f gflops=%.1f\n", med, p99, flops / (med * 1e6));
+  return 0;
+}
+
+}  // namespace imutext::cli

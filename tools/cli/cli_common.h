@@ -1,0 +1,40 @@
+#pragma once
+// Shared parts of the imutext command-line program: the parsed arguments, option
+// helpers, and one entry point per command (one file each: run.cpp, validate.cpp,
+// info.cpp, bench.cpp, tokenize.cpp, bank.cpp; main.cpp dispatches).
+#include <map>
+#include <string>
+#include <vector>
+
+namespace imutext::cli {
+
+// The usage text (main.cpp); errors about arguments end with it.
+extern const char* const kUsage;
+
+struct Args {
+  std::string cmd;
+  std::map<std::string, std::string> opt;
+  std::vector<std::string> pos;  // positional arguments (tokenize TEXT…, bank build)
+  bool has(const std::string& k) const { return opt.count(k) != 0; }
+  // The value of --k; throws Error("missing option --k" + usage) when absent.
+  const std::string& need(const std::string& k) const;
+};
+
+// argv[1] is the command; flags and valued options as the usage lists them; anything
+// not starting with "--" is positional. Throws Error on an unknown option or a
+// valued option without a value.
+Args parse(int argc, char** argv);
+
+// --k as an integer in [lo, hi], def when absent; throws Error naming the option.
+int int_option(const Args& a, const std::string& k, int def, int lo, int hi);
+// --engine: "fast" (default) or "plain"; throws Error on anything else.
+std::string engine_option(const Args& a);
+
+int cmd_run(const Args& a);
+int cmd_validate(const Args& a);
+int cmd_info(const Args& a);
+int cmd_bench(const Args& a);
+int cmd_tokenize(const Args& a);
+int cmd_bank(const Args& a);
+
+}  // namespace imutext::cli

@@ -1,0 +1,183 @@
+// imutext run: one window, SPEC §8 streaming or the SPEC §8 offline driver on an input
+// file, on the plain engine or the planned graph; optional comparison with a reference.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "model/drivers/golden.h"
+#include "model/drivers/preprocess.h"
+#include "model/drivers/sequence.h"
+#include "model/drivers/stream.h"
+#include "model/graph/plain_graph.h"
+#include "model/graph/session.h"
+#include "model/io/params.h"
+#include "model/io/safetensors.h"
+#include "model/text/text.h"
+#include "tools/cli/cli_common.h"
+
+namespace imutext::cli {
+
+namespace {
+
+// imu or imu_raw as [L, 6, 12], normalised.
+std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L) {
+  const bool raw = !in.has("imu") && in.has("imu_raw");
+  const std::string name = raw ? "imu_raw" : "imu";
+  if (!in.has(name)) throw Error(in.path() + ": needs a tensor 'imu' or 'imu_raw' [L,6,12]");
+  const auto& info = in.info(name);
+  if (info.shape.size() != 3 || info.shape[0] < 1 || info.shape[1] != 6 || info.shape[2] != 12)
+    throw Error(in.path() + ": tensor '" + name + "' has shape " + shape_string(info.shape) +
+                ", expected [L, 6, 12] with L >= 1");
+  L = info.shape[0];
+  std::vector<float> x = in.to_f32(name);
+  // Finite values and orthonormal rotations (model/stream.h), naming frame and sensor.
+  for (int64_t f = 0; f < L; ++f) check_frame(x.data() + f * 72, f, (in.path() + ": " + name).c_str());
+  if (!raw) return x;
+  std::vector<float> n(x.size());
+  normalize_imu(x.data(), L, cfg.acc_scale, n.data());
+  return n;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// Labels without tokens get CLIP features from --bank, else the tokenizer (--vocab) and
+// the model's CLIP tower, through one LabelEncoder (cache: each text encoded once).
+void resolve_label_features(const Model& model, const Args& a, std::vector<SequenceLabel>& labels, int threads) {
+  std::vector<std::string> texts;
+  std::vector<size_t> which;
+  for (size_t i = 0; i < labels.size(); ++i)
+    if (labels[i].tokens.empty() && labels[i].clip.empty()) texts.push_back(labels[i].text), which.push_back(i);
+  if (texts.empty()) return;
+  std::unique_ptr<LabelBank> bank;
+  std::unique_ptr<ClipTokenizer> tok;
+  if (a.has("bank")) bank = std::make_unique<LabelBank>(LabelBank::load(a.opt.at("bank"), model));
+  if (a.has("vocab")) tok = std::make_unique<ClipTokenizer>(ClipTokenizer::from_gz(a.opt.at("vocab")));
+  LabelEncoder enc(model, tok.get(), bank.get(), threads);
+  const size_t w = model.config.text->width;
+  std::vector<float> f(texts.size() * w);
+  enc.encode(texts, f.data());
+  for (size_t k = 0; k < which.size(); ++k) labels[which[k]].clip.assign(f.begin() + k * w, f.begin() + (k + 1) * w);
+  std::printf("labels    %zu texts: %ld from the bank, %ld through the CLIP tower\n", texts.size(),
+              static_cast<long>(enc.stats().bank_hits), static_cast<long>(enc.stats().tower_labels));
+}
+
+}  // namespace
+
+int cmd_run(const Args& a) {
+  const Model model = Model::load(a.need("weights"));
+  const Config& cfg = model.config;
+  const SafeTensors in = SafeTensors::open(a.need("input"));
+  const std::string out_path = a.need("output");
+  const std::string engine = engine_option(a);
+  int64_t L = 0;
+  std::vector<float> imu = read_imu(in, cfg, L);
+  // Mode: window when L = T, else stream (online) or offline (offline models).
+  std::string mode = a.has("mode") ? a.opt.at("mode") : L == cfg.frames ? "window" : cfg.offline() ? "offline" : "stream";
+  if (mode != "window" && mode != "stream" && mode != "offline")
+    throw Error("--mode must be window, stream or offline, got '" + mode + "'");
+  if (mode == "window" && L != cfg.frames)
+    throw Error("--mode window needs exactly " + std::to_string(cfg.frames) + " frames; the input has " +
+                std::to_string(L) + " (use --mode " + (cfg.offline() ? "offline" : "stream") + ")");
+  if (mode == "stream" && cfg.offline())
+    throw Error(model.path + ": --mode stream is for online models (SPEC §8); use --mode offline");
+  if (mode == "offline" && !cfg.offline())
+    throw Error(model.path + ": --mode offline needs an offline model (text + fusion); use --mode stream");
+  if (a.has("dump") && mode != "window") throw Error("--dump is for --mode window");
+  if (a.has("labels") && mode != "offline") throw Error("--labels is for --mode offline");
+  // --dump needs the named intermediates, which only the plain engine traces.
+  const bool plain = engine == "plain" || a.has("dump");
+  const int threads = int_option(a, "threads", 2, 1, 256);
+  std::shared_ptr<const CompiledModel> cm;
+  std::unique_ptr<Session> session;
+  if (!plain) {
+    cm = CompiledModel::compile(model);
+    session = std::make_unique<Session>(cm, SessionOptions{.threads = threads});
+  }
+  const auto run_window = [&](const float* win, const WindowLabels* lb, const TraceFn& trace) {
+    return plain ? run_window_plain(model, win, lb, trace) : session->run(win, lb);
+  };
+  SafeTensorsWriter w;
+  w.set_metadata("imutext.format", "1");
+  std::vector<NamedTensor> outputs;
+  int64_t windows = 0;
+  std::vector<double> ms;
+
+  if (mode == "window") {
+    WindowLabels labels;
+    if (cfg.offline()) labels = read_golden_inputs(model, in).labels;  // same input names as a golden
+    std::vector<NamedTensor> dumped;
+    TraceFn trace;
+    if (a.has("dump"))
+      trace = [&](const std::string& name, const float* data, std::vector<int64_t> shape) {
+        int64_t n = 1;
+        for (int64_t s : shape) n *= s;
+        dumped.push_back({name, std::move(shape), std::vector<float>(data, data + n)});
+      };
+    const auto t0 = std::chrono::steady_clock::now();
+    const WindowOutputs o = run_window(imu.data(), cfg.offline() ? &labels : nullptr, trace);
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    windows = 1;
+    outputs = window_output_tensors(cfg, o);
+    for (auto& d : dumped) outputs.push_back(std::move(d));
+  } else {
+    SequenceOutputs s;
+    if (mode == "stream") {
+      s = run_stream(cfg, imu.data(), L, [&](const float* win) { return run_window(win, nullptr, {}); });
+    } else {
+      if (in.has("label_time") && !in.has("label_span"))
+        throw Error(in.path() + ": --mode offline takes label spans (label_span [N,2] frames, -1 -1 = whole "
+                    "sequence), not per-window label_time");
+      std::vector<std::string> warnings;
+      std::vector<SequenceLabel> labels = a.has("labels")
+                                              ? read_labels_json(a.opt.at("labels"), &warnings, cfg.text->context)
+                                              : read_sequence_labels(cfg, in);
+      for (const auto& wmsg : warnings) std::fprintf(stderr, "imutext: warning: %s\n", wmsg.c_str());
+      resolve_label_features(model, a, labels, threads);
+      s = run_sequence(model, imu.data(), L, labels,
+                       [&](const float* win, const WindowLabels& lb) { return run_window(win, &lb, {}); });
+    }
+    windows = s.windows;
+    ms = s.window_ms;
+    Config seq = cfg;
+    seq.frames = static_cast<int>(L);
+    // Offline: window_output_tensors smooths over the L stitched frames, as SPEC §7 asks.
+    outputs = window_output_tensors(seq, {.sigma = s.sigma, .head_out = s.head_out, .rotmat = s.rotmat});
+    if (mode == "offline") outputs.push_back({"sim", {static_cast<int64_t>(s.sim.size())}, s.sim});
+  }
+  for (const auto& t : outputs) w.add_f32(t.name, t.shape, t.data);
+  w.write(out_path);
+
+  std::printf("model     %s (%s)\n", model.path.c_str(), cfg.offline() ? "offline" : "online");
+  std::printf("frames    %ld\n", static_cast<long>(L));
+  std::printf("windows   %ld (%s)\n", static_cast<long>(windows), mode.c_str());
+  std::printf("latency   %.3f ms per window (median; %s engine, %d thread%s)\n", median(ms),
+              plain ? "plain" : "fast", plain ? 1 : threads, (plain ? 1 : threads) == 1 ? "" : "s");
+  std::printf("output    %s\n", out_path.c_str());
+  if (a.has("reference")) {
+    const SafeTensors ref = SafeTensors::open(a.need("reference"));
+    std::vector<TensorDiff> diffs;
+    for (const auto& t : outputs) {
+      if (!ref.has(t.name)) continue;
+      const std::vector<float> r = ref.to_f32(t.name, t.shape);
+      diffs.push_back(compare_tensor(t.name, t.shape, t.data.data(), r.data(), static_cast<int64_t>(r.size())));
+    }
+    if (diffs.empty()) throw Error(ref.path() + ": holds none of the output tensors");
+    const auto worst = std::max_element(diffs.begin(), diffs.end(), [](const TensorDiff& x, const TensorDiff& y) {
+      return x.rel_err < y.rel_err;
+    });
+    const bool ok = std::all_of(diffs.begin(), diffs.end(), [](const TensorDiff& d) { return d.ok; });
+    std::printf("reference %s: %zu tensors, largest rel_err %.3e (%s), %s\n", ref.path().c_str(),
+                diffs.size(), worst->rel_err, worst->name.c_str(), ok ? "within SPEC tolerance" : "ABOVE TOLERANCE");
+    return ok ? 0 : 1;
+  }
+  return 0;
+}
+
+}  // namespace imutext::cli
