@@ -98,7 +98,8 @@ std::vector<std::string> pre_tokenize(std::string_view cleaned_utf8);
 
 }  // namespace clip_text
 
-// Generated tables (model/unicode_tables.cpp, model/html_entities.cpp).
+// Generated tables (model/text/tables/unicode_tables.cpp, html_entities.cpp; made by
+// tools/gen_text_tables.py).
 namespace detail {
 struct CodepointRange {
   char32_t lo, hi;  // inclusive

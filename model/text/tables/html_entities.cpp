@@ -1,6 +1,6 @@
-// GENERATED FILE - do not edit. Generated once with /usr/bin/python3 (Python 3.11.2, unicodedata
-// 14.0.0) by the script in the comment at the end of model/unicode_tables.cpp, which writes
-// model/unicode_tables.cpp and model/html_entities.cpp.
+// GENERATED FILE - do not edit. Generated with /usr/bin/python3 (Python 3.11.2, unicodedata
+// 14.0.0) by tools/gen_text_tables.py, which writes model/text/tables/unicode_tables.cpp and
+// model/text/tables/html_entities.cpp.
 
 // HTML unescaping tables of the CLIP tokenizer, copied from Python's html module:
 //  - kHtmlEntities: all 2231 names of html.entities.html5 (with the trailing ';' where the
