@@ -7,6 +7,10 @@
 #include <fstream>
 #include <string>
 
+#include "kernels/pose/pose.h"
+#include "model/drivers/golden.h"
+#include "model/drivers/preprocess.h"
+#include "model/drivers/sequence.h"
 #include "model/io/safetensors.h"
 #include "tests/test_util.h"
 
@@ -37,6 +41,45 @@ TEST(CliModes, OfflineSequenceMatchesReferenceByDefault) {
     EXPECT_TRUE(o.has(name)) << name;
   EXPECT_EQ(o.info("rotmat").shape, (std::vector<int64_t>{167, 15, 3, 3}));
   EXPECT_EQ(o.info("sim").shape, (std::vector<int64_t>{3}));
+}
+
+// SPEC §7/§8: the offline outputs are smoothed once, over the stitched sequence. The
+// CLI's tensors equal run_sequence's own (plain engine, so bit for bit), and
+// head.out_smoothed is smooth(head.out), not smooth(smooth(head.out)).
+TEST(CliModes, OfflineOutputIsRunSequenceSmoothedOnce) {
+  if (!have("sequence.ref.tiny_offline_stress.safetensors")) GTEST_SKIP() << "no sequence golden";
+  const std::string out = tmp("offline_once.safetensors"), ref = kDir + "/sequence.ref.tiny_offline_stress.safetensors";
+  const Result r = sh("run --mode offline --engine plain --weights " + kDir + "/tiny_offline_stress.safetensors --input " +
+                      ref + " --output " + out);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const Model model = Model::load(kDir + "/tiny_offline_stress.safetensors");
+  const Config& cfg = model.config;
+  const SafeTensors in = SafeTensors::open(ref);
+  const auto raw = in.to_f32("imu_raw");
+  const int64_t L = in.info("imu_raw").shape[0];
+  std::vector<float> imu(raw.size());
+  normalize_imu(raw.data(), L, cfg.acc_scale, imu.data());
+  const SequenceOutputs s = run_sequence(model, imu.data(), L, read_sequence_labels(cfg, in),
+                                         [&](const float* w, const WindowLabels& lb) { return run_window_plain(model, w, &lb); });
+  const SafeTensors o = SafeTensors::open(out);
+  int compared = 0;
+  for (const auto& t : sequence_output_tensors(cfg, s)) {
+    ASSERT_TRUE(o.has(t.name)) << t.name;
+    EXPECT_EQ(o.info(t.name).shape, t.shape) << t.name;
+    EXPECT_EQ(o.to_f32(t.name), t.data) << t.name << " differs from run_sequence's";
+    ++compared;
+  }
+  EXPECT_EQ(compared, 12);  // sigma, head.out, 4 split, head.out_smoothed, 4 split, sim
+  const int Y = cfg.head_out();
+  const auto y = o.to_f32("head.out"), ys = o.to_f32("head.out_smoothed");
+  std::vector<float> once(y.size()), twice(y.size());
+  smooth_ref(y.data(), static_cast<int>(L), Y, cfg.smooth_window, once.data());
+  smooth_ref(once.data(), static_cast<int>(L), Y, cfg.smooth_window, twice.data());
+  EXPECT_EQ(ys, once);
+  EXPECT_NE(ys, twice);
+  const auto want = in.to_f32("head.out_smoothed");
+  const auto d = compare_tensor("head.out_smoothed", {L, Y}, ys.data(), want.data(), static_cast<int64_t>(want.size()));
+  EXPECT_TRUE(d.ok) << "rel_err " << d.rel_err;
 }
 
 TEST(CliModes, StreamModeOnSampleAndModeErrors) {

@@ -61,28 +61,32 @@ GoldenInputs read_golden_inputs(const Model& model, const SafeTensors& golden) {
   return in;
 }
 
+namespace {
+// Splits y [T, 138] into rot6d | pos | root_vel and adds the rotation matrices.
+void add_split(const Config& cfg, int64_t T, const std::vector<float>& y, const std::vector<float>& rotmat,
+               const std::string& suffix, std::vector<NamedTensor>& r) {
+  const int64_t Y = cfg.head_out();
+  NamedTensor rot6d{"rot6d" + suffix, {T, 15, 6}, {}}, pos{"pos" + suffix, {T, 15, 3}, {}},
+      vel{"root_vel" + suffix, {T, 3}, {}};
+  for (int64_t t = 0; t < T; ++t) {
+    const float* row = y.data() + t * Y;
+    rot6d.data.insert(rot6d.data.end(), row, row + 90);
+    pos.data.insert(pos.data.end(), row + 90, row + 135);
+    vel.data.insert(vel.data.end(), row + 135, row + 138);
+  }
+  r.push_back(std::move(rot6d));
+  r.push_back({"rotmat" + suffix, {T, 15, 3, 3}, rotmat});
+  r.push_back(std::move(pos));
+  r.push_back(std::move(vel));
+}
+}  // namespace
+
 std::vector<NamedTensor> window_output_tensors(const Config& cfg, const WindowOutputs& out) {
   const int64_t T = cfg.frames, Y = cfg.head_out();
   std::vector<NamedTensor> r;
-  // Splits y [T, 138] into rot6d | pos | root_vel and adds the rotation matrices.
-  auto split = [&](const std::vector<float>& y, const std::vector<float>& rotmat,
-                   const std::string& suffix) {
-    NamedTensor rot6d{"rot6d" + suffix, {T, 15, 6}, {}}, pos{"pos" + suffix, {T, 15, 3}, {}},
-        vel{"root_vel" + suffix, {T, 3}, {}};
-    for (int64_t t = 0; t < T; ++t) {
-      const float* row = y.data() + t * Y;
-      rot6d.data.insert(rot6d.data.end(), row, row + 90);
-      pos.data.insert(pos.data.end(), row + 90, row + 135);
-      vel.data.insert(vel.data.end(), row + 135, row + 138);
-    }
-    r.push_back(std::move(rot6d));
-    r.push_back({"rotmat" + suffix, {T, 15, 3, 3}, rotmat});
-    r.push_back(std::move(pos));
-    r.push_back(std::move(vel));
-  };
   r.push_back({"sigma", {T, 72}, out.sigma});
   r.push_back({"head.out", {T, Y}, out.head_out});
-  split(out.head_out, out.rotmat, "");
+  add_split(cfg, T, out.head_out, out.rotmat, "", r);
   if (out.has_sim) r.push_back({"sim", {}, {out.sim}});
   if (cfg.offline()) {
     std::vector<float> ys(out.head_out.size()), rs(out.rotmat.size());
@@ -91,7 +95,21 @@ std::vector<NamedTensor> window_output_tensors(const Config& cfg, const WindowOu
     for (int64_t t = 0; t < T; ++t)
       for (int j = 0; j < 15; ++j) rot6d_to_rotmat_ref(ys.data() + t * Y + j * 6, rs.data() + (t * 15 + j) * 9);
     r.push_back({"head.out_smoothed", {T, Y}, ys});
-    split(ys, rs, "_smoothed");
+    add_split(cfg, T, ys, rs, "_smoothed", r);
+  }
+  return r;
+}
+
+std::vector<NamedTensor> sequence_output_tensors(const Config& cfg, const SequenceOutputs& out) {
+  const int64_t L = out.frames, Y = cfg.head_out();
+  std::vector<NamedTensor> r;
+  r.push_back({"sigma", {L, 72}, out.sigma});
+  r.push_back({"head.out", {L, Y}, out.head_out});
+  add_split(cfg, L, out.head_out, out.rotmat, "", r);
+  if (!out.head_out_smoothed.empty()) {
+    r.push_back({"head.out_smoothed", {L, Y}, out.head_out_smoothed});
+    add_split(cfg, L, out.head_out_smoothed, out.rotmat_smoothed, "_smoothed", r);
+    r.push_back({"sim", {static_cast<int64_t>(out.sim.size())}, out.sim});
   }
   return r;
 }

@@ -6,8 +6,9 @@
 #include <string>
 #include <vector>
 
-#include "model/io/params.h"
+#include "model/drivers/sequence.h"
 #include "model/graph/plain_graph.h"
+#include "model/io/params.h"
 #include "model/io/safetensors.h"
 
 namespace imutext {
@@ -46,6 +47,11 @@ struct NamedTensor {
 // The SPEC §9 output tensors of one window: sigma, rot6d, rotmat, pos, root_vel, sim,
 // head.out and, for offline models, the smoothed ones (smoothing over the window).
 std::vector<NamedTensor> window_output_tensors(const Config& cfg, const WindowOutputs& out);
+// The same for a sequence of L = out.frames frames (run_stream, run_sequence): sigma,
+// head.out, rot6d, rotmat, pos, root_vel [L, …]; when the driver smoothed (run_sequence,
+// SPEC §7 over the stitched sequence) also head.out_smoothed and the *_smoothed split,
+// taken from out as they are (nothing is smoothed here), and sim [windows].
+std::vector<NamedTensor> sequence_output_tensors(const Config& cfg, const SequenceOutputs& out);
 
 // Runs an engine on the golden's inputs and compares every tensor in the golden except
 // the inputs (outputs and every traced intermediate); also checks SPEC §1

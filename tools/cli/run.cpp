@@ -145,11 +145,9 @@ int cmd_run(const Args& a) {
     }
     windows = s.windows;
     ms = s.window_ms;
-    Config seq = cfg;
-    seq.frames = static_cast<int>(L);
-    // Offline: window_output_tensors smooths over the L stitched frames, as SPEC §7 asks.
-    outputs = window_output_tensors(seq, {.sigma = s.sigma, .head_out = s.head_out, .rotmat = s.rotmat});
-    if (mode == "offline") outputs.push_back({"sim", {static_cast<int64_t>(s.sim.size())}, s.sim});
+    // Offline: run_sequence smoothed over the L stitched frames (SPEC §7), once; the
+    // tensors take its *_smoothed as they are.
+    outputs = sequence_output_tensors(cfg, s);
   }
   for (const auto& t : outputs) w.add_f32(t.name, t.shape, t.data);
   w.write(out_path);
