@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <string>
 
 #include "kernels/pose/pose.h"
@@ -80,6 +81,30 @@ TEST(CliModes, OfflineOutputIsRunSequenceSmoothedOnce) {
   const auto want = in.to_f32("head.out_smoothed");
   const auto d = compare_tensor("head.out_smoothed", {L, Y}, ys.data(), want.data(), static_cast<int64_t>(want.size()));
   EXPECT_TRUE(d.ok) << "rel_err " << d.rel_err;
+}
+
+// --engine fast runs token labels through the CLIP tower on the optimised kernels,
+// --engine plain through the scalar one; the outputs agree within the SPEC tolerance.
+TEST(CliModes, OfflineTokenLabelsUseTheEnginesClipTower) {
+  if (!have("sequence.ref.tiny_offline_stress.safetensors")) GTEST_SKIP() << "no sequence golden";
+  const std::string ref = kDir + "/sequence.ref.tiny_offline_stress.safetensors";
+  std::map<std::string, std::string> out;
+  for (const char* engine : {"fast", "plain"}) {
+    out[engine] = tmp(std::string("tower_") + engine + ".safetensors");
+    const Result r = sh("run --mode offline --engine " + std::string(engine) + " --weights " + kDir +
+                        "/tiny_offline_stress.safetensors --input " + ref + " --output " + out[engine]);
+    ASSERT_EQ(r.code, 0) << r.out;
+    const std::string want = std::string("25 token labels through the CLIP tower (") +
+                             (std::string(engine) == "fast" ? "optimised kernels" : "plain engine") + ")";
+    EXPECT_NE(r.out.find(want), std::string::npos) << r.out;
+  }
+  const SafeTensors f = SafeTensors::open(out["fast"]), p = SafeTensors::open(out["plain"]);
+  for (const std::string& name : p.names()) {
+    const auto a = f.to_f32(name), b = p.to_f32(name);
+    ASSERT_EQ(a.size(), b.size()) << name;
+    const auto d = compare_tensor(name, p.info(name).shape, a.data(), b.data(), static_cast<int64_t>(b.size()));
+    EXPECT_TRUE(d.ok) << name << ": fast vs plain rel_err " << d.rel_err;
+  }
 }
 
 TEST(CliModes, StreamModeOnSampleAndModeErrors) {

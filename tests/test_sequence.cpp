@@ -4,11 +4,14 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <tuple>
 
 #include "model/drivers/golden.h"
 #include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
 #include "model/graph/session.h"
+#include "model/text/clip.h"
+#include "tests/test_util.h"
 
 namespace imutext {
 namespace {
@@ -94,6 +97,41 @@ TEST(Sequence, PlainEngineMatchesReference) {
     return run_window_plain(s.model, w, &lb);
   });
   expect_outputs(s, o);
+}
+
+// Labels given as tokens, with a tower: features from the CLIP tower on the optimised
+// kernels (not the scalar clip_feature_plain), batched; the fast sequence agrees with the
+// reference and with the plain engine's; a bad label is named by its index in the list.
+TEST(Sequence, FastEngineTokenLabelsRunTheClipTower) {
+  if (!std::filesystem::exists(kGolden)) GTEST_SKIP() << "no sequence golden";
+  Seq s = load();
+  const auto cm = CompiledModel::compile(s.model);
+  Session session(cm, {.threads = 2});
+  ClipTower tower(s.model, 2);
+  const auto fast = run_sequence(
+      s.model, s.imu.data(), s.L, s.labels, [&](const float* w, const WindowLabels& lb) { return session.run(w, &lb); },
+      &tower);
+  EXPECT_GT(tower.last_rows(), 0) << "the CLIP tower did not run";
+  EXPECT_LT(tower.last_rows(), tower.last_full_rows());
+  expect_outputs(s, fast);
+  const auto plain = run_sequence(s.model, s.imu.data(), s.L, s.labels, [&](const float* w, const WindowLabels& lb) {
+    return run_window_plain(s.model, w, &lb);
+  });
+  const int64_t Y = s.model.config.head_out();
+  for (const auto& [name, a, b] : {std::tuple{"head.out", &fast.head_out, &plain.head_out},
+                                   std::tuple{"head.out_smoothed", &fast.head_out_smoothed, &plain.head_out_smoothed},
+                                   std::tuple{"rotmat_smoothed", &fast.rotmat_smoothed, &plain.rotmat_smoothed},
+                                   std::tuple{"sim", &fast.sim, &plain.sim}}) {
+    ASSERT_EQ(a->size(), b->size()) << name;
+    const auto d = compare_tensor(name, {}, a->data(), b->data(), static_cast<int64_t>(b->size()));
+    EXPECT_TRUE(d.ok) << name << ": fast vs plain rel_err " << d.rel_err;
+  }
+  EXPECT_EQ(fast.head_out.size(), static_cast<size_t>(s.L * Y));
+  s.labels[3].tokens[1] = s.model.config.text->vocab;  // outside the vocabulary
+  EXPECT_ERROR(run_sequence(
+                   s.model, s.imu.data(), s.L, s.labels,
+                   [&](const float* w, const WindowLabels& lb) { return session.run(w, &lb); }, &tower),
+               "labels: label 3", "outside the vocabulary");
 }
 
 // A sequence shorter than T is one window padded with its last frame; smoothing runs

@@ -8,6 +8,7 @@
 
 #include "kernels/pose/pose.h"
 #include "model/drivers/stream.h"
+#include "model/text/clip.h"
 
 namespace imutext {
 
@@ -155,7 +156,8 @@ std::vector<SequenceLabel> read_sequence_labels(const Config& cfg, const SafeTen
 }
 
 SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
-                             const std::vector<SequenceLabel>& labels, const LabeledWindowRunner& run) {
+                             const std::vector<SequenceLabel>& labels, const LabeledWindowRunner& run,
+                             ClipTower* tower) {
   const Config& cfg = model.config;
   if (!cfg.offline()) throw Error(model.path + ": the offline sequence driver needs an offline model");
   if (L < 1) throw Error("sequence: the sequence has no frames");
@@ -163,6 +165,7 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
   const int T = cfg.frames, Y = cfg.head_out(), w = cfg.text->width, ctx = cfg.text->context;
   // CLIP features once per label.
   std::vector<std::vector<float>> clip(labels.size());
+  std::vector<size_t> by_tokens;  // labels whose features come from their tokens
   for (size_t i = 0; i < labels.size(); ++i) {
     if (!labels[i].clip.empty()) {
       if (labels[i].clip.size() != static_cast<size_t>(w))
@@ -173,7 +176,33 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
       if (labels[i].tokens.size() != static_cast<size_t>(ctx))
         throw Error("labels: label " + std::to_string(i) + " needs " + std::to_string(ctx) +
                     " token ids or CLIP features");
-      clip[i] = clip_feature_plain(model, labels[i].tokens.data());
+      by_tokens.push_back(i);
+    }
+  }
+  if (!tower) {
+    for (const size_t i : by_tokens) clip[i] = clip_feature_plain(model, labels[i].tokens.data());
+  } else {
+    // Batches of up to max_labels through the optimised tower. Its errors count labels
+    // within the batch; on one, each label of the batch runs alone to name the label.
+    const size_t batch = static_cast<size_t>(std::max(1, cfg.max_labels));
+    std::vector<int32_t> tok;
+    std::vector<float> f;
+    for (size_t b = 0; b < by_tokens.size(); b += batch) {
+      const size_t n = std::min(batch, by_tokens.size() - b);
+      tok.resize(n * ctx);
+      f.resize(n * w);
+      for (size_t k = 0; k < n; ++k) std::copy_n(labels[by_tokens[b + k]].tokens.data(), ctx, tok.data() + k * ctx);
+      try {
+        tower->run(tok.data(), static_cast<int>(n), f.data());
+      } catch (const Error&) {
+        for (size_t k = 0; k < n; ++k) try {
+            tower->run(tok.data() + k * ctx, 1, f.data());
+          } catch (const Error& e) {
+            throw Error("labels: label " + std::to_string(by_tokens[b + k]) + ": " + e.what());
+          }
+        throw;
+      }
+      for (size_t k = 0; k < n; ++k) clip[by_tokens[b + k]].assign(f.begin() + k * w, f.begin() + (k + 1) * w);
     }
   }
   SequenceOutputs out;

@@ -11,6 +11,8 @@
 
 namespace imutext {
 
+class ClipTower;  // model/text/clip.h
+
 // Runs one normalised T-frame window ([T, 6, 12]) and returns its outputs.
 using WindowRunner = std::function<WindowOutputs(const float* imu)>;
 // The same for offline models: labels selected for the window, CLIP features filled in.
@@ -81,8 +83,11 @@ std::vector<SequenceLabel> read_sequence_labels(const Config& cfg, const SafeTen
 // a sequence shorter than T padded with its last frame; per window the labels of
 // select_labels(); overlapping frames from the later window; SPEC §7 smoothing over the
 // stitched head output. Labels with tokens and no `clip` run the model's CLIP tower once
-// each (then `run` sees CLIP features only). imu [L, 6, 12] normalised, validated.
+// each (then `run` sees CLIP features only): through `tower` (the tower on the optimised
+// kernels, in batches of up to max_labels) when given, else the plain engine's
+// clip_feature_plain. imu [L, 6, 12] normalised, validated.
 SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
-                             const std::vector<SequenceLabel>& labels, const LabeledWindowRunner& run);
+                             const std::vector<SequenceLabel>& labels, const LabeledWindowRunner& run,
+                             ClipTower* tower = nullptr);
 
 }  // namespace imutext

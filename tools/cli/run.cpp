@@ -15,6 +15,7 @@
 #include "model/graph/session.h"
 #include "model/io/params.h"
 #include "model/io/safetensors.h"
+#include "model/text/clip.h"
 #include "model/text/text.h"
 #include "tools/cli/cli_common.h"
 
@@ -140,8 +141,17 @@ int cmd_run(const Args& a) {
                                               : read_sequence_labels(cfg, in);
       for (const auto& wmsg : warnings) std::fprintf(stderr, "imutext: warning: %s\n", wmsg.c_str());
       resolve_label_features(model, a, labels, threads);
-      s = run_sequence(model, imu.data(), L, labels,
-                       [&](const float* win, const WindowLabels& lb) { return run_window(win, &lb, {}); });
+      // Labels given as tokens: the CLIP tower of the chosen engine, once per label.
+      const auto token_labels =
+          std::count_if(labels.begin(), labels.end(), [](const SequenceLabel& l) { return l.clip.empty(); });
+      std::unique_ptr<ClipTower> tower;
+      if (!plain && token_labels > 0) tower = std::make_unique<ClipTower>(model, threads);
+      s = run_sequence(
+          model, imu.data(), L, labels,
+          [&](const float* win, const WindowLabels& lb) { return run_window(win, &lb, {}); }, tower.get());
+      if (token_labels > 0)
+        std::printf("labels    %ld token labels through the CLIP tower (%s)\n", static_cast<long>(token_labels),
+                    tower ? "optimised kernels" : "plain engine");
     }
     windows = s.windows;
     ms = s.window_ms;
