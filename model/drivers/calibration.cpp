@@ -30,7 +30,7 @@ M3 orthonormalise(const M3& m) {
   return U * V.transpose();
 }
 void check_rotation(const float* R, const char* what) {
-  float f[72] = {};
+  float f[Config::imu_floats()] = {};
   for (int s = 0; s < 6; ++s) f[s * 12 + 3] = f[s * 12 + 7] = f[s * 12 + 11] = 1;
   for (int i = 0; i < 9; ++i) f[3 + i] = R[i];
   check_frame(f, 0, what);
@@ -64,7 +64,7 @@ void Calibration::body_acc_rot(const float* x, int s, double a[3], double R[9], 
 void Calibration::calibrate_tpose(const float* frames, int64_t n, const float* bone_tpose) {
   if (!aligned_) throw Error("calibration: align_world() must come before calibrate_tpose()");
   if (n < 1) throw Error("calibration: the T-pose needs at least one frame");
-  for (int64_t f = 0; f < n; ++f) check_frame(frames + f * 72, f, "calibration: T-pose");
+  for (int64_t f = 0; f < n; ++f) check_frame(frames + f * Config::imu_floats(), f, "calibration: T-pose");
   if (bone_tpose)
     for (int s = 0; s < 6; ++s) check_rotation(bone_tpose + s * 9, "calibration: T-pose bone orientation");
   const M3 R_wi = load(R_wi_);
@@ -72,9 +72,9 @@ void Calibration::calibrate_tpose(const float* frames, int64_t n, const float* b
     M3 mean = M3::Zero();
     Eigen::Vector3d acc = Eigen::Vector3d::Zero();
     for (int64_t f = 0; f < n; ++f) {
-      mean += load(frames + f * 72 + s * 12 + 3);
+      mean += load(frames + f * Config::imu_floats() + s * 12 + 3);
       double a[3], R[9];
-      body_acc_rot(frames + f * 72 + s * 12, s, a, R, false);
+      body_acc_rot(frames + f * Config::imu_floats() + s * 12, s, a, R, false);
       acc += Eigen::Vector3d(a[0], a[1], a[2]);
     }
     const M3 R_is = orthonormalise(mean / static_cast<double>(n));
@@ -98,7 +98,7 @@ void Calibration::to_body(const float* raw, float* body, int64_t frame_index) co
 }
 
 void Calibration::to_model(const float* raw, float acc_scale, float* out, int64_t frame_index) const {
-  float body[72];
+  float body[Config::imu_floats()];
   to_body(raw, body, frame_index);
   normalize_imu(body, 1, acc_scale, out);
 }

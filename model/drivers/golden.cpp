@@ -65,17 +65,17 @@ namespace {
 // Splits y [T, 138] into rot6d | pos | root_vel and adds the rotation matrices.
 void add_split(const Config& cfg, int64_t T, const std::vector<float>& y, const std::vector<float>& rotmat,
                const std::string& suffix, std::vector<NamedTensor>& r) {
-  const int64_t Y = cfg.head_out();
-  NamedTensor rot6d{"rot6d" + suffix, {T, 15, 6}, {}}, pos{"pos" + suffix, {T, 15, 3}, {}},
-      vel{"root_vel" + suffix, {T, 3}, {}};
+  const int64_t Y = cfg.head_out(), J = cfg.num_joints(), R6 = cfg.rot6d_floats(), P = cfg.pos_floats();
+  NamedTensor rot6d{"rot6d" + suffix, {T, J, 6}, {}}, pos{"pos" + suffix, {T, J, 3}, {}},
+      vel{"root_vel" + suffix, {T, Config::root_vel_floats()}, {}};
   for (int64_t t = 0; t < T; ++t) {
     const float* row = y.data() + t * Y;
-    rot6d.data.insert(rot6d.data.end(), row, row + 90);
-    pos.data.insert(pos.data.end(), row + 90, row + 135);
-    vel.data.insert(vel.data.end(), row + 135, row + 138);
+    rot6d.data.insert(rot6d.data.end(), row, row + R6);
+    pos.data.insert(pos.data.end(), row + R6, row + R6 + P);
+    vel.data.insert(vel.data.end(), row + R6 + P, row + Y);
   }
   r.push_back(std::move(rot6d));
-  r.push_back({"rotmat" + suffix, {T, 15, 3, 3}, rotmat});
+  r.push_back({"rotmat" + suffix, {T, J, 3, 3}, rotmat});
   r.push_back(std::move(pos));
   r.push_back(std::move(vel));
 }
@@ -84,7 +84,7 @@ void add_split(const Config& cfg, int64_t T, const std::vector<float>& y, const 
 std::vector<NamedTensor> window_output_tensors(const Config& cfg, const WindowOutputs& out) {
   const int64_t T = cfg.frames, Y = cfg.head_out();
   std::vector<NamedTensor> r;
-  r.push_back({"sigma", {T, 72}, out.sigma});
+  r.push_back({"sigma", {T, cfg.sigma_floats()}, out.sigma});
   r.push_back({"head.out", {T, Y}, out.head_out});
   add_split(cfg, T, out.head_out, out.rotmat, "", r);
   if (out.has_sim) r.push_back({"sim", {}, {out.sim}});
@@ -93,7 +93,8 @@ std::vector<NamedTensor> window_output_tensors(const Config& cfg, const WindowOu
     smooth_ref(out.head_out.data(), static_cast<int>(T), static_cast<int>(Y), cfg.smooth_window,
                ys.data());
     for (int64_t t = 0; t < T; ++t)
-      for (int j = 0; j < 15; ++j) rot6d_to_rotmat_ref(ys.data() + t * Y + j * 6, rs.data() + (t * 15 + j) * 9);
+      for (int j = 0; j < cfg.num_joints(); ++j)
+        rot6d_to_rotmat_ref(ys.data() + t * Y + j * 6, rs.data() + (t * cfg.num_joints() + j) * 9);
     r.push_back({"head.out_smoothed", {T, Y}, ys});
     add_split(cfg, T, ys, rs, "_smoothed", r);
   }
@@ -103,7 +104,7 @@ std::vector<NamedTensor> window_output_tensors(const Config& cfg, const WindowOu
 std::vector<NamedTensor> sequence_output_tensors(const Config& cfg, const SequenceOutputs& out) {
   const int64_t L = out.frames, Y = cfg.head_out();
   std::vector<NamedTensor> r;
-  r.push_back({"sigma", {L, 72}, out.sigma});
+  r.push_back({"sigma", {L, cfg.sigma_floats()}, out.sigma});
   r.push_back({"head.out", {L, Y}, out.head_out});
   add_split(cfg, L, out.head_out, out.rotmat, "", r);
   if (!out.head_out_smoothed.empty()) {

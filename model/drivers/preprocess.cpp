@@ -2,12 +2,14 @@
 
 #include <cmath>
 
+#include "model/io/config.h"
+
 namespace imutext {
 
 void normalize_imu(const float* raw, int64_t frames, float acc_scale, float* out) {
   for (int64_t t = 0; t < frames; ++t) {
-    const float* f = raw + t * 72;
-    float* o = out + t * 72;
+    const float* f = raw + t * Config::imu_floats();
+    float* o = out + t * Config::imu_floats();
     const float* a0 = f;      // root acceleration
     const float* R0 = f + 3;  // root rotation, row-major
     for (int s = 0; s < 6; ++s) {

@@ -17,39 +17,41 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-void alloc_outputs(SequenceOutputs& out, int64_t L, int Y) {
+void alloc_outputs(SequenceOutputs& out, const Config& cfg, int64_t L) {
   out.frames = L;
-  out.sigma.assign(static_cast<size_t>(L) * 72, 0.f);
-  out.head_out.assign(static_cast<size_t>(L) * Y, 0.f);
-  out.rotmat.assign(static_cast<size_t>(L) * 135, 0.f);
+  out.sigma.assign(static_cast<size_t>(L) * cfg.sigma_floats(), 0.f);
+  out.head_out.assign(static_cast<size_t>(L) * cfg.head_out(), 0.f);
+  out.rotmat.assign(static_cast<size_t>(L) * cfg.rotmat_floats(), 0.f);
 }
 
 // Window positions [pos, pos+count) → frames [frame, frame+count).
-void copy_frames(const WindowOutputs& w, int pos, int64_t frame, int64_t count, int Y, SequenceOutputs& out) {
-  std::copy_n(w.sigma.data() + static_cast<size_t>(pos) * 72, count * 72, out.sigma.data() + frame * 72);
+void copy_frames(const Config& cfg, const WindowOutputs& w, int pos, int64_t frame, int64_t count,
+                 SequenceOutputs& out) {
+  const int S = cfg.sigma_floats(), Y = cfg.head_out(), R = cfg.rotmat_floats();
+  std::copy_n(w.sigma.data() + static_cast<size_t>(pos) * S, count * S, out.sigma.data() + frame * S);
   std::copy_n(w.head_out.data() + static_cast<size_t>(pos) * Y, count * Y, out.head_out.data() + frame * Y);
-  std::copy_n(w.rotmat.data() + static_cast<size_t>(pos) * 135, count * 135, out.rotmat.data() + frame * 135);
+  std::copy_n(w.rotmat.data() + static_cast<size_t>(pos) * R, count * R, out.rotmat.data() + frame * R);
 }
 }  // namespace
 
 SequenceOutputs run_stream(const Config& cfg, const float* imu, int64_t L, const WindowRunner& run) {
   if (L < 1) throw Error("stream: the sequence has no frames");
   if (cfg.offline()) throw Error("stream: SPEC §8 streaming is for online models");
-  const int Y = cfg.head_out();
+  const int F = cfg.imu_floats();
   SequenceOutputs out;
-  alloc_outputs(out, L, Y);
+  alloc_outputs(out, cfg, L);
   StreamCore core(cfg);
   const auto deliver = [&] {
     const auto t0 = std::chrono::steady_clock::now();
     const WindowOutputs w = run(core.window());
     out.window_ms.push_back(ms_since(t0));
     ++out.windows;
-    copy_frames(w, core.emit_pos(), core.emit_frame(), core.emit_count(), Y, out);
+    copy_frames(cfg, w, core.emit_pos(), core.emit_frame(), core.emit_count(), out);
     core.commit();
   };
   for (int64_t f = 0; f < L; ++f) {
-    check_frame(imu + f * 72, f);
-    if (core.push(imu + f * 72)) deliver();
+    check_frame(imu + f * F, f);
+    if (core.push(imu + f * F)) deliver();
   }
   core.finish();
   while (core.pad()) deliver();
@@ -161,7 +163,8 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
   const Config& cfg = model.config;
   if (!cfg.offline()) throw Error(model.path + ": the offline sequence driver needs an offline model");
   if (L < 1) throw Error("sequence: the sequence has no frames");
-  for (int64_t f = 0; f < L; ++f) check_frame(imu + f * 72, f);
+  const int F = cfg.imu_floats();
+  for (int64_t f = 0; f < L; ++f) check_frame(imu + f * F, f);
   const int T = cfg.frames, Y = cfg.head_out(), w = cfg.text->width, ctx = cfg.text->context;
   // CLIP features once per label.
   std::vector<std::vector<float>> clip(labels.size());
@@ -206,7 +209,7 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
     }
   }
   SequenceOutputs out;
-  alloc_outputs(out, L, Y);
+  alloc_outputs(out, cfg, L);
   // Window starts: 0, T, 2T, … while the window fits, then one right-aligned at L−T.
   std::vector<int64_t> starts;
   if (L <= T) {
@@ -215,11 +218,11 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
     for (int64_t t0 = 0; t0 + T <= L; t0 += T) starts.push_back(t0);
     if (L % T) starts.push_back(L - T);
   }
-  std::vector<float> window(static_cast<size_t>(T) * 72);
+  std::vector<float> window(static_cast<size_t>(T) * F);
   WindowLabels lb;
   for (const int64_t t0 : starts) {
     for (int i = 0; i < T; ++i)
-      std::copy_n(imu + std::min<int64_t>(t0 + i, L - 1) * 72, 72, window.data() + static_cast<size_t>(i) * 72);
+      std::copy_n(imu + std::min<int64_t>(t0 + i, L - 1) * F, F, window.data() + static_cast<size_t>(i) * F);
     const auto sel = select_labels(cfg, labels, L, t0);
     lb.n = static_cast<int>(sel.size());
     lb.tokens.clear();
@@ -237,14 +240,15 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
     ++out.windows;
     out.window_t0.push_back(t0);
     out.sim.push_back(o.sim);
-    copy_frames(o, 0, t0, std::min<int64_t>(T, L - t0), Y, out);  // later windows overwrite
+    copy_frames(cfg, o, 0, t0, std::min<int64_t>(T, L - t0), out);  // later windows overwrite
   }
   out.head_out_smoothed.resize(out.head_out.size());
   smooth_ref(out.head_out.data(), static_cast<int>(L), Y, cfg.smooth_window, out.head_out_smoothed.data());
   out.rotmat_smoothed.resize(out.rotmat.size());
   for (int64_t t = 0; t < L; ++t)
-    for (int j = 0; j < 15; ++j)
-      rot6d_to_rotmat_ref(out.head_out_smoothed.data() + t * Y + j * 6, out.rotmat_smoothed.data() + (t * 15 + j) * 9);
+    for (int j = 0; j < cfg.num_joints(); ++j)
+      rot6d_to_rotmat_ref(out.head_out_smoothed.data() + t * Y + j * 6,
+                          out.rotmat_smoothed.data() + (t * cfg.num_joints() + j) * 9);
   return out;
 }
 

@@ -12,17 +12,17 @@ namespace imutext {
 namespace {
 const char* const kSensorNames[6] = {"root/pelvis", "left lower leg", "right lower leg",
                                      "left wrist",  "right wrist",    "head"};
-constexpr int kPoseFloats = 72 + 138 + 135;  // sigma | head_out | rotmat
+constexpr int kFrame = Config::imu_floats();  // 72 per frame
 }  // namespace
 
 void check_frame(const float* frame, int64_t frame_index, const char* what) {
-  for (int s = 0; s < 6; ++s) {
-    const float* x = frame + s * 12;
+  for (int s = 0; s < Config::kSensors; ++s) {
+    const float* x = frame + s * Config::kSensorChannels;
     const auto where = [&] {
       return std::string(what) + " frame " + std::to_string(frame_index) + ", sensor " + std::to_string(s) +
              " (" + kSensorNames[s] + ")";
     };
-    for (int j = 0; j < 12; ++j)
+    for (int j = 0; j < Config::kSensorChannels; ++j)
       if (!std::isfinite(x[j]))
         throw Error(where() + ": " + (j < 3 ? "acceleration" : "rotation") + " value " + std::to_string(j) +
                     " is not finite");
@@ -52,9 +52,9 @@ StreamCore::StreamCore(const Config& cfg)
     : T_(cfg.frames),
       hop_(cfg.stream_hop),
       emit0_(cfg.stream_emit),
-      ring_(static_cast<size_t>(cfg.frames) * 72),
-      first_(72),
-      window_(static_cast<size_t>(cfg.frames) * 72) {
+      ring_(static_cast<size_t>(cfg.frames) * kFrame),
+      first_(kFrame),
+      window_(static_cast<size_t>(cfg.frames) * kFrame) {
   if (hop_ < 1 || emit0_ < 0 || emit0_ + hop_ > T_)
     throw Error("stream: need stream_hop >= 1 and 0 <= stream_emit <= frames - stream_hop");
 }
@@ -77,8 +77,8 @@ bool StreamCore::advance() {
                 std::to_string(emitted_) + " frames were emitted");
   for (int i = 0; i < T_; ++i) {
     const int64_t f = n_ - T_ + i;
-    const float* src = f < 0 ? first_.data() : ring_.data() + static_cast<size_t>(f % T_) * 72;
-    std::copy_n(src, 72, window_.data() + static_cast<size_t>(i) * 72);
+    const float* src = f < 0 ? first_.data() : ring_.data() + static_cast<size_t>(f % T_) * kFrame;
+    std::copy_n(src, kFrame, window_.data() + static_cast<size_t>(i) * kFrame);
   }
   emit_frame_ = lo;
   emit_pos_ = emit0_ + static_cast<int>(lo - first);
@@ -88,8 +88,8 @@ bool StreamCore::advance() {
 
 bool StreamCore::push(const float* frame) {
   if (finished_) throw Error("stream: frame " + std::to_string(received_) + " pushed after finish()");
-  std::copy_n(frame, 72, ring_.data() + static_cast<size_t>(n_ % T_) * 72);
-  if (n_ == 0) std::copy_n(frame, 72, first_.data());
+  std::copy_n(frame, kFrame, ring_.data() + static_cast<size_t>(n_ % T_) * kFrame);
+  if (n_ == 0) std::copy_n(frame, kFrame, first_.data());
   ++received_;
   return advance();
 }
@@ -104,9 +104,9 @@ bool StreamCore::pad() {
   if (!finished_) throw Error("stream: pad() before finish()");
   while (emitted_ < received_) {
     // Copy of the last real frame as virtual frame n.
-    const float* last = ring_.data() + static_cast<size_t>((received_ - 1) % T_) * 72;
-    float* dst = ring_.data() + static_cast<size_t>(n_ % T_) * 72;
-    if (dst != last) std::copy_n(last, 72, dst);
+    const float* last = ring_.data() + static_cast<size_t>((received_ - 1) % T_) * kFrame;
+    float* dst = ring_.data() + static_cast<size_t>(n_ % T_) * kFrame;
+    if (dst != last) std::copy_n(last, kFrame, dst);
     if (advance()) return true;
   }
   return false;
@@ -116,8 +116,9 @@ bool StreamCore::pad() {
 
 Stream::Stream(std::shared_ptr<const CompiledModel> cm, StreamOptions opt)
     : cm_(std::move(cm)), opt_(std::move(opt)), session_(cm_, {.threads = opt_.threads}), core_(cm_->config()),
-      norm_(72) {
+      norm_(kFrame) {
   const Config& cfg = cm_->config();
+  pose_floats_ = cfg.sigma_floats() + cfg.head_out() + cfg.rotmat_floats();
   if (cfg.offline())
     throw Error(cm_->model().path + ": streaming (SPEC §8) is for online models; this one has text and fusion");
   if (!opt_.on_pose) {
@@ -127,30 +128,30 @@ Stream::Stream(std::shared_ptr<const CompiledModel> cm, StreamOptions opt)
     if (q_cap_ < static_cast<size_t>(cfg.stream_hop))
       throw Error("stream: queue_capacity " + std::to_string(q_cap_) + " is below stream_hop " +
                   std::to_string(cfg.stream_hop));
-    q_data_.resize(q_cap_ * kPoseFloats);
+    q_data_.resize(q_cap_ * pose_floats_);
     q_frame_.resize(q_cap_);
   }
 }
 
 void Stream::run_and_deliver() {
   const Config& cfg = cm_->config();
-  const int Y = cfg.head_out();
+  const int S = cfg.sigma_floats(), Y = cfg.head_out(), R = cfg.rotmat_floats();
   const WindowOutputs& w = session_.run(core_.window());
   ++windows_;
   for (int k = 0; k < core_.emit_count(); ++k) {
     const int pos = core_.emit_pos() + k;
     const int64_t f = core_.emit_frame() + k;
-    const float* sig = w.sigma.data() + static_cast<size_t>(pos) * 72;
+    const float* sig = w.sigma.data() + static_cast<size_t>(pos) * S;
     const float* y = w.head_out.data() + static_cast<size_t>(pos) * Y;
-    const float* r = w.rotmat.data() + static_cast<size_t>(pos) * 135;
+    const float* r = w.rotmat.data() + static_cast<size_t>(pos) * R;
     if (opt_.on_pose) {
       opt_.on_pose(StreamPose{f, y, r, sig});
     } else {
       const size_t slot = (q_head_ + q_count_) % q_cap_;
-      float* d = q_data_.data() + slot * kPoseFloats;
-      std::copy_n(sig, 72, d);
-      std::copy_n(y, 138, d + 72);
-      std::copy_n(r, 135, d + 72 + 138);
+      float* d = q_data_.data() + slot * pose_floats_;
+      std::copy_n(sig, S, d);
+      std::copy_n(y, Y, d + S);
+      std::copy_n(r, R, d + S + Y);
       q_frame_[slot] = f;
       ++q_count_;
     }
@@ -191,8 +192,10 @@ void Stream::finish() {
 
 bool Stream::poll(StreamPose& out) {
   if (q_count_ == 0) return false;
-  const float* d = q_data_.data() + q_head_ * kPoseFloats;
-  out = StreamPose{q_frame_[q_head_], d + 72, d + 72 + 138, d};
+  const Config& cfg = cm_->config();
+  const int S = cfg.sigma_floats(), Y = cfg.head_out();
+  const float* d = q_data_.data() + q_head_ * pose_floats_;
+  out = StreamPose{q_frame_[q_head_], d + S, d + S + Y, d};
   q_head_ = (q_head_ + 1) % q_cap_;
   --q_count_;
   return true;

@@ -131,8 +131,9 @@ class Stream {
   Session session_;
   StreamCore core_;
   std::vector<float> norm_;  // [72]
-  // Poll queue: fixed ring of poses.
-  std::vector<float> q_data_;  // [capacity, 72 + 138 + 135]
+  // Poll queue: fixed ring of poses, each sigma | head_out | rotmat.
+  int pose_floats_ = 0;        // 72 + 138 + 135
+  std::vector<float> q_data_;  // [capacity, pose_floats_]
   std::vector<int64_t> q_frame_;
   size_t q_cap_ = 0, q_head_ = 0, q_count_ = 0;
   int64_t windows_ = 0;

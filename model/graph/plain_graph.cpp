@@ -100,7 +100,8 @@ SensorOut sensor_encoder(const Net& net, const Config& cfg, const float* x, cons
   SensorOut r;
   // 1. Uncertainty: σ = softplus(fc2(GELU(fc1(x)))) + floor, and u_k = Σ σ per sensor.
   Buf h(static_cast<size_t>(T) * cfg.unc_hidden);
-  r.sigma.resize(static_cast<size_t>(T) * 72);
+  const int F = cfg.imu_floats();
+  r.sigma.resize(static_cast<size_t>(T) * cfg.sigma_floats());
   net.linear("sensor.unc.fc1", x, T, h.data(), Epilogue::kBiasGelu);
   net.linear("sensor.unc.fc2", h.data(), T, r.sigma.data());
   for (float& s : r.sigma) s = softplus_ref(s) + cfg.sigma_floor;
@@ -108,7 +109,7 @@ SensorOut sensor_encoder(const Net& net, const Config& cfg, const float* x, cons
   for (int t = 0; t < T; ++t)
     for (int k = 0; k < 6; ++k) {
       double acc = 0.0;
-      for (int j = 0; j < 12; ++j) acc += r.sigma[t * 72 + k * 12 + j];
+      for (int j = 0; j < 12; ++j) acc += r.sigma[t * F + k * 12 + j];
       u[t * 6 + k] = static_cast<float>(acc);
     }
   emit(trace, "sensor.u", u, {T, 6});
@@ -121,7 +122,7 @@ SensorOut sensor_encoder(const Net& net, const Config& cfg, const float* x, cons
     for (int s = 0; s < 6; ++s)
       for (int i = 0; i < c; ++i) {
         double acc = e[s * c + i];
-        for (int j = 0; j < 12; ++j) acc += static_cast<double>(x[t * 72 + s * 12 + j]) * E[(s * 12 + j) * c + i];
+        for (int j = 0; j < 12; ++j) acc += static_cast<double>(x[t * F + s * 12 + j]) * E[(s * 12 + j) * c + i];
         z[(t * 6 + s) * c + i] = static_cast<float>(acc + pos[s * c + i]);
       }
   emit(trace, "sensor.embed.out", z, {T, 6, c});
@@ -351,13 +352,14 @@ std::vector<float> clip_feature_plain(const Model& model, const int32_t* tokens)
 void check_window_finite(const float* imu, int frames, const std::string& source) {
   static const char* const kSensorNames[6] = {"root/pelvis", "left lower leg", "right lower leg",
                                               "left wrist",  "right wrist",    "head"};
-  const size_t n = static_cast<size_t>(frames) * 72;
+  constexpr int F = Config::imu_floats(), K = Config::kSensorChannels;
+  const size_t n = static_cast<size_t>(frames) * F;
   bool bad = false;
   for (size_t i = 0; i < n; ++i) bad |= !(std::fabs(imu[i]) <= 3.4028235e38f);  // NaN fails too
   if (!bad) return;
   for (size_t i = 0; i < n; ++i) {
     if (std::isfinite(imu[i])) continue;
-    const int t = static_cast<int>(i / 72), s = static_cast<int>(i % 72 / 12), j = static_cast<int>(i % 12);
+    const int t = static_cast<int>(i / F), s = static_cast<int>(i % F / K), j = static_cast<int>(i % K);
     throw Error(source + ": window frame " + std::to_string(t) + ", sensor " + std::to_string(s) + " (" +
                 kSensorNames[s] + "): " + (j < 3 ? "acceleration" : "rotation") + " value " +
                 std::to_string(j) + " is " + (std::isnan(imu[i]) ? "NaN" : "infinite"));
@@ -387,9 +389,9 @@ void check_finite(const std::vector<float>& v, int per_frame, const char* name, 
 }  // namespace
 
 void check_window_outputs(const Config& cfg, const WindowOutputs& out, const std::string& source) {
-  check_finite(out.sigma, 72, "sigma", source);
+  check_finite(out.sigma, cfg.sigma_floats(), "sigma", source);
   check_finite(out.head_out, cfg.head_out(), "head_out", source);
-  check_finite(out.rotmat, 135, "rotmat", source);
+  check_finite(out.rotmat, cfg.rotmat_floats(), "rotmat", source);
   if (out.has_sim && !std::isfinite(out.sim)) throw Error(source + ": output 'sim' is not finite");
 }
 
@@ -417,11 +419,12 @@ WindowOutputs run_window_plain(const Model& model, const float* imu, const Windo
   net.linear("head.fc1", x.data(), T, hid.data(), Epilogue::kBiasGelu);
   net.linear("head.fc2", hid.data(), T, out.head_out.data());
   emit(trace, "head.out", out.head_out, {T, Y});
-  out.rotmat.resize(static_cast<size_t>(T) * 15 * 9);
+  const int J = cfg.num_joints();
+  out.rotmat.resize(static_cast<size_t>(T) * cfg.rotmat_floats());
   for (int t = 0; t < T; ++t)
-    for (int j = 0; j < 15; ++j)
+    for (int j = 0; j < J; ++j)
       rot6d_to_rotmat_ref(out.head_out.data() + static_cast<size_t>(t) * Y + j * 6,
-                          out.rotmat.data() + (static_cast<size_t>(t) * 15 + j) * 9);
+                          out.rotmat.data() + (static_cast<size_t>(t) * J + j) * 9);
   out.sigma = std::move(sensor.sigma);
   check_window_outputs(cfg, out, model.path);
   return out;

@@ -255,8 +255,8 @@ Config Config::from_json(std::string_view text, const std::string& source) {
     }
   }
   // Head, labels, smoothing, streaming.
-  if (c.joints.size() != 15) {
-    r.fail("joints", "must list 15 joints, found " + std::to_string(c.joints.size()));
+  if (c.joints.size() != static_cast<size_t>(Config::kJoints)) {
+    r.fail("joints", "must list " + std::to_string(Config::kJoints) + " joints, found " + std::to_string(c.joints.size()));
   }
   std::set<int> seen;
   for (size_t i = 0; i < c.joints.size(); ++i) {
@@ -311,7 +311,7 @@ Config Config::from_json(std::string_view text, const std::string& source) {
   // text side (max_labels+1)·max(3w, mlp, 2C).
   const int64_t T = c.frames;
   int64_t widest = std::max({T * c.dim * std::max(3, c.mlp_ratio), T * 6 * c.sensor_mlp,
-                             T * 6 * 3 * c.sensor_dim, T * c.unc_hidden, T * 138});
+                             T * 6 * 3 * c.sensor_dim, T * c.unc_hidden, T * c.head_out()});
   if (c.text) {
     widest = std::max(widest, int64_t{c.max_labels + 1} *
                                   std::max({int64_t{3} * c.text->width, int64_t{c.text->mlp},

@@ -49,7 +49,21 @@ struct Config {
   // The window actually used in stage s: I, or L when L <= I (then no shift).
   int stage_window(int s) const;
   bool stage_shifts(int s) const { return stage_tokens(s) > window; }
-  int head_out() const { return 15 * 6 + 15 * 3 + 3; }  // 138
+
+  // Per-frame sizes (SPEC §1, §7), for code that would otherwise spell 6, 12, 72, 15,
+  // 90, 135 or 138. The sensor layout is fixed by SPEC §1 (static: usable without a
+  // Config); the joint count is `joints.size()`, which from_json requires to be kJoints.
+  static constexpr int kSensors = 6, kSensorChannels = 12;  // per sensor: acceleration 3 | rotation 9
+  static constexpr int kJoints = 15;
+  static constexpr int imu_floats() { return kSensors * kSensorChannels; }  // 72 per frame
+  static constexpr int sigma_floats() { return imu_floats(); }              // 72: σ per IMU float
+  int num_joints() const { return static_cast<int>(joints.size()); }        // 15
+  int rot6d_floats() const { return num_joints() * 6; }                     // 90
+  int pos_floats() const { return num_joints() * 3; }                       // 45
+  static constexpr int root_vel_floats() { return 3; }
+  int rotmat_floats() const { return num_joints() * 9; }  // 135: [15, 3, 3]
+  // Head outputs per frame: rot6d | pos | root_vel.
+  int head_out() const { return rot6d_floats() + pos_floats() + root_vel_floats(); }  // 138
 };
 
 }  // namespace imutext

@@ -9,7 +9,8 @@
 namespace imutext {
 namespace {
 
-constexpr int64_t kSensors = 6, kChannels = 12, kFrameInputs = kSensors * kChannels;  // 72
+constexpr int64_t kSensors = Config::kSensors, kChannels = Config::kSensorChannels,
+                  kFrameInputs = Config::imu_floats();  // 72
 constexpr std::string_view kClipPrefix = "text.clip.";
 
 class SpecList {

@@ -19,10 +19,11 @@ namespace {
 
 // A fixed, deterministic input window: small accelerations, rotations about one axis.
 std::vector<float> bench_window(const Config& cfg) {
-  std::vector<float> raw(static_cast<size_t>(cfg.frames) * 72), imu(raw.size());
+  const int F = cfg.imu_floats();
+  std::vector<float> raw(static_cast<size_t>(cfg.frames) * F), imu(raw.size());
   for (int t = 0; t < cfg.frames; ++t)
     for (int s = 0; s < 6; ++s) {
-      float* f = raw.data() + t * 72 + s * 12;
+      float* f = raw.data() + t * F + s * 12;
       const float a = 0.02f * t + 0.3f * s, ca = std::cos(a), sa = std::sin(a);
       f[0] = std::sin(0.1f * t + s), f[1] = std::cos(0.07f * t), f[2] = 0.5f * std::sin(0.05f * t * s);
       const float R[9] = {ca, -sa, 0, sa, ca, 0, 0, 0, 1};

@@ -32,10 +32,11 @@ double cpu_seconds() {
 
 // A cyclic synthetic raw sequence: valid rotations, m/s² accelerations.
 std::vector<float> frames(int n) {
-  std::vector<float> raw(static_cast<size_t>(n) * 72);
+  constexpr int F = Config::imu_floats();
+  std::vector<float> raw(static_cast<size_t>(n) * F);
   for (int f = 0; f < n; ++f)
     for (int s = 0; s < 6; ++s) {
-      float* x = raw.data() + static_cast<size_t>(f) * 72 + s * 12;
+      float* x = raw.data() + static_cast<size_t>(f) * F + s * 12;
       const float a = 0.013f * f + 0.7f * s, b = 0.009f * f - 0.3f * s;
       const float ca = std::cos(a), sa = std::sin(a), cb = std::cos(b), sb = std::sin(b);
       const float R[9] = {ca * cb, -sa, ca * sb, sa * cb, ca, sa * sb, -sb, 0, cb};  // Rz(a)·Ry(b)
@@ -61,7 +62,7 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s) {
   std::vector<double> win;
   {
     Session s(cm, {.threads = threads});
-    std::vector<float> imu(static_cast<size_t>(cfg.frames) * 72);
+    std::vector<float> imu(static_cast<size_t>(cfg.frames) * cfg.imu_floats());
     normalize_imu(raw.data(), cfg.frames, cfg.acc_scale, imu.data());
     const int runs = std::max(200, std::min(2000, hops / 5));
     for (int i = 0; i < 50; ++i) s.run(imu.data());
@@ -86,7 +87,7 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s) {
     const bool hop = (f + 1) % cfg.stream_hop == 0;  // only these can run a window
     const double p0 = hop ? cpu_seconds() : 0;
     const auto t0 = std::chrono::steady_clock::now();
-    st.push(raw.data() + static_cast<size_t>(f % cycle) * 72);
+    st.push(raw.data() + static_cast<size_t>(f % cycle) * cfg.imu_floats());
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     if (st.windows() != before) hop_cpu_ms.push_back(1e3 * (cpu_seconds() - p0));
     (st.windows() != before ? hop_ms : other_ms).push_back(ms);
@@ -113,7 +114,7 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s) {
       const auto due = start + std::chrono::nanoseconds(static_cast<int64_t>(f * 1e9 / 60));
       if (std::chrono::steady_clock::now() > due + std::chrono::milliseconds(1)) ++late;
       std::this_thread::sleep_until(due);
-      rt.push(raw.data() + static_cast<size_t>(f % cycle) * 72);
+      rt.push(raw.data() + static_cast<size_t>(f % cycle) * cfg.imu_floats());
     }
     rt_cpu = cpu_seconds() - rc0;
     rt_wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -35,7 +35,8 @@ std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L
   L = info.shape[0];
   std::vector<float> x = in.to_f32(name);
   // Finite values and orthonormal rotations (model/stream.h), naming frame and sensor.
-  for (int64_t f = 0; f < L; ++f) check_frame(x.data() + f * 72, f, (in.path() + ": " + name).c_str());
+  for (int64_t f = 0; f < L; ++f)
+    check_frame(x.data() + f * cfg.imu_floats(), f, (in.path() + ": " + name).c_str());
   if (!raw) return x;
   std::vector<float> n(x.size());
   normalize_imu(x.data(), L, cfg.acc_scale, n.data());
