@@ -1,4 +1,4 @@
-// The C API of model/imutext.h over Model, Session and Stream.
+// The C API of model/api/imutext.h over Model, Session and Stream.
 #include "model/api/imutext.h"
 
 #include <cstring>

@@ -36,7 +36,7 @@ struct SequenceOutputs {
 
 // SPEC §8 online streaming over a whole recorded sequence: imu [L, 6, 12] normalised
 // readings (SPEC §1 is per frame, so normalising first is the same). The schedule is
-// StreamCore's (model/stream.h), the one implementation of the emission rule. Every
+// StreamCore's (model/drivers/stream.h), the one implementation of the emission rule. Every
 // frame is validated (check_frame).
 SequenceOutputs run_stream(const Config& cfg, const float* imu, int64_t L, const WindowRunner& run);
 

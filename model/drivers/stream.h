@@ -6,7 +6,7 @@
 // (n a multiple of stream_hop, with a real frame to emit), assembles the window [n−T, n)
 // (indices below 0 repeat frame 0, padding after finish() repeats the last frame) and
 // which window positions go to which frames. Stream (the device-facing class) and
-// run_stream (model/sequence.h, over a recorded sequence, any window runner) are both
+// run_stream (model/drivers/sequence.h, over a recorded sequence, any window runner) are both
 // built on it.
 //
 // Stream owns one Session on a shared CompiledModel, validates every raw reading at

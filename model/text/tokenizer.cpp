@@ -1,4 +1,4 @@
-// CLIP's BPE tokenizer; see model/tokenizer.h for the behaviour and its limits.
+// CLIP's BPE tokenizer; see model/text/tokenizer.h for the behaviour and its limits.
 #include "model/text/tokenizer.h"
 
 #include <zlib.h>

@@ -34,7 +34,7 @@ std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L
                 ", expected [L, 6, 12] with L >= 1");
   L = info.shape[0];
   std::vector<float> x = in.to_f32(name);
-  // Finite values and orthonormal rotations (model/stream.h), naming frame and sensor.
+  // Finite values and orthonormal rotations (model/drivers/stream.h), naming frame and sensor.
   for (int64_t f = 0; f < L; ++f)
     check_frame(x.data() + f * cfg.imu_floats(), f, (in.path() + ": " + name).c_str());
   if (!raw) return x;
