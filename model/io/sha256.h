@@ -10,10 +10,9 @@ namespace imutext {
 
 class Sha256 {
  public:
-  // kBest uses the x86 SHA extensions when the CPU has them (5.6× the portable code on
-  // the 2026-12-15 test machine, an Intel Xeon; bench/bench_sha256.cpp: the 152 MB
-  // CLIP digest of a base offline model was most of its load time), else the portable
-  // compression; kPortable always the latter (the tests' oracle).
+  // kBest uses the x86 SHA extensions when the CPU has them (the 152 MB CLIP digest of a
+  // base offline model was most of its load time; rates in bench/RESULTS.md, "SHA-256"),
+  // else the portable compression; kPortable always the latter (the tests' oracle).
   enum class Impl { kBest, kPortable };
   explicit Sha256(Impl impl = Impl::kBest);
   void update(std::span<const std::byte> data);
