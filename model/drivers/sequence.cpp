@@ -8,6 +8,7 @@
 
 #include "kernels/pose/pose.h"
 #include "model/drivers/stream.h"
+#include "model/text/clip.h"
 
 namespace imutext {
 
@@ -16,39 +17,41 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-void alloc_outputs(SequenceOutputs& out, int64_t L, int Y) {
+void alloc_outputs(SequenceOutputs& out, const Config& cfg, int64_t L) {
   out.frames = L;
-  out.sigma.assign(static_cast<size_t>(L) * 72, 0.f);
-  out.head_out.assign(static_cast<size_t>(L) * Y, 0.f);
-  out.rotmat.assign(static_cast<size_t>(L) * 135, 0.f);
+  out.sigma.assign(static_cast<size_t>(L) * cfg.sigma_floats(), 0.f);
+  out.head_out.assign(static_cast<size_t>(L) * cfg.head_out(), 0.f);
+  out.rotmat.assign(static_cast<size_t>(L) * cfg.rotmat_floats(), 0.f);
 }
 
 // Window positions [pos, pos+count) → frames [frame, frame+count).
-void copy_frames(const WindowOutputs& w, int pos, int64_t frame, int64_t count, int Y, SequenceOutputs& out) {
-  std::copy_n(w.sigma.data() + static_cast<size_t>(pos) * 72, count * 72, out.sigma.data() + frame * 72);
+void copy_frames(const Config& cfg, const WindowOutputs& w, int pos, int64_t frame, int64_t count,
+                 SequenceOutputs& out) {
+  const int S = cfg.sigma_floats(), Y = cfg.head_out(), R = cfg.rotmat_floats();
+  std::copy_n(w.sigma.data() + static_cast<size_t>(pos) * S, count * S, out.sigma.data() + frame * S);
   std::copy_n(w.head_out.data() + static_cast<size_t>(pos) * Y, count * Y, out.head_out.data() + frame * Y);
-  std::copy_n(w.rotmat.data() + static_cast<size_t>(pos) * 135, count * 135, out.rotmat.data() + frame * 135);
+  std::copy_n(w.rotmat.data() + static_cast<size_t>(pos) * R, count * R, out.rotmat.data() + frame * R);
 }
 }  // namespace
 
 SequenceOutputs run_stream(const Config& cfg, const float* imu, int64_t L, const WindowRunner& run) {
   if (L < 1) throw Error("stream: the sequence has no frames");
   if (cfg.offline()) throw Error("stream: SPEC §8 streaming is for online models");
-  const int Y = cfg.head_out();
+  const int F = cfg.imu_floats();
   SequenceOutputs out;
-  alloc_outputs(out, L, Y);
+  alloc_outputs(out, cfg, L);
   StreamCore core(cfg);
   const auto deliver = [&] {
     const auto t0 = std::chrono::steady_clock::now();
     const WindowOutputs w = run(core.window());
     out.window_ms.push_back(ms_since(t0));
     ++out.windows;
-    copy_frames(w, core.emit_pos(), core.emit_frame(), core.emit_count(), Y, out);
+    copy_frames(cfg, w, core.emit_pos(), core.emit_frame(), core.emit_count(), out);
     core.commit();
   };
   for (int64_t f = 0; f < L; ++f) {
-    check_frame(imu + f * 72, f);
-    if (core.push(imu + f * 72)) deliver();
+    check_frame(imu + f * F, f);
+    if (core.push(imu + f * F)) deliver();
   }
   core.finish();
   while (core.pad()) deliver();
@@ -155,14 +158,17 @@ std::vector<SequenceLabel> read_sequence_labels(const Config& cfg, const SafeTen
 }
 
 SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
-                             const std::vector<SequenceLabel>& labels, const LabeledWindowRunner& run) {
+                             const std::vector<SequenceLabel>& labels, const LabeledWindowRunner& run,
+                             ClipTower* tower) {
   const Config& cfg = model.config;
   if (!cfg.offline()) throw Error(model.path + ": the offline sequence driver needs an offline model");
   if (L < 1) throw Error("sequence: the sequence has no frames");
-  for (int64_t f = 0; f < L; ++f) check_frame(imu + f * 72, f);
+  const int F = cfg.imu_floats();
+  for (int64_t f = 0; f < L; ++f) check_frame(imu + f * F, f);
   const int T = cfg.frames, Y = cfg.head_out(), w = cfg.text->width, ctx = cfg.text->context;
   // CLIP features once per label.
   std::vector<std::vector<float>> clip(labels.size());
+  std::vector<size_t> by_tokens;  // labels whose features come from their tokens
   for (size_t i = 0; i < labels.size(); ++i) {
     if (!labels[i].clip.empty()) {
       if (labels[i].clip.size() != static_cast<size_t>(w))
@@ -173,11 +179,37 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
       if (labels[i].tokens.size() != static_cast<size_t>(ctx))
         throw Error("labels: label " + std::to_string(i) + " needs " + std::to_string(ctx) +
                     " token ids or CLIP features");
-      clip[i] = clip_feature_plain(model, labels[i].tokens.data());
+      by_tokens.push_back(i);
+    }
+  }
+  if (!tower) {
+    for (const size_t i : by_tokens) clip[i] = clip_feature_plain(model, labels[i].tokens.data());
+  } else {
+    // Batches of up to max_labels through the optimised tower. Its errors count labels
+    // within the batch; on one, each label of the batch runs alone to name the label.
+    const size_t batch = static_cast<size_t>(std::max(1, cfg.max_labels));
+    std::vector<int32_t> tok;
+    std::vector<float> f;
+    for (size_t b = 0; b < by_tokens.size(); b += batch) {
+      const size_t n = std::min(batch, by_tokens.size() - b);
+      tok.resize(n * ctx);
+      f.resize(n * w);
+      for (size_t k = 0; k < n; ++k) std::copy_n(labels[by_tokens[b + k]].tokens.data(), ctx, tok.data() + k * ctx);
+      try {
+        tower->run(tok.data(), static_cast<int>(n), f.data());
+      } catch (const Error&) {
+        for (size_t k = 0; k < n; ++k) try {
+            tower->run(tok.data() + k * ctx, 1, f.data());
+          } catch (const Error& e) {
+            throw Error("labels: label " + std::to_string(by_tokens[b + k]) + ": " + e.what());
+          }
+        throw;
+      }
+      for (size_t k = 0; k < n; ++k) clip[by_tokens[b + k]].assign(f.begin() + k * w, f.begin() + (k + 1) * w);
     }
   }
   SequenceOutputs out;
-  alloc_outputs(out, L, Y);
+  alloc_outputs(out, cfg, L);
   // Window starts: 0, T, 2T, … while the window fits, then one right-aligned at L−T.
   std::vector<int64_t> starts;
   if (L <= T) {
@@ -186,11 +218,11 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
     for (int64_t t0 = 0; t0 + T <= L; t0 += T) starts.push_back(t0);
     if (L % T) starts.push_back(L - T);
   }
-  std::vector<float> window(static_cast<size_t>(T) * 72);
+  std::vector<float> window(static_cast<size_t>(T) * F);
   WindowLabels lb;
   for (const int64_t t0 : starts) {
     for (int i = 0; i < T; ++i)
-      std::copy_n(imu + std::min<int64_t>(t0 + i, L - 1) * 72, 72, window.data() + static_cast<size_t>(i) * 72);
+      std::copy_n(imu + std::min<int64_t>(t0 + i, L - 1) * F, F, window.data() + static_cast<size_t>(i) * F);
     const auto sel = select_labels(cfg, labels, L, t0);
     lb.n = static_cast<int>(sel.size());
     lb.tokens.clear();
@@ -208,14 +240,15 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
     ++out.windows;
     out.window_t0.push_back(t0);
     out.sim.push_back(o.sim);
-    copy_frames(o, 0, t0, std::min<int64_t>(T, L - t0), Y, out);  // later windows overwrite
+    copy_frames(cfg, o, 0, t0, std::min<int64_t>(T, L - t0), out);  // later windows overwrite
   }
   out.head_out_smoothed.resize(out.head_out.size());
   smooth_ref(out.head_out.data(), static_cast<int>(L), Y, cfg.smooth_window, out.head_out_smoothed.data());
   out.rotmat_smoothed.resize(out.rotmat.size());
   for (int64_t t = 0; t < L; ++t)
-    for (int j = 0; j < 15; ++j)
-      rot6d_to_rotmat_ref(out.head_out_smoothed.data() + t * Y + j * 6, out.rotmat_smoothed.data() + (t * 15 + j) * 9);
+    for (int j = 0; j < cfg.num_joints(); ++j)
+      rot6d_to_rotmat_ref(out.head_out_smoothed.data() + t * Y + j * 6,
+                          out.rotmat_smoothed.data() + (t * cfg.num_joints() + j) * 9);
   return out;
 }
 

@@ -6,7 +6,7 @@
 // (n a multiple of stream_hop, with a real frame to emit), assembles the window [n−T, n)
 // (indices below 0 repeat frame 0, padding after finish() repeats the last frame) and
 // which window positions go to which frames. Stream (the device-facing class) and
-// run_stream (model/sequence.h, over a recorded sequence, any window runner) are both
+// run_stream (model/drivers/sequence.h, over a recorded sequence, any window runner) are both
 // built on it.
 //
 // Stream owns one Session on a shared CompiledModel, validates every raw reading at
@@ -131,8 +131,9 @@ class Stream {
   Session session_;
   StreamCore core_;
   std::vector<float> norm_;  // [72]
-  // Poll queue: fixed ring of poses.
-  std::vector<float> q_data_;  // [capacity, 72 + 138 + 135]
+  // Poll queue: fixed ring of poses, each sigma | head_out | rotmat.
+  int pose_floats_ = 0;        // 72 + 138 + 135
+  std::vector<float> q_data_;  // [capacity, pose_floats_]
   std::vector<int64_t> q_frame_;
   size_t q_cap_ = 0, q_head_ = 0, q_count_ = 0;
   int64_t windows_ = 0;

@@ -100,7 +100,8 @@ SensorOut sensor_encoder(const Net& net, const Config& cfg, const float* x, cons
   SensorOut r;
   // 1. Uncertainty: σ = softplus(fc2(GELU(fc1(x)))) + floor, and u_k = Σ σ per sensor.
   Buf h(static_cast<size_t>(T) * cfg.unc_hidden);
-  r.sigma.resize(static_cast<size_t>(T) * 72);
+  const int F = cfg.imu_floats();
+  r.sigma.resize(static_cast<size_t>(T) * cfg.sigma_floats());
   net.linear("sensor.unc.fc1", x, T, h.data(), Epilogue::kBiasGelu);
   net.linear("sensor.unc.fc2", h.data(), T, r.sigma.data());
   for (float& s : r.sigma) s = softplus_ref(s) + cfg.sigma_floor;
@@ -108,7 +109,7 @@ SensorOut sensor_encoder(const Net& net, const Config& cfg, const float* x, cons
   for (int t = 0; t < T; ++t)
     for (int k = 0; k < 6; ++k) {
       double acc = 0.0;
-      for (int j = 0; j < 12; ++j) acc += r.sigma[t * 72 + k * 12 + j];
+      for (int j = 0; j < 12; ++j) acc += r.sigma[t * F + k * 12 + j];
       u[t * 6 + k] = static_cast<float>(acc);
     }
   emit(trace, "sensor.u", u, {T, 6});
@@ -121,7 +122,7 @@ SensorOut sensor_encoder(const Net& net, const Config& cfg, const float* x, cons
     for (int s = 0; s < 6; ++s)
       for (int i = 0; i < c; ++i) {
         double acc = e[s * c + i];
-        for (int j = 0; j < 12; ++j) acc += static_cast<double>(x[t * 72 + s * 12 + j]) * E[(s * 12 + j) * c + i];
+        for (int j = 0; j < 12; ++j) acc += static_cast<double>(x[t * F + s * 12 + j]) * E[(s * 12 + j) * c + i];
         z[(t * 6 + s) * c + i] = static_cast<float>(acc + pos[s * c + i]);
       }
   emit(trace, "sensor.embed.out", z, {T, 6, c});
@@ -349,11 +350,12 @@ WindowOutputs run_window_plain(const Model& model, const float* imu, const Windo
   net.linear("head.fc1", x.data(), T, hid.data(), Epilogue::kBiasGelu);
   net.linear("head.fc2", hid.data(), T, out.head_out.data());
   emit(trace, "head.out", out.head_out, {T, Y});
-  out.rotmat.resize(static_cast<size_t>(T) * 15 * 9);
+  const int J = cfg.num_joints();
+  out.rotmat.resize(static_cast<size_t>(T) * cfg.rotmat_floats());
   for (int t = 0; t < T; ++t)
-    for (int j = 0; j < 15; ++j)
+    for (int j = 0; j < J; ++j)
       rot6d_to_rotmat_ref(out.head_out.data() + static_cast<size_t>(t) * Y + j * 6,
-                          out.rotmat.data() + (static_cast<size_t>(t) * 15 + j) * 9);
+                          out.rotmat.data() + (static_cast<size_t>(t) * J + j) * 9);
   out.sigma = std::move(sensor.sigma);
   check_window_outputs(cfg, out, model.path);
   return out;

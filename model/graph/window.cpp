@@ -36,13 +36,14 @@ void check_labels(const Config& cfg, const WindowLabels& lb) {
 void check_window_finite(const float* imu, int frames, const std::string& source) {
   static const char* const kSensorNames[6] = {"root/pelvis", "left lower leg", "right lower leg",
                                               "left wrist",  "right wrist",    "head"};
-  const size_t n = static_cast<size_t>(frames) * 72;
+  constexpr int F = Config::imu_floats(), K = Config::kSensorChannels;
+  const size_t n = static_cast<size_t>(frames) * F;
   bool bad = false;
   for (size_t i = 0; i < n; ++i) bad |= !(std::fabs(imu[i]) <= 3.4028235e38f);  // NaN fails too
   if (!bad) return;
   for (size_t i = 0; i < n; ++i) {
     if (std::isfinite(imu[i])) continue;
-    const int t = static_cast<int>(i / 72), s = static_cast<int>(i % 72 / 12), j = static_cast<int>(i % 12);
+    const int t = static_cast<int>(i / F), s = static_cast<int>(i % F / K), j = static_cast<int>(i % K);
     throw Error(source + ": window frame " + std::to_string(t) + ", sensor " + std::to_string(s) + " (" +
                 kSensorNames[s] + "): " + (j < 3 ? "acceleration" : "rotation") + " value " +
                 std::to_string(j) + " is " + (std::isnan(imu[i]) ? "NaN" : "infinite"));
@@ -72,9 +73,9 @@ void check_finite(const std::vector<float>& v, int per_frame, const char* name, 
 }  // namespace
 
 void check_window_outputs(const Config& cfg, const WindowOutputs& out, const std::string& source) {
-  check_finite(out.sigma, 72, "sigma", source);
+  check_finite(out.sigma, cfg.sigma_floats(), "sigma", source);
   check_finite(out.head_out, cfg.head_out(), "head_out", source);
-  check_finite(out.rotmat, 135, "rotmat", source);
+  check_finite(out.rotmat, cfg.rotmat_floats(), "rotmat", source);
   if (out.has_sim && !std::isfinite(out.sim)) throw Error(source + ": output 'sim' is not finite");
 }
 

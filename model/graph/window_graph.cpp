@@ -194,7 +194,7 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   g.trace("head.out", b.head, {T, Y});
   plan::Op& o = g.op(OpCode::kPoseOutput, OpKind::kElementwise, Split::kRows, {b.head, sigma}, {b.rotmat, b.sigma_out});
   o.label = "head.rotmat";
-  o.in = b.head, o.in2 = sigma, o.out = b.rotmat, o.aux = b.sigma_out, o.M = T, o.K = Y, o.N = cfg.n_joints();
+  o.in = b.head, o.in2 = sigma, o.out = b.rotmat, o.aux = b.sigma_out, o.M = T, o.K = Y, o.N = cfg.num_joints();
   o.pose = &g.pose();
 }
 
