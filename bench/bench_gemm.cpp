@@ -19,6 +19,7 @@
 #include "bench/peak.h"
 #include "kernels/common/cpu.h"
 #include "kernels/gemm/gemm.h"
+#include "tests/gemm_shapes.h"
 #include "oneapi/dnnl/dnnl.hpp"
 
 #define EIGEN_LINEAR_NAME eigen_linear_avx2
@@ -27,28 +28,11 @@
 namespace imutext::bench {
 namespace {
 
-struct Shape {
-  int M, K, N;
-  const char* what;
-};
-// M×K→N of every Linear in the base model (the merge has no bias in the model; here
-// every shape runs with a bias, like oneDNN's and Eigen's, to compare like for like).
-const Shape kShapes[] = {
-    {80, 72, 128, "sensor.unc.fc1"},   {80, 128, 72, "sensor.unc.fc2"},
-    {480, 16, 48, "sensor.qkv"},       {480, 16, 16, "sensor.proj"},
-    {480, 16, 64, "sensor.mlp.fc1"},   {480, 64, 16, "sensor.mlp.fc2"},
-    {80, 96, 288, "htt0.qkv"},         {80, 96, 96, "htt0.proj"},
-    {80, 96, 384, "htt0.fc1"},         {80, 384, 96, "htt0.fc2"},
-    {40, 192, 576, "htt1.qkv"},        {40, 192, 192, "htt1.proj"},
-    {40, 192, 768, "htt1.fc1"},        {40, 768, 192, "htt1.fc2"},
-    {40, 192, 192, "htt0.merge"},      {20, 384, 1152, "htt2.qkv"},
-    {20, 384, 1536, "htt2.fc1"},       {20, 1536, 384, "htt2.fc2"},
-    {20, 384, 384, "htt2.proj/restore"}, {80, 96, 138, "head.fc2"},
-    {1, 96, 96, "htt.cls"},            {8, 512, 1536, "text.qkv(8 labels)"},
-    {8, 512, 2048, "text.fc1(8)"},     {8, 2048, 512, "text.fc2(8)"},
-    {77, 512, 1536, "clip.in_proj"},   {77, 512, 2048, "clip.c_fc"},
-    {77, 2048, 512, "clip.c_proj"},
-};
+
+// M×K→N of every Linear in the base model: tests/gemm_shapes.h, the list test_gemm.cpp
+// checks. The merge has no bias in the model; here every shape runs with a bias, like
+// oneDNN's and Eigen's, to compare like for like.
+using Shape = GemmShape;
 
 struct Aligned {
   void operator()(float* p) const { std::free(p); }
@@ -153,15 +137,15 @@ void bm_eigen(benchmark::State& st, Shape s, bool avx512) {
 // Registered at static initialisation, so the binary's main (bench_main.cpp) needs
 // no list of families.
 const bool kRegistered = [] {
-  for (const Shape& s : kShapes) {
+  for (const Shape& s : kBaseGemmShapes) {
     const std::string base = "gemm/" + std::to_string(s.M) + "x" + std::to_string(s.K) + "x" +
                              std::to_string(s.N) + "/";
-    for (const GemmVariant& v : gemm_variants())
-      if (v.supported() && v.isa != Isa::kScalar) {
-        benchmark::RegisterBenchmark((base + std::string(v.name)).c_str(), bm_ours, s, v);
-        if (v.isa == best_isa() && v.is_default)
-          benchmark::RegisterBenchmark((base + std::string(v.name) + "/cold").c_str(), bm_ours_cold, s, v);
-      }
+    for (const GemmVariant& v : gemm_variants()) {  // every listed variant this machine runs
+      if (!v.supported()) continue;
+      benchmark::RegisterBenchmark((base + std::string(v.name)).c_str(), bm_ours, s, v);
+      if (&v == &gemm_variant(best_isa()))
+        benchmark::RegisterBenchmark((base + std::string(v.name) + "/cold").c_str(), bm_ours_cold, s, v);
+    }
     benchmark::RegisterBenchmark((base + "onednn").c_str(), bm_onednn, s);
     benchmark::RegisterBenchmark((base + "eigen-avx2").c_str(), bm_eigen, s, false);
     if (isa_supported(Isa::kAvx512))

@@ -1,5 +1,5 @@
-// Activation family: every supported variant (activation_variants(): avx512, avx2 and
-// scalar on an AVX-512 machine) against double precision over a sweep of the float
+// Activation family: every variant of activation_variants() (f32-vact-avx512, -avx2,
+// -scalar; unsupported ISAs skip) against double precision over a sweep of the float
 // range: every 1021st bit pattern of each sign (both signs, normal, denormal, ±inf, NaN),
 // a dense grid on [−110, 110] (step 2^-10), and the special values ±0, denormals,
 // ±20 (the softplus threshold), ±88, ±1e4, ±FLT_MAX.
@@ -7,6 +7,7 @@
 // Bounds (asserted; the measured maxima are printed):
 //   exp         |y − e^x| ≤ 2 ulp(e^x) in the normal range, ≤ 1 denormal step below
 //   GELU        |y − GELU(x)| ≤ 1e-6 absolute (and y = x exactly for x ≥ 16)
+//   erf         |y − erf(x)| ≤ 1e-6 absolute (ErfGeluDenseSweep, with GELU again)
 //   softplus    |y − sp(x)| ≤ 3e-7·sp(x) + 2^-148   (≈ 2.5 ulp relative)
 //   quick_gelu  |y − qg(x)| ≤ 4.8e-7·|qg(x)| + |x|·2^-148 + 2^-149  (≈ 4 ulp; the second term is
 //               the denormal e^(−1.702|x|) for x < −51, the third a denormal result)
@@ -19,15 +20,13 @@
 #include <cstdio>
 #include <cstring>
 #include <limits>
+#include <random>
 #include <vector>
 
 #include "kernels/activation/activation.h"
+#include "tests/variant_test.h"
 
 namespace imutext {
-
-// gtest prints the parameter with this (found by ADL): ctest shows the variant's name.
-void PrintTo(const ActivationVariant& v, std::ostream* os) { *os << v.name; }
-
 namespace {
 
 float from_bits(uint32_t u) {
@@ -65,7 +64,7 @@ bool same_special(float y, double r) {  // NaN/inf agreement; true if handled
   return false;
 }
 
-class Activation : public ::testing::TestWithParam<ActivationVariant> {};
+class Activation : public VariantTest<ActivationVariant> {};
 
 TEST_P(Activation, ExpError) {
   const ActivationVariant& v = GetParam();
@@ -176,26 +175,83 @@ TEST_P(Activation, TailsInPlace) {
   }
 }
 
-std::vector<ActivationVariant> supported() {
-  std::vector<ActivationVariant> out;
-  for (const auto& v : activation_variants())
-    if (v.supported()) out.push_back(v);
-  return out;
+// The erf and GELU of the GEMM epilogue, max abs error vs double: every 4099th bit
+// pattern (all exponents: denormals, large values, inf/NaN codes), a dense grid on
+// [−10, 10] (step 5e-5) and special values; then odd lengths in place (1e-6 absolute,
+// the element past the end untouched).
+std::vector<float> erf_gelu_sweep() {
+  std::vector<float> v;
+  for (uint64_t bits = 0; bits <= 0xFFFFFFFFull; bits += 4099) v.push_back(from_bits(static_cast<uint32_t>(bits)));
+  for (int i = -200000; i <= 200000; ++i) v.push_back(i * 5e-5f);
+  const float special[] = {0.f, -0.f, FLT_MIN, -FLT_MIN, FLT_TRUE_MIN, -FLT_TRUE_MIN,
+                           FLT_MAX, -FLT_MAX, 1e30f, -1e30f, 8.f, -8.f, 5.9f, -5.9f,
+                           std::numeric_limits<float>::infinity(),
+                           -std::numeric_limits<float>::infinity(),
+                           std::numeric_limits<float>::quiet_NaN(),
+                           -std::numeric_limits<float>::quiet_NaN()};
+  v.insert(v.end(), std::begin(special), std::end(special));
+  return v;
 }
-INSTANTIATE_TEST_SUITE_P(All, Activation, ::testing::ValuesIn(supported()),
-                         [](const auto& info) { return std::string(info.param.name.substr(11)); });
 
+TEST_P(Activation, ErfGeluDenseSweep) {
+  const ActivationVariant& v = GetParam();
+  const std::vector<float> x = erf_gelu_sweep();
+  std::vector<float> g = x, f = x;
+  v.gelu(g.data(), static_cast<int>(g.size()));
+  v.erf(f.data(), static_cast<int>(f.size()));
+  double gelu_max = 0, erf_max = 0;
+  float gelu_at = 0, erf_at = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    const double d = x[i];
+    const double ge = 0.5 * d * (1.0 + std::erf(d * 0.70710678118654752440));
+    const double er = std::erf(d);
+    if (std::isnan(x[i])) {
+      EXPECT_TRUE(std::isnan(g[i]) && std::isnan(f[i])) << v.name << ": NaN must propagate";
+      continue;
+    }
+    if (std::isinf(x[i])) {
+      EXPECT_EQ(f[i], static_cast<float>(er)) << v.name;
+      if (x[i] > 0) EXPECT_EQ(g[i], x[i]) << v.name;
+      else EXPECT_TRUE(std::isnan(g[i])) << v.name << ": −inf·0, as gelu_ref";
+      continue;
+    }
+    const double eg = std::fabs(g[i] - ge), ef = std::fabs(f[i] - er);
+    if (!(eg <= gelu_max)) gelu_max = eg, gelu_at = x[i];
+    if (!(ef <= erf_max)) erf_max = ef, erf_at = x[i];
+    if (x[i] == 0.f) EXPECT_EQ(std::signbit(g[i]), std::signbit(x[i])) << v.name << ": sign of zero";
+  }
+  std::printf("[%s] max |gelu − GELU(double)| = %.3g at x = %.9g; max |erf − erf(double)| = %.3g at x = %.9g (%zu points)\n",
+              v.name.data(), gelu_max, gelu_at, erf_max, erf_at, x.size());
+  EXPECT_LE(gelu_max, 1e-6) << v.name;
+  EXPECT_LE(erf_max, 1e-6) << v.name;
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<float> u(-4.f, 4.f);
+  for (int n : {1, 7, 15, 16, 17, 33}) {
+    std::vector<float> a(n + 1);
+    for (float& e : a) e = u(rng);
+    std::vector<float> y = a;
+    v.gelu(y.data(), n);
+    for (int i = 0; i < n; ++i) EXPECT_NEAR(y[i], gelu_ref(a[i]), 1e-6) << v.name << " n=" << n;
+    EXPECT_EQ(y[n], a[n]) << v.name << " n=" << n;
+  }
+}
+
+INSTANTIATE_VARIANTS(Activation, activation_variants());
+
+// The entry points the graph still calls run activation_variant(best_isa()).
 TEST(ActivationDispatch, EntryPointsMatchBestVariant) {
-  std::vector<float> a(100), b;
+  const ActivationVariant& best = activation_variant(best_isa());
+  std::vector<float> a(100), b, r;
   for (int i = 0; i < 100; ++i) a[i] = (i - 50) * 0.37f;
-  b = a;
-  gelu(b.data(), 100);
-  for (int i = 0; i < 100; ++i) EXPECT_NEAR(b[i], gelu_ref(a[i]), 1e-6f);
-  b = a;
+  b = r = a;
   quick_gelu(b.data(), 100);
+  best.quick_gelu(r.data(), 100);
+  EXPECT_EQ(b, r);
   for (int i = 0; i < 100; ++i) EXPECT_NEAR(b[i], quick_gelu_ref(a[i]), 1e-5f);
-  b = a;
+  b = r = a;
   softplus_floor(b.data(), 100, 1e-4f);
+  best.softplus_floor(r.data(), 100, 1e-4f);
+  EXPECT_EQ(b, r);
   for (int i = 0; i < 100; ++i) EXPECT_NEAR(b[i], softplus_ref(a[i]) + 1e-4f, 1e-5f);
 }
 

@@ -1,4 +1,4 @@
-// Attention family: every supported variant (attention_variants(): avx512, avx2, scalar)
+// Attention family: every variant of attention_variants() (unsupported ISAs skip)
 // against the scalar references at the base shapes (SPEC §2), with tails (head widths
 // and key counts not multiples of 16, windows > 16, T not a multiple of 16), shifted
 // windows (the last window always holds a region boundary), masks fully on and off, and
@@ -21,11 +21,9 @@
 #include <vector>
 
 #include "kernels/attention/attention.h"
+#include "tests/variant_test.h"
 
 namespace imutext {
-
-// gtest prints the parameter with this (found by ADL): ctest shows the variant's name.
-void PrintTo(const AttentionVariant& v, std::ostream* os) { *os << v.name; }
 
 namespace {
 
@@ -53,7 +51,7 @@ void expect_close(const std::vector<float>& y, const std::vector<float>& r, doub
   if (std::getenv("IMUTEXT_TEST_VERBOSE")) std::printf("%s: max err %.3g (tol %.3g)\n", what.c_str(), worst, t);
 }
 
-class Attention : public ::testing::TestWithParam<AttentionVariant> {};
+class Attention : public VariantTest<AttentionVariant> {};
 
 struct WinCase {
   int L, D, heads, window, bias_window, shift;
@@ -188,14 +186,7 @@ TEST_P(Attention, Self) {
   }
 }
 
-std::vector<AttentionVariant> supported() {
-  std::vector<AttentionVariant> out;
-  for (const auto& v : attention_variants())
-    if (v.supported()) out.push_back(v);
-  return out;
-}
-INSTANTIATE_TEST_SUITE_P(All, Attention, ::testing::ValuesIn(supported()),
-                         [](const auto& info) { return std::string(info.param.name.substr(13)); });
+INSTANTIATE_VARIANTS(Attention, attention_variants());
 
 TEST(AttentionDispatch, EntryPointsAndLimits) {
   const auto qkv = rnd(80 * 288, 9);

@@ -1,6 +1,6 @@
 // GEMM family: every supported variant against gemm_ref, at the model's shapes and at
-// the edges (M, N and K tails, strides, column splits, epilogues, no bias); and the
-// vector erf / GELU against double precision.
+// the edges (M, N and K tails, strides, column splits, epilogues, no bias). (The vector
+// erf / GELU of the epilogue is checked over floats in tests/test_activation.cpp.)
 //
 // Tolerance per output element (float accumulation against a double reference):
 //   |y − ref| ≤ (K + 2)·ε·(Σ_k |x_k·w_k| + |b| + |y_in|) + a,   ε = FLT_EPSILON (2^-23)
@@ -21,9 +21,10 @@
 #include <vector>
 
 #include "kernels/activation/activation.h"
-#include "kernels/activation/gelu_vec.h"
 #include "kernels/common/cpu.h"
 #include "kernels/gemm/gemm.h"
+#include "tests/gemm_shapes.h"
+#include "tests/variant_test.h"
 
 namespace imutext {
 namespace {
@@ -117,136 +118,27 @@ void check(const GemmVariant& v, Case c, uint32_t seed = 1) {
   EXPECT_EQ(bad, 0) << describe(v, c);
 }
 
-std::vector<GemmVariant> supported_variants() {
-  std::vector<GemmVariant> out;
-  for (const GemmVariant& v : gemm_variants())
-    if (v.supported()) out.push_back(v);
-  return out;
-}
-
 constexpr Epilogue kEpilogues[] = {Epilogue::kBias, Epilogue::kBiasGelu, Epilogue::kBiasResidual};
 
-TEST(Gemm, VariantTableIsConsistent) {
+TEST(GemmTable, VariantTableIsConsistent) {
   ASSERT_FALSE(gemm_variants().empty());
   int defaults[3] = {};
   for (const GemmVariant& v : gemm_variants()) {
     EXPECT_EQ(v.nr, gemm_nr(v.isa)) << v.name;
     EXPECT_NE(v.name.find(isa_name(v.isa)), std::string_view::npos) << v.name;
+    EXPECT_EQ(v.name.substr(0, 9), "f32-gemm-") << v.name;
     defaults[static_cast<int>(v.isa)] += v.is_default;
   }
   for (int d : defaults) EXPECT_EQ(d, 1);
+  for (Isa isa : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) {
+    EXPECT_EQ(gemm_variant(isa).isa, isa);
+    EXPECT_TRUE(gemm_variant(isa).is_default);
+  }
   EXPECT_TRUE(isa_supported(best_isa()));
   std::printf("best_isa: %s\n", isa_name(best_isa()).data());
 }
 
-// Every Linear of the base model (SPEC §3–§7), M×K→N, kBias with bias except the
-// merge reductions (bias-free). Each shape also runs the other two epilogues.
-TEST(Gemm, BaseModelShapes) {
-  struct S { int M, K, N; bool bias; };
-  const S shapes[] = {
-      {80, 72, 128, true},  {80, 128, 72, true},  {480, 16, 48, true},  {480, 16, 16, true},
-      {480, 16, 64, true},  {480, 64, 16, true},  {80, 96, 288, true},  {80, 96, 96, true},
-      {80, 96, 384, true},  {80, 384, 96, true},  {40, 192, 576, true}, {40, 192, 192, true},
-      {40, 192, 768, true}, {40, 768, 192, true}, {40, 192, 192, false}, {20, 384, 1152, true},
-      {20, 384, 1536, true}, {20, 1536, 384, true}, {20, 384, 384, true}, {80, 96, 138, true},
-      {1, 96, 96, true},    {8, 512, 1536, true}, {8, 512, 2048, true}, {8, 2048, 512, true},
-      {77, 512, 1536, true}, {77, 512, 2048, true}, {77, 2048, 512, true}};
-  for (const GemmVariant& v : supported_variants())
-    for (const S& s : shapes)
-      for (Epilogue e : kEpilogues) check(v, {.M = s.M, .N = s.N, .K = s.K, .bias = s.bias, .e = e});
-}
-
-// The patch merge reads [80, 96] as [40, 192] through ldx: same numbers as a copy.
-TEST(Gemm, MergeViewMatchesCopy) {
-  const auto x = random_vec(80 * 96, 7);
-  const auto w = random_vec(192 * 192, 8);
-  for (const GemmVariant& v : supported_variants()) {
-    Buffer p = aligned_floats(gemm_packed_floats(192, 192, v.isa));
-    gemm_pack(w.data(), nullptr, 192, 192, v.isa, p.get());
-    const PackedGemm pw = gemm_packed(p.get(), 192, 192, v.isa);
-    std::vector<float> copy(x), y1(40 * 192), y2(40 * 192);
-    v.run(pw, x.data(), 40, 192, y1.data(), 192, Epilogue::kBias, 0, 192);
-    v.run(pw, copy.data(), 40, 192, y2.data(), 192, Epilogue::kBias, 0, 192);
-    EXPECT_EQ(y1, y2) << v.name;
-  }
-}
-
-TEST(Gemm, MTails) {
-  for (const GemmVariant& v : supported_variants())
-    for (int M = 1; M <= v.mr + 1; ++M)
-      for (Epilogue e : kEpilogues) check(v, {.M = M, .N = 72, .K = 37, .e = e});
-  for (const GemmVariant& v : supported_variants())
-    for (int M : {2 * v.mr - 1, 2 * v.mr + 1, 3 * v.mr + 2}) check(v, {.M = M, .N = 40, .K = 9});
-}
-
-TEST(Gemm, NTails) {
-  for (const GemmVariant& v : supported_variants())
-    for (int N : {1, 2, 7, 8, 9, 15, 16, 17, 23, 31, 32, 33, 47, 48, 49, 63, 65, 100})
-      for (Epilogue e : kEpilogues) check(v, {.M = 13, .N = N, .K = 19, .e = e});
-}
-
-TEST(Gemm, KEdges) {
-  for (const GemmVariant& v : supported_variants())
-    for (int K : {1, 2, 3, 5, 17, 31, 255})
-      for (Epilogue e : kEpilogues) check(v, {.M = 11, .N = 45, .K = K, .e = e});
-}
-
-TEST(Gemm, NoBias) {
-  for (const GemmVariant& v : supported_variants())
-    for (Epilogue e : kEpilogues) check(v, {.M = 9, .N = 50, .K = 33, .bias = false, .e = e});
-}
-
-// Odd leading dimensions; y is a column block (offset 3) inside a wider buffer, and
-// the columns outside it must stay untouched.
-TEST(Gemm, StridesAndColumnBlocks) {
-  for (const GemmVariant& v : supported_variants())
-    for (Epilogue e : kEpilogues) {
-      check(v, {.M = 14, .N = 37, .K = 21, .ldx = 27, .ldy = 47, .y_col0 = 3, .e = e});
-      check(v, {.M = 5, .N = 64, .K = 64, .ldx = 193, .ldy = 131, .y_col0 = 1, .e = e});
-    }
-}
-
-// A column split at a multiple of NR computes exactly what the full call does, and
-// each half leaves the other's columns alone.
-TEST(Gemm, ColumnSplitMatchesFullCall) {
-  for (const GemmVariant& v : supported_variants()) {
-    for (int N : {138, 96, 1536, 33}) {
-      const int M = 20, K = 40;
-      const int split = ((N / 2 + v.nr - 1) / v.nr) * v.nr;
-      check(v, {.M = M, .N = N, .K = K, .n_begin = 0, .n_end = split});
-      check(v, {.M = M, .N = N, .K = K, .n_begin = split, .n_end = N});
-      const auto x = random_vec(M * K, 3), w = random_vec(N * K, 4), b = random_vec(N, 5);
-      Buffer p = aligned_floats(gemm_packed_floats(N, K, v.isa));
-      gemm_pack(w.data(), b.data(), N, K, v.isa, p.get());
-      const PackedGemm pw = gemm_packed(p.get(), N, K, v.isa);
-      for (Epilogue e : kEpilogues) {
-        std::vector<float> full = random_vec(M * N, 6), halves = full;
-        v.run(pw, x.data(), M, K, full.data(), N, e, 0, N);
-        v.run(pw, x.data(), M, K, halves.data(), N, e, 0, split);
-        v.run(pw, x.data(), M, K, halves.data(), N, e, split, N);
-        EXPECT_EQ(full, halves) << v.name << " N=" << N;
-      }
-    }
-  }
-}
-
-// gemm() dispatches to the default variant of the packing's ISA.
-TEST(Gemm, DispatchRunsDefaultVariant) {
-  const int M = 20, N = 70, K = 30;
-  const auto x = random_vec(M * K, 9), w = random_vec(N * K, 10), b = random_vec(N, 11);
-  for (const GemmVariant& v : supported_variants()) {
-    if (!v.is_default) continue;
-    Buffer p = aligned_floats(gemm_packed_floats(N, K, v.isa));
-    gemm_pack(w.data(), b.data(), N, K, v.isa, p.get());
-    const PackedGemm pw = gemm_packed(p.get(), N, K, v.isa);
-    std::vector<float> y1(M * N), y2(M * N);
-    gemm(pw, x.data(), M, K, y1.data(), N, Epilogue::kBiasGelu);
-    v.run(pw, x.data(), M, K, y2.data(), N, Epilogue::kBiasGelu, 0, N);
-    EXPECT_EQ(y1, y2) << v.name;
-  }
-}
-
-TEST(Gemm, PackedLayout) {
+TEST(GemmTable, PackedLayout) {
   // bias at the head of each panel, then K-major columns, N tail zero-padded
   const int N = 5, K = 3;
   const float w[N * K] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15};
@@ -263,83 +155,104 @@ TEST(Gemm, PackedLayout) {
   }
 }
 
-// ---------------------------------------------------------------------------------
-// Vector erf / GELU: max abs error vs double over a sweep of the float range.
+// Every variant of gemm_variants(); unsupported ISAs skip (tests/variant_test.h).
+class Gemm : public VariantTest<GemmVariant> {};
 
-std::vector<float> float_sweep() {
-  std::vector<float> v;
-  // every 4099th bit pattern: all exponents (denormals, large values, inf/NaN codes)
-  for (uint64_t bits = 0; bits <= 0xFFFFFFFFull; bits += 4099) {
-    const uint32_t u = static_cast<uint32_t>(bits);
-    float f;
-    std::memcpy(&f, &u, 4);
-    v.push_back(f);
-  }
-  for (int i = -200000; i <= 200000; ++i) v.push_back(i * 5e-5f);  // dense on [-10, 10]
-  const float special[] = {0.f, -0.f, FLT_MIN, -FLT_MIN, FLT_TRUE_MIN, -FLT_TRUE_MIN,
-                           FLT_MAX, -FLT_MAX, 1e30f, -1e30f, 8.f, -8.f, 5.9f, -5.9f,
-                           std::numeric_limits<float>::infinity(),
-                           -std::numeric_limits<float>::infinity(),
-                           std::numeric_limits<float>::quiet_NaN(),
-                           -std::numeric_limits<float>::quiet_NaN()};
-  v.insert(v.end(), std::begin(special), std::end(special));
-  return v;
+// Every Linear of the base model (tests/gemm_shapes.h, shared with bench_gemm.cpp),
+// kBias with the model's bias or none; each shape also runs the other two epilogues.
+TEST_P(Gemm, BaseModelShapes) {
+  const GemmVariant& v = GetParam();
+  for (const GemmShape& s : kBaseGemmShapes)
+    for (Epilogue e : kEpilogues) check(v, {.M = s.M, .N = s.N, .K = s.K, .bias = s.bias, .e = e});
 }
 
-void check_vector_math(Isa isa) {
-  const std::vector<float> x = float_sweep();
-  std::vector<float> g(x.size()), f(x.size());
-  gelu_vec(isa, x.data(), g.data(), x.size());
-  erf_vec(isa, x.data(), f.data(), x.size());
-  double gelu_max = 0, erf_max = 0;
-  float gelu_at = 0, erf_at = 0;
-  for (size_t i = 0; i < x.size(); ++i) {
-    const double d = x[i];
-    const double ge = 0.5 * d * (1.0 + std::erf(d * 0.70710678118654752440));
-    const double er = std::erf(d);
-    if (std::isnan(x[i])) {
-      EXPECT_TRUE(std::isnan(g[i]) && std::isnan(f[i])) << "NaN must propagate";
-      continue;
-    }
-    if (std::isinf(x[i])) {
-      EXPECT_EQ(f[i], static_cast<float>(er));
-      if (x[i] > 0) EXPECT_EQ(g[i], x[i]);
-      else EXPECT_TRUE(std::isnan(g[i])) << "−inf·0, as gelu_ref";
-      continue;
-    }
-    const double eg = std::fabs(g[i] - ge), ef = std::fabs(f[i] - er);
-    if (!(eg <= gelu_max)) gelu_max = eg, gelu_at = x[i];
-    if (!(ef <= erf_max)) erf_max = ef, erf_at = x[i];
-    if (x[i] == 0.f) EXPECT_EQ(std::signbit(g[i]), std::signbit(x[i])) << "sign of zero";
-  }
-  std::printf("%s: max |gelu − GELU(double)| = %.3g at x = %.9g; max |erf − erf(double)| = %.3g at x = %.9g (%zu points)\n",
-              isa_name(isa).data(), gelu_max, gelu_at, erf_max, erf_at, x.size());
-  EXPECT_LE(gelu_max, 1e-6);
-  EXPECT_LE(erf_max, 1e-6);
+// The patch merge reads [80, 96] as [40, 192] through ldx: same numbers as a copy.
+TEST_P(Gemm, MergeViewMatchesCopy) {
+  const GemmVariant& v = GetParam();
+  const auto x = random_vec(80 * 96, 7);
+  const auto w = random_vec(192 * 192, 8);
+  Buffer p = aligned_floats(gemm_packed_floats(192, 192, v.isa));
+  gemm_pack(w.data(), nullptr, 192, 192, v.isa, p.get());
+  const PackedGemm pw = gemm_packed(p.get(), 192, 192, v.isa);
+  std::vector<float> copy(x), y1(40 * 192), y2(40 * 192);
+  v.run(pw, x.data(), 40, 192, y1.data(), 192, Epilogue::kBias, 0, 192);
+  v.run(pw, copy.data(), 40, 192, y2.data(), 192, Epilogue::kBias, 0, 192);
+  EXPECT_EQ(y1, y2) << v.name;
 }
 
-TEST(VectorMath, Avx512ErfGelu) {
-  if (!isa_supported(Isa::kAvx512)) GTEST_SKIP() << "no AVX-512";
-  check_vector_math(Isa::kAvx512);
+TEST_P(Gemm, MTails) {
+  const GemmVariant& v = GetParam();
+  for (int M = 1; M <= v.mr + 1; ++M)
+    for (Epilogue e : kEpilogues) check(v, {.M = M, .N = 72, .K = 37, .e = e});
+  for (int M : {2 * v.mr - 1, 2 * v.mr + 1, 3 * v.mr + 2}) check(v, {.M = M, .N = 40, .K = 9});
 }
 
-TEST(VectorMath, Avx2ErfGelu) {
-  if (!isa_supported(Isa::kAvx2)) GTEST_SKIP() << "no AVX2";
-  check_vector_math(Isa::kAvx2);
+TEST_P(Gemm, NTails) {
+  const GemmVariant& v = GetParam();
+  for (int N : {1, 2, 7, 8, 9, 15, 16, 17, 23, 31, 32, 33, 47, 48, 49, 63, 65, 100})
+    for (Epilogue e : kEpilogues) check(v, {.M = 13, .N = N, .K = 19, .e = e});
 }
 
-TEST(VectorMath, OddLengthsAndInPlace) {
-  for (Isa isa : {Isa::kAvx512, Isa::kAvx2}) {
-    if (!isa_supported(isa)) continue;
-    for (size_t n : {1, 7, 15, 16, 17, 33}) {
-      std::vector<float> x = random_vec(n + 1, 12, -4.f, 4.f), y(x);
-      const float guard = x[n];
-      gelu_vec(isa, y.data(), y.data(), n);
-      for (size_t i = 0; i < n; ++i) EXPECT_NEAR(y[i], gelu_ref(x[i]), 1e-6);
-      EXPECT_EQ(y[n], guard);
-    }
+TEST_P(Gemm, KEdges) {
+  const GemmVariant& v = GetParam();
+  for (int K : {1, 2, 3, 5, 17, 31, 255})
+    for (Epilogue e : kEpilogues) check(v, {.M = 11, .N = 45, .K = K, .e = e});
+}
+
+TEST_P(Gemm, NoBias) {
+  const GemmVariant& v = GetParam();
+  for (Epilogue e : kEpilogues) check(v, {.M = 9, .N = 50, .K = 33, .bias = false, .e = e});
+}
+
+// Odd leading dimensions; y is a column block (offset 3) inside a wider buffer, and
+// the columns outside it must stay untouched.
+TEST_P(Gemm, StridesAndColumnBlocks) {
+  const GemmVariant& v = GetParam();
+  for (Epilogue e : kEpilogues) {
+    check(v, {.M = 14, .N = 37, .K = 21, .ldx = 27, .ldy = 47, .y_col0 = 3, .e = e});
+    check(v, {.M = 5, .N = 64, .K = 64, .ldx = 193, .ldy = 131, .y_col0 = 1, .e = e});
   }
 }
+
+// A column split at a multiple of NR computes exactly what the full call does, and
+// each half leaves the other's columns alone.
+TEST_P(Gemm, ColumnSplitMatchesFullCall) {
+  const GemmVariant& v = GetParam();
+  for (int N : {138, 96, 1536, 33}) {
+    const int M = 20, K = 40;
+    const int split = ((N / 2 + v.nr - 1) / v.nr) * v.nr;
+    check(v, {.M = M, .N = N, .K = K, .n_begin = 0, .n_end = split});
+    check(v, {.M = M, .N = N, .K = K, .n_begin = split, .n_end = N});
+    const auto x = random_vec(M * K, 3), w = random_vec(N * K, 4), b = random_vec(N, 5);
+    Buffer p = aligned_floats(gemm_packed_floats(N, K, v.isa));
+    gemm_pack(w.data(), b.data(), N, K, v.isa, p.get());
+    const PackedGemm pw = gemm_packed(p.get(), N, K, v.isa);
+    for (Epilogue e : kEpilogues) {
+      std::vector<float> full = random_vec(M * N, 6), halves = full;
+      v.run(pw, x.data(), M, K, full.data(), N, e, 0, N);
+      v.run(pw, x.data(), M, K, halves.data(), N, e, 0, split);
+      v.run(pw, x.data(), M, K, halves.data(), N, e, split, N);
+      EXPECT_EQ(full, halves) << v.name << " N=" << N;
+    }
+  }
+}
+
+// gemm() runs gemm_variant(packing's ISA), the default variant of that ISA.
+TEST_P(Gemm, DispatchRunsDefaultVariant) {
+  const GemmVariant& v = GetParam();
+  if (!v.is_default) GTEST_SKIP() << v.name << " is not its ISA's default";
+  const int M = 20, N = 70, K = 30;
+  const auto x = random_vec(M * K, 9), w = random_vec(N * K, 10), b = random_vec(N, 11);
+  Buffer p = aligned_floats(gemm_packed_floats(N, K, v.isa));
+  gemm_pack(w.data(), b.data(), N, K, v.isa, p.get());
+  const PackedGemm pw = gemm_packed(p.get(), N, K, v.isa);
+  std::vector<float> y1(M * N), y2(M * N);
+  gemm(pw, x.data(), M, K, y1.data(), N, Epilogue::kBiasGelu);
+  v.run(pw, x.data(), M, K, y2.data(), N, Epilogue::kBiasGelu, 0, N);
+  EXPECT_EQ(y1, y2) << v.name;
+}
+
+INSTANTIATE_VARIANTS(Gemm, gemm_variants());
 
 }  // namespace
 }  // namespace imutext

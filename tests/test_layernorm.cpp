@@ -1,4 +1,4 @@
-// LayerNorm family: every supported variant against layernorm_ref (double) at the base
+// LayerNorm family: every variant of layernorm_variants() (unsupported ISAs skip) against layernorm_ref (double) at the base
 // shapes (SPEC §2: dims 16, 96, 192, 384, 512, 768 with rows 480, 80, 40, 20, 8, 77),
 // every dim 1…40 and a few odd ones, odd strides, in place, sentinels around the rows.
 // Inputs have a mean offset (3 + U(−1,1)) so that the centring matters.
@@ -14,11 +14,9 @@
 #include <vector>
 
 #include "kernels/layernorm/layernorm.h"
+#include "tests/variant_test.h"
 
 namespace imutext {
-
-// gtest prints the parameter with this (found by ADL): ctest shows the variant's name.
-void PrintTo(const LayerNormVariant& v, std::ostream* os) { *os << v.name; }
 
 namespace {
 
@@ -64,7 +62,7 @@ void check(const LayerNormVariant& v, const Case& c, unsigned seed) {
   if (!c.inplace) ASSERT_EQ(ybuf.back(), 999.f);
 }
 
-class LayerNorm : public ::testing::TestWithParam<LayerNormVariant> {};
+class LayerNorm : public VariantTest<LayerNormVariant> {};
 
 TEST_P(LayerNorm, BaseShapes) {
   const Case cases[] = {{480, 16}, {80, 96}, {40, 192}, {20, 384}, {8, 512}, {77, 768}};
@@ -86,19 +84,15 @@ TEST_P(LayerNorm, TailsStridesInPlace) {
   check(GetParam(), {4, 96, 96, 96, false, 5.f, 0.f}, seed++);  // constant rows: var 0
 }
 
-std::vector<LayerNormVariant> supported() {
-  std::vector<LayerNormVariant> out;
-  for (const auto& v : layernorm_variants())
-    if (v.supported()) out.push_back(v);
-  return out;
-}
-INSTANTIATE_TEST_SUITE_P(All, LayerNorm, ::testing::ValuesIn(supported()),
-                         [](const auto& info) { return std::string(info.param.name.substr(16)); });
+INSTANTIATE_VARIANTS(LayerNorm, layernorm_variants());
 
+// The entry point the graph still calls runs layernorm_variant(best_isa()).
 TEST(LayerNormDispatch, EntryPoint) {
-  std::vector<float> x(96 * 3), g(96, 1.f), b(96, 0.f), y(96 * 3), r(96 * 3);
+  std::vector<float> x(96 * 3), g(96, 1.f), b(96, 0.f), y(96 * 3), r(96 * 3), v(96 * 3);
   for (size_t i = 0; i < x.size(); ++i) x[i] = std::sin(0.1f * i);
   layernorm(x.data(), 3, 96, 96, g.data(), b.data(), 1e-5f, y.data(), 96);
+  layernorm_variant(best_isa()).run(x.data(), 3, 96, 96, g.data(), b.data(), 1e-5f, v.data(), 96);
+  EXPECT_EQ(y, v);
   layernorm_ref(x.data(), 3, 96, 96, g.data(), b.data(), 1e-5f, r.data(), 96);
   for (size_t i = 0; i < y.size(); ++i) EXPECT_NEAR(y[i], r[i], 1e-5f);
 }

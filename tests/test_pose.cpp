@@ -1,4 +1,5 @@
-// Pose family: every supported variant against the scalar references.
+// Pose family: every variant of pose_variants() (unsupported ISAs skip) against the
+// scalar references.
 //
 // rot6d_to_rotmat vs rot6d_to_rotmat_ref for n = 1…33 (every tail of 8 and 16) and
 // n = 1200 (80 frames × 15 joints), on random 6D vectors, tiny-norm ones (‖·‖ ≈ 1e-13,
@@ -24,11 +25,9 @@
 #include <vector>
 
 #include "kernels/pose/pose.h"
+#include "tests/variant_test.h"
 
 namespace imutext {
-
-// gtest prints the parameter with this (found by ADL): ctest shows the variant's name.
-void PrintTo(const PoseVariant& v, std::ostream* os) { *os << v.name; }
 
 namespace {
 
@@ -117,7 +116,7 @@ void check_smooth(const PoseVariant& v, int T, int channels, int window, unsigne
   for (size_t i = sz; i < y.size(); ++i) ASSERT_EQ(y[i], 999.f) << v.name;
 }
 
-class Pose : public ::testing::TestWithParam<PoseVariant> {};
+class Pose : public VariantTest<PoseVariant> {};
 
 TEST_P(Pose, Rot6dTails) {
   unsigned seed = 1;
@@ -148,14 +147,7 @@ TEST_P(Pose, Smooth) {
     }
 }
 
-std::vector<PoseVariant> supported() {
-  std::vector<PoseVariant> out;
-  for (const auto& v : pose_variants())
-    if (v.supported()) out.push_back(v);
-  return out;
-}
-INSTANTIATE_TEST_SUITE_P(All, Pose, ::testing::ValuesIn(supported()),
-                         [](const auto& info) { return std::string(isa_name(info.param.isa)); });
+INSTANTIATE_VARIANTS(Pose, pose_variants());
 
 TEST(PoseDispatch, EntryPoints) {
   const std::vector<float> r6 = make_r6(1200, Kind::kMixed, 7);
@@ -163,11 +155,9 @@ TEST(PoseDispatch, EntryPoints) {
   rot6d_to_rotmat(r6.data(), 1200, y.data());
   for (int i = 0; i < 1200; ++i) rot6d_to_rotmat_ref(r6.data() + 6 * i, r.data() + 9 * i);
   for (size_t i = 0; i < y.size(); ++i) EXPECT_NEAR(y[i], r[i], 1e-6f * (1.0 + condition(r6.data() + (i / 9) * 6)));
-  std::vector<float> x(317 * 138), s(x.size()), sr(x.size());
-  for (size_t i = 0; i < x.size(); ++i) x[i] = std::sin(0.01f * i);
-  smooth(x.data(), 317, 138, 15, s.data());
-  smooth_ref(x.data(), 317, 138, 15, sr.data());
-  for (size_t i = 0; i < s.size(); ++i) EXPECT_NEAR(s[i], sr[i], 1e-6f);
+  std::vector<float> v(y.size());
+  pose_variant(best_isa()).rot6d(r6.data(), 1200, v.data());
+  EXPECT_EQ(y, v);
 }
 
 }  // namespace

@@ -1,4 +1,4 @@
-// Softmax family: every supported variant against softmax_ref (double) on rows of
+// Softmax family: every variant of softmax_variants() (unsupported ISAs skip) against softmax_ref (double) on rows of
 // length 0…70, 77, 128, 1000, with −inf entries, all −inf, and wide logit ranges.
 // Tolerance per entry: |p − ref| ≤ (n + 8 + |x_i − max|)·ε·ref + 1e-37, ε = 2^-23:
 // the float sum (n terms), the vector exp (≤ 2 ulp) and the scale, plus the rounding of
@@ -12,17 +12,15 @@
 #include <vector>
 
 #include "kernels/softmax/softmax.h"
+#include "tests/variant_test.h"
 
 namespace imutext {
-
-// gtest prints the parameter with this (found by ADL): ctest shows the variant's name.
-void PrintTo(const SoftmaxVariant& v, std::ostream* os) { *os << v.name; }
 
 namespace {
 
 constexpr float kNegInf = -std::numeric_limits<float>::infinity();
 
-class Softmax : public ::testing::TestWithParam<SoftmaxVariant> {};
+class Softmax : public VariantTest<SoftmaxVariant> {};
 
 void check(const SoftmaxVariant& v, const std::vector<float>& x) {
   const int n = static_cast<int>(x.size());
@@ -75,12 +73,6 @@ TEST_P(Softmax, AllMaskedAndSingle) {
   check(v, big);
 }
 
-std::vector<SoftmaxVariant> supported() {
-  std::vector<SoftmaxVariant> out;
-  for (const auto& v : softmax_variants())
-    if (v.supported()) out.push_back(v);
-  return out;
-}
 // exp_softmax: a weight under e^−86 of the row's largest is exactly 0, never a
 // denormal (denormal results cost a microcode assist per vector op on this core), the
 // ones just above are normal and match the reference; a NaN logit stays NaN.
@@ -106,15 +98,11 @@ TEST_P(Softmax, TinyWeightsAreZeroNotDenormalNaNPropagates) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(All, Softmax, ::testing::ValuesIn(supported()),
-                         [](const auto& info) { return std::string(info.param.name.substr(14)); });
+INSTANTIATE_VARIANTS(Softmax, softmax_variants());
 
-TEST(SoftmaxDispatch, EntryPoint) {
-  std::vector<float> x = {1.f, 2.f, kNegInf, 3.f}, r = x;
-  softmax(x.data(), 4);
-  softmax_ref(r.data(), 4);
-  for (int i = 0; i < 4; ++i) EXPECT_NEAR(x[i], r[i], 1e-6f);
-  EXPECT_EQ(x[2], 0.f);
+// softmax_variant(isa) resolves a variant of that ISA for every ISA.
+TEST(SoftmaxTable, LookupPerIsa) {
+  for (Isa isa : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) EXPECT_EQ(softmax_variant(isa).isa, isa);
 }
 
 }  // namespace

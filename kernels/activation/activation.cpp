@@ -33,9 +33,7 @@ void quick_gelu_ref(float* x, int n) {
 
 // ---------------------------------------------------------------------------------
 // Fast paths: variants table and dispatch. The scalar variant is the references
-// (double precision), with exp in double rounded to float.
-#include <vector>
-
+// (double precision), with exp and erf in double rounded to float.
 namespace imutext {
 namespace {
 void softplus_floor_scalar(float* x, int n, float floor) {
@@ -44,40 +42,25 @@ void softplus_floor_scalar(float* x, int n, float floor) {
 void exp_scalar(const float* x, float* y, int n) {
   for (int i = 0; i < n; ++i) y[i] = static_cast<float>(std::exp(static_cast<double>(x[i])));
 }
-constexpr ActivationVariant kScalarVariants[] = {
-    {"activation-scalar", Isa::kScalar, static_cast<void (*)(float*, int)>(&gelu_ref),
-     static_cast<void (*)(float*, int)>(&quick_gelu_ref), &softplus_floor_scalar, &exp_scalar},
-};
-const ActivationVariant& best() {
-  static const ActivationVariant* b = [] {
-    for (const ActivationVariant& v : activation_variants())
-      if (v.isa == best_isa()) return &v;
-    return &kScalarVariants[0];
-  }();
-  return *b;
+void erf_scalar(float* x, int n) {
+  for (int i = 0; i < n; ++i) x[i] = static_cast<float>(std::erf(static_cast<double>(x[i])));
 }
+constexpr ActivationVariant kScalarVariants[] = {
+    {"f32-vact-scalar", Isa::kScalar, static_cast<void (*)(float*, int)>(&gelu_ref),
+     static_cast<void (*)(float*, int)>(&quick_gelu_ref), &softplus_floor_scalar, &exp_scalar, &erf_scalar},
+};
 }  // namespace
 
 std::span<const ActivationVariant> activation_variants() {
-  static const std::vector<ActivationVariant> all = [] {
-    std::vector<ActivationVariant> v;
-    for (auto s : {detail::activation_variants_avx512(), detail::activation_variants_avx2(),
-                   std::span<const ActivationVariant>(kScalarVariants)})
-      v.insert(v.end(), s.begin(), s.end());
-    return v;
-  }();
-  return all;
+  return registry::join<ActivationVariant>(
+      {detail::activation_variants_avx512(), detail::activation_variants_avx2(), kScalarVariants});
 }
-
-void gelu(float* x, int n) { best().gelu(x, n); }
-void quick_gelu(float* x, int n) { best().quick_gelu(x, n); }
-void softplus_floor(float* x, int n, float floor) { best().softplus_floor(x, n, floor); }
 
 const ActivationVariant& activation_variant(Isa isa) {
-  static const ActivationVariant* v[3] = {&registry::variant_for(activation_variants(), Isa::kScalar, "activation"),
-                                  &registry::variant_for(activation_variants(), Isa::kAvx2, "activation"),
-                                  &registry::variant_for(activation_variants(), Isa::kAvx512, "activation")};
-  return *v[static_cast<int>(isa)];
+  return registry::variant_cached(activation_variants(), isa, "activation");
 }
+
+void quick_gelu(float* x, int n) { activation_variant(best_isa()).quick_gelu(x, n); }
+void softplus_floor(float* x, int n, float floor) { activation_variant(best_isa()).softplus_floor(x, n, floor); }
 
 }  // namespace imutext

@@ -1,6 +1,6 @@
 #pragma once
-// Element-wise activations: scalar references (PyTorch semantics), then the fast
-// in-place entry points dispatched on best_isa(), then the variants table.
+// Element-wise activations: scalar references (PyTorch semantics), then the variants
+// table and the in-place entry points the graph still calls.
 #include <span>
 #include <string_view>
 
@@ -18,31 +18,31 @@ float quick_gelu_ref(float x);
 void gelu_ref(float* x, int n);
 void quick_gelu_ref(float* x, int n);
 
-// Fast paths, in place, any n ≥ 0, no allocation. GELU is the vector erfc-based GELU
-// of activation_avx512.h / activation_avx2.h (the GEMM epilogue's), |err| ≤ 1e-6
-// absolute. quick_gelu and softplus use the vector exp of kernels/vec.h; their
-// relative errors are stated and measured in tests/test_activation.cpp. NaN passes
-// through all three.
-void gelu(float* x, int n);
-void quick_gelu(float* x, int n);
-void softplus_floor(float* x, int n, float floor);  // x = softplus(x) (beta 1, threshold 20, as F.softplus) + floor
-
+// Variants: in place, any n ≥ 0, no allocation. GELU is the vector erfc-based GELU of
+// kernels/common/vmath.h (the GEMM epilogue's), |err| ≤ 1e-6 absolute; erf is its
+// erf. quick_gelu and softplus use the vector exp of kernels/common/vmath.h. The error
+// bounds are stated and asserted in tests/test_activation.cpp. NaN passes through all.
 struct ActivationVariant {
-  std::string_view name;  // "activation-avx512"
+  std::string_view name;  // "f32-vact-avx512"
   Isa isa;
   void (*gelu)(float* x, int n);
   void (*quick_gelu)(float* x, int n);
-  void (*softplus_floor)(float* x, int n, float floor);
+  void (*softplus_floor)(float* x, int n, float floor);  // x = softplus(x) (beta 1, threshold 20) + floor
   void (*exp)(const float* x, float* y, int n);  // the vector exp itself (for tests)
+  void (*erf)(float* x, int n);                  // the GELU's erf (for tests)
   bool supported() const { return isa_supported(isa); }
 };
 std::span<const ActivationVariant> activation_variants();
 // The variant of `isa` a compiled model runs (kernels/common/registry.h).
 const ActivationVariant& activation_variant(Isa isa);
 
+// activation_variant(best_isa()).quick_gelu / .softplus_floor, for callers without a plan.
+void quick_gelu(float* x, int n);
+void softplus_floor(float* x, int n, float floor);
+
 namespace detail {
-std::span<const ActivationVariant> activation_variants_avx512();  // activation_ops_avx512.cpp
-std::span<const ActivationVariant> activation_variants_avx2();    // activation_ops_avx2.cpp
+std::span<const ActivationVariant> activation_variants_avx512();  // activation_avx512.cpp
+std::span<const ActivationVariant> activation_variants_avx2();    // activation_avx2.cpp
 }  // namespace detail
 
 }  // namespace imutext

@@ -6,8 +6,8 @@
 namespace imutext {
 namespace {
 constexpr ActivationVariant kVariants[] = {
-    {"activation-avx2", Isa::kAvx2, &vec::gelu_t<vec::VecAvx2>, &vec::quick_gelu_t<vec::VecAvx2>,
-     &vec::softplus_floor_t<vec::VecAvx2>, &vec::exp_t<vec::VecAvx2>},
+    {"f32-vact-avx2", Isa::kAvx2, &vec::gelu_t<vec::VecAvx2>, &vec::quick_gelu_t<vec::VecAvx2>,
+     &vec::softplus_floor_t<vec::VecAvx2>, &vec::exp_t<vec::VecAvx2>, &vec::erf_t<vec::VecAvx2>},
 };
 }  // namespace
 namespace detail {

@@ -12,8 +12,8 @@
 namespace imutext {
 namespace {
 constexpr ActivationVariant kVariants[] = {
-    {"activation-avx512", Isa::kAvx512, &vec::gelu_t<vec::VecAvx512>, &vec::quick_gelu_t<vec::VecAvx512>,
-     &vec::softplus_floor_t<vec::VecAvx512>, &vec::exp_t<vec::VecAvx512>},
+    {"f32-vact-avx512", Isa::kAvx512, &vec::gelu_t<vec::VecAvx512>, &vec::quick_gelu_t<vec::VecAvx512>,
+     &vec::softplus_floor_t<vec::VecAvx512>, &vec::exp_t<vec::VecAvx512>, &vec::erf_t<vec::VecAvx512>},
 };
 }  // namespace
 namespace detail {

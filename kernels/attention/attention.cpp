@@ -128,17 +128,8 @@ namespace {
 
 using AS = vec::Attention<vec::VecScalar>;
 constexpr AttentionVariant kScalarVariants[] = {
-    {"attention-kt-scalar", Isa::kScalar, &AS::window, &AS::ugsa, &AS::self, &AS::cross},
+    {"f32-attention-kt-scalar", Isa::kScalar, &AS::window, &AS::ugsa, &AS::self, &AS::cross},
 };
-
-const AttentionVariant& best() {
-  static const AttentionVariant* b = [] {
-    for (const AttentionVariant& v : attention_variants())
-      if (v.isa == best_isa()) return &v;
-    return &kScalarVariants[0];
-  }();
-  return *b;
-}
 
 void require(bool ok, const char* what) {
   if (!ok) throw std::invalid_argument(std::string("imutext attention: ") + what);
@@ -152,14 +143,12 @@ void check_range(int b, int e, int n) { require(0 <= b && b <= e && e <= n, "bad
 }  // namespace
 
 std::span<const AttentionVariant> attention_variants() {
-  static const std::vector<AttentionVariant> all = [] {
-    std::vector<AttentionVariant> v;
-    for (auto s : {detail::attention_variants_avx512(), detail::attention_variants_avx2(),
-                   std::span<const AttentionVariant>(kScalarVariants)})
-      v.insert(v.end(), s.begin(), s.end());
-    return v;
-  }();
-  return all;
+  return registry::join<AttentionVariant>(
+      {detail::attention_variants_avx512(), detail::attention_variants_avx2(), kScalarVariants});
+}
+
+const AttentionVariant& attention_variant(Isa isa) {
+  return registry::variant_cached(attention_variants(), isa, "attention");
 }
 
 size_t window_attention_table_floats(int L, int heads, int window) {
@@ -187,14 +176,14 @@ void window_attention(const float* qkv, float* out, int L, int D, int heads, int
   require(shift >= 0 && shift < L, "bad shift");
   check_heads(D, heads, kAttnMaxHeadDim);
   check_range(item_begin, item_end, heads * (L / window));
-  best().window(qkv, out, L, D, heads, window, shift, table, item_begin, item_end);
+  attention_variant(best_isa()).window(qkv, out, L, D, heads, window, shift, table, item_begin, item_end);
 }
 
 void ugsa_attention(const float* qkv, const float* u, int T, int c, int heads, float* out,
                     int t_begin, int t_end) {
   check_heads(c, heads, kUgsaMaxHeadDim);
   check_range(t_begin, t_end, T);
-  best().ugsa(qkv, u, T, c, heads, out, t_begin, t_end);
+  attention_variant(best_isa()).ugsa(qkv, u, T, c, heads, out, t_begin, t_end);
 }
 
 void self_attention(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid,
@@ -202,7 +191,7 @@ void self_attention(const float* qkv, int L, int w, int heads, bool causal, cons
   require(L > 0 && L <= kAttnMaxKeys, "L above kAttnMaxKeys");
   check_heads(w, heads, kAttnMaxHeadDim);
   check_range(q_begin, q_end, L);
-  best().self(qkv, L, w, heads, causal, key_valid, out, q_begin, q_end);
+  attention_variant(best_isa()).self(qkv, L, w, heads, causal, key_valid, out, q_begin, q_end);
 }
 
 void cross_attention(const float* q, const float* kv, int T, int Nk, int C, int heads,
@@ -210,14 +199,7 @@ void cross_attention(const float* q, const float* kv, int T, int Nk, int C, int 
   require(Nk > 0 && Nk <= kAttnMaxKeys, "Nk above kAttnMaxKeys");
   check_heads(C, heads, kAttnMaxHeadDim);
   check_range(t_begin, t_end, T);
-  best().cross(q, kv, T, Nk, C, heads, key_valid, out, t_begin, t_end);
-}
-
-const AttentionVariant& attention_variant(Isa isa) {
-  static const AttentionVariant* v[3] = {&registry::variant_for(attention_variants(), Isa::kScalar, "attention"),
-                                  &registry::variant_for(attention_variants(), Isa::kAvx2, "attention"),
-                                  &registry::variant_for(attention_variants(), Isa::kAvx512, "attention")};
-  return *v[static_cast<int>(isa)];
+  attention_variant(best_isa()).cross(q, kv, T, Nk, C, heads, key_valid, out, t_begin, t_end);
 }
 
 }  // namespace imutext

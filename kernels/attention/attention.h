@@ -48,10 +48,11 @@ void cross_attention_ref(const float* q, const float* kv, int T, int Nk, int C, 
                          const uint8_t* key_valid, float* out);
 
 // ---------------------------------------------------------------------------------
-// Fast paths (attention_impl.h, one per ISA, dispatched on best_isa()). Same results as
-// the references above within float rounding; no allocation: keys, logits and the
-// transposed keys live in fixed stack buffers, so sizes are bounded. A call outside
-// these bounds throws std::invalid_argument before touching memory:
+// Fast paths (attention_impl.h, one variant per ISA). Same results as the references
+// above within float rounding; no allocation: keys, logits and the transposed keys live
+// in fixed stack buffers, so sizes are bounded. The entry points below check these
+// bounds, throwing std::invalid_argument before touching memory, then run
+// attention_variant(best_isa()); a variant's functions assume them checked:
 //   window ≤ kAttnMaxWindow, keys (L for self, Nk for cross) ≤ kAttnMaxKeys,
 //   head width ≤ kAttnMaxHeadDim (kUgsaMaxHeadDim for UGSA), heads dividing the width.
 // Stack use per call: ≤ 66 KB (self/cross), 34 KB (window), 56 KB (UGSA, AVX-512).
@@ -82,9 +83,10 @@ void self_attention(const float* qkv, int L, int w, int heads, bool causal,
 void cross_attention(const float* q, const float* kv, int T, int Nk, int C, int heads,
                      const uint8_t* key_valid, float* out, int t_begin, int t_end);
 
-// Variants: one per ISA ("attention-kt-avx512": keys transposed, logits as a vector
-// over keys). The run functions take already-validated arguments (the entry points
-// above validate, then call the best variant).
+// Variants: one per ISA ("f32-attention-kt-avx512": keys transposed, logits as a vector
+// over keys). The functions take already-validated arguments (the entry points above
+// validate, then call attention_variant(best_isa())); a caller that resolves a variant
+// itself checks the bounds above once, when it plans.
 struct AttentionVariant {
   std::string_view name;
   Isa isa;

@@ -5,7 +5,7 @@ namespace imutext {
 namespace {
 using A = vec::Attention<vec::VecAvx2>;
 constexpr AttentionVariant kVariants[] = {
-    {"attention-kt-avx2", Isa::kAvx2, &A::window, &A::ugsa, &A::self, &A::cross},
+    {"f32-attention-kt-avx2", Isa::kAvx2, &A::window, &A::ugsa, &A::self, &A::cross},
 };
 }  // namespace
 namespace detail {

@@ -11,7 +11,7 @@ namespace imutext {
 namespace {
 using A = vec::Attention<vec::VecAvx512>;
 constexpr AttentionVariant kVariants[] = {
-    {"attention-kt-avx512", Isa::kAvx512, &A::window, &A::ugsa, &A::self, &A::cross},
+    {"f32-attention-kt-avx512", Isa::kAvx512, &A::window, &A::ugsa, &A::self, &A::cross},
 };
 }  // namespace
 namespace detail {

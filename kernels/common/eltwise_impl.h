@@ -112,6 +112,10 @@ void gelu_t(float* x, int n) {
   map_t<V>(x, x, n, [](typename V::R v) { return V::gelu(v); });
 }
 template <class V>
+void erf_t(float* x, int n) {
+  map_t<V>(x, x, n, [](typename V::R v) { return V::erf(v); });
+}
+template <class V>
 void quick_gelu_t(float* x, int n) {
   map_t<V>(x, x, n, [](typename V::R v) { return V::quick_gelu(v); });
 }

@@ -1,10 +1,11 @@
 #pragma once
 // The variant registry every kernel family shares. A family declares its variants in
 // one table per ISA translation unit (the ISA's flags compile it); the family's .cpp
-// joins the tables once into variants(), which tests (TEST_P) and benchmarks expand,
-// and variant_for(isa) resolves the one a compiled model calls. A variant struct has
-// at least `name`, `isa` and optionally `is_default` (several variants of one ISA: the
-// one the graph uses).
+// joins the tables once into <family>_variants() (registry::join), which tests (TEST_P)
+// and benchmarks expand, and <family>_variant(isa) (registry::variant_cached) resolves
+// the one a compiled model calls. A variant struct has at least `name`, `isa` and
+// optionally `is_default` (several variants of one ISA: the one the graph uses).
+#include <array>
 #include <initializer_list>
 #include <span>
 #include <stdexcept>
@@ -17,6 +18,7 @@
 namespace imutext::registry {
 
 // Joins the per-ISA tables once (first call); the storage lives for the process.
+// One storage per variant type V, so per family.
 template <class V>
 std::span<const V> join(std::initializer_list<std::span<const V>> parts) {
   static const std::vector<V> all = [&] {
@@ -28,21 +30,37 @@ std::span<const V> join(std::initializer_list<std::span<const V>> parts) {
 }
 
 // The variant of `isa` the graph runs: the one marked is_default, else the first of
-// that ISA. Throws std::invalid_argument naming the family when it has none (a
-// compiled model asks for one ISA for every family; there is no silent fallback).
+// that ISA; nullptr when the family has none.
 template <class V>
-const V& variant_for(std::span<const V> all, Isa isa, std::string_view family) {
+const V* find_variant(std::span<const V> all, Isa isa) {
   const V* first = nullptr;
   for (const V& v : all) {
     if (v.isa != isa) continue;
     if constexpr (requires { v.is_default; }) {
-      if (v.is_default) return v;
+      if (v.is_default) return &v;
     }
     if (!first) first = &v;
   }
-  if (first) return *first;
+  return first;
+}
+
+// find_variant, or std::invalid_argument naming the family when it has none (a
+// compiled model asks for one ISA for every family; there is no silent fallback).
+template <class V>
+const V& variant_for(std::span<const V> all, Isa isa, std::string_view family) {
+  if (const V* v = find_variant(all, isa)) return *v;
   throw std::invalid_argument("imutext: kernel family '" + std::string(family) + "' has no " +
                               std::string(isa_name(isa)) + " variant");
+}
+
+// variant_for resolved once per ISA on the first call and cached (one table per V):
+// what every <family>_variant(isa) returns, cheap enough for a per-call entry point.
+template <class V>
+const V& variant_cached(std::span<const V> all, Isa isa, std::string_view family) {
+  static const std::array<const V*, 3> table = {find_variant(all, Isa::kScalar), find_variant(all, Isa::kAvx2),
+                                                find_variant(all, Isa::kAvx512)};
+  if (const V* v = table[static_cast<int>(isa)]) return *v;
+  return variant_for(all, isa, family);
 }
 
 }  // namespace imutext::registry

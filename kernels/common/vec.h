@@ -177,6 +177,7 @@ struct VecAvx512 {
   static R exp(R x) { return exp_v<arch>(x); }
   static R exp_softmax(R x) { return exp_softmax_v<arch>(x); }
   static R gelu(R x) { return gelu_avx512(x); }
+  static R erf(R x) { return erf_avx512(x); }
   static R quick_gelu(R x) { return quick_gelu_v<arch>(x); }
   static R softplus_floor(R x, R f) { return softplus_floor_v<arch>(x, f); }
 };
@@ -224,6 +225,7 @@ struct VecAvx2 {
   static R exp(R x) { return exp_v<arch>(x); }
   static R exp_softmax(R x) { return exp_softmax_v<arch>(x); }
   static R gelu(R x) { return gelu_avx2(x); }
+  static R erf(R x) { return erf_avx2(x); }
   static R quick_gelu(R x) { return quick_gelu_v<arch>(x); }
   static R softplus_floor(R x, R f) { return softplus_floor_v<arch>(x, f); }
 };

@@ -1,13 +1,11 @@
 #include "kernels/gemm/gemm.h"
 
-#include "kernels/common/registry.h"
-
 #include <algorithm>
 #include <cassert>
 #include <cstring>
-#include <vector>
 
 #include "kernels/activation/activation.h"
+#include "kernels/common/registry.h"
 #include "kernels/gemm/gemm_driver.h"
 
 namespace imutext {
@@ -100,7 +98,7 @@ struct ScalarTile {
 };
 
 constexpr GemmVariant kScalarVariants[] = {
-    {"gemm-4x8-scalar", GemmIsa::kScalar, kScalarMr, kScalarNr, detail::gemm_panels<ScalarTile, kScalarMr, kScalarNr>,
+    {"f32-gemm-4x8-scalar", GemmIsa::kScalar, kScalarMr, kScalarNr, detail::gemm_panels<ScalarTile, kScalarMr, kScalarNr>,
      true},
 };
 
@@ -114,40 +112,19 @@ std::span<const GemmVariant> gemm_variants_scalar() { return kScalarVariants; }
 // Variant table and dispatch.
 
 std::span<const GemmVariant> gemm_variants() {
-  static const std::vector<GemmVariant> all = [] {
-    std::vector<GemmVariant> v;
-    for (auto s : {detail::gemm_variants_avx512(), detail::gemm_variants_avx2(),
-                   detail::gemm_variants_scalar()})
-      v.insert(v.end(), s.begin(), s.end());
-    return v;
-  }();
-  return all;
+  return registry::join<GemmVariant>(
+      {detail::gemm_variants_avx512(), detail::gemm_variants_avx2(), detail::gemm_variants_scalar()});
 }
 
-namespace {
-GemmFn default_fn(GemmIsa isa) {
-  for (const GemmVariant& v : gemm_variants())
-    if (v.isa == isa && v.is_default) return v.run;
-  return nullptr;
-}
-}  // namespace
+const GemmVariant& gemm_variant(Isa isa) { return registry::variant_cached(gemm_variants(), isa, "gemm"); }
 
 void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e,
           int n_begin, int n_end) {
-  static const GemmFn fns[3] = {default_fn(GemmIsa::kScalar), default_fn(GemmIsa::kAvx2),
-                                default_fn(GemmIsa::kAvx512)};
   if (n_end < 0) n_end = w.N;
   assert(w.nr == gemm_nr(w.isa) && n_begin % w.nr == 0 && (n_end == w.N || n_end % w.nr == 0));
   assert(ldx >= w.K && n_end <= w.N && n_begin <= n_end);
   if (M <= 0 || n_begin >= n_end) return;
-  fns[static_cast<int>(w.isa)](w, x, M, ldx, y, ldy, e, n_begin, n_end);
-}
-
-const GemmVariant& gemm_variant(Isa isa) {
-  static const GemmVariant* v[3] = {&registry::variant_for(gemm_variants(), Isa::kScalar, "gemm"),
-                                  &registry::variant_for(gemm_variants(), Isa::kAvx2, "gemm"),
-                                  &registry::variant_for(gemm_variants(), Isa::kAvx512, "gemm")};
-  return *v[static_cast<int>(isa)];
+  gemm_variant(w.isa).run(w, x, M, ldx, y, ldy, e, n_begin, n_end);
 }
 
 }  // namespace imutext

@@ -4,8 +4,9 @@
 //
 //   gemm_ref                 the scalar oracle on unpacked weights (accumulates in double)
 //   gemm_pack / gemm         the fast path: weights packed once at load, then one call per
-//                            run, dispatched on the packing's ISA (kernels/cpu.h)
+//                            run of gemm_variant(packing's ISA)
 //   gemm_variants()          every micro-kernel variant, for tests and benchmarks
+//   gemm_variant(isa)        the one a compiled model runs for `isa`
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -84,9 +85,10 @@ void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy
 
 // ---------------------------------------------------------------------------------
 // Variants. Each is a register tile for one ISA, named like XNNPACK's kernels:
-// "gemm-12x32-avx512" = up to 12 rows by 32 columns per micro-kernel call. M is cut
-// into near-equal blocks of at most MR rows (M = 20 runs as 2×10, not 12+8).
-// gemm() runs the default variant of w.isa; tests and benchmarks iterate over all.
+// "f32-gemm-12x32-avx512" = float, up to 12 rows by 32 columns per micro-kernel call,
+// AVX-512. M is cut into near-equal blocks of at most MR rows (M = 20 runs as 2×10,
+// not 12+8). gemm() runs gemm_variant(w.isa), the default variant of w.isa; tests and
+// benchmarks iterate over all.
 using GemmFn = void (*)(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy,
                         Epilogue e, int n_begin, int n_end);
 struct GemmVariant {
@@ -102,8 +104,9 @@ std::span<const GemmVariant> gemm_variants();
 const GemmVariant& gemm_variant(Isa isa);
 
 namespace detail {
-// Per-ISA entry points, each defined in its own translation unit (gemm.cpp,
-// gemm_avx2.cpp, gemm_avx512.cpp). Called only after isa_supported() said yes.
+// The per-ISA variant tables, each defined in its own translation unit (gemm.cpp,
+// gemm_avx2.cpp, gemm_avx512.cpp) and joined by gemm_variants(). Returning a table runs
+// no ISA code; a variant's `run` may be called only when supported() is true.
 std::span<const GemmVariant> gemm_variants_scalar();
 std::span<const GemmVariant> gemm_variants_avx2();
 std::span<const GemmVariant> gemm_variants_avx512();

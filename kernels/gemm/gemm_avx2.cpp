@@ -116,7 +116,7 @@ struct Tile {
 };
 
 constexpr GemmVariant kVariants[] = {
-    {"gemm-6x16-avx2", GemmIsa::kAvx2, 6, kNr, detail::gemm_panels<Tile, 6, kNr, true>, true},
+    {"f32-gemm-6x16-avx2", GemmIsa::kAvx2, 6, kNr, detail::gemm_panels<Tile, 6, kNr, true>, true},
 };
 
 }  // namespace

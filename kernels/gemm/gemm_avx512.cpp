@@ -97,8 +97,8 @@ struct Tile {
 };
 
 constexpr GemmVariant kVariants[] = {
-    {"gemm-12x32-avx512", GemmIsa::kAvx512, 12, kNr, detail::gemm_panels<Tile, 12, kNr, true>, true},
-    {"gemm-8x32-avx512", GemmIsa::kAvx512, 8, kNr, detail::gemm_panels<Tile, 8, kNr, true>, false},
+    {"f32-gemm-12x32-avx512", GemmIsa::kAvx512, 12, kNr, detail::gemm_panels<Tile, 12, kNr, true>, true},
+    {"f32-gemm-8x32-avx512", GemmIsa::kAvx512, 8, kNr, detail::gemm_panels<Tile, 8, kNr, true>, false},
 };
 
 }  // namespace

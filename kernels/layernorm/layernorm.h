@@ -2,8 +2,9 @@
 // LayerNorm over the last axis (nn.LayerNorm, biased variance, affine).
 //
 //   layernorm_ref          the scalar oracle (double)
-//   layernorm              the fast entry point, dispatched on best_isa() (kernels/cpu.h)
+//   layernorm              layernorm_variant(best_isa()).run, for callers without a plan
 //   layernorm_variants()   every variant (scalar, avx2, avx512), for tests and benchmarks
+//   layernorm_variant(isa) the one a compiled model runs for `isa`
 #include <span>
 #include <string_view>
 
@@ -26,7 +27,7 @@ void layernorm(const float* x, int rows, int dim, int ldx, const float* gamma, c
 using LayerNormFn = void (*)(const float* x, int rows, int dim, int ldx, const float* gamma,
                              const float* beta, float eps, float* y, int ldy);
 struct LayerNormVariant {
-  std::string_view name;  // "layernorm-2pass-avx512"
+  std::string_view name;  // "f32-layernorm-2pass-avx512"
   Isa isa;
   LayerNormFn run;
   bool supported() const { return isa_supported(isa); }

@@ -5,7 +5,7 @@
 namespace imutext {
 namespace {
 constexpr LayerNormVariant kVariants[] = {
-    {"layernorm-2pass-avx2", Isa::kAvx2, &vec::layernorm_t<vec::VecAvx2>},
+    {"f32-layernorm-2pass-avx2", Isa::kAvx2, &vec::layernorm_t<vec::VecAvx2>},
 };
 }  // namespace
 namespace detail {

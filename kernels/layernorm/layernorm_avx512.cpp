@@ -11,7 +11,7 @@
 namespace imutext {
 namespace {
 constexpr LayerNormVariant kVariants[] = {
-    {"layernorm-2pass-avx512", Isa::kAvx512, &vec::layernorm_t<vec::VecAvx512>},
+    {"f32-layernorm-2pass-avx512", Isa::kAvx512, &vec::layernorm_t<vec::VecAvx512>},
 };
 }  // namespace
 namespace detail {

@@ -42,49 +42,22 @@ void smooth_ref(const float* x, int T, int channels, int window, float* y) {
 
 // ---------------------------------------------------------------------------------
 // Fast path: variants table and dispatch.
-#include <vector>
-
 #include "kernels/pose/pose_impl.h"
 
 namespace imutext {
 namespace {
 constexpr PoseVariant kScalarVariants[] = {
-    {"pose-scalar", Isa::kScalar, &pose::rot6d_to_rotmat_t<pose::PoseScalar>,
+    {"f32-pose-stack1-scalar", Isa::kScalar, &pose::rot6d_to_rotmat_t<pose::PoseScalar>,
      &pose::smooth_t<pose::PoseScalar>},
 };
-
-const PoseVariant& best_pose_variant() {
-  static const PoseVariant* best = [] {
-    for (const PoseVariant& v : pose_variants())
-      if (v.isa == best_isa()) return &v;
-    return &kScalarVariants[0];
-  }();
-  return *best;
-}
 }  // namespace
 
 std::span<const PoseVariant> pose_variants() {
-  static const std::vector<PoseVariant> all = [] {
-    std::vector<PoseVariant> v;
-    for (auto s : {detail::pose_variants_avx512(), detail::pose_variants_avx2(),
-                   std::span<const PoseVariant>(kScalarVariants)})
-      v.insert(v.end(), s.begin(), s.end());
-    return v;
-  }();
-  return all;
+  return registry::join<PoseVariant>({detail::pose_variants_avx512(), detail::pose_variants_avx2(), kScalarVariants});
 }
 
-void rot6d_to_rotmat(const float* r6, int n, float* R) { best_pose_variant().rot6d(r6, n, R); }
+const PoseVariant& pose_variant(Isa isa) { return registry::variant_cached(pose_variants(), isa, "pose"); }
 
-void smooth(const float* x, int T, int channels, int window, float* y) {
-  best_pose_variant().smooth(x, T, channels, window, y);
-}
-
-const PoseVariant& pose_variant(Isa isa) {
-  static const PoseVariant* v[3] = {&registry::variant_for(pose_variants(), Isa::kScalar, "pose"),
-                                  &registry::variant_for(pose_variants(), Isa::kAvx2, "pose"),
-                                  &registry::variant_for(pose_variants(), Isa::kAvx512, "pose")};
-  return *v[static_cast<int>(isa)];
-}
+void rot6d_to_rotmat(const float* r6, int n, float* R) { pose_variant(best_isa()).rot6d(r6, n, R); }
 
 }  // namespace imutext

@@ -2,9 +2,10 @@
 // Head post-processing (SPEC §7): 6D rotation → matrix, and the offline moving average.
 //
 //   rot6d_to_rotmat_ref, smooth_ref   the scalar oracles
-//   rot6d_to_rotmat, smooth           the fast entry points, dispatched on best_isa()
 //   pose_variants()                   every variant (avx512, avx2, scalar), for tests and
 //                                     benchmarks
+//   pose_variant(isa)                 the one a compiled model runs for `isa`
+//   rot6d_to_rotmat                   pose_variant(best_isa()).rot6d, for callers without a plan
 #include <span>
 #include <string_view>
 
@@ -21,22 +22,19 @@ void rot6d_to_rotmat_ref(const float* r, float* R);
 // must not alias.
 void smooth_ref(const float* x, int T, int channels, int window, float* y);
 
-// n 6D vectors r6 [n, 6] → n matrices R [n, 3, 3], each as rot6d_to_rotmat_ref, with the
-// same operations in the same order (IEEE sqrt and division, no FMA): a few ulp from
-// the reference (whose mul+add the compiler contracts to FMAs), times the conditioning
-// ‖r[3:6]‖/‖u‖ in b2 and b3; zero vectors give zeros as there. Vectorised across
-// the n vectors (a stack transpose of W = 16 / 8 at a time). No allocation.
-void rot6d_to_rotmat(const float* r6, int n, float* R);
-
-// Same contract as smooth_ref: a running sum over time in double, vectorised across
-// channels, each output rounded once to float (within 1 ulp of the reference plus the
-// running sum's T·2^-53·max|x|). x, y must not alias. No allocation.
-void smooth(const float* x, int T, int channels, int window, float* y);
-
+// Variants. rot6d: n 6D vectors r6 [n, 6] → n matrices R [n, 3, 3], each as
+// rot6d_to_rotmat_ref, with the same operations in the same order (IEEE sqrt and
+// division, no FMA): a few ulp from the reference (whose mul+add the compiler contracts
+// to FMAs), times the conditioning ‖r[3:6]‖/‖u‖ in b2 and b3; zero vectors give zeros
+// as there. Vectorised across the n vectors (a stack transpose of W = 16 / 8 / 1 at a
+// time, the "stack16" of the name). No allocation.
+// smooth: same contract as smooth_ref: a running sum over time in double, vectorised
+// across channels, each output rounded once to float (within 1 ulp of the reference
+// plus the running sum's T·2^-53·max|x|). x, y must not alias. No allocation.
 using Rot6dFn = void (*)(const float* r6, int n, float* R);
 using SmoothFn = void (*)(const float* x, int T, int channels, int window, float* y);
 struct PoseVariant {
-  std::string_view name;  // "pose-stack16-avx512"
+  std::string_view name;  // "f32-pose-stack16-avx512"
   Isa isa;
   Rot6dFn rot6d;
   SmoothFn smooth;
@@ -45,6 +43,9 @@ struct PoseVariant {
 std::span<const PoseVariant> pose_variants();
 // The variant of `isa` a compiled model runs (kernels/common/registry.h).
 const PoseVariant& pose_variant(Isa isa);
+
+// pose_variant(best_isa()).rot6d, for callers without a plan.
+void rot6d_to_rotmat(const float* r6, int n, float* R);
 
 namespace detail {
 std::span<const PoseVariant> pose_variants_avx512();  // pose_avx512.cpp

@@ -5,7 +5,7 @@
 namespace imutext {
 namespace {
 constexpr PoseVariant kVariants[] = {
-    {"pose-stack8-avx2", Isa::kAvx2, &pose::rot6d_to_rotmat_t<pose::PoseAvx2>, &pose::smooth_t<pose::PoseAvx2>},
+    {"f32-pose-stack8-avx2", Isa::kAvx2, &pose::rot6d_to_rotmat_t<pose::PoseAvx2>, &pose::smooth_t<pose::PoseAvx2>},
 };
 }  // namespace
 namespace detail {

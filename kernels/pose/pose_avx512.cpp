@@ -11,7 +11,7 @@
 namespace imutext {
 namespace {
 constexpr PoseVariant kVariants[] = {
-    {"pose-stack16-avx512", Isa::kAvx512, &pose::rot6d_to_rotmat_t<pose::PoseAvx512>,
+    {"f32-pose-stack16-avx512", Isa::kAvx512, &pose::rot6d_to_rotmat_t<pose::PoseAvx512>,
      &pose::smooth_t<pose::PoseAvx512>},
 };
 }  // namespace

@@ -27,43 +27,21 @@ void softmax_ref(float* x, int n) {
 }  // namespace imutext
 
 // ---------------------------------------------------------------------------------
-// Fast path: variants table and dispatch.
-#include <vector>
-
+// Fast path: variants table and lookup.
 #include "kernels/common/eltwise_impl.h"
 
 namespace imutext {
 namespace {
 constexpr SoftmaxVariant kScalarVariants[] = {
-    {"softmax-2pass-scalar", Isa::kScalar, &vec::softmax_t<vec::VecScalar>},
+    {"f32-softmax-2pass-scalar", Isa::kScalar, &vec::softmax_t<vec::VecScalar>},
 };
 }  // namespace
 
 std::span<const SoftmaxVariant> softmax_variants() {
-  static const std::vector<SoftmaxVariant> all = [] {
-    std::vector<SoftmaxVariant> v;
-    for (auto s : {detail::softmax_variants_avx512(), detail::softmax_variants_avx2(),
-                   std::span<const SoftmaxVariant>(kScalarVariants)})
-      v.insert(v.end(), s.begin(), s.end());
-    return v;
-  }();
-  return all;
+  return registry::join<SoftmaxVariant>(
+      {detail::softmax_variants_avx512(), detail::softmax_variants_avx2(), kScalarVariants});
 }
 
-void softmax(float* x, int n) {
-  static const SoftmaxFn fn = [] {
-    for (const SoftmaxVariant& v : softmax_variants())
-      if (v.isa == best_isa()) return v.run;
-    return kScalarVariants[0].run;
-  }();
-  fn(x, n);
-}
-
-const SoftmaxVariant& softmax_variant(Isa isa) {
-  static const SoftmaxVariant* v[3] = {&registry::variant_for(softmax_variants(), Isa::kScalar, "softmax"),
-                                  &registry::variant_for(softmax_variants(), Isa::kAvx2, "softmax"),
-                                  &registry::variant_for(softmax_variants(), Isa::kAvx512, "softmax")};
-  return *v[static_cast<int>(isa)];
-}
+const SoftmaxVariant& softmax_variant(Isa isa) { return registry::variant_cached(softmax_variants(), isa, "softmax"); }
 
 }  // namespace imutext

@@ -10,14 +10,13 @@ namespace imutext {
 
 void softmax_ref(float* x, int n);
 
-// Fast entry point, same contract, in the widest supported ISA. Two passes: max, then
+// Variants (SoftmaxVariant::run): same contract as softmax_ref. Two passes: max, then
 // exp-store-and-sum fused; then a scale by 1/sum. The exp is the vector exp of
-// kernels/vec.h (≈ 1.5 ulp). −inf entries get exactly 0; all −inf → zeros. Any n ≥ 0.
-void softmax(float* x, int n);
-
+// kernels/common/vmath.h (≈ 1.5 ulp). −inf entries get exactly 0; all −inf → zeros.
+// Any n ≥ 0. No implicit entry point: callers resolve softmax_variant(isa) once.
 using SoftmaxFn = void (*)(float* x, int n);
 struct SoftmaxVariant {
-  std::string_view name;  // "softmax-2pass-avx512"
+  std::string_view name;  // "f32-softmax-2pass-avx512"
   Isa isa;
   SoftmaxFn run;
   bool supported() const { return isa_supported(isa); }

@@ -5,7 +5,7 @@
 namespace imutext {
 namespace {
 constexpr SoftmaxVariant kVariants[] = {
-    {"softmax-2pass-avx2", Isa::kAvx2, &vec::softmax_t<vec::VecAvx2>},
+    {"f32-softmax-2pass-avx2", Isa::kAvx2, &vec::softmax_t<vec::VecAvx2>},
 };
 }  // namespace
 namespace detail {

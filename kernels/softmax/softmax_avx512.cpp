@@ -11,7 +11,7 @@
 namespace imutext {
 namespace {
 constexpr SoftmaxVariant kVariants[] = {
-    {"softmax-2pass-avx512", Isa::kAvx512, &vec::softmax_t<vec::VecAvx512>},
+    {"f32-softmax-2pass-avx512", Isa::kAvx512, &vec::softmax_t<vec::VecAvx512>},
 };
 }  // namespace
 namespace detail {
