@@ -1,8 +1,8 @@
 // GEMM at every Linear shape of the base model (SPEC §3–§7): ours (every supported
 // variant of gemm_variants(), on weights packed once), oneDNN's matmul primitive on
 // weights reordered once into its preferred layout (format_tag::any), and Eigen.
-// All fp32, bias included (kBias epilogue), single thread; ".../cold" is ours with the
-// weights out of cache, as in the graph. Counters: GFLOPs =
+// All fp32, bias included (kBias epilogue; ours also with the fused GELU, ".../gelu"),
+// single thread; ".../cold" is ours with the weights out of cache, as in the graph. Counters: GFLOPs =
 // 2·M·N·K / time, pct_peak = that as a share of the measured FMA peak (bench/peak.h).
 #include <benchmark/benchmark.h>
 
@@ -55,7 +55,7 @@ void set_counters(benchmark::State& st, const Shape& s) {
   st.counters["pct_peak"] = benchmark::Counter(gflop * 100.0 / peak_gflops(), benchmark::Counter::kIsRate);
 }
 
-void bm_ours(benchmark::State& st, Shape s, GemmVariant v) {
+void bm_ours(benchmark::State& st, Shape s, GemmVariant v, Epilogue e) {
   const auto w = rnd(static_cast<size_t>(s.N) * s.K, 1), b = rnd(s.N, 2), xs = rnd(static_cast<size_t>(s.M) * s.K, 3);
   Buf packed = alloc(gemm_packed_floats(s.N, s.K, v.isa));
   gemm_pack(w.data(), b.data(), s.N, s.K, v.isa, packed.get());
@@ -63,7 +63,7 @@ void bm_ours(benchmark::State& st, Shape s, GemmVariant v) {
   Buf x = alloc(static_cast<size_t>(s.M) * s.K), y = alloc(static_cast<size_t>(s.M) * s.N);
   std::copy(xs.begin(), xs.end(), x.get());
   for (auto _ : st) {
-    v.run(pw, x.get(), s.M, s.K, y.get(), s.N, Epilogue::kBias, 0, s.N);
+    v.run(pw, x.get(), s.M, s.K, y.get(), s.N, e, 0, s.N);
     benchmark::DoNotOptimize(y.get());
     benchmark::ClobberMemory();
   }
@@ -142,7 +142,9 @@ const bool kRegistered = [] {
                              std::to_string(s.N) + "/";
     for (const GemmVariant& v : gemm_variants()) {  // every listed variant this machine runs
       if (!v.supported()) continue;
-      benchmark::RegisterBenchmark((base + std::string(v.name)).c_str(), bm_ours, s, v);
+      benchmark::RegisterBenchmark((base + std::string(v.name)).c_str(), bm_ours, s, v, Epilogue::kBias);
+      // the fused GELU epilogue (the model's fc1 shapes), timed like the plain one
+      benchmark::RegisterBenchmark((base + std::string(v.name) + "/gelu").c_str(), bm_ours, s, v, Epilogue::kBiasGelu);
       if (&v == &gemm_variant(best_isa()))
         benchmark::RegisterBenchmark((base + std::string(v.name) + "/cold").c_str(), bm_ours_cold, s, v);
     }

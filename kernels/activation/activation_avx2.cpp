@@ -1,7 +1,7 @@
-// Activations, avx2 variant: the templates of kernels/eltwise_impl.h on vec::VecAvx2
-// (GELU is the GEMM epilogue's gelu_avx2; exp, quick_gelu, softplus from kernels/vec.h).
+// Activations, avx2 variant: the templates of kernels/activation/activation_impl.h on vec::VecAvx2
+// (GELU and erf are the GEMM epilogue's, kernels/common/vmath.h).
 #include "kernels/activation/activation.h"
-#include "kernels/common/eltwise_impl.h"
+#include "kernels/activation/activation_impl.h"
 
 namespace imutext {
 namespace {

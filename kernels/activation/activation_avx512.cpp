@@ -1,13 +1,12 @@
-// Activations, avx512 variant: the templates of kernels/eltwise_impl.h on vec::VecAvx512
+// Activations, avx512 variant: the templates of kernels/activation/activation_impl.h on vec::VecAvx512
 // GCC 12 false positive inside its own _mm512_undefined_ps() (bug 105593), reported here
 // where the reductions are inlined.
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
-// (GELU is the GEMM epilogue's gelu_avx512; exp, quick_gelu, softplus from kernels/vec.h).
 #include "kernels/activation/activation.h"
-#include "kernels/common/eltwise_impl.h"
+#include "kernels/activation/activation_impl.h"
 
 namespace imutext {
 namespace {

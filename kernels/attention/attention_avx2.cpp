@@ -1,4 +1,4 @@
-// Attention, avx2 variant: the templates of kernels/attention_impl.h on vec::VecAvx2.
+// Attention, avx2 variant: the templates of kernels/attention/attention_impl.h on vec::VecAvx2.
 #include "kernels/attention/attention_impl.h"
 
 namespace imutext {

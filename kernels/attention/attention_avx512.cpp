@@ -1,4 +1,4 @@
-// Attention, avx512 variant: the templates of kernels/attention_impl.h on vec::VecAvx512.
+// Attention, avx512 variant: the templates of kernels/attention/attention_impl.h on vec::VecAvx512.
 // GCC 12 false positive inside its own _mm512_undefined_ps() (bug 105593), reported here
 // where the reductions are inlined.
 #if defined(__GNUC__) && !defined(__clang__)

@@ -1,15 +1,18 @@
 #pragma once
-// Templated bodies of the attention family on a register traits type V (kernels/vec.h),
-// compiled once per ISA (attention_avx512.cpp, attention_avx2.cpp, attention.cpp for
-// VecScalar). Everything lives in fixed-size stack buffers; nothing allocates.
+// Templated bodies of the attention family on a register traits type V
+// (kernels/common/vec.h), compiled once per ISA (attention_avx512.cpp,
+// attention_avx2.cpp, attention.cpp for VecScalar). Everything lives in fixed-size
+// stack buffers; nothing allocates.
 //
 // Window, self- and cross-attention share one row core (attend): per head the keys are
 // transposed once into Kt[d][j] (row stride ldk = keys rounded up to the vector), so the
 // logits of a query are a vector over keys, Σ_d q[d]·Kt[d][:] (broadcast-FMA, no
 // horizontal reduction per key); the softmax runs on that logit vector in registers'
-// width; P·V is a vector over the head width, skipping keys whose weight is exactly 0.
-// UGSA instead puts frames on the SIMD axis (6 keys only): gathers from the [T·6, 3c]
-// layout, everything per frame in lanes, outputs scattered through a stack buffer.
+// width (softmax_rows, the row kernel of kernels/softmax/softmax_impl.h); P·V is a
+// vector over the head width, skipping keys whose weight is exactly 0. UGSA instead
+// puts frames on the SIMD axis (6 keys only): gathers from the [T·6, 3c] layout,
+// everything per frame in lanes (its softmax is across 6 registers, lane by lane, with
+// the same exp_softmax), outputs scattered through a stack buffer.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -17,6 +20,7 @@
 
 #include "kernels/attention/attention.h"
 #include "kernels/common/vec.h"
+#include "kernels/softmax/softmax_impl.h"
 
 namespace imutext::vec {
 
@@ -90,27 +94,12 @@ struct Attention {
           for (int j = rem; j < W; ++j) sr[j] = kNegInf;
         }
     }
-    // softmax of each row over S_r[0, nkp): max, then exp-store-and-sum
-    R m[NR], sum[NR];
-    for (int r = 0; r < NR; ++r) m[r] = V::set1(kNegInf), sum[r] = V::zero();
-    for (int j = 0; j < nkp; j += W)
-      for (int r = 0; r < NR; ++r) m[r] = V::max(m[r], V::load(S + r * kMaxKeysPad + j));
-    R M[NR];
-    bool none[NR];  // every key excluded: output 0 (as softmax_ref's zeros)
-    for (int r = 0; r < NR; ++r) {
-      const float mx = V::hmax(m[r]);
-      none[r] = mx == kNegInf;
-      M[r] = V::set1(none[r] ? 0.f : mx);
-    }
-    for (int j = 0; j < nkp; j += W)
-      for (int r = 0; r < NR; ++r) {
-        float* sr = S + r * kMaxKeysPad + j;
-        const R e = V::exp_softmax(V::sub(V::load(sr), M[r]));  // −inf → 0, no denormals
-        V::store(sr, e);
-        sum[r] = V::add(sum[r], e);
-      }
+    // softmax of each row over S_r[0, nkp) (kernels/softmax/softmax_impl.h): e stored,
+    // the 1/Σe scale applied in P·V; every key excluded → zeros (as softmax_ref's).
+    float invf[NR];
+    softmax_rows<V, NR>(S, kMaxKeysPad, nkp, invf);
     R inv[NR];
-    for (int r = 0; r < NR; ++r) inv[r] = V::set1(none[r] ? 0.f : 1.f / V::hsum(sum[r]));
+    for (int r = 0; r < NR; ++r) inv[r] = V::set1(invf[r]);
     // out_r = inv_r · Σ_j e_rj v_j, a vector over d in chunks of kCh registers
     for (int d0 = 0; d0 < dh; d0 += kCh * W) {
       const int rem = dh - d0, nb = std::min(kCh, (rem + W - 1) / W);

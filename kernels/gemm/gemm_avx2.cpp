@@ -1,13 +1,13 @@
 // AVX2 GEMM variant: a 6×16 register tile (two ymm per row, 12 accumulators + 2
 // weight vectors + 1 broadcast = 15 of 16 ymm) over NR = 16 panels; the same shape
-// of code as gemm_avx512.cpp, the same driver loop (kernels/gemm_driver.h). Built
+// of code as gemm_avx512.cpp, the same driver loop (kernels/gemm/gemm_driver.h). Built
 // with the baseline flags (x86-64-v3). Intrinsics: xsimd 8.1 has no masked
 // loads/stores for the N tails.
 #include <immintrin.h>
 
 #include <algorithm>
 
-#include "kernels/common/vmath_avx2.h"
+#include "kernels/common/vmath.h"
 #include "kernels/gemm/gemm.h"
 #include "kernels/gemm/gemm_driver.h"
 
@@ -34,7 +34,7 @@ __attribute__((noinline)) void epilogue_avx2(const float* out, int rows, int nv,
     float* yr = y + r * ldy;
     for (int v = 0; v < nv; ++v) {
       __m256 a = _mm256_load_ps(out + (r * nv + v) * 8);
-      if (e == Epilogue::kBiasGelu) a = gelu_avx2(a);
+      if (e == Epilogue::kBiasGelu) a = vec::gelu_v<xsimd::fma3<xsimd::avx2>>(a);
       if (e == Epilogue::kBiasResidual) a = _mm256_add_ps(a, _mm256_maskload_ps(yr + 8 * v, mask[v]));
       _mm256_maskstore_ps(yr + 8 * v, mask[v], a);
     }

@@ -9,10 +9,10 @@
 // checked with objdump, 48 vfmadd231ps zmm and 28 loads per iteration of
 // tile<12, 2>, no stack access). A tail panel with ≤ 16 live columns runs an
 // MR×16 tile so that N = 16, 48, 72… waste no FMAs on padding. N tails are masked
-// stores; the panel and row-block loop is kernels/gemm_driver.h.
+// stores; the panel and row-block loop is kernels/gemm/gemm_driver.h.
 #include <immintrin.h>
 
-#include "kernels/common/vmath_avx512.h"
+#include "kernels/common/vmath.h"
 #include "kernels/gemm/gemm.h"
 #include "kernels/gemm/gemm_driver.h"
 
@@ -79,7 +79,7 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
     float* yr = y + r * ldy;
     for (int v = 0; v < NV; ++v) {
       __m512 a = acc[0][r][v];
-      if (e == Epilogue::kBiasGelu) a = gelu_avx512(a);
+      if (e == Epilogue::kBiasGelu) a = vec::gelu_v<xsimd::avx512f>(a);
       if (e == Epilogue::kBiasResidual) a = _mm512_add_ps(a, _mm512_maskz_loadu_ps(mask[v], yr + 16 * v));
       _mm512_mask_storeu_ps(yr + 16 * v, mask[v], a);
     }

@@ -28,7 +28,7 @@ void layernorm_ref(const float* x, int rows, int dim, int ldx, const float* gamm
 
 // ---------------------------------------------------------------------------------
 // Fast path: variants table and dispatch.
-#include "kernels/common/eltwise_impl.h"
+#include "kernels/layernorm/layernorm_impl.h"
 
 namespace imutext {
 namespace {

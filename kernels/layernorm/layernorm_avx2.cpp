@@ -1,5 +1,5 @@
-// LayerNorm, avx2 variant: the template of kernels/eltwise_impl.h on vec::VecAvx2.
-#include "kernels/common/eltwise_impl.h"
+// LayerNorm, avx2 variant: the template of kernels/layernorm/layernorm_impl.h on vec::VecAvx2.
+#include "kernels/layernorm/layernorm_impl.h"
 #include "kernels/layernorm/layernorm.h"
 
 namespace imutext {

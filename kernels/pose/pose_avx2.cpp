@@ -1,4 +1,4 @@
-// Pose family, avx2 variant: the templates of kernels/pose_impl.h on pose::PoseAvx2.
+// Pose family, avx2 variant: the templates of kernels/pose/pose_impl.h on pose::PoseAvx2.
 #include "kernels/pose/pose.h"
 #include "kernels/pose/pose_impl.h"
 

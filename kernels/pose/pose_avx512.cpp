@@ -1,4 +1,4 @@
-// Pose family, avx512 variant: the templates of kernels/pose_impl.h on pose::PoseAvx512.
+// Pose family, avx512 variant: the templates of kernels/pose/pose_impl.h on pose::PoseAvx512.
 // GCC 12 false positive inside its own _mm512_undefined_ps() (bug 105593), as in
 // layernorm_avx512.cpp.
 #if defined(__GNUC__) && !defined(__clang__)

@@ -28,7 +28,7 @@ void softmax_ref(float* x, int n) {
 
 // ---------------------------------------------------------------------------------
 // Fast path: variants table and lookup.
-#include "kernels/common/eltwise_impl.h"
+#include "kernels/softmax/softmax_impl.h"
 
 namespace imutext {
 namespace {

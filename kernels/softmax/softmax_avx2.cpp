@@ -1,5 +1,5 @@
-// Softmax, avx2 variant: the template of kernels/eltwise_impl.h on vec::VecAvx2.
-#include "kernels/common/eltwise_impl.h"
+// Softmax, avx2 variant: the template of kernels/softmax/softmax_impl.h on vec::VecAvx2.
+#include "kernels/softmax/softmax_impl.h"
 #include "kernels/softmax/softmax.h"
 
 namespace imutext {

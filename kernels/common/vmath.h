@@ -1,0 +1,183 @@
+#pragma once
+// Vector math shared by the kernel families, written once on xsimd 8.1 batches and
+// compiled per ISA by the translation unit that instantiates it (fb<xsimd::avx512f> in
+// *_avx512.cpp, fb<xsimd::fma3<xsimd::avx2>> in baseline code). xsimd batches convert
+// to and from the native register (__m512, __m256), so intrinsics code (the GEMM
+// epilogue) calls these directly. Intrinsics only where xsimd 8.1 cannot: FMA on
+// AVX-512 (its avx512f arch has no fma kernel and would emit mul+add, since -std=c++20
+// disables contraction) and scalef.
+//
+// exp: one Cody–Waite reduction x = n·ln2 + r, |r| ≤ ln2/2 (ln2 split in a 16-bit head,
+// so n·ln2_hi is exact), and one degree-7 Taylor polynomial in Horner/FMA form
+// (truncation 7e-9 relative), exp_reduced(). Two ways to multiply by 2^n around it:
+//   exp_v         every x: clamped to [−104, 89] (exp(−104) rounds to 0), ·2^n rounding
+//                 once in the denormal range, x > 88.72 → +inf, NaN → NaN; ≈ 1.5 ulp
+//                 (tests/test_activation.cpp ExpError). For exp, softplus, quick_gelu.
+//   exp_nonpos_v  x ≤ 0 only, clamped at −87: 2^n is always a normal number, so the
+//                 scale is one exponent-field multiply (AVX-512: one scalef) and no
+//                 result is denormal (e^−87 ≈ 1.6e-38). NaN gives a number (callers
+//                 carry the NaN by another operand). For erfc (GELU, erf) and softmax.
+//
+// erf and GELU go through one erfc kernel for z ≥ 0 (Numerical Recipes' erfcc,
+// Chebyshev fit with relative error < 1.2e-7 everywhere):
+//   erfc(z) = t·exp(−z² − 1.26551223 + t·P(t)),  t = 1/(1 + z/2).
+// The relative-error form keeps GELU accurate in the left tail, where x·Φ(x) is tiny.
+// GELU(x) = x·e for x ≤ 0 and x − x·e for x > 0, with e = ½·erfc(|x|/√2). Clamping
+// exp's argument at −87 changes erf and GELU by less than 1e-37. Bounds asserted over a
+// sweep of the floats in tests/test_activation.cpp (ErfGeluDenseSweep): |erf − erf| and
+// |GELU − GELU| ≤ 1e-6 absolute (see bench/RESULTS.md for the measured maxima).
+#include <immintrin.h>
+
+#include <cstdint>
+#include <xsimd/xsimd.hpp>
+
+// GCC 12 warns "__Y may be used uninitialized" inside its own _mm512_undefined_ps()
+// (GCC bug 105593), at every call of max/roundscale/scalef; a false positive.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
+namespace imutext::vec {
+
+template <class A>
+using fb = xsimd::batch<float, A>;
+template <class A>
+using ib = xsimd::batch<int32_t, A>;
+
+// Fused multiply-adds x·y + z and z − x·y. xsimd 8.1 lacks them on AVX-512: intrinsics.
+template <class A>
+inline fb<A> fmadd(fb<A> x, fb<A> y, fb<A> z) {
+  return xsimd::fma(x, y, z);
+}
+template <class A>
+inline fb<A> fnmadd(fb<A> x, fb<A> y, fb<A> z) {
+  return xsimd::fnma(x, y, z);
+}
+// p·2^n for integral n with 2^n normal (n ∈ [−126, 127]): n in the exponent field.
+template <class A>
+inline fb<A> ldexp_normal(fb<A> p, fb<A> n) {
+  return p * xsimd::bitwise_cast<fb<A>>((xsimd::to_int(n) + ib<A>(127)) << 23);
+}
+// p·2^n for integral n ∈ [−150, 129], p ∈ [0.7, 1.5]: as 2^(n/2)·2^(n−n/2), two normal
+// scales, so a denormal result rounds once and a result past FLT_MAX is +inf.
+template <class A>
+inline fb<A> ldexp_full(fb<A> p, fb<A> n) {
+  const ib<A> ni = xsimd::to_int(n);
+  const ib<A> n1 = ni >> 1, n2 = ni - n1;  // each in [−75, 65]
+  const fb<A> s1 = xsimd::bitwise_cast<fb<A>>((n1 + ib<A>(127)) << 23);
+  const fb<A> s2 = xsimd::bitwise_cast<fb<A>>((n2 + ib<A>(127)) << 23);
+  return (p * s1) * s2;
+}
+#if defined(__AVX512F__)
+template <>
+inline fb<xsimd::avx512f> fmadd<xsimd::avx512f>(fb<xsimd::avx512f> x, fb<xsimd::avx512f> y,
+                                                 fb<xsimd::avx512f> z) {
+  return _mm512_fmadd_ps(x, y, z);
+}
+template <>
+inline fb<xsimd::avx512f> fnmadd<xsimd::avx512f>(fb<xsimd::avx512f> x, fb<xsimd::avx512f> y,
+                                                  fb<xsimd::avx512f> z) {
+  return _mm512_fnmadd_ps(x, y, z);
+}
+// scalef: p·2^n in one instruction, gradual underflow and overflow by the hardware.
+template <>
+inline fb<xsimd::avx512f> ldexp_normal<xsimd::avx512f>(fb<xsimd::avx512f> p, fb<xsimd::avx512f> n) {
+  return _mm512_scalef_ps(p, n);
+}
+template <>
+inline fb<xsimd::avx512f> ldexp_full<xsimd::avx512f>(fb<xsimd::avx512f> p, fb<xsimd::avx512f> n) {
+  return _mm512_scalef_ps(p, n);
+}
+#endif
+
+// e^r for the reduced r of x = n·ln2 + r (n returned): the one exp polynomial.
+template <class A>
+inline fb<A> exp_reduced(fb<A> x, fb<A>& n) {
+  using B = fb<A>;
+  n = xsimd::nearbyint(x * B(1.44269504088896341f));
+  B r = fmadd(n, B(-0.693145751953125f), x);  // exact: n has ≤ 8 bits, ln2_hi 16
+  r = fmadd(n, B(-1.428606765330187e-06f), r);
+  B p = B(1.f / 5040.f);
+  p = fmadd(p, r, B(1.f / 720.f));
+  p = fmadd(p, r, B(1.f / 120.f));
+  p = fmadd(p, r, B(1.f / 24.f));
+  p = fmadd(p, r, B(1.f / 6.f));
+  p = fmadd(p, r, B(0.5f));
+  p = fmadd(p, r, B(1.f));
+  return fmadd(p, r, B(1.f));
+}
+
+// exp(x) for all x (see the header comment).
+template <class A>
+inline fb<A> exp_v(fb<A> x) {
+  using B = fb<A>;
+  B n;
+  const B p = exp_reduced(xsimd::min(xsimd::max(x, B(-104.f)), B(89.f)), n);
+  return xsimd::select(!(x == x), x, ldexp_full(p, n));  // NaN (xsimd 8.1 isnan and != are ordered)
+}
+
+// exp(x) for x ≤ 0, clamped at −87 (see the header comment).
+inline constexpr float kExpNonposMin = -87.f;
+template <class A>
+inline fb<A> exp_nonpos_v(fb<A> x) {
+  using B = fb<A>;
+  B n;
+  const B p = exp_reduced(xsimd::max(x, B(kExpNonposMin)), n);
+  return ldexp_normal(p, n);
+}
+
+// exp of softmax arguments (x − row max ≤ 0): a weight below e^−86 ≈ 4e−38 (under 1e−37
+// of the row's largest) is exactly 0 instead of a denormal. Why: every vector op
+// producing a denormal costs a microcode assist (window attention's −inf padding and
+// mask lanes went through the denormal range; bench/RESULTS.md). −inf → 0, NaN → NaN.
+inline constexpr float kSoftmaxExpMin = -86.f;
+template <class A>
+inline fb<A> exp_softmax_v(fb<A> x) {
+  using B = fb<A>;
+  const B y = exp_nonpos_v(x);
+  return xsimd::select(x < B(kSoftmaxExpMin), B(0.f), xsimd::select(x == x, y, x));
+}
+
+// erfc(z) for z ≥ 0 (z = +inf gives 0, NaN gives NaN).
+template <class A>
+inline fb<A> erfc_nonneg_v(fb<A> z) {
+  using B = fb<A>;
+  const B t = B(1.f) / fmadd(z, B(0.5f), B(1.f));
+  B p = B(0.17087277f);
+  p = fmadd(p, t, B(-0.82215223f));
+  p = fmadd(p, t, B(1.48851587f));
+  p = fmadd(p, t, B(-1.13520398f));
+  p = fmadd(p, t, B(0.27886807f));
+  p = fmadd(p, t, B(-0.18628806f));
+  p = fmadd(p, t, B(0.09678418f));
+  p = fmadd(p, t, B(0.37409196f));
+  p = fmadd(p, t, B(1.00002368f));
+  p = fmadd(p, t, B(-1.26551223f));
+  return t * exp_nonpos_v(fnmadd(z, z, p));  // exp(−z² − 1.2655… + t·P(t))
+}
+
+// erf(x): 1 − erfc(|x|) with the sign of x (keeps −0 and NaN).
+template <class A>
+inline fb<A> erf_v(fb<A> x) {
+  using B = fb<A>;
+  const B r = B(1.f) - erfc_nonneg_v(xsimd::abs(x));
+  return r | (x & B(-0.f));
+}
+
+// Exact-form GELU x·Φ(x) = ½x(1 + erf(x/√2)), as nn.GELU(); NaN → NaN, +inf → +inf,
+// −inf → NaN (as the double formula −inf·0).
+template <class A>
+inline fb<A> gelu_v(fb<A> x) {
+  using B = fb<A>;
+  const B e = B(0.5f) * erfc_nonneg_v(xsimd::abs(x) * B(0.70710678118654752f));  // Φ(−|x|)
+  const B xe = x * e;
+  const B pos = xsimd::select(e == B(0.f), x, x - xe);  // x·(1 − e), rounded once
+  return xsimd::select(x > B(0.f), pos, xe);
+}
+
+}  // namespace imutext::vec
+
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif

@@ -1,0 +1,67 @@
+#pragma once
+// Templated bodies of the softmax family on a register traits type V
+// (kernels/common/vec.h): the row kernel softmax_rows (also the softmax of window,
+// self- and cross-attention, kernels/attention/attention_impl.h) and softmax_t on top
+// of it. Included by softmax_avx512.cpp, softmax_avx2.cpp, softmax.cpp (VecScalar) and
+// attention_impl.h. Tails are masked loads/stores; nothing allocates.
+#include <cstdint>
+#include <limits>
+
+#include "kernels/common/vec.h"
+
+namespace imutext::vec {
+
+// The first two passes of a softmax over NR rows at once (row r at x + r·ld, n entries
+// each): pass 1 the row max, pass 2 e = exp(x − max) stored in place and summed; the
+// rows are interleaved so that their dependency chains overlap. Returns inv[r] = 1/Σe,
+// the scale the caller applies (softmax_t stores it, attention folds it into P·V).
+// −inf entries give exactly 0 (exp_softmax: also anything below e^−86 of the max); a
+// row of only −inf becomes zeros with inv = 0, not NaN.
+template <class V, int NR>
+inline void softmax_rows(float* x, int64_t ld, int n, float* inv) {
+  using R = typename V::R;
+  constexpr int W = V::W;
+  constexpr float kNegInf = -std::numeric_limits<float>::infinity();
+  const int tail = n % W, nv = n - tail;
+  R m[NR], M[NR], s[NR];
+  for (int r = 0; r < NR; ++r) m[r] = V::set1(kNegInf), s[r] = V::zero();
+  for (int i = 0; i < nv; i += W)
+    for (int r = 0; r < NR; ++r) m[r] = V::max(m[r], V::load(x + r * ld + i));
+  if (tail)
+    for (int r = 0; r < NR; ++r) m[r] = V::max(m[r], V::load_n(x + r * ld + nv, tail, kNegInf));
+  bool none[NR];  // every entry excluded
+  for (int r = 0; r < NR; ++r) {
+    const float mx = V::hmax(m[r]);
+    none[r] = mx == kNegInf;
+    M[r] = V::set1(none[r] ? 0.f : mx);  // exp(−inf − 0) = 0: the row becomes zeros
+  }
+  for (int i = 0; i < nv; i += W)
+    for (int r = 0; r < NR; ++r) {
+      float* p = x + r * ld + i;
+      const R e = V::exp_softmax(V::sub(V::load(p), M[r]));
+      V::store(p, e);
+      s[r] = V::add(s[r], e);
+    }
+  if (tail)
+    for (int r = 0; r < NR; ++r) {
+      float* p = x + r * ld + nv;
+      const R e = V::exp_softmax(V::sub(V::load_n(p, tail, kNegInf), M[r]));
+      V::store_n(p, e, tail);
+      s[r] = V::add(s[r], e);
+    }
+  for (int r = 0; r < NR; ++r) inv[r] = none[r] ? 0.f : 1.f / V::hsum(s[r]);
+}
+
+// Softmax of one row in place: softmax_rows, then a scale by 1/sum. All −inf → zeros.
+template <class V>
+void softmax_t(float* x, int n) {
+  constexpr int W = V::W;
+  float inv;
+  softmax_rows<V, 1>(x, 0, n, &inv);
+  const typename V::R s = V::set1(inv);
+  int i = 0;
+  for (; i + W <= n; i += W) V::store(x + i, V::mul(V::load(x + i), s));
+  if (i < n) V::store_n(x + i, V::mul(V::load_n(x + i, n - i), s), n - i);
+}
+
+}  // namespace imutext::vec
