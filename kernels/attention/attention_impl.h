@@ -46,9 +46,10 @@ struct Attention {
   }
 
   // Query rows handled together. One row alone is a chain of dependent FMAs (Σ_d over
-  // two accumulators for 20–32 keys, then Σ_j in P·V) and of horizontal reductions:
-  // IPC ≈ 0.4 (callgrind: 280 instructions per row, ≈ 630 cycles). kRows rows give
-  // the FMA pipes kRows independent chains; AVX2 (16 registers) takes 2.
+  // two accumulators for 20–32 keys, then Σ_j in P·V) and of horizontal reductions,
+  // which leaves the FMA pipes mostly idle (bench/RESULTS.md, "Attention: denormals and
+  // independent rows"). kRows rows give them kRows independent chains; AVX2 (16
+  // registers) takes 2.
   static constexpr int kRows = W == 8 ? 2 : 4;
 
   // Rows r < NR against the same keys: logits scale·q_r·k_j + add_r[j] (add_r may be

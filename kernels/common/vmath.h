@@ -11,8 +11,9 @@
 // so n·ln2_hi is exact), and one degree-7 Taylor polynomial in Horner/FMA form
 // (truncation 7e-9 relative), exp_reduced(). Two ways to multiply by 2^n around it:
 //   exp_v         every x: clamped to [−104, 89] (exp(−104) rounds to 0), ·2^n rounding
-//                 once in the denormal range, x > 88.72 → +inf, NaN → NaN; ≈ 1.5 ulp
-//                 (tests/test_activation.cpp ExpError). For exp, softplus, quick_gelu.
+//                 once in the denormal range, x > 88.72 → +inf, NaN → NaN; ≤ 2 ulp
+//                 (asserted: tests/test_activation.cpp ExpError). For exp, softplus,
+//                 quick_gelu.
 //   exp_nonpos_v  x ≤ 0 only, clamped at −87: 2^n is always a normal number, so the
 //                 scale is one exponent-field multiply (AVX-512: one scalef) and no
 //                 result is denormal (e^−87 ≈ 1.6e-38). NaN gives a number (callers
@@ -25,7 +26,7 @@
 // GELU(x) = x·e for x ≤ 0 and x − x·e for x > 0, with e = ½·erfc(|x|/√2). Clamping
 // exp's argument at −87 changes erf and GELU by less than 1e-37. Bounds asserted over a
 // sweep of the floats in tests/test_activation.cpp (ErfGeluDenseSweep): |erf − erf| and
-// |GELU − GELU| ≤ 1e-6 absolute (see bench/RESULTS.md for the measured maxima).
+// |GELU − GELU| ≤ 1e-6 absolute (the measured maxima are in bench/RESULTS.md).
 #include <immintrin.h>
 
 #include <cstdint>

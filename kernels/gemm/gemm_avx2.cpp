@@ -16,8 +16,8 @@ namespace {
 
 constexpr int kNr = 16;
 // Software prefetch of the packed weights, as in gemm_avx512.cpp (first row block of
-// each panel; one 64-byte line per k step, the panel row): 2 KB ahead. Base online
-// window with IMUTEXT_ISA=avx2, interleaved: 3.93–4.80 → 3.60–3.85 ms.
+// each panel; one 64-byte line per k step, the panel row): 2 KB ahead, for the same
+// reason (cold weights; measured in bench/RESULTS.md).
 constexpr int kPrefetch = 512;
 
 // lanes [0, n) set, n clamped to [0, 8]

@@ -5,9 +5,8 @@
 // Per k step the tile loads the panel's 32 weights (two zmm, in memory order) and, for
 // each row, broadcasts x[r, k] (folded into the FMA as a {1to16} memory operand) and
 // issues two vfmadd231ps: 2·MR FMAs per 2 + MR loads, all accumulators in registers.
-// MR = 12 leaves 32 − 24 − 2 = 6 zmm free; the K loop is unrolled by 2 (no spills:
-// checked with objdump, 48 vfmadd231ps zmm and 28 loads per iteration of
-// tile<12, 2>, no stack access). A tail panel with ≤ 16 live columns runs an
+// MR = 12 leaves 32 − 24 − 2 = 6 zmm free; the K loop is unrolled by 2 without spills
+// (the objdump check is in bench/RESULTS.md). A tail panel with ≤ 16 live columns runs an
 // MR×16 tile so that N = 16, 48, 72… waste no FMAs on padding. N tails are masked
 // stores; the panel and row-block loop is kernels/gemm/gemm_driver.h.
 #include <immintrin.h>
@@ -21,14 +20,12 @@ namespace {
 
 constexpr int kNr = 32;
 // Software prefetch distance, floats ahead in the packed weights (2 KB, 16 k steps),
-// issued by the first row block of each panel (gemm_driver.h). In the graph the
-// weights are cold (20 MB per base window through a 1–2 MB L2), and the hardware
-// prefetcher alone left the cold M = 20…80 shapes at 95–130 GFLOP/s; with this they
-// run 1.1–1.3× faster (bench "…/cold"), the base online window 3.6 % and the offline
-// one 8–16 % faster (bench/RESULTS.md). Panels are contiguous, so the address runs on
-// into the next panel; past the end of the buffer a prefetch is harmless (it never
-// faults). Distances tried, interleaved: 1 and 2 KB alike, 4 KB ≈ 5 % slower on the
-// window (though better than 8 KB on isolated cold shapes), 2 KB ≥ 4 KB on every cold shape.
+// issued by the first row block of each panel (gemm_driver.h). Why: in the graph the
+// weights are cold (20 MB per base window through a 1–2 MB L2) and the hardware
+// prefetcher alone does not keep up; the distance is the best of those measured
+// (bench/RESULTS.md, "Cold weights and software prefetch"). Panels are contiguous, so
+// the address runs on into the next panel; past the end of the buffer a prefetch is
+// harmless (it never faults).
 constexpr int kPrefetch = 512;
 
 // One MR×(16·NV) tile: y[0..MR, 0..16·NV) = epilogue(bias + x·panel) with the columns

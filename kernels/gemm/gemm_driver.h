@@ -24,7 +24,8 @@ using GemmTileFn = void (*)(int K, const float* x, int64_t ldx, const float* pan
 // Tile<R, NV, PF>: PF = the tile software-prefetches the weights ahead of it (see
 // gemm_avx512.cpp). Only the first row block of a panel streams the panel from memory;
 // the later blocks find it in L1/L2, so they run the PF = false tile and spend no
-// load-port slots on prefetches (the M = 480, K = 16 sensor shapes lost 5–10 %).
+// load-port slots on prefetches (which cost the many-block M = 480, K = 16 shapes;
+// bench/RESULTS.md).
 template <template <int, int, bool> class Tile, int NV, bool PF, int... R>
 constexpr std::array<GemmTileFn, sizeof...(R) + 1> gemm_tile_table(std::integer_sequence<int, R...>) {
   return {nullptr, &Tile<R + 1, NV, PF>::run...};  // indexed by the block's row count
