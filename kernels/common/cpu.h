@@ -1,7 +1,9 @@
 #pragma once
-// Runtime CPU dispatch. Every SIMD kernel family has one variant per instruction set,
-// each in its own translation unit compiled with that set's flags (*_avx512.cpp,
-// *_avx2.cpp); callers pick one with best_isa() and never need to know more.
+// Runtime CPU dispatch. Every SIMD kernel family has variants per instruction set, each
+// in its own translation unit compiled with that set's flags (*_avx512.cpp,
+// *_avx2.cpp), listed in <family>_variants() (kernels/common/registry.h). A compiled
+// model chooses one Isa (best_isa() by default) and resolves <family>_variant(isa) once
+// per op; isa_supported() says whether a variant may run on this machine.
 #include <cstdint>
 #include <string_view>
 
