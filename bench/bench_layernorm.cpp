@@ -8,16 +8,12 @@
 #include <vector>
 
 #include "kernels/layernorm/layernorm.h"
+#include "tests/layernorm_shapes.h"
 
 namespace imutext::bench {
 namespace {
 
-struct LnShape {
-  int rows, dim;
-  const char* what;
-};
-const LnShape kLnShapes[] = {{480, 16, "sensor"}, {80, 96, "htt0"},  {40, 192, "htt1"},
-                             {20, 384, "htt2"},   {8, 512, "text"},  {77, 768, "clip768"}};
+using LnShape = LayerNormShape;  // tests/layernorm_shapes.h: the list test_layernorm.cpp checks
 
 void bm_layernorm(benchmark::State& st, LnShape s, LayerNormVariant v) {
   std::mt19937 g(1);
@@ -39,7 +35,7 @@ struct Register {
   Register() {
     for (const LayerNormVariant& v : layernorm_variants()) {
       if (!v.supported()) continue;
-      for (const LnShape& s : kLnShapes)
+      for (const LnShape& s : kBaseLayerNormShapes)
         benchmark::RegisterBenchmark((std::string(v.name) + "/" + s.what + "/" + std::to_string(s.rows) + "x" +
                                       std::to_string(s.dim)).c_str(),
                                      bm_layernorm, s, v);

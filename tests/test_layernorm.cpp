@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "kernels/layernorm/layernorm.h"
+#include "tests/layernorm_shapes.h"
 #include "tests/variant_test.h"
 
 namespace imutext {
@@ -64,10 +65,9 @@ void check(const LayerNormVariant& v, const Case& c, unsigned seed) {
 
 class LayerNorm : public VariantTest<LayerNormVariant> {};
 
-TEST_P(LayerNorm, BaseShapes) {
-  const Case cases[] = {{480, 16}, {80, 96}, {40, 192}, {20, 384}, {8, 512}, {77, 768}};
+TEST_P(LayerNorm, BaseShapes) {  // tests/layernorm_shapes.h, shared with bench_layernorm.cpp
   unsigned seed = 1;
-  for (const Case& c : cases) check(GetParam(), c, seed++);
+  for (const LayerNormShape& s : kBaseLayerNormShapes) check(GetParam(), {s.rows, s.dim}, seed++);
 }
 
 TEST_P(LayerNorm, TailsStridesInPlace) {
