@@ -1,13 +1,13 @@
 // AVX2 GEMM variant: a 6×16 register tile (two ymm per row, 12 accumulators + 2
 // weight vectors + 1 broadcast = 15 of 16 ymm) over NR = 16 panels; the same shape
-// of code as gemm_avx512.cpp, the same driver loop (kernels/gemm_driver.h). Built
+// of code as gemm_avx512.cpp, the same driver loop (kernels/gemm/gemm_driver.h). Built
 // with the baseline flags (x86-64-v3). Intrinsics: xsimd 8.1 has no masked
 // loads/stores for the N tails.
 #include <immintrin.h>
 
 #include <algorithm>
 
-#include "kernels/common/vmath_avx2.h"
+#include "kernels/common/vmath.h"
 #include "kernels/gemm/gemm.h"
 #include "kernels/gemm/gemm_driver.h"
 
@@ -16,8 +16,8 @@ namespace {
 
 constexpr int kNr = 16;
 // Software prefetch of the packed weights, as in gemm_avx512.cpp (first row block of
-// each panel; one 64-byte line per k step, the panel row): 2 KB ahead. Base online
-// window with IMUTEXT_ISA=avx2, interleaved: 3.93–4.80 → 3.60–3.85 ms.
+// each panel; one 64-byte line per k step, the panel row): 2 KB ahead, for the same
+// reason (cold weights; measured in bench/RESULTS.md).
 constexpr int kPrefetch = 512;
 
 // lanes [0, n) set, n clamped to [0, 8]
@@ -34,7 +34,7 @@ __attribute__((noinline)) void epilogue_avx2(const float* out, int rows, int nv,
     float* yr = y + r * ldy;
     for (int v = 0; v < nv; ++v) {
       __m256 a = _mm256_load_ps(out + (r * nv + v) * 8);
-      if (e == Epilogue::kBiasGelu) a = gelu_avx2(a);
+      if (e == Epilogue::kBiasGelu) a = vec::gelu_v<xsimd::fma3<xsimd::avx2>>(a);
       if (e == Epilogue::kBiasResidual) a = _mm256_add_ps(a, _mm256_maskload_ps(yr + 8 * v, mask[v]));
       _mm256_maskstore_ps(yr + 8 * v, mask[v], a);
     }
@@ -116,7 +116,7 @@ struct Tile {
 };
 
 constexpr GemmVariant kVariants[] = {
-    {"gemm-6x16-avx2", GemmIsa::kAvx2, 6, kNr, detail::gemm_panels<Tile, 6, kNr, true>, true},
+    {"f32-gemm-6x16-avx2", GemmIsa::kAvx2, 6, kNr, detail::gemm_panels<Tile, 6, kNr, true>, true},
 };
 
 }  // namespace

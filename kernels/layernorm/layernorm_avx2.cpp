@@ -1,11 +1,11 @@
-// LayerNorm, avx2 variant: the template of kernels/eltwise_impl.h on vec::VecAvx2.
-#include "kernels/common/eltwise_impl.h"
+// LayerNorm, avx2 variant: the template of kernels/layernorm/layernorm_impl.h on vec::VecAvx2.
+#include "kernels/layernorm/layernorm_impl.h"
 #include "kernels/layernorm/layernorm.h"
 
 namespace imutext {
 namespace {
 constexpr LayerNormVariant kVariants[] = {
-    {"layernorm-2pass-avx2", Isa::kAvx2, &vec::layernorm_t<vec::VecAvx2>},
+    {"f32-layernorm-2pass-avx2", Isa::kAvx2, &vec::layernorm_t<vec::VecAvx2>},
 };
 }  // namespace
 namespace detail {

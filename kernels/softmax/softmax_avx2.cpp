@@ -1,11 +1,11 @@
-// Softmax, avx2 variant: the template of kernels/eltwise_impl.h on vec::VecAvx2.
-#include "kernels/common/eltwise_impl.h"
+// Softmax, avx2 variant: the template of kernels/softmax/softmax_impl.h on vec::VecAvx2.
+#include "kernels/softmax/softmax_impl.h"
 #include "kernels/softmax/softmax.h"
 
 namespace imutext {
 namespace {
 constexpr SoftmaxVariant kVariants[] = {
-    {"softmax-2pass-avx2", Isa::kAvx2, &vec::softmax_t<vec::VecAvx2>},
+    {"f32-softmax-2pass-avx2", Isa::kAvx2, &vec::softmax_t<vec::VecAvx2>},
 };
 }  // namespace
 namespace detail {
