@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <memory>
 #include <random>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -29,8 +30,8 @@ namespace imutext::bench {
 namespace {
 
 
-// M×K→N of every Linear in the base model: tests/gemm_shapes.h, the list test_gemm.cpp
-// checks. The merge has no bias in the model; here every shape runs with a bias, like
+// M×K→N of every Linear in the base model, from the graph's plan: tests/gemm_shapes.h,
+// the list test_gemm.cpp checks. The merge has no bias in the model; here every shape runs with a bias, like
 // oneDNN's and Eigen's, to compare like for like.
 using Shape = GemmShape;
 
@@ -137,9 +138,11 @@ void bm_eigen(benchmark::State& st, Shape s, bool avx512) {
 // Registered at static initialisation, so the binary's main (bench_main.cpp) needs
 // no list of families.
 const bool kRegistered = [] {
-  for (const Shape& s : kBaseGemmShapes) {
+  std::set<std::string> done;  // the merge and a projection share 40x192x192 (bias or not)
+  for (const Shape& s : base_gemm_shapes()) {
     const std::string base = "gemm/" + std::to_string(s.M) + "x" + std::to_string(s.K) + "x" +
                              std::to_string(s.N) + "/";
+    if (!done.insert(base).second) continue;
     for (const GemmVariant& v : gemm_variants()) {  // every listed variant this machine runs
       if (!v.supported()) continue;
       benchmark::RegisterBenchmark((base + std::string(v.name)).c_str(), bm_ours, s, v, Epilogue::kBias);

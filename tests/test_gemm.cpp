@@ -162,7 +162,7 @@ class Gemm : public VariantTest<GemmVariant> {};
 // kBias with the model's bias or none; each shape also runs the other two epilogues.
 TEST_P(Gemm, BaseModelShapes) {
   const GemmVariant& v = GetParam();
-  for (const GemmShape& s : kBaseGemmShapes)
+  for (const GemmShape& s : base_gemm_shapes())
     for (Epilogue e : kEpilogues) check(v, {.M = s.M, .N = s.N, .K = s.K, .bias = s.bias, .e = e});
 }
 

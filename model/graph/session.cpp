@@ -44,7 +44,7 @@ std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels) {
     const int M = o.code == plan::OpCode::kSensorCls ? 1 : o.M.at(v);
     bool seen = false;
     for (const GemmShape& s : shapes) seen |= s.M == M && s.K == o.K && s.N == o.N && s.epilogue == o.epilogue;
-    if (!seen) shapes.push_back({M, o.K, o.N, o.epilogue, o.label});
+    if (!seen) shapes.push_back({M, o.K, o.N, o.epilogue, !o.label.ends_with(".reduction"), o.label});
   }
   return shapes;
 }

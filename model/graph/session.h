@@ -58,6 +58,7 @@ class CompiledModel {
 struct GemmShape {
   int M, K, N;
   Epilogue epilogue;
+  bool bias;          // false for the merge reductions
   std::string label;  // the first Linear with this shape
 };
 std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels = 0);

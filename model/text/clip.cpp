@@ -2,6 +2,8 @@
 
 #include <string>
 
+#include "model/graph/session.h"
+
 namespace imutext {
 namespace {
 
@@ -47,6 +49,22 @@ void build_clip_graph(Builder& g, const Config& cfg, int& features) {
 }
 
 }  // namespace
+
+std::vector<GemmShape> clip_gemm_shapes(const Config& cfg, int rows) {
+  AlignedFloats none;
+  int features = -1;
+  const plan::Plan p = plan::build(nullptr, Isa::kScalar, none, [&](Builder& g) { build_clip_graph(g, cfg, features); });
+  plan::Vars v{};
+  v[static_cast<int>(Var::kClipRows)] = rows;
+  std::vector<GemmShape> shapes;
+  for (const plan::Op& o : p.ops) {
+    if (o.code != OpCode::kLinear) continue;
+    bool seen = false;
+    for (const GemmShape& s : shapes) seen |= s.M == o.M.at(v) && s.K == o.K && s.N == o.N && s.epilogue == o.epilogue;
+    if (!seen) shapes.push_back({o.M.at(v), o.K, o.N, o.epilogue, true, o.label});
+  }
+  return shapes;
+}
 
 ClipTower::ClipTower(std::shared_ptr<const Model> model, int threads, Isa isa)
     : model_(std::move(model)), threads_(threads) {
