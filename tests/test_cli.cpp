@@ -173,5 +173,23 @@ TEST(Cli, BankBuildEqualsReferenceBuilderAndFeedsRun) {
   EXPECT_NE(r.out.find("'walk'"), std::string::npos) << r.out;
 }
 
+// --isa picks the ISA of every kernel of the fast engine; bad or unsupported names are
+// errors, never a silent fallback.
+TEST(Cli, IsaOptionCompilesForThatIsa) {
+  const std::string w = kDir + "/tiny_online_stress";
+  for (const char* isa : {"scalar", "avx2", "avx512"}) {
+    if (std::string(isa) == "avx512" && !isa_supported(Isa::kAvx512)) continue;
+    const Result v = sh("validate --weights " + w + ".safetensors --golden " + w + ".golden.safetensors --isa " + isa);
+    EXPECT_EQ(v.code, 0) << isa << "\n" << v.out;
+    const Result i = sh("info --weights " + w + ".safetensors --isa " + isa);
+    EXPECT_NE(i.out.find(std::string("(") + isa + " panels"), std::string::npos) << i.out;
+    const Result b = sh("bench --weights " + w + ".safetensors --runs 3 --threads 1 --isa " + isa);
+    EXPECT_NE(b.out.find(std::string("isa      ") + isa + ","), std::string::npos) << b.out;
+  }
+  const Result bad = sh("bench --weights " + w + ".safetensors --isa sse9");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.out.find("--isa must be scalar, avx2 or avx512, got 'sse9'"), std::string::npos) << bad.out;
+}
+
 }  // namespace
 }  // namespace imutext

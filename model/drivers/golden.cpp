@@ -121,8 +121,8 @@ std::vector<TensorDiff> validate_plain(const Model& model, const SafeTensors& go
   });
 }
 
-std::vector<TensorDiff> validate_session(const Model& model, const SafeTensors& golden, int threads) {
-  Session s(CompiledModel::compile(model), {.threads = threads});
+std::vector<TensorDiff> validate_session(const Model& model, const SafeTensors& golden, int threads, Isa isa) {
+  Session s(CompiledModel::compile(model, isa), {.threads = threads});
   return validate_with(model, golden, [&](const float* imu, const WindowLabels* labels, const TraceFn& trace) {
     s.set_trace(trace);
     return s.run(imu, labels);

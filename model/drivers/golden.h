@@ -8,6 +8,7 @@
 
 #include "model/drivers/sequence.h"
 #include "model/graph/plain_graph.h"
+#include "kernels/common/cpu.h"
 #include "model/io/params.h"
 #include "model/io/safetensors.h"
 
@@ -62,6 +63,7 @@ std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& gol
 // The plain engine (scalar references).
 std::vector<TensorDiff> validate_plain(const Model& model, const SafeTensors& golden);
 // The planned graph (optimised kernels), `threads` threads.
-std::vector<TensorDiff> validate_session(const Model& model, const SafeTensors& golden, int threads);
+std::vector<TensorDiff> validate_session(const Model& model, const SafeTensors& golden, int threads,
+                                        Isa isa = best_isa());
 
 }  // namespace imutext

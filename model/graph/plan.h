@@ -175,6 +175,7 @@ class Builder {
   // Element-wise and model-specific ops: code, split, buffers read and written.
   Op& op(OpCode code, OpKind kind, Split split, std::vector<int> reads, std::vector<int> writes);
   void trace(const std::string& name, int buf, std::vector<Dim> shape);
+  Op& last() { return plan_.ops.back(); }
 
   Isa isa() const { return isa_; }
   const ActivationVariant& activation() const { return activation_variant(isa_); }

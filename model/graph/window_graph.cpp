@@ -38,6 +38,7 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
     g.layernorm(pre + ".norm1", xs, ns, rows, D);
     g.linear(pre + "." + attn + ".qkv", ns, q, rows, D, 3 * D, Epilogue::kBias);
     attend();
+    if (g.last().label.empty()) g.last().label = pre + "." + attn;
     g.linear(pre + "." + attn + ".proj", a, xs, rows, D, D, Epilogue::kBiasResidual);
   };
   // x += fc2(GELU(fc1(norm(x)))).
@@ -180,6 +181,7 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
       g.layernorm(pre + ".norm2", x, n, T, C);
       g.linear(pre + ".xattn.q", n, qkv, T, C, C, Epilogue::kBias);
       g.cross_attention(qkv, kv, att, T, rows, C, heads);
+      g.last().label = pre + ".xattn";
       g.linear(pre + ".xattn.proj", att, x, T, C, C, Epilogue::kBiasResidual);
       mlp_block(pre, "norm3", x, n, h, T, C, cfg.mlp_ratio * C);
       g.trace(pre + ".out", x, {T, C});

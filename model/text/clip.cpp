@@ -26,6 +26,7 @@ void build_clip_graph(Builder& g, const Config& cfg, int& features) {
   const int att = g.buffer("att", R * w), hid = g.buffer("hid", R * 4 * w);
   // Embedding of the live positions: token_embedding[id] + positional_embedding[j].
   plan::Op& e = g.op(OpCode::kClipEmbed, OpKind::kElementwise, Split::kLabels, {}, {x});
+  e.label = "text.clip.embedding";
   e.out = x, e.K = w;
   e.c0 = g.param("text.clip.token_embedding.weight"), e.c1 = g.param("text.clip.positional_embedding");
   for (int l = 0; l < tc.clip_layers; ++l) {
@@ -35,16 +36,19 @@ void build_clip_graph(Builder& g, const Config& cfg, int& features) {
     g.linear(pre + ".attn.in_proj", n, qkv, rows, w, 3 * w, Epilogue::kBias, true, pre + ".attn.in_proj_weight",
              pre + ".attn.in_proj_bias");
     plan::Op& a = g.op(OpCode::kClipAttention, OpKind::kAttention, Split::kLabels, {qkv}, {att});
+    a.label = pre + ".attn";
     a.in = qkv, a.out = att, a.K = w, a.heads = tc.heads, a.attention = &attention_variant(g.isa());
     g.linear(pre + ".attn.out_proj", att, x, rows, w, w, Epilogue::kBiasResidual);
     // x += c_proj(QuickGELU(c_fc(ln_2(x)))).
     g.layernorm(pre + ".ln_2", x, n, rows, w);
     g.linear(pre + ".mlp.c_fc", n, hid, rows, w, 4 * w, Epilogue::kBias);
     plan::Op& q = g.op(OpCode::kQuickGelu, OpKind::kElementwise, Split::kRows, {hid}, {hid});
+    q.label = pre + ".mlp.gelu";
     q.in = q.out = hid, q.M = rows, q.N = 4 * w, q.activation = &g.activation();
     g.linear(pre + ".mlp.c_proj", hid, x, rows, 4 * w, w, Epilogue::kBiasResidual);
   }
   plan::Op& o = g.op(OpCode::kClipGather, OpKind::kElementwise, Split::kLabels, {x}, {features});
+  o.label = "text.clip.eot";
   o.in = x, o.out = features, o.K = w;
 }
 

@@ -40,14 +40,14 @@ int cmd_bench(const Args& a) {
     const Model model = Model::load(a.need("weights"));
     const int hops = int_option(a, "hops", 10000, 1, 100000000);
     const int rt = int_option(a, "realtime", 10, 0, 100000);
-    return bench_stream(model, int_option(a, "threads", 1, 1, 256), hops, rt);
+    return bench_stream(model, int_option(a, "threads", 1, 1, 256), hops, rt, isa_option(a));
   }
   const Model model = Model::load(a.need("weights"));
   const Config& cfg = model.config;
   const int threads = int_option(a, "threads", 2, 1, 256);
   const int runs = int_option(a, "runs", 1000, 1, 10000000);
   const int nl = int_option(a, "labels", 8, 0, cfg.max_labels);
-  const auto cm = CompiledModel::compile(model);
+  const auto cm = CompiledModel::compile(model, isa_option(a));
   Session s(cm, {.threads = threads});
   Session prof(cm, {.threads = threads, .profile = true});
   const std::vector<float> imu = bench_window(cfg);
@@ -78,6 +78,23 @@ int cmd_bench(const Args& a) {
     for (int k = 0; k < static_cast<int>(OpKind::kCount); ++k)
       std::printf("  %-13s %7.3f ms  %5.1f %%\n", op_kind_name(static_cast<OpKind>(k)), p.ms[k] / p.windows,
                   100 * p.ms[k] / total);
+    // Every op of the plan, in order: where the window's time goes, op by op.
+    const plan::Plan& pl = cm->plan();
+    const plan::Vars vars = CompiledModel::vars(cfg.offline() ? nl : 0);
+    std::printf("per op (thread 0; GFLOP/s and GB/s = the whole op over thread 0's time):\n");
+    std::printf("  %3s %-36s %-12s %-18s %9s %8s %7s\n", "#", "op", "kind", "M x K -> N", "us/window", "GFLOP/s",
+                "GB/s");
+    for (size_t i = 0; i < pl.ops.size(); ++i) {
+      const plan::Op& o = pl.ops[i];
+      if (o.trace_only) continue;
+      const double us = 1e3 * p.op_ms[i] / p.windows;
+      char shape[32] = "";
+      if (o.kind == OpKind::kGemm || o.kind == OpKind::kNorm)
+        std::snprintf(shape, sizeof shape, "%d x %d -> %d", o.code == plan::OpCode::kSensorCls ? 1 : o.M.at(vars), o.K,
+                      o.kind == OpKind::kNorm ? o.K : o.N);
+      std::printf("  %3zu %-36.36s %-12s %-18s %9.1f %8.1f %7.1f\n", i, o.label.c_str(), op_kind_name(o.kind), shape,
+                  us, us > 0 ? o.flops(vars) / (us * 1e3) : 0.0, us > 0 ? o.bytes_read(vars) / (us * 1e3) : 0.0);
+    }
     // GFLOP/s: the whole GEMM's work over thread 0's time in it (with N threads each
     // thread does about 1/N of it; compare 1-thread rows with bench "gemm/…[/cold]").
     std::printf("per GEMM shape (thread 0; GFLOP/s = whole GEMM / thread 0's time):\n");

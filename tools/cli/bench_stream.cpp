@@ -51,10 +51,10 @@ double pct(const std::vector<double>& v, double p) {  // v sorted
 }
 }  // namespace
 
-int bench_stream(const Model& model, int threads, int hops, double realtime_s) {
+int bench_stream(const Model& model, int threads, int hops, double realtime_s, Isa isa) {
   const Config& cfg = model.config;
   if (cfg.offline()) throw Error(model.path + ": bench --stream needs an online model");
-  const auto cm = CompiledModel::compile(model);
+  const auto cm = CompiledModel::compile(model, isa);
   const int cycle = 600;
   const std::vector<float> raw = frames(cycle);
 

@@ -20,7 +20,7 @@ Args parse(int argc, char** argv) {
   a.cmd = argv[1];
   static const char* kFlags[] = {"dump", "profile", "stream", "truncate"};
   static const char* kValued[] = {"weights", "input", "output", "golden", "reference",
-                                  "threads", "runs", "labels", "engine", "mode", "hops", "realtime", "bank", "vocab"};
+                                  "threads", "isa", "runs", "labels", "engine", "mode", "hops", "realtime", "bank", "vocab"};
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];
     if (s.rfind("--", 0) != 0) {  // positional: `tokenize` texts, `bank build`
@@ -55,6 +55,17 @@ std::string engine_option(const Args& a) {
   const std::string engine = a.has("engine") ? a.opt.at("engine") : "fast";
   if (engine != "fast" && engine != "plain") throw Error("--engine must be fast or plain, got '" + engine + "'");
   return engine;
+}
+
+Isa isa_option(const Args& a) {
+  if (!a.has("isa")) return best_isa();
+  const std::string& v = a.opt.at("isa");
+  for (Isa i : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) {
+    if (v != isa_name(i)) continue;
+    if (!isa_supported(i)) throw Error("--isa " + v + ": this machine cannot run " + v + " code");
+    return i;
+  }
+  throw Error("--isa must be scalar, avx2 or avx512, got '" + v + "'");
 }
 
 }  // namespace imutext::cli

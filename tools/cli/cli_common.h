@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "kernels/common/cpu.h"
+
 namespace imutext::cli {
 
 // The usage text (main.cpp); errors about arguments end with it.
@@ -29,6 +31,10 @@ Args parse(int argc, char** argv);
 int int_option(const Args& a, const std::string& k, int def, int lo, int hi);
 // --engine: "fast" (default) or "plain"; throws Error on anything else.
 std::string engine_option(const Args& a);
+// --isa: the ISA every kernel of the compiled model runs (scalar | avx2 | avx512);
+// default best_isa() (the widest here, or IMUTEXT_ISA). Throws Error naming the value
+// when it is unknown or this machine cannot run it (no silent fallback).
+Isa isa_option(const Args& a);
 
 int cmd_run(const Args& a);
 int cmd_validate(const Args& a);

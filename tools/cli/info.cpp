@@ -10,7 +10,7 @@ namespace imutext::cli {
 
 int cmd_info(const Args& a) {
   const Model model = Model::load(a.need("weights"));
-  const auto cm = CompiledModel::compile(model);
+  const auto cm = CompiledModel::compile(model, isa_option(a));
   const Session s(cm, {.threads = 1});
   std::printf("file        %s\n", model.path.c_str());
   std::printf("kind        %s\n", model.config.offline() ? "offline (text + fusion)" : "online");

@@ -99,7 +99,7 @@ int cmd_run(const Args& a) {
   std::shared_ptr<const CompiledModel> cm;
   std::unique_ptr<Session> session;
   if (!plain) {
-    cm = CompiledModel::compile(model);
+    cm = CompiledModel::compile(model, isa_option(a));
     session = std::make_unique<Session>(cm, SessionOptions{.threads = threads});
   }
   const auto run_window = [&](const float* win, const WindowLabels* lb, const TraceFn& trace) {
@@ -146,7 +146,7 @@ int cmd_run(const Args& a) {
       const auto token_labels =
           std::count_if(labels.begin(), labels.end(), [](const SequenceLabel& l) { return l.clip.empty(); });
       std::unique_ptr<ClipTower> tower;
-      if (!plain && token_labels > 0) tower = std::make_unique<ClipTower>(model, threads);
+      if (!plain && token_labels > 0) tower = std::make_unique<ClipTower>(model, threads, isa_option(a));
       s = run_sequence(
           model, imu.data(), L, labels,
           [&](const float* win, const WindowLabels& lb) { return run_window(win, &lb, {}); }, tower.get());

@@ -29,7 +29,7 @@ int cmd_validate(const Args& a) {
   const SafeTensors golden = SafeTensors::open(a.need("golden"));
   const std::string engine = engine_option(a);
   const auto diffs = engine == "plain" ? validate_plain(model, golden)
-                                       : validate_session(model, golden, int_option(a, "threads", 2, 1, 256));
+                                       : validate_session(model, golden, int_option(a, "threads", 2, 1, 256), isa_option(a));
   std::printf("engine: %s\n", engine == "plain" ? "plain (scalar references)" : "fast (planned graph, optimised kernels)");
   print_diffs(diffs);
   const auto bad = std::count_if(diffs.begin(), diffs.end(), [](const TensorDiff& d) { return !d.ok; });
