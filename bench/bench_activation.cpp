@@ -2,11 +2,11 @@
 // GELU on the MLP hidden activations (when not fused into the GEMM), QuickGELU on
 // CLIP's c_fc output, softplus_floor on the uncertainty head, softmax on attention-
 // sized rows. Counter GBps = 8 bytes per element (read + write) / time; Gelem/s too.
-#include <benchmark/benchmark.h>
-
 #include <random>
 #include <string>
 #include <vector>
+
+#include <benchmark/benchmark.h>
 
 #include "kernels/activation/activation.h"
 #include "kernels/softmax/softmax.h"
@@ -64,28 +64,29 @@ void bm_softmax(benchmark::State& st, int rows, int n, SoftmaxVariant v) {
 
 struct Register {
   Register() {
-    const EwShape gelu_shapes[] = {{80 * 384, "htt0.fc1"}, {40 * 768, "htt1.fc1"}, {20 * 1536, "htt2.fc1"},
-                                   {80 * 128, "unc.fc1"}};
+    const EwShape gelu_shapes[] = {
+        {80 * 384, "htt0.fc1"}, {40 * 768, "htt1.fc1"}, {20 * 1536, "htt2.fc1"}, {80 * 128, "unc.fc1"}};
     const EwShape qg_shapes[] = {{77 * 2048, "clip.c_fc"}};
     const EwShape sp_shapes[] = {{80 * 72, "unc.fc2"}};
     for (const ActivationVariant& v : activation_variants()) {
       if (!v.supported()) continue;
       const std::string n(v.name);
-      for (const auto& s : gelu_shapes)
-        benchmark::RegisterBenchmark((n + "/gelu/" + s.what).c_str(), bm_act, s, v, 0);
+      for (const auto& s : gelu_shapes) benchmark::RegisterBenchmark((n + "/gelu/" + s.what).c_str(), bm_act, s, v, 0);
       for (const auto& s : qg_shapes)
         benchmark::RegisterBenchmark((n + "/quick_gelu/" + s.what).c_str(), bm_act, s, v, 1);
       for (const auto& s : sp_shapes)
         benchmark::RegisterBenchmark((n + "/softplus_floor/" + s.what).c_str(), bm_act, s, v, 2);
     }
-    struct { int rows, n; const char* what; } sm[] = {
-        {80 * 3, 20, "window20"}, {77 * 8, 77, "clip77"}, {80 * 3, 33, "cross33"}, {1, 4096, "row4096"}};
+    struct {
+      int rows, n;
+      const char* what;
+    } sm[] = {{80 * 3, 20, "window20"}, {77 * 8, 77, "clip77"}, {80 * 3, 33, "cross33"}, {1, 4096, "row4096"}};
     for (const SoftmaxVariant& v : softmax_variants()) {
       if (!v.supported()) continue;
       for (const auto& s : sm)
-        benchmark::RegisterBenchmark((std::string(v.name) + "/" + s.what + "/" + std::to_string(s.rows) + "x" +
-                                      std::to_string(s.n)).c_str(),
-                                     bm_softmax, s.rows, s.n, v);
+        benchmark::RegisterBenchmark(
+            (std::string(v.name) + "/" + s.what + "/" + std::to_string(s.rows) + "x" + std::to_string(s.n)).c_str(),
+            bm_softmax, s.rows, s.n, v);
     }
   }
 } const kRegister;

@@ -6,12 +6,12 @@
 //   self    4·pairs·w        (pairs = L² or L(L+1)/2 causal)
 //   cross   4·T·Nk·C
 // Counters: GFLOPs, pct_peak (bench/peak.h).
-#include <benchmark/benchmark.h>
-
 #include <cstdint>
 #include <random>
 #include <string>
 #include <vector>
+
+#include <benchmark/benchmark.h>
 
 #include "bench/peak.h"
 #include "kernels/attention/attention.h"
@@ -34,7 +34,8 @@ void flops(benchmark::State& st, double f) {
 }
 
 void bm_window(benchmark::State& st, AttentionVariant v, int L, int D, int heads, int I, int shift) {
-  const auto qkv = rnd(static_cast<size_t>(L) * 3 * D, 1), rb = rnd(static_cast<size_t>(2 * I - 1) * heads, 2, -1.f, 1.f);
+  const auto qkv = rnd(static_cast<size_t>(L) * 3 * D, 1),
+             rb = rnd(static_cast<size_t>(2 * I - 1) * heads, 2, -1.f, 1.f);
   std::vector<float> table(window_attention_table_floats(L, heads, I)), out(static_cast<size_t>(L) * D);
   window_attention_table(rb.data(), L, heads, I, I, shift, table.data());
   for (auto _ : st) {
@@ -96,7 +97,8 @@ struct Register {
       benchmark::RegisterBenchmark((n + "/self/clip_L77_w512_h8_causal").c_str(), bm_self, v, 77, 512, 8, true, false);
       benchmark::RegisterBenchmark((n + "/self/text_L33_w512_h8_pad").c_str(), bm_self, v, 33, 512, 8, false, true);
       for (int nk : {1, 9, 33})
-        benchmark::RegisterBenchmark((n + "/cross/T80_C96_h3_Nk" + std::to_string(nk)).c_str(), bm_cross, v, 80, nk, 96, 3);
+        benchmark::RegisterBenchmark((n + "/cross/T80_C96_h3_Nk" + std::to_string(nk)).c_str(), bm_cross, v, 80, nk, 96,
+                                     3);
     }
   }
 } const kRegister;

@@ -4,9 +4,6 @@
 // All fp32, bias included (kBias epilogue; ours also with the fused GELU, ".../gelu"),
 // single thread; ".../cold" is ours with the weights out of cache, as in the graph. Counters: GFLOPs =
 // 2·M·N·K / time, pct_peak = that as a share of the measured FMA peak (bench/peak.h).
-#include <benchmark/benchmark.h>
-
-#include <Eigen/Core>
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -16,19 +13,21 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+#include <benchmark/benchmark.h>
+
 #include "bench/gemm_eigen.h"
 #include "bench/peak.h"
 #include "kernels/common/cpu.h"
 #include "kernels/gemm/gemm.h"
-#include "tests/gemm_shapes.h"
 #include "oneapi/dnnl/dnnl.hpp"
+#include "tests/gemm_shapes.h"
 
 #define EIGEN_LINEAR_NAME eigen_linear_avx2
 #include "bench/eigen_linear.inc"
 
 namespace imutext::bench {
 namespace {
-
 
 // M×K→N of every Linear in the base model, from the graph's plan: tests/gemm_shapes.h,
 // the list test_gemm.cpp checks. The merge has no bias in the model; here every shape runs with a bias, like
@@ -39,9 +38,7 @@ struct Aligned {
   void operator()(float* p) const { std::free(p); }
 };
 using Buf = std::unique_ptr<float[], Aligned>;
-Buf alloc(size_t n) {
-  return Buf(static_cast<float*>(std::aligned_alloc(64, ((n * 4 + 63) / 64) * 64)));
-}
+Buf alloc(size_t n) { return Buf(static_cast<float*>(std::aligned_alloc(64, ((n * 4 + 63) / 64) * 64))); }
 std::vector<float> rnd(size_t n, unsigned seed) {
   std::mt19937 g(seed);
   std::uniform_real_distribution<float> d(-1.f, 1.f);
@@ -140,8 +137,8 @@ void bm_eigen(benchmark::State& st, Shape s, bool avx512) {
 const bool kRegistered = [] {
   std::set<std::string> done;  // the merge and a projection share 40x192x192 (bias or not)
   for (const Shape& s : base_gemm_shapes()) {
-    const std::string base = "gemm/" + std::to_string(s.M) + "x" + std::to_string(s.K) + "x" +
-                             std::to_string(s.N) + "/";
+    const std::string base =
+        "gemm/" + std::to_string(s.M) + "x" + std::to_string(s.K) + "x" + std::to_string(s.N) + "/";
     if (!done.insert(base).second) continue;
     for (const GemmVariant& v : gemm_variants()) {  // every listed variant this machine runs
       if (!v.supported()) continue;
@@ -153,8 +150,7 @@ const bool kRegistered = [] {
     }
     benchmark::RegisterBenchmark((base + "onednn").c_str(), bm_onednn, s);
     benchmark::RegisterBenchmark((base + "eigen-avx2").c_str(), bm_eigen, s, false);
-    if (isa_supported(Isa::kAvx512))
-      benchmark::RegisterBenchmark((base + "eigen-avx512").c_str(), bm_eigen, s, true);
+    if (isa_supported(Isa::kAvx512)) benchmark::RegisterBenchmark((base + "eigen-avx512").c_str(), bm_eigen, s, true);
   }
   return true;
 }();

@@ -1,11 +1,11 @@
 // LayerNorm at the base shapes (SPEC §2: every LN of the model, rows × dim), every
 // supported variant of layernorm_variants(), single thread. Memory-bound: counter
 // GBps = (read x + write y) = 8·rows·dim bytes per call / time (γ, β not counted).
-#include <benchmark/benchmark.h>
-
 #include <random>
 #include <string>
 #include <vector>
+
+#include <benchmark/benchmark.h>
 
 #include "kernels/layernorm/layernorm.h"
 #include "tests/layernorm_shapes.h"
@@ -36,9 +36,9 @@ struct Register {
     for (const LayerNormVariant& v : layernorm_variants()) {
       if (!v.supported()) continue;
       for (const LnShape& s : kBaseLayerNormShapes)
-        benchmark::RegisterBenchmark((std::string(v.name) + "/" + s.what + "/" + std::to_string(s.rows) + "x" +
-                                      std::to_string(s.dim)).c_str(),
-                                     bm_layernorm, s, v);
+        benchmark::RegisterBenchmark(
+            (std::string(v.name) + "/" + s.what + "/" + std::to_string(s.rows) + "x" + std::to_string(s.dim)).c_str(),
+            bm_layernorm, s, v);
     }
   }
 } const kRegister;

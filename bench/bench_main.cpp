@@ -1,13 +1,14 @@
 // main of imutext_bench_kernels: every bench/bench_*.cpp registers its benchmarks at
 // static initialisation. Single thread everywhere (oneDNN's OpenMP runtime, Eigen),
 // then the FMA peak that the pct_peak counters divide by, then the benchmarks.
-#include <benchmark/benchmark.h>
 #include <omp.h>
 
-#include <Eigen/Core>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+
+#include <Eigen/Core>
+#include <benchmark/benchmark.h>
 
 #include "bench/peak.h"
 

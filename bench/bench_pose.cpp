@@ -4,11 +4,11 @@
 // output elements) per second, and GBps = bytes read + written per call / time
 // (rot6d: 60 bytes per vector; smooth: x read twice by the running sum, y written once,
 // 12 bytes per element).
-#include <benchmark/benchmark.h>
-
 #include <random>
 #include <string>
 #include <vector>
+
+#include <benchmark/benchmark.h>
 
 #include "kernels/pose/pose.h"
 
@@ -29,8 +29,7 @@ void bm_rot6d(benchmark::State& st, PoseVariant v) {
   }
   const double it = static_cast<double>(st.iterations());
   st.counters["Mvec/s"] = benchmark::Counter(kRotN * it / 1e6, benchmark::Counter::kIsRate);
-  st.counters["GBps"] = benchmark::Counter(60.0 * kRotN * it, benchmark::Counter::kIsRate,
-                                           benchmark::Counter::kIs1000);
+  st.counters["GBps"] = benchmark::Counter(60.0 * kRotN * it, benchmark::Counter::kIsRate, benchmark::Counter::kIs1000);
 }
 
 void bm_smooth(benchmark::State& st, PoseVariant v) {
@@ -44,18 +43,18 @@ void bm_smooth(benchmark::State& st, PoseVariant v) {
     benchmark::ClobberMemory();
   }
   const double it = static_cast<double>(st.iterations());
-  st.counters["GBps"] = benchmark::Counter(12.0 * kT * kChannels * it, benchmark::Counter::kIsRate,
-                                           benchmark::Counter::kIs1000);
+  st.counters["GBps"] =
+      benchmark::Counter(12.0 * kT * kChannels * it, benchmark::Counter::kIsRate, benchmark::Counter::kIs1000);
 }
 
 struct Register {
   Register() {
     for (const PoseVariant& v : pose_variants()) {
       if (!v.supported()) continue;
-      benchmark::RegisterBenchmark((std::string(v.name) + "/rot6d/" + std::to_string(kRotN)).c_str(),
-                                   bm_rot6d, v);
+      benchmark::RegisterBenchmark((std::string(v.name) + "/rot6d/" + std::to_string(kRotN)).c_str(), bm_rot6d, v);
       benchmark::RegisterBenchmark((std::string(v.name) + "/smooth/" + std::to_string(kT) + "x" +
-                                    std::to_string(kChannels) + "/w" + std::to_string(kWindow)).c_str(),
+                                    std::to_string(kChannels) + "/w" + std::to_string(kWindow))
+                                       .c_str(),
                                    bm_smooth, v);
     }
   }

@@ -2,10 +2,10 @@
 // (SPEC §5: 152 MB of text.clip.* tensors), portable compression vs the x86 SHA
 // extensions. Counter GBps = bytes hashed per second; 4 MB per call (an L3-sized
 // slice: the load hashes an mmapped file, so the page cache is the source).
-#include <benchmark/benchmark.h>
-
 #include <cstddef>
 #include <vector>
+
+#include <benchmark/benchmark.h>
 
 #include "model/io/sha256.h"
 
@@ -28,7 +28,9 @@ void bm_sha256(benchmark::State& st, Sha256::Impl impl) {
                                            benchmark::Counter::kIsRate, benchmark::Counter::kIs1000);
 }
 BENCHMARK_CAPTURE(bm_sha256, portable, Sha256::Impl::kPortable)->Name("sha256/portable")->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(bm_sha256, sha_extensions, Sha256::Impl::kBest)->Name("sha256/sha-extensions")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(bm_sha256, sha_extensions, Sha256::Impl::kBest)
+    ->Name("sha256/sha-extensions")
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace imutext::bench

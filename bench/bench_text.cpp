@@ -2,10 +2,10 @@
 // threads), and the offline window with 8 labels cold (tower runs), warm (cache hits)
 // and from a bank. Needs the base offline files of command 1 and CLIP's vocabulary;
 // skipped with a message otherwise.
-#include <benchmark/benchmark.h>
-
 #include <filesystem>
 #include <memory>
+
+#include <benchmark/benchmark.h>
 #include <nlohmann/json.hpp>
 
 #include "model/drivers/golden.h"
@@ -54,7 +54,12 @@ void BM_ClipTower(benchmark::State& st) {
   st.counters["rows_computed"] = static_cast<double>(tower.last_rows());
   st.counters["rows_full"] = static_cast<double>(tower.last_full_rows());
 }
-BENCHMARK(BM_ClipTower)->Name("text/clip-tower-8-labels/threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_ClipTower)
+    ->Name("text/clip-tower-8-labels/threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 // mode 0: bank features; 1: warm cache (tokenizer + tower once); 2: cold (tower every window).
 void BM_OfflineWindow(benchmark::State& st) {
@@ -71,8 +76,13 @@ void BM_OfflineWindow(benchmark::State& st) {
     s.run(b->in.imu.data(), &lb);
   }
 }
-BENCHMARK(BM_OfflineWindow)->Name("text/offline-window-8-labels/bank0-warm1-cold2")->Arg(0)->Arg(1)->Arg(2)
-    ->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_OfflineWindow)
+    ->Name("text/offline-window-8-labels/bank0-warm1-cold2")
+    ->Arg(0)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 }  // namespace imutext

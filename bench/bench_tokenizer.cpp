@@ -3,12 +3,12 @@
 // includes the clear of a few-entry map) and a warm one; and loading the vocabulary.
 // The vocabulary is $IMUTEXT_CLIP_VOCAB, else ../shared/data/clip/bpe_simple_vocab_16e6.txt.gz
 // next to the repository; without it the benchmarks report an error and skip.
-#include <benchmark/benchmark.h>
-
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <string>
+
+#include <benchmark/benchmark.h>
 
 #include "model/text/tokenizer.h"
 
@@ -30,8 +30,7 @@ const ClipTokenizer* tokenizer() {
 }
 
 const char* const kTexts[] = {
-    "receive ball with both hands",
-    "sit down",
+    "receive ball with both hands", "sit down",
     "a person walks forward slowly, then turns around and runs back to the starting point "
     "while waving both hands happily",  // 20 words
 };
@@ -49,8 +48,7 @@ void bm_tokenize(benchmark::State& st, const char* text, bool warm) {
     auto ids = tok->tokenize(text);
     benchmark::DoNotOptimize(ids.data());
   }
-  st.counters["labels_per_s"] = benchmark::Counter(static_cast<double>(st.iterations()),
-                                                   benchmark::Counter::kIsRate);
+  st.counters["labels_per_s"] = benchmark::Counter(static_cast<double>(st.iterations()), benchmark::Counter::kIsRate);
 }
 
 void bm_load(benchmark::State& st) {
@@ -69,15 +67,12 @@ struct Register {
     const char* names[] = {"receive_ball", "sit_down", "sentence20"};
     for (int i = 0; i < 3; ++i) {
       for (bool warm : {false, true}) {
-        benchmark::RegisterBenchmark(
-            (std::string("tokenizer/") + names[i] + (warm ? "/warm" : "/cold")).c_str(),
-            bm_tokenize, kTexts[i], warm)
+        benchmark::RegisterBenchmark((std::string("tokenizer/") + names[i] + (warm ? "/warm" : "/cold")).c_str(),
+                                     bm_tokenize, kTexts[i], warm)
             ->Unit(benchmark::kMicrosecond);
       }
     }
-    benchmark::RegisterBenchmark("tokenizer/load_vocab_gz", bm_load)
-        ->Unit(benchmark::kMillisecond)
-        ->Iterations(5);
+    benchmark::RegisterBenchmark("tokenizer/load_vocab_gz", bm_load)->Unit(benchmark::kMillisecond)->Iterations(5);
   }
 } const kRegister;
 

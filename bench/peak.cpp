@@ -12,10 +12,10 @@ namespace {
 
 // 16 chains × `iters` steps of acc = acc·a + b, i.e. 16 independent FMAs of
 // `lanes` floats per step; the sum is returned so nothing is optimised away.
-#define IMUTEXT_CHAINS(FMA, ADD)                                  \
-  for (int i = 0; i < 16; ++i) acc[i] = b;                         \
-  for (long it = 0; it < iters; ++it)                              \
-    for (int i = 0; i < 16; ++i) acc[i] = FMA(acc[i], a, b);       \
+#define IMUTEXT_CHAINS(FMA, ADD)                             \
+  for (int i = 0; i < 16; ++i) acc[i] = b;                   \
+  for (long it = 0; it < iters; ++it)                        \
+    for (int i = 0; i < 16; ++i) acc[i] = FMA(acc[i], a, b); \
   for (int i = 1; i < 16; ++i) acc[0] = ADD(acc[0], acc[i]);
 
 __attribute__((target("avx512f"), noinline)) float run512(long iters) {

@@ -16,9 +16,8 @@ inline constexpr const char* kBaseOnline = R"({
 
 inline nlohmann::json base_offline_json() {
   nlohmann::json j = nlohmann::json::parse(kBaseOnline);
-  j["text"] = {{"clip_layers", 4}, {"width", 512},  {"heads", 8},
-               {"vocab", 49408},   {"context", 77}, {"layers", 2},
-               {"mlp", 2048},      {"sot", 49406},  {"eot", 49407}};
+  j["text"] = {{"clip_layers", 4}, {"width", 512}, {"heads", 8},   {"vocab", 49408}, {"context", 77},
+               {"layers", 2},      {"mlp", 2048},  {"sot", 49406}, {"eot", 49407}};
   j["fusion"] = {{"depth", 2}, {"heads", 3}};
   return j;
 }

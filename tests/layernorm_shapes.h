@@ -10,6 +10,6 @@ struct LayerNormShape {
 };
 
 inline constexpr LayerNormShape kBaseLayerNormShapes[] = {{480, 16, "sensor"}, {80, 96, "htt0"}, {40, 192, "htt1"},
-                                                          {20, 384, "htt2"},   {8, 512, "text"},  {77, 768, "clip768"}};
+                                                          {20, 384, "htt2"},   {8, 512, "text"}, {77, 768, "clip768"}};
 
 }  // namespace imutext

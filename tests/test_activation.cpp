@@ -12,8 +12,6 @@
 //   quick_gelu  |y − qg(x)| ≤ 4.8e-7·|qg(x)| + |x|·2^-148 + 2^-149  (≈ 4 ulp; the second term is
 //               the denormal e^(−1.702|x|) for x < −51, the third a denormal result)
 // NaN → NaN for all; infinities as the double formulas (GELU(−inf) = NaN = qg(−inf)).
-#include <gtest/gtest.h>
-
 #include <cfloat>
 #include <cmath>
 #include <cstdint>
@@ -22,6 +20,8 @@
 #include <limits>
 #include <random>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 #include "kernels/activation/activation.h"
 #include "tests/variant_test.h"
@@ -41,9 +41,17 @@ std::vector<float> sweep() {
   for (double x = -110.0; x <= 110.0; x += 1.0 / 1024) v.push_back(static_cast<float>(x));
   const float inf = std::numeric_limits<float>::infinity();
   for (float s : {1.f, -1.f})
-    for (float x : {0.f, std::numeric_limits<float>::denorm_min(), 1e-40f, FLT_MIN, 1e-30f, 1e-8f,
-                    0.5f, 1.f, 19.999998f, 20.f, 20.000002f, 87.3f, 88.f, 88.72f, 88.7228394f, 89.f,
-                    103.9f, 104.f, 1e4f, FLT_MAX, inf})
+    for (float x : {0.f,         std::numeric_limits<float>::denorm_min(),
+                    1e-40f,      FLT_MIN,
+                    1e-30f,      1e-8f,
+                    0.5f,        1.f,
+                    19.999998f,  20.f,
+                    20.000002f,  87.3f,
+                    88.f,        88.72f,
+                    88.7228394f, 89.f,
+                    103.9f,      104.f,
+                    1e4f,        FLT_MAX,
+                    inf})
       v.push_back(s * x);
   v.push_back(std::numeric_limits<float>::quiet_NaN());
   v.push_back(-std::numeric_limits<float>::quiet_NaN());
@@ -183,8 +191,20 @@ std::vector<float> erf_gelu_sweep() {
   std::vector<float> v;
   for (uint64_t bits = 0; bits <= 0xFFFFFFFFull; bits += 4099) v.push_back(from_bits(static_cast<uint32_t>(bits)));
   for (int i = -200000; i <= 200000; ++i) v.push_back(i * 5e-5f);
-  const float special[] = {0.f, -0.f, FLT_MIN, -FLT_MIN, FLT_TRUE_MIN, -FLT_TRUE_MIN,
-                           FLT_MAX, -FLT_MAX, 1e30f, -1e30f, 8.f, -8.f, 5.9f, -5.9f,
+  const float special[] = {0.f,
+                           -0.f,
+                           FLT_MIN,
+                           -FLT_MIN,
+                           FLT_TRUE_MIN,
+                           -FLT_TRUE_MIN,
+                           FLT_MAX,
+                           -FLT_MAX,
+                           1e30f,
+                           -1e30f,
+                           8.f,
+                           -8.f,
+                           5.9f,
+                           -5.9f,
                            std::numeric_limits<float>::infinity(),
                            -std::numeric_limits<float>::infinity(),
                            std::numeric_limits<float>::quiet_NaN(),
@@ -211,8 +231,10 @@ TEST_P(Activation, ErfGeluDenseSweep) {
     }
     if (std::isinf(x[i])) {
       EXPECT_EQ(f[i], static_cast<float>(er)) << v.name;
-      if (x[i] > 0) EXPECT_EQ(g[i], x[i]) << v.name;
-      else EXPECT_TRUE(std::isnan(g[i])) << v.name << ": −inf·0, as gelu_ref";
+      if (x[i] > 0)
+        EXPECT_EQ(g[i], x[i]) << v.name;
+      else
+        EXPECT_TRUE(std::isnan(g[i])) << v.name << ": −inf·0, as gelu_ref";
       continue;
     }
     const double eg = std::fabs(g[i] - ge), ef = std::fabs(f[i] - er);
@@ -220,8 +242,9 @@ TEST_P(Activation, ErfGeluDenseSweep) {
     if (!(ef <= erf_max)) erf_max = ef, erf_at = x[i];
     if (x[i] == 0.f) EXPECT_EQ(std::signbit(g[i]), std::signbit(x[i])) << v.name << ": sign of zero";
   }
-  std::printf("[%s] max |gelu − GELU(double)| = %.3g at x = %.9g; max |erf − erf(double)| = %.3g at x = %.9g (%zu points)\n",
-              v.name.data(), gelu_max, gelu_at, erf_max, erf_at, x.size());
+  std::printf(
+      "[%s] max |gelu − GELU(double)| = %.3g at x = %.9g; max |erf − erf(double)| = %.3g at x = %.9g (%zu points)\n",
+      v.name.data(), gelu_max, gelu_at, erf_max, erf_at, x.size());
   EXPECT_LE(gelu_max, 1e-6) << v.name;
   EXPECT_LE(erf_max, 1e-6) << v.name;
   std::mt19937 rng(12);

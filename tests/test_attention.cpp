@@ -9,8 +9,6 @@
 //   |out − ref| ≤ 4ε·vmax·(dh·A + nk + 8),   A = scale·dh·qmax·kmax + bmax
 // (dh·ε·A bounds the float dot's error in a logit, which moves each weight relatively by
 // at most twice that; nk·ε is the P·V sum; 8 covers exp, the sum and the scale).
-#include <gtest/gtest.h>
-
 #include <cfloat>
 #include <cmath>
 #include <cstdint>
@@ -19,6 +17,8 @@
 #include <random>
 #include <stdexcept>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 #include "kernels/attention/attention.h"
 #include "tests/variant_test.h"
@@ -60,7 +60,7 @@ struct WinCase {
 TEST_P(Attention, Window) {
   const AttentionVariant& v = GetParam();
   const WinCase cases[] = {
-      {80, 96, 3, 20, 20, 0},  {80, 96, 3, 20, 20, 10}, {40, 192, 6, 20, 20, 0},
+      {80, 96, 3, 20, 20, 0},   {80, 96, 3, 20, 20, 10},  {40, 192, 6, 20, 20, 0},
       {40, 192, 6, 20, 20, 10}, {20, 384, 12, 20, 20, 0},  // base stages (+ fusion = the first)
       {30, 39, 3, 10, 10, 5},   {24, 40, 2, 8, 12, 4},     // dh 13, 20; window < bias_window
       {80, 48, 2, 40, 40, 20},  {128, 64, 2, 64, 64, 32},  // windows > 16, the limit
@@ -90,7 +90,9 @@ TEST_P(Attention, Window) {
 
 TEST_P(Attention, Ugsa) {
   const AttentionVariant& v = GetParam();
-  struct C { int T, c, heads; } cases[] = {{80, 16, 2}, {37, 12, 3}, {5, 8, 1}, {17, 40, 2}, {1, 16, 2}};
+  struct C {
+    int T, c, heads;
+  } cases[] = {{80, 16, 2}, {37, 12, 3}, {5, 8, 1}, {17, 40, 2}, {1, 16, 2}};
   unsigned seed = 50;
   for (const C& k : cases) {
     const int dh = k.c / k.heads;
@@ -111,9 +113,10 @@ TEST_P(Attention, Ugsa) {
 
 TEST_P(Attention, Cross) {
   const AttentionVariant& v = GetParam();
-  struct C { int T, Nk, C, heads, mask; } cases[] = {
-      {80, 1, 96, 3, 0},  {80, 9, 96, 3, 1},  {80, 33, 96, 3, 1}, {80, 33, 96, 3, 0},
-      {80, 9, 96, 3, 2},  {21, 17, 57, 3, 1}, {7, 128, 40, 2, 1}, {80, 33, 96, 3, 3}};
+  struct C {
+    int T, Nk, C, heads, mask;
+  } cases[] = {{80, 1, 96, 3, 0}, {80, 9, 96, 3, 1},  {80, 33, 96, 3, 1}, {80, 33, 96, 3, 0},
+               {80, 9, 96, 3, 2}, {21, 17, 57, 3, 1}, {7, 128, 40, 2, 1}, {80, 33, 96, 3, 3}};
   // mask: 0 none (nullptr), 1 every third label key masked (the CLS, key 0, stays),
   // 2 all valid (explicit), 3 all masked → zeros.
   unsigned seed = 80;
@@ -160,10 +163,13 @@ TEST_P(Attention, MaskedKeyWithInfiniteValueContributesNothing) {
 
 TEST_P(Attention, Self) {
   const AttentionVariant& v = GetParam();
-  struct C { int L, w, heads; bool causal; int mask; } cases[] = {
-      {77, 512, 8, true, 0},  // CLIP
-      {9, 512, 8, false, 1},  {33, 512, 8, false, 2}, {33, 512, 8, false, 0},  // text blocks
-      {13, 63, 3, true, 1},   {128, 64, 2, true, 0},  {20, 40, 4, false, 3},  {1, 16, 1, true, 0}};
+  struct C {
+    int L, w, heads;
+    bool causal;
+    int mask;
+  } cases[] = {{77, 512, 8, true, 0},                                                  // CLIP
+               {9, 512, 8, false, 1}, {33, 512, 8, false, 2}, {33, 512, 8, false, 0},  // text blocks
+               {13, 63, 3, true, 1},  {128, 64, 2, true, 0},  {20, 40, 4, false, 3},  {1, 16, 1, true, 0}};
   unsigned seed = 120;
   for (const C& k : cases) {
     const int dh = k.w / k.heads;

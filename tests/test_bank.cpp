@@ -1,12 +1,12 @@
 // Label banks (SPEC §5): the Python builder's file, read by the engine, gives the same
 // features as the CLIP tower; bad banks are refused with a reason.
-#include <gtest/gtest.h>
-
 #include <filesystem>
+
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "model/text/bank.h"
 #include "model/drivers/golden.h"
+#include "model/text/bank.h"
 
 namespace imutext {
 namespace {

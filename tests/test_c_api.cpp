@@ -1,14 +1,14 @@
 // The C API (model/imutext.h): statuses and messages, a window against a golden, the
 // stream in poll mode against the stream reference.
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <filesystem>
 #include <string>
 #include <vector>
 
-#include "model/drivers/golden.h"
+#include <gtest/gtest.h>
+
 #include "model/api/imutext.h"
+#include "model/drivers/golden.h"
 #include "model/io/safetensors.h"
 
 namespace imutext {
@@ -26,7 +26,8 @@ TEST(CApi, ErrorsAreStatusesWithMessages) {
   EXPECT_EQ(imutext_model_free(nullptr), IMUTEXT_OK);
   int64_t shape[8];
   int nd = 0;
-  EXPECT_EQ(imutext_read_f32((kDir + "/sample_imu.safetensors").c_str(), "nope", nullptr, 0, shape, &nd), IMUTEXT_ERROR);
+  EXPECT_EQ(imutext_read_f32((kDir + "/sample_imu.safetensors").c_str(), "nope", nullptr, 0, shape, &nd),
+            IMUTEXT_ERROR);
   float small[4];
   EXPECT_EQ(imutext_read_f32((kDir + "/sample_imu.safetensors").c_str(), "imu_raw", small, 4, shape, &nd),
             IMUTEXT_ERROR_BUFFER);
@@ -36,7 +37,8 @@ TEST(CApi, ErrorsAreStatusesWithMessages) {
 TEST(CApi, WindowMatchesGolden) {
   if (!std::filesystem::exists(kDir + "/tiny_online_stress.golden.safetensors")) GTEST_SKIP();
   imutext_model* m = nullptr;
-  ASSERT_EQ(imutext_model_load((kDir + "/tiny_online_stress.safetensors").c_str(), &m), IMUTEXT_OK) << imutext_last_error();
+  ASSERT_EQ(imutext_model_load((kDir + "/tiny_online_stress.safetensors").c_str(), &m), IMUTEXT_OK)
+      << imutext_last_error();
   imutext_session* s = nullptr;
   ASSERT_EQ(imutext_session_create(m, 2, &s), IMUTEXT_OK);
   imutext_model_free(m);

@@ -1,15 +1,14 @@
 // Calibration on synthetic data with known answers: a random world alignment, random
 // device-to-bone offsets and acceleration offsets; the calibration must recover them
 // and the per-frame conversion must give back the true body-frame (a, R).
-#include <gtest/gtest.h>
-
-#include <string>
-
 #include <cmath>
 #include <random>
+#include <string>
 
-#include "model/drivers/calibration.h"
+#include <gtest/gtest.h>
+
 #include "model/api/error.h"
+#include "model/drivers/calibration.h"
 #include "model/drivers/preprocess.h"
 
 namespace imutext {
@@ -50,12 +49,11 @@ struct Truth {
 };
 
 // A raw reading of device s for bone orientation R_wb and true world acceleration a_w.
-void reading(const Truth& t, int s, const R3& R_wb, std::array<double, 3> a_w, const CalibrationOptions& o,
-             float* x) {
+void reading(const Truth& t, int s, const R3& R_wb, std::array<double, 3> a_w, const CalibrationOptions& o, float* x) {
   const R3 R_is = mul(mul(tr(t.R_wi), R_wb), tr(t.R_sb[s]));  // R_WB = R_WI R_IS R_SB
   for (int i = 0; i < 3; ++i) a_w[i] += t.b[s][i];
-  std::array<double, 3> a = mv(tr(t.R_wi), a_w);              // in I
-  if (o.frame == AccelFrame::Device) a = mv(tr(R_is), a);      // in S
+  std::array<double, 3> a = mv(tr(t.R_wi), a_w);           // in I
+  if (o.frame == AccelFrame::Device) a = mv(tr(R_is), a);  // in S
   const double k = o.unit == AccelUnit::G ? kStandardGravity : 1.0;
   for (int i = 0; i < 3; ++i) x[i] = static_cast<float>(a[i] / k);
   for (int i = 0; i < 9; ++i) x[3 + i] = static_cast<float>(R_is[i]);
@@ -86,8 +84,9 @@ TEST_P(CalibrationKnown, RecoversAlignmentOffsetsAndBodyFrames) {
   // 2–3. Twenty still T-pose frames with small tremor (bones at identity, a_W = 0).
   std::vector<float> tpose(20 * 72);
   for (int f = 0; f < 20; ++f)
-    for (int s = 0; s < 6; ++s) reading(t, s, rot(1e-4 * n01(rng), 1e-4 * n01(rng), 1e-4 * n01(rng)), {0, 0, 0}, opt,
-                                        tpose.data() + f * 72 + s * 12);
+    for (int s = 0; s < 6; ++s)
+      reading(t, s, rot(1e-4 * n01(rng), 1e-4 * n01(rng), 1e-4 * n01(rng)), {0, 0, 0}, opt,
+              tpose.data() + f * 72 + s * 12);
   cal.calibrate_tpose(tpose.data(), 20);
   ASSERT_TRUE(cal.ready());
   for (int s = 0; s < 6; ++s) {
@@ -127,7 +126,7 @@ TEST(Calibration, CustomTposeBonesAndBadInput) {
   const float I[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
   float raw[72] = {};
   for (int s = 0; s < 6; ++s) raw[s * 12 + 3] = raw[s * 12 + 7] = raw[s * 12 + 11] = 1;
-  EXPECT_THROW(cal.to_body(raw, raw), Error);  // not calibrated
+  EXPECT_THROW(cal.to_body(raw, raw), Error);        // not calibrated
   EXPECT_THROW(cal.calibrate_tpose(raw, 1), Error);  // not aligned
   const float bad[9] = {1, 0, 0, 0, 2, 0, 0, 0, 1};
   EXPECT_THROW(cal.align_world(bad, I), Error);

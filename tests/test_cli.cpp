@@ -1,14 +1,13 @@
 // The imutext command-line program, run as a user would: exit codes, messages, files.
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <string>
 
-#include <fstream>
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "model/drivers/golden.h"
@@ -123,7 +122,8 @@ TEST(Cli, TokenizeMatchesClipCases) {
   for (const auto& c : cases) {
     if (c["ids"].size() > 77 || n == 12) continue;
     const std::string text = c["text"];
-    if (text.find('\'') != std::string::npos || text.find('\\') != std::string::npos) continue;  // keep the shell quoting simple
+    if (text.find('\'') != std::string::npos || text.find('\\') != std::string::npos)
+      continue;  // keep the shell quoting simple
     args += " '" + text + "'";
     for (size_t i = 0; i < c["ids"].size(); ++i) want += (i ? " " : "") + std::to_string(c["ids"][i].get<int>());
     want += "\n";
@@ -138,7 +138,8 @@ TEST(Cli, TokenizeMatchesClipCases) {
 
 TEST(Cli, BankBuildEqualsReferenceBuilderAndFeedsRun) {
   const std::string ref_bank = kDir + "/base_offline.bank.safetensors";
-  if (!have("base_offline.bank.safetensors") || !std::filesystem::exists(kClip)) GTEST_SKIP() << "needs command 1's base files";
+  if (!have("base_offline.bank.safetensors") || !std::filesystem::exists(kClip))
+    GTEST_SKIP() << "needs command 1's base files";
   const std::string vocab = kClip + "/bpe_simple_vocab_16e6.txt.gz", bank = tmp("cpp.bank.safetensors");
   Result r = sh("bank build --weights " + kDir + "/base_offline.safetensors --labels " + kDir +
                 "/sample_labels.txt --output " + bank + " --vocab " + vocab);
@@ -155,8 +156,8 @@ TEST(Cli, BankBuildEqualsReferenceBuilderAndFeedsRun) {
   std::ofstream(js) << R"([{"text": "walk", "group": "frame", "start_s": 0.0, "end_s": 2.5},
     {"text": "turn left", "group": "frame", "start_s": 2.5, "end_s": 4.0},
     {"text": "a person walks in a circle and waves", "group": "sequence"}])";
-  const std::string base = "run --weights " + kDir + "/base_offline.safetensors --input " + kDir +
-                           "/sample_imu.safetensors --labels " + js;
+  const std::string base =
+      "run --weights " + kDir + "/base_offline.safetensors --input " + kDir + "/sample_imu.safetensors --labels " + js;
   r = sh(base + " --bank " + bank + " --output " + tmp("ob.safetensors"));
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("3 from the bank"), std::string::npos) << r.out;

@@ -1,12 +1,12 @@
 // imutext run --mode window|stream|offline, as a user runs it.
-#include <gtest/gtest.h>
-
 #include <array>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <string>
+
+#include <gtest/gtest.h>
 
 #include "kernels/pose/pose.h"
 #include "model/drivers/golden.h"
@@ -50,8 +50,8 @@ TEST(CliModes, OfflineSequenceMatchesReferenceByDefault) {
 TEST(CliModes, OfflineOutputIsRunSequenceSmoothedOnce) {
   if (!have("sequence.ref.tiny_offline_stress.safetensors")) GTEST_SKIP() << "no sequence golden";
   const std::string out = tmp("offline_once.safetensors"), ref = kDir + "/sequence.ref.tiny_offline_stress.safetensors";
-  const Result r = sh("run --mode offline --engine plain --weights " + kDir + "/tiny_offline_stress.safetensors --input " +
-                      ref + " --output " + out);
+  const Result r = sh("run --mode offline --engine plain --weights " + kDir +
+                      "/tiny_offline_stress.safetensors --input " + ref + " --output " + out);
   ASSERT_EQ(r.code, 0) << r.out;
   const Model model = Model::load(kDir + "/tiny_offline_stress.safetensors");
   const Config& cfg = model.config;
@@ -60,8 +60,9 @@ TEST(CliModes, OfflineOutputIsRunSequenceSmoothedOnce) {
   const int64_t L = in.info("imu_raw").shape[0];
   std::vector<float> imu(raw.size());
   normalize_imu(raw.data(), L, cfg.acc_scale, imu.data());
-  const SequenceOutputs s = run_sequence(model, imu.data(), L, read_sequence_labels(cfg, in),
-                                         [&](const float* w, const WindowLabels& lb) { return run_window_plain(model, w, &lb); });
+  const SequenceOutputs s =
+      run_sequence(model, imu.data(), L, read_sequence_labels(cfg, in),
+                   [&](const float* w, const WindowLabels& lb) { return run_window_plain(model, w, &lb); });
   const SafeTensors o = SafeTensors::open(out);
   int compared = 0;
   for (const auto& t : sequence_output_tensors(cfg, s)) {

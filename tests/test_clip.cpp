@@ -1,11 +1,11 @@
 // The CLIP tower on the optimised kernels against the PyTorch golden's text.clip.out
 // and the plain engine's tower; padding skipped, thread counts agree, bad tokens named.
-#include <gtest/gtest.h>
-
 #include <filesystem>
 
-#include "model/text/clip.h"
+#include <gtest/gtest.h>
+
 #include "model/drivers/golden.h"
+#include "model/text/clip.h"
 #include "tests/test_util.h"
 
 namespace imutext {

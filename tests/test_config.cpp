@@ -1,20 +1,18 @@
 // Config::from_json / to_json: the base table of SPEC §2, round trips, and every
 // validation with its message.
-#include <gtest/gtest.h>
+#include <functional>
+#include <string>
 
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "model/api/error.h"
+#include "model/io/config.h"
 #include "tests/base_config.h"
 #include "tests/test_util.h"
 
-#include <functional>
-#include <nlohmann/json.hpp>
-#include <string>
-
-#include "model/io/config.h"
-#include "model/api/error.h"
-
 namespace imutext {
 namespace {
-
 
 using nlohmann::json;
 
@@ -66,9 +64,7 @@ TEST(Config, ParsesBaseTable) {
   EXPECT_EQ(o.fusion->heads, 3);
 }
 
-TEST(Config, DefaultsAreTheBaseOnlineConfig) {
-  EXPECT_EQ(json::parse(Config{}.to_json()), json::parse(kBaseOnline));
-}
+TEST(Config, DefaultsAreTheBaseOnlineConfig) { EXPECT_EQ(json::parse(Config{}.to_json()), json::parse(kBaseOnline)); }
 
 TEST(Config, RoundTrips) {
   for (const json& j : {json::parse(kBaseOnline), base_offline()}) {
@@ -112,76 +108,55 @@ TEST(Config, StageWindows) {
 }
 
 // Applies `edit` to the base online (or offline) config and expects the words.
-void expect_rejected(const std::function<void(json&)>& edit,
-                     std::initializer_list<std::string_view> words, bool offline = false) {
+void expect_rejected(const std::function<void(json&)>& edit, std::initializer_list<std::string_view> words,
+                     bool offline = false) {
   json j = offline ? base_offline() : json::parse(kBaseOnline);
   edit(j);
   EXPECT_TRUE(throws_with([&] { parse(j); }, words)) << j.dump();
 }
 
 TEST(Config, RejectsMalformedJson) {
-  EXPECT_ERROR(Config::from_json("{\"frames\": 80,", "m.safetensors"),
-               "m.safetensors: imutext.config: not valid JSON");
-  EXPECT_ERROR(Config::from_json("", "m.safetensors"),
-               "m.safetensors: imutext.config: not valid JSON");
-  EXPECT_ERROR(Config::from_json("[80]", "m.safetensors"),
-               "m.safetensors: imutext.config: must be a JSON object");
+  EXPECT_ERROR(Config::from_json("{\"frames\": 80,", "m.safetensors"), "m.safetensors: imutext.config: not valid JSON");
+  EXPECT_ERROR(Config::from_json("", "m.safetensors"), "m.safetensors: imutext.config: not valid JSON");
+  EXPECT_ERROR(Config::from_json("[80]", "m.safetensors"), "m.safetensors: imutext.config: must be a JSON object");
 }
 
 TEST(Config, RejectsMissingUnknownAndMistypedKeys) {
-  expect_rejected([](json& j) { j.erase("window"); },
-                  {"m.safetensors: imutext.config: key 'window' is missing"});
+  expect_rejected([](json& j) { j.erase("window"); }, {"m.safetensors: imutext.config: key 'window' is missing"});
   expect_rejected([](json& j) { j.erase("text"); }, {"key 'text' is missing"});
-  expect_rejected([](json& j) { j["windw"] = 20; },
-                  {"m.safetensors: imutext.config: unknown key 'windw'"});
+  expect_rejected([](json& j) { j["windw"] = 20; }, {"m.safetensors: imutext.config: unknown key 'windw'"});
   expect_rejected([](json& j) { j["text"].erase("eot"); }, {"key 'text.eot' is missing"}, true);
   expect_rejected([](json& j) { j["text"]["widht"] = 1; }, {"unknown key 'text.widht'"}, true);
-  expect_rejected([](json& j) { j["fusion"]["heads2"] = 1; }, {"unknown key 'fusion.heads2'"},
-                  true);
-  expect_rejected([](json& j) { j["window"] = 20.5; },
-                  {"key 'window' must be an integer, found 20.5"});
+  expect_rejected([](json& j) { j["fusion"]["heads2"] = 1; }, {"unknown key 'fusion.heads2'"}, true);
+  expect_rejected([](json& j) { j["window"] = 20.5; }, {"key 'window' must be an integer, found 20.5"});
   expect_rejected([](json& j) { j["window"] = 20.0; }, {"key 'window' must be an integer"});
-  expect_rejected([](json& j) { j["window"] = "20"; },
-                  {"key 'window' must be an integer, found \"20\""});
+  expect_rejected([](json& j) { j["window"] = "20"; }, {"key 'window' must be an integer, found \"20\""});
   expect_rejected([](json& j) { j["window"] = true; }, {"key 'window' must be an integer"});
   expect_rejected([](json& j) { j["frames"] = 0; }, {"key 'frames' must be positive, found 0"});
   expect_rejected([](json& j) { j["sensor_dim"] = -16; }, {"key 'sensor_dim' must be positive"});
   expect_rejected([](json& j) { j["frames"] = 1ll << 40; }, {"key 'frames' is too large"});
   expect_rejected([](json& j) { j["stream_emit"] = -1; }, {"key 'stream_emit' must be >= 0"});
-  expect_rejected([](json& j) { j["sigma_floor"] = "small"; },
-                  {"key 'sigma_floor' must be a number"});
-  expect_rejected([](json& j) { j["sigma_floor"] = -1e-4; },
-                  {"key 'sigma_floor' must be non-negative"});
+  expect_rejected([](json& j) { j["sigma_floor"] = "small"; }, {"key 'sigma_floor' must be a number"});
+  expect_rejected([](json& j) { j["sigma_floor"] = -1e-4; }, {"key 'sigma_floor' must be non-negative"});
   expect_rejected([](json& j) { j["acc_scale"] = 0; }, {"key 'acc_scale' must be positive"});
   expect_rejected([](json& j) { j["depths"] = 2; }, {"key 'depths' must be an array of integers"});
   expect_rejected([](json& j) { j["depths"] = {2, 0, 2}; }, {"key 'depths'", "[1] must be in [1,"});
-  expect_rejected(
-      [](json& j) {
-        j["heads"] = {3, 6.5, 12};
-      },
-      {"key 'heads'", "[1] must be an integer"});
+  expect_rejected([](json& j) { j["heads"] = {3, 6.5, 12}; }, {"key 'heads'", "[1] must be an integer"});
   expect_rejected([](json& j) { j["text"] = 5; }, {"key 'text' must be an object or null"});
-  expect_rejected([](json& j) { j["text"]["width"] = "512"; },
-                  {"key 'text.width' must be an integer"}, true);
+  expect_rejected([](json& j) { j["text"]["width"] = "512"; }, {"key 'text.width' must be an integer"}, true);
 }
 
 TEST(Config, RejectsBrokenInvariants) {
-  expect_rejected(
-      [](json& j) { j["dim"] = 100; },
-      {"m.safetensors: imutext.config: key 'dim' must equal 6 * sensor_dim = 96, found 100"});
+  expect_rejected([](json& j) { j["dim"] = 100; },
+                  {"m.safetensors: imutext.config: key 'dim' must equal 6 * sensor_dim = 96, found 100"});
   expect_rejected(
       [](json& j) {
         j["window"] = 5;
         j["frames"] = 80;
       },
       {"key 'window' must be even, found 5"});
-  expect_rejected([](json& j) { j["sensor_heads"] = 3; },
-                  {"key 'sensor_heads' = 3 must divide sensor_dim = 16"});
-  expect_rejected(
-      [](json& j) {
-        j["heads"] = {3, 5, 12};
-      },
-      {"key 'heads'", "[1] = 5 must divide stage 1 width 192"});
+  expect_rejected([](json& j) { j["sensor_heads"] = 3; }, {"key 'sensor_heads' = 3 must divide sensor_dim = 16"});
+  expect_rejected([](json& j) { j["heads"] = {3, 5, 12}; }, {"key 'heads'", "[1] = 5 must divide stage 1 width 192"});
   expect_rejected(
       [](json& j) {
         j["heads"] = {3, 6};
@@ -199,8 +174,7 @@ TEST(Config, RejectsBrokenInvariants) {
         j["stream_emit"] = 70;
       },
       {"key 'frames' = 82 must be divisible by 2^(stages-1) = 2^2"});
-  expect_rejected([](json& j) { j["window"] = 12; },
-                  {"key 'window' = 12 must divide stage 0 token count 80"});
+  expect_rejected([](json& j) { j["window"] = 12; }, {"key 'window' = 12 must divide stage 0 token count 80"});
   expect_rejected([](json& j) { j["fusion"] = nullptr; },
                   {"keys 'text' and 'fusion' must be both null", "text without fusion"}, true);
   expect_rejected(
@@ -208,28 +182,19 @@ TEST(Config, RejectsBrokenInvariants) {
         j["fusion"] = {{"depth", 2}, {"heads", 3}};
       },
       {"keys 'text' and 'fusion'", "fusion without text"});
-  expect_rejected([](json& j) { j["text"]["heads"] = 7; },
-                  {"key 'text.heads' = 7 must divide text.width = 512"}, true);
+  expect_rejected([](json& j) { j["text"]["heads"] = 7; }, {"key 'text.heads' = 7 must divide text.width = 512"}, true);
   expect_rejected(
       [](json& j) {
         j["text"]["width"] = 15;
         j["text"]["heads"] = 5;
       },
       {"key 'text.width' must be even"}, true);
-  expect_rejected([](json& j) { j["text"]["eot"] = 49408; },
-                  {"key 'text.eot' must be < text.vocab = 49408"}, true);
-  expect_rejected([](json& j) { j["fusion"]["heads"] = 5; },
-                  {"key 'fusion.heads' = 5 must divide dim = 96"}, true);
-  expect_rejected(
-      [](json& j) {
-        j["joints"] = {1, 2, 3};
-      },
-      {"key 'joints' must list 15 joints, found 3"});
-  expect_rejected([](json& j) { j["joints"][3] = 24; },
-                  {"key 'joints'", "[3] = 24 is not an SMPL joint"});
+  expect_rejected([](json& j) { j["text"]["eot"] = 49408; }, {"key 'text.eot' must be < text.vocab = 49408"}, true);
+  expect_rejected([](json& j) { j["fusion"]["heads"] = 5; }, {"key 'fusion.heads' = 5 must divide dim = 96"}, true);
+  expect_rejected([](json& j) { j["joints"] = {1, 2, 3}; }, {"key 'joints' must list 15 joints, found 3"});
+  expect_rejected([](json& j) { j["joints"][3] = 24; }, {"key 'joints'", "[3] = 24 is not an SMPL joint"});
   expect_rejected([](json& j) { j["joints"][3] = 3; }, {"key 'joints' lists joint 3 twice"});
-  expect_rejected([](json& j) { j["smooth_window"] = 14; },
-                  {"key 'smooth_window' must be odd, found 14"});
+  expect_rejected([](json& j) { j["smooth_window"] = 14; }, {"key 'smooth_window' must be odd, found 14"});
   expect_rejected([](json& j) { j["stream_emit"] = 76; },
                   {"key 'stream_emit' + stream_hop = 81 must be <= frames = 80"});
   // Width overflow with many stages is caught, not wrapped.

@@ -18,8 +18,6 @@
 // The case counts are printed (README "Robustness" quotes them). Also: resource limits
 // (absurd shapes and config claims are refused before any allocation they imply) and
 // replay of the fuzzers' regression inputs (tests/fuzz/regressions/<target>/*).
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
@@ -28,9 +26,11 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
-#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "model/io/config.h"
 #include "model/io/params.h"
@@ -58,8 +58,7 @@ std::vector<fs::path> committed_files() {
   std::vector<fs::path> out;
   for (const auto& e : fs::directory_iterator(kDir)) {
     const std::string n = e.path().filename().string();
-    if (!n.ends_with(".safetensors") || n.starts_with("base_") || n.starts_with("sample_imu.ref.base"))
-      continue;
+    if (!n.ends_with(".safetensors") || n.starts_with("base_") || n.starts_with("sample_imu.ref.base")) continue;
     out.push_back(e.path());
   }
   std::sort(out.begin(), out.end());
@@ -190,8 +189,8 @@ TEST(Corruption, EveryCommittedFile) {
     }
 
     // Header length set to hostile values.
-    const uint64_t lens[] = {0,         1, 7, n - 1, n + 1, orig.size(), orig.size() - 8,
-                             100'000'001, uint64_t{1} << 63, ~uint64_t{0}};
+    const uint64_t lens[] = {
+        0, 1, 7, n - 1, n + 1, orig.size(), orig.size() - 8, 100'000'001, uint64_t{1} << 63, ~uint64_t{0}};
     for (uint64_t len : lens) {
       std::memcpy(b.data(), &len, 8);
       expect_error(b, "header length " + std::to_string(len));
@@ -250,10 +249,10 @@ TEST(ResourceLimits, ConfigClaimsAreBounded) {
     return j.dump();
   };
   const auto t0 = std::chrono::steady_clock::now();
-  EXPECT_ERROR(Config::from_json(with([](auto& j) { j["frames"] = 81920, j["stream_emit"] = 0; }), "m"),
-               "key 'frames'", "exceeds the limit of 4096");
-  EXPECT_ERROR(Config::from_json(with([](auto& j) { j["sensor_depth"] = 2000000000; }), "m"),
-               "key 'sensor_depth'", "exceeds the limit");
+  EXPECT_ERROR(Config::from_json(with([](auto& j) { j["frames"] = 81920, j["stream_emit"] = 0; }), "m"), "key 'frames'",
+               "exceeds the limit of 4096");
+  EXPECT_ERROR(Config::from_json(with([](auto& j) { j["sensor_depth"] = 2000000000; }), "m"), "key 'sensor_depth'",
+               "exceeds the limit");
   EXPECT_ERROR(Config::from_json(with([](auto& j) { j["depths"][0] = 100000; }), "m"), "key 'depths'",
                "exceeds the limit");
   EXPECT_ERROR(Config::from_json(with([](auto& j) { j["max_labels"] = 1 << 30; }), "m"), "key 'max_labels'",

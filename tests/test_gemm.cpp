@@ -7,8 +7,6 @@
 // i.e. twice the textbook bound γ_{K+2} with unit roundoff 2^-24 (the +2 covers the
 // bias add and the residual add; y_in is the residual, 0 otherwise), and a = 2e-6 for
 // GELU (the vector GELU's own error, ≤ 1e-6, times its slope ≤ 1.13) else 0.
-#include <gtest/gtest.h>
-
 #include <cfloat>
 #include <cmath>
 #include <cstdint>
@@ -19,6 +17,8 @@
 #include <random>
 #include <string>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 #include "kernels/activation/activation.h"
 #include "kernels/common/cpu.h"
@@ -58,11 +58,10 @@ struct Case {
 };
 
 std::string describe(const GemmVariant& v, const Case& c) {
-  return std::string(v.name) + " M=" + std::to_string(c.M) + " N=" + std::to_string(c.N) +
-         " K=" + std::to_string(c.K) + " ldx=" + std::to_string(c.ldx) + " ldy=" +
-         std::to_string(c.ldy) + " e=" + std::to_string(static_cast<int>(c.e)) +
-         (c.bias ? "" : " nobias") + " n=[" + std::to_string(c.n_begin) + "," +
-         std::to_string(c.n_end) + ")";
+  return std::string(v.name) + " M=" + std::to_string(c.M) + " N=" + std::to_string(c.N) + " K=" + std::to_string(c.K) +
+         " ldx=" + std::to_string(c.ldx) + " ldy=" + std::to_string(c.ldy) +
+         " e=" + std::to_string(static_cast<int>(c.e)) + (c.bias ? "" : " nobias") + " n=[" +
+         std::to_string(c.n_begin) + "," + std::to_string(c.n_end) + ")";
 }
 
 // Runs `v` on case `c` and checks every element of the wide y: inside the block
@@ -106,13 +105,14 @@ void check(const GemmVariant& v, Case c, uint32_t seed = 1) {
       }
       double mag = c.bias ? std::fabs(b[n]) : 0.0;
       for (int k = 0; k < c.K; ++k)
-        mag += std::fabs(static_cast<double>(x[static_cast<size_t>(m) * ldx + k]) * w[static_cast<size_t>(n) * c.K + k]);
+        mag +=
+            std::fabs(static_cast<double>(x[static_cast<size_t>(m) * ldx + k]) * w[static_cast<size_t>(n) * c.K + k]);
       if (resid) mag += std::fabs(y0[i]);
       const double tol = (c.K + 2) * eps * mag + (c.e == Epilogue::kBiasGelu ? 2e-6 : 0.0);
       const double err = std::fabs(static_cast<double>(y[i]) - ref[i]);
       if (!(err <= tol) && ++bad <= 5)
-        ADD_FAILURE() << describe(v, c) << ": m=" << m << " n=" << n << " got " << y[i]
-                      << " ref " << ref[i] << " err " << err << " tol " << tol;
+        ADD_FAILURE() << describe(v, c) << ": m=" << m << " n=" << n << " got " << y[i] << " ref " << ref[i] << " err "
+                      << err << " tol " << tol;
     }
   }
   EXPECT_EQ(bad, 0) << describe(v, c);

@@ -1,9 +1,9 @@
 // End to end against the PyTorch reference exports in weights/: every output and
 // named intermediate within the SPEC §9 tolerances.
-#include <gtest/gtest.h>
-
 #include <filesystem>
 #include <string>
+
+#include <gtest/gtest.h>
 
 #include "model/drivers/golden.h"
 #include "model/drivers/preprocess.h"
@@ -25,8 +25,8 @@ void expect_golden(const std::string& stem, int engine = 0) {
   const auto diffs = engine == 0 ? validate_plain(model, golden) : validate_session(model, golden, engine);
   ASSERT_GT(diffs.size(), 20u) << "the golden holds too few tensors to be a real check";
   for (const auto& d : diffs)
-    EXPECT_TRUE(d.ok) << d.name << " " << shape_string(d.shape) << ": rel_err " << d.rel_err
-                      << " (tol " << d.tolerance << ") " << d.problem;
+    EXPECT_TRUE(d.ok) << d.name << " " << shape_string(d.shape) << ": rel_err " << d.rel_err << " (tol " << d.tolerance
+                      << ") " << d.problem;
 }
 
 TEST(Golden, TinyOnlineDefault) { expect_golden("tiny_online_default"); }
@@ -40,25 +40,43 @@ TEST(Golden, BaseOffline) { expect_golden("base_offline"); }
 // The planned graph (optimised kernels): every output and traced intermediate.
 class FastGolden : public ::testing::TestWithParam<std::tuple<std::string, int>> {};
 TEST_P(FastGolden, EveryTensor) { expect_golden(std::get<0>(GetParam()), std::get<1>(GetParam())); }
-INSTANTIATE_TEST_SUITE_P(All, FastGolden,
-                         ::testing::Combine(::testing::Values("tiny_online_default", "tiny_online_stress",
-                                                              "tiny_offline_default", "tiny_offline_stress",
-                                                              "base_online", "base_online_stress", "base_offline"),
-                                            ::testing::Values(1, 2)),
-                         [](const auto& info) {
-                           return std::get<0>(info.param) + "_threads" + std::to_string(std::get<1>(info.param));
-                         });
+INSTANTIATE_TEST_SUITE_P(
+    All, FastGolden,
+    ::testing::Combine(::testing::Values("tiny_online_default", "tiny_online_stress", "tiny_offline_default",
+                                         "tiny_offline_stress", "base_online", "base_online_stress", "base_offline"),
+                       ::testing::Values(1, 2)),
+    [](const auto& info) { return std::get<0>(info.param) + "_threads" + std::to_string(std::get<1>(info.param)); });
 
 // The offline golden must cover every intermediate SPEC §9 names for a text model.
 TEST(Golden, OfflineGoldenCoversSpecNames) {
   if (!exists("tiny_offline_stress.golden.safetensors")) GTEST_SKIP() << "no tiny offline golden";
   const SafeTensors g = SafeTensors::open(kDir + "/tiny_offline_stress.golden.safetensors");
-  for (const char* n : {"sensor.u", "sensor.embed.out", "sensor.blocks.0.out", "sensor.out",
-                        "htt.stages.0.blocks.1.out", "htt.stages.0.out", "htt.stages.0.merge.out",
-                        "htt.out", "htt.cls.out", "text.clip.out", "text.in", "text.blocks.0.out",
-                        "text.out", "fusion.in", "fusion.text_in", "fusion.blocks.0.out",
-                        "fusion.out", "head.out", "head.out_smoothed", "sigma", "rot6d", "rotmat",
-                        "pos", "root_vel", "sim", "rotmat_smoothed"})
+  for (const char* n : {"sensor.u",
+                        "sensor.embed.out",
+                        "sensor.blocks.0.out",
+                        "sensor.out",
+                        "htt.stages.0.blocks.1.out",
+                        "htt.stages.0.out",
+                        "htt.stages.0.merge.out",
+                        "htt.out",
+                        "htt.cls.out",
+                        "text.clip.out",
+                        "text.in",
+                        "text.blocks.0.out",
+                        "text.out",
+                        "fusion.in",
+                        "fusion.text_in",
+                        "fusion.blocks.0.out",
+                        "fusion.out",
+                        "head.out",
+                        "head.out_smoothed",
+                        "sigma",
+                        "rot6d",
+                        "rotmat",
+                        "pos",
+                        "root_vel",
+                        "sim",
+                        "rotmat_smoothed"})
     EXPECT_TRUE(g.has(n)) << n;
 }
 
@@ -90,9 +108,8 @@ TEST(Golden, SampleStreamMatchesReference) {
   const int64_t L = in.info("imu_raw").shape[0];
   std::vector<float> imu(raw.size());
   normalize_imu(raw.data(), L, model.config.acc_scale, imu.data());
-  const SequenceOutputs s = run_stream(model.config, imu.data(), L, [&](const float* w) {
-    return run_window_plain(model, w, nullptr);
-  });
+  const SequenceOutputs s =
+      run_stream(model.config, imu.data(), L, [&](const float* w) { return run_window_plain(model, w, nullptr); });
   EXPECT_EQ(s.frames, L);
   Config seq = model.config;
   seq.frames = static_cast<int>(L);

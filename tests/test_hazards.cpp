@@ -3,21 +3,21 @@
 // attention rows, non-orthonormal rotations and large readings must give finite
 // outputs, the same in the fast graph (Session) and the plain engine; a window with a
 // NaN or Inf reading is refused by both, naming frame and sensor.
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <functional>
 #include <memory>
-#include <nlohmann/json.hpp>
 #include <random>
 #include <string>
 #include <vector>
 
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
 #include "kernels/attention/attention.h"
 #include "model/drivers/golden.h"
 #include "model/graph/plain_graph.h"
-#include "model/io/safetensors.h"
 #include "model/graph/session.h"
+#include "model/io/safetensors.h"
 #include "tests/test_util.h"
 
 namespace imutext {
@@ -35,8 +35,7 @@ struct Edited {
   WindowLabels labels;     // bank-style labels (CLIP features), offline only
 };
 
-Edited edited(const std::string& stem, const Edit& edit,
-              const std::function<void(nlohmann::json&)>& cfg_edit = {}) {
+Edited edited(const std::string& stem, const Edit& edit, const std::function<void(nlohmann::json&)>& cfg_edit = {}) {
   const SafeTensors f = SafeTensors::open(kDir + "/" + stem + ".safetensors");
   SafeTensorsWriter w;
   for (const auto& name : f.names()) {
@@ -125,8 +124,8 @@ TEST(Hazards, AllEqualAttentionLogits) {
   for (float bias : {0.f, 1e3f}) {
     for (const char* stem : kStems) {
       const Edited e = edited(stem, [bias](const std::string& n, std::vector<float>& v) {
-        const bool proj_in = n.find("attn.qkv.") != std::string::npos ||
-                             n.find("xattn.q.") != std::string::npos || n.find("xattn.kv.") != std::string::npos;
+        const bool proj_in = n.find("attn.qkv.") != std::string::npos || n.find("xattn.q.") != std::string::npos ||
+                             n.find("xattn.kv.") != std::string::npos;
         if (proj_in && ends_with(n, ".weight")) std::fill(v.begin(), v.end(), 0.f);
         if (proj_in && ends_with(n, ".bias")) std::fill(v.begin(), v.end(), bias);
         if (ends_with(n, "rel_bias")) std::fill(v.begin(), v.end(), 0.f);
@@ -204,8 +203,8 @@ TEST(Hazards, NonFiniteReadingIsRejectedNamingFrameAndSensor) {
     EXPECT_ERROR(run_window_plain(*e.model, bad.data(), lb), "frame 17", "sensor 4 (right wrist)", "NaN");
     bad = e.imu;
     bad[(e.model->config.frames - 1) * 72 + 1] = -INFINITY;
-    EXPECT_ERROR(s.run(bad.data(), lb), "frame " + std::to_string(e.model->config.frames - 1),
-                 "sensor 0 (root/pelvis)", "acceleration value 1", "infinite");
+    EXPECT_ERROR(s.run(bad.data(), lb), "frame " + std::to_string(e.model->config.frames - 1), "sensor 0 (root/pelvis)",
+                 "acceleration value 1", "infinite");
     EXPECT_ERROR(run_window_plain(*e.model, bad.data(), lb), "sensor 0 (root/pelvis)", "infinite");
     EXPECT_EQ(s.run(e.imu.data(), lb).head_out, good) << stem;
   }

@@ -1,12 +1,12 @@
 // Scalar reference kernels against small cases computed independently: by hand, or
 // by a differently organised computation in the test (explicit rolls and full masks).
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 #include "kernels/activation/activation.h"
 #include "kernels/attention/attention.h"
@@ -37,13 +37,21 @@ TEST(GemmRef, HandCaseAllEpilogues) {
   EXPECT_FLOAT_EQ(y[2], -1.5f);  // 4-6+0.5
   EXPECT_FLOAT_EQ(y[3], 12.f);   // 8+5-1
   float r[4] = {10, 20, 30, 40};
-  gemm_ref({.M = 2, .N = 2, .K = 3, .x = x, .ldx = 3, .w = W, .bias = b, .y = r, .ldy = 2,
+  gemm_ref({.M = 2,
+            .N = 2,
+            .K = 3,
+            .x = x,
+            .ldx = 3,
+            .w = W,
+            .bias = b,
+            .y = r,
+            .ldy = 2,
             .epilogue = Epilogue::kBiasResidual});
   EXPECT_FLOAT_EQ(r[0], 8.5f);
   EXPECT_FLOAT_EQ(r[3], 52.f);
   float g[4];
-  gemm_ref({.M = 2, .N = 2, .K = 3, .x = x, .ldx = 3, .w = W, .bias = b, .y = g, .ldy = 2,
-            .epilogue = Epilogue::kBiasGelu});
+  gemm_ref(
+      {.M = 2, .N = 2, .K = 3, .x = x, .ldx = 3, .w = W, .bias = b, .y = g, .ldy = 2, .epilogue = Epilogue::kBiasGelu});
   EXPECT_NEAR(g[0], -1.5 * 0.5 * std::erfc(1.5 / std::sqrt(2.0)), 1e-6);
   EXPECT_NEAR(g[3], 12.f, 1e-6);
 }
@@ -99,9 +107,8 @@ TEST(SoftmaxRef, MaskedAndAllMasked) {
 
 // Brute force for window attention: physically roll, build the full L×L allowed
 // matrix from window and region membership, attend, roll back.
-std::vector<float> window_attention_brute(const std::vector<float>& qkv, int L, int D, int H,
-                                          int I, int bias_I, int shift,
-                                          const std::vector<float>& rel) {
+std::vector<float> window_attention_brute(const std::vector<float>& qkv, int L, int D, int H, int I, int bias_I,
+                                          int shift, const std::vector<float>& rel) {
   const int dh = D / H;
   std::vector<float> rolled(qkv.size());
   for (int t = 0; t < L; ++t)  // torch.roll(x, -shift): token t moves to t - shift
@@ -140,14 +147,22 @@ std::vector<float> window_attention_brute(const std::vector<float>& qkv, int L, 
 }
 
 TEST(WindowAttentionRef, MatchesBruteForceWithAndWithoutShift) {
-  struct Case { int L, D, H, I, bias_I, shift; };
+  struct Case {
+    int L, D, H, I, bias_I, shift;
+  };
   for (const Case c : {Case{12, 6, 2, 4, 4, 0}, Case{12, 6, 2, 4, 4, 2}, Case{16, 4, 1, 8, 8, 4},
                        Case{6, 6, 3, 6, 10, 0}}) {  // last: L < I uses window L, bias indexed with I
     const auto qkv = random_vec(static_cast<size_t>(c.L) * 3 * c.D, 11 + c.L + c.shift, 1.5f);
     const auto rel = random_vec(static_cast<size_t>(2 * c.bias_I - 1) * c.H, 5, 1.f);
     std::vector<float> out(static_cast<size_t>(c.L) * c.D);
-    window_attention_ref({.qkv = qkv.data(), .out = out.data(), .L = c.L, .D = c.D, .heads = c.H,
-                          .window = c.I, .bias_window = c.bias_I, .shift = c.shift,
+    window_attention_ref({.qkv = qkv.data(),
+                          .out = out.data(),
+                          .L = c.L,
+                          .D = c.D,
+                          .heads = c.H,
+                          .window = c.I,
+                          .bias_window = c.bias_I,
+                          .shift = c.shift,
                           .rel_bias = rel.data()});
     const auto want = window_attention_brute(qkv, c.L, c.D, c.H, c.I, c.bias_I, c.shift, rel);
     for (size_t i = 0; i < out.size(); ++i) ASSERT_NEAR(out[i], want[i], 1e-5) << "L=" << c.L << " i=" << i;
@@ -165,8 +180,15 @@ TEST(WindowAttentionRef, ShiftMaskExcludesOtherRegions) {
     qkv[t * 6 + 4] = v;
     qkv[t * 6 + 5] = v;
   }
-  window_attention_ref({.qkv = qkv.data(), .out = out.data(), .L = L, .D = D, .heads = 1,
-                        .window = I, .bias_window = I, .shift = 2, .rel_bias = rel.data()});
+  window_attention_ref({.qkv = qkv.data(),
+                        .out = out.data(),
+                        .L = L,
+                        .D = D,
+                        .heads = 1,
+                        .window = I,
+                        .bias_window = I,
+                        .shift = 2,
+                        .rel_bias = rel.data()});
   // Tokens at shifted 4, 5 are tokens 6, 7: region 1, equal logits → mean of values = 1.
   EXPECT_FLOAT_EQ(out[6 * D], 1.f);
   EXPECT_FLOAT_EQ(out[7 * D], 1.f);

@@ -1,17 +1,16 @@
-// LayerNorm family: every variant of layernorm_variants() (unsupported ISAs skip) against layernorm_ref (double) at the base
-// shapes (SPEC §2: dims 16, 96, 192, 384, 512, 768 with rows 480, 80, 40, 20, 8, 77),
-// every dim 1…40 and a few odd ones, odd strides, in place, sentinels around the rows.
-// Inputs have a mean offset (3 + U(−1,1)) so that the centring matters.
-// Tolerance per element, with x̂ = (x − mean)/σ the exact normalised value:
+// LayerNorm family: every variant of layernorm_variants() (unsupported ISAs skip) against layernorm_ref (double) at the
+// base shapes (SPEC §2: dims 16, 96, 192, 384, 512, 768 with rows 480, 80, 40, 20, 8, 77), every dim 1…40 and a few odd
+// ones, odd strides, in place, sentinels around the rows. Inputs have a mean offset (3 + U(−1,1)) so that the centring
+// matters. Tolerance per element, with x̂ = (x − mean)/σ the exact normalised value:
 //   |y − ref| ≤ 2·(dim + 4)·ε·|γ_i|·(|x̂_i| + max_k|x_k|/σ) + 2ε·|ref| + 1e-6·|γ_i|·[σ² ≲ eps]
 // (float sums of dim terms for the mean and the variance; the mean's absolute error
 // max|x|·dim·ε/σ enters every output through the centring). ε = 2^-23.
-#include <gtest/gtest.h>
-
 #include <cfloat>
 #include <cmath>
 #include <random>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 #include "kernels/layernorm/layernorm.h"
 #include "tests/layernorm_shapes.h"

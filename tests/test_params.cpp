@@ -1,26 +1,24 @@
 // The SPEC §9 parameter list, binding a file to a config, Model::load, and SHA-256.
-#include <gtest/gtest.h>
-
-#include "tests/base_config.h"
-#include "tests/test_util.h"
-
 #include <cstring>
 #include <filesystem>
 #include <functional>
 #include <map>
-#include <nlohmann/json.hpp>
 #include <set>
 #include <string>
 #include <vector>
 
-#include "model/io/params.h"
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
 #include "model/graph/plain_graph.h"
 #include "model/graph/session.h"
+#include "model/io/params.h"
 #include "model/io/sha256.h"
+#include "tests/base_config.h"
+#include "tests/test_util.h"
 
 namespace imutext {
 namespace {
-
 
 using nlohmann::json;
 using Shape = std::vector<int64_t>;
@@ -41,8 +39,7 @@ TEST(Sha256, NistVectors) {
   EXPECT_EQ(sha("abcdefghbcdefghicdefghijdefghijkefghijklfghijklmghijklmnhijklmnoijklmnopjklmnopqkl"
                 "mnopqrlmnopqrsmnopqrstnopqrstu"),
             "cf5b16a778af8380036ce59e7b0492370b249b11e8f07a51afac45037afee9d1");
-  EXPECT_EQ(sha(std::string(1000000, 'a')),
-            "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+  EXPECT_EQ(sha(std::string(1000000, 'a')), "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
 }
 
 // The SHA-extension path against the portable one (itself checked by the NIST
@@ -114,16 +111,15 @@ constexpr int64_t c = 16, C = 96, H = 128, m = 64, I = 20, R = 4;
 int64_t base_online_count() {
   const int64_t unc = (72 * H + H) + (H * 72 + 72);
   const int64_t embed = 6 * 12 * c + 6 * c + 6 * c;
-  const int64_t sblock =
-      2 * c + 2 * c + (3 * c * c + 3 * c) + (c * c + c) + (m * c + m) + (c * m + c);
+  const int64_t sblock = 2 * c + 2 * c + (3 * c * c + 3 * c) + (c * c + c) + (m * c + m) + (c * m + c);
   const int64_t sensor = unc + embed + 2 * sblock + 2 * c;
   auto hblock = [](int64_t D, int64_t heads) {
-    return 2 * D + 2 * D + (3 * D * D + 3 * D) + (D * D + D) + (R * D * D + R * D) +
-           (R * D * D + D) + (2 * I - 1) * heads;
+    return 2 * D + 2 * D + (3 * D * D + 3 * D) + (D * D + D) + (R * D * D + R * D) + (R * D * D + D) +
+           (2 * I - 1) * heads;
   };
   auto merge = [](int64_t D) { return 2 * (2 * D) + (2 * D) * (2 * D); };
-  const int64_t htt = 2 * hblock(96, 3) + merge(96) + 2 * hblock(192, 6) + merge(192) +
-                      2 * hblock(384, 12) + 2 * 384 + (384 * 384 + 384) + (C * C + C);
+  const int64_t htt = 2 * hblock(96, 3) + merge(96) + 2 * hblock(192, 6) + merge(192) + 2 * hblock(384, 12) + 2 * 384 +
+                      (384 * 384 + 384) + (C * C + C);
   const int64_t head = (C * C + C) + (138 * C + 138);
   return sensor + htt + head;
 }
@@ -163,15 +159,12 @@ TEST(ExpectedParams, BaseOnline) {
 TEST(ExpectedParams, BaseOffline) {
   const Config cfg = base_offline();
   constexpr int64_t w = 512, V = 49408, ctx = 77, tm = 2048, fh = 3;
-  const int64_t clip = V * w + ctx * w +
-                       4 * (2 * w + (3 * w * w + 3 * w) + (w * w + w) + 2 * w +
-                            (4 * w * w + 4 * w) + (4 * w * w + w));
-  const int64_t tblock =
-      2 * w + (3 * w * w + 3 * w) + (w * w + w) + 2 * w + (tm * w + tm) + (w * tm + w);
+  const int64_t clip =
+      V * w + ctx * w + 4 * (2 * w + (3 * w * w + 3 * w) + (w * w + w) + 2 * w + (4 * w * w + 4 * w) + (4 * w * w + w));
+  const int64_t tblock = 2 * w + (3 * w * w + 3 * w) + (w * w + w) + 2 * w + (tm * w + tm) + (w * tm + w);
   const int64_t text = 2 * w + w + 2 * tblock + 2 * w + (w * C + C);
-  const int64_t fblock = 4 * (2 * C) + (3 * C * C + 3 * C) + (C * C + C) + (2 * I - 1) * fh +
-                         (C * C + C) + (2 * C * C + 2 * C) + (C * C + C) + (R * C * C + R * C) +
-                         (R * C * C + C);
+  const int64_t fblock = 4 * (2 * C) + (3 * C * C + 3 * C) + (C * C + C) + (2 * I - 1) * fh + (C * C + C) +
+                         (2 * C * C + 2 * C) + (C * C + C) + (R * C * C + R * C) + (R * C * C + C);
   const int64_t fusion = 2 * C + 2 * fblock;
 
   const auto with = expected_params(cfg, true), without = expected_params(cfg, false);
@@ -238,8 +231,7 @@ Config tiny(bool offline) { return Config::from_json(tiny_json(offline), "tiny")
 
 std::vector<float> values_for(size_t index, int64_t n) {
   std::vector<float> v(static_cast<size_t>(n));
-  for (size_t k = 0; k < v.size(); ++k)
-    v[k] = static_cast<float>((index * 31 + k) % 17) / 8.f - 1.f;
+  for (size_t k = 0; k < v.size(); ++k) v[k] = static_cast<float>((index * 31 + k) % 17) / 8.f - 1.f;
   return v;
 }
 
@@ -251,8 +243,7 @@ int64_t numel(const Shape& s) {
 
 // A writer holding every expected tensor of the config `cfg_json`, minus `skip`, with
 // the metadata.
-SafeTensorsWriter model_writer(const std::string& cfg_json, bool with_clip,
-                               const std::set<std::string>& skip = {}) {
+SafeTensorsWriter model_writer(const std::string& cfg_json, bool with_clip, const std::set<std::string>& skip = {}) {
   SafeTensorsWriter w;
   const auto specs = expected_params(Config::from_json(cfg_json, "test config"), with_clip);
   for (size_t i = 0; i < specs.size(); ++i) {
@@ -267,9 +258,7 @@ SafeTensorsWriter model_writer(bool offline, bool with_clip, const std::set<std:
   return model_writer(tiny_json(offline), with_clip, skip);
 }
 
-SafeTensors mem(const SafeTensorsWriter& w) {
-  return SafeTensors::from_bytes(w.bytes(), "tiny.safetensors");
-}
+SafeTensors mem(const SafeTensorsWriter& w) { return SafeTensors::from_bytes(w.bytes(), "tiny.safetensors"); }
 
 TEST(Params, BindsEveryTensorAsF32) {
   for (bool offline : {false, true}) {
@@ -299,12 +288,9 @@ TEST(Params, BindsEveryTensorAsF32) {
 TEST(Params, ReportsMissingTensorsAllOfThem) {
   const Config cfg = tiny(false);
   EXPECT_ERROR(Params::bind(mem(model_writer(false, false, {"htt.norm.bias"})), cfg),
-               "tiny.safetensors: weights do not match the online config",
-               "1 missing tensor: 'htt.norm.bias'");
-  EXPECT_ERROR(
-      Params::bind(
-          mem(model_writer(false, false, {"htt.norm.bias", "sensor.pos", "head.fc2.weight"})), cfg),
-      "3 missing tensors", "'htt.norm.bias'", "'sensor.pos'", "'head.fc2.weight'");
+               "tiny.safetensors: weights do not match the online config", "1 missing tensor: 'htt.norm.bias'");
+  EXPECT_ERROR(Params::bind(mem(model_writer(false, false, {"htt.norm.bias", "sensor.pos", "head.fc2.weight"})), cfg),
+               "3 missing tensors", "'htt.norm.bias'", "'sensor.pos'", "'head.fc2.weight'");
   // Many missing: the first ten by name, then a count.
   std::set<std::string> skip;
   for (const auto& p : expected_params(cfg, false)) {
@@ -312,8 +298,7 @@ TEST(Params, ReportsMissingTensorsAllOfThem) {
   }
   ASSERT_GT(skip.size(), 12u);
   EXPECT_ERROR(Params::bind(mem(model_writer(false, false, skip)), cfg),
-               std::to_string(skip.size()) + " missing tensors",
-               "and " + std::to_string(skip.size() - 10) + " more");
+               std::to_string(skip.size()) + " missing tensors", "and " + std::to_string(skip.size() - 10) + " more");
 }
 
 TEST(Params, ReportsUnexpectedWrongShapeAndDtype) {
@@ -322,8 +307,7 @@ TEST(Params, ReportsUnexpectedWrongShapeAndDtype) {
   w.add_f32("sensor.nrom.bias", {4}, std::vector<float>(4));
   w.add_f32("extra", {1}, std::vector<float>(1));
   // Both kinds in one message, so a typo shows as the pair.
-  EXPECT_ERROR(Params::bind(mem(w), cfg), "tiny.safetensors",
-               "1 missing tensor: 'sensor.norm.bias'",
+  EXPECT_ERROR(Params::bind(mem(w), cfg), "tiny.safetensors", "1 missing tensor: 'sensor.norm.bias'",
                "2 unexpected tensors: 'extra', 'sensor.nrom.bias'");
 
   SafeTensorsWriter ws = model_writer(false, false, {"head.fc1.weight"});
@@ -333,24 +317,21 @@ TEST(Params, ReportsUnexpectedWrongShapeAndDtype) {
 
   SafeTensorsWriter wd = model_writer(false, false, {"htt.cls.bias"});
   wd.add_i32("htt.cls.bias", {24}, std::vector<int32_t>(24));
-  EXPECT_ERROR(Params::bind(mem(wd), cfg),
-               "tensor 'htt.cls.bias' has dtype I32, expected F32, F16 or BF16");
+  EXPECT_ERROR(Params::bind(mem(wd), cfg), "tensor 'htt.cls.bias' has dtype I32, expected F32, F16 or BF16");
 
   // An offline file against the online config: every text/fusion tensor is unexpected.
-  const size_t extra =
-      expected_params(tiny(true), true).size() - expected_params(cfg, false).size();
-  EXPECT_ERROR(Params::bind(mem(model_writer(true, true)), cfg),
-               std::to_string(extra) + " unexpected tensors", "'fusion.blocks.0.mlp.fc1.bias'");
+  const size_t extra = expected_params(tiny(true), true).size() - expected_params(cfg, false).size();
+  EXPECT_ERROR(Params::bind(mem(model_writer(true, true)), cfg), std::to_string(extra) + " unexpected tensors",
+               "'fusion.blocks.0.mlp.fc1.bias'");
   // And the other way round.
-  EXPECT_ERROR(Params::bind(mem(model_writer(false, false)), tiny(true)),
-               "weights do not match the offline config", "missing tensors", "'text.group'");
+  EXPECT_ERROR(Params::bind(mem(model_writer(false, false)), tiny(true)), "weights do not match the offline config",
+               "missing tensors", "'text.group'");
 }
 
 TEST(Params, RejectsPartialClip) {
-  EXPECT_ERROR(
-      Params::bind(mem(model_writer(true, true, {"text.clip.positional_embedding"})), tiny(true)),
-      "tiny.safetensors", "text.clip.* only partly present (13 of 14 tensors",
-      "1 missing tensor: 'text.clip.positional_embedding'");
+  EXPECT_ERROR(Params::bind(mem(model_writer(true, true, {"text.clip.positional_embedding"})), tiny(true)),
+               "tiny.safetensors", "text.clip.* only partly present (13 of 14 tensors",
+               "1 missing tensor: 'text.clip.positional_embedding'");
 }
 
 std::string temp_path(const std::string& name) { return ::testing::TempDir() + name; }
@@ -374,8 +355,7 @@ TEST(Model, LoadsAndDigestsClip) {
   std::map<std::string, std::vector<float>> clip;
   const auto specs = expected_params(tiny(true), true);
   for (size_t i = 0; i < specs.size(); ++i) {
-    if (specs[i].name.starts_with("text.clip."))
-      clip[specs[i].name] = values_for(i, numel(specs[i].shape));
+    if (specs[i].name.starts_with("text.clip.")) clip[specs[i].name] = values_for(i, numel(specs[i].shape));
   }
   Sha256 h;
   for (const auto& [_, v] : clip) h.update(std::as_bytes(std::span<const float>(v)));
@@ -401,9 +381,8 @@ TEST(Model, LoadsF16File) {
     for (int64_t k = 0; k < numel(specs[i].shape); ++k) {
       data.push_back(k % 2 ? 0xC100 : 0x3C00);  // -2.5, 1.0
     }
-    header[specs[i].name] = {{"dtype", "F16"},
-                             {"shape", specs[i].shape},
-                             {"data_offsets", {2 * begin, 2 * data.size()}}};
+    header[specs[i].name] = {
+        {"dtype", "F16"}, {"shape", specs[i].shape}, {"data_offsets", {2 * begin, 2 * data.size()}}};
     where[specs[i].name] = {begin, data.size()};
   }
   std::string text = header.dump();
@@ -429,8 +408,7 @@ TEST(Model, LoadsF16File) {
   Sha256 h;
   for (const auto& [name, span] : where) {
     if (name.starts_with("text.clip.")) {
-      h.update(std::as_bytes(
-          std::span<const uint16_t>(data.data() + span.first, span.second - span.first)));
+      h.update(std::as_bytes(std::span<const uint16_t>(data.data() + span.first, span.second - span.first)));
     }
   }
   EXPECT_EQ(m.clip_digest, h.hex_digest());
@@ -519,31 +497,41 @@ namespace {
 // std::invalid_argument from the kernel.
 TEST(FastEngineLimits, CompileNamesTheKeyAtTheLimitItCompiles) {
   struct Case {
-    const char* key;       // the key the error must name ("" = must compile)
-    const char* value;     // the value it must quote
+    const char* key;    // the key the error must name ("" = must compile)
+    const char* value;  // the value it must quote
     bool offline;
     std::function<void(json&)> edit;
   };
   const Case cases[] = {
       {"window", "66", false, [](json& j) { j["frames"] = 264, j["window"] = 66; }},
       {"", "", false, [](json& j) { j["frames"] = 256, j["window"] = 64; }},
-      {"heads", "144", false, [](json& j) { j["sensor_dim"] = 24, j["dim"] = 144, j["heads"] = {1, 2}; }},
-      {"", "", false, [](json& j) { j["sensor_dim"] = 24, j["dim"] = 144, j["heads"] = {2, 4}; }},
+      {"heads", "144", false,
+       [](json& j) {
+         j["sensor_dim"] = 24, j["dim"] = 144, j["heads"] = {1, 2};
+       }},
+      {"", "", false,
+       [](json& j) {
+         j["sensor_dim"] = 24, j["dim"] = 144, j["heads"] = {2, 4};
+       }},
       {"sensor_dim", "66", false,
-       [](json& j) { j["sensor_dim"] = 66, j["sensor_heads"] = 1, j["dim"] = 396, j["heads"] = {4, 8}; }},
+       [](json& j) {
+         j["sensor_dim"] = 66, j["sensor_heads"] = 1, j["dim"] = 396, j["heads"] = {4, 8};
+       }},
       {"max_labels", "129", true, [](json& j) { j["max_labels"] = 128; }},
       {"", "", true, [](json& j) { j["max_labels"] = 127; }},
       {"text.context", "129", true, [](json& j) { j["text"]["context"] = 129; }},
       {"text.heads", "130", true, [](json& j) { j["text"]["width"] = 130, j["text"]["heads"] = 1; }},
       {"fusion.heads", "144", true,
-       [](json& j) { j["sensor_dim"] = 24, j["dim"] = 144, j["heads"] = {2, 4}, j["fusion"]["heads"] = 1; }},
+       [](json& j) {
+         j["sensor_dim"] = 24, j["dim"] = 144, j["heads"] = {2, 4}, j["fusion"]["heads"] = 1;
+       }},
   };
   for (const Case& c : cases) {
     json j = json::parse(tiny_json(c.offline));
     c.edit(j);
     SCOPED_TRACE(j.dump());
-    const Model m = Model::from_file(
-        SafeTensors::from_bytes(model_writer(j.dump(), false).bytes(), "limits.safetensors"));
+    const Model m =
+        Model::from_file(SafeTensors::from_bytes(model_writer(j.dump(), false).bytes(), "limits.safetensors"));
     std::vector<float> imu(static_cast<size_t>(m.config.frames) * 72, 0.f);
     if (*c.key == 0) {  // at the limit: compiles, and the kernels accept it at run time
       WindowLabels lb;  // as many bank-feature labels as the config allows

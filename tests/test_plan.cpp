@@ -2,11 +2,11 @@
 // barriers cover every hazard and none is superfluous (checked pairwise, independently
 // of the planner's cumulative rule), FLOPs match the SPEC counted by hand, and the
 // GEMM shapes the kernel tests and benchmarks take from it are the model's.
-#include <gtest/gtest.h>
-
 #include <set>
 #include <string>
 #include <tuple>
+
+#include <gtest/gtest.h>
 
 #include "model/graph/session.h"
 #include "model/text/clip.h"
@@ -41,8 +41,8 @@ void expect_barriers_exact(const plan::Plan& p, const std::string& what) {
   size_t seg = 0;  // first op of the current barrier-free segment
   for (size_t j = 0; j < p.ops.size(); ++j) {
     for (size_t i = seg; i < j; ++i)
-      EXPECT_FALSE(conflict(p.ops[i], p.ops[j])) << what << ": op " << i << " (" << p.ops[i].label << ") and op "
-                                                 << j << " (" << p.ops[j].label << ") with no barrier between";
+      EXPECT_FALSE(conflict(p.ops[i], p.ops[j])) << what << ": op " << i << " (" << p.ops[i].label << ") and op " << j
+                                                 << " (" << p.ops[j].label << ") with no barrier between";
     if (p.ops[j].barrier_after) {
       // Needed: the next op conflicts with some op of the segment this barrier closes.
       ASSERT_LT(j + 1, p.ops.size()) << what << ": barrier after the last op";
@@ -68,7 +68,8 @@ TEST(Plan, BarriersCoverEveryHazardAndNoMore) {
   AlignedFloats none;
   WindowBuffers b;
   const Config cfg = base_config(false);
-  const plan::Plan p = plan::build(nullptr, Isa::kScalar, none, [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
+  const plan::Plan p =
+      plan::build(nullptr, Isa::kScalar, none, [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
   expect_barriers_exact(p, "base online");
   EXPECT_EQ(p.barriers(), 2 + 1 + 7 * (cfg.sensor_depth + 6) + 1 + 2 * 2 + 2 + 2);
 }
@@ -78,8 +79,8 @@ class PlanIsa : public ::testing::TestWithParam<Isa> {};
 TEST_P(PlanIsa, EveryOpRunsTheCompiledIsa) {
   const Isa isa = GetParam();
   if (!isa_supported(isa)) GTEST_SKIP() << isa_name(isa) << " not supported here";
-  const auto cm = CompiledModel::compile(std::make_shared<const Model>(Model::load(weights("tiny_offline_stress"))),
-                                         {.isa = isa});
+  const auto cm =
+      CompiledModel::compile(std::make_shared<const Model>(Model::load(weights("tiny_offline_stress"))), {.isa = isa});
   EXPECT_EQ(cm->isa(), isa);
   int checked = 0;
   for (const plan::Op& o : cm->plan().ops) {
@@ -145,7 +146,8 @@ TEST(Plan, FlopsMatchTheSpecCountedByHand) {
     const Config cfg = base_config(offline);
     AlignedFloats none;
     WindowBuffers b;
-    const plan::Plan p = plan::build(nullptr, Isa::kScalar, none, [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
+    const plan::Plan p =
+        plan::build(nullptr, Isa::kScalar, none, [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
     for (int n : {0, 1, 8, 32}) {
       if (!offline && n) continue;
       EXPECT_NEAR(p.flops(CompiledModel::vars(n)), hand_flops(cfg, n), 1e-9 * hand_flops(cfg, n))
@@ -162,11 +164,20 @@ TEST(Plan, GemmShapesAreTheModels) {
   for (const GemmShape& s : on) got.insert({s.M, s.K, s.N}), distinct.insert({s.M, s.K, s.N, s.epilogue});
   EXPECT_EQ(distinct.size(), on.size()) << "a shape and epilogue listed twice";
   // SPEC §2 base online: the uncertainty MLP, UGSA blocks, the three HTT stages, head.
-  for (const auto& s : std::vector<std::tuple<int, int, int>>{{80, 72, 128},  {80, 128, 72},  {480, 16, 48},
-                                                              {480, 16, 16},  {480, 16, 64},  {480, 64, 16},
-                                                              {80, 96, 288},  {80, 384, 96},  {40, 192, 576},
-                                                              {20, 384, 1536}, {20, 1536, 384}, {40, 192, 192},
-                                                              {20, 384, 384}, {80, 96, 138}})
+  for (const auto& s : std::vector<std::tuple<int, int, int>>{{80, 72, 128},
+                                                              {80, 128, 72},
+                                                              {480, 16, 48},
+                                                              {480, 16, 16},
+                                                              {480, 16, 64},
+                                                              {480, 64, 16},
+                                                              {80, 96, 288},
+                                                              {80, 384, 96},
+                                                              {40, 192, 576},
+                                                              {20, 384, 1536},
+                                                              {20, 1536, 384},
+                                                              {40, 192, 192},
+                                                              {20, 384, 384},
+                                                              {80, 96, 138}})
     EXPECT_TRUE(got.count(s)) << std::get<0>(s) << "x" << std::get<1>(s) << "->" << std::get<2>(s);
   const std::vector<GemmShape> off = window_gemm_shapes(base_config(true), 8);
   bool text = false;

@@ -15,14 +15,14 @@
 // (and an even 14). Both sum in double; the running sum adds and subtracts, so
 //   |y − ref| ≤ ε·|ref| + 4·T·2^-53·max|x|.
 // Inputs have an offset (5 + U(−1, 1)) so that the running sum's cancellation matters.
-#include <gtest/gtest.h>
-
 #include <cfloat>
 #include <cmath>
 #include <ostream>
 #include <random>
 #include <string>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 #include "kernels/pose/pose.h"
 #include "tests/variant_test.h"
@@ -52,17 +52,12 @@ std::vector<float> make_r6(int n, Kind kind, unsigned seed) {
       case Kind::kZero:
         for (int j = 0; j < 6; ++j) v[j] = 0.f;
         break;
-      case Kind::kZeroFirst:
-        v[0] = v[1] = v[2] = 0.f;
-        break;
-      case Kind::kZeroSecond:
-        v[3] = v[4] = v[5] = 0.f;
-        break;
+      case Kind::kZeroFirst: v[0] = v[1] = v[2] = 0.f; break;
+      case Kind::kZeroSecond: v[3] = v[4] = v[5] = 0.f; break;
       case Kind::kNearParallel:
         for (int j = 0; j < 3; ++j) v[3 + j] = 2.f * v[j] + 1e-4f * u(rng);
         break;
-      default:
-        break;
+      default: break;
     }
   }
   return r;
@@ -89,8 +84,8 @@ void check_rot6d(const PoseVariant& v, int n, Kind kind, unsigned seed) {
     const double tol = 8.0 * FLT_EPSILON * (1.0 + condition(r)) * std::max(1.0, std::fabs(double(ref[i])));
     const bool ok = std::isfinite(y[i]) && std::fabs(double(y[i]) - ref[i]) <= tol;
     if (!ok && ++bad <= 5)
-      ADD_FAILURE() << v.name << " n=" << n << " kind=" << int(kind) << " vec " << i / 9 << " elem "
-                    << i % 9 << ": got " << y[i] << " ref " << ref[i];
+      ADD_FAILURE() << v.name << " n=" << n << " kind=" << int(kind) << " vec " << i / 9 << " elem " << i % 9
+                    << ": got " << y[i] << " ref " << ref[i];
   }
   EXPECT_EQ(bad, 0);
   for (size_t i = ref.size(); i < y.size(); ++i) ASSERT_EQ(y[i], 999.f) << v.name << " n=" << n;
@@ -109,8 +104,8 @@ void check_smooth(const PoseVariant& v, int T, int channels, int window, unsigne
   for (size_t i = 0; i < sz; ++i) {
     const double tol = FLT_EPSILON * std::fabs(double(ref[i])) + 4.0 * T * std::ldexp(1.0, -53) * amax;
     if (!(std::fabs(double(y[i]) - ref[i]) <= tol) && ++bad <= 5)
-      ADD_FAILURE() << v.name << " T=" << T << " C=" << channels << " w=" << window << " t="
-                    << i / channels << " c=" << i % channels << ": got " << y[i] << " ref " << ref[i];
+      ADD_FAILURE() << v.name << " T=" << T << " C=" << channels << " w=" << window << " t=" << i / channels
+                    << " c=" << i % channels << ": got " << y[i] << " ref " << ref[i];
   }
   EXPECT_EQ(bad, 0);
   for (size_t i = sz; i < y.size(); ++i) ASSERT_EQ(y[i], 999.f) << v.name;
@@ -126,8 +121,8 @@ TEST_P(Pose, Rot6dTails) {
 
 TEST_P(Pose, Rot6dModelShape) {
   unsigned seed = 100;
-  for (Kind k : {Kind::kRandom, Kind::kTiny, Kind::kUnderflow, Kind::kZero, Kind::kZeroFirst,
-                 Kind::kZeroSecond, Kind::kNearParallel, Kind::kMixed})
+  for (Kind k : {Kind::kRandom, Kind::kTiny, Kind::kUnderflow, Kind::kZero, Kind::kZeroFirst, Kind::kZeroSecond,
+                 Kind::kNearParallel, Kind::kMixed})
     check_rot6d(GetParam(), 1200, k, seed++);
 }
 

@@ -1,9 +1,5 @@
 // safetensors reader/writer: round trips, half-precision decoding, every rejection
 // path of open()/from_bytes() with its message, and a corruption sweep.
-#include <gtest/gtest.h>
-
-#include "tests/test_util.h"
-
 #include <bit>
 #include <chrono>
 #include <cmath>
@@ -16,11 +12,13 @@
 #include <string>
 #include <vector>
 
+#include <gtest/gtest.h>
+
 #include "model/io/safetensors.h"
+#include "tests/test_util.h"
 
 namespace imutext {
 namespace {
-
 
 using Bytes = std::vector<std::byte>;
 
@@ -116,14 +114,13 @@ TEST(SafeTensors, WriteThenOpenMapped) {
     check_sample(other);
   }
   std::filesystem::remove(path);
-  EXPECT_ERROR(sample_writer().write("/nonexistent-dir/x.safetensors"),
-               "/nonexistent-dir/x.safetensors", "cannot write");
+  EXPECT_ERROR(sample_writer().write("/nonexistent-dir/x.safetensors"), "/nonexistent-dir/x.safetensors",
+               "cannot write");
 }
 
 TEST(SafeTensors, OpenRejectsMissingEmptyAndTinyFiles) {
   const std::string dir = ::testing::TempDir();
-  EXPECT_ERROR(SafeTensors::open(dir + "does-not-exist.safetensors"), "does-not-exist.safetensors",
-               "cannot open");
+  EXPECT_ERROR(SafeTensors::open(dir + "does-not-exist.safetensors"), "does-not-exist.safetensors", "cannot open");
   EXPECT_ERROR(SafeTensors::open(dir), "not a regular file");
   const std::string empty = dir + "imutext_empty.safetensors";
   { std::ofstream(empty, std::ios::binary); }
@@ -137,8 +134,7 @@ TEST(SafeTensors, OpenRejectsMissingEmptyAndTinyFiles) {
 
 TEST(SafeTensors, WriterRejectsBadInput) {
   SafeTensorsWriter w;
-  EXPECT_ERROR(w.add_f32("x", {2, 2}, std::vector<float>{1, 2, 3}), "'x'", "[2, 2]", "4 elements",
-               "data has 3");
+  EXPECT_ERROR(w.add_f32("x", {2, 2}, std::vector<float>{1, 2, 3}), "'x'", "[2, 2]", "4 elements", "data has 3");
   EXPECT_ERROR(w.add_f32("x", {-1}, std::vector<float>{}), "'x'", "negative");
   EXPECT_ERROR(w.add_f32("__metadata__", {1}, std::vector<float>{1}), "bad tensor name");
   w.add_f32("x", {1}, std::vector<float>{1});
@@ -149,8 +145,8 @@ TEST(SafeTensors, WriterRejectsBadInput) {
 
 Bytes u16_file(const char* dtype, const std::vector<uint16_t>& v) {
   const std::string n = std::to_string(v.size());
-  return assemble(std::string(R"({"h":{"dtype":")") + dtype + R"(","shape":[)" + n +
-                      R"(],"data_offsets":[0,)" + std::to_string(2 * v.size()) + "]}}",
+  return assemble(std::string(R"({"h":{"dtype":")") + dtype + R"(","shape":[)" + n + R"(],"data_offsets":[0,)" +
+                      std::to_string(2 * v.size()) + "]}}",
                   raw_of(v));
 }
 
@@ -218,33 +214,27 @@ TEST(SafeTensors, BF16DecodesExactly) {
 
 TEST(SafeTensors, I64ToI32RangeChecked) {
   const std::vector<int64_t> ok{0, -5, 2147483647, -2147483648LL};
-  const Bytes good =
-      assemble(R"({"t":{"dtype":"I64","shape":[4],"data_offsets":[0,32]}})", raw_of(ok));
+  const Bytes good = assemble(R"({"t":{"dtype":"I64","shape":[4],"data_offsets":[0,32]}})", raw_of(ok));
   EXPECT_EQ(parse(good).to_i32("t"), (std::vector<int32_t>{0, -5, 2147483647, -2147483647 - 1}));
   const std::vector<int64_t> big{1, 2147483648LL};
-  const Bytes bad =
-      assemble(R"({"t":{"dtype":"I64","shape":[2],"data_offsets":[0,16]}})", raw_of(big));
+  const Bytes bad = assemble(R"({"t":{"dtype":"I64","shape":[2],"data_offsets":[0,16]}})", raw_of(big));
   EXPECT_ERROR(parse(bad).to_i32("t"), "mem.safetensors", "'t'", "element 1", "2147483648", "I32");
   const std::vector<int64_t> small{-2147483649LL};
-  const Bytes bad2 =
-      assemble(R"({"t":{"dtype":"I64","shape":[1],"data_offsets":[0,8]}})", raw_of(small));
+  const Bytes bad2 = assemble(R"({"t":{"dtype":"I64","shape":[1],"data_offsets":[0,8]}})", raw_of(small));
   EXPECT_ERROR(parse(bad2).to_i32("t"), "'t'", "element 0", "-2147483649");
 }
 
 TEST(SafeTensors, WrongDtypeAndShapeAndName) {
   const SafeTensors f = parse(sample_writer().bytes());
-  EXPECT_ERROR(f.to_f32("labels"), "mem.safetensors", "'labels'", "I32",
-               "expected F32, F16 or BF16");
-  EXPECT_ERROR(f.to_i32("weights.b"), "mem.safetensors", "'weights.b'", "F32",
-               "expected I32 or I64");
+  EXPECT_ERROR(f.to_f32("labels"), "mem.safetensors", "'labels'", "I32", "expected F32, F16 or BF16");
+  EXPECT_ERROR(f.to_i32("weights.b"), "mem.safetensors", "'weights.b'", "F32", "expected I32 or I64");
   EXPECT_ERROR(f.to_f32("weights.b", std::vector<int64_t>{3, 2}), "mem.safetensors",
                "tensor 'weights.b' has shape [2, 3], expected [3, 2]");
   EXPECT_EQ(f.to_f32("weights.b", std::vector<int64_t>{2, 3}).size(), 6u);
   EXPECT_ERROR(f.info("nope"), "mem.safetensors: no tensor 'nope'");
   EXPECT_ERROR(f.raw("nope"), "no tensor 'nope'");
   EXPECT_ERROR(f.to_f32("nope"), "no tensor 'nope'");
-  EXPECT_ERROR(f.metadata_value("imutext.config"), "mem.safetensors",
-               "no metadata 'imutext.config'");
+  EXPECT_ERROR(f.metadata_value("imutext.config"), "mem.safetensors", "no metadata 'imutext.config'");
 }
 
 // --- rejection paths ---------------------------------------------------------------
@@ -269,18 +259,16 @@ TEST(SafeTensors, RejectsTruncatedFiles) {
 TEST(SafeTensors, RejectsBadHeaderLength) {
   EXPECT_ERROR(parse(assemble(kOneTensor, zeros(16), 0)), "mem.safetensors", "header length is 0");
   const size_t h = std::strlen(kOneTensor);
-  EXPECT_ERROR(parse(assemble(kOneTensor, zeros(16), h + 17)),
-               "header length " + std::to_string(h + 17), "past the end",
-               "(" + std::to_string(h + 16) + " bytes");
-  EXPECT_ERROR(parse(assemble(kOneTensor, zeros(16), 0xFFFFFFFFFFFFFFFEull)),
-               "header length 18446744073709551614", "past the end");
+  EXPECT_ERROR(parse(assemble(kOneTensor, zeros(16), h + 17)), "header length " + std::to_string(h + 17),
+               "past the end", "(" + std::to_string(h + 16) + " bytes");
+  EXPECT_ERROR(parse(assemble(kOneTensor, zeros(16), 0xFFFFFFFFFFFFFFFEull)), "header length 18446744073709551614",
+               "past the end");
   // 2^64 - 1 written directly (assemble's default argument means "use the real size").
   Bytes b = assemble(kOneTensor, zeros(16));
   std::memset(b.data(), 0xFF, 8);
   EXPECT_ERROR(parse(b), "mem.safetensors", "header length 18446744073709551615", "past the end");
   // 2^63 and 2^32: no overflow in 8 + n either.
-  EXPECT_ERROR(parse(assemble(kOneTensor, zeros(16), 1ull << 63)),
-               "header length 9223372036854775808");
+  EXPECT_ERROR(parse(assemble(kOneTensor, zeros(16), 1ull << 63)), "header length 9223372036854775808");
   EXPECT_ERROR(parse(assemble(kOneTensor, zeros(16), 1ull << 32)), "header length 4294967296");
 }
 
@@ -288,8 +276,7 @@ TEST(SafeTensors, RejectsBadJson) {
   EXPECT_ERROR(parse(assemble(R"({"x": )")), "mem.safetensors", "header is not valid JSON");
   EXPECT_ERROR(parse(assemble(R"({"x":1} trailing)")), "header is not valid JSON");
   EXPECT_ERROR(parse(assemble("{\"\xff\xfe\":1}")), "header is not valid JSON");
-  EXPECT_ERROR(parse(assemble("[1,2]")), "mem.safetensors",
-               "header must be a JSON object, found an array");
+  EXPECT_ERROR(parse(assemble("[1,2]")), "mem.safetensors", "header must be a JSON object, found an array");
   EXPECT_ERROR(parse(assemble("\"str\"")), "header must be a JSON object, found a string");
   EXPECT_ERROR(parse(assemble(R"({"a":{"dtype":"F32","shape":[],"data_offsets":[0,4]},)"
                               R"("a":{"dtype":"F32","shape":[],"data_offsets":[4,8]}})",
@@ -307,10 +294,9 @@ TEST(SafeTensors, RejectsBadEntries) {
     return parse(assemble(R"({"x":)" + entry + "}", zeros(data)));
   };
   EXPECT_ERROR(one("[1]"), "tensor 'x'", "entry must be an object, found an array");
-  EXPECT_ERROR(one(R"({"dtype":"Q4","shape":[4],"data_offsets":[0,16]})"), "mem.safetensors",
-               "tensor 'x'", "unknown dtype \"Q4\"", "expected one of F32");
-  EXPECT_ERROR(one(R"({"dtype":7,"shape":[4],"data_offsets":[0,16]})"), "tensor 'x'",
-               "dtype must be a string");
+  EXPECT_ERROR(one(R"({"dtype":"Q4","shape":[4],"data_offsets":[0,16]})"), "mem.safetensors", "tensor 'x'",
+               "unknown dtype \"Q4\"", "expected one of F32");
+  EXPECT_ERROR(one(R"({"dtype":7,"shape":[4],"data_offsets":[0,16]})"), "tensor 'x'", "dtype must be a string");
   EXPECT_ERROR(one(R"({"shape":[4],"data_offsets":[0,16]})"), "tensor 'x'", "missing 'dtype'");
   EXPECT_ERROR(one(R"({"dtype":"F32","data_offsets":[0,16]})"), "tensor 'x'", "missing 'shape'");
   EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4]})"), "tensor 'x'", "missing 'data_offsets'");
@@ -322,14 +308,13 @@ TEST(SafeTensors, RejectsBadEntries) {
                "shape[0] must be a non-negative integer, found 2.5");
   EXPECT_ERROR(one(R"({"dtype":"F32","shape":["4"],"data_offsets":[0,16]})"), "tensor 'x'",
                "shape[0] must be a non-negative integer");
-  EXPECT_ERROR(one(R"({"dtype":"F32","shape":4,"data_offsets":[0,16]})"), "tensor 'x'",
-               "shape must be an array");
-  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[18446744073709551615],"data_offsets":[0,16]})"),
-               "tensor 'x'", "shape[0] must be a non-negative integer");
-  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4294967296,4294967296],"data_offsets":[0,16]})"),
-               "tensor 'x'", "too many elements");
-  EXPECT_ERROR(one(R"({"dtype":"F64","shape":[2305843009213693952],"data_offsets":[0,16]})"),
-               "tensor 'x'", "too many elements");
+  EXPECT_ERROR(one(R"({"dtype":"F32","shape":4,"data_offsets":[0,16]})"), "tensor 'x'", "shape must be an array");
+  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[18446744073709551615],"data_offsets":[0,16]})"), "tensor 'x'",
+               "shape[0] must be a non-negative integer");
+  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4294967296,4294967296],"data_offsets":[0,16]})"), "tensor 'x'",
+               "too many elements");
+  EXPECT_ERROR(one(R"({"dtype":"F64","shape":[2305843009213693952],"data_offsets":[0,16]})"), "tensor 'x'",
+               "too many elements");
   // A zero dimension makes huge others harmless.
   EXPECT_NO_THROW(one(R"({"dtype":"F32","shape":[0,9223372036854775807],"data_offsets":[0,0]})", 0));
   // Bytes no tensor covers are refused (a header length off by one still parses: the
@@ -342,19 +327,15 @@ TEST(SafeTensors, RejectsBadEntries) {
                "data_offsets must be [begin, end]");
   EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4],"data_offsets":[0,16.0]})"), "tensor 'x'",
                "data_offsets must be [begin, end]");
-  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[0],"data_offsets":[16,0]})"), "tensor 'x'",
-               "begin after end");
-  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4],"data_offsets":[8,24]})"), "mem.safetensors",
-               "tensor 'x'", "data_offsets [8, 24]", "past the data section (16 bytes");
-  EXPECT_ERROR(
-      one(R"({"dtype":"F32","shape":[4],"data_offsets":[18446744073709551600,18446744073709551615]})"),
-      "tensor 'x'", "past the data section");
-  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4],"data_offsets":[0,12]})"), "mem.safetensors",
-               "tensor 'x'", "hold 12 bytes, expected 16", "[4]", "F32");
-  EXPECT_ERROR(one(R"({"dtype":"F16","shape":[4],"data_offsets":[0,16]})"), "tensor 'x'",
-               "hold 16 bytes, expected 8");
-  EXPECT_ERROR(parse(assemble(R"({"":{"dtype":"F32","shape":[],"data_offsets":[0,4]}})", zeros(4))),
-               "empty name");
+  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[0],"data_offsets":[16,0]})"), "tensor 'x'", "begin after end");
+  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4],"data_offsets":[8,24]})"), "mem.safetensors", "tensor 'x'",
+               "data_offsets [8, 24]", "past the data section (16 bytes");
+  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4],"data_offsets":[18446744073709551600,18446744073709551615]})"),
+               "tensor 'x'", "past the data section");
+  EXPECT_ERROR(one(R"({"dtype":"F32","shape":[4],"data_offsets":[0,12]})"), "mem.safetensors", "tensor 'x'",
+               "hold 12 bytes, expected 16", "[4]", "F32");
+  EXPECT_ERROR(one(R"({"dtype":"F16","shape":[4],"data_offsets":[0,16]})"), "tensor 'x'", "hold 16 bytes, expected 8");
+  EXPECT_ERROR(parse(assemble(R"({"":{"dtype":"F32","shape":[],"data_offsets":[0,4]}})", zeros(4))), "empty name");
 }
 
 TEST(SafeTensors, RejectsOverlapsAcceptsEmptyTensors) {

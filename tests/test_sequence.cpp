@@ -1,10 +1,10 @@
 // SPEC §8 offline sequences and SPEC §5 label selection, against tools/reference/
 // sequence.py (weights/sequence.ref.tiny_offline_stress.safetensors: 167 frames, three
 // windows, frame labels that merge, 17 sequence labels so k >= 15 selects ⌈k/3⌉).
-#include <gtest/gtest.h>
-
 #include <filesystem>
 #include <tuple>
+
+#include <gtest/gtest.h>
 
 #include "model/drivers/golden.h"
 #include "model/drivers/preprocess.h"
@@ -148,7 +148,8 @@ TEST(Sequence, ShortSequenceIsOnePaddedWindow) {
   });
   ASSERT_EQ(o.windows, 1);
   std::vector<float> win(cfg.frames * 72);
-  for (int i = 0; i < cfg.frames; ++i) std::copy_n(s.imu.data() + std::min<int64_t>(i, L - 1) * 72, 72, win.data() + i * 72);
+  for (int i = 0; i < cfg.frames; ++i)
+    std::copy_n(s.imu.data() + std::min<int64_t>(i, L - 1) * 72, 72, win.data() + i * 72);
   WindowLabels lb;
   const auto sel = select_labels(cfg, labels, L, 0);
   ASSERT_EQ(sel.size(), 2u);
@@ -174,7 +175,7 @@ SequenceLabel lab(std::string text, int group, int64_t s = -1, int64_t e = -1) {
 TEST(Sequence, SelectLabelsRules) {
   Config cfg;  // T 80, threshold 15, max 32
   // Frame labels: sorted by (start, index), equal neighbours merged, outside dropped.
-  std::vector<SequenceLabel> ls = {lab("b", 1, 30, 50), lab("a", 1, 10, 20), lab("a", 1, 15, 40),
+  std::vector<SequenceLabel> ls = {lab("b", 1, 30, 50),  lab("a", 1, 10, 20), lab("a", 1, 15, 40),
                                    lab("c", 1, 90, 100), lab("a", 1, 60, 70), lab("s", 0)};
   auto sel = select_labels(cfg, ls, 200, 0);
   ASSERT_EQ(sel.size(), 4u);
@@ -226,7 +227,8 @@ TEST(Sequence, RejectsBadInput) {
   Seq s = load();
   s.imu[40 * 72 + 2 * 12 + 5] = 3.f;  // frame 40, sensor 2: not a rotation
   try {
-    run_sequence(s.model, s.imu.data(), s.L, s.labels, [](const float*, const WindowLabels&) { return WindowOutputs{}; });
+    run_sequence(s.model, s.imu.data(), s.L, s.labels,
+                 [](const float*, const WindowLabels&) { return WindowOutputs{}; });
     FAIL() << "accepted";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("frame 40, sensor 2"), std::string::npos) << e.what();

@@ -1,7 +1,5 @@
 // The planned graph (Session): goldens, determinism across thread counts and runs,
 // no heap allocation in run(), concurrent sessions sharing one model.
-#include <gtest/gtest.h>
-
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
@@ -9,9 +7,11 @@
 #include <new>
 #include <thread>
 
+#include <gtest/gtest.h>
+
 #include "model/drivers/golden.h"
-#include "model/graph/session.h"
 #include "model/drivers/stream.h"
+#include "model/graph/session.h"
 
 // ---- allocation counting: every operator new and malloc in this binary ----------------
 // Not in sanitizer builds: ASan/TSan own malloc and operator new (memory from
@@ -112,16 +112,16 @@ TEST_P(SessionGolden, MatchesReference) {
     expect_matches_golden(l, s.run(l.in.imu.data(), &l.in.labels));
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    All, SessionGolden,
-    ::testing::Combine(::testing::Values("tiny_online_default", "tiny_online_stress", "tiny_offline_default",
-                                         "tiny_offline_stress", "base_online", "base_online_stress",
-                                         "base_offline"),
-                       ::testing::Values(1, 2), ::testing::Values(Isa::kScalar, Isa::kAvx2, Isa::kAvx512)),
-    [](const auto& info) {
-      return std::get<0>(info.param) + "_t" + std::to_string(std::get<1>(info.param)) + "_" +
-             std::string(isa_name(std::get<2>(info.param)));
-    });
+INSTANTIATE_TEST_SUITE_P(All, SessionGolden,
+                         ::testing::Combine(::testing::Values("tiny_online_default", "tiny_online_stress",
+                                                              "tiny_offline_default", "tiny_offline_stress",
+                                                              "base_online", "base_online_stress", "base_offline"),
+                                            ::testing::Values(1, 2),
+                                            ::testing::Values(Isa::kScalar, Isa::kAvx2, Isa::kAvx512)),
+                         [](const auto& info) {
+                           return std::get<0>(info.param) + "_t" + std::to_string(std::get<1>(info.param)) + "_" +
+                                  std::string(isa_name(std::get<2>(info.param)));
+                         });
 
 TEST(Session, BitIdenticalAcrossThreadCountsAndRuns) {
   for (const char* stem : {"tiny_online_stress", "tiny_offline_stress", "base_online"}) {
@@ -180,7 +180,11 @@ TEST(Session, StreamPushAllocatesNothing) {
       double sum = 0;
       int64_t got = 0;
       StreamOptions opt{.threads = threads};
-      if (!poll) opt.on_pose = [&](const StreamPose& p) { sum += p.head_out[0]; ++got; };
+      if (!poll)
+        opt.on_pose = [&](const StreamPose& p) {
+          sum += p.head_out[0];
+          ++got;
+        };
       Stream st(cm, opt);
       StreamPose p;
       for (int f = 0; f < 100; ++f) {  // warm-up (OpenMP pool)

@@ -3,13 +3,13 @@
 // Tolerance per entry: |p − ref| ≤ (n + 8 + |x_i − max|)·ε·ref + 1e-37, ε = 2^-23:
 // the float sum (n terms), the vector exp (≤ 2 ulp) and the scale, plus the rounding of
 // x − max in float, whose absolute error ε·|x − max| becomes a relative error of e^(·).
-#include <gtest/gtest.h>
-
 #include <cfloat>
 #include <cmath>
 #include <limits>
 #include <random>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 #include "kernels/softmax/softmax.h"
 #include "tests/variant_test.h"
@@ -62,8 +62,7 @@ TEST_P(Softmax, MatchesReference) {
 
 TEST_P(Softmax, AllMaskedAndSingle) {
   const SoftmaxVariant& v = GetParam();
-  for (int n : {1, 5, 16, 17, 33})
-    check(v, std::vector<float>(n, kNegInf));
+  for (int n : {1, 5, 16, 17, 33}) check(v, std::vector<float>(n, kNegInf));
   std::vector<float> one(20, kNegInf);
   one[13] = 3.f;  // a single live key gets weight exactly 1
   std::vector<float> y = one;

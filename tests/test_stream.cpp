@@ -2,11 +2,11 @@
 // schedule, Stream against the stream.py reference (sample, L = 317, not a multiple of
 // the hop) in callback and poll mode on 1 and 2 threads, run_stream equal to Stream,
 // and input validation.
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <filesystem>
 #include <limits>
+
+#include <gtest/gtest.h>
 
 #include "model/drivers/golden.h"
 #include "model/drivers/preprocess.h"
@@ -44,8 +44,7 @@ TEST(StreamCore, MatchesSpecScheduleForManyLengthsAndConfigs) {
         std::vector<float> tags(T);
         for (int i = 0; i < T; ++i) tags[i] = core.window()[i * 72];
         windows.push_back(tags);
-        for (int k = 0; k < core.emit_count(); ++k)
-          got.push_back({core.emit_frame() + k, tags[core.emit_pos() + k]});
+        for (int k = 0; k < core.emit_count(); ++k) got.push_back({core.emit_frame() + k, tags[core.emit_pos() + k]});
         core.commit();
       };
       for (int64_t f = 0; f < L; ++f)
@@ -231,7 +230,7 @@ TEST(Stream, FullPollQueueRefusesThePushAndRecovers) {
   StreamPose p;
   int64_t next = 0;
   while (st.poll(p)) EXPECT_EQ(p.frame, next++);
-  st.push(f.data());  // room again
+  st.push(f.data());                              // room again
   EXPECT_NE(error_of([&] { st.finish(); }), "");  // pending frames exceed the queue
 }
 

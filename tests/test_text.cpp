@@ -1,9 +1,9 @@
 // Text as input: bank, cache and tower give the same features; text → tokens → outputs
 // matches the PyTorch export with real CLIP text; labels files as users write them.
-#include <gtest/gtest.h>
-
 #include <filesystem>
 #include <fstream>
+
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "model/drivers/golden.h"
@@ -124,9 +124,9 @@ TEST(Text, LabelsFileListAndBabel) {
   ASSERT_EQ(l[2].tokens.size(), 77u);
   EXPECT_EQ(l[2].tokens[1], 3538);
   EXPECT_EQ(l[2].tokens[3], 0);
-  EXPECT_ERROR(read_labels_json(write_json("l7.json", R"([{"text": "x", "group": 1, "start": 0.5, "end": 3}])"),
-                                nullptr),
-               "frames", "integers");
+  EXPECT_ERROR(
+      read_labels_json(write_json("l7.json", R"([{"text": "x", "group": 1, "start": 0.5, "end": 3}])"), nullptr),
+      "frames", "integers");
   ASSERT_EQ(warn.size(), 1u);
   EXPECT_NE(warn[0].find("blink"), std::string::npos);
   auto b = read_labels_json(write_json("l2.json", R"({"seq_ann": {"labels": [{"raw_label": "dance"}]},
@@ -152,8 +152,8 @@ TEST(Text, LabelsFileHostileInput) {
   EXPECT_ERROR(parse(R"({"seq_ann": {"text": "walk"}})"), "bad.json", "\"seq_ann\"", "list \"labels\"");
   EXPECT_ERROR(parse(R"({"frame_ann": {"labels": [{"raw_label": "a", "start_t": 1}]}})"), "label 0",
                "both \"start_s\" and \"end_s\"");
-  EXPECT_ERROR(parse(R"([{"text": "w", "group": 1, "start_s": 1e300, "end_s": 1e301}])"), "label 0",
-               "\"start_s\"", "past the limit");
+  EXPECT_ERROR(parse(R"([{"text": "w", "group": 1, "start_s": 1e300, "end_s": 1e301}])"), "label 0", "\"start_s\"",
+               "past the limit");
   EXPECT_ERROR(parse(R"([{"text": "w", "group": 1, "start": 0, "end": 1e30}])"), "label 0", "\"end\"",
                "past the limit");
   EXPECT_ERROR(parse(R"([{"text": "w", "group": 0, "tokens": [49406, -1]}])"), "label 0", "non-negative");

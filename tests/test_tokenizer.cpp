@@ -2,19 +2,18 @@
 // pre-tokenising tests were computed with Python 3.11's html, str.lower() and the `regex`
 // module (CLIP's regex, re.IGNORECASE); the 141 cases of ../shared/data/clip are CLIP's own
 // ids. Tests that need that folder skip when it is absent.
-#include "model/text/tokenizer.h"
-
-#include <gtest/gtest.h>
-
 #include <filesystem>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <set>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
 #include "model/api/error.h"
+#include "model/text/tokenizer.h"
 
 namespace {
 
@@ -50,16 +49,16 @@ TEST(ClipTokenizerText, Utf8RoundTrip) {
 
 TEST(ClipTokenizerText, InvalidUtf8NamesTheOffset) {
   const std::vector<std::pair<std::string, int>> bad = {
-      {"\xC0\xAF", 0},               // overlong '/'
-      {"a\xE0\x80\xAF", 1},          // overlong 3-byte
-      {"ab\xF0\x80\x80\xAF", 2},     // overlong 4-byte
-      {"ab\xE2\x82", 2},             // truncated by the end
-      {"ab\xE2\x82x", 2},            // truncated by a non-continuation byte
-      {"abc\x80", 3},                // lone continuation byte
-      {"\xED\xA0\x80", 0},           // surrogate U+D800
-      {"ok \xED\xBF\xBF", 3},        // surrogate U+DFFF
-      {"\xF4\x90\x80\x80", 0},       // above U+10FFFF
-      {"xy\xFF", 2},                 // never valid
+      {"\xC0\xAF", 0},            // overlong '/'
+      {"a\xE0\x80\xAF", 1},       // overlong 3-byte
+      {"ab\xF0\x80\x80\xAF", 2},  // overlong 4-byte
+      {"ab\xE2\x82", 2},          // truncated by the end
+      {"ab\xE2\x82x", 2},         // truncated by a non-continuation byte
+      {"abc\x80", 3},             // lone continuation byte
+      {"\xED\xA0\x80", 0},        // surrogate U+D800
+      {"ok \xED\xBF\xBF", 3},     // surrogate U+DFFF
+      {"\xF4\x90\x80\x80", 0},    // above U+10FFFF
+      {"xy\xFF", 2},              // never valid
   };
   const ClipTokenizer tok = ClipTokenizer::from_merges("#version\n");
   for (const auto& [text, offset] : bad) {
@@ -72,9 +71,7 @@ TEST(ClipTokenizerText, InvalidUtf8NamesTheOffset) {
         }
         ADD_FAILURE() << "accepted invalid UTF-8 at offset " << offset;
       } catch (const Error& e) {
-        EXPECT_NE(std::string(e.what()).find("byte offset " + std::to_string(offset)),
-                  std::string::npos)
-            << e.what();
+        EXPECT_NE(std::string(e.what()).find("byte offset " + std::to_string(offset)), std::string::npos) << e.what();
       }
     }
   }
@@ -117,8 +114,7 @@ TEST(ClipTokenizerText, CleanAsClip) {
       {U" &nbsp;a&nbsp; ", U"a"},
       {U"&#32;&#9;x", U"x"},
   };
-  for (const auto& [in, want] : cases)
-    EXPECT_EQ(u8(ct::whitespace_clean(ct::basic_clean(in))), u8(want)) << u8(in);
+  for (const auto& [in, want] : cases) EXPECT_EQ(u8(ct::whitespace_clean(ct::basic_clean(in))), u8(want)) << u8(in);
   EXPECT_EQ(ct::clean("  Stand &amp;lt;STILL&amp;gt;  "), "stand <still>");
 }
 
@@ -245,15 +241,14 @@ std::vector<Case> load_cases() {
   return out;
 }
 
-#define REQUIRE_CLIP_DATA()                                                               \
-  if (!std::filesystem::exists(kClipDir + "/bpe_simple_vocab_16e6.txt.gz") ||             \
-      !std::filesystem::exists(kClipDir + "/tokenizer_cases.json"))                       \
-  GTEST_SKIP() << "CLIP tokenizer data not found in " << kClipDir                         \
+#define REQUIRE_CLIP_DATA()                                                   \
+  if (!std::filesystem::exists(kClipDir + "/bpe_simple_vocab_16e6.txt.gz") || \
+      !std::filesystem::exists(kClipDir + "/tokenizer_cases.json"))           \
+  GTEST_SKIP() << "CLIP tokenizer data not found in " << kClipDir             \
                << " (bpe_simple_vocab_16e6.txt.gz, tokenizer_cases.json); skipping"
 
 const ClipTokenizer& clip() {
-  static const ClipTokenizer tok =
-      ClipTokenizer::from_gz(kClipDir + "/bpe_simple_vocab_16e6.txt.gz");
+  static const ClipTokenizer tok = ClipTokenizer::from_gz(kClipDir + "/bpe_simple_vocab_16e6.txt.gz");
   return tok;
 }
 
@@ -286,9 +281,7 @@ TEST(ClipTokenizerData, AllCasesMatchClip) {
         clip().tokenize(c.text);
         ADD_FAILURE() << "a " << c.ids.size() << "-token text was accepted";
       } catch (const Error& e) {
-        EXPECT_NE(std::string(e.what()).find(std::to_string(c.ids.size()) + " tokens"),
-                  std::string::npos)
-            << e.what();
+        EXPECT_NE(std::string(e.what()).find(std::to_string(c.ids.size()) + " tokens"), std::string::npos) << e.what();
       }
       std::vector<int32_t> cut(c.ids.begin(), c.ids.begin() + 77);
       cut.back() = 49407;

@@ -1,7 +1,5 @@
 #pragma once
 // Helpers shared by the test files.
-#include <gtest/gtest.h>
-
 #include <array>
 #include <cstdio>
 #include <filesystem>
@@ -9,6 +7,8 @@
 #include <initializer_list>
 #include <string>
 #include <string_view>
+
+#include <gtest/gtest.h>
 
 #include "model/api/error.h"
 

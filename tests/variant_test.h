@@ -8,12 +8,12 @@
 //   class LayerNorm : public VariantTest<LayerNormVariant> {};
 //   TEST_P(LayerNorm, BaseShapes) { const LayerNormVariant& v = GetParam(); … }
 //   INSTANTIATE_VARIANTS(LayerNorm, layernorm_variants());
-#include <gtest/gtest.h>
-
 #include <concepts>
 #include <ostream>
 #include <string>
 #include <string_view>
+
+#include <gtest/gtest.h>
 
 #include "kernels/common/cpu.h"
 
@@ -51,6 +51,6 @@ inline std::string variant_test_name(std::string_view name) {
 }  // namespace imutext
 
 // Instantiates the fixture over the whole list, one test per variant, named by it.
-#define INSTANTIATE_VARIANTS(Fixture, list)                                   \
-  INSTANTIATE_TEST_SUITE_P(All, Fixture, ::testing::ValuesIn(list),          \
+#define INSTANTIATE_VARIANTS(Fixture, list)                         \
+  INSTANTIATE_TEST_SUITE_P(All, Fixture, ::testing::ValuesIn(list), \
                            [](const auto& info) { return ::imutext::variant_test_name(info.param.name); })

@@ -12,7 +12,8 @@ BUILD=${IMUTEXT_BUILD:-$ROOT/build}
 PACKAGES=(build-essential cmake ninja-build pkg-config git
           libeigen3-dev libxsimd-dev nlohmann-json3-dev libgtest-dev libgmock-dev
           libbenchmark-dev libdnnl-dev zlib1g-dev python3-torch python3-numpy
-          clang-14 libclang-rt-14-dev libomp-14-dev)  # the last three: sanitizers and fuzzing
+          clang-14 libclang-rt-14-dev libomp-14-dev  # sanitizers and fuzzing
+          clang-format-14)                          # the format check of command 2
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -29,13 +29,13 @@ static void on_pose(const imutext_pose* p, void* user) {
   }
 }
 
-#define CHECK(call)                                                        \
-  do {                                                                     \
-    imutext_status s_ = (call);                                            \
-    if (s_ != IMUTEXT_OK) {                                                \
+#define CHECK(call)                                                                  \
+  do {                                                                               \
+    imutext_status s_ = (call);                                                      \
+    if (s_ != IMUTEXT_OK) {                                                          \
       fprintf(stderr, "%s failed (%d): %s\n", #call, (int)s_, imutext_last_error()); \
-      return 1;                                                            \
-    }                                                                      \
+      return 1;                                                                      \
+    }                                                                                \
   } while (0)
 
 int main(int argc, char** argv) {

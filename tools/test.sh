@@ -7,6 +7,8 @@ ROOT=$PWD
 BUILD=${IMUTEXT_BUILD:-$ROOT/build}
 cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release > /dev/null
 cmake --build "$BUILD" -j"$(nproc)"
+echo "== format (.clang-format)"
+bash tools/format.sh --check
 echo "== reference tests (PyTorch)"
 /usr/bin/python3 -m unittest discover -s tools/reference -p 'test_*.py'
 echo "== engine tests (ctest)"

@@ -22,9 +22,9 @@
 #include <string>
 #include <vector>
 
-#include "model/text/clip.h"
-#include "model/io/params.h"
 #include "model/graph/session.h"
+#include "model/io/params.h"
+#include "model/text/clip.h"
 
 namespace {
 
@@ -34,8 +34,7 @@ std::vector<T> read_raw(const std::string& path, size_t n) {
   if (!f) throw std::runtime_error("cannot open " + path);
   std::vector<T> v(n);
   f.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(n * sizeof(T)));
-  if (f.gcount() != static_cast<std::streamsize>(n * sizeof(T)))
-    throw std::runtime_error(path + ": short file");
+  if (f.gcount() != static_cast<std::streamsize>(n * sizeof(T))) throw std::runtime_error(path + ": short file");
   return v;
 }
 
@@ -67,9 +66,8 @@ int clip_main(int argc, char** argv) {
   std::vector<float> features(n * width);
   ClipTower tower(model, threads);
   tower.run(tokens.data(), n, features.data());
-  std::printf("ready imutext %s threads %d rows %lld of %lld\n", std::string(isa_name(best_isa())).c_str(),
-              threads, static_cast<long long>(tower.last_rows()),
-              static_cast<long long>(tower.last_full_rows()));
+  std::printf("ready imutext %s threads %d rows %lld of %lld\n", std::string(isa_name(best_isa())).c_str(), threads,
+              static_cast<long long>(tower.last_rows()), static_cast<long long>(tower.last_full_rows()));
   std::fflush(stdout);
   std::string line;
   while (std::getline(std::cin, line)) {
@@ -114,8 +112,7 @@ int main(int argc, char** argv) {
       labels.time = read_raw<float>(dir + "/time.f32", nl);
     }
     const WindowLabels* lb = cfg.offline() ? &labels : nullptr;
-    std::printf("ready imutext %s threads %d\n", std::string(isa_name(cm->isa())).c_str(),
-                session.threads());
+    std::printf("ready imutext %s threads %d\n", std::string(isa_name(cm->isa())).c_str(), session.threads());
     std::fflush(stdout);
     std::string line;
     while (std::getline(std::cin, line)) {

@@ -1,8 +1,8 @@
 #include "kernels/activation/activation.h"
 
-#include "kernels/common/registry.h"
-
 #include <cmath>
+
+#include "kernels/common/registry.h"
 
 namespace imutext {
 

@@ -28,8 +28,8 @@ struct ActivationVariant {
   void (*gelu)(float* x, int n);
   void (*quick_gelu)(float* x, int n);
   void (*softplus_floor)(float* x, int n, float floor);  // x = softplus(x) (beta 1, threshold 20) + floor
-  void (*exp)(const float* x, float* y, int n);  // the vector exp itself (for tests)
-  void (*erf)(float* x, int n);                  // the GELU's erf (for tests)
+  void (*exp)(const float* x, float* y, int n);          // the vector exp itself (for tests)
+  void (*erf)(float* x, int n);                          // the GELU's erf (for tests)
   bool supported() const { return isa_supported(isa); }
 };
 std::span<const ActivationVariant> activation_variants();

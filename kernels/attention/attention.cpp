@@ -1,11 +1,10 @@
 #include "kernels/attention/attention.h"
 
-#include "kernels/common/registry.h"
-
 #include <cmath>
 #include <limits>
 #include <vector>
 
+#include "kernels/common/registry.h"
 #include "kernels/softmax/softmax.h"
 
 namespace imutext {
@@ -17,8 +16,8 @@ constexpr float kExcluded = -std::numeric_limits<float>::infinity();
 // pointer to key j's head slice, value(j) likewise, logit(j, dot) turns q·k_j into
 // the final logit or kExcluded.
 template <class KeyFn, class ValFn, class LogitFn>
-void attend_row(const float* q, int nk, int dh, KeyFn key, ValFn value, LogitFn logit,
-                std::vector<float>& p, float* out) {
+void attend_row(const float* q, int nk, int dh, KeyFn key, ValFn value, LogitFn logit, std::vector<float>& p,
+                float* out) {
   p.resize(nk);
   for (int j = 0; j < nk; ++j) {
     const float* k = key(j);
@@ -49,8 +48,7 @@ void window_attention_ref(const WindowAttnArgs& a) {
       const float* q = a.qkv + static_cast<int64_t>(token(s)) * ld + h * dh;
       const int rq = shift_region(s, a.L, I);
       attend_row(
-          q, I, dh,
-          [&](int j) { return a.qkv + static_cast<int64_t>(token(w0 + j)) * ld + a.D + h * dh; },
+          q, I, dh, [&](int j) { return a.qkv + static_cast<int64_t>(token(w0 + j)) * ld + a.D + h * dh; },
           [&](int j) { return a.qkv + static_cast<int64_t>(token(w0 + j)) * ld + 2 * a.D + h * dh; },
           [&](int j, double dot) {
             if (a.shift > 0 && shift_region(w0 + j, a.L, I) != rq) return kExcluded;
@@ -78,8 +76,7 @@ void ugsa_attention_ref(const float* qkv, const float* u, int T, int c, int head
   }
 }
 
-void self_attention_ref(const float* qkv, int L, int w, int heads, bool causal,
-                        const uint8_t* key_valid, float* out) {
+void self_attention_ref(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid, float* out) {
   const int dh = w / heads, ld = 3 * w;
   const double scale = 1.0 / std::sqrt(static_cast<double>(dh));
   std::vector<float> p;
@@ -96,8 +93,8 @@ void self_attention_ref(const float* qkv, int L, int w, int heads, bool causal,
           p, out + static_cast<int64_t>(i) * w + h * dh);
 }
 
-void cross_attention_ref(const float* q, const float* kv, int T, int Nk, int C, int heads,
-                         const uint8_t* key_valid, float* out) {
+void cross_attention_ref(const float* q, const float* kv, int T, int Nk, int C, int heads, const uint8_t* key_valid,
+                         float* out) {
   const int dh = C / heads;
   const double scale = 1.0 / std::sqrt(static_cast<double>(dh));
   std::vector<float> p;
@@ -155,8 +152,8 @@ size_t window_attention_table_floats(int L, int heads, int window) {
   return static_cast<size_t>(heads) * static_cast<size_t>(L / window) * window * window;
 }
 
-void window_attention_table(const float* rel_bias, int L, int heads, int window, int bias_window,
-                            int shift, float* dst) {
+void window_attention_table(const float* rel_bias, int L, int heads, int window, int bias_window, int shift,
+                            float* dst) {
   require(window > 0 && L % window == 0 && window <= bias_window, "bad window");
   const int I = window, nw = L / I;
   for (int h = 0; h < heads; ++h)
@@ -170,8 +167,8 @@ void window_attention_table(const float* rel_bias, int L, int heads, int window,
         }
 }
 
-void window_attention(const float* qkv, float* out, int L, int D, int heads, int window, int shift,
-                      const float* table, int item_begin, int item_end) {
+void window_attention(const float* qkv, float* out, int L, int D, int heads, int window, int shift, const float* table,
+                      int item_begin, int item_end) {
   require(window > 0 && window <= kAttnMaxWindow && L % window == 0, "window must divide L, ≤ 64");
   require(shift >= 0 && shift < L, "bad shift");
   check_heads(D, heads, kAttnMaxHeadDim);
@@ -179,23 +176,22 @@ void window_attention(const float* qkv, float* out, int L, int D, int heads, int
   attention_variant(best_isa()).window(qkv, out, L, D, heads, window, shift, table, item_begin, item_end);
 }
 
-void ugsa_attention(const float* qkv, const float* u, int T, int c, int heads, float* out,
-                    int t_begin, int t_end) {
+void ugsa_attention(const float* qkv, const float* u, int T, int c, int heads, float* out, int t_begin, int t_end) {
   check_heads(c, heads, kUgsaMaxHeadDim);
   check_range(t_begin, t_end, T);
   attention_variant(best_isa()).ugsa(qkv, u, T, c, heads, out, t_begin, t_end);
 }
 
-void self_attention(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid,
-                    float* out, int q_begin, int q_end) {
+void self_attention(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid, float* out,
+                    int q_begin, int q_end) {
   require(L > 0 && L <= kAttnMaxKeys, "L above kAttnMaxKeys");
   check_heads(w, heads, kAttnMaxHeadDim);
   check_range(q_begin, q_end, L);
   attention_variant(best_isa()).self(qkv, L, w, heads, causal, key_valid, out, q_begin, q_end);
 }
 
-void cross_attention(const float* q, const float* kv, int T, int Nk, int C, int heads,
-                     const uint8_t* key_valid, float* out, int t_begin, int t_end) {
+void cross_attention(const float* q, const float* kv, int T, int Nk, int C, int heads, const uint8_t* key_valid,
+                     float* out, int t_begin, int t_end) {
   require(Nk > 0 && Nk <= kAttnMaxKeys, "Nk above kAttnMaxKeys");
   check_heads(C, heads, kAttnMaxHeadDim);
   check_range(t_begin, t_end, T);

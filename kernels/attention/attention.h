@@ -29,9 +29,7 @@ struct WindowAttnArgs {
 void window_attention_ref(const WindowAttnArgs& a);
 
 // Region of shifted position p (SPEC §4): [0, L−I) → 0, [L−I, L−I/2) → 1, else 2.
-inline int shift_region(int p, int L, int window) {
-  return p < L - window ? 0 : (p < L - window / 2 ? 1 : 2);
-}
+inline int shift_region(int p, int L, int window) { return p < L - window ? 0 : (p < L - window / 2 ? 1 : 2); }
 
 // UGSA (SPEC §3.4): per frame, 6 sensor tokens attend to each other with logits
 // q·k / (sqrt(dh) · u_k). qkv: [T·6, 3c], u: [T, 6], out: [T·6, c].
@@ -40,12 +38,11 @@ void ugsa_attention_ref(const float* qkv, const float* u, int T, int c, int head
 // Plain self-attention (text blocks, CLIP blocks). qkv: [L, 3w], out: [L, w].
 // causal: query i sees keys j ≤ i. key_valid: [L] (0 = padded, masked as a key) or
 // nullptr for all valid.
-void self_attention_ref(const float* qkv, int L, int w, int heads, bool causal,
-                        const uint8_t* key_valid, float* out);
+void self_attention_ref(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid, float* out);
 
 // Cross-attention (SPEC §6): q: [T, C], kv: [Nk, 2C] (k | v), out: [T, C].
-void cross_attention_ref(const float* q, const float* kv, int T, int Nk, int C, int heads,
-                         const uint8_t* key_valid, float* out);
+void cross_attention_ref(const float* q, const float* kv, int T, int Nk, int C, int heads, const uint8_t* key_valid,
+                         float* out);
 
 // ---------------------------------------------------------------------------------
 // Fast paths (attention_impl.h, one variant per ISA). Same results as the references
@@ -67,21 +64,20 @@ inline constexpr int kUgsaMaxHeadDim = 64;
 // i, j < I (I = `window`, the window actually used). rel_bias is [2·bias_window−1, heads]
 // as in WindowAttnArgs; shift > 0 adds the SPEC §4 region mask.
 size_t window_attention_table_floats(int L, int heads, int window);
-void window_attention_table(const float* rel_bias, int L, int heads, int window, int bias_window,
-                            int shift, float* dst);
+void window_attention_table(const float* rel_bias, int L, int heads, int window, int bias_window, int shift,
+                            float* dst);
 // Work items are (head, window) pairs numbered h·(L/I) + w; a thread runs
 // [item_begin, item_end). Items write disjoint parts of out. qkv [L, 3D], out [L, D].
-void window_attention(const float* qkv, float* out, int L, int D, int heads, int window, int shift,
-                      const float* table, int item_begin, int item_end);
+void window_attention(const float* qkv, float* out, int L, int D, int heads, int window, int shift, const float* table,
+                      int item_begin, int item_end);
 // UGSA: frames [t_begin, t_end), frames on the SIMD axis (gathers from [T·6, 3c]).
-void ugsa_attention(const float* qkv, const float* u, int T, int c, int heads, float* out,
-                    int t_begin, int t_end);
+void ugsa_attention(const float* qkv, const float* u, int T, int c, int heads, float* out, int t_begin, int t_end);
 // Self-attention (text and CLIP blocks): query rows [q_begin, q_end), all heads.
-void self_attention(const float* qkv, int L, int w, int heads, bool causal,
-                    const uint8_t* key_valid, float* out, int q_begin, int q_end);
+void self_attention(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid, float* out,
+                    int q_begin, int q_end);
 // Cross-attention: query rows [t_begin, t_end), all heads.
-void cross_attention(const float* q, const float* kv, int T, int Nk, int C, int heads,
-                     const uint8_t* key_valid, float* out, int t_begin, int t_end);
+void cross_attention(const float* q, const float* kv, int T, int Nk, int C, int heads, const uint8_t* key_valid,
+                     float* out, int t_begin, int t_end);
 
 // Variants: one per ISA ("f32-attention-kt-avx512": keys transposed, logits as a vector
 // over keys). The functions take already-validated arguments (the entry points above
@@ -90,14 +86,13 @@ void cross_attention(const float* q, const float* kv, int T, int Nk, int C, int 
 struct AttentionVariant {
   std::string_view name;
   Isa isa;
-  void (*window)(const float* qkv, float* out, int L, int D, int heads, int window, int shift,
-                 const float* table, int item_begin, int item_end);
-  void (*ugsa)(const float* qkv, const float* u, int T, int c, int heads, float* out, int t_begin,
-               int t_end);
-  void (*self)(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid,
-               float* out, int q_begin, int q_end);
-  void (*cross)(const float* q, const float* kv, int T, int Nk, int C, int heads,
-                const uint8_t* key_valid, float* out, int t_begin, int t_end);
+  void (*window)(const float* qkv, float* out, int L, int D, int heads, int window, int shift, const float* table,
+                 int item_begin, int item_end);
+  void (*ugsa)(const float* qkv, const float* u, int T, int c, int heads, float* out, int t_begin, int t_end);
+  void (*self)(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid, float* out,
+               int q_begin, int q_end);
+  void (*cross)(const float* q, const float* kv, int T, int Nk, int C, int heads, const uint8_t* key_valid, float* out,
+                int t_begin, int t_end);
   bool supported() const { return isa_supported(isa); }
 };
 std::span<const AttentionVariant> attention_variants();

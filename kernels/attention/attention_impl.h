@@ -152,8 +152,8 @@ struct Attention {
     }
   }
 
-  static void window(const float* qkv, float* out, int L, int D, int heads, int I, int shift,
-                     const float* table, int item_begin, int item_end) {
+  static void window(const float* qkv, float* out, int L, int D, int heads, int I, int shift, const float* table,
+                     int item_begin, int item_end) {
     const int dh = D / heads, nw = L / I, ld = 3 * D, ldk = round_up(I);
     const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
     alignas(64) float Kt[kAttnMaxHeadDim * ((kAttnMaxWindow + 15) / 16 * 16)];
@@ -179,8 +179,8 @@ struct Attention {
     }
   }
 
-  static void self(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid,
-                   float* out, int q_begin, int q_end) {
+  static void self(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid, float* out,
+                   int q_begin, int q_end) {
     const int dh = w / heads, ld = 3 * w, ldk = round_up(L);
     const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
     alignas(64) float Kt[kAttnMaxHeadDim * kMaxKeysPad];
@@ -207,8 +207,8 @@ struct Attention {
     }
   }
 
-  static void cross(const float* q, const float* kv, int T, int Nk, int C, int heads,
-                    const uint8_t* key_valid, float* out, int t_begin, int t_end) {
+  static void cross(const float* q, const float* kv, int T, int Nk, int C, int heads, const uint8_t* key_valid,
+                    float* out, int t_begin, int t_end) {
     (void)T;
     const int dh = C / heads, ldk = round_up(Nk);
     const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
@@ -237,8 +237,7 @@ struct Attention {
 
   // UGSA: W frames per step in the lanes. Tail frames repeat the last frame of the
   // range (gathers stay in bounds) and are not written.
-  static void ugsa(const float* qkv, const float* u, int T, int c, int heads, float* out, int t_begin,
-                   int t_end) {
+  static void ugsa(const float* qkv, const float* u, int T, int c, int heads, float* out, int t_begin, int t_end) {
     (void)T;
     const int dh = c / heads, ld = 3 * c, fstride = 6 * ld;
     const float sq = static_cast<float>(std::sqrt(static_cast<double>(dh)));

@@ -9,8 +9,7 @@ bool isa_supported(Isa isa) {
   __builtin_cpu_init();  // needed when called from static initialisers
   switch (isa) {
     case Isa::kScalar: return true;
-    case Isa::kAvx2:
-      return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    case Isa::kAvx2: return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
     case Isa::kAvx512:
       return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
              __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl");
@@ -43,12 +42,10 @@ Isa choose() {
   for (Isa i : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) {
     if (s != isa_name(i)) continue;
     if (isa_supported(i)) return i;
-    std::fprintf(stderr, "imutext: IMUTEXT_ISA=%s is not supported here, using %s\n", env,
-                 isa_name(w).data());
+    std::fprintf(stderr, "imutext: IMUTEXT_ISA=%s is not supported here, using %s\n", env, isa_name(w).data());
     return w;
   }
-  std::fprintf(stderr, "imutext: unknown IMUTEXT_ISA=%s (scalar|avx2|avx512), using %s\n", env,
-               isa_name(w).data());
+  std::fprintf(stderr, "imutext: unknown IMUTEXT_ISA=%s (scalar|avx2|avx512), using %s\n", env, isa_name(w).data());
   return w;
 }
 

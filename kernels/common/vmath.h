@@ -30,6 +30,7 @@
 #include <immintrin.h>
 
 #include <cstdint>
+
 #include <xsimd/xsimd.hpp>
 
 // GCC 12 warns "__Y may be used uninitialized" inside its own _mm512_undefined_ps()
@@ -72,13 +73,11 @@ inline fb<A> ldexp_full(fb<A> p, fb<A> n) {
 }
 #if defined(__AVX512F__)
 template <>
-inline fb<xsimd::avx512f> fmadd<xsimd::avx512f>(fb<xsimd::avx512f> x, fb<xsimd::avx512f> y,
-                                                 fb<xsimd::avx512f> z) {
+inline fb<xsimd::avx512f> fmadd<xsimd::avx512f>(fb<xsimd::avx512f> x, fb<xsimd::avx512f> y, fb<xsimd::avx512f> z) {
   return _mm512_fmadd_ps(x, y, z);
 }
 template <>
-inline fb<xsimd::avx512f> fnmadd<xsimd::avx512f>(fb<xsimd::avx512f> x, fb<xsimd::avx512f> y,
-                                                  fb<xsimd::avx512f> z) {
+inline fb<xsimd::avx512f> fnmadd<xsimd::avx512f>(fb<xsimd::avx512f> x, fb<xsimd::avx512f> y, fb<xsimd::avx512f> z) {
   return _mm512_fnmadd_ps(x, y, z);
 }
 // scalef: p·2^n in one instruction, gradual underflow and overflow by the hardware.

@@ -73,8 +73,7 @@ constexpr int kScalarMr = 4, kScalarNr = 8;
 
 template <int MR, int NV, bool /*PF: unused*/>
 struct ScalarTile {
-  static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
-                  int cols) {
+  static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e, int cols) {
     float acc[MR][kScalarNr];
     for (int r = 0; r < MR; ++r)
       for (int j = 0; j < kScalarNr; ++j) acc[r][j] = panel[j];
@@ -98,8 +97,8 @@ struct ScalarTile {
 };
 
 constexpr GemmVariant kScalarVariants[] = {
-    {"f32-gemm-4x8-scalar", GemmIsa::kScalar, kScalarMr, kScalarNr, detail::gemm_panels<ScalarTile, kScalarMr, kScalarNr>,
-     true},
+    {"f32-gemm-4x8-scalar", GemmIsa::kScalar, kScalarMr, kScalarNr,
+     detail::gemm_panels<ScalarTile, kScalarMr, kScalarNr>, true},
 };
 
 }  // namespace
@@ -118,8 +117,7 @@ std::span<const GemmVariant> gemm_variants() {
 
 const GemmVariant& gemm_variant(Isa isa) { return registry::variant_cached(gemm_variants(), isa, "gemm"); }
 
-void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e,
-          int n_begin, int n_end) {
+void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin, int n_end) {
   if (n_end < 0) n_end = w.N;
   assert(w.nr == gemm_nr(w.isa) && n_begin % w.nr == 0 && (n_end == w.N || n_end % w.nr == 0));
   assert(ldx >= w.K && n_end <= w.N && n_begin <= n_end);

@@ -28,9 +28,9 @@ struct GemmArgs {
   int M = 0, N = 0, K = 0;
   const float* x = nullptr;  // [M, ldx]
   int ldx = 0;
-  const float* w = nullptr;  // [N, K], row stride K
+  const float* w = nullptr;     // [N, K], row stride K
   const float* bias = nullptr;  // [N] or nullptr (no bias)
-  float* y = nullptr;  // [M, ldy]
+  float* y = nullptr;           // [M, ldy]
   int ldy = 0;
   Epilogue epilogue = Epilogue::kBias;
 };
@@ -80,8 +80,8 @@ inline PackedGemm gemm_packed(const float* data, int N, int K, GemmIsa isa) {
 // the restore reshape [T/4, 4C] → [T, C] (base: [20,384] → [80,96]) is the same
 // contiguous buffer read with another shape; a column block (the q of a fused qkv)
 // is a pointer offset with the wider ld.
-void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e,
-          int n_begin = 0, int n_end = -1);
+void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin = 0,
+          int n_end = -1);
 
 // ---------------------------------------------------------------------------------
 // Variants. Each is a register tile for one ISA, named like XNNPACK's kernels:
@@ -89,8 +89,8 @@ void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy
 // AVX-512. M is cut into near-equal blocks of at most MR rows (M = 20 runs as 2×10,
 // not 12+8). gemm() runs gemm_variant(w.isa), the default variant of w.isa; tests and
 // benchmarks iterate over all.
-using GemmFn = void (*)(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy,
-                        Epilogue e, int n_begin, int n_end);
+using GemmFn = void (*)(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin,
+                        int n_end);
 struct GemmVariant {
   std::string_view name;
   GemmIsa isa;

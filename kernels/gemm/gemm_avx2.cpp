@@ -27,8 +27,8 @@ __m256i lane_mask(int n) {
 }
 
 // y[r, 0..cols) (op)= epilogue(out[r, ·]) for a parked MR×(8·NV) tile.
-__attribute__((noinline)) void epilogue_avx2(const float* out, int rows, int nv, float* y,
-                                             int64_t ldy, Epilogue e, int cols) {
+__attribute__((noinline)) void epilogue_avx2(const float* out, int rows, int nv, float* y, int64_t ldy, Epilogue e,
+                                             int cols) {
   const __m256i mask[2] = {lane_mask(cols), lane_mask(cols - 8)};
   for (int r = 0; r < rows; ++r) {
     float* yr = y + r * ldy;
@@ -42,8 +42,8 @@ __attribute__((noinline)) void epilogue_avx2(const float* out, int rows, int nv,
 }
 
 template <int MR, int NV, bool PF>
-void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel,
-          float* __restrict y, int64_t ldy, Epilogue e, int cols) {
+void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
+          int64_t ldy, Epilogue e, int cols) {
   // Fewer than 8 accumulators would wait on FMA latency: keep C partial sums over k
   // (k mod C) for the small tiles. C = 1 keeps a plain loop: GCC 12 spills the 6×16
   // tile's accumulators on every k step if the K tail loop sits next to it.
@@ -88,8 +88,7 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
     for (; k < K; ++k, w += kNr) {
       for (int v = 0; v < NV; ++v) {
         const __m256 wv = _mm256_load_ps(w + 8 * v);
-        for (int r = 0; r < MR; ++r)
-          part[0][r][v] = _mm256_fmadd_ps(_mm256_set1_ps(x[r * ldx + k]), wv, part[0][r][v]);
+        for (int r = 0; r < MR; ++r) part[0][r][v] = _mm256_fmadd_ps(_mm256_set1_ps(x[r * ldx + k]), wv, part[0][r][v]);
       }
     }
     for (int r = 0; r < MR; ++r)
@@ -109,8 +108,7 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
 
 template <int MR, int NV, bool PF>
 struct Tile {
-  static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
-                  int cols) {
+  static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e, int cols) {
     tile<MR, NV, PF>(K, x, ldx, panel, y, ldy, e, cols);
   }
 };

@@ -31,8 +31,8 @@ constexpr int kPrefetch = 512;
 // One MR×(16·NV) tile: y[0..MR, 0..16·NV) = epilogue(bias + x·panel) with the columns
 // masked by m0 (first 16) and m1 (second 16).
 template <int MR, int NV, bool PF>
-void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel,
-          float* __restrict y, int64_t ldy, Epilogue e, __mmask16 m0, __mmask16 m1) {
+void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
+          int64_t ldy, Epilogue e, __mmask16 m0, __mmask16 m1) {
   // A tile of fewer than 8 accumulators would wait on FMA latency (4 cycles, 2 per
   // cycle), so small tiles (M = 1…3) keep C independent partial sums over k mod C.
   constexpr int C = MR * NV >= 8 ? 1 : MR * NV >= 4 ? 2 : 4;
@@ -64,8 +64,7 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
   for (; k < K; ++k, w += kNr) {  // K tail when C > 1
     for (int v = 0; v < NV; ++v) {
       const __m512 wv = _mm512_load_ps(w + 16 * v);
-      for (int r = 0; r < MR; ++r)
-        acc[0][r][v] = _mm512_fmadd_ps(_mm512_set1_ps(x[r * ldx + k]), wv, acc[0][r][v]);
+      for (int r = 0; r < MR; ++r) acc[0][r][v] = _mm512_fmadd_ps(_mm512_set1_ps(x[r * ldx + k]), wv, acc[0][r][v]);
     }
   }
   for (int c = 1; c < C; ++c)
@@ -86,8 +85,7 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
 // The driver's tile interface: the N-tail masks from the live column count.
 template <int MR, int NV, bool PF>
 struct Tile {
-  static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
-                  int cols) {
+  static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e, int cols) {
     const auto lanes = [](int n) { return static_cast<__mmask16>(n >= 16 ? 0xFFFF : n <= 0 ? 0 : (1u << n) - 1); };
     tile<MR, NV, PF>(K, x, ldx, panel, y, ldy, e, lanes(cols), lanes(cols - 16));
   }

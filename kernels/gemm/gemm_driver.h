@@ -18,8 +18,8 @@
 namespace imutext::detail {
 
 // y[0..R, 0..cols) = epilogue(bias + x·panel), cols ≤ NV·NR/2 live columns.
-using GemmTileFn = void (*)(int K, const float* x, int64_t ldx, const float* panel, float* y,
-                            int64_t ldy, Epilogue e, int cols);
+using GemmTileFn = void (*)(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
+                            int cols);
 
 // Tile<R, NV, PF>: PF = the tile software-prefetches the weights ahead of it (see
 // gemm_avx512.cpp). Only the first row block of a panel streams the panel from memory;
@@ -32,8 +32,8 @@ constexpr std::array<GemmTileFn, sizeof...(R) + 1> gemm_tile_table(std::integer_
 }
 
 template <template <int, int, bool> class Tile, int MR, int NR, bool kPrefetch = false>
-void gemm_panels(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e,
-                 int n_begin, int n_end) {
+void gemm_panels(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin,
+                 int n_end) {
   using Seq = std::make_integer_sequence<int, MR>;
   static constexpr auto full = gemm_tile_table<Tile, 2, false>(Seq{});
   static constexpr auto half = gemm_tile_table<Tile, 1, false>(Seq{});
@@ -52,8 +52,8 @@ void gemm_panels(const PackedGemm& w, const float* x, int M, int ldx, float* y, 
     for (int b = 0; b < blocks; ++b) {
       const int rows = base + (b < extra);
       const auto& table = b == 0 ? (narrow ? half_pf : full_pf) : (narrow ? half : full);
-      table[rows](K, x + static_cast<int64_t>(m0) * ldx, ldx, panel, y + static_cast<int64_t>(m0) * ldy + n0,
-                  ldy, e, cols);
+      table[rows](K, x + static_cast<int64_t>(m0) * ldx, ldx, panel, y + static_cast<int64_t>(m0) * ldy + n0, ldy, e,
+                  cols);
       m0 += rows;
     }
   }

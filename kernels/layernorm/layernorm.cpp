@@ -1,14 +1,14 @@
 #include "kernels/layernorm/layernorm.h"
 
-#include "kernels/common/registry.h"
-
 #include <cmath>
 #include <cstdint>
 
+#include "kernels/common/registry.h"
+
 namespace imutext {
 
-void layernorm_ref(const float* x, int rows, int dim, int ldx, const float* gamma,
-                   const float* beta, float eps, float* y, int ldy) {
+void layernorm_ref(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta, float eps,
+                   float* y, int ldy) {
   for (int r = 0; r < rows; ++r) {
     const float* xr = x + static_cast<int64_t>(r) * ldx;
     float* yr = y + static_cast<int64_t>(r) * ldy;
@@ -19,8 +19,7 @@ void layernorm_ref(const float* x, int rows, int dim, int ldx, const float* gamm
     for (int i = 0; i < dim; ++i) var += (xr[i] - mean) * (xr[i] - mean);
     var /= dim;
     const double inv = 1.0 / std::sqrt(var + eps);
-    for (int i = 0; i < dim; ++i)
-      yr[i] = static_cast<float>((xr[i] - mean) * inv * gamma[i] + beta[i]);
+    for (int i = 0; i < dim; ++i) yr[i] = static_cast<float>((xr[i] - mean) * inv * gamma[i] + beta[i]);
   }
 }
 
@@ -46,8 +45,8 @@ const LayerNormVariant& layernorm_variant(Isa isa) {
   return registry::variant_cached(layernorm_variants(), isa, "layernorm");
 }
 
-void layernorm(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta,
-               float eps, float* y, int ldy) {
+void layernorm(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta, float eps, float* y,
+               int ldy) {
   layernorm_variant(best_isa()).run(x, rows, dim, ldx, gamma, beta, eps, y, ldy);
 }
 

@@ -15,17 +15,17 @@ namespace imutext {
 // y[r, :] = (x[r, :] − mean) / sqrt(var + eps) · gamma + beta for each of `rows`
 // rows of width `dim`. Two-pass (mean, then centred variance) in double.
 // x and y may alias.
-void layernorm_ref(const float* x, int rows, int dim, int ldx, const float* gamma,
-                   const float* beta, float eps, float* y, int ldy);
+void layernorm_ref(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta, float eps,
+                   float* y, int ldy);
 
 // Same contract as layernorm_ref, computed two-pass (mean, then centred variance) in
 // float, per row, in the widest supported ISA. x and y may alias exactly (ldx == ldy);
 // rows are independent, so threads split by rows. No allocation.
-void layernorm(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta,
-               float eps, float* y, int ldy);
+void layernorm(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta, float eps, float* y,
+               int ldy);
 
-using LayerNormFn = void (*)(const float* x, int rows, int dim, int ldx, const float* gamma,
-                             const float* beta, float eps, float* y, int ldy);
+using LayerNormFn = void (*)(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta,
+                             float eps, float* y, int ldy);
 struct LayerNormVariant {
   std::string_view name;  // "f32-layernorm-2pass-avx512"
   Isa isa;

@@ -1,6 +1,6 @@
 // LayerNorm, avx2 variant: the template of kernels/layernorm/layernorm_impl.h on vec::VecAvx2.
-#include "kernels/layernorm/layernorm_impl.h"
 #include "kernels/layernorm/layernorm.h"
+#include "kernels/layernorm/layernorm_impl.h"
 
 namespace imutext {
 namespace {

@@ -5,8 +5,8 @@
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
-#include "kernels/layernorm/layernorm_impl.h"
 #include "kernels/layernorm/layernorm.h"
+#include "kernels/layernorm/layernorm_impl.h"
 
 namespace imutext {
 namespace {

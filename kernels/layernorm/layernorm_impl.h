@@ -12,8 +12,8 @@ namespace imutext::vec {
 // LayerNorm, two passes over each row in float: mean (two accumulators), then the
 // centred variance Σ(x−mean)², then y = (x−mean)·inv·γ + β. x and y may alias.
 template <class V>
-void layernorm_t(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta,
-                 float eps, float* y, int ldy) {
+void layernorm_t(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta, float eps, float* y,
+                 int ldy) {
   using R = typename V::R;
   constexpr int W = V::W;
   for (int r = 0; r < rows; ++r) {
@@ -49,14 +49,12 @@ void layernorm_t(const float* x, int rows, int dim, int ldx, const float* gamma,
     const R inv = V::set1(1.f / std::sqrt(var + eps));
     i = 0;
     for (; i + W <= dim; i += W)
-      V::store(yr + i, V::fmadd(V::mul(V::sub(V::load(xr + i), m), inv), V::load(gamma + i),
-                                V::load(beta + i)));
+      V::store(yr + i, V::fmadd(V::mul(V::sub(V::load(xr + i), m), inv), V::load(gamma + i), V::load(beta + i)));
     if (i < dim) {
       const int n = dim - i;
-      V::store_n(yr + i,
-                 V::fmadd(V::mul(V::sub(V::load_n(xr + i, n), m), inv), V::load_n(gamma + i, n),
-                          V::load_n(beta + i, n)),
-                 n);
+      V::store_n(
+          yr + i,
+          V::fmadd(V::mul(V::sub(V::load_n(xr + i, n), m), inv), V::load_n(gamma + i, n), V::load_n(beta + i, n)), n);
     }
   }
 }

@@ -1,10 +1,10 @@
 #include "kernels/pose/pose.h"
 
-#include "kernels/common/registry.h"
-
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+
+#include "kernels/common/registry.h"
 
 namespace imutext {
 
@@ -17,8 +17,7 @@ void rot6d_to_rotmat_ref(const float* r, float* R) {
   for (int i = 0; i < 3; ++i) u[i] = r[3 + i] - d * b1[i];
   const float n2 = std::max(std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]), 1e-12f);
   for (int i = 0; i < 3; ++i) b2[i] = u[i] / n2;
-  const float b3[3] = {b1[1] * b2[2] - b1[2] * b2[1], b1[2] * b2[0] - b1[0] * b2[2],
-                       b1[0] * b2[1] - b1[1] * b2[0]};
+  const float b3[3] = {b1[1] * b2[2] - b1[2] * b2[1], b1[2] * b2[0] - b1[0] * b2[2], b1[0] * b2[1] - b1[1] * b2[0]};
   for (int i = 0; i < 3; ++i) {
     R[i * 3 + 0] = b1[i];
     R[i * 3 + 1] = b2[i];

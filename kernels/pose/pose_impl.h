@@ -52,8 +52,10 @@ struct PoseAvx512 {
     const D c = _mm512_set1_pd(cnt);
     const __m256 a = _mm512_cvtpd_ps(_mm512_div_pd(lo, c)), b = _mm512_cvtpd_ps(_mm512_div_pd(hi, c));
     const R v = _mm512_insertf32x8(_mm512_castps256_ps512(a), b, 1);
-    if (n == W) _mm512_storeu_ps(p, v);
-    else _mm512_mask_storeu_ps(p, mask(n), v);
+    if (n == W)
+      _mm512_storeu_ps(p, v);
+    else
+      _mm512_mask_storeu_ps(p, mask(n), v);
   }
 };
 #endif
@@ -86,8 +88,10 @@ struct PoseAvx2 {
     const D c = _mm256_set1_pd(cnt);
     const __m128 a = _mm256_cvtpd_ps(_mm256_div_pd(lo, c)), b = _mm256_cvtpd_ps(_mm256_div_pd(hi, c));
     const R v = _mm256_insertf128_ps(_mm256_castps128_ps256(a), b, 1);
-    if (n == W) _mm256_storeu_ps(p, v);
-    else _mm256_maskstore_ps(p, mask(n), v);
+    if (n == W)
+      _mm256_storeu_ps(p, v);
+    else
+      _mm256_maskstore_ps(p, mask(n), v);
   }
 };
 
@@ -135,7 +139,7 @@ void rot6d_to_rotmat_t(const float* r6, int n, float* Rm) {
     const R c0 = P::div(u0, n2), c1 = P::div(u1, n2), c2 = P::div(u2, n2);
     P::store(out[0], a0), P::store(out[3], a1), P::store(out[6], a2);  // column b1
     P::store(out[1], c0), P::store(out[4], c1), P::store(out[7], c2);  // column b2
-    P::store(out[2], P::sub(P::mul(a1, c2), P::mul(a2, c1)));           // column b3
+    P::store(out[2], P::sub(P::mul(a1, c2), P::mul(a2, c1)));          // column b3
     P::store(out[5], P::sub(P::mul(a2, c0), P::mul(a0, c2)));
     P::store(out[8], P::sub(P::mul(a0, c1), P::mul(a1, c0)));
     float* dst = Rm + static_cast<int64_t>(i0) * 9;

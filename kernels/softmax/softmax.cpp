@@ -1,9 +1,9 @@
 #include "kernels/softmax/softmax.h"
 
-#include "kernels/common/registry.h"
-
 #include <cmath>
 #include <limits>
+
+#include "kernels/common/registry.h"
 
 namespace imutext {
 

@@ -1,6 +1,6 @@
 // Softmax, avx2 variant: the template of kernels/softmax/softmax_impl.h on vec::VecAvx2.
-#include "kernels/softmax/softmax_impl.h"
 #include "kernels/softmax/softmax.h"
+#include "kernels/softmax/softmax_impl.h"
 
 namespace imutext {
 namespace {

@@ -5,8 +5,8 @@
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
-#include "kernels/softmax/softmax_impl.h"
 #include "kernels/softmax/softmax.h"
+#include "kernels/softmax/softmax_impl.h"
 
 namespace imutext {
 namespace {

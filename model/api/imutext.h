@@ -23,10 +23,10 @@ extern "C" {
 
 typedef enum imutext_status {
   IMUTEXT_OK = 0,
-  IMUTEXT_ERROR_ARGUMENT = 1,  /* a null pointer or out-of-range argument */
-  IMUTEXT_ERROR = 2,           /* bad file, bad input, wrong state (the message says which) */
-  IMUTEXT_ERROR_QUEUE_FULL = 3,/* stream poll queue full: poll, then retry the push/finish */
-  IMUTEXT_ERROR_BUFFER = 4,    /* a caller buffer is too small */
+  IMUTEXT_ERROR_ARGUMENT = 1,   /* a null pointer or out-of-range argument */
+  IMUTEXT_ERROR = 2,            /* bad file, bad input, wrong state (the message says which) */
+  IMUTEXT_ERROR_QUEUE_FULL = 3, /* stream poll queue full: poll, then retry the push/finish */
+  IMUTEXT_ERROR_BUFFER = 4,     /* a caller buffer is too small */
   IMUTEXT_ERROR_MEMORY = 5,
   IMUTEXT_ERROR_INTERNAL = 6
 } imutext_status;
@@ -36,9 +36,9 @@ typedef struct imutext_session imutext_session;
 typedef struct imutext_stream imutext_stream;
 
 typedef struct imutext_model_info {
-  int frames;      /* T */
-  int offline;     /* 1: text + fusion (labels needed), 0: online (streaming) */
-  int stream_hop;  /* SPEC §8 */
+  int frames;     /* T */
+  int offline;    /* 1: text + fusion (labels needed), 0: online (streaming) */
+  int stream_hop; /* SPEC §8 */
   int stream_emit;
   int head_out;    /* 138 floats per frame: rot6d [15,6] | pos [15,3] | root_vel [3] */
   int label_width; /* CLIP feature width (offline), else 0 */
@@ -66,10 +66,10 @@ typedef struct imutext_labels { /* offline models: n labels of one window */
 } imutext_labels;
 
 typedef struct imutext_window_out { /* caller buffers, each may be NULL */
-  float* sigma;    /* [T][72] */
-  float* head_out; /* [T][138] */
-  float* rotmat;   /* [T][15][3][3] */
-  float sim;       /* offline models */
+  float* sigma;                     /* [T][72] */
+  float* head_out;                  /* [T][138] */
+  float* rotmat;                    /* [T][15][3][3] */
+  float sim;                        /* offline models */
 } imutext_window_out;
 
 imutext_status imutext_session_create(const imutext_model* model, int threads, imutext_session** out);
@@ -88,8 +88,8 @@ typedef struct imutext_pose { /* valid during the callback, or until the next po
 typedef void (*imutext_pose_fn)(const imutext_pose* pose, void* user);
 
 typedef struct imutext_stream_options {
-  int threads;         /* 0: 1 */
-  int queue_capacity;  /* poll mode; 0: T + stream_hop */
+  int threads;             /* 0: 1 */
+  int queue_capacity;      /* poll mode; 0: T + stream_hop */
   imutext_pose_fn on_pose; /* NULL: poll mode */
   void* user;
 } imutext_stream_options;
@@ -109,8 +109,8 @@ imutext_status imutext_stream_destroy(imutext_stream* s);
 /* Reads tensor `name` of a safetensors file as float32 (F32/F16/BF16). Fills shape[0..8)
  * and *ndim; with buf NULL only the shape is returned. IMUTEXT_ERROR_BUFFER when
  * `capacity` (floats) is below the element count. */
-imutext_status imutext_read_f32(const char* path, const char* name, float* buf, size_t capacity,
-                                int64_t shape[8], int* ndim);
+imutext_status imutext_read_f32(const char* path, const char* name, float* buf, size_t capacity, int64_t shape[8],
+                                int* ndim);
 
 #ifdef __cplusplus
 }

@@ -1,14 +1,13 @@
 // The C API of model/api/imutext.h over Model, Session and Stream.
-#include "model/api/imutext.h"
-
 #include <cstring>
 #include <memory>
 #include <new>
 #include <string>
 
+#include "model/api/imutext.h"
 #include "model/drivers/preprocess.h"
-#include "model/graph/session.h"
 #include "model/drivers/stream.h"
+#include "model/graph/session.h"
 
 namespace {
 using namespace imutext;
@@ -80,10 +79,14 @@ imutext_status imutext_model_info_get(const imutext_model* model, imutext_model_
   IMUTEXT_NEED(model);
   IMUTEXT_NEED(info);
   const Config& c = model->m->model.config;
-  *info = imutext_model_info{c.frames,     c.offline() ? 1 : 0,
-                             c.stream_hop, c.stream_emit,
-                             c.head_out(), c.offline() ? c.text->width : 0,
-                             c.offline() ? c.text->context : 0, c.max_labels};
+  *info = imutext_model_info{c.frames,
+                             c.offline() ? 1 : 0,
+                             c.stream_hop,
+                             c.stream_emit,
+                             c.head_out(),
+                             c.offline() ? c.text->width : 0,
+                             c.offline() ? c.text->context : 0,
+                             c.max_labels};
   return IMUTEXT_OK;
 }
 
@@ -108,7 +111,8 @@ imutext_status imutext_session_create(const imutext_model* model, int threads, i
   IMUTEXT_NEED(model);
   IMUTEXT_NEED(out);
   *out = nullptr;
-  if (threads < 1 || threads > 256) return fail(IMUTEXT_ERROR_ARGUMENT, "imutext_session_create: threads must be 1..256");
+  if (threads < 1 || threads > 256)
+    return fail(IMUTEXT_ERROR_ARGUMENT, "imutext_session_create: threads must be 1..256");
   return guard([&] {
     *out = new imutext_session{model->m, std::make_unique<Session>(model->m->cm, SessionOptions{.threads = threads})};
     return IMUTEXT_OK;
@@ -134,8 +138,10 @@ imutext_status imutext_session_run(imutext_session* s, const float* imu, const i
         throw Error("imutext_session_run: labels need group, time and clip or tokens");
       lb.n = labels->n;
       if (n) {
-        if (labels->clip) lb.clip.assign(labels->clip, labels->clip + n * c.text->width);
-        else lb.tokens.assign(labels->tokens, labels->tokens + n * c.text->context);
+        if (labels->clip)
+          lb.clip.assign(labels->clip, labels->clip + n * c.text->width);
+        else
+          lb.tokens.assign(labels->tokens, labels->tokens + n * c.text->context);
         lb.group.assign(labels->group, labels->group + n);
         lb.time.assign(labels->time, labels->time + n);
       }
@@ -238,7 +244,8 @@ imutext_status imutext_read_f32(const char* path, const char* name, float* buf, 
     if (info.shape.size() > 8) throw Error(std::string(path) + ": tensor '" + name + "' has more than 8 dimensions");
     size_t count = 1;
     *ndim = static_cast<int>(info.shape.size());
-    for (size_t i = 0; i < info.shape.size(); ++i) shape[i] = info.shape[i], count *= static_cast<size_t>(info.shape[i]);
+    for (size_t i = 0; i < info.shape.size(); ++i)
+      shape[i] = info.shape[i], count *= static_cast<size_t>(info.shape[i]);
     if (!buf) return IMUTEXT_OK;
     if (capacity < count)
       return fail(IMUTEXT_ERROR_BUFFER, std::string("imutext_read_f32: '") + name + "' has " + std::to_string(count) +

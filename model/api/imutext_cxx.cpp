@@ -1,6 +1,5 @@
 // The public C++ API (model/api/imutext.hpp) on the library's own types.
 #include "model/api/imutext.hpp"
-
 #include "model/drivers/stream.h"
 #include "model/graph/session.h"
 

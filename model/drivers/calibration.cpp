@@ -1,7 +1,8 @@
 #include "model/drivers/calibration.h"
 
-#include <Eigen/Dense>
 #include <string>
+
+#include <Eigen/Dense>
 
 #include "model/api/error.h"
 #include "model/drivers/preprocess.h"

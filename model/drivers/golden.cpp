@@ -11,12 +11,10 @@
 
 namespace imutext {
 
-double golden_tolerance(const std::string& name) {
-  return name.rfind("rotmat", 0) == 0 ? 1e-3 : 1e-4;
-}
+double golden_tolerance(const std::string& name) { return name.rfind("rotmat", 0) == 0 ? 1e-3 : 1e-4; }
 
-TensorDiff compare_tensor(const std::string& name, const std::vector<int64_t>& shape,
-                          const float* engine, const float* ref, int64_t n) {
+TensorDiff compare_tensor(const std::string& name, const std::vector<int64_t>& shape, const float* engine,
+                          const float* ref, int64_t n) {
   TensorDiff d;
   d.name = name;
   d.shape = shape;
@@ -46,8 +44,8 @@ GoldenInputs read_golden_inputs(const Model& model, const SafeTensors& golden) {
   if (cfg.offline()) {
     const auto& ti = golden.info("label_tokens");
     if (ti.shape.size() != 2 || ti.shape[1] != cfg.text->context)
-      throw Error(golden.path() + ": tensor 'label_tokens' has shape " + shape_string(ti.shape) +
-                  ", expected [N, " + std::to_string(cfg.text->context) + "]");
+      throw Error(golden.path() + ": tensor 'label_tokens' has shape " + shape_string(ti.shape) + ", expected [N, " +
+                  std::to_string(cfg.text->context) + "]");
     const int64_t N = ti.shape[0];
     in.has_labels = true;
     in.labels.n = static_cast<int>(N);
@@ -55,8 +53,7 @@ GoldenInputs read_golden_inputs(const Model& model, const SafeTensors& golden) {
     in.labels.group = golden.to_i32("label_group");
     in.labels.time = golden.to_f32("label_time", std::vector<int64_t>{N});
     if (static_cast<int64_t>(in.labels.group.size()) != N)
-      throw Error(golden.path() + ": tensor 'label_group' must have " + std::to_string(N) +
-                  " entries");
+      throw Error(golden.path() + ": tensor 'label_group' must have " + std::to_string(N) + " entries");
   }
   return in;
 }
@@ -90,8 +87,7 @@ std::vector<NamedTensor> window_output_tensors(const Config& cfg, const WindowOu
   if (out.has_sim) r.push_back({"sim", {}, {out.sim}});
   if (cfg.offline()) {
     std::vector<float> ys(out.head_out.size()), rs(out.rotmat.size());
-    smooth_ref(out.head_out.data(), static_cast<int>(T), static_cast<int>(Y), cfg.smooth_window,
-               ys.data());
+    smooth_ref(out.head_out.data(), static_cast<int>(T), static_cast<int>(Y), cfg.smooth_window, ys.data());
     for (int64_t t = 0; t < T; ++t)
       for (int j = 0; j < cfg.num_joints(); ++j)
         rot6d_to_rotmat_ref(ys.data() + t * Y + j * 6, rs.data() + (t * cfg.num_joints() + j) * 9);
@@ -161,14 +157,13 @@ std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& gol
     if (it->second.shape != info.shape) {
       TensorDiff d;
       d.name = name, d.shape = info.shape, d.tolerance = golden_tolerance(name);
-      d.problem = "engine shape " + shape_string(it->second.shape) + ", golden " +
-                  shape_string(info.shape);
+      d.problem = "engine shape " + shape_string(it->second.shape) + ", golden " + shape_string(info.shape);
       diffs.push_back(d);
       continue;
     }
     const std::vector<float> ref = golden.to_f32(name);
-    diffs.push_back(compare_tensor(name, info.shape, it->second.data.data(), ref.data(),
-                                   static_cast<int64_t>(ref.size())));
+    diffs.push_back(
+        compare_tensor(name, info.shape, it->second.data.data(), ref.data(), static_cast<int64_t>(ref.size())));
   }
   return diffs;
 }

@@ -6,9 +6,9 @@
 #include <string>
 #include <vector>
 
+#include "kernels/common/cpu.h"
 #include "model/drivers/sequence.h"
 #include "model/graph/plain_graph.h"
-#include "kernels/common/cpu.h"
 #include "model/io/params.h"
 #include "model/io/safetensors.h"
 
@@ -28,8 +28,8 @@ struct TensorDiff {
 // SPEC §9 tolerance for a tensor name.
 double golden_tolerance(const std::string& name);
 // Relative error max|a−b| / max|ref|; NaN anywhere gives +inf.
-TensorDiff compare_tensor(const std::string& name, const std::vector<int64_t>& shape,
-                          const float* engine, const float* ref, int64_t n);
+TensorDiff compare_tensor(const std::string& name, const std::vector<int64_t>& shape, const float* engine,
+                          const float* ref, int64_t n);
 
 // The window inputs a golden holds: imu (normalised) and, for offline models, labels.
 struct GoldenInputs {
@@ -57,13 +57,12 @@ std::vector<NamedTensor> sequence_output_tensors(const Config& cfg, const Sequen
 // Runs an engine on the golden's inputs and compares every tensor in the golden except
 // the inputs (outputs and every traced intermediate); also checks SPEC §1
 // normalisation (imu_raw → imu). A golden tensor the engine did not produce fails.
-using TracedRunner =
-    std::function<WindowOutputs(const float* imu, const WindowLabels* labels, const TraceFn& trace)>;
+using TracedRunner = std::function<WindowOutputs(const float* imu, const WindowLabels* labels, const TraceFn& trace)>;
 std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& golden, const TracedRunner& run);
 // The plain engine (scalar references).
 std::vector<TensorDiff> validate_plain(const Model& model, const SafeTensors& golden);
 // The planned graph (optimised kernels), `threads` threads.
 std::vector<TensorDiff> validate_session(const Model& model, const SafeTensors& golden, int threads,
-                                        Isa isa = best_isa());
+                                         Isa isa = best_isa());
 
 }  // namespace imutext

@@ -71,8 +71,8 @@ bool same_text(const SequenceLabel& a, const SequenceLabel& b) {
 }
 }  // namespace
 
-std::vector<SelectedLabel> select_labels(const Config& cfg, const std::vector<SequenceLabel>& labels,
-                                         int64_t n, int64_t t0) {
+std::vector<SelectedLabel> select_labels(const Config& cfg, const std::vector<SequenceLabel>& labels, int64_t n,
+                                         int64_t t0) {
   const int64_t t1 = t0 + cfg.frames;
   struct Cand {
     int index;
@@ -157,9 +157,8 @@ std::vector<SequenceLabel> read_sequence_labels(const Config& cfg, const SafeTen
   return out;
 }
 
-SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
-                             const std::vector<SequenceLabel>& labels, const LabeledWindowRunner& run,
-                             ClipTower* tower) {
+SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L, const std::vector<SequenceLabel>& labels,
+                             const LabeledWindowRunner& run, ClipTower* tower) {
   const Config& cfg = model.config;
   if (!cfg.offline()) throw Error(model.path + ": the offline sequence driver needs an offline model");
   if (L < 1) throw Error("sequence: the sequence has no frames");

@@ -21,17 +21,17 @@ using LabeledWindowRunner = std::function<WindowOutputs(const float* imu, const 
 // Per-frame outputs of a sequence of L frames.
 struct SequenceOutputs {
   int64_t frames = 0;
-  int64_t windows = 0;           // graph runs
-  std::vector<float> sigma;      // [L, 72]
-  std::vector<float> head_out;   // [L, 138]
-  std::vector<float> rotmat;     // [L, 15, 3, 3]
+  int64_t windows = 0;          // graph runs
+  std::vector<float> sigma;     // [L, 72]
+  std::vector<float> head_out;  // [L, 138]
+  std::vector<float> rotmat;    // [L, 15, 3, 3]
   // Offline only (run_sequence): smoothing over the stitched sequence (SPEC §7), one
   // sim and one start frame t0 per window.
   std::vector<float> head_out_smoothed;  // [L, 138]
   std::vector<float> rotmat_smoothed;    // [L, 15, 3, 3], from the smoothed 6D
   std::vector<float> sim;                // [windows]
   std::vector<int64_t> window_t0;        // [windows]
-  std::vector<double> window_ms;  // wall time of each graph run
+  std::vector<double> window_ms;         // wall time of each graph run
 };
 
 // SPEC §8 online streaming over a whole recorded sequence: imu [L, 6, 12] normalised
@@ -58,7 +58,7 @@ bool span_frames(double start_s, double end_s, int64_t& start, int64_t& end);
 
 // One selected label of a window.
 struct SelectedLabel {
-  int index = 0;               // into the label list (the first of a merged run)
+  int index = 0;  // into the label list (the first of a merged run)
   int group = 0;
   int64_t start = 0, end = 0;  // span after merging (frames)
   float time = 0;              // midpoint of the overlap with the window, relative to t0
@@ -70,8 +70,8 @@ struct SelectedLabel {
 // all when fewer than seq_label_threshold, else the ⌈k/3⌉ with the largest overlap
 // (ties: file order), sorted by (start, file index); frame labels first; at most
 // max_labels. Throws on a group other than 0/1 or a frame label without a span.
-std::vector<SelectedLabel> select_labels(const Config& cfg, const std::vector<SequenceLabel>& labels,
-                                         int64_t n, int64_t t0);
+std::vector<SelectedLabel> select_labels(const Config& cfg, const std::vector<SequenceLabel>& labels, int64_t n,
+                                         int64_t t0);
 
 // Sequence labels from an input file: label_tokens [N, context] I32, label_group [N] I32
 // and label_span [N, 2] I32/I64 in frames ([-1, -1]: no span, sequence labels only).
@@ -86,8 +86,7 @@ std::vector<SequenceLabel> read_sequence_labels(const Config& cfg, const SafeTen
 // each (then `run` sees CLIP features only): through `tower` (the tower on the optimised
 // kernels, in batches of up to max_labels) when given, else the plain engine's
 // clip_feature_plain. imu [L, 6, 12] normalised, validated.
-SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L,
-                             const std::vector<SequenceLabel>& labels, const LabeledWindowRunner& run,
-                             ClipTower* tower = nullptr);
+SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L, const std::vector<SequenceLabel>& labels,
+                             const LabeledWindowRunner& run, ClipTower* tower = nullptr);
 
 }  // namespace imutext

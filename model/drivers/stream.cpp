@@ -19,8 +19,8 @@ void check_frame(const float* frame, int64_t frame_index, const char* what) {
   for (int s = 0; s < Config::kSensors; ++s) {
     const float* x = frame + s * Config::kSensorChannels;
     const auto where = [&] {
-      return std::string(what) + " frame " + std::to_string(frame_index) + ", sensor " + std::to_string(s) +
-             " (" + kSensorNames[s] + ")";
+      return std::string(what) + " frame " + std::to_string(frame_index) + ", sensor " + std::to_string(s) + " (" +
+             kSensorNames[s] + ")";
     };
     for (int j = 0; j < Config::kSensorChannels; ++j)
       if (!std::isfinite(x[j]))
@@ -39,8 +39,9 @@ void check_frame(const float* frame, int64_t frame_index, const char* what) {
                        static_cast<double>(R[2]) * (R[3] * R[7] - R[4] * R[6]);
     if (worst > kRotationTolerance || det <= 0) {
       char buf[160];
-      std::snprintf(buf, sizeof buf, ": rotation is not orthonormal (max|R^T R - I| = %.3g, det = %.3g; need <= %.0e and > 0)",
-                    worst, det, static_cast<double>(kRotationTolerance));
+      std::snprintf(buf, sizeof buf,
+                    ": rotation is not orthonormal (max|R^T R - I| = %.3g, det = %.3g; need <= %.0e and > 0)", worst,
+                    det, static_cast<double>(kRotationTolerance));
       throw Error(where() + buf);
     }
   }
@@ -73,8 +74,8 @@ bool StreamCore::advance() {
   const int64_t lo = std::max<int64_t>(first, 0), hi = std::min<int64_t>(first + hop_, received_);
   if (hi <= lo) return false;  // nothing real to emit: no run
   if (lo != emitted_)
-    throw Error("stream: internal error, frame " + std::to_string(lo) + " due while " +
-                std::to_string(emitted_) + " frames were emitted");
+    throw Error("stream: internal error, frame " + std::to_string(lo) + " due while " + std::to_string(emitted_) +
+                " frames were emitted");
   for (int i = 0; i < T_; ++i) {
     const int64_t f = n_ - T_ + i;
     const float* src = f < 0 ? first_.data() : ring_.data() + static_cast<size_t>(f % T_) * kFrame;
@@ -115,7 +116,10 @@ bool StreamCore::pad() {
 // ---- Stream --------------------------------------------------------------------------------
 
 Stream::Stream(std::shared_ptr<const CompiledModel> cm, StreamOptions opt)
-    : cm_(std::move(cm)), opt_(std::move(opt)), session_(cm_, {.threads = opt_.threads}), core_(cm_->config()),
+    : cm_(std::move(cm)),
+      opt_(std::move(opt)),
+      session_(cm_, {.threads = opt_.threads}),
+      core_(cm_->config()),
       norm_(kFrame) {
   const Config& cfg = cm_->config();
   pose_floats_ = cfg.sigma_floats() + cfg.head_out() + cfg.rotmat_floats();
@@ -162,7 +166,7 @@ void Stream::run_and_deliver() {
 void Stream::accept(const float* imu) {
   if (!opt_.on_pose && core_.would_run_next() && q_cap_ - q_count_ < static_cast<size_t>(cm_->config().stream_hop))
     throw QueueFull("stream: poll queue full (" + std::to_string(q_count_) + " of " + std::to_string(q_cap_) +
-                " poses): poll() before pushing frame " + std::to_string(core_.received()));
+                    " poses): poll() before pushing frame " + std::to_string(core_.received()));
   if (core_.push(imu)) run_and_deliver();
 }
 
@@ -184,8 +188,8 @@ void Stream::finish() {
   if (core_.received() == 0) throw Error("stream: finish() with no frame pushed");
   if (!opt_.on_pose && q_cap_ - q_count_ < static_cast<size_t>(core_.pending()))
     throw QueueFull("stream: poll queue lacks room for the " + std::to_string(core_.pending()) +
-                " frames finish() emits (" + std::to_string(q_count_) + " of " + std::to_string(q_cap_) +
-                " queued): poll() first");
+                    " frames finish() emits (" + std::to_string(q_count_) + " of " + std::to_string(q_cap_) +
+                    " queued): poll() first");
   core_.finish();
   while (core_.pad()) run_and_deliver();
 }

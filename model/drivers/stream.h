@@ -54,7 +54,7 @@ class StreamCore {
   bool done() const { return finished_ && emitted_ == received_; }
 
   int64_t received() const { return received_; }  // real frames pushed
-  int64_t emitted() const { return emitted_; }     // frames [0, emitted) delivered
+  int64_t emitted() const { return emitted_; }    // frames [0, emitted) delivered
   // Frames a pad() sequence still has to emit.
   int64_t pending() const { return received_ - emitted_; }
 

@@ -22,8 +22,7 @@ class Net {
   explicit Net(const Params& p) : p_(p) {}
 
   // y[M, N] (=, GELU, or +=) x[M, K]·Wᵀ + b for the Linear `prefix`.
-  void linear(const std::string& prefix, const float* x, int M, float* y,
-              Epilogue epi = Epilogue::kBias) const {
+  void linear(const std::string& prefix, const float* x, int M, float* y, Epilogue epi = Epilogue::kBias) const {
     // nn.MultiheadAttention names its packed projection in_proj_weight / in_proj_bias.
     const bool packed = prefix.size() >= 7 && prefix.compare(prefix.size() - 7, 7, "in_proj") == 0;
     const auto w = p_.get(prefix + (packed ? "_weight" : ".weight"));
@@ -33,8 +32,7 @@ class Net {
     const int N = b ? static_cast<int>(p_.get(bname).size())
                     : static_cast<int>(std::lround(std::sqrt(static_cast<double>(w.size()))));
     const int K = static_cast<int>(w.size()) / N;
-    gemm_ref({.M = M, .N = N, .K = K, .x = x, .ldx = K, .w = w.data(), .bias = b, .y = y,
-              .ldy = N, .epilogue = epi});
+    gemm_ref({.M = M, .N = N, .K = K, .x = x, .ldx = K, .w = w.data(), .bias = b, .y = y, .ldy = N, .epilogue = epi});
   }
 
   void layernorm(const std::string& prefix, const float* x, int rows, float* y) const {
@@ -49,14 +47,13 @@ class Net {
   const Params& p_;
 };
 
-void emit(const TraceFn& trace, const std::string& name, const Buf& b,
-          std::vector<int64_t> shape) {
+void emit(const TraceFn& trace, const std::string& name, const Buf& b, std::vector<int64_t> shape) {
   if (trace) trace(name, b.data(), std::move(shape));
 }
 
 // Pre-LN MLP sub-block: x += fc2(GELU(fc1(LN(x)))).
-void mlp_residual(const Net& net, const std::string& norm, const std::string& mlp, Buf& x,
-                  int rows, int dim, int hidden) {
+void mlp_residual(const Net& net, const std::string& norm, const std::string& mlp, Buf& x, int rows, int dim,
+                  int hidden) {
   Buf n(static_cast<size_t>(rows) * dim), h(static_cast<size_t>(rows) * hidden);
   net.layernorm(norm, x.data(), rows, n.data());
   net.linear(mlp + ".fc1", n.data(), rows, h.data(), Epilogue::kBiasGelu);
@@ -64,25 +61,27 @@ void mlp_residual(const Net& net, const std::string& norm, const std::string& ml
 }
 
 // Pre-LN window-attention sub-block: x += proj(WSA(LN(x))).
-void window_attention_residual(const Net& net, const std::string& prefix,
-                               const std::string& norm, Buf& x, int L, int D, int heads,
-                               int window, int bias_window, int shift) {
-  Buf n(static_cast<size_t>(L) * D), qkv(static_cast<size_t>(L) * 3 * D),
-      att(static_cast<size_t>(L) * D);
+void window_attention_residual(const Net& net, const std::string& prefix, const std::string& norm, Buf& x, int L, int D,
+                               int heads, int window, int bias_window, int shift) {
+  Buf n(static_cast<size_t>(L) * D), qkv(static_cast<size_t>(L) * 3 * D), att(static_cast<size_t>(L) * D);
   net.layernorm(norm, x.data(), L, n.data());
   net.linear(prefix + ".qkv", n.data(), L, qkv.data());
-  window_attention_ref({.qkv = qkv.data(), .out = att.data(), .L = L, .D = D, .heads = heads,
-                        .window = window, .bias_window = bias_window, .shift = shift,
+  window_attention_ref({.qkv = qkv.data(),
+                        .out = att.data(),
+                        .L = L,
+                        .D = D,
+                        .heads = heads,
+                        .window = window,
+                        .bias_window = bias_window,
+                        .shift = shift,
                         .rel_bias = net.ptr(prefix + ".rel_bias")});
   net.linear(prefix + ".proj", att.data(), L, x.data(), Epilogue::kBiasResidual);
 }
 
 // Pre-LN plain self-attention sub-block (text blocks and CLIP blocks).
-void self_attention_residual(const Net& net, const std::string& norm, const std::string& qkv_w,
-                             const std::string& proj, Buf& x, int L, int w, int heads,
-                             bool causal) {
-  Buf n(static_cast<size_t>(L) * w), qkv(static_cast<size_t>(L) * 3 * w),
-      att(static_cast<size_t>(L) * w);
+void self_attention_residual(const Net& net, const std::string& norm, const std::string& qkv_w, const std::string& proj,
+                             Buf& x, int L, int w, int heads, bool causal) {
+  Buf n(static_cast<size_t>(L) * w), qkv(static_cast<size_t>(L) * 3 * w), att(static_cast<size_t>(L) * w);
   net.layernorm(norm, x.data(), L, n.data());
   net.linear(qkv_w, n.data(), L, qkv.data());
   self_attention_ref(qkv.data(), L, w, heads, causal, nullptr, att.data());
@@ -115,8 +114,7 @@ SensorOut sensor_encoder(const Net& net, const Config& cfg, const float* x, cons
   emit(trace, "sensor.u", u, {T, 6});
 
   // 3. Embedding z_s = x_s · E[s] + e[s] + pos[s] (x̃ = x at inference).
-  const float *E = net.ptr("sensor.embed.weight"), *e = net.ptr("sensor.embed.bias"),
-              *pos = net.ptr("sensor.pos");
+  const float *E = net.ptr("sensor.embed.weight"), *e = net.ptr("sensor.embed.bias"), *pos = net.ptr("sensor.pos");
   Buf z(static_cast<size_t>(rows) * c);
   for (int t = 0; t < T; ++t)
     for (int s = 0; s < 6; ++s)
@@ -160,8 +158,7 @@ HttOut htt(const Net& net, const Config& cfg, Buf x, const TraceFn& trace) {
     for (int b = 0; b < cfg.depths[s]; ++b) {
       const std::string p = sp + ".blocks." + std::to_string(b);
       const int shift = (b % 2 == 1 && cfg.stage_shifts(s)) ? I / 2 : 0;
-      window_attention_residual(net, p + ".attn", p + ".norm1", x, L, D, cfg.heads[s], I,
-                                cfg.window, shift);
+      window_attention_residual(net, p + ".attn", p + ".norm1", x, L, D, cfg.heads[s], I, cfg.window, shift);
       mlp_residual(net, p + ".norm2", p + ".mlp", x, L, D, cfg.mlp_ratio * D);
       emit(trace, p + ".out", x, {L, D});
     }
@@ -227,8 +224,8 @@ Buf text_encoder(const Net& net, const Model& model, const WindowLabels& lb, con
   emit(trace, "text.in", x, {N + 1, w});
   for (int b = 0; b < tc.layers; ++b) {
     const std::string p = "text.blocks." + std::to_string(b);
-    self_attention_residual(net, p + ".norm1", p + ".attn.qkv", p + ".attn.proj", x, N + 1, w,
-                            tc.heads, /*causal=*/false);
+    self_attention_residual(net, p + ".norm1", p + ".attn.qkv", p + ".attn.proj", x, N + 1, w, tc.heads,
+                            /*causal=*/false);
     mlp_residual(net, p + ".norm2", p + ".mlp", x, N + 1, w, tc.mlp);
     emit(trace, p + ".out", x, {N + 1, w});
   }
@@ -294,28 +291,25 @@ float cosine_similarity(const Buf& a, const float* b, int n) {
 std::vector<float> clip_feature_plain(const Model& model, const int32_t* tokens) {
   const TextConfig& tc = *model.config.text;
   const Net net(model.params);
-  if (!model.params.has_clip())
-    throw Error(model.path + ": the model has no text.clip.* tensors; use a label bank");
+  if (!model.params.has_clip()) throw Error(model.path + ": the model has no text.clip.* tensors; use a label bank");
   int eot = -1;
   for (int i = 0; i < tc.context; ++i) {
     if (tokens[i] < 0 || tokens[i] >= tc.vocab)
-      throw Error("label_tokens: token id " + std::to_string(tokens[i]) + " at position " +
-                  std::to_string(i) + " is outside the vocabulary [0, " +
-                  std::to_string(tc.vocab) + ")");
+      throw Error("label_tokens: token id " + std::to_string(tokens[i]) + " at position " + std::to_string(i) +
+                  " is outside the vocabulary [0, " + std::to_string(tc.vocab) + ")");
     if (eot < 0 && tokens[i] == tc.eot) eot = i;
   }
   if (eot < 0) throw Error("label_tokens: a label has no EOT token (" + std::to_string(tc.eot) + ")");
   const int L = eot + 1, w = tc.width;
   Buf x(static_cast<size_t>(L) * w);
-  const float *emb = net.ptr("text.clip.token_embedding.weight"),
-              *pos = net.ptr("text.clip.positional_embedding");
+  const float *emb = net.ptr("text.clip.token_embedding.weight"), *pos = net.ptr("text.clip.positional_embedding");
   for (int i = 0; i < L; ++i)
     for (int d = 0; d < w; ++d)
       x[static_cast<size_t>(i) * w + d] = emb[static_cast<size_t>(tokens[i]) * w + d] + pos[i * w + d];
   for (int b = 0; b < tc.clip_layers; ++b) {
     const std::string p = "text.clip.transformer.resblocks." + std::to_string(b);
-    self_attention_residual(net, p + ".ln_1", p + ".attn.in_proj", p + ".attn.out_proj", x, L, w,
-                            tc.heads, /*causal=*/true);
+    self_attention_residual(net, p + ".ln_1", p + ".attn.in_proj", p + ".attn.out_proj", x, L, w, tc.heads,
+                            /*causal=*/true);
     // CLIP MLP with QuickGELU: x += c_proj(QuickGELU(c_fc(ln_2(x)))).
     Buf n(x.size()), h(x.size() * 4);
     net.layernorm(p + ".ln_2", x.data(), L, n.data());
@@ -326,8 +320,7 @@ std::vector<float> clip_feature_plain(const Model& model, const int32_t* tokens)
   return Buf(x.begin() + static_cast<size_t>(eot) * w, x.begin() + static_cast<size_t>(L) * w);
 }
 
-WindowOutputs run_window_plain(const Model& model, const float* imu, const WindowLabels* labels,
-                               const TraceFn& trace) {
+WindowOutputs run_window_plain(const Model& model, const float* imu, const WindowLabels* labels, const TraceFn& trace) {
   const Config& cfg = model.config;
   check_window_inputs(cfg, imu, labels, model.path);
   const Net net(model.params);

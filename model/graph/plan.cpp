@@ -192,7 +192,7 @@ double Op::flops(const Vars& v) const {
   switch (code) {
     case OpCode::kLinear: return 2 * m * N * K;
     case OpCode::kSensorCls: return 2.0 * N * K;
-    case OpCode::kSensorInput: return 2 * m * 6 * 12 * K;  // the embedding, [12] → [c] per sensor
+    case OpCode::kSensorInput: return 2 * m * 6 * 12 * K;      // the embedding, [12] → [c] per sensor
     case OpCode::kUgsaAttention: return 2 * (2 * m * 36 * K);  // 6 × 6 pairs per frame
     case OpCode::kWindowAttention: return 2 * (2 * m * window * K);
     case OpCode::kSelfAttention:
@@ -263,8 +263,8 @@ void team_linear(const Op& o, const float* x, int M, float* y, int tid, int nt) 
   if (M >= 64) {
     const Range r = share(M, tid, nt);
     if (!r.empty())
-      o.gemm(w, x + static_cast<size_t>(r.b) * o.ldx, r.e - r.b, o.ldx, y + static_cast<size_t>(r.b) * o.ldy,
-             o.ldy, o.epilogue, 0, w.N);
+      o.gemm(w, x + static_cast<size_t>(r.b) * o.ldx, r.e - r.b, o.ldx, y + static_cast<size_t>(r.b) * o.ldy, o.ldy,
+             o.epilogue, 0, w.N);
     return;
   }
   const int panels = (w.N + w.nr - 1) / w.nr;
@@ -298,8 +298,7 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
     }
     case OpCode::kCrossAttention: {
       const Range s = share(M, tid, nt);
-      return o.attention->cross(B[o.in], B[o.in2], M, o.keys.at(r.vars), o.K, o.heads, nullptr, B[o.out], s.b,
-                                s.e);
+      return o.attention->cross(B[o.in], B[o.in2], M, o.keys.at(r.vars), o.K, o.heads, nullptr, B[o.out], s.b, s.e);
     }
     case OpCode::kSensorInput: {
       // in: imu [T, 72], in2: σ [T, 72] (pre-activation in, σ out), aux: u [T, 6],

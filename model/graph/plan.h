@@ -106,11 +106,11 @@ struct Op {
   OpCode code;
   OpKind kind;
   Split split;
-  std::string label;  // "htt.stages.1.blocks.0.mlp.fc1": the weights' prefix, for profiles
+  std::string label;                          // "htt.stages.1.blocks.0.mlp.fc1": the weights' prefix, for profiles
   int in = -1, in2 = -1, out = -1, aux = -1;  // buffer ids (roles per OpCode, plan.cpp)
-  std::vector<int> reads, writes;   // buffers, for the barrier derivation
-  Dim M;     // rows: GEMM M, LayerNorm rows, attention queries, element-wise frames
-  Dim keys;  // attention keys (cross-attention: the text rows)
+  std::vector<int> reads, writes;             // buffers, for the barrier derivation
+  Dim M;                                      // rows: GEMM M, LayerNorm rows, attention queries, element-wise frames
+  Dim keys;                                   // attention keys (cross-attention: the text rows)
   int K = 0, N = 0, ldx = 0, ldy = 0;
   // Kernels, resolved once for the plan's ISA.
   PackedGemm w;
@@ -136,7 +136,7 @@ struct Op {
 
 struct Buffer {
   std::string name;
-  size_t floats = 0;     // 0 for external buffers
+  size_t floats = 0;      // 0 for external buffers
   bool external = false;  // bound per run (the input window, outputs, CLIP features)
 };
 
@@ -198,10 +198,10 @@ struct Run {
   std::vector<float*> bufs;  // by buffer id: arena slots, then externals
   Vars vars{};
   const WindowLabels* labels = nullptr;
-  WindowOutputs* out = nullptr;          // kFusionText writes out->sim
-  const int32_t* tokens = nullptr;       // CLIP: [labels, context]
-  const int* len = nullptr;              // CLIP: live positions per label
-  const int* off = nullptr;              // CLIP: first row per label
+  WindowOutputs* out = nullptr;     // kFusionText writes out->sim
+  const int32_t* tokens = nullptr;  // CLIP: [labels, context]
+  const int* len = nullptr;         // CLIP: live positions per label
+  const int* off = nullptr;         // CLIP: first row per label
   int context = 0;
 };
 

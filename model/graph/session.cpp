@@ -36,7 +36,8 @@ double CompiledModel::window_flops(int n_labels) const { return plan_.flops(vars
 std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels) {
   AlignedFloats none;
   WindowBuffers b;
-  const plan::Plan p = plan::build(nullptr, Isa::kScalar, none, [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
+  const plan::Plan p =
+      plan::build(nullptr, Isa::kScalar, none, [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
   const plan::Vars v = CompiledModel::vars(n_labels);
   std::vector<GemmShape> shapes;
   for (const plan::Op& o : p.ops) {
@@ -87,7 +88,8 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
     const float* clip = labels->clip.data();
     if (labels->clip.empty()) {
       // Token ids only: the session's CLIP tower (optimised kernels, no allocation).
-      if (!tower_) throw Error(source + ": labels given as tokens, but the model has no CLIP tower; give bank features");
+      if (!tower_)
+        throw Error(source + ": labels given as tokens, but the model has no CLIP tower; give bank features");
       tower_->run(labels->tokens.data(), labels->n, clip_.data());
       clip = clip_.data();
     }

@@ -11,23 +11,19 @@ namespace {
 void check_labels(const Config& cfg, const WindowLabels& lb) {
   const TextConfig& tc = *cfg.text;
   if (lb.n < 0 || lb.n > cfg.max_labels)
-    throw Error("labels: " + std::to_string(lb.n) + " labels, at most max_labels = " +
-                std::to_string(cfg.max_labels) + " allowed");
+    throw Error("labels: " + std::to_string(lb.n) + " labels, at most max_labels = " + std::to_string(cfg.max_labels) +
+                " allowed");
   if (lb.group.size() != static_cast<size_t>(lb.n) || lb.time.size() != static_cast<size_t>(lb.n))
-    throw Error("labels: label_group and label_time must have one entry per label (" +
-                std::to_string(lb.n) + ")");
+    throw Error("labels: label_group and label_time must have one entry per label (" + std::to_string(lb.n) + ")");
   if (lb.clip.empty() && lb.tokens.size() != static_cast<size_t>(lb.n) * tc.context)
-    throw Error("labels: label_tokens must be [" + std::to_string(lb.n) + ", " +
-                std::to_string(tc.context) + "]");
+    throw Error("labels: label_tokens must be [" + std::to_string(lb.n) + ", " + std::to_string(tc.context) + "]");
   if (!lb.clip.empty() && lb.clip.size() != static_cast<size_t>(lb.n) * tc.width)
-    throw Error("labels: CLIP features must be [" + std::to_string(lb.n) + ", " +
-                std::to_string(tc.width) + "]");
+    throw Error("labels: CLIP features must be [" + std::to_string(lb.n) + ", " + std::to_string(tc.width) + "]");
   for (int i = 0; i < lb.n; ++i) {
     if (lb.group[i] != 0 && lb.group[i] != 1)
-      throw Error("labels: label " + std::to_string(i) + " has group " +
-                  std::to_string(lb.group[i]) + ", expected 0 (sequence) or 1 (frame)");
-    if (!std::isfinite(lb.time[i]))
-      throw Error("labels: label " + std::to_string(i) + " has a non-finite time");
+      throw Error("labels: label " + std::to_string(i) + " has group " + std::to_string(lb.group[i]) +
+                  ", expected 0 (sequence) or 1 (frame)");
+    if (!std::isfinite(lb.time[i])) throw Error("labels: label " + std::to_string(i) + " has a non-finite time");
   }
 }
 
@@ -45,13 +41,12 @@ void check_window_finite(const float* imu, int frames, const std::string& source
     if (std::isfinite(imu[i])) continue;
     const int t = static_cast<int>(i / F), s = static_cast<int>(i % F / K), j = static_cast<int>(i % K);
     throw Error(source + ": window frame " + std::to_string(t) + ", sensor " + std::to_string(s) + " (" +
-                kSensorNames[s] + "): " + (j < 3 ? "acceleration" : "rotation") + " value " +
-                std::to_string(j) + " is " + (std::isnan(imu[i]) ? "NaN" : "infinite"));
+                kSensorNames[s] + "): " + (j < 3 ? "acceleration" : "rotation") + " value " + std::to_string(j) +
+                " is " + (std::isnan(imu[i]) ? "NaN" : "infinite"));
   }
 }
 
-void check_window_inputs(const Config& cfg, const float* imu, const WindowLabels* labels,
-                         const std::string& source) {
+void check_window_inputs(const Config& cfg, const float* imu, const WindowLabels* labels, const std::string& source) {
   check_window_finite(imu, cfg.frames, source);
   if (cfg.offline() && !labels) throw Error(source + ": an offline model needs labels");
   if (!cfg.offline() && labels) throw Error(source + ": an online model takes no labels");

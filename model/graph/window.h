@@ -32,8 +32,7 @@ struct WindowOutputs {
 };
 
 // Receives every named intermediate of SPEC §9 (name, data, shape) as it is produced.
-using TraceFn =
-    std::function<void(const std::string& name, const float* data, std::vector<int64_t> shape)>;
+using TraceFn = std::function<void(const std::string& name, const float* data, std::vector<int64_t> shape)>;
 
 // Throws Error("<source>: window frame F, sensor S (<name>): acceleration|rotation
 // value J is not finite") on the first NaN or ±Inf of imu [frames, 72]. Both engines
@@ -44,8 +43,7 @@ void check_window_finite(const float* imu, int frames, const std::string& source
 // exactly for offline models, and for labels: count ≤ max_labels, one group (0 or 1)
 // and one finite time per label, tokens or CLIP features of the configured shape.
 // Allocates only to build an error message.
-void check_window_inputs(const Config& cfg, const float* imu, const WindowLabels* labels,
-                         const std::string& source);
+void check_window_inputs(const Config& cfg, const float* imu, const WindowLabels* labels, const std::string& source);
 
 // After a window: every output finite, else Error naming the output, frame and value
 // ("<source>: output 'rotmat' frame 12 value 40 is NaN"). Finite inputs can still

@@ -109,7 +109,8 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   {
     const GemmVariant& v = gemm_variant(g.isa());
     float* dst = g.take(gemm_packed_floats(C, C, g.isa()));
-    if (dst && g.param("htt.cls.weight")) gemm_pack(g.param("htt.cls.weight"), g.param("htt.cls.bias"), C, C, g.isa(), dst);
+    if (dst && g.param("htt.cls.weight"))
+      gemm_pack(g.param("htt.cls.weight"), g.param("htt.cls.bias"), C, C, g.isa(), dst);
     plan::Op& o = g.op(OpCode::kSensorCls, OpKind::kGemm, Split::kThread0, {x}, {mean, cls});
     o.label = "htt.cls";
     o.in = x, o.aux = mean, o.out = cls, o.M = T, o.K = C, o.N = C;
@@ -138,7 +139,8 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
     }
     for (int i = 0; i < tc.layers; ++i) {
       const std::string pre = "text.blocks." + std::to_string(i);
-      attention_block(pre, "attn", tx, tn, tqkv, tatt, rows, w, [&] { g.self_attention(tqkv, tatt, rows, w, tc.heads); });
+      attention_block(pre, "attn", tx, tn, tqkv, tatt, rows, w,
+                      [&] { g.self_attention(tqkv, tatt, rows, w, tc.heads); });
       mlp_block(pre, "norm2", tx, tn, thid, rows, w, tc.mlp);
       g.trace(pre + ".out", tx, {rows, w});
     }

@@ -9,8 +9,9 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <nlohmann/json.hpp>
 #include <set>
+
+#include <nlohmann/json.hpp>
 
 #include "model/api/error.h"
 
@@ -29,8 +30,7 @@ std::string brief(const json& v) {
 // `scope` is "" or "text." so that messages name the full key.
 class Reader {
  public:
-  Reader(const json& obj, std::string prefix, std::string scope,
-         std::initializer_list<std::string_view> known)
+  Reader(const json& obj, std::string prefix, std::string scope, std::initializer_list<std::string_view> known)
       : obj_(obj), prefix_(std::move(prefix)), scope_(std::move(scope)) {
     for (const auto& [k, _] : obj.items()) {
       bool ok = false;
@@ -39,8 +39,7 @@ class Reader {
     }
   }
 
-  [[noreturn]] void fail(const std::string& key, const std::string& msg,
-                         std::string_view what = "key") const {
+  [[noreturn]] void fail(const std::string& key, const std::string& msg, std::string_view what = "key") const {
     throw Error(prefix_ + std::string(what) + " '" + scope_ + key + "' " + msg);
   }
 
@@ -55,11 +54,10 @@ class Reader {
     if (!v.is_number_integer()) fail(key, "must be an integer, found " + brief(v));
     // nlohmann stores non-negative integers as unsigned: read through the right type.
     const bool neg = !v.is_number_unsigned();
-    const int64_t x = neg ? v.get<int64_t>()
-                          : static_cast<int64_t>(std::min<uint64_t>(v.get<uint64_t>(), INT64_MAX));
+    const int64_t x = neg ? v.get<int64_t>() : static_cast<int64_t>(std::min<uint64_t>(v.get<uint64_t>(), INT64_MAX));
     if (x < min) {
-      fail(key, std::string(min == 1 ? "must be positive" : "must be >= " + std::to_string(min)) +
-                    ", found " + brief(v));
+      fail(key,
+           std::string(min == 1 ? "must be positive" : "must be >= " + std::to_string(min)) + ", found " + brief(v));
     }
     if (x > std::numeric_limits<int>::max()) fail(key, "is too large, found " + brief(v));
     return static_cast<int>(x);
@@ -69,10 +67,8 @@ class Reader {
     const json& v = at(key);
     if (!v.is_number()) fail(key, "must be a number, found " + brief(v));
     const double x = v.get<double>();
-    if (!std::isfinite(x) || x < 0 || (!allow_zero && x == 0) ||
-        x > std::numeric_limits<float>::max()) {
-      fail(key, std::string(allow_zero ? "must be non-negative" : "must be positive") + ", found " +
-                    brief(v));
+    if (!std::isfinite(x) || x < 0 || (!allow_zero && x == 0) || x > std::numeric_limits<float>::max()) {
+      fail(key, std::string(allow_zero ? "must be non-negative" : "must be positive") + ", found " + brief(v));
     }
     return static_cast<float>(x);
   }
@@ -88,9 +84,8 @@ class Reader {
       where += std::to_string(i);
       where += ']';
       if (!e.is_number_integer()) fail(key, where + " must be an integer, found " + brief(e));
-      const int64_t x = e.is_number_unsigned()
-                            ? static_cast<int64_t>(std::min<uint64_t>(e.get<uint64_t>(), INT64_MAX))
-                            : e.get<int64_t>();
+      const int64_t x = e.is_number_unsigned() ? static_cast<int64_t>(std::min<uint64_t>(e.get<uint64_t>(), INT64_MAX))
+                                               : e.get<int64_t>();
       if (x < min || x > std::numeric_limits<int>::max()) {
         fail(key, where + " must be in [" + std::to_string(min) + ", " +
                       std::to_string(std::numeric_limits<int>::max()) + "], found " + brief(e));
@@ -124,9 +119,9 @@ json float_json(float f) {
 bool fits_int(int64_t x) { return x <= std::numeric_limits<int>::max(); }
 
 // Resource limits on keys no tensor backs (see the end of from_json).
-constexpr int kMaxFrames = 4096;   // window length: 68 s at 60 Hz
-constexpr int kMaxLabels = 1024;   // labels per window
-constexpr int kMaxDepth = 256;     // blocks per encoder / stage
+constexpr int kMaxFrames = 4096;  // window length: 68 s at 60 Hz
+constexpr int kMaxLabels = 1024;  // labels per window
+constexpr int kMaxDepth = 256;    // blocks per encoder / stage
 
 }  // namespace
 
@@ -145,13 +140,11 @@ Config Config::from_json(std::string_view text, const std::string& source) {
   }
   if (!j.is_object()) throw Error(prefix + "must be a JSON object, found " + brief(j));
 
-  const Reader r(j, prefix, "", {"frames",        "sensor_dim", "sensor_depth",
-                                 "sensor_heads",  "sensor_mlp", "unc_hidden",
-                                 "sigma_floor",   "dim",        "depths",
-                                 "heads",         "window",     "mlp_ratio",
-                                 "text",          "fusion",     "joints",
-                                 "acc_scale",     "max_labels", "seq_label_threshold",
-                                 "smooth_window", "stream_hop", "stream_emit"});
+  const Reader r(j, prefix, "",
+                 {"frames",        "sensor_dim", "sensor_depth", "sensor_heads", "sensor_mlp", "unc_hidden",
+                  "sigma_floor",   "dim",        "depths",       "heads",        "window",     "mlp_ratio",
+                  "text",          "fusion",     "joints",       "acc_scale",    "max_labels", "seq_label_threshold",
+                  "smooth_window", "stream_hop", "stream_emit"});
   Config c;
   c.frames = r.integer("frames");
   c.sensor_dim = r.integer("sensor_dim");
@@ -174,9 +167,8 @@ Config Config::from_json(std::string_view text, const std::string& source) {
   c.stream_emit = r.integer("stream_emit", 0);
 
   if (const json* t = r.object_or_null("text")) {
-    const Reader tr(
-        *t, prefix, "text.",
-        {"clip_layers", "width", "heads", "vocab", "context", "layers", "mlp", "sot", "eot"});
+    const Reader tr(*t, prefix, "text.",
+                    {"clip_layers", "width", "heads", "vocab", "context", "layers", "mlp", "sot", "eot"});
     TextConfig tc;
     tc.clip_layers = tr.integer("clip_layers");
     tc.width = tr.integer("width");
@@ -188,11 +180,9 @@ Config Config::from_json(std::string_view text, const std::string& source) {
     tc.sot = tr.integer("sot", 0);
     tc.eot = tr.integer("eot", 0);
     if (tc.width % tc.heads != 0) {
-      tr.fail("heads", "= " + std::to_string(tc.heads) +
-                           " must divide text.width = " + std::to_string(tc.width));
+      tr.fail("heads", "= " + std::to_string(tc.heads) + " must divide text.width = " + std::to_string(tc.width));
     }
-    if (tc.width % 2 != 0)
-      tr.fail("width", "must be even (sinusoid), found " + std::to_string(tc.width));
+    if (tc.width % 2 != 0) tr.fail("width", "must be even (sinusoid), found " + std::to_string(tc.width));
     if (!fits_int(int64_t{4} * tc.width)) tr.fail("width", "is too large");
     if (tc.sot >= tc.vocab) tr.fail("sot", "must be < text.vocab = " + std::to_string(tc.vocab));
     if (tc.eot >= tc.vocab) tr.fail("eot", "must be < text.vocab = " + std::to_string(tc.vocab));
@@ -204,8 +194,7 @@ Config Config::from_json(std::string_view text, const std::string& source) {
     fc.depth = fr.integer("depth");
     fc.heads = fr.integer("heads");
     if (c.dim % fc.heads != 0) {
-      fr.fail("heads",
-              "= " + std::to_string(fc.heads) + " must divide dim = " + std::to_string(c.dim));
+      fr.fail("heads", "= " + std::to_string(fc.heads) + " must divide dim = " + std::to_string(c.dim));
     }
     c.fusion = fc;
   }
@@ -218,51 +207,51 @@ Config Config::from_json(std::string_view text, const std::string& source) {
 
   // Sensor encoder.
   if (c.sensor_dim % c.sensor_heads != 0) {
-    r.fail("sensor_heads", "= " + std::to_string(c.sensor_heads) +
-                               " must divide sensor_dim = " + std::to_string(c.sensor_dim));
+    r.fail("sensor_heads",
+           "= " + std::to_string(c.sensor_heads) + " must divide sensor_dim = " + std::to_string(c.sensor_dim));
   }
   if (int64_t{6} * c.sensor_dim != c.dim) {
-    r.fail("dim", "must equal 6 * sensor_dim = " + std::to_string(int64_t{6} * c.sensor_dim) +
-                      ", found " + std::to_string(c.dim));
+    r.fail("dim", "must equal 6 * sensor_dim = " + std::to_string(int64_t{6} * c.sensor_dim) + ", found " +
+                      std::to_string(c.dim));
   }
 
   // HTT.
   const int S = c.stages();
   if (S == 0) r.fail("depths", "must not be empty");
   if (c.heads.size() != c.depths.size()) {
-    r.fail("heads", "must have as many entries as depths (" + std::to_string(c.depths.size()) +
-                        "), found " + std::to_string(c.heads.size()));
+    r.fail("heads", "must have as many entries as depths (" + std::to_string(c.depths.size()) + "), found " +
+                        std::to_string(c.heads.size()));
   }
   if (c.window % 2 != 0) r.fail("window", "must be even, found " + std::to_string(c.window));
   if (S > 30 || c.frames % (int64_t{1} << (S - 1)) != 0) {
-    r.fail("frames", "= " + std::to_string(c.frames) + " must be divisible by 2^(stages-1) = 2^" +
-                         std::to_string(S - 1));
+    r.fail("frames",
+           "= " + std::to_string(c.frames) + " must be divisible by 2^(stages-1) = 2^" + std::to_string(S - 1));
   }
-  if (!fits_int((int64_t{c.dim} << (S - 1)) * 3) ||
-      !fits_int((int64_t{c.dim} << (S - 1)) * c.mlp_ratio) || !fits_int(int64_t{2} * c.window)) {
+  if (!fits_int((int64_t{c.dim} << (S - 1)) * 3) || !fits_int((int64_t{c.dim} << (S - 1)) * c.mlp_ratio) ||
+      !fits_int(int64_t{2} * c.window)) {
     r.fail("dim", "is too large for " + std::to_string(S) + " stages (widths overflow)");
   }
   for (int s = 0; s < S; ++s) {
     const int D = c.stage_width(s), L = c.stage_tokens(s);
     if (D % c.heads[s] != 0) {
-      r.fail("heads", "[" + std::to_string(s) + "] = " + std::to_string(c.heads[s]) +
-                          " must divide stage " + std::to_string(s) + " width " +
-                          std::to_string(D));
+      r.fail("heads", "[" + std::to_string(s) + "] = " + std::to_string(c.heads[s]) + " must divide stage " +
+                          std::to_string(s) + " width " + std::to_string(D));
     }
     if (L % c.stage_window(s) != 0) {
-      r.fail("window", "= " + std::to_string(c.window) + " must divide stage " + std::to_string(s) +
-                           " token count " + std::to_string(L));
+      r.fail("window", "= " + std::to_string(c.window) + " must divide stage " + std::to_string(s) + " token count " +
+                           std::to_string(L));
     }
   }
   // Head, labels, smoothing, streaming.
   if (c.joints.size() != static_cast<size_t>(Config::kJoints)) {
-    r.fail("joints", "must list " + std::to_string(Config::kJoints) + " joints, found " + std::to_string(c.joints.size()));
+    r.fail("joints",
+           "must list " + std::to_string(Config::kJoints) + " joints, found " + std::to_string(c.joints.size()));
   }
   std::set<int> seen;
   for (size_t i = 0; i < c.joints.size(); ++i) {
     if (c.joints[i] > 23) {
-      r.fail("joints", "[" + std::to_string(i) + "] = " + std::to_string(c.joints[i]) +
-                           " is not an SMPL joint (0..23)");
+      r.fail("joints",
+             "[" + std::to_string(i) + "] = " + std::to_string(c.joints[i]) + " is not an SMPL joint (0..23)");
     }
     if (!seen.insert(c.joints[i]).second) {
       r.fail("joints", "lists joint " + std::to_string(c.joints[i]) + " twice");
@@ -272,9 +261,8 @@ Config Config::from_json(std::string_view text, const std::string& source) {
     r.fail("smooth_window", "must be odd, found " + std::to_string(c.smooth_window));
   }
   if (int64_t{c.stream_emit} + c.stream_hop > c.frames) {
-    r.fail("stream_emit",
-           "+ stream_hop = " + std::to_string(int64_t{c.stream_emit} + c.stream_hop) +
-               " must be <= frames = " + std::to_string(c.frames));
+    r.fail("stream_emit", "+ stream_hop = " + std::to_string(int64_t{c.stream_emit} + c.stream_hop) +
+                              " must be <= frames = " + std::to_string(c.frames));
   }
 
   // Resource limits. The parameter sizes are backed by the file's own bytes (bind
@@ -286,17 +274,14 @@ Config Config::from_json(std::string_view text, const std::string& source) {
     r.fail("sigma_floor", "must be positive (u_k = sum of sigma divides the UGSA logits), found 0");
   }
   if (c.frames > kMaxFrames) {
-    r.fail("frames", "= " + std::to_string(c.frames) + " exceeds the limit of " +
-                         std::to_string(kMaxFrames));
+    r.fail("frames", "= " + std::to_string(c.frames) + " exceeds the limit of " + std::to_string(kMaxFrames));
   }
   if (c.max_labels > kMaxLabels) {
-    r.fail("max_labels", "= " + std::to_string(c.max_labels) + " exceeds the limit of " +
-                             std::to_string(kMaxLabels));
+    r.fail("max_labels", "= " + std::to_string(c.max_labels) + " exceeds the limit of " + std::to_string(kMaxLabels));
   }
   auto depth_limit = [&](const Reader& rd, const std::string& key, int v) {
     if (v > kMaxDepth) {
-      rd.fail(key, "= " + std::to_string(v) + " exceeds the limit of " + std::to_string(kMaxDepth) +
-                       " blocks");
+      rd.fail(key, "= " + std::to_string(v) + " exceeds the limit of " + std::to_string(kMaxDepth) + " blocks");
     }
   };
   depth_limit(r, "sensor_depth", c.sensor_depth);
@@ -310,17 +295,15 @@ Config Config::from_json(std::string_view text, const std::string& source) {
   // the same at every stage since L·D = T·C), T·6·sensor_mlp, T·unc_hidden, and the
   // text side (max_labels+1)·max(3w, mlp, 2C).
   const int64_t T = c.frames;
-  int64_t widest = std::max({T * c.dim * std::max(3, c.mlp_ratio), T * 6 * c.sensor_mlp,
-                             T * 6 * 3 * c.sensor_dim, T * c.unc_hidden, T * c.head_out()});
+  int64_t widest = std::max({T * c.dim * std::max(3, c.mlp_ratio), T * 6 * c.sensor_mlp, T * 6 * 3 * c.sensor_dim,
+                             T * c.unc_hidden, T * c.head_out()});
   if (c.text) {
     widest = std::max(widest, int64_t{c.max_labels + 1} *
-                                  std::max({int64_t{3} * c.text->width, int64_t{c.text->mlp},
-                                            int64_t{2} * c.dim}));
+                                  std::max({int64_t{3} * c.text->width, int64_t{c.text->mlp}, int64_t{2} * c.dim}));
   }
   if (widest > std::numeric_limits<int>::max()) {
-    r.fail("frames", "= " + std::to_string(c.frames) +
-                         " with these widths needs activations of " + std::to_string(widest) +
-                         " floats, past the 2^31 limit of one buffer");
+    r.fail("frames", "= " + std::to_string(c.frames) + " with these widths needs activations of " +
+                         std::to_string(widest) + " floats, past the 2^31 limit of one buffer");
   }
   return c;
 }

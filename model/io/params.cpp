@@ -15,9 +15,7 @@ constexpr std::string_view kClipPrefix = "text.clip.";
 
 class SpecList {
  public:
-  void add(std::string name, std::vector<int64_t> shape) {
-    out.push_back({std::move(name), std::move(shape)});
-  }
+  void add(std::string name, std::vector<int64_t> shape) { out.push_back({std::move(name), std::move(shape)}); }
   // nn.Linear(in -> out): weight [out, in], bias [out].
   void linear(const std::string& p, int64_t in, int64_t out_, bool bias = true) {
     add(p + ".weight", {out_, in});
@@ -53,9 +51,7 @@ std::string name_list(const std::vector<std::string>& names, size_t cap = 10) {
   return s;
 }
 
-std::string plural(size_t n, const char* word) {
-  return std::to_string(n) + " " + word + (n == 1 ? "" : "s");
-}
+std::string plural(size_t n, const char* word) { return std::to_string(n) + " " + word + (n == 1 ? "" : "s"); }
 
 }  // namespace
 
@@ -167,8 +163,8 @@ Params Params::bind(const SafeTensors& file, const Config& cfg) {
     }
     const TensorInfo& t = file.info(p.name);
     if (t.shape != p.shape) {
-      problems.push_back("tensor '" + p.name + "' has shape " + shape_string(t.shape) +
-                         ", expected " + shape_string(p.shape));
+      problems.push_back("tensor '" + p.name + "' has shape " + shape_string(t.shape) + ", expected " +
+                         shape_string(p.shape));
     }
     if (t.dtype != DType::F32 && t.dtype != DType::F16 && t.dtype != DType::BF16) {
       problems.push_back("tensor '" + p.name + "' has dtype " + std::string(dtype_name(t.dtype)) +
@@ -177,20 +173,17 @@ Params Params::bind(const SafeTensors& file, const Config& cfg) {
   }
 
   if (!missing.empty() || !unexpected.empty() || !problems.empty()) {
-    std::string msg = file.path() + ": weights do not match the " +
-                      (cfg.offline() ? "offline" : "online") + " config";
+    std::string msg = file.path() + ": weights do not match the " + (cfg.offline() ? "offline" : "online") + " config";
     if (clip_missing > 0) {
-      msg += "; text.clip.* only partly present (" + std::to_string(clip_expected - clip_missing) +
-             " of " + std::to_string(clip_expected) + " tensors; a file has all of them or none)";
+      msg += "; text.clip.* only partly present (" + std::to_string(clip_expected - clip_missing) + " of " +
+             std::to_string(clip_expected) + " tensors; a file has all of them or none)";
     }
-    if (!missing.empty())
-      msg += "; " + plural(missing.size(), "missing tensor") + ": " + name_list(missing);
+    if (!missing.empty()) msg += "; " + plural(missing.size(), "missing tensor") + ": " + name_list(missing);
     if (!unexpected.empty()) {
       msg += "; " + plural(unexpected.size(), "unexpected tensor") + ": " + name_list(unexpected);
     }
     for (size_t i = 0; i < problems.size() && i < 10; ++i) msg += "; " + problems[i];
-    if (problems.size() > 10)
-      msg += "; and " + std::to_string(problems.size() - 10) + " more shape/dtype problems";
+    if (problems.size() > 10) msg += "; and " + std::to_string(problems.size() - 10) + " more shape/dtype problems";
     throw Error(msg);
   }
 
@@ -220,8 +213,7 @@ Model Model::from_file(const SafeTensors& file) {
   const std::string& path = file.path();
   const std::string& format = file.metadata_value("imutext.format");
   if (format != "1") {
-    throw Error(path + ": metadata 'imutext.format' is '" + format +
-                "', expected '1' (this engine reads format 1)");
+    throw Error(path + ": metadata 'imutext.format' is '" + format + "', expected '1' (this engine reads format 1)");
   }
   Model m;
   m.path = path;

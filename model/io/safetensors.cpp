@@ -5,8 +5,6 @@
 #include "model/io/safetensors.h"
 
 #include <fcntl.h>
-#include <sys/mman.h>
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -15,9 +13,12 @@
 #include <cstdio>
 #include <cstring>
 #include <limits>
-#include <nlohmann/json.hpp>
 #include <set>
 #include <utility>
+
+#include <nlohmann/json.hpp>
+#include <sys/mman.h>
+#include <sys/stat.h>
 
 namespace imutext {
 
@@ -112,20 +113,13 @@ std::string_view dtype_name(DType t) {
 
 size_t dtype_size(DType t) {
   switch (t) {
-    case DType::F32:
-      return 4;
-    case DType::F16:
-      return 2;
-    case DType::BF16:
-      return 2;
-    case DType::F64:
-      return 8;
-    case DType::I32:
-      return 4;
-    case DType::I64:
-      return 8;
-    case DType::U8:
-      return 1;
+    case DType::F32: return 4;
+    case DType::F16: return 2;
+    case DType::BF16: return 2;
+    case DType::F64: return 8;
+    case DType::I32: return 4;
+    case DType::I64: return 8;
+    case DType::U8: return 1;
   }
   return 0;
 }
@@ -185,12 +179,11 @@ void SafeTensors::Impl::validate(const std::byte* base, size_t size) {
   const uint64_t avail = size - 8;
   if (n == 0) fail("header length is 0, expected a JSON header");
   if (n > avail) {
-    fail("header length " + std::to_string(n) + " runs past the end of the file (" +
-         std::to_string(avail) + " bytes after the 8-byte length; truncated or corrupt)");
+    fail("header length " + std::to_string(n) + " runs past the end of the file (" + std::to_string(avail) +
+         " bytes after the 8-byte length; truncated or corrupt)");
   }
   if (n > kMaxHeader) {
-    fail("header length " + std::to_string(n) + " exceeds the limit of " +
-         std::to_string(kMaxHeader) + " bytes");
+    fail("header length " + std::to_string(n) + " exceeds the limit of " + std::to_string(kMaxHeader) + " bytes");
   }
   const char* hb = reinterpret_cast<const char*>(base + 8);
   data = base + 8 + n;
@@ -214,8 +207,7 @@ void SafeTensors::Impl::validate(const std::byte* base, size_t size) {
           fail("header has the key '" + parsed.get<std::string>() + "' twice");
         }
         break;
-      default:
-        break;
+      default: break;
     }
     return true;
   };
@@ -260,8 +252,8 @@ void SafeTensors::Impl::validate(const std::byte* base, size_t size) {
   for (const TensorInfo* t : order) {
     if (furthest && t->begin < furthest->end) {
       fail("tensors '" + furthest->name + "' [" + std::to_string(furthest->begin) + ", " +
-           std::to_string(furthest->end) + ") and '" + t->name + "' [" + std::to_string(t->begin) +
-           ", " + std::to_string(t->end) + ") overlap in the data section");
+           std::to_string(furthest->end) + ") and '" + t->name + "' [" + std::to_string(t->begin) + ", " +
+           std::to_string(t->end) + ") overlap in the data section");
     }
     if (!furthest || t->end > furthest->end) furthest = t;
   }
@@ -272,8 +264,7 @@ void SafeTensors::Impl::validate(const std::byte* base, size_t size) {
   for (const TensorInfo* t : order) {
     if (t->begin != covered) {
       fail("data section bytes [" + std::to_string(covered) + ", " + std::to_string(t->begin) +
-           ") belong to no tensor (before '" + t->name +
-           "'; corrupt data_offsets or header length)");
+           ") belong to no tensor (before '" + t->name + "'; corrupt data_offsets or header length)");
     }
     covered = t->end;
   }
@@ -299,8 +290,7 @@ void SafeTensors::Impl::parse_entry(const std::string& name, const json& v) {
   if (it == v.end()) fail(name, "missing 'dtype'");
   if (!it->is_string()) fail(name, "dtype must be a string, found " + brief(*it));
   if (!parse_dtype(it->get_ref<const std::string&>(), &t.dtype)) {
-    fail(name,
-         "unknown dtype " + brief(*it) + ", expected one of F32, F16, BF16, F64, I32, I64, U8");
+    fail(name, "unknown dtype " + brief(*it) + ", expected one of F32, F16, BF16, F64, I32, I64, U8");
   }
 
   it = v.find("shape");
@@ -309,10 +299,9 @@ void SafeTensors::Impl::parse_entry(const std::string& name, const json& v) {
   bool has_zero = false;
   for (size_t i = 0; i < it->size(); ++i) {
     const json& d = (*it)[i];
-    if (!d.is_number_unsigned() ||
-        d.get<uint64_t>() > uint64_t(std::numeric_limits<int64_t>::max())) {
-      fail(name, "shape[" + std::to_string(i) + "] must be a non-negative integer, found " +
-                     brief(d) + " (shape " + brief(*it) + ")");
+    if (!d.is_number_unsigned() || d.get<uint64_t>() > uint64_t(std::numeric_limits<int64_t>::max())) {
+      fail(name, "shape[" + std::to_string(i) + "] must be a non-negative integer, found " + brief(d) + " (shape " +
+                     brief(*it) + ")");
     }
     t.shape.push_back(static_cast<int64_t>(d.get<uint64_t>()));
     has_zero = has_zero || t.shape.back() == 0;
@@ -331,22 +320,19 @@ void SafeTensors::Impl::parse_entry(const std::string& name, const json& v) {
 
   it = v.find("data_offsets");
   if (it == v.end()) fail(name, "missing 'data_offsets'");
-  if (!it->is_array() || it->size() != 2 || !(*it)[0].is_number_unsigned() ||
-      !(*it)[1].is_number_unsigned()) {
+  if (!it->is_array() || it->size() != 2 || !(*it)[0].is_number_unsigned() || !(*it)[1].is_number_unsigned()) {
     fail(name, "data_offsets must be [begin, end] with non-negative integers, found " + brief(*it));
   }
   const uint64_t b = (*it)[0].get<uint64_t>(), e = (*it)[1].get<uint64_t>();
   const std::string offs = "data_offsets [" + std::to_string(b) + ", " + std::to_string(e) + "]";
   if (b > e) fail(name, offs + ": begin after end");
   if (e > data_size) {
-    fail(name, offs + " run past the data section (" + std::to_string(data_size) +
-                   " bytes; truncated file?)");
+    fail(name, offs + " run past the data section (" + std::to_string(data_size) + " bytes; truncated file?)");
   }
   if (e - b != nbytes) {
-    fail(name, offs + " hold " + std::to_string(e - b) + " bytes, expected " +
-                   std::to_string(nbytes) + " (shape " + shape_string(t.shape) + " of " +
-                   std::string(dtype_name(t.dtype)) + ", " + std::to_string(dtype_size(t.dtype)) +
-                   " bytes each)");
+    fail(name, offs + " hold " + std::to_string(e - b) + " bytes, expected " + std::to_string(nbytes) + " (shape " +
+                   shape_string(t.shape) + " of " + std::string(dtype_name(t.dtype)) + ", " +
+                   std::to_string(dtype_size(t.dtype)) + " bytes each)");
   }
   t.begin = static_cast<size_t>(b);
   t.end = static_cast<size_t>(e);
@@ -429,15 +415,12 @@ std::vector<float> SafeTensors::to_f32(std::string_view name) const {
     case DType::BF16:
       for (size_t i = 0; i < n; ++i) out[i] = bf16_to_f32(load_le<uint16_t>(p + 2 * i));
       break;
-    default:
-      impl_->fail(t.name,
-                  "has dtype " + std::string(dtype_name(t.dtype)) + ", expected F32, F16 or BF16");
+    default: impl_->fail(t.name, "has dtype " + std::string(dtype_name(t.dtype)) + ", expected F32, F16 or BF16");
   }
   return out;
 }
 
-std::vector<float> SafeTensors::to_f32(std::string_view name,
-                                       std::span<const int64_t> expected_shape) const {
+std::vector<float> SafeTensors::to_f32(std::string_view name, std::span<const int64_t> expected_shape) const {
   const TensorInfo& t = impl_->get(name);
   if (!std::equal(t.shape.begin(), t.shape.end(), expected_shape.begin(), expected_shape.end())) {
     impl_->fail("tensor '" + t.name + "' has shape " + shape_string(t.shape) + ", expected " +
@@ -459,15 +442,12 @@ std::vector<int32_t> SafeTensors::to_i32(std::string_view name) const {
       for (size_t i = 0; i < n; ++i) {
         const auto v = load_le<int64_t>(p + 8 * i);
         if (v < std::numeric_limits<int32_t>::min() || v > std::numeric_limits<int32_t>::max()) {
-          impl_->fail(t.name, "element " + std::to_string(i) + " = " + std::to_string(v) +
-                                  " does not fit in I32");
+          impl_->fail(t.name, "element " + std::to_string(i) + " = " + std::to_string(v) + " does not fit in I32");
         }
         out[i] = static_cast<int32_t>(v);
       }
       break;
-    default:
-      impl_->fail(t.name,
-                  "has dtype " + std::string(dtype_name(t.dtype)) + ", expected I32 or I64");
+    default: impl_->fail(t.name, "has dtype " + std::string(dtype_name(t.dtype)) + ", expected I32 or I64");
   }
   return out;
 }
@@ -477,8 +457,7 @@ std::vector<int32_t> SafeTensors::to_i32(std::string_view name) const {
 
 namespace {
 
-void writer_check(const std::string& name, const std::vector<int64_t>& shape, size_t n,
-                  bool exists) {
+void writer_check(const std::string& name, const std::vector<int64_t>& shape, size_t n, bool exists) {
   const std::string who = "SafeTensorsWriter: tensor '" + name + "': ";
   if (name.empty() || name == "__metadata__") {
     throw Error("SafeTensorsWriter: bad tensor name '" + name + "'");
@@ -492,39 +471,34 @@ void writer_check(const std::string& name, const std::vector<int64_t>& shape, si
     }
   }
   if (numel != n) {
-    throw Error(who + "shape " + shape_string(shape) + " holds " + std::to_string(numel) +
-                " elements, data has " + std::to_string(n));
+    throw Error(who + "shape " + shape_string(shape) + " holds " + std::to_string(numel) + " elements, data has " +
+                std::to_string(n));
   }
 }
 
 }  // namespace
 
-void SafeTensorsWriter::add_f32(const std::string& name, std::vector<int64_t> shape,
-                                std::span<const float> data) {
+void SafeTensorsWriter::add_f32(const std::string& name, std::vector<int64_t> shape, std::span<const float> data) {
   writer_check(name, shape, data.size(), tensors_.contains(name));
   auto b = std::as_bytes(data);
   tensors_[name] = Entry{DType::F32, std::move(shape), {b.begin(), b.end()}};
 }
 
-void SafeTensorsWriter::add_i32(const std::string& name, std::vector<int64_t> shape,
-                                std::span<const int32_t> data) {
+void SafeTensorsWriter::add_i32(const std::string& name, std::vector<int64_t> shape, std::span<const int32_t> data) {
   writer_check(name, shape, data.size(), tensors_.contains(name));
   auto b = std::as_bytes(data);
   tensors_[name] = Entry{DType::I32, std::move(shape), {b.begin(), b.end()}};
 }
 
-void SafeTensorsWriter::set_metadata(const std::string& key, const std::string& value) {
-  metadata_[key] = value;
-}
+void SafeTensorsWriter::set_metadata(const std::string& key, const std::string& value) { metadata_[key] = value; }
 
 std::vector<std::byte> SafeTensorsWriter::bytes() const {
   json header = json::object();
   if (!metadata_.empty()) header["__metadata__"] = metadata_;
   size_t offset = 0;
   for (const auto& [name, e] : tensors_) {  // std::map: name order
-    header[name] = {{"dtype", dtype_name(e.dtype)},
-                    {"shape", e.shape},
-                    {"data_offsets", {offset, offset + e.data.size()}}};
+    header[name] = {
+        {"dtype", dtype_name(e.dtype)}, {"shape", e.shape}, {"data_offsets", {offset, offset + e.data.size()}}};
     offset += e.data.size();
   }
   std::string text;

@@ -27,11 +27,10 @@ constexpr uint32_t rotr(uint32_t x, int n) { return (x >> n) | (x << (32 - n)); 
 // the state held as ABEF | CDGH (two xmm), taking W+K for those rounds in the low 64
 // bits of its third operand; sha256msg1/msg2 compute the message schedule four words
 // at a time: W[i] = σ1(W[i-2]) + W[i-7] + σ0(W[i-15]) + W[i-16].
-__attribute__((target("sha,sse4.1"))) void blocks_shani(std::array<uint32_t, 8>& h, const uint8_t* p,
-                                                          size_t n) {
+__attribute__((target("sha,sse4.1"))) void blocks_shani(std::array<uint32_t, 8>& h, const uint8_t* p, size_t n) {
   const __m128i bswap = _mm_set_epi64x(0x0c0d0e0f08090a0bLL, 0x0405060700010203LL);  // big-endian words
-  __m128i dcba = _mm_loadu_si128(reinterpret_cast<const __m128i*>(&h[0]));   // lanes a b c d
-  __m128i hgfe = _mm_loadu_si128(reinterpret_cast<const __m128i*>(&h[4]));   // lanes e f g h
+  __m128i dcba = _mm_loadu_si128(reinterpret_cast<const __m128i*>(&h[0]));           // lanes a b c d
+  __m128i hgfe = _mm_loadu_si128(reinterpret_cast<const __m128i*>(&h[4]));           // lanes e f g h
   const __m128i cdab = _mm_shuffle_epi32(dcba, 0xB1);
   const __m128i efgh = _mm_shuffle_epi32(hgfe, 0x1B);
   __m128i abef = _mm_alignr_epi8(cdab, efgh, 8);
@@ -43,7 +42,7 @@ __attribute__((target("sha,sse4.1"))) void blocks_shani(std::array<uint32_t, 8>&
       __m128i& x = w[g & 3];
       if (g < 4) {
         x = _mm_shuffle_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 16 * g)), bswap);
-      } else {  // x holds W of group g-4 here
+      } else {                                                                  // x holds W of group g-4 here
         const __m128i w7 = _mm_alignr_epi8(w[(g - 1) & 3], w[(g - 2) & 3], 4);  // W[4g-7 .. 4g-4]
         x = _mm_sha256msg2_epu32(_mm_add_epi32(_mm_sha256msg1_epu32(x, w[(g - 3) & 3]), w7), w[(g - 1) & 3]);
       }
@@ -67,8 +66,8 @@ __attribute__((target("sha,sse4.1"))) void blocks_shani(std::array<uint32_t, 8>&
 void block_portable(std::array<uint32_t, 8>& h_, const uint8_t* p) {
   uint32_t w[64];
   for (int t = 0; t < 16; ++t) {
-    w[t] = (uint32_t{p[4 * t]} << 24) | (uint32_t{p[4 * t + 1]} << 16) |
-           (uint32_t{p[4 * t + 2]} << 8) | uint32_t{p[4 * t + 3]};
+    w[t] = (uint32_t{p[4 * t]} << 24) | (uint32_t{p[4 * t + 1]} << 16) | (uint32_t{p[4 * t + 2]} << 8) |
+           uint32_t{p[4 * t + 3]};
   }
   for (int t = 16; t < 64; ++t) {
     const uint32_t s0 = rotr(w[t - 15], 7) ^ rotr(w[t - 15], 18) ^ (w[t - 15] >> 3);
@@ -78,8 +77,7 @@ void block_portable(std::array<uint32_t, 8>& h_, const uint8_t* p) {
   uint32_t a = h_[0], b = h_[1], c = h_[2], d = h_[3];
   uint32_t e = h_[4], f = h_[5], g = h_[6], h = h_[7];
   for (int t = 0; t < 64; ++t) {
-    const uint32_t t1 =
-        h + (rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25)) + ((e & f) ^ (~e & g)) + kRound[t] + w[t];
+    const uint32_t t1 = h + (rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25)) + ((e & f) ^ (~e & g)) + kRound[t] + w[t];
     const uint32_t t2 = (rotr(a, 2) ^ rotr(a, 13) ^ rotr(a, 22)) + ((a & b) ^ (a & c) ^ (b & c));
     h = g;
     g = f;
@@ -114,8 +112,8 @@ bool Sha256::sha_extensions_supported() {
 }
 
 Sha256::Sha256(Impl impl)
-    : shani_(impl == Impl::kBest && sha_extensions_supported()),
-      h_{0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a, 0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19} {}
+    : shani_(impl == Impl::kBest && sha_extensions_supported()), h_{0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
+                                                                    0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19} {}
 
 void Sha256::blocks(const uint8_t* p, size_t n) {
   if (shani_) return blocks_shani(h_, p, n);

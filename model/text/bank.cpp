@@ -5,22 +5,20 @@
 namespace imutext {
 
 LabelBank LabelBank::load(const std::string& path, const Model& model) {
-  if (!model.config.offline())
-    throw Error(path + ": label banks are for offline models; " + model.path + " is online");
+  if (!model.config.offline()) throw Error(path + ": label banks are for offline models; " + model.path + " is online");
   return from_file(SafeTensors::open(path), model);
 }
 
 LabelBank LabelBank::from_file(const SafeTensors& f, const Model& model) {
   const std::string& path = f.path();
-  if (!model.config.offline())
-    throw Error(path + ": label banks are for offline models; " + model.path + " is online");
+  if (!model.config.offline()) throw Error(path + ": label banks are for offline models; " + model.path + " is online");
   const std::string& fmt = f.metadata_value("imutext.format");
   if (fmt != "1") throw Error(path + ": imutext.format is '" + fmt + "', expected '1'");
   const int w = model.config.text->width;
   const auto& info = f.info("bank.features");
   if (info.shape.size() != 2 || info.shape[1] != w)
-    throw Error(path + ": tensor 'bank.features' has shape " + shape_string(info.shape) +
-                ", expected [K, " + std::to_string(w) + "] for " + model.path);
+    throw Error(path + ": tensor 'bank.features' has shape " + shape_string(info.shape) + ", expected [K, " +
+                std::to_string(w) + "] for " + model.path);
   nlohmann::json labels;
   try {
     labels = nlohmann::json::parse(f.metadata_value("imutext.bank_labels"));
@@ -32,8 +30,8 @@ LabelBank LabelBank::from_file(const SafeTensors& f, const Model& model) {
                 " strings (one per row of bank.features)");
   auto digest = f.metadata().find("imutext.clip_digest");
   if (digest != f.metadata().end() && !model.clip_digest.empty() && digest->second != model.clip_digest)
-    throw Error(path + ": imutext.clip_digest " + digest->second + " does not match the CLIP weights of " +
-                model.path + " (" + model.clip_digest + "): the bank was built for another model");
+    throw Error(path + ": imutext.clip_digest " + digest->second + " does not match the CLIP weights of " + model.path +
+                " (" + model.clip_digest + "): the bank was built for another model");
   LabelBank b;
   b.width_ = w;
   b.features_ = f.to_f32("bank.features");

@@ -57,7 +57,8 @@ void build_clip_graph(Builder& g, const Config& cfg, int& features) {
 std::vector<GemmShape> clip_gemm_shapes(const Config& cfg, int rows) {
   AlignedFloats none;
   int features = -1;
-  const plan::Plan p = plan::build(nullptr, Isa::kScalar, none, [&](Builder& g) { build_clip_graph(g, cfg, features); });
+  const plan::Plan p =
+      plan::build(nullptr, Isa::kScalar, none, [&](Builder& g) { build_clip_graph(g, cfg, features); });
   plan::Vars v{};
   v[static_cast<int>(Var::kClipRows)] = rows;
   std::vector<GemmShape> shapes;
@@ -77,8 +78,7 @@ ClipTower::ClipTower(std::shared_ptr<const Model> model, int threads, Isa isa)
     throw Error(model_->path + ": no text.clip.* tensors, so no CLIP tower (use a label bank)");
   if (threads < 1) throw Error("clip tower: threads must be >= 1, got " + std::to_string(threads));
   check_fast_engine_limits(cfg, model_->path);
-  plan_ = plan::build(&model_->params, isa, packed_,
-                      [&](Builder& g) { build_clip_graph(g, cfg, features_buf_); });
+  plan_ = plan::build(&model_->params, isa, packed_, [&](Builder& g) { build_clip_graph(g, cfg, features_buf_); });
   plan::plan_arena(plan_, arena_, run_);
   len_.resize(cfg.max_labels);
   off_.resize(cfg.max_labels);
@@ -102,11 +102,12 @@ void ClipTower::run(const int32_t* tokens, int n, float* features) {
     for (int j = 0; j < tc.context; ++j) {
       if (t[j] < 0 || t[j] >= tc.vocab)
         throw Error("label_tokens: label " + std::to_string(i) + " has token id " + std::to_string(t[j]) +
-                    " at position " + std::to_string(j) + ", outside the vocabulary [0, " +
-                    std::to_string(tc.vocab) + ")");
+                    " at position " + std::to_string(j) + ", outside the vocabulary [0, " + std::to_string(tc.vocab) +
+                    ")");
       if (eot < 0 && t[j] == tc.eot) eot = j;
     }
-    if (eot < 0) throw Error("label_tokens: label " + std::to_string(i) + " has no EOT token (" + std::to_string(tc.eot) + ")");
+    if (eot < 0)
+      throw Error("label_tokens: label " + std::to_string(i) + " has no EOT token (" + std::to_string(tc.eot) + ")");
     len_[i] = eot + 1;
     off_[i] = rows;
     rows += eot + 1;

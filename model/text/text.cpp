@@ -3,13 +3,14 @@
 #include <cmath>
 #include <cstdint>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <sstream>
+
+#include <nlohmann/json.hpp>
 
 namespace imutext {
 
-LabelEncoder::LabelEncoder(const Model& model, const ClipTokenizer* tokenizer, const LabelBank* bank,
-                           int threads, size_t cache_capacity)
+LabelEncoder::LabelEncoder(const Model& model, const ClipTokenizer* tokenizer, const LabelBank* bank, int threads,
+                           size_t cache_capacity)
     : model_(model), tokenizer_(tokenizer), bank_(bank), capacity_(cache_capacity) {
   if (!model.config.offline()) throw Error(model.path + ": an online model takes no labels");
   if (model.params.has_clip()) tower_ = std::make_unique<ClipTower>(model, threads);
@@ -98,8 +99,7 @@ constexpr double kMaxSpanFrames = 1e9;  // 193 days at 60 Hz
 
 }  // namespace
 
-std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector<std::string>* warnings,
-                                            int context) {
+std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector<std::string>* warnings, int context) {
   std::ifstream f(path);
   if (!f) throw Error(path + ": cannot open the labels file");
   std::stringstream ss;

@@ -10,9 +10,9 @@
 #include <unordered_map>
 #include <vector>
 
+#include "model/drivers/sequence.h"
 #include "model/text/bank.h"
 #include "model/text/clip.h"
-#include "model/drivers/sequence.h"
 #include "model/text/tokenizer.h"
 
 namespace imutext {

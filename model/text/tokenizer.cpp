@@ -23,8 +23,7 @@ constexpr std::u32string_view kEotText = U"<|endoftext|>";
 
 bool in_ranges(const detail::CodepointRange* r, std::size_t n, char32_t c) {
   const detail::CodepointRange* end = r + n;
-  const auto* it = std::upper_bound(
-      r, end, c, [](char32_t v, const detail::CodepointRange& x) { return v < x.lo; });
+  const auto* it = std::upper_bound(r, end, c, [](char32_t v, const detail::CodepointRange& x) { return v < x.lo; });
   return it != r && c <= (it - 1)->hi;
 }
 
@@ -56,26 +55,21 @@ void append_utf8(std::string& out, char32_t c) {
 const char* find_entity(const std::string& name) {
   const detail::HtmlEntity* begin = detail::kHtmlEntities;
   const detail::HtmlEntity* end = begin + detail::kHtmlEntityCount;
-  const auto* it = std::lower_bound(begin, end, name, [](const detail::HtmlEntity& e,
-                                                         const std::string& n) {
+  const auto* it = std::lower_bound(begin, end, name, [](const detail::HtmlEntity& e, const std::string& n) {
     return std::strcmp(e.name, n.c_str()) < 0;
   });
   if (it != end && name == it->name) return it->value;
   return nullptr;
 }
 
-void append_decoded(std::u32string& out, const char* utf8) {
-  out += decode_utf8(utf8);
-}
+void append_decoded(std::u32string& out, const char* utf8) { out += decode_utf8(utf8); }
 
 [[noreturn]] void utf8_error(std::size_t offset, const char* why) {
   throw Error("invalid UTF-8 at byte offset " + std::to_string(offset) + ": " + why);
 }
 
 bool is_ascii_digit(char32_t c) { return c >= U'0' && c <= U'9'; }
-bool is_ascii_hex(char32_t c) {
-  return is_ascii_digit(c) || (c >= U'a' && c <= U'f') || (c >= U'A' && c <= U'F');
-}
+bool is_ascii_hex(char32_t c) { return is_ascii_digit(c) || (c >= U'a' && c <= U'f') || (c >= U'A' && c <= U'F'); }
 
 // The replacement of a numeric character reference (html._replace_charref).
 void append_charref(std::u32string& out, uint32_t num) {
@@ -90,8 +84,7 @@ void append_charref(std::u32string& out, uint32_t num) {
     return;
   }
   const char32_t* inv = detail::kHtmlInvalidCodepoints;
-  if (std::binary_search(inv, inv + detail::kHtmlInvalidCodepointCount,
-                         static_cast<char32_t>(num))) {
+  if (std::binary_search(inv, inv + detail::kHtmlInvalidCodepointCount, static_cast<char32_t>(num))) {
     return;
   }
   out.push_back(static_cast<char32_t>(num));
@@ -155,9 +148,7 @@ void for_each_piece(std::u32string_view t, F&& f) {
   }
 }
 
-std::u32string clean32(std::string_view utf8) {
-  return python_lower(whitespace_clean(basic_clean(decode_utf8(utf8))));
-}
+std::u32string clean32(std::string_view utf8) { return python_lower(whitespace_clean(basic_clean(decode_utf8(utf8)))); }
 
 }  // namespace
 
@@ -216,8 +207,7 @@ const std::array<char32_t, 256>& bytes_to_unicode() {
     std::array<char32_t, 256> t{};
     char32_t n = 0;
     for (int b = 0; b < 256; ++b) {
-      const bool printable =
-          (b >= 0x21 && b <= 0x7E) || (b >= 0xA1 && b <= 0xAC) || (b >= 0xAE && b <= 0xFF);
+      const bool printable = (b >= 0x21 && b <= 0x7E) || (b >= 0xA1 && b <= 0xAC) || (b >= 0xAE && b <= 0xFF);
       t[b] = printable ? static_cast<char32_t>(b) : 256 + n++;
     }
     return t;
@@ -236,9 +226,8 @@ bool is_number(char32_t c) {
 }
 
 bool is_regex_space(char32_t c) {
-  return (c >= 0x9 && c <= 0xD) || c == 0x20 || c == 0x85 || c == 0xA0 || c == 0x1680 ||
-         (c >= 0x2000 && c <= 0x200A) || c == 0x2028 || c == 0x2029 || c == 0x202F ||
-         c == 0x205F || c == 0x3000;
+  return (c >= 0x9 && c <= 0xD) || c == 0x20 || c == 0x85 || c == 0xA0 || c == 0x1680 || (c >= 0x2000 && c <= 0x200A) ||
+         c == 0x2028 || c == 0x2029 || c == 0x202F || c == 0x205F || c == 0x3000;
 }
 
 bool is_python_space(char32_t c) { return is_regex_space(c) || (c >= 0x1C && c <= 0x1F); }
@@ -274,8 +263,7 @@ std::u32string html_unescape(std::u32string_view t) {
       continue;
     }
     std::size_t k = j;
-    while (k < n && k - j < 32 && std::u32string_view(U"\t\n\f <&#;").find(t[k]) ==
-                                      std::u32string_view::npos) {
+    while (k < n && k - j < 32 && std::u32string_view(U"\t\n\f <&#;").find(t[k]) == std::u32string_view::npos) {
       ++k;
     }
     if (k == j) {
@@ -347,8 +335,7 @@ std::u32string python_lower(std::u32string_view t) {
     }
     const detail::LowerEntry* begin = detail::kLowerMap;
     const detail::LowerEntry* end = begin + detail::kLowerMapCount;
-    const auto* it = std::lower_bound(
-        begin, end, c, [](const detail::LowerEntry& e, char32_t v) { return e.cp < v; });
+    const auto* it = std::lower_bound(begin, end, c, [](const detail::LowerEntry& e, char32_t v) { return e.cp < v; });
     if (it != end && it->cp == c) {
       out.push_back(it->out[0]);
       if (it->out[1] != 0) out.push_back(it->out[1]);
@@ -400,8 +387,8 @@ void ClipTokenizer::Impl::bpe(const std::string& piece, std::vector<int32_t>& ou
     uint64_t best = UINT64_MAX;
     int32_t first = 0, second = 0;
     for (std::size_t k = 0; k + 1 < word.size(); ++k) {
-      const uint64_t key = static_cast<uint64_t>(static_cast<uint32_t>(word[k])) << 32 |
-                           static_cast<uint32_t>(word[k + 1]);
+      const uint64_t key =
+          static_cast<uint64_t>(static_cast<uint32_t>(word[k])) << 32 | static_cast<uint32_t>(word[k + 1]);
       const auto it = merges.find(key);
       if (it != merges.end() && it->second < best) {
         best = it->second;
@@ -500,8 +487,7 @@ ClipTokenizer ClipTokenizer::from_merges(std::string_view merges_text) {
 
   std::unordered_map<std::string, int32_t> encoder;
   encoder.reserve(vocab.size());
-  for (std::size_t k = 0; k < vocab.size(); ++k)
-    encoder.insert_or_assign(vocab[k], static_cast<int32_t>(k));
+  for (std::size_t k = 0; k < vocab.size(); ++k) encoder.insert_or_assign(vocab[k], static_cast<int32_t>(k));
   impl->vocab_size = vocab.size();
   impl->sot = encoder.at("<|startoftext|>");
   impl->eot = encoder.at("<|endoftext|>");
@@ -519,8 +505,8 @@ ClipTokenizer ClipTokenizer::from_merges(std::string_view merges_text) {
     const auto a = encoder.find(f[0]), b = encoder.find(f[1]);
     if (a == encoder.end() || b == encoder.end()) continue;
     const int32_t joined = encoder.at(f[0] + f[1]);
-    const uint64_t key = static_cast<uint64_t>(static_cast<uint32_t>(a->second)) << 32 |
-                         static_cast<uint32_t>(b->second);
+    const uint64_t key =
+        static_cast<uint64_t>(static_cast<uint32_t>(a->second)) << 32 | static_cast<uint32_t>(b->second);
     impl->merges.insert_or_assign(key, static_cast<uint64_t>(r) << 32 | static_cast<uint32_t>(joined));
   }
   return ClipTokenizer(std::move(impl));
@@ -569,8 +555,7 @@ std::vector<int32_t> ClipTokenizer::encode(std::string_view text) const {
   return ids;
 }
 
-std::vector<int32_t> ClipTokenizer::tokenize(std::string_view text, int context,
-                                             bool truncate) const {
+std::vector<int32_t> ClipTokenizer::tokenize(std::string_view text, int context, bool truncate) const {
   if (context < 1) throw Error("tokenize: context must be at least 1, got " + std::to_string(context));
   std::vector<int32_t> ids;
   ids.push_back(impl_->sot);
@@ -587,8 +572,8 @@ std::vector<int32_t> ClipTokenizer::tokenize(std::string_view text, int context,
       }
       if (shown.size() < text.size()) shown += "...";
       throw Error("text \"" + shown + "\" is " + std::to_string(ids.size()) +
-                  " tokens with SOT and EOT, longer than the context of " +
-                  std::to_string(context) + " (truncate cuts it)");
+                  " tokens with SOT and EOT, longer than the context of " + std::to_string(context) +
+                  " (truncate cuts it)");
     }
     ids.resize(ctx);
     ids.back() = impl_->eot;

@@ -53,8 +53,7 @@ class ClipTokenizer {
   // [SOT] + encode(text) + [EOT], zero-padded to `context`. Longer than `context`: an
   // Error naming the token count, or with truncate, the first `context` ids with the
   // last one replaced by EOT (clip.tokenize(truncate=True)). context must be >= 1.
-  std::vector<int32_t> tokenize(std::string_view text, int context = 77,
-                                bool truncate = false) const;
+  std::vector<int32_t> tokenize(std::string_view text, int context = 77, bool truncate = false) const;
 
   int32_t sot() const;
   int32_t eot() const;
@@ -82,10 +81,10 @@ std::string encode_utf8(std::u32string_view text);
 // 0xAE-0xFF) map to themselves, the other 68 bytes to 256 + n in byte order.
 const std::array<char32_t, 256>& bytes_to_unicode();
 
-bool is_letter(char32_t c);          // general category L*
-bool is_number(char32_t c);          // general category N*
-bool is_regex_space(char32_t c);     // the `regex` module's \s (Unicode White_Space)
-bool is_python_space(char32_t c);    // Python's str.isspace() (adds U+001C-U+001F)
+bool is_letter(char32_t c);        // general category L*
+bool is_number(char32_t c);        // general category N*
+bool is_regex_space(char32_t c);   // the `regex` module's \s (Unicode White_Space)
+bool is_python_space(char32_t c);  // Python's str.isspace() (adds U+001C-U+001F)
 
 std::u32string html_unescape(std::u32string_view text);     // Python's html.unescape
 std::u32string basic_clean(std::u32string_view text);       // unescape twice, strip

@@ -11,7 +11,8 @@ int main(int argc, char** argv) {
   try {
     const imutext::api::Model model = imutext::api::Model::load(argv[1]);
     int64_t out = 0;
-    imutext::api::Stream s(model, {.threads = 1, .on_pose = [&](const imutext::api::Pose& p) { out += p.frame == out; }});
+    imutext::api::Stream s(model,
+                           {.threads = 1, .on_pose = [&](const imutext::api::Pose& p) { out += p.frame == out; }});
     std::vector<float> f(72, 0.f);
     for (int i = 0; i < 123; ++i) {
       for (int k = 0; k < 6; ++k) {
@@ -27,7 +28,8 @@ int main(int argc, char** argv) {
     imutext::api::Session session(model, 1);
     std::vector<float> window(static_cast<size_t>(model.frames()) * 72, 0.f);
     for (int t = 0; t < model.frames(); ++t)
-      for (int k = 0; k < 6; ++k) window[t * 72 + k * 12 + 3] = window[t * 72 + k * 12 + 7] = window[t * 72 + k * 12 + 11] = 1.f;
+      for (int k = 0; k < 6; ++k)
+        window[t * 72 + k * 12 + 3] = window[t * 72 + k * 12 + 7] = window[t * 72 + k * 12 + 11] = 1.f;
     const auto o = session.run(window.data());
     const bool finite = std::isfinite(o.rotmat[0]) && std::isfinite(o.head_out[0]);
     std::printf("consumer_cxx: %lld of 123 frames in order, window %s (%s)\n", static_cast<long long>(out),

@@ -1,6 +1,4 @@
 // libFuzzer target: see imutext::fuzz::bank_one in tests/fuzz/targets.h.
 #include "tests/fuzz/targets.h"
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  return imutext::fuzz::bank_one(data, size);
-}
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) { return imutext::fuzz::bank_one(data, size); }

@@ -17,12 +17,12 @@
 #include <string_view>
 #include <vector>
 
-#include "model/text/bank.h"
+#include "model/drivers/stream.h"
+#include "model/graph/session.h"
 #include "model/io/config.h"
 #include "model/io/params.h"
 #include "model/io/safetensors.h"
-#include "model/graph/session.h"
-#include "model/drivers/stream.h"
+#include "model/text/bank.h"
 #include "model/text/text.h"
 #include "model/text/tokenizer.h"
 

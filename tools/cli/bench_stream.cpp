@@ -18,8 +18,8 @@
 #include <vector>
 
 #include "model/drivers/preprocess.h"
-#include "model/graph/session.h"
 #include "model/drivers/stream.h"
+#include "model/graph/session.h"
 
 namespace imutext {
 
@@ -121,14 +121,14 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s, I
   }
 
   const double med = pct(h, 0.5), p99 = pct(h, 0.99), mx = h.back(), wmed = pct(win, 0.5);
-  std::printf("model      %s (online), isa %s, threads %d\n", model.path.c_str(), std::string(isa_name(cm->isa())).c_str(),
-              threads);
+  std::printf("model      %s (online), isa %s, threads %d\n", model.path.c_str(),
+              std::string(isa_name(cm->isa())).c_str(), threads);
   std::printf("window     graph alone: median %.4f ms over %zu runs\n", wmed, win.size());
   std::printf("hops       %zu timed (%zu warm-up dropped), every %d frames\n", h.size(), warm, cfg.stream_hop);
   std::printf("per hop    median %.4f ms, p99 %.4f ms, max %.4f ms (p99 / window median = %.2f)\n", med, p99, mx,
               p99 / wmed);
-  std::printf("per hop CPU process CPU time (all threads): median %.4f ms, p99 %.4f ms, max %.4f ms\n",
-              pct(hc, 0.5), pct(hc, 0.99), hc.back());
+  std::printf("per hop CPU process CPU time (all threads): median %.4f ms, p99 %.4f ms, max %.4f ms\n", pct(hc, 0.5),
+              pct(hc, 0.99), hc.back());
   std::printf("other push median %.5f ms, max %.4f ms (%zu pushes)\n", pct(other_ms, 0.5), other_ms.back(),
               other_ms.size());
   std::printf("cpu        back-to-back: %.3f s CPU for %.1f s of 60 Hz input (%.1f s wall) = %.3f%% of one core\n",
@@ -136,8 +136,11 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s, I
   if (realtime_s > 0)
     std::printf("cpu        paced 60 Hz: %.3f s CPU over %.1f s wall = %.3f%% of one core (%ld late frames)\n", rt_cpu,
                 rt_wall, 100 * rt_cpu / rt_wall, static_cast<long>(late));
-  std::printf("hop_median_ms=%.4f hop_p99_ms=%.4f hop_max_ms=%.4f window_median_ms=%.4f hop_cpu_median_ms=%.4f hop_cpu_p99_ms=%.4f cpu_pct_b2b=%.3f cpu_pct_paced=%.3f\n",
-              med, p99, mx, wmed, pct(hc, 0.5), pct(hc, 0.99), 100 * cpu_b2b / input_s, realtime_s > 0 ? 100 * rt_cpu / rt_wall : -1.0);
+  std::printf(
+      "hop_median_ms=%.4f hop_p99_ms=%.4f hop_max_ms=%.4f window_median_ms=%.4f hop_cpu_median_ms=%.4f "
+      "hop_cpu_p99_ms=%.4f cpu_pct_b2b=%.3f cpu_pct_paced=%.3f\n",
+      med, p99, mx, wmed, pct(hc, 0.5), pct(hc, 0.99), 100 * cpu_b2b / input_s,
+      realtime_s > 0 ? 100 * rt_cpu / rt_wall : -1.0);
   return std::isfinite(sink) ? 0 : 1;
 }
 

@@ -19,8 +19,8 @@ Args parse(int argc, char** argv) {
   Args a;
   a.cmd = argv[1];
   static const char* kFlags[] = {"dump", "profile", "stream", "truncate"};
-  static const char* kValued[] = {"weights", "input", "output", "golden", "reference",
-                                  "threads", "isa", "runs", "labels", "engine", "mode", "hops", "realtime", "bank", "vocab"};
+  static const char* kValued[] = {"weights", "input",  "output", "golden", "reference", "threads", "isa",  "runs",
+                                  "labels",  "engine", "mode",   "hops",   "realtime",  "bank",    "vocab"};
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];
     if (s.rfind("--", 0) != 0) {  // positional: `tokenize` texts, `bank build`
@@ -46,8 +46,8 @@ int int_option(const Args& a, const std::string& k, int def, int lo, int hi) {
   char* end = nullptr;
   const long x = std::strtol(v.c_str(), &end, 10);
   if (v.empty() || *end || x < lo || x > hi)
-    throw Error("--" + k + " must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
-                "], got '" + v + "'");
+    throw Error("--" + k + " must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" +
+                v + "'");
   return static_cast<int>(x);
 }
 

@@ -16,7 +16,8 @@ int cmd_info(const Args& a) {
   std::printf("kind        %s\n", model.config.offline() ? "offline (text + fusion)" : "online");
   std::printf("parameters  %zu\n", model.params.count());
   std::printf("clip tower  %s\n", model.params.has_clip() ? "yes" : "no");
-  std::printf("prepacked   %zu bytes (%s panels, tables)\n", cm->packed_bytes(), std::string(isa_name(cm->isa())).c_str());
+  std::printf("prepacked   %zu bytes (%s panels, tables)\n", cm->packed_bytes(),
+              std::string(isa_name(cm->isa())).c_str());
   std::printf("arena       %zu bytes per session\n", s.arena_bytes());
   std::printf("work        %.1f MFLOP per window\n", cm->window_flops(8) / 1e6);
   std::printf("config      %s\n", model.config.to_json().c_str());

@@ -35,8 +35,7 @@ std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L
   L = info.shape[0];
   std::vector<float> x = in.to_f32(name);
   // Finite values and orthonormal rotations (model/drivers/stream.h), naming frame and sensor.
-  for (int64_t f = 0; f < L; ++f)
-    check_frame(x.data() + f * cfg.imu_floats(), f, (in.path() + ": " + name).c_str());
+  for (int64_t f = 0; f < L; ++f) check_frame(x.data() + f * cfg.imu_floats(), f, (in.path() + ": " + name).c_str());
   if (!raw) return x;
   std::vector<float> n(x.size());
   normalize_imu(x.data(), L, cfg.acc_scale, n.data());
@@ -81,7 +80,10 @@ int cmd_run(const Args& a) {
   int64_t L = 0;
   std::vector<float> imu = read_imu(in, cfg, L);
   // Mode: window when L = T, else stream (online) or offline (offline models).
-  std::string mode = a.has("mode") ? a.opt.at("mode") : L == cfg.frames ? "window" : cfg.offline() ? "offline" : "stream";
+  std::string mode = a.has("mode")     ? a.opt.at("mode")
+                     : L == cfg.frames ? "window"
+                     : cfg.offline()   ? "offline"
+                                       : "stream";
   if (mode != "window" && mode != "stream" && mode != "offline")
     throw Error("--mode must be window, stream or offline, got '" + mode + "'");
   if (mode == "window" && L != cfg.frames)
@@ -134,7 +136,8 @@ int cmd_run(const Args& a) {
       s = run_stream(cfg, imu.data(), L, [&](const float* win) { return run_window(win, nullptr, {}); });
     } else {
       if (in.has("label_time") && !in.has("label_span"))
-        throw Error(in.path() + ": --mode offline takes label spans (label_span [N,2] frames, -1 -1 = whole "
+        throw Error(in.path() +
+                    ": --mode offline takes label spans (label_span [N,2] frames, -1 -1 = whole "
                     "sequence), not per-window label_time");
       std::vector<std::string> warnings;
       std::vector<SequenceLabel> labels = a.has("labels")
@@ -166,8 +169,8 @@ int cmd_run(const Args& a) {
   std::printf("model     %s (%s)\n", model.path.c_str(), cfg.offline() ? "offline" : "online");
   std::printf("frames    %ld\n", static_cast<long>(L));
   std::printf("windows   %ld (%s)\n", static_cast<long>(windows), mode.c_str());
-  std::printf("latency   %.3f ms per window (median; %s engine, %d thread%s)\n", median(ms),
-              plain ? "plain" : "fast", plain ? 1 : threads, (plain ? 1 : threads) == 1 ? "" : "s");
+  std::printf("latency   %.3f ms per window (median; %s engine, %d thread%s)\n", median(ms), plain ? "plain" : "fast",
+              plain ? 1 : threads, (plain ? 1 : threads) == 1 ? "" : "s");
   std::printf("output    %s\n", out_path.c_str());
   if (a.has("reference")) {
     const SafeTensors ref = SafeTensors::open(a.need("reference"));
@@ -178,12 +181,11 @@ int cmd_run(const Args& a) {
       diffs.push_back(compare_tensor(t.name, t.shape, t.data.data(), r.data(), static_cast<int64_t>(r.size())));
     }
     if (diffs.empty()) throw Error(ref.path() + ": holds none of the output tensors");
-    const auto worst = std::max_element(diffs.begin(), diffs.end(), [](const TensorDiff& x, const TensorDiff& y) {
-      return x.rel_err < y.rel_err;
-    });
+    const auto worst = std::max_element(diffs.begin(), diffs.end(),
+                                        [](const TensorDiff& x, const TensorDiff& y) { return x.rel_err < y.rel_err; });
     const bool ok = std::all_of(diffs.begin(), diffs.end(), [](const TensorDiff& d) { return d.ok; });
-    std::printf("reference %s: %zu tensors, largest rel_err %.3e (%s), %s\n", ref.path().c_str(),
-                diffs.size(), worst->rel_err, worst->name.c_str(), ok ? "within SPEC tolerance" : "ABOVE TOLERANCE");
+    std::printf("reference %s: %zu tensors, largest rel_err %.3e (%s), %s\n", ref.path().c_str(), diffs.size(),
+                worst->rel_err, worst->name.c_str(), ok ? "within SPEC tolerance" : "ABOVE TOLERANCE");
     return ok ? 0 : 1;
   }
   return 0;
