@@ -261,22 +261,5 @@ TEST_P(Activation, ErfGeluDenseSweep) {
 
 INSTANTIATE_VARIANTS(Activation, activation_variants());
 
-// The entry points the graph still calls run activation_variant(best_isa()).
-TEST(ActivationDispatch, EntryPointsMatchBestVariant) {
-  const ActivationVariant& best = activation_variant(best_isa());
-  std::vector<float> a(100), b, r;
-  for (int i = 0; i < 100; ++i) a[i] = (i - 50) * 0.37f;
-  b = r = a;
-  quick_gelu(b.data(), 100);
-  best.quick_gelu(r.data(), 100);
-  EXPECT_EQ(b, r);
-  for (int i = 0; i < 100; ++i) EXPECT_NEAR(b[i], quick_gelu_ref(a[i]), 1e-5f);
-  b = r = a;
-  softplus_floor(b.data(), 100, 1e-4f);
-  best.softplus_floor(r.data(), 100, 1e-4f);
-  EXPECT_EQ(b, r);
-  for (int i = 0; i < 100; ++i) EXPECT_NEAR(b[i], softplus_ref(a[i]) + 1e-4f, 1e-5f);
-}
-
 }  // namespace
 }  // namespace imutext

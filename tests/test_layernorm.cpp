@@ -85,16 +85,5 @@ TEST_P(LayerNorm, TailsStridesInPlace) {
 
 INSTANTIATE_VARIANTS(LayerNorm, layernorm_variants());
 
-// The entry point the graph still calls runs layernorm_variant(best_isa()).
-TEST(LayerNormDispatch, EntryPoint) {
-  std::vector<float> x(96 * 3), g(96, 1.f), b(96, 0.f), y(96 * 3), r(96 * 3), v(96 * 3);
-  for (size_t i = 0; i < x.size(); ++i) x[i] = std::sin(0.1f * i);
-  layernorm(x.data(), 3, 96, 96, g.data(), b.data(), 1e-5f, y.data(), 96);
-  layernorm_variant(best_isa()).run(x.data(), 3, 96, 96, g.data(), b.data(), 1e-5f, v.data(), 96);
-  EXPECT_EQ(y, v);
-  layernorm_ref(x.data(), 3, 96, 96, g.data(), b.data(), 1e-5f, r.data(), 96);
-  for (size_t i = 0; i < y.size(); ++i) EXPECT_NEAR(y[i], r[i], 1e-5f);
-}
-
 }  // namespace
 }  // namespace imutext

@@ -144,16 +144,5 @@ TEST_P(Pose, Smooth) {
 
 INSTANTIATE_VARIANTS(Pose, pose_variants());
 
-TEST(PoseDispatch, EntryPoints) {
-  const std::vector<float> r6 = make_r6(1200, Kind::kMixed, 7);
-  std::vector<float> y(1200 * 9), r(1200 * 9);
-  rot6d_to_rotmat(r6.data(), 1200, y.data());
-  for (int i = 0; i < 1200; ++i) rot6d_to_rotmat_ref(r6.data() + 6 * i, r.data() + 9 * i);
-  for (size_t i = 0; i < y.size(); ++i) EXPECT_NEAR(y[i], r[i], 1e-6f * (1.0 + condition(r6.data() + (i / 9) * 6)));
-  std::vector<float> v(y.size());
-  pose_variant(best_isa()).rot6d(r6.data(), 1200, v.data());
-  EXPECT_EQ(y, v);
-}
-
 }  // namespace
 }  // namespace imutext

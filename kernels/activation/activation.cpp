@@ -60,7 +60,4 @@ const ActivationVariant& activation_variant(Isa isa) {
   return registry::variant_cached(activation_variants(), isa, "activation");
 }
 
-void quick_gelu(float* x, int n) { activation_variant(best_isa()).quick_gelu(x, n); }
-void softplus_floor(float* x, int n, float floor) { activation_variant(best_isa()).softplus_floor(x, n, floor); }
-
 }  // namespace imutext

@@ -36,10 +36,6 @@ std::span<const ActivationVariant> activation_variants();
 // The variant of `isa` a compiled model runs (kernels/common/registry.h).
 const ActivationVariant& activation_variant(Isa isa);
 
-// activation_variant(best_isa()).quick_gelu / .softplus_floor, for callers without a plan.
-void quick_gelu(float* x, int n);
-void softplus_floor(float* x, int n, float floor);
-
 namespace detail {
 std::span<const ActivationVariant> activation_variants_avx512();  // activation_avx512.cpp
 std::span<const ActivationVariant> activation_variants_avx2();    // activation_avx2.cpp

@@ -45,9 +45,4 @@ const LayerNormVariant& layernorm_variant(Isa isa) {
   return registry::variant_cached(layernorm_variants(), isa, "layernorm");
 }
 
-void layernorm(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta, float eps, float* y,
-               int ldy) {
-  layernorm_variant(best_isa()).run(x, rows, dim, ldx, gamma, beta, eps, y, ldy);
-}
-
 }  // namespace imutext

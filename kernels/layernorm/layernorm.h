@@ -2,7 +2,6 @@
 // LayerNorm over the last axis (nn.LayerNorm, biased variance, affine).
 //
 //   layernorm_ref          the scalar oracle (double)
-//   layernorm              layernorm_variant(best_isa()).run, for callers without a plan
 //   layernorm_variants()   every variant (scalar, avx2, avx512), for tests and benchmarks
 //   layernorm_variant(isa) the one a compiled model runs for `isa`
 #include <span>
@@ -18,11 +17,9 @@ namespace imutext {
 void layernorm_ref(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta, float eps,
                    float* y, int ldy);
 
-// Same contract as layernorm_ref, computed two-pass (mean, then centred variance) in
-// float, per row, in the widest supported ISA. x and y may alias exactly (ldx == ldy);
-// rows are independent, so threads split by rows. No allocation.
-void layernorm(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta, float eps, float* y,
-               int ldy);
+// A variant: same contract as layernorm_ref, computed two-pass (mean, then centred
+// variance) in float, per row. x and y may alias exactly (ldx == ldy); rows are
+// independent, so threads split by rows. No allocation.
 
 using LayerNormFn = void (*)(const float* x, int rows, int dim, int ldx, const float* gamma, const float* beta,
                              float eps, float* y, int ldy);

@@ -57,6 +57,4 @@ std::span<const PoseVariant> pose_variants() {
 
 const PoseVariant& pose_variant(Isa isa) { return registry::variant_cached(pose_variants(), isa, "pose"); }
 
-void rot6d_to_rotmat(const float* r6, int n, float* R) { pose_variant(best_isa()).rot6d(r6, n, R); }
-
 }  // namespace imutext

@@ -5,7 +5,6 @@
 //   pose_variants()                   every variant (avx512, avx2, scalar), for tests and
 //                                     benchmarks
 //   pose_variant(isa)                 the one a compiled model runs for `isa`
-//   rot6d_to_rotmat                   pose_variant(best_isa()).rot6d, for callers without a plan
 #include <span>
 #include <string_view>
 
@@ -43,9 +42,6 @@ struct PoseVariant {
 std::span<const PoseVariant> pose_variants();
 // The variant of `isa` a compiled model runs (kernels/common/registry.h).
 const PoseVariant& pose_variant(Isa isa);
-
-// pose_variant(best_isa()).rot6d, for callers without a plan.
-void rot6d_to_rotmat(const float* r6, int n, float* R);
 
 namespace detail {
 std::span<const PoseVariant> pose_variants_avx512();  // pose_avx512.cpp
