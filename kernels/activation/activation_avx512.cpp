@@ -1,10 +1,7 @@
 // Activations, avx512 variant: the templates of kernels/activation/activation_impl.h on vec::VecAvx512
-// GCC 12 false positive inside its own _mm512_undefined_ps() (bug 105593), reported here
-// where the reductions are inlined.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#endif
+// clang-format off
+#include "kernels/common/avx512_unit.h"  // first: its pragmas cover the whole unit
+// clang-format on
 #include "kernels/activation/activation.h"
 #include "kernels/activation/activation_impl.h"
 

@@ -1,10 +1,9 @@
 // Pose family, avx512 variant: the templates of kernels/pose/pose_impl.h on pose::PoseAvx512.
 // GCC 12 false positive inside its own _mm512_undefined_ps() (bug 105593), as in
 // layernorm_avx512.cpp.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#endif
+// clang-format off
+#include "kernels/common/avx512_unit.h"  // first: its pragmas cover the whole unit
+// clang-format on
 #include "kernels/pose/pose.h"
 #include "kernels/pose/pose_impl.h"
 
