@@ -192,8 +192,9 @@ double Op::flops(const Vars& v) const {
   switch (code) {
     case OpCode::kLinear: return 2 * m * N * K;
     case OpCode::kSensorCls: return 2.0 * N * K;
-    case OpCode::kSensorInput: return 2 * m * 6 * 12 * K;      // the embedding, [12] → [c] per sensor
-    case OpCode::kUgsaAttention: return 2 * (2 * m * 36 * K);  // 6 × 6 pairs per frame
+    case OpCode::kSensorInput: return 2 * m * 6 * 12 * K;  // the embedding, [12] → [c] per sensor
+    case OpCode::kUgsaAttention:
+      return 2 * (2 * m * Config::kSensors * Config::kSensors * K);  // sensor pairs per frame
     case OpCode::kWindowAttention: return 2 * (2 * m * window * K);
     case OpCode::kSelfAttention:
     case OpCode::kCrossAttention: return 2 * (2 * m * k * K);
@@ -303,23 +304,24 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
     case OpCode::kSensorInput: {
       // in: imu [T, 72], in2: σ [T, 72] (pre-activation in, σ out), aux: u [T, 6],
       // out: z [T·6, c]; c0: E [6, 12, c], c1: e + pos [6, c]; f: σ floor.
+      constexpr int F = Config::imu_floats(), S = Config::kSensors, J = Config::kSensorChannels;
       const int c = o.K;
       const Range s = share(M, tid, nt);
       const float* imu = B[o.in];
       for (int t = s.b; t < s.e; ++t) {
-        float* sg = B[o.in2] + t * 72;
-        o.activation->softplus_floor(sg, 72, o.f);
-        for (int k = 0; k < 6; ++k) {
+        float* sg = B[o.in2] + t * F;
+        o.activation->softplus_floor(sg, F, o.f);
+        for (int k = 0; k < S; ++k) {
           float acc = 0.f;
-          for (int j = 0; j < 12; ++j) acc += sg[k * 12 + j];
-          B[o.aux][t * 6 + k] = acc;
+          for (int j = 0; j < J; ++j) acc += sg[k * J + j];
+          B[o.aux][t * S + k] = acc;
         }
-        for (int k = 0; k < 6; ++k) {
-          float* z = B[o.out] + (t * 6 + k) * c;
+        for (int k = 0; k < S; ++k) {
+          float* z = B[o.out] + (t * S + k) * c;
           std::copy_n(o.c1 + k * c, c, z);
-          for (int j = 0; j < 12; ++j) {
-            const float v = imu[t * 72 + k * 12 + j];
-            const float* e = o.c0 + (k * 12 + j) * c;
+          for (int j = 0; j < J; ++j) {
+            const float v = imu[t * F + k * J + j];
+            const float* e = o.c0 + (k * J + j) * c;
             for (int i = 0; i < c; ++i) z[i] += v * e[i];
           }
         }
@@ -381,7 +383,8 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
       const Range s = share(M, tid, nt);
       const int Y = o.K, J = o.N;
       for (int t = s.b; t < s.e; ++t) {
-        std::copy_n(B[o.in2] + t * 72, 72, B[o.aux] + t * 72);
+        constexpr int F = Config::sigma_floats();
+        std::copy_n(B[o.in2] + t * F, F, B[o.aux] + t * F);
         o.pose->rot6d(B[o.in] + t * Y, J, B[o.out] + static_cast<size_t>(t) * J * 9);
       }
       return;

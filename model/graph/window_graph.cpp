@@ -18,11 +18,11 @@ using plan::Split;
 using plan::Var;
 
 void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
-  const int T = cfg.frames, C = cfg.dim, c = cfg.sensor_dim, F = cfg.imu_floats();
+  const int T = cfg.frames, C = cfg.dim, c = cfg.sensor_dim, F = cfg.imu_floats(), S = Config::kSensors;
   const size_t R = static_cast<size_t>(T) * C;
   // Buffers by role, each reused by every op of that role: the residual stream x, its
   // normed copy n, qkv, attention output, MLP hidden; the text side likewise.
-  const size_t hid = std::max({static_cast<size_t>(cfg.mlp_ratio) * R, static_cast<size_t>(T) * 6 * cfg.sensor_mlp,
+  const size_t hid = std::max({static_cast<size_t>(cfg.mlp_ratio) * R, static_cast<size_t>(T) * S * cfg.sensor_mlp,
                                static_cast<size_t>(T) * cfg.unc_hidden, R});
   b.imu = g.external("imu");
   b.head = g.external("head_out");
@@ -30,7 +30,7 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   b.rotmat = g.external("rotmat");
   int x = g.buffer("x", R), n = g.buffer("n", R);
   const int qkv = g.buffer("qkv", 3 * R), att = g.buffer("att", R), h = g.buffer("hid", hid);
-  const int sigma = g.buffer("sigma", static_cast<size_t>(T) * F), u = g.buffer("u", static_cast<size_t>(T) * 6);
+  const int sigma = g.buffer("sigma", static_cast<size_t>(T) * F), u = g.buffer("u", static_cast<size_t>(T) * S);
 
   // x += proj(attention(qkv(LN1(x)))), `attend` adding the attention op itself.
   auto attention_block = [&](const std::string& pre, const char* attn, int xs, int ns, int q, int a, Dim rows, int D,
@@ -54,26 +54,26 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   g.linear("sensor.unc.fc1", b.imu, h, T, F, cfg.unc_hidden, Epilogue::kBiasGelu);
   g.linear("sensor.unc.fc2", h, sigma, T, cfg.unc_hidden, F, Epilogue::kBias);
   {
-    float* add = g.take(static_cast<size_t>(6) * c);
+    float* add = g.take(static_cast<size_t>(S) * c);
     if (add && g.param("sensor.pos"))
-      for (int i = 0; i < 6 * c; ++i) add[i] = g.param("sensor.embed.bias")[i] + g.param("sensor.pos")[i];
+      for (int i = 0; i < S * c; ++i) add[i] = g.param("sensor.embed.bias")[i] + g.param("sensor.pos")[i];
     plan::Op& o = g.op(OpCode::kSensorInput, OpKind::kElementwise, Split::kRows, {b.imu, sigma}, {sigma, u, x});
     o.label = "sensor.embed";
     o.in = b.imu, o.in2 = sigma, o.aux = u, o.out = x, o.M = T, o.K = c;
     o.c0 = g.param("sensor.embed.weight"), o.c1 = add, o.f = cfg.sigma_floor;
     o.activation = &g.activation();
-    g.trace("sensor.u", u, {T, 6});
-    g.trace("sensor.embed.out", x, {T, 6, c});
+    g.trace("sensor.u", u, {T, S});
+    g.trace("sensor.embed.out", x, {T, S, c});
   }
   // §3.4 UGSA blocks over the T·6 sensor tokens.
   for (int i = 0; i < cfg.sensor_depth; ++i) {
     const std::string pre = "sensor.blocks." + std::to_string(i);
-    attention_block(pre, "attn", x, n, qkv, att, T * 6, c, [&] { g.ugsa(qkv, u, att, T, c, cfg.sensor_heads); });
-    mlp_block(pre, "norm2", x, n, h, T * 6, c, cfg.sensor_mlp);
-    g.trace(pre + ".out", x, {T, 6, c});
+    attention_block(pre, "attn", x, n, qkv, att, T * S, c, [&] { g.ugsa(qkv, u, att, T, c, cfg.sensor_heads); });
+    mlp_block(pre, "norm2", x, n, h, T * S, c, cfg.sensor_mlp);
+    g.trace(pre + ".out", x, {T, S, c});
   }
   // §3.5 O = flatten(LN(z)): [T·6, c] is [T, C]; the normed copy becomes the stream.
-  g.layernorm("sensor.norm", x, n, T * 6, c);
+  g.layernorm("sensor.norm", x, n, T * S, c);
   std::swap(x, n);
   g.trace("sensor.out", x, {T, C});
 
