@@ -192,7 +192,7 @@ double Op::flops(const Vars& v) const {
   switch (code) {
     case OpCode::kLinear: return 2 * m * N * K;
     case OpCode::kSensorCls: return 2.0 * N * K;
-    case OpCode::kSensorInput: return 2 * m * 6 * 12 * K;  // the embedding, [12] → [c] per sensor
+    case OpCode::kSensorInput: return 2 * m * Config::imu_floats() * K;  // embedding: [12] → [c] per sensor
     case OpCode::kUgsaAttention:
       return 2 * (2 * m * Config::kSensors * Config::kSensors * K);  // sensor pairs per frame
     case OpCode::kWindowAttention: return 2 * (2 * m * window * K);
