@@ -119,6 +119,13 @@ if(IMUTEXT_BUILD_TESTS)
                    -DWEIGHTS=${CMAKE_SOURCE_DIR}/weights/tiny_online_default.safetensors
                    -P ${CMAKE_SOURCE_DIR}/tests/consumer/run.cmake)
   set_tests_properties(install_and_consume PROPERTIES TIMEOUT 300)
+  # The filtered steps of tools/sanitize.sh match at least the tests they claim
+  # (tools/gtest_filter.sh), checked against this binary's names; and the check itself
+  # refuses a pattern that matches nothing.
+  add_test(NAME sanitize_filters COMMAND bash ${CMAKE_SOURCE_DIR}/tools/sanitize.sh filters)
+  set_tests_properties(sanitize_filters PROPERTIES ENVIRONMENT "IMUTEXT_TESTS_BIN=$<TARGET_FILE:imutext_tests>")
+  add_test(NAME gtest_filter_selftest
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tools/gtest_filter_selftest.sh $<TARGET_FILE:imutext_tests>)
 endif()
 
 # libFuzzer targets: one binary per tests/fuzz/fuzz_*.cpp (tools/fuzz.sh runs them).

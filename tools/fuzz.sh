@@ -22,7 +22,19 @@ cmake --build "$B" -j"$JOBS"
 targets=("$@")
 if ((${#targets[@]} == 0)); then
   for f in "$B"/fuzz_*; do [[ -x $f ]] && targets+=("$(basename "$f" | sed 's/^fuzz_//')"); done
+  # Every tests/fuzz/fuzz_*.cpp has its binary: the glob must not run fewer targets.
+  want=$(find tests/fuzz -maxdepth 1 -name 'fuzz_*.cpp' | wc -l)
+  if ((${#targets[@]} < want || want == 0)); then
+    echo "fuzz.sh: ${#targets[@]} fuzz binaries in $B, expected $want (tests/fuzz/fuzz_*.cpp)"
+    exit 1
+  fi
 fi
+for t in "${targets[@]}"; do
+  [[ -x $B/fuzz_$t ]] || {
+    echo "fuzz.sh: no fuzz target $t ($B/fuzz_$t)"
+    exit 2
+  }
+done
 /usr/bin/python3 tests/fuzz/make_seeds.py "$B/corpus" > /dev/null
 
 fail=0
@@ -39,6 +51,10 @@ for t in "${targets[@]}"; do
   set -e
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
   cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*' || echo "?")
+  if ((rc == 0)) && ! [[ $execs =~ ^[0-9]+$ && $execs -gt 0 ]]; then
+    rc=1  # a run that executed no input checked nothing
+    echo "!! fuzz_$t executed no input ($execs); log $log"
+  fi
   if ((rc != 0)); then
     fail=1
     echo "!! fuzz_$t FAILED (exit $rc); log $log; artifacts:"

@@ -11,13 +11,22 @@
 #      checked too (libgomp under TSan reports its own uninstrumented barriers as
 #      races). One suppression: called_from_lib:libomp.so.5 (libomp's internal pthread
 #      calls, uninstrumented); nothing in imutext code is suppressed.
-#   tools/sanitize.sh [asan|tsan]...     (default: both)
+#   3. filters (not in the default): checks the TSan filter's counts (below) against
+#      an existing Release test binary ($IMUTEXT_TESTS_BIN, default build/imutext_tests)
+#      without building or running anything; ctest runs it (sanitize_filters).
+# Every filtered step states how many tests it must match: a pattern matching fewer
+# (a renamed suite, a generator-less parameterised suite) fails the step
+# (tools/gtest_filter.sh) instead of running nothing.
+#   tools/sanitize.sh [asan|tsan|filters]...     (default: asan tsan)
 # Build dirs build-asan, build-tsan; IMUTEXT_JOBS (default 2) parallel jobs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
 JOBS=${IMUTEXT_JOBS:-2}
 steps=("$@")
+# The TSan step's tests: each pattern with the fewest tests it may match (today's
+# counts; raise them when tests are added).
+TSAN_TESTS=('Session.*>=7' 'All/SessionGolden.*tiny*>=24' 'Stream.*>=6' '*Thread*>=3' '*Concurren*>=1')
 ((${#steps[@]})) || steps=(asan tsan)
 
 run_asan() {
@@ -31,6 +40,13 @@ run_asan() {
   # (instrumented) library: it cannot link without -fsanitize, so it is left out here
   # (the Release suite of tools/test.sh runs it).
   echo "== ASan+UBSan: the whole suite (but install_and_consume)"
+  # The exclusion must name exactly one test (a rename would exclude nothing).
+  local excluded
+  excluded=$(ctest --test-dir "$B" -N -R '^install_and_consume$' | sed -n 's/^Total Tests: *//p')
+  [[ $excluded == 1 ]] || {
+    echo "sanitize.sh: the exclusion '^install_and_consume$' matches ${excluded:-0} tests, expected 1"
+    exit 1
+  }
   ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:detect_stack_use_after_return=1:strict_init_order=1 \
   UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     ctest --test-dir "$B" --output-on-failure -j"$JOBS" --timeout 900 -E '^install_and_consume$'
@@ -51,10 +67,17 @@ run_tsan() {
   # parallel regions stays checked, with Archer supplying the barrier semantics.
   printf 'called_from_lib:libomp.so.5\n' > "$B/tsan.supp"
   echo "== TSan: concurrency tests (OpenMP via Archer)"
+  local filter
+  filter=$(bash "$ROOT/tools/gtest_filter.sh" "$B/imutext_tests" "${TSAN_TESTS[@]}")
   OMP_TOOL_LIBRARIES=$ARCHER ARCHER_OPTIONS=verbose=1 \
   TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:history_size=4:suppressions=$B/tsan.supp \
-    "$B/imutext_tests" \
-    --gtest_filter='Session.*:All/SessionGolden.*tiny*:Stream.*:*Thread*:*Concurren*'
+    "$B/imutext_tests" --gtest_filter="$filter"
+}
+
+run_filters() {
+  local bin=${IMUTEXT_TESTS_BIN:-$ROOT/build/imutext_tests}
+  echo "== TSan filter against $bin"
+  bash "$ROOT/tools/gtest_filter.sh" "$bin" "${TSAN_TESTS[@]}" > /dev/null
 }
 
 for s in "${steps[@]}"; do
@@ -62,7 +85,8 @@ for s in "${steps[@]}"; do
   case $s in
     asan) run_asan ;;
     tsan) run_tsan ;;
-    *) echo "sanitize.sh: unknown step $s (asan, tsan)"; exit 2 ;;
+    filters) run_filters ;;
+    *) echo "sanitize.sh: unknown step $s (asan, tsan, filters)"; exit 2 ;;
   esac
   echo "== $s: $((SECONDS - start)) s"
 done
