@@ -1,59 +1,32 @@
 // The planned graph (Session): goldens, determinism across thread counts and runs,
 // no heap allocation in run(), concurrent sessions sharing one model.
-#include <atomic>
+#include <malloc.h>
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <new>
 #include <thread>
 
+#include <gtest/gtest-spi.h>
 #include <gtest/gtest.h>
 
 #include "model/drivers/golden.h"
 #include "model/drivers/stream.h"
 #include "model/graph/session.h"
+#include "model/io/safetensors.h"
+#include "tests/alloc_count.h"
 
-// ---- allocation counting: every operator new and malloc in this binary ----------------
-// Not in sanitizer builds: ASan/TSan own malloc and operator new (memory from
-// __libc_malloc freed through the sanitizer's free is a reported error), so there the
-// overrides are left out: the zero-allocation tests still run their loops (for the
-// sanitizers to check) but count nothing, and report themselves skipped.
-#if defined(__has_feature)
-#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
-#define IMUTEXT_NO_ALLOC_COUNT 1
-#endif
-#endif
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__) || defined(IMUTEXT_SANITIZED)
-#define IMUTEXT_NO_ALLOC_COUNT 1
-#endif
+// ---- allocation counting: every allocator entry point of this binary (tests/alloc_count.h)
 namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocs{0};
-#if defined(IMUTEXT_NO_ALLOC_COUNT)
-constexpr bool kCounting = false;
-#else
-constexpr bool kCounting = true;
-#endif
+using imutext::test::g_allocs;
+using imutext::test::g_counting;
+constexpr bool kCounting = imutext::test::kAllocCounting;
 }  // namespace
 #define EXPECT_NO_ALLOCS() \
   if (kCounting) EXPECT_EQ(g_allocs.load(), 0)
 #define SKIP_IF_NOT_COUNTED() \
   if (!kCounting) GTEST_SKIP() << "allocation hooks are off under the sanitizers (the Release suite counts)"
-
-#if !defined(IMUTEXT_NO_ALLOC_COUNT)
-extern "C" void* __libc_malloc(size_t);
-extern "C" void* malloc(size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(n);
-}
-void* operator new(size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = __libc_malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, size_t) noexcept { std::free(p); }
-#endif  // !IMUTEXT_NO_ALLOC_COUNT
 
 namespace imutext {
 namespace {
@@ -205,6 +178,149 @@ TEST(Session, StreamPushAllocatesNothing) {
       EXPECT_TRUE(std::isfinite(sum));
     }
   SKIP_IF_NOT_COUNTED();
+}
+
+// The counter is only as good as what it sees: every allocator form a library or the
+// standard library may call must reach it.
+void escape(void* p) { asm volatile("" : : "g"(p) : "memory"); }
+TEST(Session, AllocationCounterSeesEveryAllocator) {
+  SKIP_IF_NOT_COUNTED();
+  struct Form {
+    const char* name;
+    void (*run)();
+  };
+  static void* (*volatile c_calloc)(size_t, size_t) = &std::calloc;
+  static void* (*volatile c_realloc)(void*, size_t) = &std::realloc;
+  static void* (*volatile c_aligned_alloc)(size_t, size_t) = &std::aligned_alloc;
+  static int (*volatile c_posix_memalign)(void**, size_t, size_t) = &posix_memalign;
+  static void* (*volatile c_memalign)(size_t, size_t) = &memalign;
+  static void* (*volatile c_valloc)(size_t) = &valloc;
+  static void* (*volatile c_malloc)(size_t) = &std::malloc;
+  const std::align_val_t al{128};
+  (void)al;
+  const Form forms[] = {
+      {"malloc",
+       [] {
+         void* p = c_malloc(24);
+         escape(p);
+         std::free(p);
+       }},
+      {"calloc",
+       [] {
+         void* p = c_calloc(3, 8);
+         escape(p);
+         std::free(p);
+       }},
+      {"realloc(nullptr)",
+       [] {
+         void* p = c_realloc(nullptr, 24);
+         escape(p);
+         std::free(p);
+       }},
+      {"aligned_alloc",
+       [] {
+         void* p = c_aligned_alloc(64, 128);
+         escape(p);
+         std::free(p);
+       }},
+      {"posix_memalign",
+       [] {
+         void* p = nullptr;
+         if (c_posix_memalign(&p, 64, 128) == 0) escape(p);
+         std::free(p);
+       }},
+      {"memalign",
+       [] {
+         void* p = c_memalign(64, 128);
+         escape(p);
+         std::free(p);
+       }},
+      {"valloc",
+       [] {
+         void* p = c_valloc(128);
+         escape(p);
+         std::free(p);
+       }},
+      {"operator new",
+       [] {
+         void* p = ::operator new(24);
+         escape(p);
+         ::operator delete(p);
+       }},
+      {"operator new[]",
+       [] {
+         void* p = ::operator new[](24);
+         escape(p);
+         ::operator delete[](p);
+       }},
+      {"operator new(nothrow)",
+       [] {
+         void* p = ::operator new(24, std::nothrow);
+         escape(p);
+         ::operator delete(p);
+       }},
+      {"operator new[](nothrow)",
+       [] {
+         void* p = ::operator new[](24, std::nothrow);
+         escape(p);
+         ::operator delete[](p);
+       }},
+      {"operator new(align)",
+       [] {
+         void* p = ::operator new (24, std::align_val_t{128});
+         escape(p);
+         ::operator delete (p, std::align_val_t{128});
+       }},
+      {"operator new[](align)",
+       [] {
+         void* p = ::operator new[](24, std::align_val_t{128});
+         escape(p);
+         ::operator delete[](p, std::align_val_t{128});
+       }},
+      {"operator new(align, nothrow)",
+       [] {
+         void* p = ::operator new (24, std::align_val_t{128}, std::nothrow);
+         escape(p);
+         ::operator delete (p, std::align_val_t{128});
+       }},
+      {"operator new[](align, nothrow)",
+       [] {
+         void* p = ::operator new[](24, std::align_val_t{128}, std::nothrow);
+         escape(p);
+         ::operator delete[](p, std::align_val_t{128});
+       }},
+      {"new-expression over-aligned",
+       [] {
+         struct alignas(256) A {
+           float x[64];
+         };
+         A* a = new A;
+         escape(a);
+         delete a;
+       }},
+      {"std::vector",
+       [] {
+         std::vector<float> v(100);
+         escape(v.data());
+       }},
+  };
+  for (const Form& f : forms) {
+    g_allocs = 0;
+    g_counting = true;
+    f.run();
+    g_counting = false;
+    EXPECT_GE(g_allocs.load(), 1) << f.name << " was not counted";
+  }
+  // realloc growing a live block counts too.
+  void* p = c_malloc(8);
+  escape(p);
+  g_allocs = 0;
+  g_counting = true;
+  p = c_realloc(p, 1 << 20);
+  g_counting = false;
+  escape(p);
+  std::free(p);
+  EXPECT_GE(g_allocs.load(), 1) << "realloc(p, larger) was not counted";
 }
 
 TEST(Session, TwoSessionsOnTwoThreadsShareOneModel) {
