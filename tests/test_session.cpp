@@ -6,6 +6,9 @@
 #include <cstdlib>
 #include <filesystem>
 #include <new>
+#include <set>
+#include <string>
+#include <string_view>
 #include <thread>
 
 #include <gtest/gtest-spi.h>
@@ -60,13 +63,35 @@ WindowLabels bank_labels(const Loaded& l) {
   return b;
 }
 
-void expect_matches_golden(const Loaded& l, const WindowOutputs& o) {
+// Compares every output the session produced with the golden; returns how many
+// tensors it compared. One failure when the comparison is short: an output the golden
+// lacks, or an output the golden holds that the session did not produce (so it can
+// never shrink to comparing nothing).
+int expect_matches_golden(const Loaded& l, const WindowOutputs& o) {
+  static const char* const kOutputs[] = {
+      "sigma", "head.out",          "pos",          "root_vel",          "rot6d",          "rotmat",
+      "sim",   "head.out_smoothed", "pos_smoothed", "root_vel_smoothed", "rot6d_smoothed", "rotmat_smoothed"};
+  std::set<std::string> produced;
+  std::string lacks, unproduced;
+  int compared = 0;
   for (const auto& t : window_output_tensors(l.model.config, o)) {
-    if (!l.golden.has(t.name)) continue;
+    produced.insert(t.name);
+    if (!l.golden.has(t.name)) {
+      lacks += " " + t.name;
+      continue;
+    }
     const auto ref = l.golden.to_f32(t.name, t.shape);
     const auto d = compare_tensor(t.name, t.shape, t.data.data(), ref.data(), static_cast<int64_t>(ref.size()));
     EXPECT_TRUE(d.ok) << t.name << ": rel_err " << d.rel_err << " tol " << d.tolerance;
+    ++compared;
   }
+  for (const char* name : kOutputs)
+    if (l.golden.has(name) && !produced.contains(name)) unproduced += std::string(" ") + name;
+  if (compared == 0 || !lacks.empty() || !unproduced.empty())
+    ADD_FAILURE() << "compared " << compared << " of " << produced.size() << " outputs with the golden"
+                  << (lacks.empty() ? "" : "; the golden lacks:") << lacks
+                  << (unproduced.empty() ? "" : "; not produced but in the golden:") << unproduced;
+  return compared;
 }
 
 // Every golden, 1 and 2 threads, on each ISA the machine has: the ISA given to compile
@@ -80,9 +105,11 @@ TEST_P(SessionGolden, MatchesReference) {
   const Loaded l = load(stem);
   Session s(CompiledModel::compile(l.model, isa), {.threads = threads});
   const WindowLabels bank = l.in.has_labels ? bank_labels(l) : WindowLabels{};
-  expect_matches_golden(l, s.run(l.in.imu.data(), l.in.has_labels ? &bank : nullptr));
+  // sigma, head.out, pos, root_vel, rot6d, rotmat; offline also sim and the 5 smoothed
+  const int outputs = l.model.config.offline() ? 12 : 6;
+  EXPECT_EQ(expect_matches_golden(l, s.run(l.in.imu.data(), l.in.has_labels ? &bank : nullptr)), outputs);
   if (l.in.has_labels)  // and from token ids (the plain CLIP tower feeds the session)
-    expect_matches_golden(l, s.run(l.in.imu.data(), &l.in.labels));
+    EXPECT_EQ(expect_matches_golden(l, s.run(l.in.imu.data(), &l.in.labels)), outputs);
 }
 
 INSTANTIATE_TEST_SUITE_P(All, SessionGolden,
@@ -96,9 +123,20 @@ INSTANTIATE_TEST_SUITE_P(All, SessionGolden,
                                   std::string(isa_name(std::get<2>(info.param)));
                          });
 
+// The tiny files are committed: missing is a failure. base_online is made by command
+// 1: missing, the others are still checked and the test reports itself skipped.
 TEST(Session, BitIdenticalAcrossThreadCountsAndRuns) {
+  int checked = 0;
+  std::string not_checked;
   for (const char* stem : {"tiny_online_stress", "tiny_offline_stress", "base_online"}) {
-    if (!have(stem)) continue;
+    if (!have(stem)) {
+      if (std::string_view(stem).starts_with("tiny_"))
+        ADD_FAILURE() << "no " << stem << " (committed under weights/)";
+      else
+        not_checked += std::string(" ") + stem;
+      continue;
+    }
+    ++checked;
     const Loaded l = load(stem);
     const auto cm = CompiledModel::compile(l.model);
     const WindowLabels bank = l.in.has_labels ? bank_labels(l) : WindowLabels{};
@@ -113,6 +151,8 @@ TEST(Session, BitIdenticalAcrossThreadCountsAndRuns) {
     EXPECT_EQ(a.sim, b.sim) << stem;
     EXPECT_EQ(b.head_out, c.head_out) << stem;
   }
+  EXPECT_GE(checked, 2) << "models compared";
+  if (!not_checked.empty()) GTEST_SKIP() << "not checked (made by command 1):" << not_checked;
 }
 
 TEST(Session, RunAllocatesNothing) {
@@ -321,6 +361,26 @@ TEST(Session, AllocationCounterSeesEveryAllocator) {
   escape(p);
   std::free(p);
   EXPECT_GE(g_allocs.load(), 1) << "realloc(p, larger) was not counted";
+}
+
+// The golden comparison fails when it compares nothing, or less than the golden
+// holds: a "golden" without the outputs (the model file itself), and one holding
+// only sigma.
+TEST(Session, GoldenComparisonFailsWhenItComparesTooLittle) {
+  if (!have("tiny_online_stress")) GTEST_SKIP() << "no tiny golden";
+  const Loaded l = load("tiny_online_stress");
+  Session s(CompiledModel::compile(l.model), {.threads = 1});
+  const WindowOutputs o = s.run(l.in.imu.data());
+  Loaded hollow{Model::load(kDir + "/tiny_online_stress.safetensors"),
+                SafeTensors::open(kDir + "/tiny_online_stress.safetensors"), l.in};
+  EXPECT_NONFATAL_FAILURE(expect_matches_golden(hollow, o), "compared 0 of");
+  SafeTensorsWriter w;
+  const auto& si = l.golden.info("sigma");
+  w.add_f32("sigma", si.shape, l.golden.to_f32("sigma"));
+  Loaded partial{Model::load(kDir + "/tiny_online_stress.safetensors"),
+                 SafeTensors::from_bytes(w.bytes(), "sigma-only golden"), l.in};
+  EXPECT_NONFATAL_FAILURE(expect_matches_golden(partial, o), "the golden lacks: head.out");
+  EXPECT_EQ(expect_matches_golden(l, o), 6);  // the real golden: every output compared
 }
 
 TEST(Session, TwoSessionsOnTwoThreadsShareOneModel) {

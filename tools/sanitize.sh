@@ -26,7 +26,7 @@ JOBS=${IMUTEXT_JOBS:-2}
 steps=("$@")
 # The TSan step's tests: each pattern with the fewest tests it may match (today's
 # counts; raise them when tests are added).
-TSAN_TESTS=('Session.*>=7' 'All/SessionGolden.*tiny*>=24' 'Stream.*>=6' '*Thread*>=3' '*Concurren*>=1')
+TSAN_TESTS=('Session.*>=9' 'All/SessionGolden.*tiny*>=24' 'Stream.*>=6' '*Thread*>=3' '*Concurren*>=1')
 ((${#steps[@]})) || steps=(asan tsan)
 
 run_asan() {
