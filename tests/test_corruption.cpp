@@ -17,7 +17,10 @@
 // IMUTEXT_CORRUPTION_FULL=1 sweeps every byte of every header (56 k positions).
 // The case counts are printed (README "Robustness" quotes them). Also: resource limits
 // (absurd shapes and config claims are refused before any allocation they imply) and
-// replay of the fuzzers' regression inputs (tests/fuzz/regressions/<target>/*).
+// replay of the fuzzers' regression inputs (tests/fuzz/regressions/<target>/*), each
+// checked against its stated outcome (<input>.expect).
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
@@ -27,8 +30,10 @@
 #include <fstream>
 #include <iterator>
 #include <string>
+#include <string_view>
 #include <vector>
 
+#include <gtest/gtest-spi.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -264,31 +269,151 @@ TEST(ResourceLimits, ConfigClaimsAreBounded) {
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0);
 }
 
-// Replays every input kept under tests/fuzz/regressions/<target>/ through the fuzz
-// target's body (a regression aborts the test binary with "FUZZ FINDING").
-TEST(FuzzRegressions, Replay) {
-  const fs::path dir = fs::path(kDir) / ".." / "tests" / "fuzz" / "regressions";
-  int replayed = 0;
-  if (!fs::exists(dir)) GTEST_SKIP() << "no " << dir;
-  for (const auto& sub : fs::directory_iterator(dir)) {
-    if (!sub.is_directory()) continue;
-    const std::string target = sub.path().filename().string();
-    int (*body)(const uint8_t*, size_t) = nullptr;
-    if (target == "safetensors") body = fuzz::safetensors_one;
-    if (target == "config") body = fuzz::config_one;
-    if (target == "bank") body = fuzz::bank_one;
-    if (target == "session") body = fuzz::session_one;
-    if (target == "tokenizer") body = fuzz::tokenizer_one;
-    if (target == "labels") body = fuzz::labels_one;
-    ASSERT_NE(body, nullptr) << "unknown fuzz target directory " << sub.path();
-    for (const auto& e : fs::directory_iterator(sub.path())) {
-      const auto b = read_bytes(e.path());
-      SCOPED_TRACE(e.path().string());
-      body(reinterpret_cast<const uint8_t*>(b.data()), b.size());
-      ++replayed;
+// ---- fuzz regressions -------------------------------------------------------------------
+// Every input kept under tests/fuzz/regressions/<target>/ has a sidecar <input>.expect
+// stating what the target's body must do with it, one line:
+//   accepted                    the body accepts the input
+//   refused: <text>             the body throws imutext::Error whose message holds <text>
+// The replay runs each input through the fuzz target's body (a crash or a violated
+// invariant aborts the binary with "FUZZ FINDING"), checks the stated outcome, and
+// fails on a tree with no inputs, a target directory without inputs, an input without
+// its .expect, or an .expect without its input.
+using Body = fuzz::Outcome (*)(const uint8_t*, size_t);
+Body fuzz_body(const std::string& target) {
+  if (target == "safetensors") return fuzz::safetensors_outcome;
+  if (target == "config") return fuzz::config_outcome;
+  if (target == "bank") return fuzz::bank_outcome;
+  if (target == "session") return fuzz::session_outcome;
+  if (target == "tokenizer") return fuzz::tokenizer_outcome;
+  if (target == "labels") return fuzz::labels_outcome;
+  return nullptr;
+}
+
+std::string read_text(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
+}
+
+// Replays the tree `dir`; returns the number of inputs whose outcome was checked.
+int replay_regressions(const fs::path& dir) {
+  int checked = 0, problems = 0;  // problems: the failures reported below
+  if (!fs::is_directory(dir)) {
+    ++problems, ADD_FAILURE() << "no regression inputs: " << dir << " is not a directory";
+    return 0;
+  }
+  std::vector<fs::path> subs;
+  for (const auto& sub : fs::directory_iterator(dir))
+    if (sub.is_directory()) subs.push_back(sub.path());
+  std::sort(subs.begin(), subs.end());
+  for (const fs::path& sub : subs) {
+    const std::string target = sub.filename().string();
+    const Body body = fuzz_body(target);
+    if (!body) {
+      ++problems, ADD_FAILURE() << "unknown fuzz target directory " << sub;
+      continue;
+    }
+    std::vector<fs::path> inputs;
+    for (const auto& e : fs::directory_iterator(sub)) {
+      if (e.path().extension() == ".expect") {
+        fs::path input = e.path();
+        input.replace_extension();
+        if (!fs::exists(input)) ++problems, ADD_FAILURE() << e.path() << " has no input " << input;
+      } else {
+        inputs.push_back(e.path());
+      }
+    }
+    std::sort(inputs.begin(), inputs.end());
+    if (inputs.empty()) ++problems, ADD_FAILURE() << "fuzz target directory " << sub << " holds no input";
+    for (const fs::path& in : inputs) {
+      SCOPED_TRACE(in.string());
+      const fs::path expect_path = in.string() + ".expect";
+      if (!fs::exists(expect_path)) {
+        ++problems, ADD_FAILURE() << in << " has no " << expect_path.filename() << " (accepted, or refused: <text>)";
+        continue;
+      }
+      std::string expect = read_text(expect_path);
+      while (!expect.empty() && (expect.back() == '\n' || expect.back() == '\r')) expect.pop_back();
+      const auto b = read_bytes(in);
+      const fuzz::Outcome o = body(reinterpret_cast<const uint8_t*>(b.data()), b.size());
+      constexpr std::string_view kRefused = "refused: ";
+      if (expect == "accepted") {
+        EXPECT_TRUE(o.accepted) << in << " expected accepted, refused: " << o.error;
+      } else if (expect.starts_with(kRefused) && expect.size() > kRefused.size()) {
+        const std::string text = expect.substr(kRefused.size());
+        if (o.accepted)
+          ++problems, ADD_FAILURE() << in << " expected refused (\"" << text << "\"), accepted";
+        else
+          EXPECT_NE(o.error.find(text), std::string::npos)
+              << in << " refused, but the message \"" << o.error << "\" lacks \"" << text << "\"";
+      } else {
+        ++problems,
+            ADD_FAILURE() << expect_path << ": \"" << expect << "\" is neither 'accepted' nor 'refused: <text>'";
+        continue;
+      }
+      ++checked;
     }
   }
-  std::printf("[fuzz regressions] %d inputs replayed\n", replayed);
+  if (checked == 0 && problems == 0) ADD_FAILURE() << "no regression input checked under " << dir;
+  return checked;
+}
+
+// The committed inputs (tests/fuzz/regressions/): at least the ones kept today.
+TEST(FuzzRegressions, Replay) {
+  constexpr int kKept = 4;
+  const fs::path dir = fs::path(kDir) / ".." / "tests" / "fuzz" / "regressions";
+  const int checked = replay_regressions(dir);
+  EXPECT_GE(checked, kKept) << "inputs under " << dir;
+  std::printf("[fuzz regressions] %d inputs replayed, outcomes checked\n", checked);
+}
+
+// The replay fails when it checks nothing or a stated outcome is wrong: a temporary
+// tree per case.
+TEST(FuzzRegressions, ReplayFailsOnMissingOrWrongExpectations) {
+  const fs::path root = fs::temp_directory_path() / ("imutext_replay_" + std::to_string(::getpid()));
+  fs::remove_all(root);
+  auto tree = [&](const std::string& name) {
+    const fs::path d = root / name;
+    fs::create_directories(d / "labels");
+    return d;
+  };
+  auto write = [](const fs::path& p, const std::string& text) { std::ofstream(p, std::ios::binary) << text; };
+  const std::string refused = R"({"seq_ann": {"text": "walk"}})";  // BABEL without a labels list
+  const std::string accepted = R"([{"text": "walk", "group": "sequence"}])";
+  ASSERT_FALSE(fuzz::labels_outcome(reinterpret_cast<const uint8_t*>(refused.data()), refused.size()).accepted);
+  {
+    const auto o = fuzz::labels_outcome(reinterpret_cast<const uint8_t*>(accepted.data()), accepted.size());
+    ASSERT_TRUE(o.accepted) << o.error;
+  }
+  EXPECT_NONFATAL_FAILURE(replay_regressions(root / "missing"), "not a directory");
+  const fs::path empty = tree("empty");
+  EXPECT_NONFATAL_FAILURE(replay_regressions(empty), "holds no input");
+  const fs::path bare = tree("bare");
+  write(bare / "labels" / "a.json", refused);
+  EXPECT_NONFATAL_FAILURE(replay_regressions(bare), "has no");
+  const fs::path wrong = tree("wrong");
+  write(wrong / "labels" / "a.json", refused);
+  write(wrong / "labels" / "a.json.expect", "accepted\n");
+  EXPECT_NONFATAL_FAILURE(replay_regressions(wrong), "expected accepted");
+  const fs::path wrong2 = tree("wrong2");
+  write(wrong2 / "labels" / "b.json", accepted);
+  write(wrong2 / "labels" / "b.json.expect", "refused: labels\n");
+  EXPECT_NONFATAL_FAILURE(replay_regressions(wrong2), "expected refused");
+  const fs::path text = tree("text");
+  write(text / "labels" / "a.json", refused);
+  write(text / "labels" / "a.json.expect", "refused: no such words in the message\n");
+  EXPECT_NONFATAL_FAILURE(replay_regressions(text), "lacks");
+  const fs::path orphan = tree("orphan");
+  write(orphan / "labels" / "a.json", accepted);
+  write(orphan / "labels" / "a.json.expect", "accepted\n");
+  write(orphan / "labels" / "gone.json.expect", "accepted\n");
+  EXPECT_NONFATAL_FAILURE(replay_regressions(orphan), "has no input");
+  const fs::path good = tree("good");
+  write(good / "labels" / "a.json", refused);
+  write(good / "labels" / "a.json.expect", "refused: fuzz.labels.json\n");
+  write(good / "labels" / "b.json", accepted);
+  write(good / "labels" / "b.json.expect", "accepted\n");
+  EXPECT_EQ(replay_regressions(good), 2);
+  fs::remove_all(root);
 }
 
 }  // namespace

@@ -4,7 +4,8 @@
 # corpora from the committed files (tests/fuzz/make_seeds.py), and runs every target
 # for a bounded time. Fails on any crash, leak, timeout, out-of-memory or sanitizer
 # report; the offending input is left in build-fuzz/artifacts/<target>/ (keep it under
-# tests/fuzz/regressions/<target>/ once fixed: tests/test_corruption.cpp replays it).
+# tests/fuzz/regressions/<target>/ once fixed, with <input>.expect stating "accepted" or
+# "refused: <text of the message>": tests/test_corruption.cpp replays it and checks).
 #   tools/fuzz.sh [seconds per target (60)] [target...]
 set -euo pipefail
 cd "$(dirname "$0")/.."

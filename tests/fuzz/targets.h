@@ -3,7 +3,11 @@
 // the GoogleTest suite can replay tests/fuzz/regressions/<target>/* through the very
 // same code (tests/test_corruption.cpp). Contract of every body: any input either
 // works or throws imutext::Error; anything else (another exception, a crash, a
-// sanitizer report, a violated invariant -> abort) is a finding.
+// sanitizer report, a violated invariant -> abort) is a finding. Each <target>_one
+// (the libFuzzer entry, returns 0) wraps <target>_outcome, which says whether the
+// input was accepted or refused and with which message (the first refusal when the
+// body tries several things), so a kept regression input can state and check its
+// expected outcome.
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -31,6 +35,15 @@
 #endif
 
 namespace imutext::fuzz {
+
+// What a body did with one input: accepted, or refused with imutext::Error `error`.
+struct Outcome {
+  bool accepted = true;
+  std::string error;
+  void refuse(const Error& e) {
+    if (accepted) accepted = false, error = e.what();
+  }
+};
 
 [[noreturn]] inline void finding(const std::string& what) {
   std::fprintf(stderr, "FUZZ FINDING: %s\n", what.c_str());
@@ -74,24 +87,32 @@ inline void exercise_file(const SafeTensors& f, bool run_model) {
 
 // fuzz_safetensors: SafeTensors::from_bytes, every accessor, Model::from_file
 // (format, Config::from_json, Params::bind, CLIP digest), compile and one window.
-inline int safetensors_one(const uint8_t* d, size_t n) {
+inline Outcome safetensors_outcome(const uint8_t* d, size_t n) {
+  Outcome o;
   try {
     const SafeTensors f = SafeTensors::from_bytes(as_bytes(d, n), "fuzz.safetensors");
     exercise_file(f, /*run_model=*/true);
-  } catch (const Error&) {
+  } catch (const Error& e) {
+    o.refuse(e);
   }
+  return o;
+}
+inline int safetensors_one(const uint8_t* d, size_t n) {
+  (void)safetensors_outcome(d, n);
   return 0;
 }
 
 // fuzz_config: Config::from_json on arbitrary text; an accepted config round-trips
 // through to_json and its SPEC §9 tensor list can be built (the limits bound it).
-inline int config_one(const uint8_t* d, size_t n) {
+inline Outcome config_outcome(const uint8_t* d, size_t n) {
   const std::string_view text(reinterpret_cast<const char*>(d), n);
+  Outcome o;
   Config c;
   try {
     c = Config::from_json(text, "fuzz");
-  } catch (const Error&) {
-    return 0;
+  } catch (const Error& e) {
+    o.refuse(e);
+    return o;
   }
   Config back;
   try {
@@ -104,23 +125,30 @@ inline int config_one(const uint8_t* d, size_t n) {
   if (specs.empty()) finding("accepted config expects no tensors");
   try {  // the fast engine's own bounds: an Error or nothing
     check_fast_engine_limits(c, "fuzz");
-  } catch (const Error&) {
+  } catch (const Error& e) {
+    o.refuse(e);
   }
+  return o;
+}
+inline int config_one(const uint8_t* d, size_t n) {
+  (void)config_outcome(d, n);
   return 0;
 }
 
 // fuzz_labels: parse_labels_json (the --labels file: list or BABEL form) on arbitrary
 // text. Every label returned has a text, group 0 or 1, a span with 0 <= start < end
 // when it has one (always for frame labels), and `context` tokens or none.
-inline int labels_one(const uint8_t* d, size_t n) {
+inline Outcome labels_outcome(const uint8_t* d, size_t n) {
   const std::string_view text(reinterpret_cast<const char*>(d), n);
   constexpr int kContext = 77;
   std::vector<std::string> warnings;
   std::vector<SequenceLabel> labels;
+  Outcome o;
   try {
     labels = parse_labels_json(text, "fuzz.labels.json", &warnings, kContext);
-  } catch (const Error&) {
-    return 0;
+  } catch (const Error& e) {
+    o.refuse(e);
+    return o;
   }
   for (const SequenceLabel& l : labels) {
     if (l.text.empty()) finding("labels: a label with an empty text");
@@ -129,6 +157,10 @@ inline int labels_one(const uint8_t* d, size_t n) {
     if (l.has_span && !(0 <= l.start && l.start < l.end)) finding("labels: span not 0 <= start < end");
     if (!l.tokens.empty() && l.tokens.size() != static_cast<size_t>(kContext)) finding("labels: tokens not padded");
   }
+  return o;
+}
+inline int labels_one(const uint8_t* d, size_t n) {
+  (void)labels_outcome(d, n);
   return 0;
 }
 
@@ -137,8 +169,9 @@ inline const Model& bank_model() {
   static const Model m = Model::load(std::string(IMUTEXT_WEIGHTS_DIR) + "/tiny_offline_stress.safetensors");
   return m;
 }
-inline int bank_one(const uint8_t* d, size_t n) {
+inline Outcome bank_outcome(const uint8_t* d, size_t n) {
   const Model& m = bank_model();
+  Outcome o;
   try {
     const SafeTensors f = SafeTensors::from_bytes(as_bytes(d, n), "fuzz.bank.safetensors");
     const LabelBank b = LabelBank::from_file(f, m);
@@ -148,8 +181,13 @@ inline int bank_one(const uint8_t* d, size_t n) {
       volatile float sink = row.back();
       (void)sink;
     }
-  } catch (const Error&) {
+  } catch (const Error& e) {
+    o.refuse(e);
   }
+  return o;
+}
+inline int bank_one(const uint8_t* d, size_t n) {
+  (void)bank_outcome(d, n);
   return 0;
 }
 
@@ -181,8 +219,9 @@ inline bool all_finite(const std::vector<float>& v) {
 inline bool overflow_allowed(const Error& e, bool moderate_input) {
   return !moderate_input && std::string_view(e.what()).find("output '") != std::string_view::npos;
 }
-inline int session_one(const uint8_t* d, size_t n) {
-  if (n < 1) return 0;
+inline Outcome session_outcome(const uint8_t* d, size_t n) {
+  Outcome o;
+  if (n < 1) return o;
   SessionFixture& fx = session_fixture();
   const int T = fx.model.config.frames;
   const size_t N = static_cast<size_t>(T) * 72;
@@ -212,6 +251,7 @@ inline int session_one(const uint8_t* d, size_t n) {
         finding("Session::run returned non-finite outputs");
     } catch (const Error& e) {
       if (finite && !overflow_allowed(e, check)) finding("Session::run refused a finite window");
+      o.refuse(e);
     }
   }
   if (mode % 8 == 0) {
@@ -222,6 +262,7 @@ inline int session_one(const uint8_t* d, size_t n) {
         finding("run_window_plain returned non-finite outputs");
     } catch (const Error& e) {
       if (finite && !overflow_allowed(e, check)) finding("run_window_plain refused a finite window");
+      o.refuse(e);
     }
   }
   if (mode % 16 == 1) {  // Stream::push: each frame validated (finite, orthonormal)
@@ -229,14 +270,20 @@ inline int session_one(const uint8_t* d, size_t n) {
     for (int t = 0; t < std::min(T, 12); ++t) {
       try {
         st.push(imu.data() + static_cast<size_t>(t) * 72);
-      } catch (const Error&) {
+      } catch (const Error& e) {
+        o.refuse(e);
       }
     }
     try {
       st.finish();
-    } catch (const Error&) {
+    } catch (const Error& e) {
+      o.refuse(e);
     }
   }
+  return o;
+}
+inline int session_one(const uint8_t* d, size_t n) {
+  (void)session_outcome(d, n);
   return 0;
 }
 
@@ -257,8 +304,9 @@ inline const ClipTokenizer& fuzz_tokenizer() {
   }();
   return tok;
 }
-inline int tokenizer_one(const uint8_t* d, size_t n) {
-  if (n < 1) return 0;
+inline Outcome tokenizer_outcome(const uint8_t* d, size_t n) {
+  Outcome o;
+  if (n < 1) return o;
   const int mode = d[0] % 5;
   const std::string_view text(reinterpret_cast<const char*>(d + 1), n - 1);
   try {
@@ -266,7 +314,7 @@ inline int tokenizer_one(const uint8_t* d, size_t n) {
       const ClipTokenizer t = ClipTokenizer::from_merges(text);
       const auto ids = t.tokenize("a b", 16, true);
       if (ids.size() != 16) finding("tokenize on a fuzzed vocabulary: wrong length");
-      return 0;
+      return o;
     }
     const ClipTokenizer& tok = fuzz_tokenizer();
     if (mode == 0) {
@@ -286,8 +334,13 @@ inline int tokenizer_one(const uint8_t* d, size_t n) {
       if (clip_text::decode_utf8(clip_text::encode_utf8(u)) != u) finding("UTF-8 does not round-trip");
       (void)clip_text::whitespace_clean(clip_text::basic_clean(clip_text::html_unescape(u)));
     }
-  } catch (const Error&) {
+  } catch (const Error& e) {
+    o.refuse(e);
   }
+  return o;
+}
+inline int tokenizer_one(const uint8_t* d, size_t n) {
+  (void)tokenizer_outcome(d, n);
   return 0;
 }
 
