@@ -40,6 +40,7 @@
 #include "model/io/config.h"
 #include "model/io/params.h"
 #include "model/io/safetensors.h"
+#include "tests/alloc_count.h"
 #include "tests/fuzz/targets.h"
 #include "tests/test_util.h"
 
@@ -244,7 +245,9 @@ TEST(ResourceLimits, AbsurdShapesAreRefusedBeforeAllocation) {
 }
 
 // A config is a few bytes of JSON; keys that no tensor backs must not size anything
-// absurd. Start from the tiny model's own config.
+// absurd. Start from the tiny model's own config. The work is bounded, not timed: the
+// six refusals together allocate less than 1 MiB (the claims imply gigabytes; counted
+// by tests/alloc_count.h in the Release suite, not under the sanitizers).
 TEST(ResourceLimits, ConfigClaimsAreBounded) {
   const SafeTensors f = SafeTensors::open(kDir + "/tiny_online_stress.safetensors");
   const auto base = nlohmann::json::parse(f.metadata_value("imutext.config"));
@@ -253,7 +256,27 @@ TEST(ResourceLimits, ConfigClaimsAreBounded) {
     edit(j);
     return j.dump();
   };
-  const auto t0 = std::chrono::steady_clock::now();
+  const auto claims = {
+      with([](auto& j) { j["frames"] = 81920, j["stream_emit"] = 0; }),
+      with([](auto& j) { j["sensor_depth"] = 2000000000; }),
+      with([](auto& j) { j["depths"][0] = 100000; }),
+      with([](auto& j) { j["max_labels"] = 1 << 30; }),
+      with([](auto& j) { j["mlp_ratio"] = 1 << 22; }),
+  };
+  {
+    test::AllocCount count;
+    int refused = 0;
+    for (const std::string& c : claims) {
+      try {
+        (void)Config::from_json(c, "m");
+      } catch (const Error&) {
+        ++refused;
+      }
+    }
+    count.stop();
+    EXPECT_EQ(refused, 5);
+    if (test::kAllocCounting) EXPECT_LT(count.bytes(), 1 << 20) << count.calls() << " allocations";
+  }
   EXPECT_ERROR(Config::from_json(with([](auto& j) { j["frames"] = 81920, j["stream_emit"] = 0; }), "m"), "key 'frames'",
                "exceeds the limit of 4096");
   EXPECT_ERROR(Config::from_json(with([](auto& j) { j["sensor_depth"] = 2000000000; }), "m"), "key 'sensor_depth'",
@@ -266,7 +289,6 @@ TEST(ResourceLimits, ConfigClaimsAreBounded) {
                "must be positive");
   // Every activation buffer indexed by int stays below 2^31 floats.
   EXPECT_ERROR(Config::from_json(with([](auto& j) { j["mlp_ratio"] = 1 << 22; }), "m"), "2^31");
-  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0);
 }
 
 // ---- fuzz regressions -------------------------------------------------------------------

@@ -406,8 +406,11 @@ TEST(SafeTensors, CorruptionSweepNeverCrashes) {
   const size_t header_end = 8 + n;
   ASSERT_NO_THROW(touch_all(parse(good)));
 
+  // The work is bounded by construction (cases, not seconds: a clock limit fails on a
+  // loaded machine and measures speed in a test): every truncation of the header, a
+  // third of the data cuts, 6 flips per header byte, 1000 random damages.
   const auto t0 = std::chrono::steady_clock::now();
-  size_t loaded = 0, rejected = 0;
+  size_t loaded = 0, rejected = 0, cuts = 0;
   auto attempt = [&](const Bytes& b) {
     try {
       touch_all(parse(b));
@@ -422,9 +425,11 @@ TEST(SafeTensors, CorruptionSweepNeverCrashes) {
   // file is then always invalid.
   for (size_t cut = 0; cut <= header_end; ++cut) {
     EXPECT_THROW(parse(Bytes(good.begin(), good.begin() + cut)), Error) << "cut at " << cut;
+    ++cuts;
   }
   for (size_t cut = header_end + 1; cut < good.size(); cut += 3) {
     EXPECT_THROW(parse(Bytes(good.begin(), good.begin() + cut)), Error) << "cut at " << cut;
+    ++cuts;
   }
   // Every header byte (and the length) flipped in several ways.
   for (size_t pos = 0; pos < header_end; ++pos) {
@@ -449,13 +454,12 @@ TEST(SafeTensors, CorruptionSweepNeverCrashes) {
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_GT(rejected, 0u);
   EXPECT_GT(loaded, 0u);  // e.g. flips inside the padding or the float data
-#ifdef IMUTEXT_SANITIZED
-  const double limit = 10.0;  // ASan/TSan builds on a shared 2-core machine: 3-5x slower
-#else
-  const double limit = 2.0;
-#endif
-  EXPECT_LT(secs, limit) << "sweep took " << secs << " s";
-  std::printf("corruption sweep: %zu loaded, %zu rejected, %.3f s\n", loaded, rejected, secs);
+  // Exactly the planned cases ran, and they stay few (each parses a file of ~300 bytes).
+  EXPECT_EQ(cuts, header_end + 1 + (good.size() - header_end - 1 + 2) / 3);
+  EXPECT_EQ(loaded + rejected, 6 * header_end + 1000);
+  EXPECT_LT(cuts + loaded + rejected, 5000u);
+  std::printf("corruption sweep: %zu cuts, %zu loaded, %zu rejected, %.3f s (not checked)\n", cuts, loaded, rejected,
+              secs);
 }
 
 }  // namespace
