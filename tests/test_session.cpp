@@ -1,59 +1,35 @@
 // The planned graph (Session): goldens, determinism across thread counts and runs,
 // no heap allocation in run(), concurrent sessions sharing one model.
-#include <atomic>
+#include <malloc.h>
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <new>
+#include <set>
+#include <string>
+#include <string_view>
 #include <thread>
 
+#include <gtest/gtest-spi.h>
 #include <gtest/gtest.h>
 
 #include "model/drivers/golden.h"
 #include "model/drivers/stream.h"
 #include "model/graph/session.h"
+#include "model/io/safetensors.h"
+#include "tests/alloc_count.h"
 
-// ---- allocation counting: every operator new and malloc in this binary ----------------
-// Not in sanitizer builds: ASan/TSan own malloc and operator new (memory from
-// __libc_malloc freed through the sanitizer's free is a reported error), so there the
-// overrides are left out: the zero-allocation tests still run their loops (for the
-// sanitizers to check) but count nothing, and report themselves skipped.
-#if defined(__has_feature)
-#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
-#define IMUTEXT_NO_ALLOC_COUNT 1
-#endif
-#endif
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__) || defined(IMUTEXT_SANITIZED)
-#define IMUTEXT_NO_ALLOC_COUNT 1
-#endif
+// ---- allocation counting: every allocator entry point of this binary (tests/alloc_count.h)
 namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocs{0};
-#if defined(IMUTEXT_NO_ALLOC_COUNT)
-constexpr bool kCounting = false;
-#else
-constexpr bool kCounting = true;
-#endif
+using imutext::test::g_allocs;
+using imutext::test::g_counting;
+constexpr bool kCounting = imutext::test::kAllocCounting;
 }  // namespace
 #define EXPECT_NO_ALLOCS() \
   if (kCounting) EXPECT_EQ(g_allocs.load(), 0)
 #define SKIP_IF_NOT_COUNTED() \
   if (!kCounting) GTEST_SKIP() << "allocation hooks are off under the sanitizers (the Release suite counts)"
-
-#if !defined(IMUTEXT_NO_ALLOC_COUNT)
-extern "C" void* __libc_malloc(size_t);
-extern "C" void* malloc(size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(n);
-}
-void* operator new(size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = __libc_malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, size_t) noexcept { std::free(p); }
-#endif  // !IMUTEXT_NO_ALLOC_COUNT
 
 namespace imutext {
 namespace {
@@ -87,13 +63,35 @@ WindowLabels bank_labels(const Loaded& l) {
   return b;
 }
 
-void expect_matches_golden(const Loaded& l, const WindowOutputs& o) {
+// Compares every output the session produced with the golden; returns how many
+// tensors it compared. One failure when the comparison is short: an output the golden
+// lacks, or an output the golden holds that the session did not produce (so it can
+// never shrink to comparing nothing).
+int expect_matches_golden(const Loaded& l, const WindowOutputs& o) {
+  static const char* const kOutputs[] = {
+      "sigma", "head.out",          "pos",          "root_vel",          "rot6d",          "rotmat",
+      "sim",   "head.out_smoothed", "pos_smoothed", "root_vel_smoothed", "rot6d_smoothed", "rotmat_smoothed"};
+  std::set<std::string> produced;
+  std::string lacks, unproduced;
+  int compared = 0;
   for (const auto& t : window_output_tensors(l.model.config, o)) {
-    if (!l.golden.has(t.name)) continue;
+    produced.insert(t.name);
+    if (!l.golden.has(t.name)) {
+      lacks += " " + t.name;
+      continue;
+    }
     const auto ref = l.golden.to_f32(t.name, t.shape);
     const auto d = compare_tensor(t.name, t.shape, t.data.data(), ref.data(), static_cast<int64_t>(ref.size()));
     EXPECT_TRUE(d.ok) << t.name << ": rel_err " << d.rel_err << " tol " << d.tolerance;
+    ++compared;
   }
+  for (const char* name : kOutputs)
+    if (l.golden.has(name) && !produced.contains(name)) unproduced += std::string(" ") + name;
+  if (compared == 0 || !lacks.empty() || !unproduced.empty())
+    ADD_FAILURE() << "compared " << compared << " of " << produced.size() << " outputs with the golden"
+                  << (lacks.empty() ? "" : "; the golden lacks:") << lacks
+                  << (unproduced.empty() ? "" : "; not produced but in the golden:") << unproduced;
+  return compared;
 }
 
 // Every golden, 1 and 2 threads, on each ISA the machine has: the ISA given to compile
@@ -107,9 +105,11 @@ TEST_P(SessionGolden, MatchesReference) {
   const Loaded l = load(stem);
   Session s(CompiledModel::compile(l.model, isa), {.threads = threads});
   const WindowLabels bank = l.in.has_labels ? bank_labels(l) : WindowLabels{};
-  expect_matches_golden(l, s.run(l.in.imu.data(), l.in.has_labels ? &bank : nullptr));
+  // sigma, head.out, pos, root_vel, rot6d, rotmat; offline also sim and the 5 smoothed
+  const int outputs = l.model.config.offline() ? 12 : 6;
+  EXPECT_EQ(expect_matches_golden(l, s.run(l.in.imu.data(), l.in.has_labels ? &bank : nullptr)), outputs);
   if (l.in.has_labels)  // and from token ids (the plain CLIP tower feeds the session)
-    expect_matches_golden(l, s.run(l.in.imu.data(), &l.in.labels));
+    EXPECT_EQ(expect_matches_golden(l, s.run(l.in.imu.data(), &l.in.labels)), outputs);
 }
 
 INSTANTIATE_TEST_SUITE_P(All, SessionGolden,
@@ -123,9 +123,20 @@ INSTANTIATE_TEST_SUITE_P(All, SessionGolden,
                                   std::string(isa_name(std::get<2>(info.param)));
                          });
 
+// The tiny files are committed: missing is a failure. base_online is made by command
+// 1: missing, the others are still checked and the test reports itself skipped.
 TEST(Session, BitIdenticalAcrossThreadCountsAndRuns) {
+  int checked = 0;
+  std::string not_checked;
   for (const char* stem : {"tiny_online_stress", "tiny_offline_stress", "base_online"}) {
-    if (!have(stem)) continue;
+    if (!have(stem)) {
+      if (std::string_view(stem).starts_with("tiny_"))
+        ADD_FAILURE() << "no " << stem << " (committed under weights/)";
+      else
+        not_checked += std::string(" ") + stem;
+      continue;
+    }
+    ++checked;
     const Loaded l = load(stem);
     const auto cm = CompiledModel::compile(l.model);
     const WindowLabels bank = l.in.has_labels ? bank_labels(l) : WindowLabels{};
@@ -140,6 +151,8 @@ TEST(Session, BitIdenticalAcrossThreadCountsAndRuns) {
     EXPECT_EQ(a.sim, b.sim) << stem;
     EXPECT_EQ(b.head_out, c.head_out) << stem;
   }
+  EXPECT_GE(checked, 2) << "models compared";
+  if (!not_checked.empty()) GTEST_SKIP() << "not checked (made by command 1):" << not_checked;
 }
 
 TEST(Session, RunAllocatesNothing) {
@@ -205,6 +218,169 @@ TEST(Session, StreamPushAllocatesNothing) {
       EXPECT_TRUE(std::isfinite(sum));
     }
   SKIP_IF_NOT_COUNTED();
+}
+
+// The counter is only as good as what it sees: every allocator form a library or the
+// standard library may call must reach it.
+void escape(void* p) { asm volatile("" : : "g"(p) : "memory"); }
+TEST(Session, AllocationCounterSeesEveryAllocator) {
+  SKIP_IF_NOT_COUNTED();
+  struct Form {
+    const char* name;
+    void (*run)();
+  };
+  static void* (*volatile c_calloc)(size_t, size_t) = &std::calloc;
+  static void* (*volatile c_realloc)(void*, size_t) = &std::realloc;
+  static void* (*volatile c_aligned_alloc)(size_t, size_t) = &std::aligned_alloc;
+  static int (*volatile c_posix_memalign)(void**, size_t, size_t) = &posix_memalign;
+  static void* (*volatile c_memalign)(size_t, size_t) = &memalign;
+  static void* (*volatile c_valloc)(size_t) = &valloc;
+  static void* (*volatile c_malloc)(size_t) = &std::malloc;
+  const std::align_val_t al{128};
+  (void)al;
+  const Form forms[] = {
+      {"malloc",
+       [] {
+         void* p = c_malloc(24);
+         escape(p);
+         std::free(p);
+       }},
+      {"calloc",
+       [] {
+         void* p = c_calloc(3, 8);
+         escape(p);
+         std::free(p);
+       }},
+      {"realloc(nullptr)",
+       [] {
+         void* p = c_realloc(nullptr, 24);
+         escape(p);
+         std::free(p);
+       }},
+      {"aligned_alloc",
+       [] {
+         void* p = c_aligned_alloc(64, 128);
+         escape(p);
+         std::free(p);
+       }},
+      {"posix_memalign",
+       [] {
+         void* p = nullptr;
+         if (c_posix_memalign(&p, 64, 128) == 0) escape(p);
+         std::free(p);
+       }},
+      {"memalign",
+       [] {
+         void* p = c_memalign(64, 128);
+         escape(p);
+         std::free(p);
+       }},
+      {"valloc",
+       [] {
+         void* p = c_valloc(128);
+         escape(p);
+         std::free(p);
+       }},
+      {"operator new",
+       [] {
+         void* p = ::operator new(24);
+         escape(p);
+         ::operator delete(p);
+       }},
+      {"operator new[]",
+       [] {
+         void* p = ::operator new[](24);
+         escape(p);
+         ::operator delete[](p);
+       }},
+      {"operator new(nothrow)",
+       [] {
+         void* p = ::operator new(24, std::nothrow);
+         escape(p);
+         ::operator delete(p);
+       }},
+      {"operator new[](nothrow)",
+       [] {
+         void* p = ::operator new[](24, std::nothrow);
+         escape(p);
+         ::operator delete[](p);
+       }},
+      {"operator new(align)",
+       [] {
+         void* p = ::operator new (24, std::align_val_t{128});
+         escape(p);
+         ::operator delete (p, std::align_val_t{128});
+       }},
+      {"operator new[](align)",
+       [] {
+         void* p = ::operator new[](24, std::align_val_t{128});
+         escape(p);
+         ::operator delete[](p, std::align_val_t{128});
+       }},
+      {"operator new(align, nothrow)",
+       [] {
+         void* p = ::operator new (24, std::align_val_t{128}, std::nothrow);
+         escape(p);
+         ::operator delete (p, std::align_val_t{128});
+       }},
+      {"operator new[](align, nothrow)",
+       [] {
+         void* p = ::operator new[](24, std::align_val_t{128}, std::nothrow);
+         escape(p);
+         ::operator delete[](p, std::align_val_t{128});
+       }},
+      {"new-expression over-aligned",
+       [] {
+         struct alignas(256) A {
+           float x[64];
+         };
+         A* a = new A;
+         escape(a);
+         delete a;
+       }},
+      {"std::vector",
+       [] {
+         std::vector<float> v(100);
+         escape(v.data());
+       }},
+  };
+  for (const Form& f : forms) {
+    g_allocs = 0;
+    g_counting = true;
+    f.run();
+    g_counting = false;
+    EXPECT_GE(g_allocs.load(), 1) << f.name << " was not counted";
+  }
+  // realloc growing a live block counts too.
+  void* p = c_malloc(8);
+  escape(p);
+  g_allocs = 0;
+  g_counting = true;
+  p = c_realloc(p, 1 << 20);
+  g_counting = false;
+  escape(p);
+  std::free(p);
+  EXPECT_GE(g_allocs.load(), 1) << "realloc(p, larger) was not counted";
+}
+
+// The golden comparison fails when it compares nothing, or less than the golden
+// holds: a "golden" without the outputs (the model file itself), and one holding
+// only sigma.
+TEST(Session, GoldenComparisonFailsWhenItComparesTooLittle) {
+  if (!have("tiny_online_stress")) GTEST_SKIP() << "no tiny golden";
+  const Loaded l = load("tiny_online_stress");
+  Session s(CompiledModel::compile(l.model), {.threads = 1});
+  const WindowOutputs o = s.run(l.in.imu.data());
+  Loaded hollow{Model::load(kDir + "/tiny_online_stress.safetensors"),
+                SafeTensors::open(kDir + "/tiny_online_stress.safetensors"), l.in};
+  EXPECT_NONFATAL_FAILURE(expect_matches_golden(hollow, o), "compared 0 of");
+  SafeTensorsWriter w;
+  const auto& si = l.golden.info("sigma");
+  w.add_f32("sigma", si.shape, l.golden.to_f32("sigma"));
+  Loaded partial{Model::load(kDir + "/tiny_online_stress.safetensors"),
+                 SafeTensors::from_bytes(w.bytes(), "sigma-only golden"), l.in};
+  EXPECT_NONFATAL_FAILURE(expect_matches_golden(partial, o), "the golden lacks: head.out");
+  EXPECT_EQ(expect_matches_golden(l, o), 6);  // the real golden: every output compared
 }
 
 TEST(Session, TwoSessionsOnTwoThreadsShareOneModel) {
