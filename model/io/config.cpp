@@ -14,17 +14,14 @@
 #include <nlohmann/json.hpp>
 
 #include "model/api/error.h"
+#include "model/io/quote.h"
 
 namespace imutext {
 namespace {
 
 using nlohmann::json;
 
-std::string brief(const json& v) {
-  std::string s = v.dump(-1, ' ', false, json::error_handler_t::replace);
-  if (s.size() > 40) s = s.substr(0, 37) + "...";
-  return s;
-}
+std::string brief(const json& v) { return escaped(v.dump(-1, ' ', true, json::error_handler_t::replace), 40); }
 
 // Reads the keys of one JSON object (the config, or its text / fusion part).
 // `scope` is "" or "text." so that messages name the full key.
@@ -40,7 +37,7 @@ class Reader {
   }
 
   [[noreturn]] void fail(const std::string& key, const std::string& msg, std::string_view what = "key") const {
-    throw Error(prefix_ + std::string(what) + " '" + scope_ + key + "' " + msg);
+    throw Error(prefix_ + std::string(what) + " " + quote(scope_ + key) + " " + msg);
   }
 
   const json& at(const std::string& key) const {
@@ -136,7 +133,7 @@ Config Config::from_json(std::string_view text, const std::string& source) {
   try {
     j = json::parse(text.begin(), text.end());
   } catch (const json::exception& e) {
-    throw Error(prefix + "not valid JSON: " + e.what());
+    throw Error(prefix + "not valid JSON: " + escaped(e.what()));
   }
   if (!j.is_object()) throw Error(prefix + "must be a JSON object, found " + brief(j));
 

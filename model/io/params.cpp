@@ -4,6 +4,7 @@
 #include <set>
 
 #include "model/api/error.h"
+#include "model/io/quote.h"
 #include "model/io/sha256.h"
 
 namespace imutext {
@@ -45,7 +46,7 @@ std::string name_list(const std::vector<std::string>& names, size_t cap = 10) {
   std::string s;
   for (size_t i = 0; i < names.size() && i < cap; ++i) {
     if (i) s += ", ";
-    s += "'" + names[i] + "'";
+    s += quote(names[i]);
   }
   if (names.size() > cap) s += " and " + std::to_string(names.size() - cap) + " more";
   return s;
@@ -163,11 +164,11 @@ Params Params::bind(const SafeTensors& file, const Config& cfg) {
     }
     const TensorInfo& t = file.info(p.name);
     if (t.shape != p.shape) {
-      problems.push_back("tensor '" + p.name + "' has shape " + shape_string(t.shape) + ", expected " +
+      problems.push_back("tensor " + quote(p.name) + " has shape " + shape_string(t.shape) + ", expected " +
                          shape_string(p.shape));
     }
     if (t.dtype != DType::F32 && t.dtype != DType::F16 && t.dtype != DType::BF16) {
-      problems.push_back("tensor '" + p.name + "' has dtype " + std::string(dtype_name(t.dtype)) +
+      problems.push_back("tensor " + quote(p.name) + " has dtype " + std::string(dtype_name(t.dtype)) +
                          ", expected F32, F16 or BF16");
     }
   }
@@ -195,7 +196,7 @@ Params Params::bind(const SafeTensors& file, const Config& cfg) {
 
 std::span<const float> Params::get(std::string_view name) const {
   auto it = tensors_.find(name);
-  if (it == tensors_.end()) throw Error("no parameter '" + std::string(name) + "'");
+  if (it == tensors_.end()) throw Error("no parameter " + quote(name));
   return it->second;
 }
 
@@ -213,7 +214,8 @@ Model Model::from_file(const SafeTensors& file) {
   const std::string& path = file.path();
   const std::string& format = file.metadata_value("imutext.format");
   if (format != "1") {
-    throw Error(path + ": metadata 'imutext.format' is '" + format + "', expected '1' (this engine reads format 1)");
+    throw Error(path + ": metadata 'imutext.format' is " + quote(format) +
+                ", expected '1' (this engine reads format 1)");
   }
   Model m;
   m.path = path;

@@ -20,6 +20,8 @@
 #include <sys/mman.h>
 #include <sys/stat.h>
 
+#include "model/io/quote.h"
+
 namespace imutext {
 
 static_assert(std::endian::native == std::endian::little,
@@ -50,12 +52,9 @@ bool parse_dtype(std::string_view s, DType* out) {
   return false;
 }
 
-// A JSON value for an error message, cut short so a hostile header cannot blow it up.
-std::string brief(const json& v) {
-  std::string s = v.dump(-1, ' ', false, json::error_handler_t::replace);
-  if (s.size() > 40) s = s.substr(0, 37) + "...";
-  return s;
-}
+// A JSON value for an error message, cut short so a hostile header cannot blow it up
+// (ensure_ascii: strings come out as \uXXXX escapes, then escaped() for the rest).
+std::string brief(const json& v) { return escaped(v.dump(-1, ' ', true, json::error_handler_t::replace), 40); }
 
 std::string_view type_name(const json& v) {
   if (v.is_object()) return "an object";
@@ -158,14 +157,14 @@ struct SafeTensors::Impl {
 
   [[noreturn]] void fail(const std::string& msg) const { throw Error(path + ": " + msg); }
   [[noreturn]] void fail(const std::string& tensor, const std::string& msg) const {
-    throw Error(path + ": tensor '" + tensor + "': " + msg);
+    throw Error(path + ": tensor " + quote(tensor) + ": " + msg);
   }
 
   void validate(const std::byte* base, size_t size);
   void parse_entry(const std::string& name, const json& v);
   const TensorInfo& get(std::string_view name) const {
     auto it = tensors.find(name);
-    if (it == tensors.end()) fail("no tensor '" + std::string(name) + "'");
+    if (it == tensors.end()) fail("no tensor " + quote(name));
     return it->second;
   }
 };
@@ -204,7 +203,7 @@ void SafeTensors::Impl::validate(const std::byte* base, size_t size) {
         break;
       case json::parse_event_t::key:
         if (!keys.empty() && !keys.back().insert(parsed.get<std::string>()).second) {
-          fail("header has the key '" + parsed.get<std::string>() + "' twice");
+          fail("header has the key " + quote(parsed.get<std::string>()) + " twice");
         }
         break;
       default: break;
@@ -215,7 +214,7 @@ void SafeTensors::Impl::validate(const std::byte* base, size_t size) {
   try {
     header = json::parse(hb, hb + n, cb);
   } catch (const json::exception& e) {
-    fail(std::string("header is not valid JSON: ") + e.what());
+    fail("header is not valid JSON: " + escaped(e.what()));
   }
   if (!header.is_object()) {
     fail("header must be a JSON object, found " + std::string(type_name(header)));
@@ -229,7 +228,7 @@ void SafeTensors::Impl::validate(const std::byte* base, size_t size) {
       }
       for (const auto& [k, mv] : v.items()) {
         if (!mv.is_string()) {
-          fail("__metadata__ '" + k + "' must be a string, found " + std::string(type_name(mv)));
+          fail("__metadata__ " + quote(k) + " must be a string, found " + std::string(type_name(mv)));
         }
         metadata.emplace(k, mv.get<std::string>());
       }
@@ -251,8 +250,8 @@ void SafeTensors::Impl::validate(const std::byte* base, size_t size) {
   const TensorInfo* furthest = nullptr;
   for (const TensorInfo* t : order) {
     if (furthest && t->begin < furthest->end) {
-      fail("tensors '" + furthest->name + "' [" + std::to_string(furthest->begin) + ", " +
-           std::to_string(furthest->end) + ") and '" + t->name + "' [" + std::to_string(t->begin) + ", " +
+      fail("tensors " + quote(furthest->name) + " [" + std::to_string(furthest->begin) + ", " +
+           std::to_string(furthest->end) + ") and " + quote(t->name) + " [" + std::to_string(t->begin) + ", " +
            std::to_string(t->end) + ") overlap in the data section");
     }
     if (!furthest || t->end > furthest->end) furthest = t;
@@ -264,7 +263,7 @@ void SafeTensors::Impl::validate(const std::byte* base, size_t size) {
   for (const TensorInfo* t : order) {
     if (t->begin != covered) {
       fail("data section bytes [" + std::to_string(covered) + ", " + std::to_string(t->begin) +
-           ") belong to no tensor (before '" + t->name + "'; corrupt data_offsets or header length)");
+           ") belong to no tensor (before " + quote(t->name) + "; corrupt data_offsets or header length)");
     }
     covered = t->end;
   }
@@ -280,7 +279,7 @@ void SafeTensors::Impl::parse_entry(const std::string& name, const json& v) {
   if (!v.is_object()) fail(name, "entry must be an object, found " + std::string(type_name(v)));
   for (const auto& [k, _] : v.items()) {
     if (k != "dtype" && k != "shape" && k != "data_offsets") {
-      fail(name, "unexpected key '" + k + "' (expected dtype, shape, data_offsets)");
+      fail(name, "unexpected key " + quote(k) + " (expected dtype, shape, data_offsets)");
     }
   }
   TensorInfo t;
@@ -391,7 +390,7 @@ const std::map<std::string, std::string>& SafeTensors::metadata() const { return
 
 const std::string& SafeTensors::metadata_value(std::string_view key) const {
   auto it = impl_->metadata.find(std::string(key));
-  if (it == impl_->metadata.end()) impl_->fail("no metadata '" + std::string(key) + "'");
+  if (it == impl_->metadata.end()) impl_->fail("no metadata " + quote(key));
   return it->second;
 }
 
@@ -423,7 +422,7 @@ std::vector<float> SafeTensors::to_f32(std::string_view name) const {
 std::vector<float> SafeTensors::to_f32(std::string_view name, std::span<const int64_t> expected_shape) const {
   const TensorInfo& t = impl_->get(name);
   if (!std::equal(t.shape.begin(), t.shape.end(), expected_shape.begin(), expected_shape.end())) {
-    impl_->fail("tensor '" + t.name + "' has shape " + shape_string(t.shape) + ", expected " +
+    impl_->fail("tensor " + quote(t.name) + " has shape " + shape_string(t.shape) + ", expected " +
                 shape_string(expected_shape));
   }
   return to_f32(name);
@@ -458,9 +457,9 @@ std::vector<int32_t> SafeTensors::to_i32(std::string_view name) const {
 namespace {
 
 void writer_check(const std::string& name, const std::vector<int64_t>& shape, size_t n, bool exists) {
-  const std::string who = "SafeTensorsWriter: tensor '" + name + "': ";
+  const std::string who = "SafeTensorsWriter: tensor " + quote(name) + ": ";
   if (name.empty() || name == "__metadata__") {
-    throw Error("SafeTensorsWriter: bad tensor name '" + name + "'");
+    throw Error("SafeTensorsWriter: bad tensor name " + quote(name));
   }
   if (exists) throw Error(who + "added twice");
   uint64_t numel = 1;
@@ -505,7 +504,7 @@ std::vector<std::byte> SafeTensorsWriter::bytes() const {
   try {
     text = header.dump();
   } catch (const json::exception& e) {
-    throw Error(std::string("SafeTensorsWriter: cannot encode the header: ") + e.what());
+    throw Error("SafeTensorsWriter: cannot encode the header: " + escaped(e.what()));
   }
   text.append((8 - text.size() % 8) % 8, ' ');
   std::vector<std::byte> out(8 + text.size() + offset);

@@ -7,6 +7,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "model/io/quote.h"
+
 namespace imutext {
 
 LabelEncoder::LabelEncoder(const Model& model, const ClipTokenizer* tokenizer, const LabelBank* bank, int threads,
@@ -40,7 +42,7 @@ void LabelEncoder::encode(std::span<const std::string> texts, float* out) {
   }
   if (misses.empty()) return;
   if (!tower_ || !tokenizer_)
-    throw Error("label '" + texts[misses[0]] + "' is not in the label bank, and " +
+    throw Error("label " + quote(texts[misses[0]]) + " is not in the label bank, and " +
                 (!tower_ ? model_.path + " has no CLIP weights to encode it"
                          : std::string("no CLIP vocabulary was given to the tokenizer (--vocab)")));
   // One tower batch (at most max_labels per run) for every miss.
@@ -56,7 +58,7 @@ void LabelEncoder::encode(std::span<const std::string> texts, float* out) {
       try {
         t = tokenizer_->tokenize(text, tc.context);
       } catch (const Error& e) {
-        throw Error("label '" + text + "': " + e.what());
+        throw Error("label " + quote(text) + ": " + e.what());
       }
       tokens.insert(tokens.end(), t.begin(), t.end());
     }
@@ -113,7 +115,7 @@ std::vector<SequenceLabel> parse_labels_json(std::string_view text, const std::s
   try {
     j = nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
-    throw Error(path + ": not valid JSON: " + e.what());
+    throw Error(path + ": not valid JSON: " + escaped(e.what()));
   }
   // Normalise BABEL's object to the list form.
   if (j.is_object() && (j.contains("seq_ann") || j.contains("frame_ann"))) {
@@ -161,15 +163,16 @@ std::vector<SequenceLabel> parse_labels_json(std::string_view text, const std::s
         l.start = static_cast<int64_t>(s), l.end = static_cast<int64_t>(t);
         if (l.start != s || l.end != t) throw Error(where + ": \"start\"/\"end\" are frames and must be integers");
       } else if (!span_frames(s, t, l.start, l.end)) {
-        if (warnings) warnings->push_back(where + " ('" + l.text + "'): empty span after rounding to frames, dropped");
+        if (warnings)
+          warnings->push_back(where + " (" + quote(l.text) + "): empty span after rounding to frames, dropped");
         continue;
       }
       if (l.end <= l.start) {
-        if (warnings) warnings->push_back(where + " ('" + l.text + "'): empty span, dropped");
+        if (warnings) warnings->push_back(where + " (" + quote(l.text) + "): empty span, dropped");
         continue;
       }
     } else if (l.group == 1) {
-      throw Error(where + " ('" + l.text + "'): a frame label needs \"start\" and \"end\"");
+      throw Error(where + " (" + quote(l.text) + "): a frame label needs \"start\" and \"end\"");
     }
     if (e.contains("tokens")) {  // token ids given directly (SOT … EOT), padded to the context
       if (!e["tokens"].is_array()) throw Error(where + ": \"tokens\" must be a list of ids");
