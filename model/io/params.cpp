@@ -4,6 +4,7 @@
 #include <set>
 
 #include "model/api/error.h"
+#include "model/io/finite.h"
 #include "model/io/quote.h"
 #include "model/io/sha256.h"
 
@@ -190,7 +191,11 @@ Params Params::bind(const SafeTensors& file, const Config& cfg) {
 
   Params p;
   p.has_clip_ = with_clip;
-  for (const auto& spec : expected) p.tensors_.emplace(spec.name, file.to_f32(spec.name));
+  for (const auto& spec : expected) {
+    std::vector<float> v = file.to_f32(spec.name);
+    check_finite(v, file.path(), spec.name);
+    p.tensors_.emplace(spec.name, std::move(v));
+  }
   return p;
 }
 

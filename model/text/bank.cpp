@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "model/io/finite.h"
 #include "model/io/quote.h"
 
 namespace imutext {
@@ -43,6 +44,11 @@ LabelBank LabelBank::from_file(const SafeTensors& f, const Model& model) {
     b.labels_.push_back(text);
   }
   b.features_ = f.to_f32("bank.features");
+  if (const size_t bad = first_nonfinite(b.features_); bad < b.features_.size()) {
+    const size_t row = bad / static_cast<size_t>(w);
+    check_finite(b.features_, path, "bank.features", "bank features",
+                 " (row " + std::to_string(row) + ", label " + quote(b.labels_[row]) + ")");
+  }
   return b;
 }
 
