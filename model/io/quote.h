@@ -33,6 +33,11 @@ inline std::string escaped(std::string_view s, size_t max = 256) {
 }
 
 // The same in single quotes, cut at 64 bytes: how messages quote file content.
-inline std::string quote(std::string_view s, size_t max = 64) { return "'" + escaped(s, max) + "'"; }
+inline std::string quote(std::string_view s, size_t max = 64) {
+  std::string q = "'";  // (built by append: GCC 12 warns falsely (-Wrestrict) on "'" + std::string)
+  q += escaped(s, max);
+  q += '\'';
+  return q;
+}
 
 }  // namespace imutext
