@@ -108,7 +108,8 @@ if(IMUTEXT_BUILD_TESTS)
   target_compile_definitions(imutext_tests PRIVATE
     IMUTEXT_WEIGHTS_DIR="${CMAKE_SOURCE_DIR}/weights"
     IMUTEXT_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
-    IMUTEXT_CLI="$<TARGET_FILE:imutext_cli>")
+    IMUTEXT_CLI="$<TARGET_FILE:imutext_cli>"
+    IMUTEXT_STREAM_EXAMPLE="$<TARGET_FILE:imutext_stream_example>")
   gtest_discover_tests(imutext_tests DISCOVERY_TIMEOUT 60)
   add_test(NAME c_stream_example
            COMMAND imutext_stream_example ${CMAKE_SOURCE_DIR}/weights/tiny_online_default.safetensors

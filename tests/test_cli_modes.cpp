@@ -1,5 +1,6 @@
 // imutext run --mode window|stream|offline, as a user runs it.
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -121,6 +122,7 @@ TEST(CliModes, StreamModeOnSampleAndModeErrors) {
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.out.find("offline model"), std::string::npos) << r.out;
   r = sh("run --mode sideways --weights " + w + " --input " + in + " --output " + tmp("x.safetensors"));
+  EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--mode must be"), std::string::npos) << r.out;
 }
 
@@ -133,8 +135,32 @@ TEST(CliModes, OfflineLabelsJson) {
   const std::string ref = kDir + "/sequence.ref.tiny_offline_stress.safetensors";
   Result r = sh("run --weights " + kDir + "/tiny_offline_stress.safetensors --input " + ref + " --labels " + js +
                 " --output " + tmp("lj.safetensors"));
-  EXPECT_EQ(r.code, 0) << r.out;
+  ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("empty span"), std::string::npos) << r.out;  // the warning
+  // The outputs: the default mode is offline, and the label the warning names was
+  // dropped: they equal, tensor for tensor, --mode offline with only the two others.
+  const std::string js2 = tmp("labels2.json");
+  std::ofstream(js2) << R"([{"text": "walk", "group": 1, "start_s": 0.0, "end_s": 1.0, "tokens": [254, 7, 255]},
+    {"text": "all", "group": 0, "tokens": [254, 9, 9, 255]}])";
+  r = sh("run --mode offline --weights " + kDir + "/tiny_offline_stress.safetensors --input " + ref + " --labels " +
+         js2 + " --output " + tmp("lj2.safetensors"));
+  ASSERT_EQ(r.code, 0) << r.out;
+  {
+    const SafeTensors a = SafeTensors::open(tmp("lj.safetensors")), b = SafeTensors::open(tmp("lj2.safetensors"));
+    EXPECT_EQ(a.names(), b.names());
+    int compared = 0;
+    for (const std::string& name : b.names()) {
+      ASSERT_TRUE(a.has(name)) << name;
+      EXPECT_EQ(a.info(name).shape, b.info(name).shape) << name;
+      const auto x = a.to_f32(name);
+      EXPECT_EQ(x, b.to_f32(name)) << name;
+      for (float v : x) ASSERT_TRUE(std::isfinite(v)) << name;
+      ++compared;
+    }
+    EXPECT_GE(compared, 10);
+    EXPECT_EQ(a.info("rotmat").shape, (std::vector<int64_t>{167, 15, 3, 3}));
+    EXPECT_EQ(a.info("sim").shape, (std::vector<int64_t>{3}));  // one per window
+  }
   std::ofstream(js) << R"([{"text": "walk", "group": 1, "start": 0, "end": 60}])";
   r = sh("run --weights " + kDir + "/tiny_offline_stress.safetensors --input " + ref + " --labels " + js +
          " --output " + tmp("lj.safetensors"));

@@ -1,11 +1,14 @@
 /* Streams a recorded IMU sequence through the imutext C API, frame by frame, as a
  * device loop would, and prints the poses.
  *
- *   imutext_stream_example WEIGHTS.safetensors IMU.safetensors [every]
+ *   imutext_stream_example WEIGHTS.safetensors IMU.safetensors [every [POSES.f32]]
  *
  * IMU.safetensors holds imu_raw [L,6,12] (e.g. weights/sample_imu.safetensors). Prints
  * every `every`-th pose (default 50): frame, root velocity and the first joint's
- * rotation matrix; exits 0 when every frame came back exactly once, in order. */
+ * rotation matrix; exits 0 when every frame came back exactly once, in order. With
+ * POSES.f32, every pose is also written there as raw float32, frame by frame:
+ * head_out [138] | rotmat [135] | sigma [72] (CApi.StreamExampleMatchesCppStream
+ * compares them with the C++ Stream's). */
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -15,12 +18,18 @@ struct state {
   long long next; /* the frame expected next */
   long long every;
   int order_ok;
+  FILE* out; /* POSES.f32, or NULL */
+  int write_ok;
 };
 
 static void on_pose(const imutext_pose* p, void* user) {
   struct state* st = (struct state*)user;
   if (p->frame != st->next) st->order_ok = 0;
   st->next = p->frame + 1;
+  if (st->out &&
+      (fwrite(p->head_out, sizeof(float), 138, st->out) != 138 ||
+       fwrite(p->rotmat, sizeof(float), 135, st->out) != 135 || fwrite(p->sigma, sizeof(float), 72, st->out) != 72))
+    st->write_ok = 0;
   if (p->frame % st->every == 0) {
     const float* v = p->head_out + 135; /* root_vel */
     const float* R = p->rotmat;         /* joint 0, row-major 3x3 */
@@ -40,11 +49,15 @@ static void on_pose(const imutext_pose* p, void* user) {
 
 int main(int argc, char** argv) {
   if (argc < 3) {
-    fprintf(stderr, "usage: %s WEIGHTS.safetensors IMU.safetensors [every]\n", argv[0]);
+    fprintf(stderr, "usage: %s WEIGHTS.safetensors IMU.safetensors [every [POSES.f32]]\n", argv[0]);
     return 2;
   }
-  struct state st = {0, argc > 3 ? atoll(argv[3]) : 50, 1};
+  struct state st = {0, argc > 3 ? atoll(argv[3]) : 50, 1, NULL, 1};
   if (st.every < 1) st.every = 1;
+  if (argc > 4 && !(st.out = fopen(argv[4], "wb"))) {
+    fprintf(stderr, "%s: cannot open for writing\n", argv[4]);
+    return 1;
+  }
 
   int64_t shape[8];
   int ndim = 0;
@@ -77,7 +90,9 @@ int main(int argc, char** argv) {
   printf("push after finish: %s\n", imutext_last_error());
   CHECK(imutext_stream_destroy(stream));
   free(raw);
+  if (st.out && fclose(st.out) != 0) st.write_ok = 0;
+  if (!st.write_ok) fprintf(stderr, "%s: write failed\n", argv[4]);
 
   printf("frames in %lld, out %lld, %s\n", L, st.next, st.order_ok ? "in order" : "OUT OF ORDER");
-  return (st.next == L && st.order_ok) ? 0 : 1;
+  return (st.next == L && st.order_ok && st.write_ok) ? 0 : 1;
 }
