@@ -92,6 +92,13 @@ configure_package_config_file(cmake/imutextConfig.cmake.in ${CMAKE_BINARY_DIR}/i
 write_basic_package_version_file(${CMAKE_BINARY_DIR}/imutextConfigVersion.cmake COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_BINARY_DIR}/imutextConfig.cmake ${CMAKE_BINARY_DIR}/imutextConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/imutext)
+# The .pc finds the prefix from its own place, ${libdir}/pkgconfig: one ".." per
+# component of the (relative) libdir, so lib/x86_64-linux-gnu works as well as lib.
+set(IMUTEXT_PC_PREFIX "\${pcfiledir}/..")
+string(REPLACE "/" ";" _imutext_libdir_parts "${CMAKE_INSTALL_LIBDIR}")
+foreach(_part IN LISTS _imutext_libdir_parts)
+  string(APPEND IMUTEXT_PC_PREFIX "/..")
+endforeach()
 configure_file(cmake/imutext.pc.in ${CMAKE_BINARY_DIR}/imutext.pc @ONLY)
 install(FILES ${CMAKE_BINARY_DIR}/imutext.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 install(TARGETS imutext_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
@@ -115,9 +122,13 @@ if(IMUTEXT_BUILD_TESTS)
            COMMAND imutext_stream_example ${CMAKE_SOURCE_DIR}/weights/tiny_online_default.safetensors
                    ${CMAKE_SOURCE_DIR}/weights/sample_imu.safetensors)
   set_tests_properties(c_stream_example PROPERTIES PASS_REGULAR_EXPRESSION "frames in 317, out 317, in order")
+  add_test(NAME readme_main_job
+           COMMAND ${CMAKE_COMMAND} -DCLI=$<TARGET_FILE:imutext_cli> -DWEIGHTS=${CMAKE_SOURCE_DIR}/weights
+                   -DOUT=${CMAKE_BINARY_DIR}/sample_poses.safetensors -P ${CMAKE_SOURCE_DIR}/tests/main_job.cmake)
   add_test(NAME install_and_consume
            COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DSRC=${CMAKE_SOURCE_DIR}
                    -DWEIGHTS=${CMAKE_SOURCE_DIR}/weights/tiny_online_default.safetensors
+                   -DCC=${CMAKE_C_COMPILER} -DLIBDIR=${CMAKE_INSTALL_LIBDIR}
                    -P ${CMAKE_SOURCE_DIR}/tests/consumer/run.cmake)
   set_tests_properties(install_and_consume PROPERTIES TIMEOUT 300)
 endif()

@@ -24,17 +24,34 @@ run(${CMAKE_COMMAND} -S ${SRC}/tests/consumer -B ${cbuild} -G Ninja -DCMAKE_PREF
 run(${CMAKE_COMMAND} --build ${cbuild} -j2)
 run(${cbuild}/consumer_cxx ${WEIGHTS})
 run(${cbuild}/consumer_c ${WEIGHTS})
-# pkg-config
+# pkg-config: required (a missing pkg-config fails the test, it does not skip it), the
+# .pc found under the install's own libdir (multiarch: lib/<triplet>), and the C
+# consumer compiled and linked by the C compiler (CC), so the .pc's Libs must carry
+# everything a C link needs (the C++ runtime, OpenMP, zlib).
 find_program(PKG_CONFIG pkg-config)
-if(PKG_CONFIG)
-  set(ENV{PKG_CONFIG_PATH} ${prefix}/lib/pkgconfig)
-  execute_process(COMMAND ${PKG_CONFIG} --cflags --libs imutext OUTPUT_VARIABLE flags OUTPUT_STRIP_TRAILING_WHITESPACE
-                  RESULT_VARIABLE rc)
-  if(NOT rc EQUAL 0)
-    message(FATAL_ERROR "pkg-config imutext failed")
-  endif()
-  separate_arguments(flags UNIX_COMMAND "${flags}")
-  run(c++ -x c ${SRC}/tests/consumer/main.c -x none ${flags} -o ${cbuild}/consumer_pc)
-  run(${cbuild}/consumer_pc ${WEIGHTS})
+if(NOT PKG_CONFIG)
+  message(FATAL_ERROR "pkg-config not found: install it (apt-get install pkg-config); the .pc half of this test needs it")
 endif()
+if(NOT CC)
+  message(FATAL_ERROR "run.cmake needs -DCC=<C compiler>")
+endif()
+if(NOT LIBDIR)
+  set(LIBDIR lib)
+endif()
+set(ENV{PKG_CONFIG_PATH} ${prefix}/${LIBDIR}/pkgconfig)
+execute_process(COMMAND ${PKG_CONFIG} --cflags --libs imutext OUTPUT_VARIABLE flags OUTPUT_STRIP_TRAILING_WHITESPACE
+                RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "pkg-config imutext failed (PKG_CONFIG_PATH ${prefix}/${LIBDIR}/pkgconfig)")
+endif()
+execute_process(COMMAND ${PKG_CONFIG} --variable=libdir imutext OUTPUT_VARIABLE pc_libdir
+                OUTPUT_STRIP_TRAILING_WHITESPACE)
+file(REAL_PATH "${pc_libdir}" pc_libdir)
+file(REAL_PATH "${prefix}/${LIBDIR}" want_libdir)
+if(NOT pc_libdir STREQUAL want_libdir)
+  message(FATAL_ERROR "imutext.pc libdir is ${pc_libdir}, expected ${want_libdir}")
+endif()
+separate_arguments(flags UNIX_COMMAND "${flags}")
+run(${CC} ${SRC}/tests/consumer/main.c ${flags} -o ${cbuild}/consumer_pc)
+run(${cbuild}/consumer_pc ${WEIGHTS})
 message(STATUS "install_and_consume: ok")
