@@ -53,6 +53,14 @@ if fresh "$W/sample_imu.safetensors"; then echo "sample_imu: up to date"
 else "$PY" "$here/synth.py" --frames 317 --seed 7 --out "$W/sample_imu.safetensors"; fi
 stream_ref tiny_online_default
 
+# The offline sequence golden (run_sequence over 167 frames, 25 token labels).
+seq="$W/sequence.ref.tiny_offline_stress.safetensors"
+if fresh "$seq" && [ "$seq" -nt "$W/tiny_offline_stress.safetensors" ]; then echo "sequence.ref.tiny_offline_stress: up to date"
+else
+  "$PY" "$here/sequence.py" --weights "$W/tiny_offline_stress.safetensors" --golden-demo --frames 167 --seed 11 \
+    --out "$seq" | tail -n 1
+fi
+
 if [ "$base" = 1 ]; then
   export_model base_online        --config base --variant online  --init default --seed 11
   export_model base_offline       --config base --variant offline --init default --seed 12
