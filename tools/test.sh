@@ -11,5 +11,7 @@ echo "== format (.clang-format)"
 bash tools/format.sh --check
 echo "== reference tests (PyTorch)"
 /usr/bin/python3 -m unittest discover -s tools/reference -p 'test_*.py'
+echo "== weights regeneration (make_defaults.sh, byte for byte, weights/README.md)"
+bash tools/reference/check_regen.sh
 echo "== engine tests (ctest)"
 ctest --test-dir "$BUILD" --output-on-failure -j"$(nproc)"

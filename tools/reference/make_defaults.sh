@@ -5,22 +5,27 @@
 #                                              tiny_offline_default.*, see weights/README.md)
 #   tools/reference/make_defaults.sh --base    also the base files (not committed)
 #   add --force to rebuild files that are already newer than the scripts
+#   add --out DIR to write the files to DIR instead of weights/ (check_regen.sh)
 #
 # Every step is deterministic, so re-running gives byte-identical files. A file is
 # skipped when it exists and is newer than every script in tools/reference/.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
-W=$(cd "$here/../.." && pwd)/weights
+ROOT=$(cd "$here/../.." && pwd)
+W=$ROOT/weights
 PY=${PYTHON:-/usr/bin/python3}
 base=0 force=0
-for arg in "$@"; do
-  case $arg in
+while [ $# -gt 0 ]; do
+  case $1 in
     --base) base=1 ;;
     --force) force=1 ;;
-    *) echo "usage: $0 [--base] [--force]" >&2; exit 2 ;;
+    --out) W=$2; shift ;;
+    *) echo "usage: $0 [--base] [--force] [--out DIR]" >&2; exit 2 ;;
   esac
+  shift
 done
 mkdir -p "$W"
+W=$(cd "$W" && pwd)
 newest=$(ls -t "$here"/*.py "$here"/make_defaults.sh | head -n 1)
 
 fresh() {  # all given files exist and are newer than the newest script
@@ -68,12 +73,12 @@ if [ "$base" = 1 ]; then
   stream_ref base_online
   # A label bank for the base offline model (needs CLIP's vocabulary from ../shared).
   bank="$W/base_offline.bank.safetensors"
-  vocab="$W/../../shared/data/clip/bpe_simple_vocab_16e6.txt.gz"
+  vocab="$ROOT/../shared/data/clip/bpe_simple_vocab_16e6.txt.gz"
   if [ ! -e "$vocab" ]; then echo "base_offline.bank: skipped, no CLIP vocabulary at $vocab"
-  elif fresh "$bank" && [ "$bank" -nt "$W/base_offline.safetensors" ] && [ "$bank" -nt "$W/sample_labels.txt" ]; then
+  elif fresh "$bank" && [ "$bank" -nt "$W/base_offline.safetensors" ] && [ "$bank" -nt "$ROOT/weights/sample_labels.txt" ]; then
     echo "base_offline.bank: up to date"
   else
-    "$PY" "$here/build_bank.py" --weights "$W/base_offline.safetensors" --labels "$W/sample_labels.txt" \
+    "$PY" "$here/build_bank.py" --weights "$W/base_offline.safetensors" --labels "$ROOT/weights/sample_labels.txt" \
       --vocab "$vocab" --out "$bank"
   fi
 fi
