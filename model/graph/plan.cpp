@@ -87,17 +87,20 @@ void Builder::linear(const std::string& prefix, int in, int out, Dim M, int K, i
                      std::string weight, std::string bias_name) {
   if (weight.empty()) weight = prefix + ".weight";
   if (bias_name.empty()) bias_name = prefix + ".bias";
-  const GemmVariant& v = gemm_variant(isa_);
-  float* dst = take(gemm_packed_floats(N, K, isa_));
-  if (dst && p_) gemm_pack(p_->ptr(weight), bias ? p_->ptr(bias_name) : nullptr, N, K, isa_, dst);
   std::vector<int> reads{in};
   if (e == Epilogue::kBiasResidual) reads.push_back(out);
   Op& o = op(OpCode::kLinear, OpKind::kGemm, Split::kGemm, std::move(reads), {out});
   o.label = prefix;
   o.in = in, o.out = out, o.M = M, o.K = K, o.N = N, o.epilogue = e;
-  o.ldx = K, o.ldy = N;
-  o.w = gemm_packed(dst, N, K, isa_);
-  o.gemm = v.run;
+  o.ldx = K, o.ldy = N, o.bias = bias;
+  o.w = pack(weight, bias ? bias_name : "", N, K);
+  o.gemm = gemm_variant(isa_).run;
+}
+
+PackedGemm Builder::pack(const std::string& weight, const std::string& bias, int N, int K) {
+  float* dst = take(gemm_packed_floats(N, K, isa_));
+  if (dst && p_) gemm_pack(p_->ptr(weight), bias.empty() ? nullptr : p_->ptr(bias), N, K, isa_, dst);
+  return gemm_packed(dst, N, K, isa_);
 }
 
 void Builder::layernorm(const std::string& prefix, int in, int out, Dim rows, int dim, std::string gamma,
@@ -214,6 +217,18 @@ double Op::bytes_read(const Vars& v) const {
     case OpCode::kCrossAttention: return 4.0 * (m * K + 2 * keys.at(v) * K);
     default: return 0;
   }
+}
+
+std::vector<GemmShape> gemm_shapes(const Plan& p, const Vars& v) {
+  std::vector<GemmShape> shapes;
+  for (const Op& o : p.ops) {
+    if (o.kind != OpKind::kGemm || o.trace_only) continue;
+    const int M = o.gemm_m(v);
+    bool seen = false;
+    for (const GemmShape& s : shapes) seen |= s.M == M && s.K == o.K && s.N == o.N && s.epilogue == o.epilogue;
+    if (!seen) shapes.push_back({M, o.K, o.N, o.epilogue, o.bias, o.label});
+  }
+  return shapes;
 }
 
 size_t Plan::arena_floats() const {
@@ -439,7 +454,7 @@ struct Lap {
     p->ms[static_cast<int>(o.kind)] += d;
     p->op_ms[i] += d;
     if (o.kind != OpKind::kGemm) return;
-    const int M = o.code == OpCode::kSensorCls ? 1 : o.M.at(v);
+    const int M = o.gemm_m(v);
     for (Profile::Gemm& g : p->gemms)
       if (g.M == M && g.K == o.K && g.N == o.N) {
         g.ms += d, ++g.calls;

@@ -116,6 +116,7 @@ struct Op {
   PackedGemm w;
   GemmFn gemm = nullptr;
   Epilogue epilogue = Epilogue::kBias;
+  bool bias = true;  // the Linear has a bias (else zeros at the panel heads)
   LayerNormFn layernorm = nullptr;
   const AttentionVariant* attention = nullptr;
   const ActivationVariant* activation = nullptr;
@@ -130,8 +131,9 @@ struct Op {
   bool barrier_after = false;  // derived: the next op touches what this team wrote
   std::vector<Trace> traces;
 
-  double flops(const Vars& v) const;       // multiply-adds × 2
-  double bytes_read(const Vars& v) const;  // weights + input activations
+  int gemm_m(const Vars& v) const { return code == OpCode::kSensorCls ? 1 : M.at(v); }  // GEMM rows
+  double flops(const Vars& v) const;                                                    // multiply-adds × 2
+  double bytes_read(const Vars& v) const;                                               // weights + input activations
 };
 
 struct Buffer {
@@ -149,6 +151,16 @@ struct Plan {
   double flops(const Vars& v) const;
 };
 
+// One GEMM shape of a plan (tests and benchmarks run the model's shapes).
+struct GemmShape {
+  int M, K, N;
+  Epilogue epilogue;
+  bool bias;          // false for the merge reductions
+  std::string label;  // the first Linear with this shape
+};
+// The plan's GEMMs at `v`, in order, each (M, K, N, epilogue) once; trace-only ops left out.
+std::vector<GemmShape> gemm_shapes(const Plan& p, const Vars& v);
+
 // Builds a plan: one call per op, in graph order. The spec function is run twice
 // (count, then fill) so that every packed panel and table lands in one buffer sized
 // exactly; with params == nullptr nothing is packed (a shapes-only plan, for tests
@@ -165,6 +177,9 @@ class Builder {
 
   void linear(const std::string& prefix, int in, int out, Dim M, int K, int N, Epilogue e, bool bias = true,
               std::string weight = "", std::string bias_name = "");
+  // Packs an [N, K] weight (and bias, unless empty) into the packed buffer for the
+  // plan's ISA: what every GEMM op holds.
+  PackedGemm pack(const std::string& weight, const std::string& bias, int N, int K);
   void layernorm(const std::string& prefix, int in, int out, Dim rows, int dim, std::string gamma = "",
                  std::string beta = "");
   void ugsa(int qkv, int u, int out, int T, int c, int heads);
@@ -229,4 +244,7 @@ void plan_arena(const Plan& p, AlignedFloats& arena, Run& run);
 void run_plan(const Plan& p, const Run& run, int threads, Profile* profile, const TraceFn* trace);
 
 }  // namespace plan
+
+using plan::GemmShape;
+
 }  // namespace imutext

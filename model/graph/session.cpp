@@ -38,16 +38,7 @@ std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels) {
   WindowBuffers b;
   const plan::Plan p =
       plan::build(nullptr, Isa::kScalar, none, [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
-  const plan::Vars v = CompiledModel::vars(n_labels);
-  std::vector<GemmShape> shapes;
-  for (const plan::Op& o : p.ops) {
-    if (o.kind != OpKind::kGemm || (o.trace_only && !cfg.offline())) continue;
-    const int M = o.code == plan::OpCode::kSensorCls ? 1 : o.M.at(v);
-    bool seen = false;
-    for (const GemmShape& s : shapes) seen |= s.M == M && s.K == o.K && s.N == o.N && s.epilogue == o.epilogue;
-    if (!seen) shapes.push_back({M, o.K, o.N, o.epilogue, !o.label.ends_with(".reduction"), o.label});
-  }
-  return shapes;
+  return plan::gemm_shapes(p, CompiledModel::vars(n_labels));
 }
 
 Session::Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt) : cm_(std::move(cm)), opt_(opt) {

@@ -55,12 +55,6 @@ class CompiledModel {
 
 // The model's GEMMs (M, K, N, epilogue) in graph order, each shape once, from the plan
 // of `cfg` built without weights: what the kernel tests and benchmarks run.
-struct GemmShape {
-  int M, K, N;
-  Epilogue epilogue;
-  bool bias;          // false for the merge reductions
-  std::string label;  // the first Linear with this shape
-};
 std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels = 0);
 
 struct SessionOptions {

@@ -107,14 +107,11 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   // Sensor CLS, cls(mean_t F): for the agreement score (offline models), or traced.
   const int mean = g.buffer("mean", C), cls = g.buffer("cls", C);
   {
-    const GemmVariant& v = gemm_variant(g.isa());
-    float* dst = g.take(gemm_packed_floats(C, C, g.isa()));
-    if (dst && g.param("htt.cls.weight"))
-      gemm_pack(g.param("htt.cls.weight"), g.param("htt.cls.bias"), C, C, g.isa(), dst);
+    const PackedGemm w = g.pack("htt.cls.weight", "htt.cls.bias", C, C);
     plan::Op& o = g.op(OpCode::kSensorCls, OpKind::kGemm, Split::kThread0, {x}, {mean, cls});
     o.label = "htt.cls";
     o.in = x, o.aux = mean, o.out = cls, o.M = T, o.K = C, o.N = C;
-    o.w = gemm_packed(dst, C, C, g.isa()), o.gemm = v.run;
+    o.w = w, o.gemm = gemm_variant(g.isa()).run;
     o.trace_only = !cfg.offline();
     g.trace("htt.cls.out", cls, {C});
   }

@@ -61,14 +61,7 @@ std::vector<GemmShape> clip_gemm_shapes(const Config& cfg, int rows) {
       plan::build(nullptr, Isa::kScalar, none, [&](Builder& g) { build_clip_graph(g, cfg, features); });
   plan::Vars v{};
   v[static_cast<int>(Var::kClipRows)] = rows;
-  std::vector<GemmShape> shapes;
-  for (const plan::Op& o : p.ops) {
-    if (o.code != OpCode::kLinear) continue;
-    bool seen = false;
-    for (const GemmShape& s : shapes) seen |= s.M == o.M.at(v) && s.K == o.K && s.N == o.N && s.epilogue == o.epilogue;
-    if (!seen) shapes.push_back({o.M.at(v), o.K, o.N, o.epilogue, true, o.label});
-  }
-  return shapes;
+  return plan::gemm_shapes(p, v);
 }
 
 ClipTower::ClipTower(std::shared_ptr<const Model> model, int threads, Isa isa)

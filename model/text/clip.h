@@ -13,7 +13,6 @@
 
 namespace imutext {
 
-struct GemmShape;
 // The tower's GEMMs for a batch of `rows` live positions, from its plan built without
 // weights (for the kernel tests and benchmarks).
 std::vector<GemmShape> clip_gemm_shapes(const Config& cfg, int rows);

@@ -90,8 +90,8 @@ int cmd_bench(const Args& a) {
       const double us = 1e3 * p.op_ms[i] / p.windows;
       char shape[32] = "";
       if (o.kind == OpKind::kGemm || o.kind == OpKind::kNorm)
-        std::snprintf(shape, sizeof shape, "%d x %d -> %d", o.code == plan::OpCode::kSensorCls ? 1 : o.M.at(vars), o.K,
-                      o.kind == OpKind::kNorm ? o.K : o.N);
+        std::snprintf(shape, sizeof shape, "%d x %d -> %d", o.kind == OpKind::kGemm ? o.gemm_m(vars) : o.M.at(vars),
+                      o.K, o.kind == OpKind::kNorm ? o.K : o.N);
       std::printf("  %3zu %-36.36s %-12s %-18s %9.1f %8.1f %7.1f\n", i, o.label.c_str(), op_kind_name(o.kind), shape,
                   us, us > 0 ? o.flops(vars) / (us * 1e3) : 0.0, us > 0 ? o.bytes_read(vars) / (us * 1e3) : 0.0);
     }
