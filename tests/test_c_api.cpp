@@ -147,7 +147,8 @@ TEST(CApi, StreamPollMatchesReference) {
   ASSERT_EQ(imutext_stream_finish(st), IMUTEXT_OK) << imutext_last_error();
   drain();
   EXPECT_EQ(next, L);
-  const auto ref = SafeTensors::open(kDir + "/sample_imu.ref.tiny_online_default.safetensors").to_f32("rotmat");
+  const auto ref = rotmat_of_rot6d(
+      SafeTensors::open(kDir + "/sample_imu.ref.tiny_online_default.safetensors").to_f32("rot6d"), L, 90, 15);
   EXPECT_TRUE(compare_tensor("rotmat", {}, rot.data(), ref.data(), L * 135).ok);
   EXPECT_EQ(imutext_stream_finish(st), IMUTEXT_ERROR);
   imutext_stream_destroy(st);

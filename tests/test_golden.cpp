@@ -8,6 +8,7 @@
 #include "model/drivers/golden.h"
 #include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
+#include "tests/test_util.h"
 
 namespace imutext {
 namespace {
@@ -122,7 +123,9 @@ TEST(Golden, SampleStreamMatchesReference) {
     EXPECT_TRUE(d.ok) << t.name << ": rel_err " << d.rel_err;
     ++compared;
   }
-  EXPECT_GE(compared, 5);
+  EXPECT_EQ(compared, 4);  // sigma rot6d pos root_vel; rotmat from the reference's 6D:
+  const auto want_rot = rotmat_of_rot6d(want.to_f32("rot6d"), L, 90, 15);
+  EXPECT_TRUE(compare_tensor("rotmat", {}, s.rotmat.data(), want_rot.data(), L * 135).ok);
 }
 
 }  // namespace

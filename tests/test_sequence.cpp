@@ -48,13 +48,16 @@ void expect_outputs(const Seq& s, const SequenceOutputs& o) {
   };
   const std::vector<T> ts = {{"head.out", {L, Y}, &o.head_out},
                              {"head.out_smoothed", {L, Y}, &o.head_out_smoothed},
-                             {"rotmat_smoothed", {L, 15, 3, 3}, &o.rotmat_smoothed},
                              {"sim", {static_cast<int64_t>(o.sim.size())}, &o.sim}};
   for (const auto& t : ts) {
     const auto r = s.golden.to_f32(t.name, t.shape);
     const auto d = compare_tensor(t.name, t.shape, t.data->data(), r.data(), static_cast<int64_t>(r.size()));
     EXPECT_TRUE(d.ok) << t.name << ": rel_err " << d.rel_err << " tol " << d.tolerance;
   }
+  // The reference leaves rotmat_smoothed out for size: the Gram-Schmidt of its smoothed 6D.
+  const auto want = rotmat_of_rot6d(s.golden.to_f32("head.out_smoothed"), L, Y, 15);
+  const auto d = compare_tensor("rotmat_smoothed", {L, 15, 3, 3}, o.rotmat_smoothed.data(), want.data(), L * 135);
+  EXPECT_TRUE(d.ok) << "rotmat_smoothed: rel_err " << d.rel_err;
 }
 
 TEST(Sequence, LabelSelectionMatchesReference) {

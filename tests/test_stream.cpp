@@ -12,6 +12,7 @@
 #include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
 #include "model/drivers/stream.h"
+#include "tests/test_util.h"
 
 namespace imutext {
 namespace {
@@ -100,7 +101,11 @@ void expect_matches(const Sample& s, const SequenceOutputs& o) {
     EXPECT_TRUE(d.ok) << t.name << ": rel_err " << d.rel_err;
     ++compared;
   }
-  EXPECT_EQ(compared, 5);
+  EXPECT_EQ(compared, 4);  // sigma rot6d pos root_vel
+  const auto r6 = s.ref.to_f32("rot6d");
+  const auto want = rotmat_of_rot6d(r6, s.L, 90, 15);
+  const auto d = compare_tensor("rotmat", {s.L, 15, 3, 3}, o.rotmat.data(), want.data(), s.L * 135);
+  EXPECT_TRUE(d.ok) << "rotmat: rel_err " << d.rel_err;
 }
 
 TEST(Stream, SampleMatchesReferenceCallbackAndPoll) {

@@ -7,9 +7,11 @@
 #include <initializer_list>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include <gtest/gtest.h>
 
+#include "kernels/pose/pose.h"
 #include "model/api/error.h"
 
 namespace imutext {
@@ -56,6 +58,18 @@ inline std::string tmp(const std::string& prefix, const std::string& name) {
 inline bool have(const std::string& f) { return std::filesystem::exists(std::string(IMUTEXT_WEIGHTS_DIR) + "/" + f); }
 }  // namespace cli
 #endif
+
+// The rotation matrices [rows, joints, 3, 3] of the 6D rotations at the start of each
+// row of y (row_stride floats apart), by the scalar oracle rot6d_to_rotmat_ref (itself
+// checked against PyTorch by every window golden). The stream and sequence references
+// leave rotmat out for size (weights/README.md), so tests derive it from their 6D.
+inline std::vector<float> rotmat_of_rot6d(const std::vector<float>& y, int64_t rows, int64_t row_stride, int joints) {
+  std::vector<float> R(static_cast<size_t>(rows * joints * 9));
+  for (int64_t t = 0; t < rows; ++t)
+    for (int j = 0; j < joints; ++j)
+      rot6d_to_rotmat_ref(y.data() + t * row_stride + j * 6, R.data() + (t * joints + j) * 9);
+  return R;
+}
 
 }  // namespace imutext
 

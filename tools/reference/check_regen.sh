@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Checks the claim of weights/README.md: make_defaults.sh regenerates every committed
 # file in weights/ byte for byte (all but README.md, .gitignore and the hand-written
-# sample_labels.txt). Regenerates into a temporary directory and compares.
+# sample_labels.txt), and the committed set is under its 2.9 MB budget. Regenerates
+# into a temporary directory and compares.
 #   tools/reference/check_regen.sh
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
@@ -20,5 +21,12 @@ while IFS= read -r f; do
     echo "regenerated file differs: $f"; bad=1
   fi
 done < <(git -C "$ROOT" ls-files weights)
+# weights/README.md's size budget, over everything git tracks in weights/.
+total=$(git -C "$ROOT" ls-files -z weights | (cd "$ROOT" && xargs -0 du -cb) | tail -n 1 | cut -f 1)
+if [ "$total" -ge 2900000 ]; then
+  echo "committed weights/ files: $total bytes, over the 2.9 MB budget of weights/README.md"; bad=1
+else
+  echo "== committed weights/ files: $total bytes (budget 2 900 000)"
+fi
 [ "$bad" = 0 ] && echo "== regeneration: $n committed weights files byte-identical"
 exit $bad

@@ -83,13 +83,17 @@ if [ "$base" = 1 ]; then
   fi
 fi
 
-# The committed files must stay under 2.9 MB together.
+# The committed files must stay under 2.9 MB together (every file of weights/ that git
+# tracks; tools/reference/check_regen.sh counts them from git ls-files).
 cd "$W"
 committed=(tiny_online_default.safetensors tiny_online_default.golden.safetensors
            tiny_online_stress.safetensors tiny_online_stress.golden.safetensors
            tiny_offline_stress.safetensors tiny_offline_stress.golden.safetensors
            sample_imu.safetensors sample_imu.ref.tiny_online_default.safetensors
-           README.md .gitignore)
+           sequence.ref.tiny_offline_stress.safetensors)
+for f in "$ROOT/weights/README.md" "$ROOT/weights/.gitignore" "$ROOT/weights/sample_labels.txt"; do
+  committed+=("$f")
+done
 existing=()
 for f in "${committed[@]}"; do [ -e "$f" ] && existing+=("$f"); done
 total=$(du -cb "${existing[@]}" | tail -n 1 | cut -f 1)

@@ -168,8 +168,9 @@ def demo_labels(L):
 
 def golden_tensors(cfg, imu_raw, labels, res, selections):
     """The committed golden: inputs, per-window selections and the outputs the C++
-    driver must match (head.out holds rot6d/pos/root_vel; rotmat_smoothed checks the
-    smoothed Gram-Schmidt; sigma and rotmat are left out for size)."""
+    driver must match (head.out holds rot6d/pos/root_vel; sigma and the rotmat
+    tensors are left out for size: rotmat* is the Gram-Schmidt of the 6D in head.out*,
+    SPEC §7, which every window golden checks)."""
     N = len(labels)
     tokens = torch.stack([text_tokens(cfg, l["text"]) for l in labels]) if N else \
         torch.zeros(0, cfg["text"]["context"], dtype=torch.int32)
@@ -184,7 +185,7 @@ def golden_tensors(cfg, imu_raw, labels, res, selections):
     return {"imu_raw": imu_raw, "label_tokens": tokens, "label_group":
             torch.tensor([l["group"] for l in labels], dtype=torch.int32), "label_span": span,
             "select.index": sel_index, "select.time": sel_time,
-            **{k: res[k] for k in ("head.out", "head.out_smoothed", "rotmat_smoothed", "sim")}}
+            **{k: res[k] for k in ("head.out", "head.out_smoothed", "sim")}}
 
 
 def main(argv=None):

@@ -20,7 +20,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import model as M  # noqa: E402
 import safetensors_io  # noqa: E402
 
-OUTPUTS = ("rot6d", "rotmat", "pos", "root_vel", "sigma")
+# rotmat is left out for size: it is rot6d's Gram-Schmidt (SPEC §7), which every
+# window golden checks; consumers derive it from rot6d.
+OUTPUTS = ("rot6d", "pos", "root_vel", "sigma")
 
 
 def schedule(L, T, hop, emit):
