@@ -38,6 +38,9 @@ endif()
 # build never needs an AVX-512 machine.
 set(IMUTEXT_BASE_FLAGS -march=x86-64-v3)
 set(IMUTEXT_AVX512_FLAGS -mavx512f -mavx512bw -mavx512dq -mavx512vl)
+# *_avx512bf16.cpp: AVX-512 plus the BF16 extension (vdpbf16ps), entered only when
+# the CPU reports avx512bf16 (kernels/common/cpu.h has_avx512_bf16).
+set(IMUTEXT_AVX512BF16_FLAGS ${IMUTEXT_AVX512_FLAGS} -mavx512bf16)
 set(CMAKE_CXX_FLAGS_RELEASE "-O3")
 set(CMAKE_C_FLAGS_RELEASE "-O3")
 
@@ -63,6 +66,8 @@ target_link_libraries(imutext PUBLIC OpenMP::OpenMP_CXX PRIVATE $<BUILD_INTERFAC
 foreach(src IN LISTS IMUTEXT_KERNEL_SOURCES IMUTEXT_MODEL_SOURCES)
   if(src MATCHES "_avx512\\.cpp$")
     set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512_FLAGS}")
+  elseif(src MATCHES "_avx512bf16\\.cpp$")
+    set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512BF16_FLAGS}")
   endif()
 endforeach()
 

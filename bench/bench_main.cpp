@@ -19,6 +19,10 @@ int main(int argc, char** argv) {
   const double peak = imutext::bench::peak_gflops();
   std::printf("FP32 FMA peak (single core, %s): %.1f GFLOP/s\n", imutext::bench::peak_isa(), peak);
   benchmark::AddCustomContext("fma_peak_gflops", std::to_string(peak));
+  if (const double bf = imutext::bench::peak_bf16_gflops(); bf > 0) {
+    std::printf("BF16 dot peak (single core, vdpbf16ps): %.1f GFLOP/s\n", bf);
+    benchmark::AddCustomContext("bf16_peak_gflops", std::to_string(bf));
+  }
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

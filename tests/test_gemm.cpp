@@ -1,12 +1,19 @@
 // GEMM family: every supported variant against gemm_ref, at the model's shapes and at
 // the edges (M, N and K tails, strides, column splits, epilogues, no bias). (The vector
 // erf / GELU of the epilogue is checked over floats in tests/test_activation.cpp.)
+// bf16 variants run the same cases against gemm_ref in bf16 mode (x and W rounded to
+// bf16 the same way, products in double), with the same tolerance over the rounded
+// operands: their products are exact, so only the float32 accumulation differs. The
+// vdpbf16ps variant and the widening one both meet it, so they agree with each other
+// within twice it (they are not bit-identical: vdpbf16ps adds a pair's two products
+// before rounding into the sum, the widening variant rounds after each).
 //
 // Tolerance per output element (float accumulation against a double reference):
 //   |y − ref| ≤ (K + 2)·ε·(Σ_k |x_k·w_k| + |b| + |y_in|) + a,   ε = FLT_EPSILON (2^-23)
 // i.e. twice the textbook bound γ_{K+2} with unit roundoff 2^-24 (the +2 covers the
 // bias add and the residual add; y_in is the residual, 0 otherwise), and a = 2e-6 for
 // GELU (the vector GELU's own error, ≤ 1e-6, times its slope ≤ 1.13) else 0.
+#include <bit>
 #include <cfloat>
 #include <cmath>
 #include <cstdint>
@@ -21,6 +28,7 @@
 #include <gtest/gtest.h>
 
 #include "kernels/activation/activation.h"
+#include "kernels/common/bf16.h"
 #include "kernels/common/cpu.h"
 #include "kernels/gemm/gemm.h"
 #include "tests/gemm_shapes.h"
@@ -47,6 +55,18 @@ std::vector<float> random_vec(size_t n, uint32_t seed, float lo = -1.f, float hi
 }
 
 constexpr float kSentinel = 12345.5f;
+
+// Weights packed for variant v (its ISA and type), 64-byte aligned.
+struct Packed {
+  Buffer buf;
+  PackedGemm w;
+};
+Packed pack_for(const GemmVariant& v, const float* w, const float* b, int N, int K) {
+  Packed p{aligned_floats(gemm_packed_floats(N, K, v.isa, v.type)), {}};
+  gemm_pack(w, b, N, K, v.isa, p.buf.get(), v.type);
+  p.w = gemm_packed(p.buf.get(), N, K, v.isa, v.type);
+  return p;
+}
 
 struct Case {
   int M, N, K;
@@ -77,9 +97,8 @@ void check(const GemmVariant& v, Case c, uint32_t seed = 1) {
   std::vector<float> y0 = resid ? random_vec(static_cast<size_t>(c.M) * ldy, seed + 3, -2.f, 2.f)
                                 : std::vector<float>(static_cast<size_t>(c.M) * ldy, kSentinel);
 
-  Buffer packed = aligned_floats(gemm_packed_floats(c.N, c.K, v.isa));
-  gemm_pack(w.data(), c.bias ? b.data() : nullptr, c.N, c.K, v.isa, packed.get());
-  const PackedGemm pw = gemm_packed(packed.get(), c.N, c.K, v.isa);
+  const Packed packed = pack_for(v, w.data(), c.bias ? b.data() : nullptr, c.N, c.K);
+  const PackedGemm& pw = packed.w;
   ASSERT_EQ(pw.nr, v.nr);
 
   std::vector<float> y = y0;
@@ -90,7 +109,9 @@ void check(const GemmVariant& v, Case c, uint32_t seed = 1) {
   GemmArgs a;
   a.M = c.M, a.N = c.N, a.K = c.K, a.x = x.data(), a.ldx = ldx, a.w = w.data();
   a.bias = c.bias ? b.data() : nullptr, a.y = ref.data() + c.y_col0, a.ldy = ldy, a.epilogue = c.e;
+  a.type = v.type;
   gemm_ref(a);
+  const auto in = [&](float f) { return static_cast<double>(v.type == GemmType::kBf16 ? bf16_round(f) : f); };
 
   const double eps = FLT_EPSILON;
   int bad = 0;
@@ -105,8 +126,7 @@ void check(const GemmVariant& v, Case c, uint32_t seed = 1) {
       }
       double mag = c.bias ? std::fabs(b[n]) : 0.0;
       for (int k = 0; k < c.K; ++k)
-        mag +=
-            std::fabs(static_cast<double>(x[static_cast<size_t>(m) * ldx + k]) * w[static_cast<size_t>(n) * c.K + k]);
+        mag += std::fabs(in(x[static_cast<size_t>(m) * ldx + k]) * in(w[static_cast<size_t>(n) * c.K + k]));
       if (resid) mag += std::fabs(y0[i]);
       const double tol = (c.K + 2) * eps * mag + (c.e == Epilogue::kBiasGelu ? 2e-6 : 0.0);
       const double err = std::fabs(static_cast<double>(y[i]) - ref[i]);
@@ -122,20 +142,26 @@ constexpr Epilogue kEpilogues[] = {Epilogue::kBias, Epilogue::kBiasGelu, Epilogu
 
 TEST(GemmTable, VariantTableIsConsistent) {
   ASSERT_FALSE(gemm_variants().empty());
-  int defaults[3] = {};
+  int defaults[3][2] = {};
   for (const GemmVariant& v : gemm_variants()) {
     EXPECT_EQ(v.nr, gemm_nr(v.isa)) << v.name;
     EXPECT_NE(v.name.find(isa_name(v.isa)), std::string_view::npos) << v.name;
-    EXPECT_EQ(v.name.substr(0, 9), "f32-gemm-") << v.name;
-    defaults[static_cast<int>(v.isa)] += v.is_default;
+    EXPECT_EQ(v.name.substr(0, v.name.find('-')), gemm_type_name(v.type)) << v.name;
+    EXPECT_EQ(v.name.ends_with("bf16"), v.needs_avx512_bf16) << v.name;
+    defaults[static_cast<int>(v.isa)][static_cast<int>(v.type)] += v.is_default;
   }
-  for (int d : defaults) EXPECT_EQ(d, 1);
+  for (auto& d : defaults) EXPECT_EQ(d[0], 1);  // one f32 default per ISA
   for (Isa isa : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) {
     EXPECT_EQ(gemm_variant(isa).isa, isa);
     EXPECT_TRUE(gemm_variant(isa).is_default);
   }
+  // bf16: scalar everywhere; on AVX-512 vdpbf16ps where the CPU has it, else widening.
+  EXPECT_EQ(gemm_variant(Isa::kScalar, GemmType::kBf16).name, "bf16-gemm-4x8-scalar");
+  if (isa_supported(Isa::kAvx512))
+    EXPECT_EQ(gemm_variant(Isa::kAvx512, GemmType::kBf16).name,
+              has_avx512_bf16() ? "bf16-gemm-12x32-avx512bf16" : "bf16-gemm-12x32-avx512");
   EXPECT_TRUE(isa_supported(best_isa()));
-  std::printf("best_isa: %s\n", isa_name(best_isa()).data());
+  std::printf("best_isa: %s, avx512_bf16: %s\n", isa_name(best_isa()).data(), has_avx512_bf16() ? "yes" : "no");
 }
 
 TEST(GemmTable, PackedLayout) {
@@ -155,6 +181,30 @@ TEST(GemmTable, PackedLayout) {
   }
 }
 
+// bf16 panels: the bias in float32, then pairs along k (low half = even k), the odd
+// K's last pair and the N tail zero.
+TEST(GemmTable, PackedLayoutBf16) {
+  const int N = 5, K = 3;
+  const float w[N * K] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 1.00390625f};  // last: a tie, rounds to 1
+  const float b[N] = {-1, -2, -3, -4, -5.001f};
+  for (Isa isa : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) {
+    const int nr = gemm_nr(isa);
+    ASSERT_EQ(gemm_packed_floats(N, K, isa, GemmType::kBf16), static_cast<size_t>(nr) * (2 + 1));
+    std::vector<float> p(gemm_packed_floats(N, K, isa, GemmType::kBf16), -99.f);
+    gemm_pack(w, b, N, K, isa, p.data(), GemmType::kBf16);
+    const auto* words = reinterpret_cast<const uint32_t*>(p.data());
+    for (int j = 0; j < nr; ++j) {
+      EXPECT_EQ(p[j], j < N ? b[j] : 0.f);  // float32, not rounded
+      const auto bits = [&](int k) -> uint32_t { return j < N && k < K ? bf16_bits(w[j * K + k]) : 0; };
+      EXPECT_EQ(words[nr + j], bits(0) | bits(1) << 16) << j;
+      EXPECT_EQ(words[2 * nr + j], bits(2)) << j;  // odd K: the high half is zero
+    }
+  }
+  EXPECT_EQ(bf16_bits(1.00390625f), bf16_bits(1.f));                    // 1 + 2^-8: halfway, to even
+  EXPECT_EQ(bf16_bits(1.01171875f), bf16_bits(1.015625f));              // 1 + 3·2^-8: halfway, to even (up)
+  EXPECT_EQ(bf16_round(std::nextafter(1.00390625f, 2.f)), 1.0078125f);  // just above halfway: up
+}
+
 // Every variant of gemm_variants(); unsupported ISAs skip (tests/variant_test.h).
 class Gemm : public VariantTest<GemmVariant> {};
 
@@ -171,9 +221,8 @@ TEST_P(Gemm, MergeViewMatchesCopy) {
   const GemmVariant& v = GetParam();
   const auto x = random_vec(80 * 96, 7);
   const auto w = random_vec(192 * 192, 8);
-  Buffer p = aligned_floats(gemm_packed_floats(192, 192, v.isa));
-  gemm_pack(w.data(), nullptr, 192, 192, v.isa, p.get());
-  const PackedGemm pw = gemm_packed(p.get(), 192, 192, v.isa);
+  const Packed p = pack_for(v, w.data(), nullptr, 192, 192);
+  const PackedGemm& pw = p.w;
   std::vector<float> copy(x), y1(40 * 192), y2(40 * 192);
   v.run(pw, x.data(), 40, 192, y1.data(), 192, Epilogue::kBias, 0, 192);
   v.run(pw, copy.data(), 40, 192, y2.data(), 192, Epilogue::kBias, 0, 192);
@@ -224,9 +273,8 @@ TEST_P(Gemm, ColumnSplitMatchesFullCall) {
     check(v, {.M = M, .N = N, .K = K, .n_begin = 0, .n_end = split});
     check(v, {.M = M, .N = N, .K = K, .n_begin = split, .n_end = N});
     const auto x = random_vec(M * K, 3), w = random_vec(N * K, 4), b = random_vec(N, 5);
-    Buffer p = aligned_floats(gemm_packed_floats(N, K, v.isa));
-    gemm_pack(w.data(), b.data(), N, K, v.isa, p.get());
-    const PackedGemm pw = gemm_packed(p.get(), N, K, v.isa);
+    const Packed p = pack_for(v, w.data(), b.data(), N, K);
+    const PackedGemm& pw = p.w;
     for (Epilogue e : kEpilogues) {
       std::vector<float> full = random_vec(M * N, 6), halves = full;
       v.run(pw, x.data(), M, K, full.data(), N, e, 0, N);
@@ -237,22 +285,71 @@ TEST_P(Gemm, ColumnSplitMatchesFullCall) {
   }
 }
 
-// gemm() runs gemm_variant(packing's ISA), the default variant of that ISA.
+// gemm() runs gemm_variant(packing's ISA and type), the default variant of those.
 TEST_P(Gemm, DispatchRunsDefaultVariant) {
   const GemmVariant& v = GetParam();
-  if (!v.is_default) GTEST_SKIP() << v.name << " is not its ISA's default";
+  if (gemm_variant(v.isa, v.type).name != v.name) GTEST_SKIP() << v.name << " is not what its ISA and type run here";
   const int M = 20, N = 70, K = 30;
   const auto x = random_vec(M * K, 9), w = random_vec(N * K, 10), b = random_vec(N, 11);
-  Buffer p = aligned_floats(gemm_packed_floats(N, K, v.isa));
-  gemm_pack(w.data(), b.data(), N, K, v.isa, p.get());
-  const PackedGemm pw = gemm_packed(p.get(), N, K, v.isa);
+  const Packed p = pack_for(v, w.data(), b.data(), N, K);
+  const PackedGemm& pw = p.w;
   std::vector<float> y1(M * N), y2(M * N);
   gemm(pw, x.data(), M, K, y1.data(), N, Epilogue::kBiasGelu);
   v.run(pw, x.data(), M, K, y2.data(), N, Epilogue::kBiasGelu, 0, N);
   EXPECT_EQ(y1, y2) << v.name;
 }
 
+// A bf16 variant rounds x to bf16 exactly as kernels/common/bf16.h does (K = 1, W = 1:
+// y = bf16(x)): 2^16 random bit patterns of every exponent, the halfway cases around
+// 1, ±Inf and NaN; denormal inputs are left out (vcvtne2ps2bf16 flushes them to zero).
+class Bf16Gemm : public VariantTest<GemmVariant> {};
+std::vector<GemmVariant> bf16_variants() {
+  std::vector<GemmVariant> r;
+  for (const GemmVariant& v : gemm_variants())
+    if (v.type == GemmType::kBf16) r.push_back(v);
+  return r;
+}
+
+TEST_P(Bf16Gemm, RoundsActivationsToNearestEven) {
+  const GemmVariant& v = GetParam();
+  std::vector<float> x;
+  std::mt19937 rng(5);
+  while (x.size() < 65536) {
+    const float f = std::bit_cast<float>(static_cast<uint32_t>(rng()));
+    if (std::fabs(f) >= FLT_MIN || f == 0.f || std::isnan(f)) x.push_back(f);
+  }
+  for (float f : {1.00390625f, 1.01171875f, std::nextafter(1.00390625f, 2.f), -1.00390625f, 3.3895314e38f, INFINITY,
+                  -INFINITY, NAN})
+    x.push_back(f);
+  const int M = static_cast<int>(x.size());
+  const float one = 1.f;
+  const Packed p = pack_for(v, &one, nullptr, 1, 1);
+  std::vector<float> y(M);
+  v.run(p.w, x.data(), M, 1, y.data(), 1, Epilogue::kBias, 0, 1);
+  int bad = 0;
+  for (int m = 0; m < M; ++m) {
+    const float want = bf16_round(x[m]);
+    const bool same =
+        std::isnan(want) ? std::isnan(y[m]) : std::bit_cast<uint32_t>(y[m]) == std::bit_cast<uint32_t>(want);
+    if (!same && ++bad <= 5) ADD_FAILURE() << v.name << ": x=" << x[m] << " got " << y[m] << " want " << want;
+  }
+  EXPECT_EQ(bad, 0);
+}
+
+// Hand-computed: 1 + 2^-9 rounds to 1 in bf16, so x·w with either operand 1 + 2^-9
+// and the other 1 is exactly 1 (float32 would give 1.00195), and the bias keeps its
+// float32 digits (0.25 + 2^-12 would be 0.25 in bf16); every sum here is exact.
+TEST_P(Bf16Gemm, RoundsWeightsAndActivationsNotBias) {
+  const GemmVariant& v = GetParam();
+  const float x[2] = {1.001953125f, 1.f}, w[2] = {1.f, 1.001953125f}, b = 0.250244140625f;
+  const Packed p = pack_for(v, w, &b, 1, 2);
+  float y = 0;
+  v.run(p.w, x, 1, 2, &y, 1, Epilogue::kBias, 0, 1);
+  EXPECT_EQ(y, 2.250244140625f) << v.name;
+}
+
 INSTANTIATE_VARIANTS(Gemm, gemm_variants());
+INSTANTIATE_VARIANTS(Bf16Gemm, bf16_variants());
 
 }  // namespace
 }  // namespace imutext

@@ -35,8 +35,10 @@ template <KernelVariant V>
 class VariantTest : public ::testing::TestWithParam<V> {
  protected:
   void SetUp() override {
-    if (!isa_supported(this->GetParam().isa))
-      GTEST_SKIP() << this->GetParam().name << ": this machine has no " << isa_name(this->GetParam().isa);
+    const V& v = this->GetParam();
+    if (!isa_supported(v.isa)) GTEST_SKIP() << v.name << ": this machine has no " << isa_name(v.isa);
+    if constexpr (requires { v.supported(); })  // a variant may need more than its Isa (AVX512-BF16)
+      if (!v.supported()) GTEST_SKIP() << v.name << ": this machine lacks an extension it needs";
   }
 };
 

@@ -17,6 +17,11 @@ bool isa_supported(Isa isa) {
   return false;
 }
 
+bool has_avx512_bf16() {
+  __builtin_cpu_init();
+  return isa_supported(Isa::kAvx512) && __builtin_cpu_supports("avx512bf16");
+}
+
 std::string_view isa_name(Isa isa) {
   switch (isa) {
     case Isa::kScalar: return "scalar";

@@ -19,6 +19,11 @@ using GemmIsa = Isa;
 // True when this machine can run code compiled for `isa`.
 bool isa_supported(Isa isa);
 
+// AVX512-BF16 (vdpbf16ps, vcvtne2ps2bf16) on top of kAvx512: not an Isa of its own,
+// because only the bf16 GEMM uses it; its variants are kAvx512 variants that also
+// need this (GemmVariant::needs_avx512_bf16).
+bool has_avx512_bf16();
+
 // The widest supported ISA, unless the environment variable IMUTEXT_ISA
 // (scalar | avx2 | avx512) asks for another one (for tests and comparisons). Asking
 // for an ISA the machine lacks, or an unknown name, falls back to the widest one

@@ -1,6 +1,9 @@
 #pragma once
 // GEMM family: y = x·Wᵀ + b (PyTorch nn.Linear layout, W is [N,K]) with the epilogues
-// the model needs fused in: plain bias, bias then GELU, bias then residual add.
+// the model needs fused in: plain bias, bias then GELU, bias then residual add. Two
+// types (XNNPACK's f32-gemm and bf16-gemm): float32, and SPEC §10's bf16 (weights and
+// activations rounded to bf16, exact products, float32 accumulation; bias and
+// epilogue in float32).
 //
 //   gemm_ref                 the scalar oracle on unpacked weights (accumulates in double)
 //   gemm_pack / gemm         the fast path: weights packed once at load, then one call per
@@ -15,6 +18,12 @@
 #include "kernels/common/cpu.h"
 
 namespace imutext {
+
+enum class GemmType : uint8_t {
+  kF32,   // float32 weights and activations
+  kBf16,  // SPEC §10: both rounded to bf16 (nearest even) at the GEMM input
+};
+const char* gemm_type_name(GemmType t);  // "f32", "bf16"
 
 enum class Epilogue : uint8_t {
   kBias,          // y = x·Wᵀ + b
@@ -33,10 +42,12 @@ struct GemmArgs {
   float* y = nullptr;           // [M, ldy]
   int ldy = 0;
   Epilogue epilogue = Epilogue::kBias;
+  GemmType type = GemmType::kF32;
 };
 
 // Scalar reference: one dot product per output, accumulated in double so that it is
-// the more accurate side of every comparison. Kept for clarity, not speed.
+// the more accurate side of every comparison (for kBf16: of the bf16-rounded x and W,
+// whose products are exact in double as in float). Kept for clarity, not speed.
 void gemm_ref(const GemmArgs& a);
 
 // ---------------------------------------------------------------------------------
@@ -50,11 +61,19 @@ void gemm_ref(const GemmArgs& a);
 // both bias and weights, so a tail panel computes harmless zeros that are never
 // stored. A panel is NR·(K+1) floats; with dst 64-byte aligned every panel of the
 // AVX-512 (NR = 32) and AVX2 (NR = 16) layouts starts on a 64-byte boundary.
+//
+// kBf16 packs the same panels with the weights as bf16 pairs along k, the layout
+// vdpbf16ps multiplies (one 32-bit word = two k steps of one column):
+//     bias[p·NR .. p·NR+NR)                         NR floats (float32, as above)
+//     for q in 0..⌈K/2⌉:  for j in 0..NR:  bf16(W[p·NR+j, 2q]) | bf16(W[p·NR+j, 2q+1]) << 16
+// (an odd K pads the last pair with a zero), so a panel is NR·(⌈K/2⌉+1) 4-byte words,
+// counted as floats: half the weight bytes. Every ISA's bf16 variants read this layout.
 int gemm_nr(GemmIsa isa);
-size_t gemm_packed_floats(int N, int K, GemmIsa isa);
+size_t gemm_packed_floats(int N, int K, GemmIsa isa, GemmType type = GemmType::kF32);
 // `w` is [N,K] row-major (nn.Linear.weight), `bias` [N] or nullptr. `dst` holds
-// gemm_packed_floats(N, K, isa) floats, 64-byte aligned, owned by the caller.
-void gemm_pack(const float* w, const float* bias, int N, int K, GemmIsa isa, float* dst);
+// gemm_packed_floats(N, K, isa, type) floats, 64-byte aligned, owned by the caller.
+void gemm_pack(const float* w, const float* bias, int N, int K, GemmIsa isa, float* dst,
+               GemmType type = GemmType::kF32);
 
 // What gemm() needs to know about a packed weight. Plain data; points into the
 // caller's arena.
@@ -63,9 +82,10 @@ struct PackedGemm {
   int N = 0, K = 0;
   GemmIsa isa = GemmIsa::kScalar;
   int nr = 0;  // = gemm_nr(isa)
+  GemmType type = GemmType::kF32;
 };
-inline PackedGemm gemm_packed(const float* data, int N, int K, GemmIsa isa) {
-  return PackedGemm{data, N, K, isa, gemm_nr(isa)};
+inline PackedGemm gemm_packed(const float* data, int N, int K, GemmIsa isa, GemmType type = GemmType::kF32) {
+  return PackedGemm{data, N, K, isa, gemm_nr(isa), type};
 }
 
 // y[m, n] = epilogue(Σ_k x[m, k]·W[n, k] + b[n]) for m < M and n in [n_begin, n_end)
@@ -80,6 +100,10 @@ inline PackedGemm gemm_packed(const float* data, int N, int K, GemmIsa isa) {
 // the restore reshape [T/4, 4C] → [T, C] (base: [20,384] → [80,96]) is the same
 // contiguous buffer read with another shape; a column block (the q of a fused qkv)
 // is a pointer offset with the wider ld.
+//
+// A kBf16 call rounds x to bf16 pairs once, into a stack buffer of kGemmBf16StackBytes
+// (rows in chunks that fit it: every GEMM of the base window is one chunk, so its
+// weights stream once), then runs the tiles on the pairs.
 void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin = 0,
           int n_end = -1);
 
@@ -87,21 +111,30 @@ void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy
 // Variants. Each is a register tile for one ISA, named like XNNPACK's kernels:
 // "f32-gemm-12x32-avx512" = float, up to 12 rows by 32 columns per micro-kernel call,
 // AVX-512. M is cut into near-equal blocks of at most MR rows (M = 20 runs as 2×10,
-// not 12+8). gemm() runs gemm_variant(w.isa), the default variant of w.isa; tests and
-// benchmarks iterate over all.
+// not 12+8). gemm() runs gemm_variant(w.isa, w.type), the default variant of w.isa and
+// w.type; tests and benchmarks iterate over all. bf16 variants are named
+// "bf16-gemm-12x32-avx512bf16" (vdpbf16ps; needs AVX512-BF16) and
+// "bf16-gemm-12x32-avx512" (widens the bf16 pairs to float32 and FMAs: any AVX-512).
 using GemmFn = void (*)(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin,
                         int n_end);
 struct GemmVariant {
   std::string_view name;
   GemmIsa isa;
   int mr, nr;
-  GemmFn run;  // same contract as gemm(); w must be packed for `isa`
+  GemmFn run;  // same contract as gemm(); w must be packed for `isa` and `type`
   bool is_default;
-  bool supported() const { return isa_supported(isa); }
+  GemmType type = GemmType::kF32;
+  bool needs_avx512_bf16 = false;  // also needs the AVX512-BF16 extension
+  bool supported() const { return isa_supported(isa) && (!needs_avx512_bf16 || has_avx512_bf16()); }
 };
 std::span<const GemmVariant> gemm_variants();
-// The variant of `isa` a compiled model runs (kernels/common/registry.h).
-const GemmVariant& gemm_variant(Isa isa);
+// The variant of `isa` and `type` a compiled model runs: the supported one marked
+// is_default, else the first supported one (bf16 on AVX-512 without AVX512-BF16: the
+// widening variant). Throws std::invalid_argument naming the reason when none exists.
+const GemmVariant& gemm_variant(Isa isa, GemmType type = GemmType::kF32);
+
+// Bytes of stack a kBf16 call uses for its rounded activations.
+inline constexpr size_t kGemmBf16StackBytes = 64 * 1024;
 
 namespace detail {
 // The per-ISA variant tables, each defined in its own translation unit (gemm.cpp,
@@ -110,6 +143,7 @@ namespace detail {
 std::span<const GemmVariant> gemm_variants_scalar();
 std::span<const GemmVariant> gemm_variants_avx2();
 std::span<const GemmVariant> gemm_variants_avx512();
+std::span<const GemmVariant> gemm_variants_avx512bf16();
 }  // namespace detail
 
 }  // namespace imutext

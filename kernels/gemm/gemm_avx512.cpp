@@ -9,10 +9,13 @@
 // (the objdump check is in bench/RESULTS.md). A tail panel with ≤ 16 live columns runs an
 // MR×16 tile so that N = 16, 48, 72… waste no FMAs on padding. N tails are masked
 // stores; the panel and row-block loop is kernels/gemm/gemm_driver.h.
+// clang-format off
+#include "kernels/common/avx512_unit.h"  // first: its pragmas cover the whole unit
+// clang-format on
 #include <immintrin.h>
 
-#include "kernels/common/vmath.h"
 #include "kernels/gemm/gemm.h"
+#include "kernels/gemm/gemm_avx512_tile.h"
 #include "kernels/gemm/gemm_driver.h"
 
 namespace imutext {
@@ -28,22 +31,13 @@ constexpr int kNr = 32;
 // harmless (it never faults).
 constexpr int kPrefetch = 512;
 
-// One MR×(16·NV) tile: y[0..MR, 0..16·NV) = epilogue(bias + x·panel) with the columns
-// masked by m0 (first 16) and m1 (second 16).
+// One MR×(16·NV) tile: y[0..MR, 0..16·NV) = epilogue(bias + x·panel), `cols` live columns.
 template <int MR, int NV, bool PF>
 void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
-          int64_t ldy, Epilogue e, __mmask16 m0, __mmask16 m1) {
-  // A tile of fewer than 8 accumulators would wait on FMA latency (4 cycles, 2 per
-  // cycle), so small tiles (M = 1…3) keep C independent partial sums over k mod C.
-  constexpr int C = MR * NV >= 8 ? 1 : MR * NV >= 4 ? 2 : 4;
+          int64_t ldy, Epilogue e, int cols) {
+  constexpr int C = avx512::kPartials<MR, NV>;
   __m512 acc[C][MR][NV];
-  for (int v = 0; v < NV; ++v) {
-    const __m512 b = _mm512_load_ps(panel + 16 * v);
-    for (int r = 0; r < MR; ++r) {
-      acc[0][r][v] = b;
-      for (int c = 1; c < C; ++c) acc[c][r][v] = _mm512_setzero_ps();
-    }
-  }
+  avx512::init_acc(acc, panel);
   const float* __restrict w = panel + kNr;
   int k = 0;
 #pragma GCC unroll 2
@@ -67,33 +61,83 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
       for (int r = 0; r < MR; ++r) acc[0][r][v] = _mm512_fmadd_ps(_mm512_set1_ps(x[r * ldx + k]), wv, acc[0][r][v]);
     }
   }
-  for (int c = 1; c < C; ++c)
-    for (int r = 0; r < MR; ++r)
-      for (int v = 0; v < NV; ++v) acc[0][r][v] = _mm512_add_ps(acc[0][r][v], acc[c][r][v]);
-  const __mmask16 mask[2] = {m0, m1};
-  for (int r = 0; r < MR; ++r) {
-    float* yr = y + r * ldy;
-    for (int v = 0; v < NV; ++v) {
-      __m512 a = acc[0][r][v];
-      if (e == Epilogue::kBiasGelu) a = vec::gelu_v<xsimd::avx512f>(a);
-      if (e == Epilogue::kBiasResidual) a = _mm512_add_ps(a, _mm512_maskz_loadu_ps(mask[v], yr + 16 * v));
-      _mm512_mask_storeu_ps(yr + 16 * v, mask[v], a);
-    }
-  }
+  avx512::store_acc(acc, y, ldy, e, cols);
 }
 
-// The driver's tile interface: the N-tail masks from the live column count.
 template <int MR, int NV, bool PF>
 struct Tile {
   static void run(int K, const float* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e, int cols) {
-    const auto lanes = [](int n) { return static_cast<__mmask16>(n >= 16 ? 0xFFFF : n <= 0 ? 0 : (1u << n) - 1); };
-    tile<MR, NV, PF>(K, x, ldx, panel, y, ldy, e, lanes(cols), lanes(cols - 16));
+    tile<MR, NV, PF>(K, x, ldx, panel, y, ldy, e, cols);
   }
 };
+
+// bf16 without AVX512-BF16: each 32-bit pair word of the weights (gemm.h) widened to
+// two float vectors (low half shifted up, high half masked), x's pair likewise, then
+// two FMAs; bf16 products are exact in float32, so the sums differ from vdpbf16ps only
+// in rounding order (it adds both products of a pair before rounding, here each is
+// rounded into the sum in turn) and in its flushing of denormals. Registers (MR = 12):
+// 24 accumulators + 4 widened weights + 2 broadcasts of 32.
+template <int MR, int NV, bool PF>
+struct WidenTile {
+  static void run(int pairs, const uint32_t* __restrict x, int64_t ldx, const float* __restrict panel,
+                  float* __restrict y, int64_t ldy, Epilogue e, int cols) {
+    constexpr int C = avx512::kPartials<MR, NV>;
+    __m512 acc[C][MR][NV];
+    avx512::init_acc(acc, panel);
+    const __m512i hi_mask = _mm512_set1_epi32(static_cast<int>(0xFFFF0000u));
+    const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + kNr);
+    const auto step = [&](int c, int q) {
+      if constexpr (PF) {
+        _mm_prefetch(reinterpret_cast<const char*>(w + q * kNr + kPrefetch), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(w + q * kNr + kPrefetch + 16), _MM_HINT_T0);
+      }
+      __m512 we[NV], wo[NV];
+      for (int v = 0; v < NV; ++v) {
+        const __m512i p = _mm512_load_si512(w + q * kNr + 16 * v);
+        we[v] = _mm512_castsi512_ps(_mm512_slli_epi32(p, 16));
+        wo[v] = _mm512_castsi512_ps(_mm512_and_si512(p, hi_mask));
+      }
+      for (int r = 0; r < MR; ++r) {
+        const __m512i xp = _mm512_set1_epi32(static_cast<int>(x[r * ldx + q]));
+        const __m512 xe = _mm512_castsi512_ps(_mm512_slli_epi32(xp, 16));
+        const __m512 xo = _mm512_castsi512_ps(_mm512_and_si512(xp, hi_mask));
+        for (int v = 0; v < NV; ++v) {
+          acc[c][r][v] = _mm512_fmadd_ps(xe, we[v], acc[c][r][v]);
+          acc[c][r][v] = _mm512_fmadd_ps(xo, wo[v], acc[c][r][v]);
+        }
+      }
+    };
+    int q = 0;
+    for (; q + C <= pairs; q += C)
+      for (int c = 0; c < C; ++c) step(c, q + c);
+    for (; q < pairs; ++q) step(0, q);
+    avx512::store_acc(acc, y, ldy, e, cols);
+  }
+};
+
+// x rounded to bf16 (nearest even, NaN kept quiet: kernels/common/bf16.h's rule in
+// integer AVX-512F), 16 floats at a time, into pairs.
+void round_rows(const float* x, int rows, int64_t ldx, int K, uint16_t* dst) {
+  const int width = 2 * ((K + 1) / 2);
+  const __m512i one = _mm512_set1_epi32(1), bias = _mm512_set1_epi32(0x7FFF), abs = _mm512_set1_epi32(0x7FFFFFFF),
+                inf = _mm512_set1_epi32(0x7F800000), quiet = _mm512_set1_epi32(0x40);
+  for (int r = 0; r < rows; ++r, x += ldx, dst += width)
+    for (int k = 0; k < width; k += 16) {
+      const __mmask16 m = avx512::lanes(K - k);
+      const __m512i u = _mm512_castps_si512(_mm512_maskz_loadu_ps(m, x + k));
+      const __m512i odd = _mm512_and_si512(_mm512_srli_epi32(u, 16), one);
+      __m512i h = _mm512_srli_epi32(_mm512_add_epi32(u, _mm512_add_epi32(bias, odd)), 16);
+      const __mmask16 nan = _mm512_cmpgt_epu32_mask(_mm512_and_si512(u, abs), inf);
+      h = _mm512_mask_or_epi32(h, nan, _mm512_srli_epi32(u, 16), quiet);
+      _mm256_mask_storeu_epi16(dst + k, avx512::lanes(width - k), _mm512_cvtepi32_epi16(h));
+    }
+}
 
 constexpr GemmVariant kVariants[] = {
     {"f32-gemm-12x32-avx512", GemmIsa::kAvx512, 12, kNr, detail::gemm_panels<Tile, 12, kNr, true>, true},
     {"f32-gemm-8x32-avx512", GemmIsa::kAvx512, 8, kNr, detail::gemm_panels<Tile, 8, kNr, true>, false},
+    {"bf16-gemm-12x32-avx512", GemmIsa::kAvx512, 12, kNr,
+     detail::gemm_panels_bf16<WidenTile, 12, kNr, true, round_rows>, false, GemmType::kBf16},
 };
 
 }  // namespace

@@ -20,6 +20,7 @@
 #include <sys/mman.h>
 #include <sys/stat.h>
 
+#include "kernels/common/bf16.h"
 #include "model/io/quote.h"
 
 namespace imutext {
@@ -91,8 +92,6 @@ float f16_to_f32(uint16_t h) {
   }
   return std::bit_cast<float>(bits);
 }
-
-float bf16_to_f32(uint16_t h) { return std::bit_cast<float>(uint32_t{h} << 16); }
 
 template <class T>
 T load_le(const std::byte* p) {
@@ -412,7 +411,7 @@ std::vector<float> SafeTensors::to_f32(std::string_view name) const {
       for (size_t i = 0; i < n; ++i) out[i] = f16_to_f32(load_le<uint16_t>(p + 2 * i));
       break;
     case DType::BF16:
-      for (size_t i = 0; i < n; ++i) out[i] = bf16_to_f32(load_le<uint16_t>(p + 2 * i));
+      for (size_t i = 0; i < n; ++i) out[i] = bf16_to_float(load_le<uint16_t>(p + 2 * i));
       break;
     default: impl_->fail(t.name, "has dtype " + std::string(dtype_name(t.dtype)) + ", expected F32, F16 or BF16");
   }

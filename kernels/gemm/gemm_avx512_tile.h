@@ -1,0 +1,54 @@
+#pragma once
+// What the AVX-512 GEMM tiles share (gemm_avx512.cpp: f32 and widening bf16;
+// gemm_avx512bf16.cpp: vdpbf16ps): the N-tail masks, the accumulator setup from the
+// panel's bias, the epilogue and masked store, the rounding of x to bf16 pairs. Only
+// those units include it, each compiled with its AVX-512 flags.
+#include <immintrin.h>
+
+#include <cstdint>
+
+#include "kernels/common/vmath.h"
+#include "kernels/gemm/gemm.h"
+
+namespace imutext::avx512 {
+
+// lanes [0, n) of 16, n clamped to [0, 16]
+inline __mmask16 lanes(int n) { return static_cast<__mmask16>(n >= 16 ? 0xFFFF : n <= 0 ? 0 : (1u << n) - 1); }
+
+// acc[c][r][v] = bias (c = 0) or 0: C partial sums over k mod C, MR rows, NV halves.
+template <int C, int MR, int NV>
+inline void init_acc(__m512 (&acc)[C][MR][NV], const float* panel) {
+  for (int v = 0; v < NV; ++v) {
+    const __m512 b = _mm512_load_ps(panel + 16 * v);
+    for (int r = 0; r < MR; ++r) {
+      acc[0][r][v] = b;
+      for (int c = 1; c < C; ++c) acc[c][r][v] = _mm512_setzero_ps();
+    }
+  }
+}
+
+// Sums the partial sums, then y[r, 0..16·NV) (op)= epilogue(acc) with the columns
+// masked to `cols` live ones.
+template <int C, int MR, int NV>
+inline void store_acc(__m512 (&acc)[C][MR][NV], float* y, int64_t ldy, Epilogue e, int cols) {
+  for (int c = 1; c < C; ++c)
+    for (int r = 0; r < MR; ++r)
+      for (int v = 0; v < NV; ++v) acc[0][r][v] = _mm512_add_ps(acc[0][r][v], acc[c][r][v]);
+  const __mmask16 mask[2] = {lanes(cols), lanes(cols - 16)};
+  for (int r = 0; r < MR; ++r) {
+    float* yr = y + r * ldy;
+    for (int v = 0; v < NV; ++v) {
+      __m512 a = acc[0][r][v];
+      if (e == Epilogue::kBiasGelu) a = vec::gelu_v<xsimd::avx512f>(a);
+      if (e == Epilogue::kBiasResidual) a = _mm512_add_ps(a, _mm512_maskz_loadu_ps(mask[v], yr + 16 * v));
+      _mm512_mask_storeu_ps(yr + 16 * v, mask[v], a);
+    }
+  }
+}
+
+// A tile of fewer than 8 accumulators would wait on FMA latency (4 cycles, 2 per
+// cycle), so small tiles (M = 1…3) keep C independent partial sums over k mod C.
+template <int MR, int NV>
+inline constexpr int kPartials = MR * NV >= 8 ? 1 : MR * NV >= 4 ? 2 : 4;
+
+}  // namespace imutext::avx512

@@ -1,0 +1,82 @@
+// bf16 GEMM on AVX512-BF16: vdpbf16ps multiplies 16 pairs of bf16 (a 32-bit word:
+// two k steps of one column, gemm.h's bf16 panels) and adds both products into 16
+// float32 sums, so one instruction does the work of two FMAs on half the weight bytes.
+// The tile is the f32 one's (MR×32, two zmm per row, 24 accumulators for MR = 12):
+// per pair step two weight loads, and per row one broadcast of x's pair word and two
+// vdpbf16ps. x is rounded to pairs by vcvtne2ps2bf16 (nearest even, as
+// kernels/common/bf16.h; it also flushes denormal inputs to zero, the one place it
+// can differ from the scalar rounding). Compiled with -mavx512bf16 on top of the
+// AVX-512 flags; entered only when has_avx512_bf16() (GemmVariant::supported).
+// clang-format off
+#include "kernels/common/avx512_unit.h"  // first: its pragmas cover the whole unit
+// clang-format on
+#include <immintrin.h>
+
+#include "kernels/gemm/gemm.h"
+#include "kernels/gemm/gemm_avx512_tile.h"
+#include "kernels/gemm/gemm_driver.h"
+
+namespace imutext {
+namespace {
+
+constexpr int kNr = 32;
+// Software prefetch distance in 4-byte words (2 KB ahead, as the f32 tile: the same
+// bytes of cold weights per step of work).
+constexpr int kPrefetch = 512;
+
+template <int MR, int NV, bool PF>
+struct DotTile {
+  static void run(int pairs, const uint32_t* __restrict x, int64_t ldx, const float* __restrict panel,
+                  float* __restrict y, int64_t ldy, Epilogue e, int cols) {
+    // vdpbf16ps has the FMA's latency class: small tiles keep partial sums too.
+    constexpr int C = avx512::kPartials<MR, NV>;
+    __m512 acc[C][MR][NV];
+    avx512::init_acc(acc, panel);
+    const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + kNr);
+    const auto step = [&](int c, int q) {
+      if constexpr (PF) {
+        _mm_prefetch(reinterpret_cast<const char*>(w + q * kNr + kPrefetch), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(w + q * kNr + kPrefetch + 16), _MM_HINT_T0);
+      }
+      __m512bh wv[NV];
+      for (int v = 0; v < NV; ++v) wv[v] = (__m512bh)_mm512_load_si512(w + q * kNr + 16 * v);
+      for (int r = 0; r < MR; ++r) {
+        const __m512bh xb = (__m512bh)_mm512_set1_epi32(static_cast<int>(x[r * ldx + q]));
+        for (int v = 0; v < NV; ++v) acc[c][r][v] = _mm512_dpbf16_ps(acc[c][r][v], xb, wv[v]);
+      }
+    };
+    int q = 0;
+#pragma GCC unroll 2
+    for (; q + C <= pairs; q += C)
+      for (int c = 0; c < C; ++c) step(c, q + c);
+    for (; q < pairs; ++q) step(0, q);
+    avx512::store_acc(acc, y, ldy, e, cols);
+  }
+};
+
+// x to bf16 pairs, 32 floats per vcvtne2ps2bf16 (its low 16 words come from the
+// second operand, so the words land in memory order: the pair layout).
+void round_rows(const float* x, int rows, int64_t ldx, int K, uint16_t* dst) {
+  const int width = 2 * ((K + 1) / 2);
+  for (int r = 0; r < rows; ++r, x += ldx, dst += width)
+    for (int k = 0; k < width; k += 32) {
+      const __m512 lo = _mm512_maskz_loadu_ps(avx512::lanes(K - k), x + k);
+      const __m512 hi = _mm512_maskz_loadu_ps(avx512::lanes(K - k - 16), x + k + 16);
+      const __m512i h = (__m512i)_mm512_cvtne2ps_pbh(hi, lo);
+      const __mmask32 m = width - k >= 32 ? 0xFFFFFFFFu : (1u << (width - k)) - 1;
+      _mm512_mask_storeu_epi16(dst + k, m, h);
+    }
+}
+
+constexpr GemmVariant kVariants[] = {
+    {"bf16-gemm-12x32-avx512bf16", GemmIsa::kAvx512, 12, kNr,
+     detail::gemm_panels_bf16<DotTile, 12, kNr, true, round_rows>, true, GemmType::kBf16, true},
+};
+
+}  // namespace
+
+namespace detail {
+std::span<const GemmVariant> gemm_variants_avx512bf16() { return kVariants; }
+}  // namespace detail
+
+}  // namespace imutext
