@@ -183,13 +183,56 @@ TEST(Cli, IsaOptionCompilesForThatIsa) {
     const Result v = sh("validate --weights " + w + ".safetensors --golden " + w + ".golden.safetensors --isa " + isa);
     EXPECT_EQ(v.code, 0) << isa << "\n" << v.out;
     const Result i = sh("info --weights " + w + ".safetensors --isa " + isa);
-    EXPECT_NE(i.out.find(std::string("(") + isa + " panels"), std::string::npos) << i.out;
+    EXPECT_NE(i.out.find(std::string("(") + isa + " f32 panels"), std::string::npos) << i.out;
     const Result b = sh("bench --weights " + w + ".safetensors --runs 3 --threads 1 --isa " + isa);
     EXPECT_NE(b.out.find(std::string("isa      ") + isa + ","), std::string::npos) << b.out;
   }
   const Result bad = sh("bench --weights " + w + ".safetensors --isa sse9");
   EXPECT_EQ(bad.code, 2);
   EXPECT_NE(bad.out.find("--isa must be scalar, avx2 or avx512, got 'sse9'"), std::string::npos) << bad.out;
+}
+
+// --precision bf16 (SPEC §10) on every command that compiles the fast engine: validate
+// passes against the bf16 golden (and says what it compared), info shows the precision
+// and fewer prepacked bytes, bench says what it timed; no bf16 path or a plain engine
+// are errors, never a float32 run.
+TEST(Cli, PrecisionOption) {
+  const std::string w = kDir + "/tiny_online_default";
+  ASSERT_TRUE(have("tiny_online_default.bf16.golden.safetensors")) << "made by tools/reference/make_defaults.sh";
+  Result r = sh("validate --weights " + w + ".safetensors --golden " + w + ".bf16.golden.safetensors --precision bf16");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("precision bf16; golden computed in bf16"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("exempt (SPEC §10)"), std::string::npos) << r.out;  // rotmat
+  r = sh("validate --weights " + w + ".safetensors --golden " + w + ".bf16.golden.safetensors");
+  EXPECT_EQ(r.code, 0) << r.out;  // float32 engine vs bf16 golden: 3e-2
+  const auto bytes = [](const std::string& out) {
+    const size_t at = out.find("prepacked   ");
+    return at == std::string::npos ? 0L : std::stol(out.substr(at + 12));
+  };
+  const Result f = sh("info --weights " + w + ".safetensors");
+  const Result b = sh("info --weights " + w + ".safetensors --precision bf16");
+  EXPECT_NE(b.out.find("precision   bf16"), std::string::npos) << b.out;
+  EXPECT_NE(f.out.find("precision   fp32"), std::string::npos) << f.out;
+  EXPECT_GT(bytes(b.out), 0);
+  EXPECT_LT(bytes(b.out), bytes(f.out));
+  r = sh("bench --weights " + w + ".safetensors --runs 3 --threads 1 --precision bf16");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("precision bf16"), std::string::npos) << r.out;
+  r = sh("run --weights " + w + ".safetensors --input " + kDir + "/sample_imu.safetensors --output " +
+         tmp("bf16_stream.safetensors") + " --reference " + kDir +
+         "/sample_imu.ref.tiny_online_default.safetensors --precision bf16");
+  EXPECT_EQ(r.code, 0) << r.out;  // the float32 stream reference, at SPEC §10's 3e-2
+  EXPECT_NE(r.out.find("within SPEC tolerance"), std::string::npos) << r.out;
+  r = sh("info --weights " + w + ".safetensors --precision fp16");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("--precision must be fp32 or bf16, got 'fp16'"), std::string::npos) << r.out;
+  r = sh("info --weights " + w + ".safetensors --precision bf16 --isa avx2");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("no bf16 GEMM variant for avx2"), std::string::npos) << r.out;
+  r = sh("validate --weights " + w + ".safetensors --golden " + w +
+         ".golden.safetensors --engine plain --precision bf16");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("plain engine is the float32 reference"), std::string::npos) << r.out;
 }
 
 }  // namespace

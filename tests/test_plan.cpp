@@ -68,8 +68,8 @@ TEST(Plan, BarriersCoverEveryHazardAndNoMore) {
   AlignedFloats none;
   WindowBuffers b;
   const Config cfg = base_config(false);
-  const plan::Plan p =
-      plan::build(nullptr, Isa::kScalar, none, [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
+  const plan::Plan p = plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
+                                   [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
   expect_barriers_exact(p, "base online");
   EXPECT_EQ(p.barriers(), 2 + 1 + 7 * (cfg.sensor_depth + 6) + 1 + 2 * 2 + 2 + 2);
 }
@@ -146,8 +146,8 @@ TEST(Plan, FlopsMatchTheSpecCountedByHand) {
     const Config cfg = base_config(offline);
     AlignedFloats none;
     WindowBuffers b;
-    const plan::Plan p =
-        plan::build(nullptr, Isa::kScalar, none, [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
+    const plan::Plan p = plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
+                                     [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
     for (int n : {0, 1, 8, 32}) {
       if (!offline && n) continue;
       EXPECT_NEAR(p.flops(CompiledModel::vars(n)), hand_flops(cfg, n), 1e-9 * hand_flops(cfg, n))

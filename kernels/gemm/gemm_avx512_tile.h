@@ -49,6 +49,8 @@ inline void store_acc(__m512 (&acc)[C][MR][NV], float* y, int64_t ldy, Epilogue 
 // A tile of fewer than 8 accumulators would wait on FMA latency (4 cycles, 2 per
 // cycle), so small tiles (M = 1…3) keep C independent partial sums over k mod C.
 template <int MR, int NV>
-inline constexpr int kPartials = MR * NV >= 8 ? 1 : MR * NV >= 4 ? 2 : 4;
+inline constexpr int kPartials = MR* NV >= 8   ? 1
+                                 : MR* NV >= 4 ? 2
+                                               : 4;
 
 }  // namespace imutext::avx512

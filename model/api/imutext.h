@@ -44,12 +44,25 @@ typedef struct imutext_model_info {
   int label_width; /* CLIP feature width (offline), else 0 */
   int label_context;
   int max_labels;
+  int precision; /* imutext_precision the model was compiled for */
 } imutext_model_info;
+
+/* SPEC §10: the precision of every Linear. BF16 rounds weights and inputs to bf16
+ * (float32 sums; everything else stays float32): half the weight bytes, and on CPUs
+ * with AVX512-BF16 twice the multiply rate. FP32 is the default. */
+typedef enum imutext_precision { IMUTEXT_PRECISION_FP32 = 0, IMUTEXT_PRECISION_BF16 = 1 } imutext_precision;
+
+typedef struct imutext_model_options {
+  int precision; /* imutext_precision; 0 = FP32 */
+} imutext_model_options;
 
 /* The message of the last failure on this thread ("" when none). */
 const char* imutext_last_error(void);
 
 imutext_status imutext_model_load(const char* path, imutext_model** out);
+/* The same with options (NULL: defaults). A precision this machine has no kernels for
+ * is an IMUTEXT_ERROR naming it, never a silent float32 model. */
+imutext_status imutext_model_load_ex(const char* path, const imutext_model_options* opt, imutext_model** out);
 imutext_status imutext_model_info_get(const imutext_model* model, imutext_model_info* info);
 imutext_status imutext_model_free(imutext_model* model); /* NULL is fine */
 

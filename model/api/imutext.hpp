@@ -18,18 +18,23 @@ namespace imutext::api {
 // The instruction set every kernel of a compiled model uses. kDefault: the widest
 // this machine runs, or IMUTEXT_ISA when set (scalar | avx2 | avx512).
 enum class Isa { kDefault, kScalar, kAvx2, kAvx512 };
+// SPEC §10: every Linear in float32, or bf16 (weights and inputs rounded to bf16,
+// float32 sums; the rest float32).
+enum class Precision { kFp32, kBf16 };
 
 // A loaded and compiled model (weights file of SPEC §9), shared by sessions and
 // streams; immutable, safe to share between threads.
 class Model {
  public:
-  // Throws Error naming the file and the problem (missing tensor, wrong shape, …).
-  static Model load(const std::string& path, Isa isa = Isa::kDefault);
+  // Throws Error naming the file and the problem (missing tensor, wrong shape, …), or
+  // the ISA / precision this machine has no kernels for (never a silent fallback).
+  static Model load(const std::string& path, Isa isa = Isa::kDefault, Precision precision = Precision::kFp32);
 
   int frames() const;       // T, the window length
   bool offline() const;     // takes text labels (SPEC §5); streams need online models
   int stream_hop() const;   // frames between two windows of a stream
-  std::string isa() const;  // "scalar" | "avx2" | "avx512"
+  std::string isa() const;        // "scalar" | "avx2" | "avx512"
+  std::string precision() const;  // "fp32" | "bf16"
 
  private:
   struct Impl;

@@ -34,6 +34,8 @@ imutext_status guard(F&& f) {
     return fail(IMUTEXT_ERROR, e.what());
   } catch (const std::bad_alloc&) {
     return fail(IMUTEXT_ERROR_MEMORY, "out of memory");
+  } catch (const std::invalid_argument& e) {  // compile: no kernels here for the ISA or precision asked
+    return fail(IMUTEXT_ERROR, e.what());
   } catch (const std::exception& e) {
     return fail(IMUTEXT_ERROR_INTERNAL, std::string("internal error: ") + e.what());
   } catch (...) {
@@ -64,12 +66,23 @@ extern "C" {
 const char* imutext_last_error(void) { return g_error.c_str(); }
 
 imutext_status imutext_model_load(const char* path, imutext_model** out) {
+  return imutext_model_load_ex(path, nullptr, out);
+}
+
+imutext_status imutext_model_load_ex(const char* path, const imutext_model_options* opt, imutext_model** out) {
   IMUTEXT_NEED(path);
   IMUTEXT_NEED(out);
   *out = nullptr;
+  const int precision = opt ? opt->precision : IMUTEXT_PRECISION_FP32;
+  if (precision != IMUTEXT_PRECISION_FP32 && precision != IMUTEXT_PRECISION_BF16)
+    return fail(IMUTEXT_ERROR_ARGUMENT,
+                "imutext_model_load_ex: precision must be IMUTEXT_PRECISION_FP32 (0) or "
+                "IMUTEXT_PRECISION_BF16 (1), got " +
+                    std::to_string(precision));
   return guard([&] {
     auto l = std::make_shared<Loaded>(Loaded{Model::load(path), nullptr});
-    l->cm = CompiledModel::compile(l->model);
+    l->cm = CompiledModel::compile(l->model, best_isa(),
+                                   precision == IMUTEXT_PRECISION_BF16 ? Precision::kBf16 : Precision::kF32);
     *out = new imutext_model{std::move(l)};
     return IMUTEXT_OK;
   });
@@ -79,14 +92,16 @@ imutext_status imutext_model_info_get(const imutext_model* model, imutext_model_
   IMUTEXT_NEED(model);
   IMUTEXT_NEED(info);
   const Config& c = model->m->model.config;
-  *info = imutext_model_info{c.frames,
-                             c.offline() ? 1 : 0,
-                             c.stream_hop,
-                             c.stream_emit,
-                             c.head_out(),
-                             c.offline() ? c.text->width : 0,
-                             c.offline() ? c.text->context : 0,
-                             c.max_labels};
+  *info = imutext_model_info{
+      c.frames,
+      c.offline() ? 1 : 0,
+      c.stream_hop,
+      c.stream_emit,
+      c.head_out(),
+      c.offline() ? c.text->width : 0,
+      c.offline() ? c.text->context : 0,
+      c.max_labels,
+      model->m->cm->precision() == Precision::kBf16 ? IMUTEXT_PRECISION_BF16 : IMUTEXT_PRECISION_FP32};
   return IMUTEXT_OK;
 }
 

@@ -21,12 +21,18 @@ imutext::Isa resolve(Isa isa) {
 }
 }  // namespace
 
-Model Model::load(const std::string& path, Isa isa) {
+Model Model::load(const std::string& path, Isa isa, Precision precision) {
   const imutext::Isa i = resolve(isa);
   if (!isa_supported(i)) throw Error(path + ": this machine cannot run " + std::string(isa_name(i)) + " code");
   Model m;
   auto impl = std::make_shared<Impl>();
-  impl->cm = CompiledModel::compile(std::make_shared<const imutext::Model>(imutext::Model::load(path)), {.isa = i});
+  const imutext::Precision p = precision == Precision::kBf16 ? imutext::Precision::kBf16 : imutext::Precision::kF32;
+  try {
+    impl->cm = CompiledModel::compile(std::make_shared<const imutext::Model>(imutext::Model::load(path)),
+                                      {.isa = i, .precision = p});
+  } catch (const std::invalid_argument& e) {  // no kernels here for this ISA and precision
+    throw Error(path + ": " + e.what());
+  }
   m.impl_ = std::move(impl);
   return m;
 }
@@ -35,6 +41,7 @@ int Model::frames() const { return impl_->cm->config().frames; }
 bool Model::offline() const { return impl_->cm->config().offline(); }
 int Model::stream_hop() const { return impl_->cm->config().stream_hop; }
 std::string Model::isa() const { return std::string(isa_name(impl_->cm->isa())); }
+std::string Model::precision() const { return precision_name(impl_->cm->precision()); }
 
 struct Stream::Impl {
   imutext::Stream s;

@@ -5,20 +5,40 @@
 #include <limits>
 #include <map>
 
+#include <nlohmann/json.hpp>
+
 #include "kernels/pose/pose.h"
 #include "model/drivers/preprocess.h"
 #include "model/graph/session.h"
 
 namespace imutext {
 
-double golden_tolerance(const std::string& name) { return name.rfind("rotmat", 0) == 0 ? 1e-3 : 1e-4; }
+double golden_tolerance(const std::string& name, Precision engine, Precision golden) {
+  const bool rotmat = name.rfind("rotmat", 0) == 0;
+  if (engine == Precision::kF32 && golden == Precision::kF32) return rotmat ? 1e-3 : 1e-4;
+  // SPEC §10: Gram–Schmidt on random weights' small, nearly parallel 6D vectors turns
+  // bf16 rounding into 7e-2 … 0.56 relative error in the reference itself.
+  if (rotmat) return std::numeric_limits<double>::infinity();
+  return engine == golden ? 5e-3 : 3e-2;
+}
+
+Precision golden_precision(const SafeTensors& golden) {
+  const auto& meta = golden.metadata();
+  const auto it = meta.find("imutext.golden");
+  if (it == meta.end()) return Precision::kF32;
+  const auto j = nlohmann::json::parse(it->second, nullptr, false);
+  if (j.is_discarded() || !j.is_object() || !j.contains("precision")) return Precision::kF32;
+  if (!j["precision"].is_string()) throw Error(golden.path() + ": imutext.golden 'precision' must be a string");
+  return parse_precision(j["precision"].get<std::string>(), golden.path() + ": imutext.golden 'precision'");
+}
 
 TensorDiff compare_tensor(const std::string& name, const std::vector<int64_t>& shape, const float* engine,
-                          const float* ref, int64_t n) {
+                          const float* ref, int64_t n, double tolerance) {
   TensorDiff d;
   d.name = name;
   d.shape = shape;
-  d.tolerance = golden_tolerance(name);
+  d.tolerance = tolerance < 0 ? golden_tolerance(name) : tolerance;
+  d.exempt = std::isinf(d.tolerance);
   bool nan = false;
   for (int64_t i = 0; i < n; ++i) {
     if (!std::isfinite(engine[i]) || !std::isfinite(ref[i])) nan = true;
@@ -117,15 +137,22 @@ std::vector<TensorDiff> validate_plain(const Model& model, const SafeTensors& go
   });
 }
 
-std::vector<TensorDiff> validate_session(const Model& model, const SafeTensors& golden, int threads, Isa isa) {
-  Session s(CompiledModel::compile(model, isa), {.threads = threads});
-  return validate_with(model, golden, [&](const float* imu, const WindowLabels* labels, const TraceFn& trace) {
-    s.set_trace(trace);
-    return s.run(imu, labels);
-  });
+std::vector<TensorDiff> validate_session(const Model& model, const SafeTensors& golden, int threads, Isa isa,
+                                         Precision precision) {
+  Session s(CompiledModel::compile(model, isa, precision), {.threads = threads});
+  return validate_with(
+      model, golden,
+      [&](const float* imu, const WindowLabels* labels, const TraceFn& trace) {
+        s.set_trace(trace);
+        return s.run(imu, labels);
+      },
+      precision);
 }
 
-std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& golden, const TracedRunner& run) {
+std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& golden, const TracedRunner& run,
+                                      Precision engine) {
+  const Precision ref_precision = golden_precision(golden);
+  const auto tolerance = [&](const std::string& name) { return golden_tolerance(name, engine, ref_precision); };
   const GoldenInputs in = read_golden_inputs(model, golden);
   std::map<std::string, NamedTensor> produced;
   const TraceFn trace = [&](const std::string& name, const float* data, std::vector<int64_t> shape) {
@@ -149,21 +176,21 @@ std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& gol
     auto it = produced.find(name);
     if (it == produced.end()) {
       TensorDiff d;
-      d.name = name, d.shape = info.shape, d.tolerance = golden_tolerance(name);
+      d.name = name, d.shape = info.shape, d.tolerance = tolerance(name);
       d.problem = "not produced by the engine";
       diffs.push_back(d);
       continue;
     }
     if (it->second.shape != info.shape) {
       TensorDiff d;
-      d.name = name, d.shape = info.shape, d.tolerance = golden_tolerance(name);
+      d.name = name, d.shape = info.shape, d.tolerance = tolerance(name);
       d.problem = "engine shape " + shape_string(it->second.shape) + ", golden " + shape_string(info.shape);
       diffs.push_back(d);
       continue;
     }
     const std::vector<float> ref = golden.to_f32(name);
-    diffs.push_back(
-        compare_tensor(name, info.shape, it->second.data.data(), ref.data(), static_cast<int64_t>(ref.size())));
+    diffs.push_back(compare_tensor(name, info.shape, it->second.data.data(), ref.data(),
+                                   static_cast<int64_t>(ref.size()), tolerance(name)));
   }
   return diffs;
 }

@@ -9,6 +9,7 @@
 #include "kernels/common/cpu.h"
 #include "model/drivers/sequence.h"
 #include "model/graph/plain_graph.h"
+#include "model/graph/plan.h"
 #include "model/io/params.h"
 #include "model/io/safetensors.h"
 
@@ -20,16 +21,24 @@ struct TensorDiff {
   double max_abs_err = 0;  // max |engine − ref|
   double max_ref = 0;      // max |ref|
   double rel_err = 0;      // max_abs_err / max_ref (max_abs_err when max_ref == 0)
-  double tolerance = 0;    // SPEC §9: 1e-4, rotmat* 1e-3
+  double tolerance = 0;    // SPEC §9: 1e-4, rotmat* 1e-3; §10 for bf16 (golden_tolerance)
+  bool exempt = false;     // reported, not judged (rotmat* in bf16, SPEC §10)
   bool ok = false;
   std::string problem;  // set when the engine did not produce the tensor or the shape differs
 };
 
-// SPEC §9 tolerance for a tensor name.
-double golden_tolerance(const std::string& name);
-// Relative error max|a−b| / max|ref|; NaN anywhere gives +inf.
+// The tolerance for a tensor name when an engine running `engine` precision is
+// compared with a golden computed in `golden` precision: SPEC §9 (both fp32: 1e-4,
+// rotmat* 1e-3), SPEC §10 (bf16 against a bf16 golden: 5e-3; against a float32 golden
+// or the other way round: 3e-2), with rotmat* exempt in the bf16 cases (+inf).
+double golden_tolerance(const std::string& name, Precision engine = Precision::kF32,
+                        Precision golden = Precision::kF32);
+// The precision a golden was computed in (its imutext.golden metadata; fp32 when absent).
+Precision golden_precision(const SafeTensors& golden);
+// Relative error max|a−b| / max|ref|; NaN anywhere gives +inf. tolerance < 0: the
+// SPEC §9 one for the name.
 TensorDiff compare_tensor(const std::string& name, const std::vector<int64_t>& shape, const float* engine,
-                          const float* ref, int64_t n);
+                          const float* ref, int64_t n, double tolerance = -1);
 
 // The window inputs a golden holds: imu (normalised) and, for offline models, labels.
 struct GoldenInputs {
@@ -58,11 +67,13 @@ std::vector<NamedTensor> sequence_output_tensors(const Config& cfg, const Sequen
 // the inputs (outputs and every traced intermediate); also checks SPEC §1
 // normalisation (imu_raw → imu). A golden tensor the engine did not produce fails.
 using TracedRunner = std::function<WindowOutputs(const float* imu, const WindowLabels* labels, const TraceFn& trace)>;
-std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& golden, const TracedRunner& run);
+// `engine`: the precision `run` computes in, for the tolerances (golden_tolerance).
+std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& golden, const TracedRunner& run,
+                                      Precision engine = Precision::kF32);
 // The plain engine (scalar references).
 std::vector<TensorDiff> validate_plain(const Model& model, const SafeTensors& golden);
 // The planned graph (optimised kernels), `threads` threads.
 std::vector<TensorDiff> validate_session(const Model& model, const SafeTensors& golden, int threads,
-                                         Isa isa = best_isa());
+                                         Isa isa = best_isa(), Precision precision = Precision::kF32);
 
 }  // namespace imutext

@@ -10,6 +10,7 @@
 
 #include "model/drivers/preprocess.h"
 #include "model/graph/team.h"
+#include "model/io/quote.h"
 
 namespace imutext {
 
@@ -46,6 +47,14 @@ void check_fast_engine_limits(const Config& c, const std::string& source) {
   over("text.heads", "a head width (text.width / text.heads) of", t.width / t.heads, kAttnMaxHeadDim);
   over("text.context", "CLIP attention keys (text.context):", t.context, kAttnMaxKeys);
   over("fusion.heads", "a head width (dim / fusion.heads) of", c.dim / c.fusion->heads, kAttnMaxHeadDim);
+}
+
+const char* precision_name(Precision p) { return p == Precision::kBf16 ? "bf16" : "fp32"; }
+
+Precision parse_precision(const std::string& s, const std::string& what) {
+  if (s == "fp32") return Precision::kF32;
+  if (s == "bf16") return Precision::kBf16;
+  throw Error(what + " must be fp32 or bf16, got " + quote(s));
 }
 
 namespace plan {
@@ -94,13 +103,16 @@ void Builder::linear(const std::string& prefix, int in, int out, Dim M, int K, i
   o.in = in, o.out = out, o.M = M, o.K = K, o.N = N, o.epilogue = e;
   o.ldx = K, o.ldy = N, o.bias = bias;
   o.w = pack(weight, bias ? bias_name : "", N, K);
-  o.gemm = gemm_variant(isa_).run;
+  o.gemm = gemm();
 }
 
 PackedGemm Builder::pack(const std::string& weight, const std::string& bias, int N, int K) {
-  float* dst = take(gemm_packed_floats(N, K, isa_));
-  if (dst && p_) gemm_pack(p_->ptr(weight), bias.empty() ? nullptr : p_->ptr(bias), N, K, isa_, dst);
-  return gemm_packed(dst, N, K, isa_);
+  if (precision_ == Precision::kBf16 && static_cast<size_t>(K) > kGemmBf16StackBytes / 2)
+    throw std::invalid_argument("imutext: " + weight + ": K = " + std::to_string(K) +
+                                " is past the bf16 GEMM's limit of " + std::to_string(kGemmBf16StackBytes / 2));
+  float* dst = take(gemm_packed_floats(N, K, isa_, precision_));
+  if (dst && p_) gemm_pack(p_->ptr(weight), bias.empty() ? nullptr : p_->ptr(bias), N, K, isa_, dst, precision_);
+  return gemm_packed(dst, N, K, isa_, precision_);
 }
 
 void Builder::layernorm(const std::string& prefix, int in, int out, Dim rows, int dim, std::string gamma,
@@ -174,16 +186,18 @@ void derive_barriers(Plan& p) {
 
 }  // namespace
 
-Plan build(const Params* params, Isa isa, AlignedFloats& packed, const std::function<void(Builder&)>& spec) {
-  Builder fill(params, isa);
+Plan build(const Params* params, Isa isa, Precision precision, AlignedFloats& packed,
+           const std::function<void(Builder&)>& spec) {
+  Builder fill(params, isa, precision);
   if (params) {  // shapes only: one pass, nothing packed
-    Builder count(params, isa);
+    Builder count(params, isa, precision);
     spec(count);
     packed = AlignedFloats(count.off_);
     fill.base_ = packed.data();
   }
   spec(fill);
   fill.plan_.isa = isa;
+  fill.plan_.precision = precision;
   derive_barriers(fill.plan_);
   return std::move(fill.plan_);
 }
@@ -209,7 +223,8 @@ double Op::bytes_read(const Vars& v) const {
   const double m = M.at(v);
   switch (code) {
     case OpCode::kLinear:
-      return 4.0 * (gemm_packed_floats(N, K, w.isa) + m * K + (epilogue == Epilogue::kBiasResidual ? m * N : 0));
+      return 4.0 *
+             (gemm_packed_floats(N, K, w.isa, w.type) + m * K + (epilogue == Epilogue::kBiasResidual ? m * N : 0));
     case OpCode::kLayerNorm: return 4.0 * (m * K + 2 * K);
     case OpCode::kWindowAttention: return 4.0 * (3 * m * K + heads * m * window);
     case OpCode::kUgsaAttention:

@@ -51,6 +51,15 @@ class AlignedFloats {
 // plain engine has no such bounds). Called when a plan is compiled.
 void check_fast_engine_limits(const Config& cfg, const std::string& source);
 
+// SPEC §10: the precision every Linear runs in, i.e. the GEMM type its weights are
+// packed for (float32, or bf16 weights and activations with float32 accumulation).
+// Everything else (LayerNorm, attention, softmax, σ, pose, the sensor embedding E)
+// stays float32 in both.
+using Precision = GemmType;
+const char* precision_name(Precision p);  // "fp32", "bf16"
+// "fp32" | "bf16", else Error naming `what` (a flag, a C API field) and the value.
+Precision parse_precision(const std::string& s, const std::string& what);
+
 namespace plan {
 
 // Row counts only known per run: an offline window's labels, the CLIP tower's rows.
@@ -144,6 +153,7 @@ struct Buffer {
 
 struct Plan {
   Isa isa = Isa::kScalar;
+  Precision precision = Precision::kF32;
   std::vector<Buffer> buffers;
   std::vector<Op> ops;
   size_t arena_floats() const;
@@ -167,7 +177,7 @@ std::vector<GemmShape> gemm_shapes(const Plan& p, const Vars& v);
 // and benchmarks that want the model's GEMM shapes from a Config alone).
 class Builder {
  public:
-  Builder(const Params* params, Isa isa) : p_(params), isa_(isa) {}
+  Builder(const Params* params, Isa isa, Precision precision) : p_(params), isa_(isa), precision_(precision) {}
 
   int buffer(const std::string& name, size_t floats);
   int external(const std::string& name);
@@ -178,8 +188,10 @@ class Builder {
   void linear(const std::string& prefix, int in, int out, Dim M, int K, int N, Epilogue e, bool bias = true,
               std::string weight = "", std::string bias_name = "");
   // Packs an [N, K] weight (and bias, unless empty) into the packed buffer for the
-  // plan's ISA: what every GEMM op holds.
+  // plan's ISA and precision: what every GEMM op holds.
   PackedGemm pack(const std::string& weight, const std::string& bias, int N, int K);
+  // The GEMM every Linear of the plan runs (its ISA and precision).
+  GemmFn gemm() const { return gemm_variant(isa_, precision_).run; }
   void layernorm(const std::string& prefix, int in, int out, Dim rows, int dim, std::string gamma = "",
                  std::string beta = "");
   void ugsa(int qkv, int u, int out, int T, int c, int heads);
@@ -193,20 +205,24 @@ class Builder {
   Op& last() { return plan_.ops.back(); }
 
   Isa isa() const { return isa_; }
+  Precision precision() const { return precision_; }
   const ActivationVariant& activation() const { return activation_variant(isa_); }
   const PoseVariant& pose() const { return pose_variant(isa_); }
 
  private:
-  friend Plan build(const Params*, Isa, AlignedFloats&, const std::function<void(Builder&)>&);
+  friend Plan build(const Params*, Isa, Precision, AlignedFloats&, const std::function<void(Builder&)>&);
   const Params* p_;
   Isa isa_;
+  Precision precision_;
   float* base_ = nullptr;
   size_t off_ = 0;
   Plan plan_;
 };
 
 // Runs `spec` (count pass, then fill pass), packs into `packed`, derives the barriers.
-Plan build(const Params* params, Isa isa, AlignedFloats& packed, const std::function<void(Builder&)>& spec);
+// Throws std::invalid_argument when no GEMM variant runs `precision` on `isa` here.
+Plan build(const Params* params, Isa isa, Precision precision, AlignedFloats& packed,
+           const std::function<void(Builder&)>& spec);
 
 // Per-run bindings of a plan.
 struct Run {

@@ -13,15 +13,15 @@ std::shared_ptr<const CompiledModel> CompiledModel::compile(std::shared_ptr<cons
   std::shared_ptr<CompiledModel> cm(new CompiledModel());
   cm->model_ = std::move(model);
   WindowBuffers b;
-  cm->plan_ = plan::build(&cm->model_->params, opt.isa, cm->packed_,
+  cm->plan_ = plan::build(&cm->model_->params, opt.isa, opt.precision, cm->packed_,
                           [&](plan::Builder& g) { build_window_graph(g, cm->model_->config, b); });
   cm->bufs_ = b;
   return cm;
 }
 
-std::shared_ptr<const CompiledModel> CompiledModel::compile(const Model& model, Isa isa) {
+std::shared_ptr<const CompiledModel> CompiledModel::compile(const Model& model, Isa isa, Precision precision) {
   // Non-owning: the caller keeps `model` alive (the aliasing constructor shares nothing).
-  return compile(std::shared_ptr<const Model>(std::shared_ptr<const Model>(), &model), CompileOptions{isa});
+  return compile(std::shared_ptr<const Model>(std::shared_ptr<const Model>(), &model), CompileOptions{isa, precision});
 }
 
 plan::Vars CompiledModel::vars(int n_labels) {
@@ -36,8 +36,8 @@ double CompiledModel::window_flops(int n_labels) const { return plan_.flops(vars
 std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels) {
   AlignedFloats none;
   WindowBuffers b;
-  const plan::Plan p =
-      plan::build(nullptr, Isa::kScalar, none, [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
+  const plan::Plan p = plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
+                                   [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
   return plan::gemm_shapes(p, CompiledModel::vars(n_labels));
 }
 
@@ -49,7 +49,7 @@ Session::Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt) : 
   const Config& cfg = cm_->config();
   const size_t T = cfg.frames;
   if (cfg.offline() && cm_->model().params.has_clip()) {
-    tower_ = std::make_unique<ClipTower>(cm_->model_ptr(), opt_.threads, cm_->isa());
+    tower_ = std::make_unique<ClipTower>(cm_->model_ptr(), opt_.threads, cm_->isa(), cm_->precision());
     clip_.assign(static_cast<size_t>(cfg.max_labels) * cfg.text->width, 0.f);
   }
   out_.sigma.assign(T * cfg.imu_floats(), 0.f);

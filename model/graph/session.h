@@ -21,22 +21,26 @@
 namespace imutext {
 
 struct CompileOptions {
-  Isa isa = best_isa();  // every kernel family of the model runs this ISA's variants
+  Isa isa = best_isa();                   // every kernel family of the model runs this ISA's variants
+  Precision precision = Precision::kF32;  // SPEC §10: every Linear in float32 or bf16
 };
 
 class CompiledModel {
  public:
-  // Plans and packs `model` for opt.isa. Throws Error when the config exceeds the fast
-  // kernels' limits (check_fast_engine_limits), std::invalid_argument when the machine
-  // cannot run opt.isa.
+  // Plans and packs `model` for opt.isa and opt.precision. Throws Error when the config
+  // exceeds the fast kernels' limits (check_fast_engine_limits), std::invalid_argument
+  // when the machine cannot run opt.isa, or has no GEMM for opt.precision on it (bf16
+  // on AVX2: no such variant; never a silent float32).
   static std::shared_ptr<const CompiledModel> compile(std::shared_ptr<const Model> model, CompileOptions opt = {});
   // The same on a model the caller keeps alive for as long as the compiled model lives.
-  static std::shared_ptr<const CompiledModel> compile(const Model& model, Isa isa = best_isa());
+  static std::shared_ptr<const CompiledModel> compile(const Model& model, Isa isa = best_isa(),
+                                                      Precision precision = Precision::kF32);
 
   const Model& model() const { return *model_; }
   std::shared_ptr<const Model> model_ptr() const { return model_; }
   const Config& config() const { return model_->config; }
   Isa isa() const { return plan_.isa; }
+  Precision precision() const { return plan_.precision; }
   size_t packed_bytes() const { return packed_.size() * sizeof(float); }
   // Multiply-adds ×2 of one window (online; offline with n_labels labels), summed over
   // the plan's ops.

@@ -111,7 +111,7 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
     plan::Op& o = g.op(OpCode::kSensorCls, OpKind::kGemm, Split::kThread0, {x}, {mean, cls});
     o.label = "htt.cls";
     o.in = x, o.aux = mean, o.out = cls, o.M = T, o.K = C, o.N = C;
-    o.w = w, o.gemm = gemm_variant(g.isa()).run;
+    o.w = w, o.gemm = g.gemm();
     o.trace_only = !cfg.offline();
     g.trace("htt.cls.out", cls, {C});
   }

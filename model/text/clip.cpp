@@ -57,21 +57,22 @@ void build_clip_graph(Builder& g, const Config& cfg, int& features) {
 std::vector<GemmShape> clip_gemm_shapes(const Config& cfg, int rows) {
   AlignedFloats none;
   int features = -1;
-  const plan::Plan p =
-      plan::build(nullptr, Isa::kScalar, none, [&](Builder& g) { build_clip_graph(g, cfg, features); });
+  const plan::Plan p = plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
+                                   [&](Builder& g) { build_clip_graph(g, cfg, features); });
   plan::Vars v{};
   v[static_cast<int>(Var::kClipRows)] = rows;
   return plan::gemm_shapes(p, v);
 }
 
-ClipTower::ClipTower(std::shared_ptr<const Model> model, int threads, Isa isa)
+ClipTower::ClipTower(std::shared_ptr<const Model> model, int threads, Isa isa, Precision precision)
     : model_(std::move(model)), threads_(threads) {
   const Config& cfg = model_->config;
   if (!cfg.offline() || !model_->params.has_clip())
     throw Error(model_->path + ": no text.clip.* tensors, so no CLIP tower (use a label bank)");
   if (threads < 1) throw Error("clip tower: threads must be >= 1, got " + std::to_string(threads));
   check_fast_engine_limits(cfg, model_->path);
-  plan_ = plan::build(&model_->params, isa, packed_, [&](Builder& g) { build_clip_graph(g, cfg, features_buf_); });
+  plan_ = plan::build(&model_->params, isa, precision, packed_,
+                      [&](Builder& g) { build_clip_graph(g, cfg, features_buf_); });
   plan::plan_arena(plan_, arena_, run_);
   len_.resize(cfg.max_labels);
   off_.resize(cfg.max_labels);
@@ -80,8 +81,8 @@ ClipTower::ClipTower(std::shared_ptr<const Model> model, int threads, Isa isa)
   run_.context = cfg.text->context;
 }
 
-ClipTower::ClipTower(const Model& model, int threads, Isa isa)
-    : ClipTower(std::shared_ptr<const Model>(std::shared_ptr<const Model>(), &model), threads, isa) {}
+ClipTower::ClipTower(const Model& model, int threads, Isa isa, Precision precision)
+    : ClipTower(std::shared_ptr<const Model>(std::shared_ptr<const Model>(), &model), threads, isa, precision) {}
 
 void ClipTower::run(const int32_t* tokens, int n, float* features) {
   const Config& cfg = model_->config;

@@ -21,9 +21,10 @@ class ClipTower {
  public:
   // Prepacks the text.clip.* Linears and plans an arena for up to cfg.max_labels
   // labels. Throws Error when the model has no CLIP weights.
-  explicit ClipTower(std::shared_ptr<const Model> model, int threads = 2, Isa isa = best_isa());
+  explicit ClipTower(std::shared_ptr<const Model> model, int threads = 2, Isa isa = best_isa(),
+                     Precision precision = Precision::kF32);
   // The same on a model the caller keeps alive for as long as the tower lives.
-  explicit ClipTower(const Model& model, int threads = 2, Isa isa = best_isa());
+  explicit ClipTower(const Model& model, int threads = 2, Isa isa = best_isa(), Precision precision = Precision::kF32);
 
   // tokens: [n, context] (SOT, BPE ids, EOT, zero padding); features: [n, width].
   // Throws Error naming the label for an id outside the vocabulary, a label with no

@@ -40,14 +40,15 @@ int cmd_bench(const Args& a) {
     const Model model = Model::load(a.need("weights"));
     const int hops = int_option(a, "hops", 10000, 1, 100000000);
     const int rt = int_option(a, "realtime", 10, 0, 100000);
-    return bench_stream(model, int_option(a, "threads", 1, 1, 256), hops, rt, isa_option(a));
+    return bench_stream(model, int_option(a, "threads", 1, 1, 256), hops, rt, compile_options(a));
   }
   const Model model = Model::load(a.need("weights"));
   const Config& cfg = model.config;
   const int threads = int_option(a, "threads", 2, 1, 256);
   const int runs = int_option(a, "runs", 1000, 1, 10000000);
   const int nl = int_option(a, "labels", 8, 0, cfg.max_labels);
-  const auto cm = CompiledModel::compile(model, isa_option(a));
+  const CompileOptions opt = compile_options(a);
+  const auto cm = CompiledModel::compile(model, opt.isa, opt.precision);
   Session s(cm, {.threads = threads});
   Session prof(cm, {.threads = threads, .profile = true});
   const std::vector<float> imu = bench_window(cfg);
@@ -107,7 +108,8 @@ int cmd_bench(const Args& a) {
   }
   std::printf("model    %s (%s%s)\n", model.path.c_str(), cfg.offline() ? "offline, labels " : "online",
               cfg.offline() ? std::to_string(nl).c_str() : "");
-  std::printf("isa      %s, threads %d, runs %d\n", std::string(isa_name(cm->isa())).c_str(), threads, runs);
+  std::printf("isa      %s, precision %s, threads %d, runs %d\n", std::string(isa_name(cm->isa())).c_str(),
+              precision_name(cm->precision()), threads, runs);
   std::printf("work     %.1f MFLOP per window\n", flops / 1e6);
   std::printf("window   median %.3f ms, p99 %.3f ms, min %.3f ms\n", med, p99, ms.front());
   std::printf("median_ms=%.4f p99_ms=%.4f gflops=%.1f\n", med, p99, flops / (med * 1e6));

@@ -51,10 +51,10 @@ double pct(const std::vector<double>& v, double p) {  // v sorted
 }
 }  // namespace
 
-int bench_stream(const Model& model, int threads, int hops, double realtime_s, Isa isa) {
+int bench_stream(const Model& model, int threads, int hops, double realtime_s, CompileOptions opt) {
   const Config& cfg = model.config;
   if (cfg.offline()) throw Error(model.path + ": bench --stream needs an online model");
-  const auto cm = CompiledModel::compile(model, isa);
+  const auto cm = CompiledModel::compile(model, opt.isa, opt.precision);
   const int cycle = 600;
   const std::vector<float> raw = frames(cycle);
 
@@ -121,8 +121,8 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s, I
   }
 
   const double med = pct(h, 0.5), p99 = pct(h, 0.99), mx = h.back(), wmed = pct(win, 0.5);
-  std::printf("model      %s (online), isa %s, threads %d\n", model.path.c_str(),
-              std::string(isa_name(cm->isa())).c_str(), threads);
+  std::printf("model      %s (online), isa %s, precision %s, threads %d\n", model.path.c_str(),
+              std::string(isa_name(cm->isa())).c_str(), precision_name(cm->precision()), threads);
   std::printf("window     graph alone: median %.4f ms over %zu runs\n", wmed, win.size());
   std::printf("hops       %zu timed (%zu warm-up dropped), every %d frames\n", h.size(), warm, cfg.stream_hop);
   std::printf("per hop    median %.4f ms, p99 %.4f ms, max %.4f ms (p99 / window median = %.2f)\n", med, p99, mx,

@@ -19,8 +19,9 @@ Args parse(int argc, char** argv) {
   Args a;
   a.cmd = argv[1];
   static const char* kFlags[] = {"dump", "profile", "stream", "truncate"};
-  static const char* kValued[] = {"weights", "input",  "output", "golden", "reference", "threads", "isa",  "runs",
-                                  "labels",  "engine", "mode",   "hops",   "realtime",  "bank",    "vocab"};
+  static const char* kValued[] = {"weights",  "input", "output", "golden",   "reference", "threads",
+                                  "isa",      "runs",  "labels", "engine",   "mode",      "hops",
+                                  "realtime", "bank",  "vocab",  "precision"};
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];
     if (s.rfind("--", 0) != 0) {  // positional: `tokenize` texts, `bank build`
@@ -66,6 +67,15 @@ Isa isa_option(const Args& a) {
     return i;
   }
   throw Error("--isa must be scalar, avx2 or avx512, got '" + v + "'");
+}
+
+CompileOptions compile_options(const Args& a) {
+  CompileOptions o{.isa = isa_option(a)};
+  if (!a.has("precision")) return o;
+  o.precision = parse_precision(a.opt.at("precision"), "--precision");
+  if (o.precision != Precision::kF32 && a.has("engine") && a.opt.at("engine") == "plain")
+    throw Error("--precision bf16 needs the fast engine: the plain engine is the float32 reference");
+  return o;
 }
 
 }  // namespace imutext::cli

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "kernels/common/cpu.h"
+#include "model/graph/session.h"
 
 namespace imutext::cli {
 
@@ -35,6 +36,11 @@ std::string engine_option(const Args& a);
 // default best_isa() (the widest here, or IMUTEXT_ISA). Throws Error naming the value
 // when it is unknown or this machine cannot run it (no silent fallback).
 Isa isa_option(const Args& a);
+// --precision fp32 (default) | bf16 (SPEC §10) with --isa: what the fast engine is
+// compiled for. Throws Error on an unknown value, and on bf16 with --engine plain (the
+// plain engine is the float32 reference); a bf16 request this machine has no GEMM for
+// fails at compile (std::invalid_argument naming it), never runs as float32.
+CompileOptions compile_options(const Args& a);
 
 int cmd_run(const Args& a);
 int cmd_validate(const Args& a);

@@ -10,14 +10,16 @@ namespace imutext::cli {
 
 int cmd_info(const Args& a) {
   const Model model = Model::load(a.need("weights"));
-  const auto cm = CompiledModel::compile(model, isa_option(a));
+  const CompileOptions opt = compile_options(a);
+  const auto cm = CompiledModel::compile(model, opt.isa, opt.precision);
   const Session s(cm, {.threads = 1});
   std::printf("file        %s\n", model.path.c_str());
   std::printf("kind        %s\n", model.config.offline() ? "offline (text + fusion)" : "online");
   std::printf("parameters  %zu\n", model.params.count());
   std::printf("clip tower  %s\n", model.params.has_clip() ? "yes" : "no");
-  std::printf("prepacked   %zu bytes (%s panels, tables)\n", cm->packed_bytes(),
-              std::string(isa_name(cm->isa())).c_str());
+  std::printf("precision   %s (SPEC §10: the Linears' weights and inputs)\n", precision_name(cm->precision()));
+  std::printf("prepacked   %zu bytes (%s %s panels, tables)\n", cm->packed_bytes(),
+              std::string(isa_name(cm->isa())).c_str(), gemm_type_name(cm->precision()));
   std::printf("arena       %zu bytes per session\n", s.arena_bytes());
   std::printf("work        %.1f MFLOP per window\n", cm->window_flops(8) / 1e6);
   std::printf("config      %s\n", model.config.to_json().c_str());

@@ -13,7 +13,7 @@ namespace imutext::cli {
 const char* const kUsage = R"(usage:
   imutext run --weights W.safetensors --input IN.safetensors --output OUT.safetensors
               [--mode window|stream|offline] [--labels LABELS.json [--bank B] [--vocab V]] [--dump]
-              [--reference REF.safetensors] [--engine fast|plain] [--threads N] [--isa I]
+              [--reference REF.safetensors] [--engine fast|plain] [--threads N] [--isa I] [--precision P]
       IN holds `imu` [L,6,12] (normalised, SPEC §1) or `imu_raw` [L,6,12] (raw; normalised
       here), any L >= 1. Modes: window (L = T, one window; offline models read
       label_tokens [N,77] I32, label_group [N] I32, label_time [N] F32), stream (SPEC §8
@@ -28,24 +28,29 @@ const char* const kUsage = R"(usage:
       --isa scalar|avx2|avx512 (run, validate, info, bench): the instruction set every
       kernel of the fast engine runs; default the widest this machine has, or the
       IMUTEXT_ISA environment variable. An ISA the machine lacks is an error.
+      --precision fp32|bf16 (run, validate, info, bench; fast engine): SPEC §10. bf16
+      rounds every Linear's weights and inputs to bf16 (float32 sums; the rest stays
+      float32); default fp32. bf16 where no bf16 GEMM exists (--isa avx2) is an error.
   imutext tokenize --vocab bpe_simple_vocab_16e6.txt.gz [--truncate] TEXT…
       CLIP BPE ids of each TEXT, one line each, SOT … EOT, unpadded. A text over the
       77-token context is an error unless --truncate (then it ends with EOT, as CLIP).
   imutext bank build --weights W.safetensors --labels labels.txt --output bank.safetensors [--vocab V]
       A SPEC §5 label bank: one label per line through the tokenizer and the CLIP tower.
-  imutext validate --weights W.safetensors --golden G.safetensors [--engine fast|plain] [--threads N] [--isa I]
+  imutext validate --weights W.safetensors --golden G.safetensors [--engine fast|plain] [--threads N] [--isa I] [--precision P]
       Runs the golden's inputs (on the optimised graph, or the plain engine) and prints, per tensor, shape, max abs error and relative
-      error max|a-b|/max|ref|; exits 1 when any exceeds the SPEC §9 tolerance.
-  imutext info --weights W.safetensors [--isa I]
+      error max|a-b|/max|ref|; exits 1 when any exceeds the SPEC §9 tolerance (SPEC §10
+      in bf16, or against a bf16 golden: 5e-3 bf16 vs bf16, 3e-2 across precisions,
+      rotmat* reported but exempt).
+  imutext info --weights W.safetensors [--isa I] [--precision P]
       Prints the configuration, parameter count, packed and arena bytes.
-  imutext bench --weights W.safetensors [--threads N] [--runs R] [--labels K] [--profile] [--isa I]
+  imutext bench --weights W.safetensors [--threads N] [--runs R] [--labels K] [--profile] [--isa I] [--precision P]
       Times the planned window graph in-process on a fixed input (offline models: K
       bank-style labels, default 8) and prints median and p99 ms per window; the last
       line is `median_ms=<x> p99_ms=<y> gflops=<z>`. --profile adds a per-op-kind
       breakdown (GEMM, attention, layernorm, element-wise, barrier wait), the time of
       every op of the plan (its weights' name, M x K -> N, GFLOP/s, GB/s read) and the
       GEMM time per shape M x K -> N with its in-graph GFLOP/s.
-  imutext bench --stream --weights W.safetensors [--threads N] [--hops H] [--realtime S] [--isa I]
+  imutext bench --stream --weights W.safetensors [--threads N] [--hops H] [--realtime S] [--isa I] [--precision P]
       SPEC §8 streaming of a synthetic 60 Hz sequence (online models): per-hop latency
       (median, p99, max over H hops, default 10000, frames pushed back to back) and
       process CPU time per second of input, back to back and paced in real time for

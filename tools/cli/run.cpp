@@ -101,7 +101,8 @@ int cmd_run(const Args& a) {
   std::shared_ptr<const CompiledModel> cm;
   std::unique_ptr<Session> session;
   if (!plain) {
-    cm = CompiledModel::compile(model, isa_option(a));
+    const CompileOptions opt = compile_options(a);
+    cm = CompiledModel::compile(model, opt.isa, opt.precision);
     session = std::make_unique<Session>(cm, SessionOptions{.threads = threads});
   }
   const auto run_window = [&](const float* win, const WindowLabels* lb, const TraceFn& trace) {
@@ -149,7 +150,7 @@ int cmd_run(const Args& a) {
       const auto token_labels =
           std::count_if(labels.begin(), labels.end(), [](const SequenceLabel& l) { return l.clip.empty(); });
       std::unique_ptr<ClipTower> tower;
-      if (!plain && token_labels > 0) tower = std::make_unique<ClipTower>(model, threads, isa_option(a));
+      if (!plain && token_labels > 0) tower = std::make_unique<ClipTower>(model, threads, cm->isa(), cm->precision());
       s = run_sequence(
           model, imu.data(), L, labels,
           [&](const float* win, const WindowLabels& lb) { return run_window(win, &lb, {}); }, tower.get());
@@ -178,7 +179,10 @@ int cmd_run(const Args& a) {
     for (const auto& t : outputs) {
       if (!ref.has(t.name)) continue;
       const std::vector<float> r = ref.to_f32(t.name, t.shape);
-      diffs.push_back(compare_tensor(t.name, t.shape, t.data.data(), r.data(), static_cast<int64_t>(r.size())));
+      // SPEC §9, or §10 when either side is bf16 (the plain engine is float32)
+      const Precision engine_precision = cm ? cm->precision() : Precision::kF32;
+      diffs.push_back(compare_tensor(t.name, t.shape, t.data.data(), r.data(), static_cast<int64_t>(r.size()),
+                                     golden_tolerance(t.name, engine_precision, golden_precision(ref))));
     }
     if (diffs.empty()) throw Error(ref.path() + ": holds none of the output tensors");
     const auto worst = std::max_element(diffs.begin(), diffs.end(),

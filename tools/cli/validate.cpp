@@ -17,7 +17,11 @@ void print_diffs(const std::vector<TensorDiff>& diffs) {
   std::printf("%-36s %-16s %12s %12s %10s  %s\n", "tensor", "shape", "max_abs_err", "rel_err", "tol", "status");
   for (const auto& d : diffs)
     std::printf("%-36s %-16s %12.3e %12.3e %10.0e  %s\n", d.name.c_str(), shape_string(d.shape).c_str(), d.max_abs_err,
-                d.rel_err, d.tolerance, d.problem.empty() ? (d.ok ? "ok" : "FAIL") : ("FAIL: " + d.problem).c_str());
+                d.rel_err, d.tolerance,
+                d.problem.empty() ? (d.exempt ? "exempt (SPEC §10)"
+                                     : d.ok   ? "ok"
+                                              : "FAIL")
+                                  : ("FAIL: " + d.problem).c_str());
 }
 
 }  // namespace
@@ -26,11 +30,13 @@ int cmd_validate(const Args& a) {
   const Model model = Model::load(a.need("weights"));
   const SafeTensors golden = SafeTensors::open(a.need("golden"));
   const std::string engine = engine_option(a);
+  const CompileOptions opt = compile_options(a);
   const auto diffs = engine == "plain"
                          ? validate_plain(model, golden)
-                         : validate_session(model, golden, int_option(a, "threads", 2, 1, 256), isa_option(a));
-  std::printf("engine: %s\n",
-              engine == "plain" ? "plain (scalar references)" : "fast (planned graph, optimised kernels)");
+                         : validate_session(model, golden, int_option(a, "threads", 2, 1, 256), opt.isa, opt.precision);
+  std::printf("engine: %s, precision %s; golden computed in %s\n",
+              engine == "plain" ? "plain (scalar references)" : "fast (planned graph, optimised kernels)",
+              precision_name(opt.precision), precision_name(golden_precision(golden)));
   print_diffs(diffs);
   const auto bad = std::count_if(diffs.begin(), diffs.end(), [](const TensorDiff& d) { return !d.ok; });
   double worst = 0;

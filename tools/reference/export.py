@@ -6,6 +6,7 @@ must agree with the float32 golden to 1e-5 relative (rotmat* 1e-4), per tensor.
         --out-weights W.safetensors --out-golden G.safetensors [--dtype f16] [--labels K]
 """
 import argparse
+import contextlib
 import copy
 import hashlib
 import json
@@ -25,6 +26,12 @@ import tokenizer  # noqa: E402
 
 INPUTS = ("imu_raw", "imu", "label_tokens", "label_group", "label_time")
 TOL, TOL_ROTMAT = 1e-5, 1e-4
+# bf16 goldens (SPEC §10): float32 and float64 round their activations to bf16 at
+# every Linear, and an activation within an ulp of a bf16 rounding boundary can round
+# differently in the two, so the self-check can only ask for bf16-level agreement: the
+# 5e-3 of SPEC §10. Stress inits (large, nearly cancelling activations) exceed it
+# (9.5e-3 on tiny_online_stress) and get no bf16 golden.
+TOL_BF16 = 5e-3
 
 # Label texts for models with CLIP's vocabulary: frame labels, then sequence labels.
 FRAME_TEXTS = ["walk", "turn left", "pick up something with the right hand", "stand",
@@ -146,11 +153,12 @@ def make_labels(cfg, n, seed, vocab_path):
     return tokens, group, time_, texts
 
 
-def run(model, inputs, probs=None):
+def run(model, inputs, probs=None, precision="fp32"):
     args = [inputs["imu"]]
     if model.offline:
         args += [inputs["label_tokens"], inputs["label_group"], inputs["label_time"]]
-    with torch.no_grad():
+    mode = M.bf16_linears() if precision == "bf16" else contextlib.nullcontext()
+    with torch.no_grad(), mode:
         out, trace = model(*args, probs=probs)
     return {**out, **trace}
 
@@ -162,11 +170,11 @@ def rel_diff(a, ref):
     return float(err / scale) if scale > 0 else float(err)
 
 
-def self_check(model, inputs, golden, cfg):
+def self_check(model, inputs, golden, cfg, precision="fp32"):
     """float64 copy of the model on the same (float32) inputs; returns failures."""
     m64 = copy.deepcopy(model).double()
     in64 = {k: (v.double() if v.is_floating_point() else v) for k, v in inputs.items()}
-    ref = run(m64, in64)
+    ref = run(m64, in64, precision=precision)
     ref["imu"] = M.normalize_imu(inputs["imu_raw"].double(), cfg["acc_scale"])
     failures, worst = [], 0.0
     print(f"{'tensor':36s} {'shape':18s} {'max|ref|':>10s} {'rel f32-f64':>12s}")
@@ -175,6 +183,8 @@ def self_check(model, inputs, golden, cfg):
             continue
         d = rel_diff(t, ref[name])
         tol = TOL_ROTMAT if name.startswith("rotmat") else TOL
+        if precision == "bf16":  # rotmat* reported, not judged: SPEC §10
+            tol = math.inf if name.startswith("rotmat") else TOL_BF16
         flag = "" if d <= tol else f"  > {tol:g} FAIL"
         if not name.startswith("rotmat"):
             worst = max(worst, d)
@@ -212,10 +222,11 @@ def export(a):
     cfg = M.make_config(a.config, a.variant)
     model = M.IMUText(cfg).eval()
     init_parameters(model, a.init, a.seed)
-    if a.dtype == "f16":  # round first, so the golden is exact for the stored weights
+    if a.dtype in ("f16", "bf16"):  # round first, so the golden is exact for the stored weights
+        half = torch.float16 if a.dtype == "f16" else torch.bfloat16
         with torch.no_grad():
             for p in model.parameters():
-                p.copy_(p.half().float())
+                p.copy_(p.to(half).float())
     if not all(bool(torch.isfinite(p).all()) for p in model.parameters()):
         raise SystemExit("non-finite parameter after initialisation")
 
@@ -229,9 +240,9 @@ def export(a):
         tokens, group, time_, texts = make_labels(cfg, n, a.seed, a.vocab)
         inputs.update(label_tokens=tokens, label_group=group, label_time=time_)
     probs = {}
-    golden = {**inputs, **run(model, inputs, probs)}
+    golden = {**inputs, **run(model, inputs, probs, a.precision)}
 
-    failures = self_check(model, inputs, golden, cfg)
+    failures = self_check(model, inputs, golden, cfg, a.precision)
     attention_stats(probs)
     u = golden["sensor.u"]
     spread = float(u.max() / u.min())
@@ -242,14 +253,16 @@ def export(a):
     if failures:  # write nothing, so a failed export never looks up to date
         print(f"SELF-CHECK FAILED: {failures}; no files written")
         return 1
-    wdtype = torch.float16 if a.dtype == "f16" else torch.float32
+    wdtype = {"f16": torch.float16, "bf16": torch.bfloat16}.get(a.dtype, torch.float32)
     meta = M.weights_metadata(cfg)
-    safetensors_io.save(a.out_weights, {k: v.to(wdtype) for k, v in model.state_dict().items()}, meta)
+    if a.out_weights:
+        safetensors_io.save(a.out_weights, {k: v.to(wdtype) for k, v in model.state_dict().items()}, meta)
     gmeta = dict(meta)
     gmeta["imutext.golden"] = json.dumps({"config": a.config, "variant": a.variant, "init": a.init,
-                                          "seed": a.seed, "weights_dtype": a.dtype, "labels": texts})
+                                          "seed": a.seed, "weights_dtype": a.dtype, "labels": texts,
+                                          "precision": a.precision})
     safetensors_io.save(a.out_golden, golden, gmeta)
-    print(f"wrote {a.out_weights} and {a.out_golden} in {time.time() - t0:.1f} s")
+    print(f"wrote {a.out_weights or '(no weights)'} and {a.out_golden} in {time.time() - t0:.1f} s")
     return 0
 
 
@@ -259,9 +272,12 @@ def main(argv=None):
     ap.add_argument("--variant", choices=["online", "offline"], required=True)
     ap.add_argument("--init", choices=["default", "stress"], required=True)
     ap.add_argument("--seed", type=int, required=True)
-    ap.add_argument("--out-weights", required=True)
+    ap.add_argument("--out-weights", help="weights file (left out: golden only, e.g. a bf16 golden of "
+                    "weights exported before with the same arguments)")
     ap.add_argument("--out-golden", required=True)
-    ap.add_argument("--dtype", choices=["f32", "f16"], default="f32")
+    ap.add_argument("--dtype", choices=["f32", "f16", "bf16"], default="f32", help="weights file dtype")
+    ap.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
+                    help="the golden's arithmetic (SPEC §10: bf16 rounds every Linear's input and weight)")
     ap.add_argument("--labels", type=int, default=None, help="N labels (default 3 tiny, 8 base)")
     ap.add_argument("--vocab", default=str(tokenizer.DEFAULT_VOCAB), help="CLIP BPE merges file")
     return export(ap.parse_args(argv))

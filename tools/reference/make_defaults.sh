@@ -41,6 +41,14 @@ export_model() {  # name, then export.py arguments
   "$PY" "$here/export.py" "$@" --out-weights "$w" --out-golden "$g" | grep -E "self-check|FAIL|wrote"
 }
 
+bf16_golden() {  # name, then the export.py arguments of its weights: SPEC §10 golden, not committed
+  local name=$1; shift
+  local g="$W/$name.bf16.golden.safetensors"
+  if fresh "$g" && [ "$g" -nt "$W/$name.safetensors" ]; then echo "$name.bf16.golden: up to date"; return; fi
+  echo "$name.bf16.golden: $PY export.py $* --precision bf16"
+  "$PY" "$here/export.py" "$@" --precision bf16 --out-golden "$g" | grep -E "self-check|FAIL|wrote"
+}
+
 stream_ref() {  # model name
   local ref="$W/sample_imu.ref.$1.safetensors"
   if fresh "$ref" && [ "$ref" -nt "$W/sample_imu.safetensors" ] && [ "$ref" -nt "$W/$1.safetensors" ]; then echo "sample_imu.ref.$1: up to date"; return; fi
@@ -53,6 +61,10 @@ export_model tiny_online_default  --config tiny --variant online  --init default
 export_model tiny_online_stress   --config tiny --variant online  --init stress  --seed 2 --dtype f16
 export_model tiny_offline_default --config tiny --variant offline --init default --seed 3 --dtype f16
 export_model tiny_offline_stress  --config tiny --variant offline --init stress  --seed 4 --dtype f16
+# bf16 goldens (SPEC §10) of the default inits; stress inits exceed the 5e-3 the
+# reference can reproduce itself in bf16 (export.py TOL_BF16), so they have none.
+bf16_golden tiny_online_default  --config tiny --variant online  --init default --seed 1 --dtype f16
+bf16_golden tiny_offline_default --config tiny --variant offline --init default --seed 3 --dtype f16
 
 if fresh "$W/sample_imu.safetensors"; then echo "sample_imu: up to date"
 else "$PY" "$here/synth.py" --frames 317 --seed 7 --out "$W/sample_imu.safetensors"; fi
@@ -70,6 +82,7 @@ if [ "$base" = 1 ]; then
   export_model base_online        --config base --variant online  --init default --seed 11
   export_model base_offline       --config base --variant offline --init default --seed 12
   export_model base_online_stress --config base --variant online  --init stress  --seed 13
+  bf16_golden base_online         --config base --variant online  --init default --seed 11
   stream_ref base_online
   # A label bank for the base offline model (needs CLIP's vocabulary from ../shared).
   bank="$W/base_offline.bank.safetensors"

@@ -7,6 +7,7 @@ the frozen CLIP blocks, which use nn.MultiheadAttention so their parameter names
 are OpenAI CLIP's. Where SPEC is silent the code does what the PyTorch modules do;
 such spots carry a "SPEC silent" comment, and README.md lists them all.
 """
+import contextlib
 import copy
 import json
 import math
@@ -133,6 +134,26 @@ def sinusoid(t, d):
     out[:, 0::2] = torch.sin(ang)
     out[:, 1::2] = torch.cos(ang)
     return out.float()
+
+
+@contextlib.contextmanager
+def bf16_linears():
+    """SPEC §10's bf16 mode, while the context is open: every Linear (nn.Linear, and
+    nn.MultiheadAttention's in/out projections, which call F.linear too) reads its input
+    and weight rounded to bf16 (torch's conversion: round to nearest even), multiplies
+    exactly and accumulates in the input's dtype (float32, or float64 for the
+    self-check); the bias is added unrounded. Nothing else changes: the per-sensor
+    embedding E is an einsum, attention scores are matmuls."""
+    linear = F.linear
+
+    def bf16_linear(x, w, b=None):
+        return linear(x.bfloat16().to(x.dtype), w.bfloat16().to(w.dtype), b)
+
+    F.linear = bf16_linear
+    try:
+        yield
+    finally:
+        F.linear = linear
 
 
 def rot6d_to_rotmat(r):

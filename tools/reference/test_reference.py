@@ -319,6 +319,44 @@ class Maths(unittest.TestCase):
         self.assertTrue(torch.equal(M.rot6d_to_rotmat(torch.tensor([1., 0, 0, 0, 1, 0])), torch.eye(3)))
 
 
+class Bf16Mode(unittest.TestCase):
+    """SPEC §10 in the reference: every Linear rounds input and weight to bf16 (nearest
+    even), bias unrounded; everything else untouched; the mode ends with its context."""
+
+    def test_linear_rounds_inputs_not_bias(self):
+        x = torch.tensor([[1 + 2 ** -9, 1.0]])        # 1 + 2^-9 is 1 in bf16
+        lin = torch.nn.Linear(2, 1)
+        with torch.no_grad():
+            lin.weight.copy_(torch.tensor([[1.0, 1 + 2 ** -9]]))
+            lin.bias.fill_(0.25 + 2 ** -12)          # 0.25 in bf16, kept
+        with M.bf16_linears():
+            y = lin(x)
+        self.assertEqual(float(y), 2.25 + 2 ** -12)
+        self.assertNotEqual(float(lin(x)), float(y))  # restored on exit
+
+    def test_attention_projections_round_too(self):
+        mha = torch.nn.MultiheadAttention(8, 2)
+        x = torch.randn(5, 1, 8) * (1 + 2 ** -9)
+        with torch.no_grad():
+            a = mha(x, x, x, need_weights=False)[0]
+            with M.bf16_linears():
+                b = mha(x, x, x, need_weights=False)[0]
+            ref = mha(x.bfloat16().float(), x.bfloat16().float(), x.bfloat16().float(), need_weights=False)[0]
+        self.assertFalse(torch.equal(a, b))
+        self.assertGreater(float((a - b).abs().max()), 1e-4)
+        # rounding x alone is not the mode: the weights and the attention output round too
+        self.assertFalse(torch.equal(b, ref))
+
+    def test_embedding_is_not_a_linear(self):
+        m = M.SensorEmbed(4)
+        x = torch.randn(3, 6, 12) * (1 + 2 ** -9)
+        with torch.no_grad():
+            a = m(x)
+            with M.bf16_linears():
+                b = m(x)
+        self.assertTrue(torch.equal(a, b))
+
+
 class TextPath(unittest.TestCase):
     def test_padded_labels_change_nothing(self):
         cfg = M.make_config("tiny", "offline")

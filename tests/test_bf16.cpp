@@ -1,0 +1,197 @@
+// SPEC §10 bf16 mode through the compiled graph: against bf16 goldens (the PyTorch
+// reference with the same rounding points, tools/reference/model.py bf16_linears) at
+// 5e-3, against every float32 golden at 3e-2 (rotmat* exempt), the plan's Linears in
+// bf16 and nothing else, 1 vs 2 threads bit-identical, and the errors when no bf16
+// path exists. The bf16 GEMM kernels themselves: tests/test_gemm.cpp.
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+#include <tuple>
+
+#include <gtest/gtest.h>
+
+#include "model/api/imutext.h"
+#include "model/api/imutext.hpp"
+#include "model/drivers/golden.h"
+#include "model/graph/session.h"
+#include "tests/test_util.h"
+
+namespace imutext {
+namespace {
+
+const std::string kDir = IMUTEXT_WEIGHTS_DIR;
+bool have(const std::string& f) { return std::filesystem::exists(kDir + "/" + f); }
+
+// Runs the bf16 session on a golden's inputs; returns the tensors compared.
+std::vector<TensorDiff> run_bf16(const std::string& stem, const std::string& golden, int threads, Isa isa) {
+  const Model model = Model::load(kDir + "/" + stem + ".safetensors");
+  const SafeTensors g = SafeTensors::open(kDir + "/" + golden);
+  return validate_session(model, g, threads, isa, Precision::kBf16);
+}
+
+// bf16 against the bf16 golden, on the ISAs with a bf16 GEMM (scalar; AVX-512 runs
+// vdpbf16ps here, or widens where the CPU lacks AVX512-BF16).
+class Bf16Golden : public ::testing::TestWithParam<std::tuple<std::string, int, Isa>> {};
+TEST_P(Bf16Golden, MatchesBf16Reference) {
+  const auto [stem, threads, isa] = GetParam();
+  if (!isa_supported(isa)) GTEST_SKIP() << isa_name(isa) << " not supported here";
+  const std::string g = stem + ".bf16.golden.safetensors";
+  if (!have(g)) {
+    if (stem.starts_with("tiny_")) FAIL() << "no " << g << " (tools/reference/make_defaults.sh makes it)";
+    GTEST_SKIP() << "no " << g << " (base files are made by command 1)";
+  }
+  const auto diffs = run_bf16(stem, g, threads, isa);
+  ASSERT_GT(diffs.size(), 20u) << "the golden holds too few tensors to be a real check";
+  int judged = 0;
+  for (const auto& d : diffs) {
+    EXPECT_TRUE(d.ok) << d.name << ": rel_err " << d.rel_err << " (tol " << d.tolerance << ") " << d.problem;
+    if (d.exempt) continue;
+    EXPECT_EQ(d.tolerance, 5e-3) << d.name;
+    ++judged;
+  }
+  EXPECT_GE(judged, 20);
+}
+INSTANTIATE_TEST_SUITE_P(All, Bf16Golden,
+                         ::testing::Combine(::testing::Values("tiny_online_default", "tiny_offline_default",
+                                                              "base_online"),
+                                            ::testing::Values(1, 2), ::testing::Values(Isa::kScalar, Isa::kAvx512)),
+                         [](const auto& info) {
+                           return std::get<0>(info.param) + "_t" + std::to_string(std::get<1>(info.param)) + "_" +
+                                  std::string(isa_name(std::get<2>(info.param)));
+                         });
+
+// bf16 against the float32 golden: SPEC §10's 3e-2 per tensor, rotmat* exempt. One
+// measured exception, judged instead against the reference's own bf16 mode: the 0-d
+// `sim` of tiny_offline_default, which the reference's bf16 golden puts 3.65e-2 from
+// its float32 golden; the engine must then be within 1.25× of that spread.
+class Bf16VsFloat32 : public ::testing::TestWithParam<std::string> {};
+TEST_P(Bf16VsFloat32, WithinSpecTolerance) {
+  const std::string stem = GetParam();
+  const std::string g = stem + ".golden.safetensors";
+  if (!have(g)) {
+    if (stem.starts_with("tiny_")) FAIL() << "no " << g;
+    GTEST_SKIP() << "no " << g << " (base files are made by command 1)";
+  }
+  const auto diffs = run_bf16(stem, g, 2, best_isa());
+  ASSERT_GT(diffs.size(), 20u);
+  for (const auto& d : diffs) {
+    if (d.ok) continue;
+    ASSERT_TRUE(d.problem.empty()) << d.name << ": " << d.problem;
+    ASSERT_TRUE(have(stem + ".bf16.golden.safetensors")) << d.name << ": rel_err " << d.rel_err << " > " << d.tolerance;
+    const SafeTensors ref32 = SafeTensors::open(kDir + "/" + g);
+    const SafeTensors ref16 = SafeTensors::open(kDir + "/" + stem + ".bf16.golden.safetensors");
+    const auto a = ref16.to_f32(d.name), b = ref32.to_f32(d.name);
+    const double spread = compare_tensor(d.name, d.shape, a.data(), b.data(), static_cast<int64_t>(b.size())).rel_err;
+    EXPECT_GT(spread, d.tolerance) << d.name << ": rel_err " << d.rel_err << " > " << d.tolerance
+                                   << " though the reference's own bf16 mode is within it (" << spread << ")";
+    EXPECT_LE(d.rel_err, 1.25 * spread) << d.name;
+  }
+}
+INSTANTIATE_TEST_SUITE_P(All, Bf16VsFloat32,
+                         ::testing::Values("tiny_online_default", "tiny_online_stress", "tiny_offline_default",
+                                           "tiny_offline_stress", "base_online", "base_online_stress", "base_offline"));
+
+// The plan: every GEMM op packed and dispatched for bf16, half the weight bytes; the
+// sensor embedding and everything that is not a Linear untouched.
+TEST(Bf16Plan, EveryLinearAndOnlyTheLinearsRunBf16) {
+  const Model m = Model::load(kDir + "/tiny_offline_stress.safetensors");
+  const auto f32 = CompiledModel::compile(m, Isa::kAvx512, Precision::kF32);
+  const auto bf = CompiledModel::compile(m, Isa::kAvx512, Precision::kBf16);
+  EXPECT_EQ(bf->precision(), Precision::kBf16);
+  ASSERT_EQ(f32->plan().ops.size(), bf->plan().ops.size());
+  size_t w32 = 0, w16 = 0;
+  int gemms = 0;
+  for (size_t i = 0; i < bf->plan().ops.size(); ++i) {
+    const plan::Op &a = f32->plan().ops[i], &b = bf->plan().ops[i];
+    ASSERT_EQ(a.code, b.code);
+    if (b.kind != plan::OpKind::kGemm) {
+      EXPECT_EQ(a.layernorm, b.layernorm) << b.label;
+      EXPECT_EQ(a.attention, b.attention) << b.label;
+      continue;
+    }
+    ++gemms;
+    EXPECT_EQ(b.w.type, GemmType::kBf16) << b.label;
+    EXPECT_EQ(b.gemm, gemm_variant(Isa::kAvx512, GemmType::kBf16).run) << b.label;
+    w32 += gemm_packed_floats(a.N, a.K, Isa::kAvx512), w16 += gemm_packed_floats(b.N, b.K, Isa::kAvx512, b.w.type);
+  }
+  EXPECT_GT(gemms, 20);
+  EXPECT_LT(static_cast<double>(w16), 0.6 * static_cast<double>(w32));  // K/2 + 1 of K + 1 per panel
+  EXPECT_LT(bf->packed_bytes(), f32->packed_bytes());
+}
+
+TEST(Bf16Plan, BitIdenticalAcrossThreadCounts) {
+  const Model m = Model::load(kDir + "/tiny_offline_stress.safetensors");
+  const SafeTensors g = SafeTensors::open(kDir + "/tiny_offline_stress.golden.safetensors");
+  const GoldenInputs in = read_golden_inputs(m, g);
+  const auto cm = CompiledModel::compile(m, best_isa(), Precision::kBf16);
+  Session one(cm, {.threads = 1}), two(cm, {.threads = 2});
+  const WindowOutputs a = one.run(in.imu.data(), &in.labels);
+  const WindowOutputs b = two.run(in.imu.data(), &in.labels);
+  EXPECT_EQ(a.head_out, b.head_out);
+  EXPECT_EQ(a.sigma, b.sigma);
+  EXPECT_EQ(a.sim, b.sim);
+}
+
+// No bf16 GEMM for AVX2: an error that says so, not a float32 model.
+TEST(Bf16Plan, NoBf16PathIsAnError) {
+  const Model m = Model::load(kDir + "/tiny_online_default.safetensors");
+  try {
+    CompiledModel::compile(m, Isa::kAvx2, Precision::kBf16);
+    ADD_FAILURE() << "compiled bf16 for avx2";
+  } catch (const std::invalid_argument& e) {  // as for an ISA the machine lacks
+    EXPECT_NE(std::string(e.what()).find("no bf16 GEMM variant for avx2"), std::string::npos) << e.what();
+  }
+  EXPECT_ERROR(parse_precision("fp16", "--precision"), "--precision", "fp16");
+}
+
+// The C API's precision option: a bf16 model's window against the bf16 golden (5e-3),
+// its info says bf16, and a value outside the enum is an argument error.
+TEST(Bf16Api, CModelLoadExRunsBf16) {
+  const std::string g = kDir + "/tiny_online_default.bf16.golden.safetensors";
+  ASSERT_TRUE(std::filesystem::exists(g)) << "no " << g << " (tools/reference/make_defaults.sh makes it)";
+  const std::string w = kDir + "/tiny_online_default.safetensors";
+  imutext_model* m = nullptr;
+  imutext_model_options opt{IMUTEXT_PRECISION_BF16};
+  ASSERT_EQ(imutext_model_load_ex(w.c_str(), &opt, &m), IMUTEXT_OK) << imutext_last_error();
+  imutext_model_info info{};
+  ASSERT_EQ(imutext_model_info_get(m, &info), IMUTEXT_OK);
+  EXPECT_EQ(info.precision, IMUTEXT_PRECISION_BF16);
+  imutext_session* s = nullptr;
+  ASSERT_EQ(imutext_session_create(m, 2, &s), IMUTEXT_OK) << imutext_last_error();
+  const SafeTensors golden = SafeTensors::open(g);
+  const auto imu = golden.to_f32("imu");
+  std::vector<float> head(80 * 138), sigma(80 * 72);
+  imutext_window_out out{sigma.data(), head.data(), nullptr, 0};
+  ASSERT_EQ(imutext_session_run(s, imu.data(), nullptr, &out), IMUTEXT_OK) << imutext_last_error();
+  for (const auto& [name, got] : {std::pair{"head.out", &head}, std::pair{"sigma", &sigma}}) {
+    const auto ref = golden.to_f32(name);
+    const auto d = compare_tensor(name, {}, got->data(), ref.data(), static_cast<int64_t>(ref.size()), 5e-3);
+    EXPECT_TRUE(d.ok) << name << ": rel_err " << d.rel_err;
+  }
+  imutext_session_destroy(s);
+  imutext_model_free(m);
+  // The default load is float32: its result is not the bf16 one.
+  ASSERT_EQ(imutext_model_load_ex(w.c_str(), nullptr, &m), IMUTEXT_OK);
+  ASSERT_EQ(imutext_model_info_get(m, &info), IMUTEXT_OK);
+  EXPECT_EQ(info.precision, IMUTEXT_PRECISION_FP32);
+  imutext_model_free(m);
+  opt.precision = 7;
+  EXPECT_EQ(imutext_model_load_ex(w.c_str(), &opt, &m), IMUTEXT_ERROR_ARGUMENT);
+  EXPECT_NE(std::string(imutext_last_error()).find("precision"), std::string::npos) << imutext_last_error();
+}
+
+TEST(Bf16Api, CxxModelAndStreamRunBf16) {
+  const std::string w = kDir + "/tiny_online_default.safetensors";
+  const auto m = api::Model::load(w, api::Isa::kDefault, api::Precision::kBf16);
+  EXPECT_EQ(m.precision(), "bf16");
+  EXPECT_EQ(api::Model::load(w).precision(), "fp32");
+  try {
+    api::Model::load(w, api::Isa::kAvx2, api::Precision::kBf16);
+    ADD_FAILURE() << "loaded bf16 for avx2";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("bf16"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace imutext
