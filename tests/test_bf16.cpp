@@ -30,7 +30,8 @@ std::vector<TensorDiff> run_bf16(const std::string& stem, const std::string& gol
 }
 
 // bf16 against the bf16 golden, on the ISAs with a bf16 GEMM (scalar; AVX-512 runs
-// vdpbf16ps here, or widens where the CPU lacks AVX512-BF16).
+// vdpbf16ps here, or widens where the CPU lacks AVX512-BF16). tiny_online_bf16w is a
+// weights file stored in BF16 (make_defaults.sh), read as such.
 class Bf16Golden : public ::testing::TestWithParam<std::tuple<std::string, int, Isa>> {};
 TEST_P(Bf16Golden, MatchesBf16Reference) {
   const auto [stem, threads, isa] = GetParam();
@@ -53,7 +54,7 @@ TEST_P(Bf16Golden, MatchesBf16Reference) {
 }
 INSTANTIATE_TEST_SUITE_P(All, Bf16Golden,
                          ::testing::Combine(::testing::Values("tiny_online_default", "tiny_offline_default",
-                                                              "base_online"),
+                                                              "tiny_online_bf16w", "base_online"),
                                             ::testing::Values(1, 2), ::testing::Values(Isa::kScalar, Isa::kAvx512)),
                          [](const auto& info) {
                            return std::get<0>(info.param) + "_t" + std::to_string(std::get<1>(info.param)) + "_" +

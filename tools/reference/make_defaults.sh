@@ -65,6 +65,14 @@ export_model tiny_offline_stress  --config tiny --variant offline --init stress 
 # reference can reproduce itself in bf16 (export.py TOL_BF16), so they have none.
 bf16_golden tiny_online_default  --config tiny --variant online  --init default --seed 1 --dtype f16
 bf16_golden tiny_offline_default --config tiny --variant offline --init default --seed 3 --dtype f16
+# A BF16 weights file (SPEC §9 allows BF16 tensors) with its bf16 golden: what a
+# bf16-only deployment ships. Not committed.
+bw="$W/tiny_online_bf16w.safetensors" bg="$W/tiny_online_bf16w.bf16.golden.safetensors"
+if fresh "$bw" "$bg"; then echo "tiny_online_bf16w: up to date"
+else
+  "$PY" "$here/export.py" --config tiny --variant online --init default --seed 5 --dtype bf16 --precision bf16 \
+    --out-weights "$bw" --out-golden "$bg" | grep -E "self-check|FAIL|wrote"
+fi
 
 if fresh "$W/sample_imu.safetensors"; then echo "sample_imu: up to date"
 else "$PY" "$here/synth.py" --frames 317 --seed 7 --out "$W/sample_imu.safetensors"; fi
