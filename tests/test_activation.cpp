@@ -6,7 +6,8 @@
 //
 // Bounds (asserted; the measured maxima are printed):
 //   exp         |y − e^x| ≤ 2 ulp(e^x) in the normal range, ≤ 1 denormal step below
-//   GELU        |y − GELU(x)| ≤ 1e-6 absolute (and y = x exactly for x ≥ 16)
+//   GELU        |y − GELU(x)| ≤ 4e-7 absolute (and y = x exactly for x ≥ 16); every float
+//               with 0.5 ≤ |x| < 8, where GELU bends, in GeluEveryFloatWhereItBends
 //   erf         |y − erf(x)| ≤ 1e-6 absolute (ErfGeluDenseSweep, with GELU again)
 //   softplus    |y − sp(x)| ≤ 3e-7·sp(x) + 2^-148   (≈ 2.5 ulp relative)
 //   quick_gelu  |y − qg(x)| ≤ 4.8e-7·|qg(x)| + |x|·2^-148 + 2^-149  (≈ 4 ulp; the second term is
@@ -107,7 +108,7 @@ TEST_P(Activation, GeluError) {
     }
     const double e = std::fabs(y[i] - r);
     if (e > max_abs) max_abs = e;
-    ASSERT_LE(e, 1e-6) << v.name << " x=" << x[i] << " y=" << y[i] << " ref=" << r;
+    ASSERT_LE(e, 4e-7) << v.name << " x=" << x[i] << " y=" << y[i] << " ref=" << r;
     if (x[i] >= 16.f) ASSERT_EQ(y[i], x[i]);
   }
   std::printf("[%s] gelu: max abs error %.3g\n", v.name.data(), max_abs);
@@ -183,6 +184,30 @@ TEST_P(Activation, TailsInPlace) {
   }
 }
 
+// Every float of both signs with 0.5 ≤ |x| < 8 (4 binades, 6.7e7 values: where the
+// piecewise polynomial's segments and the tail cut-off at 5.5 are), against the double
+// formula: ≤ 4e-7 absolute.
+TEST_P(Activation, GeluEveryFloatWhereItBends) {
+  const ActivationVariant& v = GetParam();
+  constexpr uint32_t lo = 0x3F000000u, hi = 0x41000000u;  // 0.5, 8
+  std::vector<float> x(1 << 20), y;
+  double worst = 0;
+  float worst_at = 0;
+  for (uint32_t sign : {0u, 0x80000000u})
+    for (uint32_t b = lo; b < hi; b += static_cast<uint32_t>(x.size())) {
+      for (size_t i = 0; i < x.size(); ++i) x[i] = from_bits(sign | (b + static_cast<uint32_t>(i)));
+      y = x;
+      v.gelu(y.data(), static_cast<int>(y.size()));
+      for (size_t i = 0; i < x.size(); ++i) {
+        const double d = x[i], e = std::fabs(y[i] - 0.5 * d * (1.0 + std::erf(d * 0.70710678118654752440)));
+        if (e > worst) worst = e, worst_at = x[i];
+      }
+    }
+  std::printf("[%s] gelu, every float with 0.5 <= |x| < 8: max abs error %.3g at x = %.9g\n", v.name.data(), worst,
+              worst_at);
+  EXPECT_LE(worst, 4e-7) << v.name << " at x = " << worst_at;
+}
+
 // The erf and GELU of the GEMM epilogue, max abs error vs double: every 4099th bit
 // pattern (all exponents: denormals, large values, inf/NaN codes), a dense grid on
 // [−10, 10] (step 5e-5) and special values; then odd lengths in place (1e-6 absolute,
@@ -245,7 +270,7 @@ TEST_P(Activation, ErfGeluDenseSweep) {
   std::printf(
       "[%s] max |gelu − GELU(double)| = %.3g at x = %.9g; max |erf − erf(double)| = %.3g at x = %.9g (%zu points)\n",
       v.name.data(), gelu_max, gelu_at, erf_max, erf_at, x.size());
-  EXPECT_LE(gelu_max, 1e-6) << v.name;
+  EXPECT_LE(gelu_max, 4e-7) << v.name;
   EXPECT_LE(erf_max, 1e-6) << v.name;
   std::mt19937 rng(12);
   std::uniform_real_distribution<float> u(-4.f, 4.f);

@@ -19,19 +19,21 @@
 //                 result is denormal (e^−87 ≈ 1.6e-38). NaN gives a number (callers
 //                 carry the NaN by another operand). For erfc (GELU, erf) and softmax.
 //
-// erf and GELU go through one erfc kernel for z ≥ 0 (Numerical Recipes' erfcc,
+// erf goes through one erfc kernel for z ≥ 0 (Numerical Recipes' erfcc,
 // Chebyshev fit with relative error < 1.2e-7 everywhere):
 //   erfc(z) = t·exp(−z² − 1.26551223 + t·P(t)),  t = 1/(1 + z/2).
 // The relative-error form keeps GELU accurate in the left tail, where x·Φ(x) is tiny.
-// GELU(x) = x·e for x ≤ 0 and x − x·e for x > 0, with e = ½·erfc(|x|/√2). Clamping
-// exp's argument at −87 changes erf and GELU by less than 1e-37. Bounds asserted over a
-// sweep of the floats in tests/test_activation.cpp (ErfGeluDenseSweep): |erf − erf| and
-// |GELU − GELU| ≤ 1e-6 absolute (the measured maxima are in bench/RESULTS.md).
+// Clamping exp's argument at −87 changes erf by less than 1e-37. GELU has its own
+// piecewise polynomial (gelu_v). Bounds asserted over a sweep of the floats in
+// tests/test_activation.cpp (ErfGeluDenseSweep): |erf − erf| ≤ 1e-6 and
+// |GELU − GELU| ≤ 4e-7 absolute (the measured maxima are in bench/RESULTS.md).
 #include <immintrin.h>
 
 #include <cstdint>
 
 #include <xsimd/xsimd.hpp>
+
+#include "kernels/common/gelu_tables.h"
 
 // GCC 12 warns "__Y may be used uninitialized" inside its own _mm512_undefined_ps()
 // (GCC bug 105593), at every call of max/roundscale/scalef; a false positive.
@@ -165,14 +167,55 @@ inline fb<A> erf_v(fb<A> x) {
   return r | (x & B(-0.f));
 }
 
-// Exact-form GELU x·Φ(x) = ½x(1 + erf(x/√2)), as nn.GELU(); NaN → NaN, +inf → +inf,
-// −inf → NaN (as the double formula −inf·0).
+// Coefficient row `row` (one float per segment, one segment per lane) at each lane's
+// segment s ∈ [0, lanes): one lane permute.
+template <class A>
+inline fb<A> lane_lookup(const float* row, ib<A> s);
+#if defined(__AVX512F__)
+template <>
+inline fb<xsimd::avx512f> lane_lookup<xsimd::avx512f>(const float* row, ib<xsimd::avx512f> s) {
+  return _mm512_permutexvar_ps(s, _mm512_loadu_ps(row));
+}
+#endif
+#if defined(__AVX2__)
+template <>
+inline fb<xsimd::fma3<xsimd::avx2>> lane_lookup<xsimd::fma3<xsimd::avx2>>(const float* row,
+                                                                          ib<xsimd::fma3<xsimd::avx2>> s) {
+  return _mm256_permutevar8x32_ps(_mm256_loadu_ps(row), s);
+}
+#endif
+
+// Exact-form GELU x·Φ(x) = ½x(1 + erf(x/√2)), as nn.GELU(), from e = Φ(−|x|) as a
+// piecewise polynomial (kernels/common/gelu_tables.h, tools/gen_gelu_tables.py): one
+// segment per lane, so each coefficient is one lane permute, then Horner; no division
+// and no exp, which the erfc form above costs (≈ 40 → ≈ 12 cycles per 16 outputs in the
+// GEMM epilogue, bench/RESULTS.md). e = 0 past 5.5 (|x|·Φ(−5.5) = 1.04e-7). GELU =
+// x − x·e for x > 0, x·e for x ≤ 0. |GELU − GELU(double)| ≤ 4e-7 over the floats
+// (ErfGeluDenseSweep; the measured maximum is the output's own rounding, 2.4e-7).
+// NaN → NaN, +inf → +inf, −inf → NaN (as the double formula −inf·0).
 template <class A>
 inline fb<A> gelu_v(fb<A> x) {
   using B = fb<A>;
-  const B e = B(0.5f) * erfc_nonneg_v(xsimd::abs(x) * B(0.70710678118654752f));  // Φ(−|x|)
+  using I = ib<A>;
+  constexpr int kLanes = static_cast<int>(B::size);
+  static_assert(kLanes == 16 || kLanes == 8, "a GELU table per vector width");
+  constexpr int kDeg = kLanes == 16 ? 5 : 7;
+  const auto& table = [] -> const float(&)[kDeg + 1][kLanes] {
+    if constexpr (kLanes == 16)
+      return kGelu16_5;
+    else
+      return kGelu8_7;
+  }();
+  constexpr float w = kGeluMax / kLanes;
+  const B a = xsimd::abs(x);
+  // segment; NaN and huge |x| convert to INT_MIN, then e is 0 by the select below
+  const I s = xsimd::min(xsimd::to_int(a * B(1.f / w)), I(kLanes - 1));
+  const B t = fnmadd(xsimd::to_float(s), B(w), a);
+  B p = lane_lookup<A>(table[kDeg], s);
+  for (int k = kDeg - 1; k >= 0; --k) p = fmadd(p, t, lane_lookup<A>(table[k], s));
+  const B e = xsimd::select(a < B(kGeluMax), p, B(0.f));
   const B xe = x * e;
-  const B pos = xsimd::select(e == B(0.f), x, x - xe);  // x·(1 − e), rounded once
+  const B pos = xsimd::select(e == B(0.f), x, x - xe);  // x·(1 − e), rounded once; +inf stays +inf
   return xsimd::select(x > B(0.f), pos, xe);
 }
 
