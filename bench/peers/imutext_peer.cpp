@@ -100,7 +100,8 @@ int main(int argc, char** argv) {
     const std::string dir = option(argc, argv, "inputs");
     const int threads = std::stoi(option(argc, argv, "threads", "1"));
     const int nl = std::stoi(option(argc, argv, "labels", "0"));
-    const auto cm = CompiledModel::compile(model);
+    const std::string precision = option(argc, argv, "precision", "fp32");
+    const auto cm = CompiledModel::compile(model, best_isa(), parse_precision(precision, "--precision"));
     Session session(cm, {.threads = threads});
     const std::vector<float> imu = read_raw<float>(dir + "/imu.f32", static_cast<size_t>(cfg.frames) * 72);
     WindowLabels labels;
@@ -112,7 +113,8 @@ int main(int argc, char** argv) {
       labels.time = read_raw<float>(dir + "/time.f32", nl);
     }
     const WindowLabels* lb = cfg.offline() ? &labels : nullptr;
-    std::printf("ready imutext %s threads %d\n", std::string(isa_name(cm->isa())).c_str(), session.threads());
+    std::printf("ready imutext %s %s threads %d\n", std::string(isa_name(cm->isa())).c_str(),
+                precision_name(cm->precision()), session.threads());
     std::fflush(stdout);
     std::string line;
     while (std::getline(std::cin, line)) {

@@ -41,7 +41,10 @@ CASE_NOTES = {"clip": "PyTorch eager / TorchScript / ONNX run all 77 positions o
               "first-EOT feature; imutext's `ClipTower` computes only the positions up to each "
               "label's first EOT (the causal mask makes the later ones irrelevant to it), "
               "{rows}. Error = max|a−b| / max|ref| over the [8,512] features."}
-ENGINES = ["imutext", "pytorch-eager", "torchscript", "onnxruntime"]
+# the -bf16 engines: SPEC §10 bf16 in imutext (--precision bf16), and PyTorch's own
+# bf16 on CPU (torch.autocast around the eager model); their errors are shown, and they
+# are left out of the float32 speed-ups (TOL below)
+ENGINES = ["imutext", "pytorch-eager", "torchscript", "onnxruntime", "imutext-bf16", "pytorch-bf16"]
 REF = ("pytorch-eager", 1)
 
 
@@ -113,12 +116,15 @@ def start_children(case, threads_list, a, skipped):
                 argv = [a.imutext_peer, "--weights", meta["weights"], "--tokens",
                         str(OUT / case / "tokens.i32"), "--threads", str(n),
                         "--labels", str(meta["n_labels"])]
-            elif engine == "imutext":
+            elif engine in ("imutext", "imutext-bf16"):
+                if case == "clip":  # the tower's bf16 mode is not a peer case
+                    continue
                 argv = [a.imutext_peer, "--weights", meta["weights"], "--inputs", str(OUT / case),
-                        "--threads", str(n), "--labels", str(meta.get("n_labels", 0))]
-            elif engine in ("pytorch-eager", "torchscript"):
+                        "--threads", str(n), "--labels", str(meta.get("n_labels", 0)),
+                        "--precision", "bf16" if engine == "imutext-bf16" else "fp32"]
+            elif engine in ("pytorch-eager", "torchscript", "pytorch-bf16"):
                 argv = [sys.executable, str(HERE / "torch_peer.py"), "--engine",
-                        "eager" if engine == "pytorch-eager" else "torchscript",
+                        {"pytorch-eager": "eager", "torchscript": "torchscript"}.get(engine, "eager-bf16"),
                         "--case", case, "--threads", str(n)]
             else:
                 if not meta.get("onnx", {}).get("ok"):
@@ -126,7 +132,7 @@ def start_children(case, threads_list, a, skipped):
                     continue
                 argv = ["node", str(HERE / "ort_peer.js"), "--model", meta["onnx"]["path"],
                         "--inputs", str(OUT / case), "--threads", str(n)]
-            env = child_env(n, a.openblas_dir, engine in ("pytorch-eager", "torchscript"))
+            env = child_env(n, a.openblas_dir, engine in ("pytorch-eager", "torchscript", "pytorch-bf16"))
             try:
                 kids.append(Child(case, engine, n, argv, env, str(HERE)))
                 print(f"[run] {case}: {engine} t{n}: {kids[-1].ready}", flush=True)
