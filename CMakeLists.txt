@@ -77,6 +77,35 @@ add_executable(imutext_stream_example tools/stream_example.c)
 target_compile_options(imutext_stream_example PRIVATE -Wall -Wextra)
 target_link_libraries(imutext_stream_example PRIVATE imutext)
 
+# The Python module `imutext` (python/module.cpp, pybind11 from Debian): on by default
+# when pybind11 and the Python headers are found. It is built for /usr/bin/python3 (the
+# interpreter with Debian's numpy and torch), into <build>/python; the library is then
+# compiled position-independent so that it links into the module.
+include(GNUInstallDirs)
+if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python_EXECUTABLE /usr/bin/python3)
+endif()
+find_package(Python 3 COMPONENTS Interpreter Development.Module QUIET)
+if(Python_FOUND)
+  find_package(pybind11 2.6 CONFIG QUIET)
+endif()
+option(IMUTEXT_BUILD_PYTHON "Build the Python module (pybind11)" ${pybind11_FOUND})
+if(IMUTEXT_BUILD_PYTHON)
+  if(NOT pybind11_FOUND)
+    message(FATAL_ERROR "IMUTEXT_BUILD_PYTHON needs pybind11 and the Python headers: apt install pybind11-dev python3-dev")
+  endif()
+  set_target_properties(imutext PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  # NO_EXTRAS: no LTO or stripping of the module (the library does the work, and LTO
+  # would double the link time on two cores).
+  pybind11_add_module(imutext_python MODULE NO_EXTRAS python/module.cpp)
+  set_target_properties(imutext_python PROPERTIES OUTPUT_NAME imutext LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
+  target_compile_options(imutext_python PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
+  target_link_libraries(imutext_python PRIVATE imutext)
+  install(TARGETS imutext_python LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/python3/dist-packages)
+else()
+  message(STATUS "imutext: Python module off (pybind11-dev / python3-dev not found)")
+endif()
+
 # Installation: static library, headers, CMake package (find_package(imutext) →
 # imutext::imutext) and pkg-config file (imutext.pc, relocatable).
 include(GNUInstallDirs)
@@ -125,6 +154,24 @@ if(IMUTEXT_BUILD_TESTS)
   add_test(NAME readme_main_job
            COMMAND ${CMAKE_COMMAND} -DCLI=$<TARGET_FILE:imutext_cli> -DWEIGHTS=${CMAKE_SOURCE_DIR}/weights
                    -DOUT=${CMAKE_BINARY_DIR}/sample_poses.safetensors -P ${CMAKE_SOURCE_DIR}/tests/main_job.cmake)
+  set_tests_properties(readme_main_job PROPERTIES FIXTURES_SETUP main_job_poses)
+  # The main job's poses as BVH, loaded by Blender (Debian's blender; README "Poses out").
+  find_program(IMUTEXT_BLENDER blender)
+  if(IMUTEXT_BLENDER)
+    add_test(NAME blender_bvh
+             COMMAND ${CMAKE_COMMAND} -DCLI=$<TARGET_FILE:imutext_cli> -DBLENDER=${IMUTEXT_BLENDER}
+                     -DPOSES=${CMAKE_BINARY_DIR}/sample_poses.safetensors -DOUT=${CMAKE_BINARY_DIR} -DSRC=${CMAKE_SOURCE_DIR}
+                     -P ${CMAKE_SOURCE_DIR}/tests/bvh_blender.cmake)
+    set_tests_properties(blender_bvh PROPERTIES FIXTURES_REQUIRED main_job_poses TIMEOUT 300)
+  else()
+    message(STATUS "imutext: no blender, the ctest blender_bvh is left out (apt install blender)")
+  endif()
+  # The Python module against the PyTorch reference in the same process (tests/python).
+  if(IMUTEXT_BUILD_PYTHON)
+    add_test(NAME python_module COMMAND ${Python_EXECUTABLE} -m unittest discover -s ${CMAKE_SOURCE_DIR}/tests/python)
+    set_tests_properties(python_module PROPERTIES TIMEOUT 600 ENVIRONMENT
+                         "PYTHONPATH=${CMAKE_BINARY_DIR}/python;IMUTEXT_CLI=$<TARGET_FILE:imutext_cli>")
+  endif()
   add_test(NAME install_and_consume
            COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DSRC=${CMAKE_SOURCE_DIR}
                    -DWEIGHTS=${CMAKE_SOURCE_DIR}/weights/tiny_online_default.safetensors

@@ -251,4 +251,18 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L, co
   return out;
 }
 
+SequenceOutputs run_stream(Session& session, const float* imu, int64_t L) {
+  return run_stream(session.compiled().config(), imu, L, [&](const float* win) { return session.run(win); });
+}
+
+SequenceOutputs run_sequence(Session& session, const float* imu, int64_t L, const std::vector<SequenceLabel>& labels) {
+  const CompiledModel& cm = session.compiled();
+  std::unique_ptr<ClipTower> tower;
+  if (std::any_of(labels.begin(), labels.end(), [](const SequenceLabel& l) { return l.clip.empty(); }))
+    tower = std::make_unique<ClipTower>(cm.model_ptr(), session.threads(), cm.isa());
+  return run_sequence(
+      cm.model(), imu, L, labels, [&](const float* win, const WindowLabels& lb) { return session.run(win, &lb); },
+      tower.get());
+}
+
 }  // namespace imutext

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "model/graph/plain_graph.h"
+#include "model/graph/session.h"
 #include "model/io/safetensors.h"
 
 namespace imutext {
@@ -88,5 +89,10 @@ std::vector<SequenceLabel> read_sequence_labels(const Config& cfg, const SafeTen
 // clip_feature_plain. imu [L, 6, 12] normalised, validated.
 SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L, const std::vector<SequenceLabel>& labels,
                              const LabeledWindowRunner& run, ClipTower* tower = nullptr);
+
+// The two drivers on the planned graph: every window through `session`; labels given
+// as token ids go through a ClipTower on the session's ISA and thread count.
+SequenceOutputs run_stream(Session& session, const float* imu, int64_t L);
+SequenceOutputs run_sequence(Session& session, const float* imu, int64_t L, const std::vector<SequenceLabel>& labels);
 
 }  // namespace imutext

@@ -18,6 +18,22 @@ LabelEncoder::LabelEncoder(const Model& model, const ClipTokenizer* tokenizer, c
   if (model.params.has_clip()) tower_ = std::make_unique<ClipTower>(model, threads);
 }
 
+LabelEncoder::Stats resolve_label_texts(const Model& model, std::vector<SequenceLabel>& labels,
+                                        const ClipTokenizer* tokenizer, const LabelBank* bank, int threads) {
+  std::vector<std::string> texts;
+  std::vector<size_t> which;
+  for (size_t i = 0; i < labels.size(); ++i)
+    if (labels[i].tokens.empty() && labels[i].clip.empty()) texts.push_back(labels[i].text), which.push_back(i);
+  if (texts.empty()) return {};
+  if (!model.config.offline()) throw Error(model.path + ": an online model takes no labels");
+  LabelEncoder enc(model, tokenizer, bank, threads);
+  const size_t w = model.config.text->width;
+  std::vector<float> f(texts.size() * w);
+  enc.encode(texts, f.data());
+  for (size_t k = 0; k < which.size(); ++k) labels[which[k]].clip.assign(f.begin() + k * w, f.begin() + (k + 1) * w);
+  return enc.stats();
+}
+
 void LabelEncoder::encode(std::span<const std::string> texts, float* out) {
   const TextConfig& tc = *model_.config.text;
   const size_t w = tc.width;

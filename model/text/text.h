@@ -49,6 +49,13 @@ class LabelEncoder {
   Stats stats_;
 };
 
+// Gives every label with neither token ids nor CLIP features (a text alone) its CLIP
+// feature through one LabelEncoder (bank first, then tokenizer + tower; each text once).
+// What the CLI, the C API and the Python module do with texts. Returns the encoder's
+// counts.
+LabelEncoder::Stats resolve_label_texts(const Model& model, std::vector<SequenceLabel>& labels,
+                                        const ClipTokenizer* tokenizer, const LabelBank* bank, int threads = 2);
+
 // A labels file as users have them (JSON), either
 //   a list: [{"text": "walk", "group": "frame" | "sequence" | 1 | 0,
 //             "start_s": 1.5, "end_s": 3.0   (seconds)  or  "start": 90, "end": 180 (frames),

@@ -19,8 +19,10 @@ Args parse(int argc, char** argv) {
   Args a;
   a.cmd = argv[1];
   static const char* kFlags[] = {"dump", "profile", "stream", "truncate"};
-  static const char* kValued[] = {"weights", "input",  "output", "golden", "reference", "threads", "isa",  "runs",
-                                  "labels",  "engine", "mode",   "hops",   "realtime",  "bank",    "vocab"};
+  static const char* kValued[] = {"weights",  "input",    "output", "golden", "reference", "threads",
+                                  "isa",      "runs",     "labels", "engine", "mode",      "hops",
+                                  "realtime", "bank",     "vocab",  "poses",  "format",    "calibrate-tpose",
+                                  "acc-unit", "acc-frame"};
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];
     if (s.rfind("--", 0) != 0) {  // positional: `tokenize` texts, `bank build`

@@ -42,5 +42,6 @@ int cmd_info(const Args& a);
 int cmd_bench(const Args& a);
 int cmd_tokenize(const Args& a);
 int cmd_bank(const Args& a);
+int cmd_export(const Args& a);
 
 }  // namespace imutext::cli

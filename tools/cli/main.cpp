@@ -28,6 +28,13 @@ const char* const kUsage = R"(usage:
       --isa scalar|avx2|avx512 (run, validate, info, bench): the instruction set every
       kernel of the fast engine runs; default the widest this machine has, or the
       IMUTEXT_ISA environment variable. An ISA the machine lacks is an error.
+  imutext export --poses OUT.safetensors --format bvh|smpl --output FILE
+      A 24-joint SMPL motion from what `run` wrote (offline: the smoothed pose): the
+      regressed global rotations made local down the SMPL tree, the pelvis from its
+      sensor (root_rotmat), the other joints identity, the pelvis position integrated
+      from root_vel. bvh: SMPL hierarchy and rest offsets (metres), 60 fps, ZYX Euler
+      channels. smpl: safetensors with pose [L,24,3] (axis-angle, local), trans [L,3]
+      (pelvis position) and joints [L,24,3] (world positions).
   imutext tokenize --vocab bpe_simple_vocab_16e6.txt.gz [--truncate] TEXT…
       CLIP BPE ids of each TEXT, one line each, SOT … EOT, unpadded. A text over the
       77-token context is an error unless --truncate (then it ends with EOT, as CLIP).
@@ -67,6 +74,7 @@ int main(int argc, char** argv) {
     if (a.cmd == "bench") return cmd_bench(a);
     if (a.cmd == "tokenize") return cmd_tokenize(a);
     if (a.cmd == "bank") return cmd_bank(a);
+    if (a.cmd == "export") return cmd_export(a);
     if (a.cmd == "--help" || a.cmd == "help" || a.cmd == "-h") {
       std::fputs(kUsage, stdout);
       return 0;

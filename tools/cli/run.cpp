@@ -49,24 +49,18 @@ double median(std::vector<double> v) {
 }
 
 // Labels without tokens get CLIP features from --bank, else the tokenizer (--vocab) and
-// the model's CLIP tower, through one LabelEncoder (cache: each text encoded once).
+// the model's CLIP tower (resolve_label_texts: each text encoded once).
 void resolve_label_features(const Model& model, const Args& a, std::vector<SequenceLabel>& labels, int threads) {
-  std::vector<std::string> texts;
-  std::vector<size_t> which;
-  for (size_t i = 0; i < labels.size(); ++i)
-    if (labels[i].tokens.empty() && labels[i].clip.empty()) texts.push_back(labels[i].text), which.push_back(i);
-  if (texts.empty()) return;
+  const size_t texts = std::count_if(labels.begin(), labels.end(),
+                                     [](const SequenceLabel& l) { return l.tokens.empty() && l.clip.empty(); });
+  if (!texts) return;
   std::unique_ptr<LabelBank> bank;
   std::unique_ptr<ClipTokenizer> tok;
   if (a.has("bank")) bank = std::make_unique<LabelBank>(LabelBank::load(a.opt.at("bank"), model));
   if (a.has("vocab")) tok = std::make_unique<ClipTokenizer>(ClipTokenizer::from_gz(a.opt.at("vocab")));
-  LabelEncoder enc(model, tok.get(), bank.get(), threads);
-  const size_t w = model.config.text->width;
-  std::vector<float> f(texts.size() * w);
-  enc.encode(texts, f.data());
-  for (size_t k = 0; k < which.size(); ++k) labels[which[k]].clip.assign(f.begin() + k * w, f.begin() + (k + 1) * w);
-  std::printf("labels    %zu texts: %ld from the bank, %ld through the CLIP tower\n", texts.size(),
-              static_cast<long>(enc.stats().bank_hits), static_cast<long>(enc.stats().tower_labels));
+  const LabelEncoder::Stats st = resolve_label_texts(model, labels, tok.get(), bank.get(), threads);
+  std::printf("labels    %zu texts: %ld from the bank, %ld through the CLIP tower\n", texts,
+              static_cast<long>(st.bank_hits), static_cast<long>(st.tower_labels));
 }
 
 }  // namespace
@@ -133,7 +127,8 @@ int cmd_run(const Args& a) {
   } else {
     SequenceOutputs s;
     if (mode == "stream") {
-      s = run_stream(cfg, imu.data(), L, [&](const float* win) { return run_window(win, nullptr, {}); });
+      s = plain ? run_stream(cfg, imu.data(), L, [&](const float* win) { return run_window(win, nullptr, {}); })
+                : run_stream(*session, imu.data(), L);
     } else {
       if (in.has("label_time") && !in.has("label_span"))
         throw Error(in.path() +
@@ -148,14 +143,12 @@ int cmd_run(const Args& a) {
       // Labels given as tokens: the CLIP tower of the chosen engine, once per label.
       const auto token_labels =
           std::count_if(labels.begin(), labels.end(), [](const SequenceLabel& l) { return l.clip.empty(); });
-      std::unique_ptr<ClipTower> tower;
-      if (!plain && token_labels > 0) tower = std::make_unique<ClipTower>(model, threads, isa_option(a));
-      s = run_sequence(
-          model, imu.data(), L, labels,
-          [&](const float* win, const WindowLabels& lb) { return run_window(win, &lb, {}); }, tower.get());
+      s = plain ? run_sequence(model, imu.data(), L, labels,
+                               [&](const float* win, const WindowLabels& lb) { return run_window(win, &lb, {}); })
+                : run_sequence(*session, imu.data(), L, labels);
       if (token_labels > 0)
         std::printf("labels    %ld token labels through the CLIP tower (%s)\n", static_cast<long>(token_labels),
-                    tower ? "optimised kernels" : "plain engine");
+                    plain ? "plain engine" : "optimised kernels");
     }
     windows = s.windows;
     ms = s.window_ms;
@@ -163,6 +156,15 @@ int cmd_run(const Args& a) {
     // tensors take its *_smoothed as they are.
     outputs = sequence_output_tensors(cfg, s);
   }
+  // What `imutext export` needs besides the outputs: the pelvis sensor's rotation
+  // (SPEC §7: the pelvis global rotation; the normalised input keeps it as it is) and
+  // the model's joint list.
+  std::vector<float> root(static_cast<size_t>(L) * 9);
+  for (int64_t f = 0; f < L; ++f) std::copy_n(imu.data() + f * cfg.imu_floats() + 3, 9, root.data() + f * 9);
+  outputs.push_back({"root_rotmat", {L, 3, 3}, std::move(root)});
+  std::string joints = "[";
+  for (size_t j = 0; j < cfg.joints.size(); ++j) joints += (j ? "," : "") + std::to_string(cfg.joints[j]);
+  w.set_metadata("imutext.joints", joints + "]");
   for (const auto& t : outputs) w.add_f32(t.name, t.shape, t.data);
   w.write(out_path);
 
