@@ -105,6 +105,85 @@ imutext_status imutext_stream_finish(imutext_stream* s);
 imutext_status imutext_stream_poll(imutext_stream* s, imutext_pose* pose, int* got);
 imutext_status imutext_stream_destroy(imutext_stream* s);
 
+/* -- text (SPEC §5) --------------------------------------------------------------------- */
+typedef struct imutext_tokenizer imutext_tokenizer;
+typedef struct imutext_bank imutext_bank;
+
+/* CLIP's BPE tokenizer from bpe_simple_vocab_16e6.txt.gz. */
+imutext_status imutext_tokenizer_load(const char* vocab_gz, imutext_tokenizer** out);
+imutext_status imutext_tokenizer_free(imutext_tokenizer* tok); /* NULL is fine */
+/* ids [context]: SOT, BPE ids, EOT, zero padding. A text longer than the context is an
+ * error, or with truncate != 0 cut to end in EOT (as clip.tokenize). */
+imutext_status imutext_tokenize(const imutext_tokenizer* tok, const char* text, int context, int truncate,
+                                int32_t* ids);
+/* A label bank (SPEC §5) for an offline model; checked against its CLIP weights. */
+imutext_status imutext_bank_load(const char* path, const imutext_model* model, imutext_bank** out);
+imutext_status imutext_bank_free(imutext_bank* bank); /* NULL is fine */
+/* CLIP features [n][label_width] of n texts: the bank's row, else tokenizer + the
+ * model's CLIP tower (bank and tok may be NULL; a text neither can give is an error). */
+imutext_status imutext_encode_labels(const imutext_model* model, const char* const* texts, int n,
+                                     const imutext_bank* bank, const imutext_tokenizer* tok, float* features);
+
+/* -- sequences (SPEC §8) ------------------------------------------------------------------ */
+typedef struct imutext_sequence_label {
+  const char* text;      /* used when clip and tokens are NULL (bank, then tokenizer + tower); equal
+                            texts in a row merge (SPEC §5) */
+  int group;             /* 0 sequence label, 1 frame label */
+  int64_t start, end;    /* span [start, end) in frames; -1, -1: none (sequence labels: whole sequence) */
+  const float* clip;     /* [label_width] CLIP feature, or NULL */
+  const int32_t* tokens; /* [label_context] token ids, or NULL */
+} imutext_sequence_label;
+
+typedef struct imutext_sequence_out { /* caller buffers of `frames` frames, each may be NULL */
+  float* sigma;                       /* [L][72] */
+  float* head_out;                    /* [L][138] */
+  float* rotmat;                      /* [L][15][3][3] */
+  float* head_out_smoothed;           /* offline: SPEC §7 smoothing over the stitched sequence */
+  float* rotmat_smoothed;
+  float* sim;      /* offline: [windows], imutext_sequence_windows() */
+  int64_t windows; /* set: graph runs */
+} imutext_sequence_out;
+
+/* The windows the offline driver runs over `frames` frames (the length of sim). */
+imutext_status imutext_sequence_windows(const imutext_model* model, int64_t frames, int64_t* windows);
+/* A whole sequence imu [frames][6][12] (normalised): SPEC §8 streaming for online models
+ * (labels must be NULL), the offline driver with §5 label selection and §7 smoothing for
+ * offline ones. bank and tok resolve labels given as text (may be NULL). */
+imutext_status imutext_session_run_sequence(imutext_session* s, const float* imu, int64_t frames,
+                                            const imutext_sequence_label* labels, int n_labels,
+                                            const imutext_bank* bank, const imutext_tokenizer* tok,
+                                            imutext_sequence_out* out);
+/* SPEC §7 smoothing of head_out [frames][138] (centred moving average, smooth_window) and
+ * the rotations of the smoothed 6D; either output may be NULL. */
+imutext_status imutext_smooth(const imutext_model* model, const float* head_out, int64_t frames,
+                              float* head_out_smoothed, float* rotmat_smoothed);
+
+/* -- recordings and calibration (README "Recordings in", "Calibration") ----------------- */
+typedef enum imutext_acc_unit { IMUTEXT_ACC_MS2 = 0, IMUTEXT_ACC_G = 1 } imutext_acc_unit;
+typedef enum imutext_acc_frame { IMUTEXT_ACC_GLOBAL = 0, IMUTEXT_ACC_SENSOR = 1 } imutext_acc_frame;
+typedef struct imutext_calibration imutext_calibration;
+
+/* A CSV recording: *frames set; with buf, the raw readings [frames][6][12] (acceleration as
+ * recorded, sensor-to-global R row-major). IMUTEXT_ERROR_BUFFER when capacity (floats) is
+ * short. Bad rows: IMUTEXT_ERROR naming line and column. */
+imutext_status imutext_read_recording_csv(const char* path, float* buf, size_t capacity, int64_t* frames);
+/* Whole recording raw [frames][6][12] → body [frames][6][12] (SPEC §1 raw input): world
+ * alignment R_wi [9] (NULL: identity), T-pose from the first tpose_frames frames (0: none). */
+imutext_status imutext_calibrate_recording(const float* raw, int64_t frames, imutext_acc_unit unit,
+                                           imutext_acc_frame frame, int64_t tpose_frames, const float* R_wi,
+                                           float* body);
+/* Step by step (live capture): */
+imutext_status imutext_calibration_create(imutext_acc_unit unit, imutext_acc_frame frame, imutext_calibration** out);
+imutext_status imutext_calibration_free(imutext_calibration* c); /* NULL is fine */
+/* R_is: a device's reading [9]; R_ws_known [9]: its known orientation in the world frame. */
+imutext_status imutext_calibration_align_world(imutext_calibration* c, const float* R_is, const float* R_ws_known);
+/* n still T-pose frames [n][6][12]; bone_tpose [6][9] or NULL (identity, SMPL's T-pose). */
+imutext_status imutext_calibration_tpose(imutext_calibration* c, const float* frames, int64_t n,
+                                         const float* bone_tpose);
+imutext_status imutext_calibration_skip_tpose(imutext_calibration* c);
+/* One raw frame [6][12] → body frame [6][12] (push it with imutext_stream_push). */
+imutext_status imutext_calibration_to_body(const imutext_calibration* c, const float* raw, float* body);
+
 /* -- files ----------------------------------------------------------------------------- */
 /* Reads tensor `name` of a safetensors file as float32 (F32/F16/BF16). Fills shape[0..8)
  * and *ndim; with buf NULL only the shape is returned. IMUTEXT_ERROR_BUFFER when

@@ -5,9 +5,13 @@
 #include <string>
 
 #include "model/api/imutext.h"
+#include "model/drivers/calibration.h"
 #include "model/drivers/preprocess.h"
+#include "model/drivers/sequence.h"
 #include "model/drivers/stream.h"
 #include "model/graph/session.h"
+#include "model/io/recording.h"
+#include "model/text/text.h"
 
 namespace {
 using namespace imutext;
@@ -51,6 +55,16 @@ struct imutext_model {
 struct imutext_session {
   std::shared_ptr<Loaded> m;
   std::unique_ptr<Session> s;
+};
+struct imutext_tokenizer {
+  ClipTokenizer t;
+};
+struct imutext_bank {
+  std::shared_ptr<Loaded> m;  // the model it was checked against
+  LabelBank b;
+};
+struct imutext_calibration {
+  Calibration c;
 };
 struct imutext_stream {
   std::shared_ptr<Loaded> m;
@@ -252,6 +266,236 @@ imutext_status imutext_read_f32(const char* path, const char* name, float* buf, 
                                             " elements, the buffer " + std::to_string(capacity));
     const auto v = st.to_f32(name);
     std::memcpy(buf, v.data(), v.size() * sizeof(float));
+    return IMUTEXT_OK;
+  });
+}
+
+// ---- text -----------------------------------------------------------------------------
+
+imutext_status imutext_tokenizer_load(const char* vocab_gz, imutext_tokenizer** out) {
+  IMUTEXT_NEED(vocab_gz);
+  IMUTEXT_NEED(out);
+  *out = nullptr;
+  return guard([&] {
+    *out = new imutext_tokenizer{ClipTokenizer::from_gz(vocab_gz)};
+    return IMUTEXT_OK;
+  });
+}
+
+imutext_status imutext_tokenizer_free(imutext_tokenizer* tok) {
+  delete tok;
+  return IMUTEXT_OK;
+}
+
+imutext_status imutext_tokenize(const imutext_tokenizer* tok, const char* text, int context, int truncate,
+                                int32_t* ids) {
+  IMUTEXT_NEED(tok);
+  IMUTEXT_NEED(text);
+  IMUTEXT_NEED(ids);
+  if (context < 1) return fail(IMUTEXT_ERROR_ARGUMENT, "imutext_tokenize: context must be >= 1");
+  return guard([&] {
+    const auto v = tok->t.tokenize(text, context, truncate != 0);
+    std::memcpy(ids, v.data(), v.size() * sizeof(int32_t));
+    return IMUTEXT_OK;
+  });
+}
+
+imutext_status imutext_bank_load(const char* path, const imutext_model* model, imutext_bank** out) {
+  IMUTEXT_NEED(path);
+  IMUTEXT_NEED(model);
+  IMUTEXT_NEED(out);
+  *out = nullptr;
+  return guard([&] {
+    *out = new imutext_bank{model->m, LabelBank::load(path, model->m->model)};
+    return IMUTEXT_OK;
+  });
+}
+
+imutext_status imutext_bank_free(imutext_bank* bank) {
+  delete bank;
+  return IMUTEXT_OK;
+}
+
+imutext_status imutext_encode_labels(const imutext_model* model, const char* const* texts, int n,
+                                     const imutext_bank* bank, const imutext_tokenizer* tok, float* features) {
+  IMUTEXT_NEED(model);
+  IMUTEXT_NEED(features);
+  if (n < 0 || (n > 0 && !texts)) return fail(IMUTEXT_ERROR_ARGUMENT, "imutext_encode_labels: texts[n] needed");
+  return guard([&] {
+    const Model& m = model->m->model;
+    if (!m.config.offline()) throw Error(m.path + ": an online model has no text encoder");
+    std::vector<std::string> t;
+    for (int i = 0; i < n; ++i) {
+      if (!texts[i]) throw Error("imutext_encode_labels: texts[" + std::to_string(i) + "] is NULL");
+      t.emplace_back(texts[i]);
+    }
+    LabelEncoder enc(m, tok ? &tok->t : nullptr, bank ? &bank->b : nullptr, 1);
+    enc.encode(t, features);
+    return IMUTEXT_OK;
+  });
+}
+
+// ---- sequences ------------------------------------------------------------------------
+
+imutext_status imutext_sequence_windows(const imutext_model* model, int64_t frames, int64_t* windows) {
+  IMUTEXT_NEED(model);
+  IMUTEXT_NEED(windows);
+  if (frames < 1) return fail(IMUTEXT_ERROR_ARGUMENT, "imutext_sequence_windows: frames must be >= 1");
+  const int64_t T = model->m->model.config.frames;
+  *windows = frames <= T ? 1 : frames / T + (frames % T ? 1 : 0);  // SPEC §8: hop T, one right-aligned
+  return IMUTEXT_OK;
+}
+
+imutext_status imutext_session_run_sequence(imutext_session* s, const float* imu, int64_t frames,
+                                            const imutext_sequence_label* labels, int n_labels,
+                                            const imutext_bank* bank, const imutext_tokenizer* tok,
+                                            imutext_sequence_out* out) {
+  IMUTEXT_NEED(s);
+  IMUTEXT_NEED(imu);
+  IMUTEXT_NEED(out);
+  if (frames < 1) return fail(IMUTEXT_ERROR_ARGUMENT, "imutext_session_run_sequence: frames must be >= 1");
+  if (n_labels < 0 || (n_labels > 0 && !labels))
+    return fail(IMUTEXT_ERROR_ARGUMENT, "imutext_session_run_sequence: labels[n_labels] needed");
+  return guard([&] {
+    const Model& m = s->m->model;
+    const Config& c = m.config;
+    if (n_labels && !c.offline()) throw Error(m.path + ": an online model takes no labels");
+    std::vector<SequenceLabel> lbs(static_cast<size_t>(n_labels));
+    for (int i = 0; i < n_labels; ++i) {
+      const imutext_sequence_label& in = labels[i];
+      SequenceLabel& l = lbs[i];
+      const std::string where = "imutext_session_run_sequence: label " + std::to_string(i);
+      if (in.group != 0 && in.group != 1) throw Error(where + ": group must be 0 or 1");
+      l.group = in.group;
+      l.text = in.text ? in.text : "";
+      if (!(in.start == -1 && in.end == -1)) {
+        if (in.start < 0 || in.end <= in.start || in.end > 1000000000)
+          throw Error(where + ": span [" + std::to_string(in.start) + ", " + std::to_string(in.end) +
+                      ") is not 0 <= start < end <= 1e9 (or -1, -1)");
+        l.has_span = true, l.start = in.start, l.end = in.end;
+      }
+      if (in.clip)
+        l.clip.assign(in.clip, in.clip + c.text->width);
+      else if (in.tokens)
+        l.tokens.assign(in.tokens, in.tokens + c.text->context);
+      else if (!in.text)
+        throw Error(where + ": needs text, clip or tokens");
+    }
+    resolve_label_texts(m, lbs, tok ? &tok->t : nullptr, bank ? &bank->b : nullptr, s->s->threads());
+    const SequenceOutputs o = c.offline() ? run_sequence(*s->s, imu, frames, lbs) : run_stream(*s->s, imu, frames);
+    const auto put = [](float* dst, const std::vector<float>& v) {
+      if (dst && !v.empty()) std::memcpy(dst, v.data(), v.size() * sizeof(float));
+    };
+    put(out->sigma, o.sigma);
+    put(out->head_out, o.head_out);
+    put(out->rotmat, o.rotmat);
+    put(out->head_out_smoothed, o.head_out_smoothed);
+    put(out->rotmat_smoothed, o.rotmat_smoothed);
+    put(out->sim, o.sim);
+    out->windows = o.windows;
+    return IMUTEXT_OK;
+  });
+}
+
+imutext_status imutext_smooth(const imutext_model* model, const float* head_out, int64_t frames,
+                              float* head_out_smoothed, float* rotmat_smoothed) {
+  IMUTEXT_NEED(model);
+  IMUTEXT_NEED(head_out);
+  if (frames < 1) return fail(IMUTEXT_ERROR_ARGUMENT, "imutext_smooth: frames must be >= 1");
+  return guard([&] {
+    smooth_sequence(model->m->model.config, head_out, frames, head_out_smoothed, rotmat_smoothed);
+    return IMUTEXT_OK;
+  });
+}
+
+// ---- recordings and calibration -------------------------------------------------------
+
+namespace {
+CalibrationOptions calib_options(imutext_acc_unit unit, imutext_acc_frame frame) {
+  if ((unit != IMUTEXT_ACC_MS2 && unit != IMUTEXT_ACC_G) ||
+      (frame != IMUTEXT_ACC_GLOBAL && frame != IMUTEXT_ACC_SENSOR))
+    throw Error(
+        "calibration: unit must be IMUTEXT_ACC_MS2 or IMUTEXT_ACC_G, frame IMUTEXT_ACC_GLOBAL or IMUTEXT_ACC_SENSOR");
+  return {unit == IMUTEXT_ACC_G ? AccelUnit::G : AccelUnit::MetersPerSecond2,
+          frame == IMUTEXT_ACC_SENSOR ? AccelFrame::Device : AccelFrame::World};
+}
+}  // namespace
+
+imutext_status imutext_read_recording_csv(const char* path, float* buf, size_t capacity, int64_t* frames) {
+  IMUTEXT_NEED(path);
+  IMUTEXT_NEED(frames);
+  return guard([&] {
+    const Recording r = read_recording_csv(path);
+    *frames = r.frames;
+    if (!buf) return IMUTEXT_OK;
+    if (capacity < r.raw.size())
+      return fail(IMUTEXT_ERROR_BUFFER, std::string(path) + ": " + std::to_string(r.raw.size()) +
+                                            " floats, the buffer " + std::to_string(capacity));
+    std::memcpy(buf, r.raw.data(), r.raw.size() * sizeof(float));
+    return IMUTEXT_OK;
+  });
+}
+
+imutext_status imutext_calibrate_recording(const float* raw, int64_t frames, imutext_acc_unit unit,
+                                           imutext_acc_frame frame, int64_t tpose_frames, const float* R_wi,
+                                           float* body) {
+  IMUTEXT_NEED(raw);
+  IMUTEXT_NEED(body);
+  return guard([&] {
+    const auto b = calibrate_recording(raw, frames, calib_options(unit, frame), tpose_frames, R_wi);
+    std::memcpy(body, b.data(), b.size() * sizeof(float));
+    return IMUTEXT_OK;
+  });
+}
+
+imutext_status imutext_calibration_create(imutext_acc_unit unit, imutext_acc_frame frame, imutext_calibration** out) {
+  IMUTEXT_NEED(out);
+  *out = nullptr;
+  return guard([&] {
+    *out = new imutext_calibration{Calibration(calib_options(unit, frame))};
+    return IMUTEXT_OK;
+  });
+}
+
+imutext_status imutext_calibration_free(imutext_calibration* c) {
+  delete c;
+  return IMUTEXT_OK;
+}
+
+imutext_status imutext_calibration_align_world(imutext_calibration* c, const float* R_is, const float* R_ws_known) {
+  IMUTEXT_NEED(c);
+  IMUTEXT_NEED(R_is);
+  IMUTEXT_NEED(R_ws_known);
+  return guard([&] {
+    c->c.align_world(R_is, R_ws_known);
+    return IMUTEXT_OK;
+  });
+}
+
+imutext_status imutext_calibration_tpose(imutext_calibration* c, const float* frames, int64_t n,
+                                         const float* bone_tpose) {
+  IMUTEXT_NEED(c);
+  IMUTEXT_NEED(frames);
+  return guard([&] {
+    c->c.calibrate_tpose(frames, n, bone_tpose);
+    return IMUTEXT_OK;
+  });
+}
+
+imutext_status imutext_calibration_skip_tpose(imutext_calibration* c) {
+  IMUTEXT_NEED(c);
+  return guard([&] {
+    c->c.skip_tpose();
+    return IMUTEXT_OK;
+  });
+}
+
+imutext_status imutext_calibration_to_body(const imutext_calibration* c, const float* raw, float* body) {
+  IMUTEXT_NEED(c);
+  IMUTEXT_NEED(raw);
+  IMUTEXT_NEED(body);
+  return guard([&] {
+    c->c.to_body(raw, body);
     return IMUTEXT_OK;
   });
 }

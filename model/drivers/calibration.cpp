@@ -87,6 +87,13 @@ void Calibration::calibrate_tpose(const float* frames, int64_t n, const float* b
   tposed_ = true;
 }
 
+void Calibration::skip_tpose() {
+  if (!aligned_) throw Error("calibration: align_world() must come before skip_tpose()");
+  for (auto& r : R_sb_) r = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  for (auto& b : b_) b = {0, 0, 0};
+  tposed_ = true;
+}
+
 void Calibration::to_body(const float* raw, float* body, int64_t frame_index) const {
   if (!ready()) throw Error("calibration: run align_world() and calibrate_tpose() first");
   check_frame(raw, frame_index, "raw sensor");
@@ -102,6 +109,25 @@ void Calibration::to_model(const float* raw, float acc_scale, float* out, int64_
   float body[Config::imu_floats()];
   to_body(raw, body, frame_index);
   normalize_imu(body, 1, acc_scale, out);
+}
+
+std::vector<float> calibrate_recording(const float* raw, int64_t L, CalibrationOptions opt, int64_t tpose_frames,
+                                       const float* R_wi, Calibration* used) {
+  if (L < 1) throw Error("calibration: the recording has no frames");
+  if (tpose_frames < 0 || tpose_frames > L)
+    throw Error("calibration: the T-pose needs " + std::to_string(tpose_frames) + " frames, the recording has " +
+                std::to_string(L));
+  static const float kI[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  Calibration c(opt);
+  c.align_world(kI, R_wi ? R_wi : kI);  // R_WI = R_wi · Iᵀ
+  if (tpose_frames > 0)
+    c.calibrate_tpose(raw, tpose_frames);
+  else
+    c.skip_tpose();
+  std::vector<float> body(static_cast<size_t>(L) * Config::imu_floats());
+  for (int64_t f = 0; f < L; ++f) c.to_body(raw + f * Config::imu_floats(), body.data() + f * Config::imu_floats(), f);
+  if (used) *used = c;
+  return body;
 }
 
 }  // namespace imutext

@@ -23,6 +23,7 @@
 // then (a_W, R_WB) is the raw frame of SPEC §1 and normalize_imu() gives the model input.
 #include <array>
 #include <cstdint>
+#include <vector>
 
 namespace imutext {
 
@@ -50,6 +51,9 @@ class Calibration {
   // SPEC §1: acceleration 3, R_IS 9 per device, in sensor order). bone_tpose [6][9]: the
   // bones' T-pose orientations in W, or null for identity. Needs align_world() first.
   void calibrate_tpose(const float* frames, int64_t n, const float* bone_tpose = nullptr);
+  // Instead of calibrate_tpose(): each device taken as aligned with its bone (R_SB = I)
+  // and no acceleration offset, so to_body() only converts unit and frame.
+  void skip_tpose();
   bool ready() const { return aligned_ && tposed_; }
 
   // Raw reading [6][12] → body frame [6][12] (a_W in m/s², R_WB row-major), SPEC §1's raw
@@ -70,5 +74,15 @@ class Calibration {
   std::array<Vec3, 6> b_{};
   bool aligned_ = false, tposed_ = false;
 };
+
+// A whole recording of raw readings [L, 6, 12] (acceleration as recorded, R_IS; e.g.
+// read_recording_csv) → SPEC §1's raw input [L, 6, 12] (a_W in m/s², R_WB): world
+// alignment R_wi (row-major; null: identity, the devices' global frame is the model's
+// world frame), then with tpose_frames ≥ 1 the T-pose offsets and acceleration offsets
+// from frames [0, tpose_frames) (the subject still in the T-pose, bones at identity),
+// or with 0 skip_tpose(). Every frame is converted, the T-pose ones too. What `imutext
+// run --calibrate-tpose` and the C API call; `used` (optional) receives the calibration.
+std::vector<float> calibrate_recording(const float* raw, int64_t L, CalibrationOptions opt, int64_t tpose_frames,
+                                       const float* R_wi = nullptr, Calibration* used = nullptr);
 
 }  // namespace imutext

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <string>
 
@@ -164,7 +165,7 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L, co
   if (L < 1) throw Error("sequence: the sequence has no frames");
   const int F = cfg.imu_floats();
   for (int64_t f = 0; f < L; ++f) check_frame(imu + f * F, f);
-  const int T = cfg.frames, Y = cfg.head_out(), w = cfg.text->width, ctx = cfg.text->context;
+  const int T = cfg.frames, w = cfg.text->width, ctx = cfg.text->context;
   // CLIP features once per label.
   std::vector<std::vector<float>> clip(labels.size());
   std::vector<size_t> by_tokens;  // labels whose features come from their tokens
@@ -242,13 +243,21 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L, co
     copy_frames(cfg, o, 0, t0, std::min<int64_t>(T, L - t0), out);  // later windows overwrite
   }
   out.head_out_smoothed.resize(out.head_out.size());
-  smooth_ref(out.head_out.data(), static_cast<int>(L), Y, cfg.smooth_window, out.head_out_smoothed.data());
   out.rotmat_smoothed.resize(out.rotmat.size());
-  for (int64_t t = 0; t < L; ++t)
-    for (int j = 0; j < cfg.num_joints(); ++j)
-      rot6d_to_rotmat_ref(out.head_out_smoothed.data() + t * Y + j * 6,
-                          out.rotmat_smoothed.data() + (t * cfg.num_joints() + j) * 9);
+  smooth_sequence(cfg, out.head_out.data(), L, out.head_out_smoothed.data(), out.rotmat_smoothed.data());
   return out;
+}
+
+void smooth_sequence(const Config& cfg, const float* head_out, int64_t L, float* smoothed, float* rotmat) {
+  if (L < 1 || L > std::numeric_limits<int>::max()) throw Error("smoothing: " + std::to_string(L) + " frames");
+  const int Y = cfg.head_out();
+  std::vector<float> own;
+  if (!smoothed) own.resize(static_cast<size_t>(L) * Y), smoothed = own.data();
+  smooth_ref(head_out, static_cast<int>(L), Y, cfg.smooth_window, smoothed);
+  if (rotmat)
+    for (int64_t t = 0; t < L; ++t)
+      for (int j = 0; j < cfg.num_joints(); ++j)
+        rot6d_to_rotmat_ref(smoothed + t * Y + j * 6, rotmat + (t * cfg.num_joints() + j) * 9);
 }
 
 SequenceOutputs run_stream(Session& session, const float* imu, int64_t L) {

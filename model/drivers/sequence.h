@@ -90,6 +90,11 @@ std::vector<SequenceLabel> read_sequence_labels(const Config& cfg, const SafeTen
 SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L, const std::vector<SequenceLabel>& labels,
                              const LabeledWindowRunner& run, ClipTower* tower = nullptr);
 
+// SPEC §7 offline smoothing of head_out [L, head_out] (centred moving average of
+// smooth_window frames, over the frames that exist) into smoothed [L, head_out] and the
+// rotations of the smoothed 6D into rotmat [L, J, 3, 3]; either output may be null.
+void smooth_sequence(const Config& cfg, const float* head_out, int64_t L, float* smoothed, float* rotmat);
+
 // The two drivers on the planned graph: every window through `session`; labels given
 // as token ids go through a ClipTower on the session's ISA and thread count.
 SequenceOutputs run_stream(Session& session, const float* imu, int64_t L);

@@ -2,11 +2,16 @@
 // Shared parts of the imutext command-line program: the parsed arguments, option
 // helpers, and one entry point per command (one file each: run.cpp, validate.cpp,
 // info.cpp, bench.cpp, tokenize.cpp, bank.cpp; main.cpp dispatches).
+#include <cstdint>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "kernels/common/cpu.h"
+#include "model/drivers/calibration.h"
+#include "model/io/config.h"
+#include "model/io/safetensors.h"
 
 namespace imutext::cli {
 
@@ -35,6 +40,24 @@ std::string engine_option(const Args& a);
 // default best_isa() (the widest here, or IMUTEXT_ISA). Throws Error naming the value
 // when it is unknown or this machine cannot run it (no silent fallback).
 Isa isa_option(const Args& a);
+
+// --acc-unit g|m/s2 (default m/s2) and --acc-frame global|sensor (default global): how a
+// recording's accelerations are given. Throws Error naming the option.
+CalibrationOptions calibration_options(const Args& a);
+
+// The sequence input of `run` (and `eval`): a CSV recording (path ending in .csv,
+// model/io/recording.h) or a safetensors file with `imu` [L,6,12] (normalised) or
+// `imu_raw` [L,6,12]. Raw readings pass through calibrate_recording() when the file is
+// a recording or any of --calibrate-tpose SECONDS (the first SECONDS·60 frames are the
+// T-pose), --acc-unit, --acc-frame is given, then SPEC §1 normalisation. Every frame is
+// validated (naming file, frame and sensor).
+struct ImuInput {
+  std::string source;               // the path
+  std::optional<SafeTensors> file;  // the safetensors input (labels may come from it)
+  int64_t frames = 0;
+  std::vector<float> imu;  // [frames, 6, 12] normalised
+};
+ImuInput read_imu_input(const Args& a, const Config& cfg, const std::string& path);
 
 int cmd_run(const Args& a);
 int cmd_validate(const Args& a);

@@ -23,25 +23,6 @@ namespace imutext::cli {
 
 namespace {
 
-// imu or imu_raw as [L, 6, 12], normalised.
-std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L) {
-  const bool raw = !in.has("imu") && in.has("imu_raw");
-  const std::string name = raw ? "imu_raw" : "imu";
-  if (!in.has(name)) throw Error(in.path() + ": needs a tensor 'imu' or 'imu_raw' [L,6,12]");
-  const auto& info = in.info(name);
-  if (info.shape.size() != 3 || info.shape[0] < 1 || info.shape[1] != 6 || info.shape[2] != 12)
-    throw Error(in.path() + ": tensor '" + name + "' has shape " + shape_string(info.shape) +
-                ", expected [L, 6, 12] with L >= 1");
-  L = info.shape[0];
-  std::vector<float> x = in.to_f32(name);
-  // Finite values and orthonormal rotations (model/drivers/stream.h), naming frame and sensor.
-  for (int64_t f = 0; f < L; ++f) check_frame(x.data() + f * cfg.imu_floats(), f, (in.path() + ": " + name).c_str());
-  if (!raw) return x;
-  std::vector<float> n(x.size());
-  normalize_imu(x.data(), L, cfg.acc_scale, n.data());
-  return n;
-}
-
 double median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
@@ -68,11 +49,11 @@ void resolve_label_features(const Model& model, const Args& a, std::vector<Seque
 int cmd_run(const Args& a) {
   const Model model = Model::load(a.need("weights"));
   const Config& cfg = model.config;
-  const SafeTensors in = SafeTensors::open(a.need("input"));
   const std::string out_path = a.need("output");
   const std::string engine = engine_option(a);
-  int64_t L = 0;
-  std::vector<float> imu = read_imu(in, cfg, L);
+  ImuInput input = read_imu_input(a, cfg, a.need("input"));
+  const int64_t L = input.frames;
+  std::vector<float>& imu = input.imu;
   // Mode: window when L = T, else stream (online) or offline (offline models).
   std::string mode = a.has("mode")     ? a.opt.at("mode")
                      : L == cfg.frames ? "window"
@@ -109,7 +90,11 @@ int cmd_run(const Args& a) {
 
   if (mode == "window") {
     WindowLabels labels;
-    if (cfg.offline()) labels = read_golden_inputs(model, in).labels;  // same input names as a golden
+    if (cfg.offline()) {  // labels: the same input names as a golden
+      if (!input.file)
+        throw Error(input.source + ": a recording has no label tensors; run it with --mode offline [--labels L.json]");
+      labels = read_golden_inputs(model, *input.file).labels;
+    }
     std::vector<NamedTensor> dumped;
     TraceFn trace;
     if (a.has("dump"))
@@ -130,14 +115,15 @@ int cmd_run(const Args& a) {
       s = plain ? run_stream(cfg, imu.data(), L, [&](const float* win) { return run_window(win, nullptr, {}); })
                 : run_stream(*session, imu.data(), L);
     } else {
-      if (in.has("label_time") && !in.has("label_span"))
-        throw Error(in.path() +
+      if (input.file && input.file->has("label_time") && !input.file->has("label_span"))
+        throw Error(input.source +
                     ": --mode offline takes label spans (label_span [N,2] frames, -1 -1 = whole "
                     "sequence), not per-window label_time");
       std::vector<std::string> warnings;
       std::vector<SequenceLabel> labels = a.has("labels")
                                               ? read_labels_json(a.opt.at("labels"), &warnings, cfg.text->context)
-                                              : read_sequence_labels(cfg, in);
+                                          : input.file ? read_sequence_labels(cfg, *input.file)
+                                                       : std::vector<SequenceLabel>{};
       for (const auto& wmsg : warnings) std::fprintf(stderr, "imutext: warning: %s\n", wmsg.c_str());
       resolve_label_features(model, a, labels, threads);
       // Labels given as tokens: the CLIP tower of the chosen engine, once per label.
@@ -163,7 +149,10 @@ int cmd_run(const Args& a) {
   for (int64_t f = 0; f < L; ++f) std::copy_n(imu.data() + f * cfg.imu_floats() + 3, 9, root.data() + f * 9);
   outputs.push_back({"root_rotmat", {L, 3, 3}, std::move(root)});
   std::string joints = "[";
-  for (size_t j = 0; j < cfg.joints.size(); ++j) joints += (j ? "," : "") + std::to_string(cfg.joints[j]);
+  for (size_t j = 0; j < cfg.joints.size(); ++j) {
+    if (j) joints += ',';
+    joints += std::to_string(cfg.joints[j]);
+  }
   w.set_metadata("imutext.joints", joints + "]");
   for (const auto& t : outputs) w.add_f32(t.name, t.shape, t.data);
   w.write(out_path);

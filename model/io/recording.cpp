@@ -1,0 +1,211 @@
+#include "model/io/recording.h"
+
+#include <algorithm>
+#include <array>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+
+#include "model/api/error.h"
+#include "model/drivers/stream.h"
+#include "model/io/quote.h"
+
+namespace imutext {
+
+namespace {
+
+constexpr const char* kSensorKeys[6] = {"pelvis",     "left_lower_leg", "right_lower_leg",
+                                        "left_wrist", "right_wrist",    "head"};
+constexpr const char* kQuat[4] = {"qw", "qx", "qy", "qz"};
+constexpr const char* kMat[9] = {"r00", "r01", "r02", "r10", "r11", "r12", "r20", "r21", "r22"};
+constexpr const char* kAcc[3] = {"ax", "ay", "az"};
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  return s;
+}
+
+std::vector<std::string_view> split(std::string_view line) {
+  std::vector<std::string_view> f;
+  size_t a = 0;
+  for (;;) {
+    const size_t b = line.find(',', a);
+    f.push_back(trim(line.substr(a, b == std::string_view::npos ? std::string_view::npos : b - a)));
+    if (b == std::string_view::npos) return f;
+    a = b + 1;
+  }
+}
+
+struct Columns {
+  int frame = -1, sensor = -1;
+  std::array<int, 3> acc{-1, -1, -1};
+  std::array<int, 4> quat{-1, -1, -1, -1};
+  std::array<int, 9> mat{-1, -1, -1, -1, -1, -1, -1, -1, -1};
+  bool use_quat = false;
+  size_t count = 0;
+};
+
+Columns header(const std::vector<std::string_view>& f, const std::string& where) {
+  Columns c;
+  c.count = f.size();
+  const auto find = [&](const char* name) {
+    int at = -1;
+    for (size_t i = 0; i < f.size(); ++i)
+      if (f[i] == name) {
+        if (at >= 0) throw Error(where + ": column '" + name + "' appears twice");
+        at = static_cast<int>(i);
+      }
+    return at;
+  };
+  c.frame = find("frame");
+  c.sensor = find("sensor");
+  for (int i = 0; i < 3; ++i) c.acc[i] = find(kAcc[i]);
+  for (int i = 0; i < 4; ++i) c.quat[i] = find(kQuat[i]);
+  for (int i = 0; i < 9; ++i) c.mat[i] = find(kMat[i]);
+  const auto all = [](const auto& a) { return std::all_of(a.begin(), a.end(), [](int i) { return i >= 0; }); };
+  const auto any = [](const auto& a) { return std::any_of(a.begin(), a.end(), [](int i) { return i >= 0; }); };
+  const std::string expect = " (expected frame, sensor, qw, qx, qy, qz or r00 … r22, ax, ay, az)";
+  if (c.frame < 0 || c.sensor < 0 || !all(c.acc))
+    throw Error(where + ": the header lacks " +
+                (c.frame < 0    ? "frame"
+                 : c.sensor < 0 ? "sensor"
+                                : "ax, ay or az") +
+                expect);
+  if (any(c.quat) && any(c.mat)) throw Error(where + ": the header has both quaternion and matrix columns" + expect);
+  if (all(c.quat))
+    c.use_quat = true;
+  else if (!all(c.mat))
+    throw Error(where + ": the header has neither all of qw, qx, qy, qz nor all of r00 … r22" + expect);
+  return c;
+}
+
+}  // namespace
+
+Recording parse_recording_csv(std::string_view text, const std::string& source) {
+  Recording rec;
+  Columns cols;
+  bool have_header = false;
+  int64_t line_no = 0, cur = 0;
+  int seen = 0;  // bit mask of the sensors of frame `cur` read so far
+  std::array<float, 72> frame{};
+  int64_t cur_line = 0;  // the line of the current frame's first row
+  const auto missing = [&](int mask) {
+    std::string m;
+    for (int s = 0; s < 6; ++s)
+      if (!(mask & (1 << s))) m += (m.empty() ? "" : ", ") + std::string(kSensorKeys[s]);
+    return m;
+  };
+  const auto flush = [&] {
+    rec.raw.insert(rec.raw.end(), frame.begin(), frame.end());
+    ++rec.frames;
+  };
+  size_t pos = 0;
+  while (pos <= text.size()) {
+    const size_t end = std::min(text.find('\n', pos), text.size());
+    const std::string_view line = trim(text.substr(pos, end - pos));
+    pos = end + 1;
+    ++line_no;
+    if (line.empty() || line.front() == '#') {
+      if (end == text.size()) break;
+      continue;
+    }
+    const std::string where = source + " line " + std::to_string(line_no);
+    const auto f = split(line);
+    if (!have_header) {
+      cols = header(f, where);
+      have_header = true;
+      continue;
+    }
+    if (f.size() != cols.count)
+      throw Error(where + ": " + std::to_string(f.size()) + " fields, the header has " + std::to_string(cols.count));
+    const auto at = [&](int c, std::string_view name) {
+      return where + ", column " + std::to_string(c + 1) + " (" + std::string(name) + ")";
+    };
+    const auto number = [&](int c, const char* name) {
+      const std::string_view v = f[static_cast<size_t>(c)];
+      if (v.empty()) throw Error(at(c, name) + ": the field is empty");
+      double x = 0;
+      const auto r = std::from_chars(v.data(), v.data() + v.size(), x);
+      if (r.ec != std::errc() || r.ptr != v.data() + v.size())
+        throw Error(at(c, name) + ": " + quote(v) + " is not a number");
+      if (!std::isfinite(x)) throw Error(at(c, name) + ": " + quote(v) + " is not finite");
+      return x;
+    };
+    // frame
+    const double fr = number(cols.frame, "frame");
+    if (fr != std::floor(fr) || std::abs(fr) > 1e12)
+      throw Error(at(cols.frame, "frame") + ": " + quote(f[static_cast<size_t>(cols.frame)]) + " is not a frame index");
+    const int64_t fi = static_cast<int64_t>(fr);
+    // sensor: an index or a name
+    const std::string_view sv = f[static_cast<size_t>(cols.sensor)];
+    int s = -1;
+    for (int k = 0; k < 6; ++k)
+      if (sv == kSensorKeys[k] || sv == std::to_string(k) || (k == 0 && sv == "root")) s = k;
+    if (s < 0)
+      throw Error(at(cols.sensor, "sensor") + ": " + quote(sv) +
+                  " is no sensor (0..5, pelvis, left_lower_leg, right_lower_leg, left_wrist, right_wrist, head)");
+    if (rec.frames == 0 && seen == 0) cur = rec.first_frame = fi, cur_line = line_no;
+    if (fi != cur) {
+      if (seen != 0x3f)
+        throw Error(where + ": frame " + std::to_string(fi) + " starts before frame " + std::to_string(cur) +
+                    " (line " + std::to_string(cur_line) + ") has every sensor (missing: " + missing(seen) + ")");
+      if (fi != cur + 1)
+        throw Error(at(cols.frame, "frame") + ": frame " + std::to_string(fi) + " follows frame " +
+                    std::to_string(cur) + " (frames must be consecutive)");
+      flush();
+      cur = fi, seen = 0, cur_line = line_no;
+    }
+    if (seen & (1 << s))
+      throw Error(at(cols.sensor, "sensor") + ": frame " + std::to_string(fi) + " has sensor " + kSensorKeys[s] +
+                  " twice");
+    seen |= 1 << s;
+    float* x = frame.data() + s * 12;
+    for (int i = 0; i < 3; ++i) x[i] = static_cast<float>(number(cols.acc[i], kAcc[i]));
+    if (cols.use_quat) {
+      double q[4];
+      for (int i = 0; i < 4; ++i) q[i] = number(cols.quat[i], kQuat[i]);
+      const double n = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+      if (std::abs(n - 1) > 1e-2) {
+        char buf[96];
+        std::snprintf(buf, sizeof buf, ": the quaternion's norm is %.4g, not 1 (within 1e-2)", n);
+        throw Error(where + ", columns " + std::to_string(cols.quat[0] + 1) + "-" + std::to_string(cols.quat[3] + 1) +
+                    " (qw, qx, qy, qz)" + buf);
+      }
+      const double w = q[0] / n, a = q[1] / n, b = q[2] / n, c = q[3] / n;
+      const double R[9] = {1 - 2 * (b * b + c * c), 2 * (a * b - w * c),     2 * (a * c + w * b),
+                           2 * (a * b + w * c),     1 - 2 * (a * a + c * c), 2 * (b * c - w * a),
+                           2 * (a * c - w * b),     2 * (b * c + w * a),     1 - 2 * (a * a + b * b)};
+      for (int i = 0; i < 9; ++i) x[3 + i] = static_cast<float>(R[i]);
+    } else {
+      for (int i = 0; i < 9; ++i) x[3 + i] = static_cast<float>(number(cols.mat[i], kMat[i]));
+      double worst = 0, det = 0;
+      if (!rotation_ok(x + 3, worst, det)) {
+        char buf[128];
+        std::snprintf(buf, sizeof buf, ": not a rotation (max|R^T R - I| = %.3g, det = %.3g; need <= %.0e and > 0)",
+                      worst, det, static_cast<double>(kRotationTolerance));
+        throw Error(where + ", columns r00 … r22" + buf);
+      }
+    }
+    if (end == text.size()) break;
+  }
+  if (!have_header) throw Error(source + ": no header line (frame, sensor, qw, qx, qy, qz, ax, ay, az)");
+  if (seen == 0) throw Error(source + ": no readings after the header");
+  if (seen != 0x3f)
+    throw Error(source + ": the file ends before frame " + std::to_string(cur) + " (line " + std::to_string(cur_line) +
+                ") has every sensor (missing: " + missing(seen) + ")");
+  flush();
+  return rec;
+}
+
+Recording read_recording_csv(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw Error(path + ": cannot open the recording");
+  const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  return parse_recording_csv(text, path);
+}
+
+}  // namespace imutext
