@@ -106,6 +106,11 @@ else()
   message(STATUS "imutext: Python module off (pybind11-dev / python3-dev not found)")
 endif()
 
+# The C example of offline use: a recorded sequence with text labels.
+add_executable(imutext_offline_example tools/offline_example.c)
+target_compile_options(imutext_offline_example PRIVATE -Wall -Wextra)
+target_link_libraries(imutext_offline_example PRIVATE imutext m)
+
 # Installation: static library, headers, CMake package (find_package(imutext) →
 # imutext::imutext) and pkg-config file (imutext.pc, relocatable).
 include(GNUInstallDirs)
@@ -151,6 +156,13 @@ if(IMUTEXT_BUILD_TESTS)
            COMMAND imutext_stream_example ${CMAKE_SOURCE_DIR}/weights/tiny_online_default.safetensors
                    ${CMAKE_SOURCE_DIR}/weights/sample_imu.safetensors)
   set_tests_properties(c_stream_example PROPERTIES PASS_REGULAR_EXPRESSION "frames in 317, out 317, in order")
+  add_test(NAME c_offline_example
+           COMMAND imutext_offline_example ${CMAKE_SOURCE_DIR}/weights/base_offline.safetensors
+                   ${CMAKE_SOURCE_DIR}/weights/sample_imu.safetensors --bank
+                   ${CMAKE_SOURCE_DIR}/weights/base_offline.bank.safetensors "walk@0-120" "turn left@120-200"
+                   "a person walks in a circle and waves")
+  set_tests_properties(c_offline_example PROPERTIES PASS_REGULAR_EXPRESSION
+                       "frames 317, windows 4, labels 3\n.*all outputs finite")
   add_test(NAME readme_main_job
            COMMAND ${CMAKE_COMMAND} -DCLI=$<TARGET_FILE:imutext_cli> -DWEIGHTS=${CMAKE_SOURCE_DIR}/weights
                    -DOUT=${CMAKE_BINARY_DIR}/sample_poses.safetensors -P ${CMAKE_SOURCE_DIR}/tests/main_job.cmake)

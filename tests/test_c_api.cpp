@@ -206,5 +206,232 @@ TEST(CApi, StreamExampleMatchesCppStream) {
                         << ", C++ " << want[first];
 }
 
+// The offline sequence driver through the C API against the PyTorch reference driver's
+// export (token labels, 3 windows), smoothing against the export's smoothed output, and
+// the online model's sequence against the reference stream.
+TEST(CApi, SequencesAgainstTheReferenceDrivers) {
+  const std::string ref_path = kDir + "/sequence.ref.tiny_offline_stress.safetensors";
+  imutext_model* m = nullptr;
+  ASSERT_EQ(imutext_model_load((kDir + "/tiny_offline_stress.safetensors").c_str(), &m), IMUTEXT_OK)
+      << imutext_last_error();
+  imutext_model_info info;
+  ASSERT_EQ(imutext_model_info_get(m, &info), IMUTEXT_OK);
+  const SafeTensors ref = SafeTensors::open(ref_path);
+  const auto raw = ref.to_f32("imu_raw");
+  const int64_t L = ref.info("imu_raw").shape[0];
+  std::vector<float> imu(raw.size());
+  ASSERT_EQ(imutext_normalize(m, raw.data(), L, imu.data()), IMUTEXT_OK) << imutext_last_error();
+  const auto tok = ref.to_i32("label_tokens");
+  const auto grp = ref.to_i32("label_group");
+  const auto span = ref.to_i32("label_span");
+  std::vector<imutext_sequence_label> labels(grp.size());
+  for (size_t i = 0; i < grp.size(); ++i)
+    labels[i] = {nullptr, grp[i], span[2 * i], span[2 * i + 1], nullptr, tok.data() + i * info.label_context};
+  int64_t windows = 0;
+  ASSERT_EQ(imutext_sequence_windows(m, L, &windows), IMUTEXT_OK);
+  EXPECT_EQ(windows, ref.info("sim").shape[0]);
+  imutext_session* s = nullptr;
+  ASSERT_EQ(imutext_session_create(m, 2, &s), IMUTEXT_OK);
+  std::vector<float> head(L * 138), head_s(L * 138), rot_s(L * 135), sigma(L * 72), sim(windows, NAN);
+  imutext_sequence_out out{sigma.data(), head.data(), nullptr, head_s.data(), rot_s.data(), sim.data(), 0};
+  ASSERT_EQ(imutext_session_run_sequence(s, imu.data(), L, labels.data(), static_cast<int>(labels.size()), nullptr,
+                                         nullptr, &out),
+            IMUTEXT_OK)
+      << imutext_last_error();
+  EXPECT_EQ(out.windows, windows);
+  for (const auto& [name, got] : {std::pair<std::string, const std::vector<float>*>{"head.out", &head},
+                                  {"head.out_smoothed", &head_s},
+                                  {"sim", &sim}}) {
+    const auto want = ref.to_f32(name);
+    ASSERT_EQ(want.size(), got->size()) << name;
+    const auto d =
+        compare_tensor(name, ref.info(name).shape, got->data(), want.data(), static_cast<int64_t>(want.size()));
+    EXPECT_TRUE(d.ok) << name << " rel_err " << d.rel_err;
+  }
+  // imutext_smooth on the reference's own head output gives its smoothed output.
+  const auto ref_head = ref.to_f32("head.out"), ref_smooth = ref.to_f32("head.out_smoothed");
+  std::vector<float> sm(ref_head.size()), sm_rot(L * 135);
+  ASSERT_EQ(imutext_smooth(m, ref_head.data(), L, sm.data(), sm_rot.data()), IMUTEXT_OK) << imutext_last_error();
+  EXPECT_TRUE(compare_tensor("head.out_smoothed", {L, 138}, sm.data(), ref_smooth.data(), L * 138).ok);
+  EXPECT_EQ(imutext_smooth(m, ref_head.data(), 0, sm.data(), nullptr), IMUTEXT_ERROR_ARGUMENT);
+  // Bad labels are named.
+  labels[0].group = 3;
+  EXPECT_EQ(imutext_session_run_sequence(s, imu.data(), L, labels.data(), 1, nullptr, nullptr, &out), IMUTEXT_ERROR);
+  EXPECT_NE(std::string(imutext_last_error()).find("label 0: group must be 0 or 1"), std::string::npos);
+  imutext_session_destroy(s);
+  imutext_model_free(m);
+
+  // Online: the C API sequence is SPEC §8 streaming, against the reference stream.
+  const SafeTensors sref = SafeTensors::open(kDir + "/sample_imu.ref.tiny_online_default.safetensors");
+  const SafeTensors sample = SafeTensors::open(kDir + "/sample_imu.safetensors");
+  const auto sraw = sample.to_f32("imu_raw");
+  const int64_t SL = sample.info("imu_raw").shape[0];
+  ASSERT_EQ(imutext_model_load((kDir + "/tiny_online_default.safetensors").c_str(), &m), IMUTEXT_OK);
+  std::vector<float> simu(sraw.size()), srot(SL * 135), ssig(SL * 72);
+  ASSERT_EQ(imutext_normalize(m, sraw.data(), SL, simu.data()), IMUTEXT_OK);
+  ASSERT_EQ(imutext_session_create(m, 1, &s), IMUTEXT_OK);
+  imutext_sequence_out so{ssig.data(), nullptr, srot.data(), nullptr, nullptr, nullptr, 0};
+  ASSERT_EQ(imutext_session_run_sequence(s, simu.data(), SL, nullptr, 0, nullptr, nullptr, &so), IMUTEXT_OK)
+      << imutext_last_error();
+  const auto want_sig = sref.to_f32("sigma");
+  EXPECT_TRUE(compare_tensor("sigma", {SL, 72}, ssig.data(), want_sig.data(), SL * 72).ok);
+  imutext_sequence_label one{"walk", 1, 0, 10, nullptr, nullptr};
+  EXPECT_EQ(imutext_session_run_sequence(s, simu.data(), SL, &one, 1, nullptr, nullptr, &so), IMUTEXT_ERROR);
+  EXPECT_NE(std::string(imutext_last_error()).find("online model takes no labels"), std::string::npos);
+  imutext_session_destroy(s);
+  imutext_model_free(m);
+}
+
+// Labels as text: a bank's rows, and (base offline model) the tokenizer + CLIP tower
+// against the Python-built bank; the tokenizer against CLIP's known ids.
+TEST(CApi, TokenizerBanksAndTextLabels) {
+  const std::string vocab = std::string(IMUTEXT_SHARED_DIR) + "/data/clip/bpe_simple_vocab_16e6.txt.gz";
+  imutext_tokenizer* tok = nullptr;
+  ASSERT_EQ(imutext_tokenizer_load(vocab.c_str(), &tok), IMUTEXT_OK) << imutext_last_error();
+  std::vector<int32_t> ids(77, -1);
+  ASSERT_EQ(imutext_tokenize(tok, "sit down", 77, 0, ids.data()), IMUTEXT_OK);
+  EXPECT_EQ(std::vector<int32_t>(ids.begin(), ids.begin() + 5), (std::vector<int32_t>{49406, 4037, 1136, 49407, 0}));
+  EXPECT_EQ(imutext_tokenize(tok, "a b c d", 4, 0, ids.data()), IMUTEXT_ERROR);
+  ASSERT_EQ(imutext_tokenize(tok, "a b c d", 4, 1, ids.data()), IMUTEXT_OK);
+  EXPECT_EQ(ids[3], 49407);
+  imutext_tokenizer* none = nullptr;
+  EXPECT_EQ(imutext_tokenizer_load("/nonexistent.txt.gz", &none), IMUTEXT_ERROR);
+  EXPECT_EQ(none, nullptr);
+
+  // A bank for the tiny offline model, written here: its rows come back as they are.
+  const Model tiny = Model::load(kDir + "/tiny_offline_stress.safetensors");
+  const int w = tiny.config.text->width;
+  std::vector<float> feats(2 * w);
+  for (int i = 0; i < 2 * w; ++i) feats[i] = std::sin(0.37f * i);
+  SafeTensorsWriter wr;
+  wr.add_f32("bank.features", {2, w}, feats);
+  wr.set_metadata("imutext.format", "1");
+  wr.set_metadata("imutext.bank_labels", R"(["walk","sit"])");
+  wr.set_metadata("imutext.clip_digest", tiny.clip_digest);
+  const std::string bank_path = (std::filesystem::temp_directory_path() / "imutext_c_api.bank").string();
+  wr.write(bank_path);
+  imutext_model* m = nullptr;
+  ASSERT_EQ(imutext_model_load((kDir + "/tiny_offline_stress.safetensors").c_str(), &m), IMUTEXT_OK);
+  imutext_bank* bank = nullptr;
+  ASSERT_EQ(imutext_bank_load(bank_path.c_str(), m, &bank), IMUTEXT_OK) << imutext_last_error();
+  const char* texts[] = {"sit", "walk"};
+  std::vector<float> got(2 * w);
+  ASSERT_EQ(imutext_encode_labels(m, texts, 2, bank, nullptr, got.data()), IMUTEXT_OK) << imutext_last_error();
+  EXPECT_EQ(std::vector<float>(got.begin(), got.begin() + w), std::vector<float>(feats.begin() + w, feats.end()));
+  const char* unknown[] = {"dance"};
+  EXPECT_EQ(imutext_encode_labels(m, unknown, 1, bank, nullptr, got.data()), IMUTEXT_ERROR);
+  EXPECT_NE(std::string(imutext_last_error()).find("'dance'"), std::string::npos) << imutext_last_error();
+  // A text label through the bank gives what the same feature given directly gives.
+  const SafeTensors ref = SafeTensors::open(kDir + "/sequence.ref.tiny_offline_stress.safetensors");
+  std::vector<float> imu(ref.to_f32("imu_raw").size());
+  const int64_t L = ref.info("imu_raw").shape[0];
+  ASSERT_EQ(imutext_normalize(m, ref.to_f32("imu_raw").data(), L, imu.data()), IMUTEXT_OK);
+  imutext_session* s = nullptr;
+  ASSERT_EQ(imutext_session_create(m, 2, &s), IMUTEXT_OK);
+  std::vector<float> a(L * 138), b(L * 138);
+  imutext_sequence_label by_text[2] = {{"walk", 1, 10, 90, nullptr, nullptr}, {"sit", 0, -1, -1, nullptr, nullptr}};
+  imutext_sequence_label by_clip[2] = {{"walk", 1, 10, 90, feats.data(), nullptr},
+                                       {"sit", 0, -1, -1, feats.data() + w, nullptr}};
+  imutext_sequence_out oa{nullptr, a.data(), nullptr, nullptr, nullptr, nullptr, 0}, ob = oa;
+  ob.head_out = b.data();
+  ASSERT_EQ(imutext_session_run_sequence(s, imu.data(), L, by_text, 2, bank, nullptr, &oa), IMUTEXT_OK)
+      << imutext_last_error();
+  ASSERT_EQ(imutext_session_run_sequence(s, imu.data(), L, by_clip, 2, nullptr, nullptr, &ob), IMUTEXT_OK);
+  EXPECT_EQ(a, b);
+  EXPECT_EQ(imutext_session_run_sequence(s, imu.data(), L, by_text, 2, nullptr, nullptr, &oa), IMUTEXT_ERROR);
+  imutext_session_destroy(s);
+  imutext_bank_free(bank);
+  imutext_model_free(m);
+
+  // The base offline model: tokenizer + CLIP tower against the bank the Python builder made.
+  const std::string base = kDir + "/base_offline.safetensors", base_bank = kDir + "/base_offline.bank.safetensors";
+  if (std::filesystem::exists(base) && std::filesystem::exists(base_bank)) {
+    ASSERT_EQ(imutext_model_load(base.c_str(), &m), IMUTEXT_OK) << imutext_last_error();
+    ASSERT_EQ(imutext_bank_load(base_bank.c_str(), m, &bank), IMUTEXT_OK) << imutext_last_error();
+    const char* walk[] = {"walk", "turn left"};
+    std::vector<float> from_bank(2 * 512), from_tower(2 * 512);
+    ASSERT_EQ(imutext_encode_labels(m, walk, 2, bank, nullptr, from_bank.data()), IMUTEXT_OK) << imutext_last_error();
+    ASSERT_EQ(imutext_encode_labels(m, walk, 2, nullptr, tok, from_tower.data()), IMUTEXT_OK) << imutext_last_error();
+    EXPECT_TRUE(compare_tensor("clip", {2, 512}, from_tower.data(), from_bank.data(), 2 * 512).ok);
+    imutext_bank_free(bank);
+    imutext_model_free(m);
+  }
+  imutext_tokenizer_free(tok);
+}
+
+// Recordings and calibration: a CSV read back, and a hand-made T-pose: device-to-bone
+// offsets R_SB[s] (rotations about z by 30°·s), acceleration offsets b[s], then a body
+// frame Q, a that to_body must give back, step by step and as a whole recording.
+TEST(CApi, RecordingsAndCalibration) {
+  const std::string csv = (std::filesystem::temp_directory_path() / "imutext_c_api.csv").string();
+  {
+    std::ofstream f(csv);
+    f << "frame,sensor,qw,qx,qy,qz,ax,ay,az\n";
+    for (int t = 0; t < 2; ++t)
+      for (int k = 0; k < 6; ++k) f << t << "," << k << ",1,0,0,0," << t << ",0,0\n";
+  }
+  int64_t frames = 0;
+  ASSERT_EQ(imutext_read_recording_csv(csv.c_str(), nullptr, 0, &frames), IMUTEXT_OK) << imutext_last_error();
+  EXPECT_EQ(frames, 2);
+  std::vector<float> rec(frames * 72);
+  EXPECT_EQ(imutext_read_recording_csv(csv.c_str(), rec.data(), 10, &frames), IMUTEXT_ERROR_BUFFER);
+  ASSERT_EQ(imutext_read_recording_csv(csv.c_str(), rec.data(), rec.size(), &frames), IMUTEXT_OK);
+  EXPECT_EQ(rec[72], 1.f);     // frame 1, sensor 0, ax
+  EXPECT_EQ(rec[3 + 4], 1.f);  // R[1][1]
+
+  const auto rz = [](double deg, float* R) {
+    const double a = deg * M_PI / 180, c = std::cos(a), s = std::sin(a);
+    const double m[9] = {c, -s, 0, s, c, 0, 0, 0, 1};
+    for (int i = 0; i < 9; ++i) R[i] = static_cast<float>(m[i]);
+  };
+  const float Q[9] = {0, 0, 1, 0, 1, 0, -1, 0, 0}, a[3] = {0.5f, -1.f, 2.f};
+  std::vector<float> raw(3 * 72);  // 2 T-pose frames, then the body frame (Q, a)
+  for (int s = 0; s < 6; ++s) {
+    float Rsb[9];
+    rz(30.0 * s, Rsb);
+    const float b[3] = {0.1f * s, -0.2f, 0.05f};
+    for (int t = 0; t < 3; ++t) {
+      float* x = raw.data() + t * 72 + s * 12;
+      // R_IS = R_WB R_SBᵀ (world alignment identity), acceleration in the world: a + b.
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) {
+          double v = 0;
+          for (int k = 0; k < 3; ++k) v += (t < 2 ? (i == k) : Q[i * 3 + k]) * Rsb[j * 3 + k];
+          x[3 + i * 3 + j] = static_cast<float>(v);
+        }
+      for (int i = 0; i < 3; ++i) x[i] = (t < 2 ? 0.f : a[i]) + b[i];
+    }
+  }
+  imutext_calibration* c = nullptr;
+  ASSERT_EQ(imutext_calibration_create(IMUTEXT_ACC_MS2, IMUTEXT_ACC_GLOBAL, &c), IMUTEXT_OK);
+  float body[72];
+  EXPECT_EQ(imutext_calibration_to_body(c, raw.data() + 144, body), IMUTEXT_ERROR);  // not calibrated yet
+  const float I[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  ASSERT_EQ(imutext_calibration_align_world(c, I, I), IMUTEXT_OK);
+  ASSERT_EQ(imutext_calibration_tpose(c, raw.data(), 2, nullptr), IMUTEXT_OK) << imutext_last_error();
+  ASSERT_EQ(imutext_calibration_to_body(c, raw.data() + 144, body), IMUTEXT_OK) << imutext_last_error();
+  for (int s = 0; s < 6; ++s) {
+    for (int i = 0; i < 3; ++i) EXPECT_NEAR(body[s * 12 + i], a[i], 1e-5) << s;
+    for (int i = 0; i < 9; ++i) EXPECT_NEAR(body[s * 12 + 3 + i], Q[i], 1e-5) << s;
+  }
+  std::vector<float> whole(raw.size());
+  ASSERT_EQ(imutext_calibrate_recording(raw.data(), 3, IMUTEXT_ACC_MS2, IMUTEXT_ACC_GLOBAL, 2, nullptr, whole.data()),
+            IMUTEXT_OK);
+  EXPECT_EQ(std::vector<float>(whole.begin() + 144, whole.end()), std::vector<float>(body, body + 72));
+  // skip_tpose: the readings converted only (g → m/s²).
+  imutext_calibration* g = nullptr;
+  ASSERT_EQ(imutext_calibration_create(IMUTEXT_ACC_G, IMUTEXT_ACC_GLOBAL, &g), IMUTEXT_OK);
+  ASSERT_EQ(imutext_calibration_align_world(g, I, I), IMUTEXT_OK);
+  ASSERT_EQ(imutext_calibration_skip_tpose(g), IMUTEXT_OK);
+  ASSERT_EQ(imutext_calibration_to_body(g, raw.data() + 144, body), IMUTEXT_OK);
+  EXPECT_NEAR(body[0], (a[0] + 0.f) * 9.80665f, 1e-4);
+  EXPECT_EQ(imutext_calibrate_recording(raw.data(), 3, IMUTEXT_ACC_MS2, IMUTEXT_ACC_GLOBAL, 4, nullptr, whole.data()),
+            IMUTEXT_ERROR);
+  EXPECT_EQ(imutext_calibration_create(static_cast<imutext_acc_unit>(7), IMUTEXT_ACC_GLOBAL, &g), IMUTEXT_ERROR);
+  imutext_calibration_free(c);
+  imutext_calibration_free(g);
+  imutext_calibration_free(nullptr);
+}
+
 }  // namespace
 }  // namespace imutext
