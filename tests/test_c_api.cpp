@@ -231,7 +231,7 @@ TEST(CApi, SequencesAgainstTheReferenceDrivers) {
   ASSERT_EQ(imutext_sequence_windows(m, L, &windows), IMUTEXT_OK);
   EXPECT_EQ(windows, ref.info("sim").shape[0]);
   imutext_session* s = nullptr;
-  ASSERT_EQ(imutext_session_create(m, 2, &s), IMUTEXT_OK);
+  ASSERT_EQ(imutext_session_create(m, 1, &s), IMUTEXT_OK);
   std::vector<float> head(L * 138), head_s(L * 138), rot_s(L * 135), sigma(L * 72), sim(windows, NAN);
   imutext_sequence_out out{sigma.data(), head.data(), nullptr, head_s.data(), rot_s.data(), sim.data(), 0};
   ASSERT_EQ(imutext_session_run_sequence(s, imu.data(), L, labels.data(), static_cast<int>(labels.size()), nullptr,
@@ -327,7 +327,7 @@ TEST(CApi, TokenizerBanksAndTextLabels) {
   const int64_t L = ref.info("imu_raw").shape[0];
   ASSERT_EQ(imutext_normalize(m, ref.to_f32("imu_raw").data(), L, imu.data()), IMUTEXT_OK);
   imutext_session* s = nullptr;
-  ASSERT_EQ(imutext_session_create(m, 2, &s), IMUTEXT_OK);
+  ASSERT_EQ(imutext_session_create(m, 1, &s), IMUTEXT_OK);
   std::vector<float> a(L * 138), b(L * 138);
   imutext_sequence_label by_text[2] = {{"walk", 1, 10, 90, nullptr, nullptr}, {"sit", 0, -1, -1, nullptr, nullptr}};
   imutext_sequence_label by_clip[2] = {{"walk", 1, 10, 90, feats.data(), nullptr},

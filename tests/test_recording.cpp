@@ -111,9 +111,11 @@ TEST(Recording, CliCsvEqualsSafetensorsInput) {
   const int64_t L = in.info("imu_raw").shape[0];
   write_csv(tmp("sample.csv"), raw, L);
   const std::string w = kDir + "/tiny_online_default.safetensors";
-  auto r = sh("run --weights " + w + " --input " + tmp("sample.csv") + " --output " + tmp("csv.safetensors"));
+  auto r =
+      sh("run --threads 1 --weights " + w + " --input " + tmp("sample.csv") + " --output " + tmp("csv.safetensors"));
   ASSERT_EQ(r.code, 0) << r.out;
-  r = sh("run --weights " + w + " --input " + kDir + "/sample_imu.safetensors --output " + tmp("st.safetensors"));
+  r = sh("run --threads 1 --weights " + w + " --input " + kDir + "/sample_imu.safetensors --output " +
+         tmp("st.safetensors"));
   ASSERT_EQ(r.code, 0) << r.out;
   const SafeTensors a = SafeTensors::open(tmp("csv.safetensors")), b = SafeTensors::open(tmp("st.safetensors"));
   for (const char* n : {"head.out", "rotmat", "sigma", "root_rotmat"}) EXPECT_EQ(a.to_f32(n), b.to_f32(n)) << n;
@@ -122,15 +124,17 @@ TEST(Recording, CliCsvEqualsSafetensorsInput) {
     std::ofstream f(tmp("bad.csv"));
     f << "frame,sensor,qw,qx,qy,qz,ax,ay,az\n" << frame_rows(0) << "1,0,1,0,0,0,NaN,0,0\n";
   }
-  r = sh("run --weights " + w + " --input " + tmp("bad.csv") + " --output " + tmp("x.safetensors"));
+  r = sh("run --threads 1 --weights " + w + " --input " + tmp("bad.csv") + " --output " + tmp("x.safetensors"));
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.out.find("bad.csv line 8, column 7 (ax): 'NaN' is not finite"), std::string::npos) << r.out;
-  r = sh("run --weights " + w + " --input " + tmp("sample.csv") + " --acc-unit furlong --output " + tmp("x.st"));
+  r = sh("run --threads 1 --weights " + w + " --input " + tmp("sample.csv") + " --acc-unit furlong --output " +
+         tmp("x.st"));
   EXPECT_NE(r.out.find("--acc-unit must be g or m/s2"), std::string::npos) << r.out;
-  r = sh("run --weights " + w + " --input " + tmp("sample.csv") + " --calibrate-tpose 60 --output " + tmp("x.st"));
+  r = sh("run --threads 1 --weights " + w + " --input " + tmp("sample.csv") + " --calibrate-tpose 60 --output " +
+         tmp("x.st"));
   EXPECT_NE(r.out.find("3600 T-pose frames"), std::string::npos) << r.out;
-  r = sh("run --weights " + w + " --input " + kDir + "/tiny_online_default.golden.safetensors --calibrate-tpose 1 " +
-         "--output " + tmp("x.st"));
+  r = sh("run --threads 1 --weights " + w + " --input " + kDir +
+         "/tiny_online_default.golden.safetensors --calibrate-tpose 1 " + "--output " + tmp("x.st"));
   EXPECT_NE(r.out.find("are for raw readings"), std::string::npos) << r.out;
 }
 
@@ -186,10 +190,11 @@ TEST(Recording, CliCalibrateTposeRecoversTheBodyFrames) {
   w.add_f32("imu_raw", {L, 6, 12}, truth);
   w.write(tmp("truth.safetensors"));
   const std::string wt = kDir + "/tiny_online_default.safetensors";
-  auto r = sh("run --weights " + wt + " --input " + tmp("device.csv") +
+  auto r = sh("run --threads 1 --weights " + wt + " --input " + tmp("device.csv") +
               " --calibrate-tpose 0.5 --acc-unit g --acc-frame sensor --output " + tmp("cal.safetensors"));
   ASSERT_EQ(r.code, 0) << r.out;
-  r = sh("run --weights " + wt + " --input " + tmp("truth.safetensors") + " --output " + tmp("truth_out.safetensors"));
+  r = sh("run --threads 1 --weights " + wt + " --input " + tmp("truth.safetensors") + " --output " +
+         tmp("truth_out.safetensors"));
   ASSERT_EQ(r.code, 0) << r.out;
   const SafeTensors a = SafeTensors::open(tmp("cal.safetensors")), t = SafeTensors::open(tmp("truth_out.safetensors"));
   for (const char* nm : {"head.out", "rotmat", "sigma"}) {
@@ -198,8 +203,8 @@ TEST(Recording, CliCalibrateTposeRecoversTheBodyFrames) {
     EXPECT_TRUE(d.ok) << nm << " rel_err " << d.rel_err;
   }
   // Without the calibration the offsets stay in: the outputs differ a lot.
-  r = sh("run --weights " + wt + " --input " + tmp("device.csv") + " --acc-unit g --acc-frame sensor --output " +
-         tmp("uncal.safetensors"));
+  r = sh("run --threads 1 --weights " + wt + " --input " + tmp("device.csv") +
+         " --acc-unit g --acc-frame sensor --output " + tmp("uncal.safetensors"));
   ASSERT_EQ(r.code, 0) << r.out;
   const auto u = SafeTensors::open(tmp("uncal.safetensors")).to_f32("head.out"), y = t.to_f32("head.out");
   EXPECT_GT(compare_tensor("head.out", {L, 138}, u.data(), y.data(), static_cast<int64_t>(y.size())).rel_err, 1e-2);
@@ -262,7 +267,8 @@ TEST(Smpl, HandComputedPoseTranslationAndBvh) {
 
 TEST(Smpl, ExportCliWritesBothFormatsAndRefusesBadInput) {
   const std::string w = kDir + "/tiny_online_default.safetensors";
-  auto r = sh("run --weights " + w + " --input " + kDir + "/sample_imu.safetensors --output " + tmp("p.safetensors"));
+  auto r = sh("run --threads 1 --weights " + w + " --input " + kDir + "/sample_imu.safetensors --output " +
+              tmp("p.safetensors"));
   ASSERT_EQ(r.code, 0) << r.out;
   r = sh("export --poses " + tmp("p.safetensors") + " --format smpl --output " + tmp("smpl.safetensors"));
   ASSERT_EQ(r.code, 0) << r.out;

@@ -18,7 +18,7 @@ JOBS=${IMUTEXT_JOBS:-2}
 echo "== fuzz build ($B, clang-14)"
 cmake -S "$ROOT" -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
-  -DIMUTEXT_FUZZ=ON -DIMUTEXT_BUILD_TESTS=OFF -DIMUTEXT_BUILD_BENCH=OFF > /dev/null
+  -DIMUTEXT_FUZZ=ON -DIMUTEXT_BUILD_TESTS=OFF -DIMUTEXT_BUILD_BENCH=OFF -DIMUTEXT_BUILD_PYTHON=OFF > /dev/null
 cmake --build "$B" -j"$JOBS"
 targets=("$@")
 if ((${#targets[@]} == 0)); then

@@ -89,7 +89,7 @@ int main(int argc, char** argv) {
   float* smoothed = malloc((size_t)L * 138 * sizeof(float));
   float* sim = malloc((size_t)windows * sizeof(float));
   imutext_session* s;
-  CHECK(imutext_session_create(m, 2, &s));
+  CHECK(imutext_session_create(m, 1, &s));
   imutext_sequence_out out = {NULL, head, NULL, smoothed, NULL, sim, 0};
   CHECK(imutext_session_run_sequence(s, imu, L, labels, nl, bank, tok, &out));
 

@@ -13,16 +13,23 @@ PACKAGES=(build-essential cmake ninja-build pkg-config git
           libeigen3-dev libxsimd-dev nlohmann-json3-dev libgtest-dev libgmock-dev
           libbenchmark-dev libdnnl-dev zlib1g-dev python3-torch python3-numpy
           clang-14 libclang-rt-14-dev libomp-14-dev  # sanitizers and fuzzing
-          clang-format-14)                          # the format check of command 2
-missing=()
-for p in "${PACKAGES[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if ((${#missing[@]})); then
+          clang-format-14                           # the format check of command 2
+          pybind11-dev python3-pybind11 python3-dev)  # the Python module
+# Installed without recommends (Blender's pull in desktop packages a batch check needs
+# none of): Blender loads the exported BVH in command 2 (ctest blender_bvh).
+LEAN_PACKAGES=(blender)
+missing=() missing_lean=()
+installed() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
+for p in "${PACKAGES[@]}"; do installed "$p" || missing+=("$p"); done
+for p in "${LEAN_PACKAGES[@]}"; do installed "$p" || missing_lean+=("$p"); done
+if ((${#missing[@]} + ${#missing_lean[@]})); then
   SUDO=; [[ $(id -u) -ne 0 ]] && SUDO=sudo
-  echo "== apt-get install ${missing[*]}"
+  echo "== apt-get install ${missing[*]} ${missing_lean[*]}"
   $SUDO apt-get update -q
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q "${missing[@]}"
+  if ((${#missing[@]})); then DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q "${missing[@]}"; fi
+  if ((${#missing_lean[@]})); then
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends "${missing_lean[@]}"
+  fi
 fi
 
 echo "== build ($BUILD)"

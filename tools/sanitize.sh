@@ -34,7 +34,7 @@ run_asan() {
   echo "== ASan+UBSan build ($B)"
   cmake -S "$ROOT" -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
-    -DIMUTEXT_SANITIZE=address,undefined -DIMUTEXT_BUILD_BENCH=OFF > /dev/null
+    -DIMUTEXT_SANITIZE=address,undefined -DIMUTEXT_BUILD_BENCH=OFF -DIMUTEXT_BUILD_PYTHON=OFF > /dev/null
   cmake --build "$B" -j"$JOBS"
   # install_and_consume builds an uninstrumented consumer against the installed
   # (instrumented) library: it cannot link without -fsanitize, so it is left out here
@@ -59,7 +59,7 @@ run_tsan() {
   echo "== TSan build ($B, clang-14 + libomp)"
   cmake -S "$ROOT" -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
-    -DIMUTEXT_SANITIZE=thread -DIMUTEXT_BUILD_BENCH=OFF > /dev/null
+    -DIMUTEXT_SANITIZE=thread -DIMUTEXT_BUILD_BENCH=OFF -DIMUTEXT_BUILD_PYTHON=OFF > /dev/null
   cmake --build "$B" -j"$JOBS" --target imutext_tests
   # libomp itself is not instrumented: its own pthread calls (mutexes it initialises in
   # a worker and locks in the master) are reported unless ignored. called_from_lib

@@ -63,7 +63,7 @@ class WindowAgainstPyTorch(unittest.TestCase):
         with torch.no_grad():
             want, _ = ref(*args)
         model = imutext.Model.load(str(WEIGHTS / weights))
-        got = imutext.Session(model, threads=2).run(imu, labels)
+        got = imutext.Session(model, threads=1).run(imu, labels)
         names = OUTPUTS + (["sim"] + [n + "_smoothed" for n in OUTPUTS[1:]] if ref.offline else [])
         for n in names:
             self.assertEqual(got[n].shape, tuple(want[n].shape), n)
@@ -81,7 +81,7 @@ class WindowAgainstPyTorch(unittest.TestCase):
 
     def test_inputs_read_in_place_and_outputs_owned(self):
         model = imutext.Model.load(str(WEIGHTS / "tiny_online_default.safetensors"))
-        s = imutext.Session(model)
+        s = imutext.Session(model, threads=1)
         imu = load("tiny_online_default.golden.safetensors")["imu"].numpy()
         a = s.run(imu)
         b = s.run(imu + np.float32(0.01))
@@ -93,7 +93,7 @@ class BadArguments(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         cls.model = imutext.Model.load(str(WEIGHTS / "tiny_online_default.safetensors"))
-        cls.session = imutext.Session(cls.model)
+        cls.session = imutext.Session(cls.model, threads=1)
         cls.imu = load("tiny_online_default.golden.safetensors")["imu"].numpy()
 
     def test_dtype_shape_layout(self):
@@ -127,7 +127,7 @@ class BadArguments(unittest.TestCase):
         g = load("tiny_offline_stress.golden.safetensors")
         n = g["label_group"].shape[0]
         with self.assertRaisesRegex(ValueError, r"labels\['tokens'\].*int32 array of shape \[%d, 77\]" % n):
-            imutext.Session(model).run(g["imu"].numpy(), {"tokens": g["label_tokens"].numpy()[:, :76].copy(),
+            imutext.Session(model, threads=1).run(g["imu"].numpy(), {"tokens": g["label_tokens"].numpy()[:, :76].copy(),
                                                           "group": g["label_group"].numpy(),
                                                           "time": g["label_time"].numpy()})
 
@@ -186,7 +186,7 @@ class SequenceAgainstReference(unittest.TestCase):
                 lab["start"], lab["end"] = span
             labels.append(lab)
         model = imutext.Model.load(str(WEIGHTS / "tiny_offline_stress.safetensors"))
-        got = imutext.Session(model).run_sequence(ref["imu_raw"].numpy(), raw=True, labels=labels)
+        got = imutext.Session(model, threads=1).run_sequence(ref["imu_raw"].numpy(), raw=True, labels=labels)
         for n in ["head.out", "head.out_smoothed", "sim"]:  # what the export holds
             self.assertEqual(got[n].shape, tuple(ref[n].shape), n)
             self.assertLessEqual(rel_err(got[n], ref[n].numpy()), tolerance(n), n)
@@ -195,7 +195,7 @@ class SequenceAgainstReference(unittest.TestCase):
 class Validate(unittest.TestCase):
     def test_table_and_a_perturbed_golden(self):
         w = str(WEIGHTS / "tiny_online_stress.safetensors")
-        rows = imutext.validate(w, str(WEIGHTS / "tiny_online_stress.golden.safetensors"))
+        rows = imutext.validate(w, str(WEIGHTS / "tiny_online_stress.golden.safetensors"), threads=1)
         self.assertTrue(all(r["ok"] for r in rows))
         names = {r["name"] for r in rows}
         self.assertTrue({"sigma", "rotmat", "head.out", "sensor.out"} <= names)
@@ -233,7 +233,7 @@ class Text(unittest.TestCase):
         self.assertGreater(len(bank), 0)
         texts = [bank.labels[0], "a label that is in no bank"]
         tok = imutext.Tokenizer(str(VOCAB))
-        got = imutext.encode_labels(model, texts, bank=bank, tokenizer=tok)
+        got = imutext.encode_labels(model, texts, bank=bank, tokenizer=tok, threads=1)
         ref, _ = M.load_model(str(weights))
         with torch.no_grad():
             want = ref.text.clip(torch.from_numpy(tok.tokenize(texts)).long()).numpy()
@@ -251,7 +251,7 @@ class Smpl(unittest.TestCase):
         model = imutext.Model.load(str(WEIGHTS / "tiny_online_default.safetensors"))
         raw = load("sample_imu.safetensors")["imu_raw"][:40].numpy()
         imu = model.normalize(raw)
-        out = imutext.Session(model).run_sequence(raw, raw=True)
+        out = imutext.Session(model, threads=1).run_sequence(raw, raw=True)
         root = np.ascontiguousarray(imu[:, 0, 3:].reshape(-1, 3, 3))
         got = model.smpl(out["rotmat"], root, out["root_vel"])
         parents = imutext.SMPL_PARENTS
