@@ -129,18 +129,17 @@ WindowLabels window_labels(const Config& cfg, const py::dict& d) {
   return lb;
 }
 
-// imu [L, 6, 12] (normalised, or raw readings normalised here per SPEC §1), validated.
-std::vector<float> sequence_imu(const Config& cfg, const py::handle& h, bool raw, int64_t& L) {
+// imu [L, 6, 12] (normalised, or raw readings normalised here per SPEC §1 into
+// `storage`), validated; normalised input is read in place.
+const float* sequence_imu(const Config& cfg, const py::handle& h, bool raw, int64_t& L, std::vector<float>& storage) {
   std::vector<int64_t> s;
   const float* x = f32_arg(h, raw ? "imu_raw" : "imu", {-1, 6, 12}, &s);
   L = s[0];
   for (int64_t f = 0; f < L; ++f) check_frame(x + f * cfg.imu_floats(), f, raw ? "imu_raw" : "imu");
-  std::vector<float> out(static_cast<size_t>(L) * cfg.imu_floats());
-  if (raw)
-    normalize_imu(x, L, cfg.acc_scale, out.data());
-  else
-    std::copy_n(x, out.size(), out.data());
-  return out;
+  if (!raw) return x;
+  storage.resize(static_cast<size_t>(L) * cfg.imu_floats());
+  normalize_imu(x, L, cfg.acc_scale, storage.data());
+  return storage.data();
 }
 
 struct PyTokenizer {
@@ -192,7 +191,8 @@ class PySession {
                         const PyTokenizer* tokenizer) {
     const Config& c = m_.cfg();
     int64_t L = 0;
-    const std::vector<float> x = sequence_imu(c, imu, raw, L);
+    std::vector<float> storage;
+    const float* x = sequence_imu(c, imu, raw, L, storage);
     std::vector<SequenceLabel> lbs;
     if (!labels.is_none()) {
       if (!c.offline()) throw py::value_error("labels: " + m_.model->path + " is an online model (no labels)");
@@ -206,7 +206,7 @@ class PySession {
     SequenceOutputs s;
     {
       py::gil_scoped_release nogil;
-      s = c.offline() ? imutext::run_sequence(*s_, x.data(), L, lbs) : run_stream(*s_, x.data(), L);
+      s = c.offline() ? imutext::run_sequence(*s_, x, L, lbs) : run_stream(*s_, x, L);
     }
     return tensors_dict(sequence_output_tensors(c, s));
   }
@@ -321,7 +321,8 @@ PYBIND11_MODULE(imutext, m) {
           "normalize",
           [](const PyModel& p, const py::handle& raw) {
             int64_t L = 0;
-            const auto x = sequence_imu(p.cfg(), raw, true, L);
+            std::vector<float> x;
+            sequence_imu(p.cfg(), raw, true, L, x);
             return to_numpy<float>({L, 6, 12}, x.data());
           },
           py::arg("imu_raw"), "SPEC §1 root-frame normalisation of raw readings [L, 6, 12].")

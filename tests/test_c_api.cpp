@@ -275,6 +275,25 @@ TEST(CApi, SequencesAgainstTheReferenceDrivers) {
       << imutext_last_error();
   const auto want_sig = sref.to_f32("sigma");
   EXPECT_TRUE(compare_tensor("sigma", {SL, 72}, ssig.data(), want_sig.data(), SL * 72).ok);
+  // The same frames pushed normalised into a stream (poll mode) give the same poses.
+  imutext_stream* st = nullptr;
+  const imutext_stream_options sopt{1, 0, nullptr, nullptr};
+  ASSERT_EQ(imutext_stream_create(m, &sopt, &st), IMUTEXT_OK);
+  std::vector<float> polled;
+  imutext_pose pose;
+  int got = 0;
+  const auto drain = [&] {
+    while (imutext_stream_poll(st, &pose, &got) == IMUTEXT_OK && got)
+      polled.insert(polled.end(), pose.rotmat, pose.rotmat + 135);
+  };
+  for (int64_t t = 0; t < SL; ++t) {
+    ASSERT_EQ(imutext_stream_push_normalized(st, simu.data() + t * 72), IMUTEXT_OK) << imutext_last_error();
+    drain();
+  }
+  ASSERT_EQ(imutext_stream_finish(st), IMUTEXT_OK);
+  drain();
+  EXPECT_EQ(polled, srot);
+  imutext_stream_destroy(st);
   imutext_sequence_label one{"walk", 1, 0, 10, nullptr, nullptr};
   EXPECT_EQ(imutext_session_run_sequence(s, simu.data(), SL, &one, 1, nullptr, nullptr, &so), IMUTEXT_ERROR);
   EXPECT_NE(std::string(imutext_last_error()).find("online model takes no labels"), std::string::npos);

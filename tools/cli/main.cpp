@@ -11,9 +11,10 @@
 namespace imutext::cli {
 
 const char* const kUsage = R"(usage:
-  imutext run --weights W.safetensors --input IN.safetensors --output OUT.safetensors
+  imutext run --weights W.safetensors --input IN.safetensors|REC.csv --output OUT.safetensors
               [--mode window|stream|offline] [--labels LABELS.json [--bank B] [--vocab V]] [--dump]
               [--reference REF.safetensors] [--engine fast|plain] [--threads N] [--isa I]
+              [--calibrate-tpose SECONDS] [--acc-unit g|m/s2] [--acc-frame global|sensor]
       IN holds `imu` [L,6,12] (normalised, SPEC §1) or `imu_raw` [L,6,12] (raw; normalised
       here), any L >= 1. Modes: window (L = T, one window; offline models read
       label_tokens [N,77] I32, label_group [N] I32, label_time [N] F32), stream (SPEC §8
@@ -24,7 +25,11 @@ const char* const kUsage = R"(usage:
       Default: window when L = T, else stream (online) or offline (offline models).
       OUT holds the outputs of SPEC §9 with L frames (offline: also *_smoothed and
       sim [windows]); --dump adds every intermediate (window mode). --reference
-      compares the outputs with a reference export.
+      compares the outputs with a reference export. OUT also holds root_rotmat [L,3,3]
+      (for `export`). REC.csv: raw readings, one row per frame and sensor, header
+      frame,sensor,qw,qx,qy,qz (or r00..r22),ax,ay,az (README "Recordings in"); raw
+      inputs are calibrated with --calibrate-tpose SECONDS (the first SECONDS are a still
+      T-pose), --acc-unit (default m/s2) and --acc-frame (default global).
       --isa scalar|avx2|avx512 (run, validate, info, bench): the instruction set every
       kernel of the fast engine runs; default the widest this machine has, or the
       IMUTEXT_ISA environment variable. An ISA the machine lacks is an error.

@@ -49,9 +49,9 @@ void resolve_label_features(const Model& model, const Args& a, std::vector<Seque
 int cmd_run(const Args& a) {
   const Model model = Model::load(a.need("weights"));
   const Config& cfg = model.config;
+  ImuInput input = read_imu_input(a, cfg, a.need("input"));
   const std::string out_path = a.need("output");
   const std::string engine = engine_option(a);
-  ImuInput input = read_imu_input(a, cfg, a.need("input"));
   const int64_t L = input.frames;
   std::vector<float>& imu = input.imu;
   // Mode: window when L = T, else stream (online) or offline (offline models).
