@@ -15,15 +15,7 @@
 #include <string.h>
 
 #include "model/api/imutext.h"
-
-#define CHECK(call)                                                                  \
-  do {                                                                               \
-    imutext_status s_ = (call);                                                      \
-    if (s_ != IMUTEXT_OK) {                                                          \
-      fprintf(stderr, "%s failed (%d): %s\n", #call, (int)s_, imutext_last_error()); \
-      return 1;                                                                      \
-    }                                                                                \
-  } while (0)
+#include "tools/example_check.h"
 
 int main(int argc, char** argv) {
   if (argc < 6 || (strcmp(argv[3], "--bank") && strcmp(argv[3], "--vocab"))) {

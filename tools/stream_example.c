@@ -13,6 +13,7 @@
 #include <stdlib.h>
 
 #include "model/api/imutext.h"
+#include "tools/example_check.h"
 
 struct state {
   long long next; /* the frame expected next */
@@ -37,15 +38,6 @@ static void on_pose(const imutext_pose* p, void* user) {
            (long long)p->frame, v[0], v[1], v[2], R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8]);
   }
 }
-
-#define CHECK(call)                                                                  \
-  do {                                                                               \
-    imutext_status s_ = (call);                                                      \
-    if (s_ != IMUTEXT_OK) {                                                          \
-      fprintf(stderr, "%s failed (%d): %s\n", #call, (int)s_, imutext_last_error()); \
-      return 1;                                                                      \
-    }                                                                                \
-  } while (0)
 
 int main(int argc, char** argv) {
   if (argc < 3) {
