@@ -11,9 +11,10 @@
 namespace imutext::cli {
 
 const char* const kUsage = R"(usage:
-  imutext run --weights W.safetensors --input IN.safetensors --output OUT.safetensors
+  imutext run --weights W.safetensors --input IN.safetensors|REC.csv --output OUT.safetensors
               [--mode window|stream|offline] [--labels LABELS.json [--bank B] [--vocab V]] [--dump]
               [--reference REF.safetensors] [--engine fast|plain] [--threads N] [--isa I] [--precision P]
+              [--calibrate-tpose SECONDS] [--acc-unit g|m/s2] [--acc-frame global|sensor]
       IN holds `imu` [L,6,12] (normalised, SPEC §1) or `imu_raw` [L,6,12] (raw; normalised
       here), any L >= 1. Modes: window (L = T, one window; offline models read
       label_tokens [N,77] I32, label_group [N] I32, label_time [N] F32), stream (SPEC §8
@@ -24,13 +25,24 @@ const char* const kUsage = R"(usage:
       Default: window when L = T, else stream (online) or offline (offline models).
       OUT holds the outputs of SPEC §9 with L frames (offline: also *_smoothed and
       sim [windows]); --dump adds every intermediate (window mode). --reference
-      compares the outputs with a reference export.
+      compares the outputs with a reference export. OUT also holds root_rotmat [L,3,3]
+      (for `export`). REC.csv: raw readings, one row per frame and sensor, header
+      frame,sensor,qw,qx,qy,qz (or r00..r22),ax,ay,az (README "Recordings in"); raw
+      inputs are calibrated with --calibrate-tpose SECONDS (the first SECONDS are a still
+      T-pose), --acc-unit (default m/s2) and --acc-frame (default global).
       --isa scalar|avx2|avx512 (run, validate, info, bench): the instruction set every
       kernel of the fast engine runs; default the widest this machine has, or the
       IMUTEXT_ISA environment variable. An ISA the machine lacks is an error.
       --precision fp32|bf16 (run, validate, info, bench; fast engine): SPEC §10. bf16
       rounds every Linear's weights and inputs to bf16 (float32 sums; the rest stays
       float32); default fp32. bf16 where no bf16 GEMM exists (--isa avx2) is an error.
+  imutext export --poses OUT.safetensors --format bvh|smpl --output FILE
+      A 24-joint SMPL motion from what `run` wrote (offline: the smoothed pose): the
+      regressed global rotations made local down the SMPL tree, the pelvis from its
+      sensor (root_rotmat), the other joints identity, the pelvis position integrated
+      from root_vel. bvh: SMPL hierarchy and rest offsets (metres), 60 fps, ZYX Euler
+      channels. smpl: safetensors with pose [L,24,3] (axis-angle, local), trans [L,3]
+      (pelvis position) and joints [L,24,3] (world positions).
   imutext tokenize --vocab bpe_simple_vocab_16e6.txt.gz [--truncate] TEXT…
       CLIP BPE ids of each TEXT, one line each, SOT … EOT, unpadded. A text over the
       77-token context is an error unless --truncate (then it ends with EOT, as CLIP).
@@ -72,6 +84,7 @@ int main(int argc, char** argv) {
     if (a.cmd == "bench") return cmd_bench(a);
     if (a.cmd == "tokenize") return cmd_tokenize(a);
     if (a.cmd == "bank") return cmd_bank(a);
+    if (a.cmd == "export") return cmd_export(a);
     if (a.cmd == "--help" || a.cmd == "help" || a.cmd == "-h") {
       std::fputs(kUsage, stdout);
       return 0;

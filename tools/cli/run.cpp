@@ -23,25 +23,6 @@ namespace imutext::cli {
 
 namespace {
 
-// imu or imu_raw as [L, 6, 12], normalised.
-std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L) {
-  const bool raw = !in.has("imu") && in.has("imu_raw");
-  const std::string name = raw ? "imu_raw" : "imu";
-  if (!in.has(name)) throw Error(in.path() + ": needs a tensor 'imu' or 'imu_raw' [L,6,12]");
-  const auto& info = in.info(name);
-  if (info.shape.size() != 3 || info.shape[0] < 1 || info.shape[1] != 6 || info.shape[2] != 12)
-    throw Error(in.path() + ": tensor '" + name + "' has shape " + shape_string(info.shape) +
-                ", expected [L, 6, 12] with L >= 1");
-  L = info.shape[0];
-  std::vector<float> x = in.to_f32(name);
-  // Finite values and orthonormal rotations (model/drivers/stream.h), naming frame and sensor.
-  for (int64_t f = 0; f < L; ++f) check_frame(x.data() + f * cfg.imu_floats(), f, (in.path() + ": " + name).c_str());
-  if (!raw) return x;
-  std::vector<float> n(x.size());
-  normalize_imu(x.data(), L, cfg.acc_scale, n.data());
-  return n;
-}
-
 double median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
@@ -49,24 +30,18 @@ double median(std::vector<double> v) {
 }
 
 // Labels without tokens get CLIP features from --bank, else the tokenizer (--vocab) and
-// the model's CLIP tower, through one LabelEncoder (cache: each text encoded once).
+// the model's CLIP tower (resolve_label_texts: each text encoded once).
 void resolve_label_features(const Model& model, const Args& a, std::vector<SequenceLabel>& labels, int threads) {
-  std::vector<std::string> texts;
-  std::vector<size_t> which;
-  for (size_t i = 0; i < labels.size(); ++i)
-    if (labels[i].tokens.empty() && labels[i].clip.empty()) texts.push_back(labels[i].text), which.push_back(i);
-  if (texts.empty()) return;
+  const size_t texts = std::count_if(labels.begin(), labels.end(),
+                                     [](const SequenceLabel& l) { return l.tokens.empty() && l.clip.empty(); });
+  if (!texts) return;
   std::unique_ptr<LabelBank> bank;
   std::unique_ptr<ClipTokenizer> tok;
   if (a.has("bank")) bank = std::make_unique<LabelBank>(LabelBank::load(a.opt.at("bank"), model));
   if (a.has("vocab")) tok = std::make_unique<ClipTokenizer>(ClipTokenizer::from_gz(a.opt.at("vocab")));
-  LabelEncoder enc(model, tok.get(), bank.get(), threads);
-  const size_t w = model.config.text->width;
-  std::vector<float> f(texts.size() * w);
-  enc.encode(texts, f.data());
-  for (size_t k = 0; k < which.size(); ++k) labels[which[k]].clip.assign(f.begin() + k * w, f.begin() + (k + 1) * w);
-  std::printf("labels    %zu texts: %ld from the bank, %ld through the CLIP tower\n", texts.size(),
-              static_cast<long>(enc.stats().bank_hits), static_cast<long>(enc.stats().tower_labels));
+  const LabelEncoder::Stats st = resolve_label_texts(model, labels, tok.get(), bank.get(), threads);
+  std::printf("labels    %zu texts: %ld from the bank, %ld through the CLIP tower\n", texts,
+              static_cast<long>(st.bank_hits), static_cast<long>(st.tower_labels));
 }
 
 }  // namespace
@@ -74,11 +49,11 @@ void resolve_label_features(const Model& model, const Args& a, std::vector<Seque
 int cmd_run(const Args& a) {
   const Model model = Model::load(a.need("weights"));
   const Config& cfg = model.config;
-  const SafeTensors in = SafeTensors::open(a.need("input"));
+  ImuInput input = read_imu_input(a, cfg, a.need("input"));
   const std::string out_path = a.need("output");
   const std::string engine = engine_option(a);
-  int64_t L = 0;
-  std::vector<float> imu = read_imu(in, cfg, L);
+  const int64_t L = input.frames;
+  std::vector<float>& imu = input.imu;
   // Mode: window when L = T, else stream (online) or offline (offline models).
   std::string mode = a.has("mode")     ? a.opt.at("mode")
                      : L == cfg.frames ? "window"
@@ -116,7 +91,11 @@ int cmd_run(const Args& a) {
 
   if (mode == "window") {
     WindowLabels labels;
-    if (cfg.offline()) labels = read_golden_inputs(model, in).labels;  // same input names as a golden
+    if (cfg.offline()) {  // labels: the same input names as a golden
+      if (!input.file)
+        throw Error(input.source + ": a recording has no label tensors; run it with --mode offline [--labels L.json]");
+      labels = read_golden_inputs(model, *input.file).labels;
+    }
     std::vector<NamedTensor> dumped;
     TraceFn trace;
     if (a.has("dump"))
@@ -134,29 +113,29 @@ int cmd_run(const Args& a) {
   } else {
     SequenceOutputs s;
     if (mode == "stream") {
-      s = run_stream(cfg, imu.data(), L, [&](const float* win) { return run_window(win, nullptr, {}); });
+      s = plain ? run_stream(cfg, imu.data(), L, [&](const float* win) { return run_window(win, nullptr, {}); })
+                : run_stream(*session, imu.data(), L);
     } else {
-      if (in.has("label_time") && !in.has("label_span"))
-        throw Error(in.path() +
+      if (input.file && input.file->has("label_time") && !input.file->has("label_span"))
+        throw Error(input.source +
                     ": --mode offline takes label spans (label_span [N,2] frames, -1 -1 = whole "
                     "sequence), not per-window label_time");
       std::vector<std::string> warnings;
       std::vector<SequenceLabel> labels = a.has("labels")
                                               ? read_labels_json(a.opt.at("labels"), &warnings, cfg.text->context)
-                                              : read_sequence_labels(cfg, in);
+                                          : input.file ? read_sequence_labels(cfg, *input.file)
+                                                       : std::vector<SequenceLabel>{};
       for (const auto& wmsg : warnings) std::fprintf(stderr, "imutext: warning: %s\n", wmsg.c_str());
       resolve_label_features(model, a, labels, threads);
       // Labels given as tokens: the CLIP tower of the chosen engine, once per label.
       const auto token_labels =
           std::count_if(labels.begin(), labels.end(), [](const SequenceLabel& l) { return l.clip.empty(); });
-      std::unique_ptr<ClipTower> tower;
-      if (!plain && token_labels > 0) tower = std::make_unique<ClipTower>(model, threads, cm->isa(), cm->precision());
-      s = run_sequence(
-          model, imu.data(), L, labels,
-          [&](const float* win, const WindowLabels& lb) { return run_window(win, &lb, {}); }, tower.get());
+      s = plain ? run_sequence(model, imu.data(), L, labels,
+                               [&](const float* win, const WindowLabels& lb) { return run_window(win, &lb, {}); })
+                : run_sequence(*session, imu.data(), L, labels);
       if (token_labels > 0)
         std::printf("labels    %ld token labels through the CLIP tower (%s)\n", static_cast<long>(token_labels),
-                    tower ? "optimised kernels" : "plain engine");
+                    plain ? "plain engine" : "optimised kernels");
     }
     windows = s.windows;
     ms = s.window_ms;
@@ -164,6 +143,18 @@ int cmd_run(const Args& a) {
     // tensors take its *_smoothed as they are.
     outputs = sequence_output_tensors(cfg, s);
   }
+  // What `imutext export` needs besides the outputs: the pelvis sensor's rotation
+  // (SPEC §7: the pelvis global rotation; the normalised input keeps it as it is) and
+  // the model's joint list.
+  std::vector<float> root(static_cast<size_t>(L) * 9);
+  for (int64_t f = 0; f < L; ++f) std::copy_n(imu.data() + f * cfg.imu_floats() + 3, 9, root.data() + f * 9);
+  outputs.push_back({"root_rotmat", {L, 3, 3}, std::move(root)});
+  std::string joints = "[";
+  for (size_t j = 0; j < cfg.joints.size(); ++j) {
+    if (j) joints += ',';
+    joints += std::to_string(cfg.joints[j]);
+  }
+  w.set_metadata("imutext.joints", joints + "]");
   for (const auto& t : outputs) w.add_f32(t.name, t.shape, t.data);
   w.write(out_path);
 
