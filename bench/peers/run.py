@@ -41,10 +41,11 @@ CASE_NOTES = {"clip": "PyTorch eager / TorchScript / ONNX run all 77 positions o
               "first-EOT feature; imutext's `ClipTower` computes only the positions up to each "
               "label's first EOT (the causal mask makes the later ones irrelevant to it), "
               "{rows}. Error = max|a−b| / max|ref| over the [8,512] features."}
-# the -bf16 engines: SPEC §10 bf16 in imutext (--precision bf16), and PyTorch's own
-# bf16 on CPU (torch.autocast around the eager model); their errors are shown, and they
-# are left out of the float32 speed-ups (TOL below)
-ENGINES = ["imutext", "pytorch-eager", "torchscript", "onnxruntime", "imutext-bf16", "pytorch-bf16"]
+# imutext-bf16: SPEC §10 bf16 (--precision bf16); its error is shown, and it is left out
+# of the float32 speed-ups (TOL below). PyTorch's own CPU bf16 (torch.autocast("cpu",
+# torch.bfloat16) around the eager model) does not run this model in PyTorch 1.13
+# ("expected scalar type BFloat16 but found Float", measured 2026-12-16), so it has no row.
+ENGINES = ["imutext", "pytorch-eager", "torchscript", "onnxruntime", "imutext-bf16"]
 REF = ("pytorch-eager", 1)
 
 
@@ -122,9 +123,9 @@ def start_children(case, threads_list, a, skipped):
                 argv = [a.imutext_peer, "--weights", meta["weights"], "--inputs", str(OUT / case),
                         "--threads", str(n), "--labels", str(meta.get("n_labels", 0)),
                         "--precision", "bf16" if engine == "imutext-bf16" else "fp32"]
-            elif engine in ("pytorch-eager", "torchscript", "pytorch-bf16"):
+            elif engine in ("pytorch-eager", "torchscript"):
                 argv = [sys.executable, str(HERE / "torch_peer.py"), "--engine",
-                        {"pytorch-eager": "eager", "torchscript": "torchscript"}.get(engine, "eager-bf16"),
+                        "eager" if engine == "pytorch-eager" else "torchscript",
                         "--case", case, "--threads", str(n)]
             else:
                 if not meta.get("onnx", {}).get("ok"):
@@ -132,7 +133,7 @@ def start_children(case, threads_list, a, skipped):
                     continue
                 argv = ["node", str(HERE / "ort_peer.js"), "--model", meta["onnx"]["path"],
                         "--inputs", str(OUT / case), "--threads", str(n)]
-            env = child_env(n, a.openblas_dir, engine in ("pytorch-eager", "torchscript", "pytorch-bf16"))
+            env = child_env(n, a.openblas_dir, engine in ("pytorch-eager", "torchscript"))
             try:
                 kids.append(Child(case, engine, n, argv, env, str(HERE)))
                 print(f"[run] {case}: {engine} t{n}: {kids[-1].ready}", flush=True)

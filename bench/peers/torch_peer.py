@@ -45,7 +45,7 @@ def blas_info():
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--engine", choices=["eager", "torchscript", "eager-bf16"], required=True)
+    ap.add_argument("--engine", choices=["eager", "torchscript"], required=True)
     ap.add_argument("--case", required=True)
     ap.add_argument("--threads", type=int, default=1)
     a = ap.parse_args()
@@ -64,16 +64,10 @@ def main():
         args += [torch.from_numpy(np.fromfile(d / "clip.f32", "<f4").reshape(sh["clip"])),
                  torch.from_numpy(np.fromfile(d / "group.i64", "<i8").reshape(sh["group"])),
                  torch.from_numpy(np.fromfile(d / "time.f32", "<f4").reshape(sh["time"]))]
-    if a.engine in ("eager", "eager-bf16"):
+    if a.engine == "eager":
         import model as M  # noqa: E402
         model, _ = M.load_model(meta["weights"], need_clip=a.case == "clip")
         fn = E.make_wrapper(a.case, model, meta).eval()
-        if a.engine == "eager-bf16":  # PyTorch's own CPU bf16: autocast's op list, not SPEC §10's
-            inner = fn
-
-            def fn(*xs):
-                with torch.autocast("cpu", dtype=torch.bfloat16):
-                    return tuple(t.float() for t in inner(*xs))
     else:
         fn = torch.jit.load(str(E.OUT / f"{a.case}.ts.pt")).eval()
     names = meta["outputs"]

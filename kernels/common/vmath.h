@@ -200,7 +200,7 @@ inline fb<A> gelu_v(fb<A> x) {
   constexpr int kLanes = static_cast<int>(B::size);
   static_assert(kLanes == 16 || kLanes == 8, "a GELU table per vector width");
   constexpr int kDeg = kLanes == 16 ? 5 : 7;
-  const auto& table = [] -> const float(&)[kDeg + 1][kLanes] {
+  const auto& table = []() -> const float(&)[kDeg + 1][kLanes] {
     if constexpr (kLanes == 16)
       return kGelu16_5;
     else

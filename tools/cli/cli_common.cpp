@@ -19,9 +19,9 @@ Args parse(int argc, char** argv) {
   Args a;
   a.cmd = argv[1];
   static const char* kFlags[] = {"dump", "profile", "stream", "truncate"};
-  static const char* kValued[] = {"weights",  "input",     "output",   "golden",   "reference",       "threads",
-                                  "isa",      "runs",      "labels",   "engine",   "mode",            "hops",
-                                  "realtime", "bank",      "vocab",    "poses",    "format",          "calibrate-tpose",
+  static const char* kValued[] = {"weights",  "input",     "output",   "golden", "reference", "threads",
+                                  "isa",      "runs",      "labels",   "engine", "mode",      "hops",
+                                  "realtime", "bank",      "vocab",    "poses",  "format",    "calibrate-tpose",
                                   "acc-unit", "acc-frame", "precision"};
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];

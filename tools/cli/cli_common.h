@@ -10,9 +10,9 @@
 
 #include "kernels/common/cpu.h"
 #include "model/drivers/calibration.h"
+#include "model/graph/session.h"
 #include "model/io/config.h"
 #include "model/io/safetensors.h"
-#include "model/graph/session.h"
 
 namespace imutext::cli {
 

@@ -170,8 +170,9 @@ def rel_diff(a, ref):
     return float(err / scale) if scale > 0 else float(err)
 
 
-def self_check(model, inputs, golden, cfg, precision="fp32"):
-    """float64 copy of the model on the same (float32) inputs; returns failures."""
+def self_check(model, inputs, golden, cfg, precision="fp32", spread=None):
+    """float64 copy of the model on the same (float32) inputs; returns failures, and
+    fills `spread` with each tensor's relative f32-f64 difference."""
     m64 = copy.deepcopy(model).double()
     in64 = {k: (v.double() if v.is_floating_point() else v) for k, v in inputs.items()}
     ref = run(m64, in64, precision=precision)
@@ -182,6 +183,8 @@ def self_check(model, inputs, golden, cfg, precision="fp32"):
         if name in INPUTS and name != "imu":
             continue
         d = rel_diff(t, ref[name])
+        if spread is not None:
+            spread[name] = float(f"{d:.3e}")
         tol = TOL_ROTMAT if name.startswith("rotmat") else TOL
         if precision == "bf16":  # rotmat* reported, not judged: SPEC §10
             tol = math.inf if name.startswith("rotmat") else TOL_BF16
@@ -242,7 +245,8 @@ def export(a):
     probs = {}
     golden = {**inputs, **run(model, inputs, probs, a.precision)}
 
-    failures = self_check(model, inputs, golden, cfg, a.precision)
+    selfcheck = {}
+    failures = self_check(model, inputs, golden, cfg, a.precision, selfcheck)
     attention_stats(probs)
     u = golden["sensor.u"]
     spread = float(u.max() / u.min())
@@ -261,6 +265,8 @@ def export(a):
     gmeta["imutext.golden"] = json.dumps({"config": a.config, "variant": a.variant, "init": a.init,
                                           "seed": a.seed, "weights_dtype": a.dtype, "labels": texts,
                                           "precision": a.precision})
+    if a.precision == "bf16":  # how well the golden reproduces itself (float32 vs float64)
+        gmeta["imutext.selfcheck"] = json.dumps(selfcheck, sort_keys=True)
     safetensors_io.save(a.out_golden, golden, gmeta)
     print(f"wrote {a.out_weights or '(no weights)'} and {a.out_golden} in {time.time() - t0:.1f} s")
     return 0
