@@ -446,7 +446,9 @@ TEST(CApi, RecordingsAndCalibration) {
   EXPECT_NEAR(body[0], (a[0] + 0.f) * 9.80665f, 1e-4);
   EXPECT_EQ(imutext_calibrate_recording(raw.data(), 3, IMUTEXT_ACC_MS2, IMUTEXT_ACC_GLOBAL, 4, nullptr, whole.data()),
             IMUTEXT_ERROR);
-  EXPECT_EQ(imutext_calibration_create(static_cast<imutext_acc_unit>(7), IMUTEXT_ACC_GLOBAL, &g), IMUTEXT_ERROR);
+  imutext_calibration* bad = nullptr;
+  EXPECT_EQ(imutext_calibration_create(7, IMUTEXT_ACC_GLOBAL, &bad), IMUTEXT_ERROR);
+  EXPECT_EQ(bad, nullptr);
   imutext_calibration_free(c);
   imutext_calibration_free(g);
   imutext_calibration_free(nullptr);

@@ -162,6 +162,8 @@ imutext_status imutext_smooth(const imutext_model* model, const float* head_out,
 typedef enum imutext_acc_unit { IMUTEXT_ACC_MS2 = 0, IMUTEXT_ACC_G = 1 } imutext_acc_unit;
 typedef enum imutext_acc_frame { IMUTEXT_ACC_GLOBAL = 0, IMUTEXT_ACC_SENSOR = 1 } imutext_acc_frame;
 typedef struct imutext_calibration imutext_calibration;
+/* unit and frame are passed as int (an imutext_acc_unit / imutext_acc_frame value); any
+ * other value is IMUTEXT_ERROR. */
 
 /* A CSV recording: *frames set; with buf, the raw readings [frames][6][12] (acceleration as
  * recorded, sensor-to-global R row-major). IMUTEXT_ERROR_BUFFER when capacity (floats) is
@@ -169,11 +171,10 @@ typedef struct imutext_calibration imutext_calibration;
 imutext_status imutext_read_recording_csv(const char* path, float* buf, size_t capacity, int64_t* frames);
 /* Whole recording raw [frames][6][12] → body [frames][6][12] (SPEC §1 raw input): world
  * alignment R_wi [9] (NULL: identity), T-pose from the first tpose_frames frames (0: none). */
-imutext_status imutext_calibrate_recording(const float* raw, int64_t frames, imutext_acc_unit unit,
-                                           imutext_acc_frame frame, int64_t tpose_frames, const float* R_wi,
-                                           float* body);
+imutext_status imutext_calibrate_recording(const float* raw, int64_t frames, int unit, int frame, int64_t tpose_frames,
+                                           const float* R_wi, float* body);
 /* Step by step (live capture): */
-imutext_status imutext_calibration_create(imutext_acc_unit unit, imutext_acc_frame frame, imutext_calibration** out);
+imutext_status imutext_calibration_create(int unit, int frame, imutext_calibration** out);
 imutext_status imutext_calibration_free(imutext_calibration* c); /* NULL is fine */
 /* R_is: a device's reading [9]; R_ws_known [9]: its known orientation in the world frame. */
 imutext_status imutext_calibration_align_world(imutext_calibration* c, const float* R_is, const float* R_ws_known);

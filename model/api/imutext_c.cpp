@@ -411,7 +411,7 @@ imutext_status imutext_smooth(const imutext_model* model, const float* head_out,
 // ---- recordings and calibration -------------------------------------------------------
 
 namespace {
-CalibrationOptions calib_options(imutext_acc_unit unit, imutext_acc_frame frame) {
+CalibrationOptions calib_options(int unit, int frame) {
   if ((unit != IMUTEXT_ACC_MS2 && unit != IMUTEXT_ACC_G) ||
       (frame != IMUTEXT_ACC_GLOBAL && frame != IMUTEXT_ACC_SENSOR))
     throw Error(
@@ -436,9 +436,8 @@ imutext_status imutext_read_recording_csv(const char* path, float* buf, size_t c
   });
 }
 
-imutext_status imutext_calibrate_recording(const float* raw, int64_t frames, imutext_acc_unit unit,
-                                           imutext_acc_frame frame, int64_t tpose_frames, const float* R_wi,
-                                           float* body) {
+imutext_status imutext_calibrate_recording(const float* raw, int64_t frames, int unit, int frame, int64_t tpose_frames,
+                                           const float* R_wi, float* body) {
   IMUTEXT_NEED(raw);
   IMUTEXT_NEED(body);
   return guard([&] {
@@ -448,7 +447,7 @@ imutext_status imutext_calibrate_recording(const float* raw, int64_t frames, imu
   });
 }
 
-imutext_status imutext_calibration_create(imutext_acc_unit unit, imutext_acc_frame frame, imutext_calibration** out) {
+imutext_status imutext_calibration_create(int unit, int frame, imutext_calibration** out) {
   IMUTEXT_NEED(out);
   *out = nullptr;
   return guard([&] {
