@@ -156,10 +156,10 @@ def smooth(y, window):
 
 def split_outputs(y, joints):
     """Head output [T,138] -> rot6d, rotmat, pos, root_vel (SPEC §7)."""
-    J, T = joints, y.shape[0]
-    rot6d = y[:, :6 * J].reshape(T, J, 6)
+    J, lead = joints, y.shape[:-1]           # [T] or [B,T] (training batches)
+    rot6d = y[..., :6 * J].reshape(*lead, J, 6)
     return {"rot6d": rot6d, "rotmat": rot6d_to_rotmat(rot6d),
-            "pos": y[:, 6 * J:9 * J].reshape(T, J, 3), "root_vel": y[:, 9 * J:9 * J + 3]}
+            "pos": y[..., 6 * J:9 * J].reshape(*lead, J, 3), "root_vel": y[..., 9 * J:9 * J + 3]}
 
 
 # ---------------------------------------------------------------------------
@@ -252,15 +252,15 @@ def shift_mask(L, I, dtype):
 def window_attention(attn, x, window, shift, probs=None):
     """(Shifted) window self-attention of x [L,D] with windows of `window` tokens;
     shift > 0 rolls by -shift first, masks the regions and rolls back."""
-    L, D = x.shape
+    *lead, L, D = x.shape
     if shift:
-        x = torch.roll(x, shifts=-shift, dims=0)
+        x = torch.roll(x, shifts=-shift, dims=-2)
     bias = rel_bias_matrix(attn.rel_bias, window)
     if shift:
         bias = bias + shift_mask(L, window, x.dtype)
-    y = attn(x.reshape(L // window, window, D), bias=bias, probs=probs).reshape(L, D)
+    y = attn(x.reshape(*lead, L // window, window, D), bias=bias, probs=probs).reshape(*lead, L, D)
     if shift:
-        y = torch.roll(y, shifts=shift, dims=0)
+        y = torch.roll(y, shifts=shift, dims=-2)
     return y
 
 
@@ -270,8 +270,9 @@ def stage_window(L, I):
 
 
 def key_mask(valid, dtype):
-    """Additive key mask [1, Lk] from a bool [Lk] (False = padded = excluded)."""
-    return torch.zeros(valid.shape, dtype=dtype).masked_fill(~valid, float("-inf"))[None]
+    """Additive key mask [..., 1, 1, Lk] from a bool [..., Lk] (False = padded = excluded);
+    it broadcasts over heads and queries."""
+    return torch.zeros(valid.shape, dtype=dtype).masked_fill(~valid, float("-inf"))[..., None, None, :]
 
 
 # ---------------------------------------------------------------------------
@@ -332,7 +333,7 @@ class SensorEmbed(nn.Module):
         self.bias = nn.Parameter(torch.zeros(6, c))
 
     def forward(self, x):
-        return torch.einsum("tsi,sic->tsc", x, self.weight) + self.bias
+        return torch.einsum("...si,sic->...sc", x, self.weight) + self.bias
 
 
 class SensorEncoder(nn.Module):
@@ -346,17 +347,19 @@ class SensorEncoder(nn.Module):
                                     for _ in range(cfg["sensor_depth"]))
         self.norm = nn.LayerNorm(c)
 
-    def forward(self, imu, trace, probs=None):
-        T = imu.shape[0]
-        sigma = self.unc(imu.reshape(T, 72))
-        u = sigma.reshape(T, 6, 12).sum(-1)                 # u_k: sum over sensor k's 12 σ
+    def forward(self, imu, trace, probs=None, resample=False):
+        lead = imu.shape[:-2]                               # [T] or [B,T]
+        sigma = self.unc(imu.reshape(*lead, 72))
+        u = sigma.reshape(*lead, 6, 12).sum(-1)             # u_k: sum over sensor k's 12 σ
         trace["sensor.u"] = u
+        if resample:                                        # training only: x~ = x + σ·ε
+            imu = imu + sigma.reshape(imu.shape) * torch.randn_like(imu)
         z = self.embed(imu) + self.pos                      # inference: x~ = x
         trace["sensor.embed.out"] = z
         for i, blk in enumerate(self.blocks):
             z = blk(z, key_scale=u, probs=probs)
             trace[f"sensor.blocks.{i}.out"] = z
-        out = self.norm(z).reshape(T, -1)                   # sensor-major flatten
+        out = self.norm(z).reshape(*lead, -1)               # sensor-major flatten
         trace["sensor.out"] = out
         return sigma, out
 
@@ -371,8 +374,8 @@ class PatchMerge(nn.Module):
         self.reduction = nn.Linear(2 * dim, 2 * dim, bias=False)
 
     def forward(self, x):
-        L, D = x.shape
-        return self.reduction(self.norm(x.reshape(L // 2, 2 * D)))  # y_i = [x_2i, x_2i+1]
+        *lead, L, D = x.shape
+        return self.reduction(self.norm(x.reshape(*lead, L // 2, 2 * D)))  # y_i = [x_2i, x_2i+1]
 
 
 class Stage(nn.Module):
@@ -397,9 +400,9 @@ class HTT(nn.Module):
         self.cls = nn.Linear(C, C)
 
     def forward(self, x, trace, probs=None):
-        T, C = x.shape
+        *lead, T, C = x.shape
         for s, stage in enumerate(self.stages):
-            window, shift = stage_window(x.shape[0], self.window)
+            window, shift = stage_window(x.shape[-2], self.window)
             for b, blk in enumerate(stage.blocks):
                 x = blk(x, window=window, shift=shift if b % 2 else 0, probs=probs)
                 trace[f"htt.stages.{s}.blocks.{b}.out"] = x
@@ -408,9 +411,9 @@ class HTT(nn.Module):
                 x = stage.merge(x)
                 trace[f"htt.stages.{s}.merge.out"] = x
         # [T/2^(S-1), 2^(S-1)·C] -> [T, C]: each token becomes 2^(S-1) consecutive ones.
-        f = self.restore(self.norm(x)).reshape(T, C)
+        f = self.restore(self.norm(x)).reshape(*lead, T, C)
         trace["htt.out"] = f
-        f_cls = self.cls(f.mean(0))
+        f_cls = self.cls(f.mean(-2))
         trace["htt.cls.out"] = f_cls
         return f, f_cls
 
@@ -503,11 +506,13 @@ class TextEncoder(nn.Module):
             if bool(valid.any()):
                 clip_features[valid] = self.clip(tokens[valid], probs)
         trace["text.clip.out"] = clip_features
-        wbar = clip_features + sinusoid(time, clip_features.shape[1]).to(self.cls.dtype) \
+        w = clip_features.shape[-1]
+        wbar = clip_features + sinusoid(time, w).reshape(*time.shape, w).to(self.cls.dtype) \
             + self.group[group.long()]
-        x = torch.cat([self.cls[None], wbar])
+        lead = wbar.shape[:-2]                  # [] or [B] (training batches)
+        x = torch.cat([self.cls.expand(*lead, 1, w), wbar], -2)
         trace["text.in"] = x
-        bias = key_mask(torch.cat([torch.ones(1, dtype=torch.bool), valid]), x.dtype)
+        bias = key_mask(torch.cat([torch.ones(*lead, 1, dtype=torch.bool), valid], -1), x.dtype)
         for i, blk in enumerate(self.blocks):
             x = blk(x, bias=bias, probs=probs)
             trace[f"text.blocks.{i}.out"] = x
@@ -547,14 +552,16 @@ class Fusion(nn.Module):
             for _ in range(cfg["fusion"]["depth"]))
 
     def forward(self, f, m, time, valid, trace, probs=None):
-        T, C = f.shape
+        T, C = f.shape[-2:]
         dt = f.dtype
         x = f + sinusoid(torch.arange(T), C).to(dt) + self.group[0]
         trace["fusion.in"] = x
         m = m + self.group[1]
-        m = torch.cat([m[:1], m[1:] + sinusoid(time, C).to(dt)])   # not for the CLS
+        m = torch.cat([m[..., :1, :], m[..., 1:, :] + sinusoid(time, C).reshape(*time.shape, C).to(dt)],
+                      -2)   # not for the CLS
         trace["fusion.text_in"] = m
-        bias = key_mask(torch.cat([torch.ones(1, dtype=torch.bool), valid]), dt)
+        lead = valid.shape[:-1]
+        bias = key_mask(torch.cat([torch.ones(*lead, 1, dtype=torch.bool), valid], -1), dt)
         window, _ = stage_window(T, self.window)   # SPEC silent for T <= I: same rule as §4
         for i, blk in enumerate(self.blocks):
             x = blk(x, m, bias, window, probs)
@@ -593,33 +600,35 @@ class IMUText(nn.Module):
                 m.name = name
 
     def forward(self, imu, label_tokens=None, label_group=None, label_time=None,
-                label_valid=None, probs=None, clip_features=None):
+                label_valid=None, probs=None, clip_features=None, resample=False, smooth_out=True):
         """One window. imu [T,6,12] normalised; offline also label_tokens [N,ctx],
         label_group [N], label_time [N], optional label_valid [N] bool (False =
-        padding). Returns (outputs, intermediates); `probs`, if a dict, receives
+        padding). Training (train.py) passes batches: every input with a leading [B],
+        clip_features instead of tokens, resample=True (x~ = x + σ·ε, SPEC §3) and
+        smooth_out=False. Returns (outputs, intermediates); `probs`, if a dict, receives
         every attention's weights keyed by module name (for CLIP blocks, a list
         with one tensor per label).
 
         Offline outputs include *_smoothed: smoothing over this one window, which is
         what the golden holds (the §8 driver smooths the stitched sequence)."""
         trace = {}
-        sigma, o = self.sensor(imu, trace, probs)
+        sigma, o = self.sensor(imu, trace, probs, resample)
         f, f_cls = self.htt(o, trace, probs)
         out = {"sigma": sigma}
         x = f
         if self.offline:
             if label_valid is None:
-                label_valid = torch.ones(label_group.shape[0], dtype=torch.bool)
+                label_valid = torch.ones(label_group.shape, dtype=torch.bool)
             m = self.text(label_tokens, label_group, label_time, label_valid, trace, probs,
                           clip_features)
             x = self.fusion(f, m, label_time, label_valid, trace, probs)
             # torch 1.13: a·b / (max(|a|,eps) · max(|b|,eps))
-            out["sim"] = F.cosine_similarity(f_cls, m[0], dim=0, eps=1e-8)
+            out["sim"] = F.cosine_similarity(f_cls, m[..., 0, :], dim=-1, eps=1e-8)
         y = self.head(x)
         trace["head.out"] = y
         J = len(self.cfg["joints"])
         out.update(split_outputs(y, J))
-        if self.offline:
+        if self.offline and smooth_out:
             ys = smooth(y, self.cfg["smooth_window"])
             trace["head.out_smoothed"] = ys
             out.update({k + "_smoothed": v for k, v in split_outputs(ys, J).items()})

@@ -1,0 +1,263 @@
+"""Train the reference model (model.py) on synthetic motion (motion.py) with the
+paper's three losses, and write an imutext weights file (F16).
+
+    python3 train.py --variant online  --seed 1 --minutes 45 --out trained_online.safetensors
+    python3 train.py --variant offline --seed 2 --minutes 45 --out trained_offline.safetensors \
+        --out-bank trained_offline.bank.safetensors
+
+Data: --sequences sequences of 20-60 s from motion.py seeds data_seed … data_seed+n−1
+(training seeds start at 1000; held-out evaluation uses seeds below 1000), cut into
+random windows of T frames, normalised per SPEC §1.
+
+Losses (paper §3.4, its weights: λ = α = 1, β = 10, δ = 0.1, γ = 0.01), per window of T
+frames, averaged over the batch:
+  recon  λ·D(q) + β·D(p) + α·D(s), D(x) = (1/T) Σ_t ‖x_t − x̂_t‖² with q the 6D
+         rotations (90), p the positions (45, m), s the root velocity (3, m/s);
+  σ      δ/T Σ_t (‖q_t − q̂_t‖² / S_t² + ‖p_t − p̂_t‖² / S_t² + Σ_j u_j²), u_j the
+         sum of sensor j's 12 σ (the UGSA u), S_t = Σ_j u_j;
+  contrastive (offline)  −γ/(2B) Σ_i (log softmax_j(s_ij/τ)_i + log softmax_j(s_ji/τ)_i),
+         s_ij = cos(F_cls of window i, text CLS M_0 of window j), τ learned (log τ,
+         starts at 0.07, kept ≥ 0.01); windows trained without labels are left out.
+Training resamples x̃ = x + σ·ε (SPEC §3). Adam, learning rate --lr with a 100-step
+warm-up and a cosine decay over the --minutes budget (the paper's 2e-5 is for a
+much longer run), gradient norm clipped at 1.
+
+Offline: the frozen CLIP part is random (export.py --init stress, seeded with
+--seed), so label features mean nothing outside the training vocabulary (KINDS).
+The bank (--out-bank) holds the features of that vocabulary; the weights file is
+written bank-only (no text.clip.*, SPEC §9). A window keeps its labels with
+probability 1 − --label-dropout, otherwise it has none, so running the model without
+labels is a mode it has seen. --config small (the default) is what the shipped files
+use; see SMALL below and weights/README.md for why not base.
+"""
+import argparse
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import build_bank  # noqa: E402
+import export  # noqa: E402
+import model as M  # noqa: E402
+import motion  # noqa: E402
+import safetensors_io  # noqa: E402
+import sequence  # noqa: E402
+
+LAMBDA, BETA, ALPHA, DELTA, GAMMA = 1.0, 10.0, 1.0, 0.1, 0.01
+
+# The trained configuration: base's structure (stages, depths, heads, window, fusion)
+# at sensor_dim 6 (C = 36 instead of 96), about 1/7 of base's work per window, because
+# base trains at ~7 CPU-s per batch of 32 here (weights/README.md); text width 64.
+SMALL = M.copy.deepcopy(M.BASE)
+SMALL.update(sensor_dim=6, sensor_mlp=24, unc_hidden=64, dim=36)
+SMALL["text"].update(width=64, heads=1, mlp=256)
+CONFIGS = {**M.CONFIGS, "small": SMALL}
+
+
+def make_config(name, variant):
+    cfg = M.copy.deepcopy(CONFIGS[name])
+    if variant == "online":
+        cfg["text"] = cfg["fusion"] = None
+    M.check_config(cfg)
+    return cfg
+
+
+def load_data(cfg, first_seed, n, rng):
+    """[(imu [L,6,12] normalised, y [L,138] target, labels)] for n sequences."""
+    data = []
+    for i in range(n):
+        seconds = float(rng.uniform(20, 60))
+        s = motion.generate(first_seed + i, seconds)
+        raw = torch.from_numpy(s["imu_raw"]).float()
+        L = raw.shape[0]
+        y = torch.cat([torch.from_numpy(s["rot6d"]).reshape(L, -1), torch.from_numpy(s["pos"]).reshape(L, -1),
+                       torch.from_numpy(s["root_vel"])], 1).float()
+        data.append((M.normalize_imu(raw, cfg["acc_scale"]), y, sequence.normalise_labels(s["labels"])))
+    return data
+
+
+def batch(cfg, data, B, gen, bank=None, label_dropout=0.0):
+    """B random windows: imu [B,T,6,12], y [B,T,138]; offline also label tensors."""
+    T = cfg["frames"]
+    imu, y, sel = [], [], []
+    for _ in range(B):
+        k = int(torch.randint(len(data), (1,), generator=gen))
+        x, t, labels = data[k]
+        t0 = int(torch.randint(x.shape[0] - T + 1, (1,), generator=gen))
+        imu.append(x[t0:t0 + T])
+        y.append(t[t0:t0 + T])
+        if bank is not None:
+            keep = float(torch.rand(1, generator=gen)) >= label_dropout
+            sel.append([(labels[i]["text"], g, tm) for i, g, tm in
+                        sequence.select_labels(cfg, labels, x.shape[0], t0)] if keep else [])
+    out = {"imu": torch.stack(imu), "y": torch.stack(y)}
+    if bank is not None:
+        feats, index = bank
+        N = max(1, max(len(s) for s in sel))
+        out["clip"] = torch.zeros(B, N, feats.shape[1])
+        out["group"] = torch.zeros(B, N, dtype=torch.int32)
+        out["time"] = torch.zeros(B, N)
+        out["valid"] = torch.zeros(B, N, dtype=torch.bool)
+        for b, s in enumerate(sel):
+            for n, (text, g, tm) in enumerate(s):
+                out["clip"][b, n] = feats[index[text]]
+                out["group"][b, n], out["time"][b, n], out["valid"][b, n] = g, tm, True
+    return out
+
+
+def losses(model, cfg, bt, log_tau=None, resample=True):
+    """The paper's losses on one batch: dict of scalars, 'total' their sum."""
+    J = len(cfg["joints"])
+    if model.offline:
+        out, trace = model(bt["imu"], None, bt["group"], bt["time"], bt["valid"], clip_features=bt["clip"],
+                           resample=resample, smooth_out=False)
+    else:
+        out, trace = model(bt["imu"], resample=resample)
+    y, yt = trace["head.out"], bt["y"]
+    dq = ((y[..., :6 * J] - yt[..., :6 * J]) ** 2).sum(-1)                 # [B,T]
+    dp = ((y[..., 6 * J:9 * J] - yt[..., 6 * J:9 * J]) ** 2).sum(-1)
+    ds = ((y[..., 9 * J:] - yt[..., 9 * J:]) ** 2).sum(-1)
+    u = trace["sensor.u"]                                                  # [B,T,6]
+    S2 = u.sum(-1) ** 2
+    res = {"rot": dq.mean(), "pos": dp.mean(), "vel": ds.mean()}
+    res["recon"] = LAMBDA * res["rot"] + BETA * res["pos"] + ALPHA * res["vel"]
+    res["sigma"] = DELTA * (dq / S2 + dp / S2 + (u ** 2).sum(-1)).mean()
+    res["total"] = res["recon"] + res["sigma"]
+    if model.offline:
+        labelled = bt["valid"].any(-1)
+        if int(labelled.sum()) >= 2:
+            f = F.normalize(trace["htt.cls.out"][labelled], dim=-1)
+            m = F.normalize(trace["text.out"][labelled][:, 0], dim=-1)
+            logits = f @ m.t() / log_tau.exp().clamp_min(0.01)
+            target = torch.arange(f.shape[0])
+            res["contrastive"] = GAMMA / 2 * (F.cross_entropy(logits, target) + F.cross_entropy(logits.t(), target))
+            res["total"] = res["total"] + res["contrastive"]
+    return res
+
+
+def init_model(cfg, seed):
+    model = M.IMUText(cfg)
+    export.init_parameters(model, "default", seed)
+    with torch.no_grad():
+        model.sensor.unc.fc2.bias.fill_(-4.0)   # σ ≈ 0.02 at the start: resampling barely perturbs
+    if model.offline:
+        clip = M.IMUText(cfg)                     # the frozen random CLIP: stress init, seeded
+        export.init_parameters(clip, "stress", seed)
+        model.text.clip.load_state_dict(clip.text.clip.state_dict())
+        for p in model.text.clip.parameters():
+            p.requires_grad_(False)
+    return model
+
+
+def make_bank(model, cfg, vocab_texts, bank_out, work):
+    """Bank of the vocabulary from the model's frozen CLIP (build_bank.build on a
+    temporary full weights file, F16 as the shipped one); returns (features, index)."""
+    full = Path(work) / "full_offline.safetensors"
+    save_weights(model, cfg, full, with_clip=True)
+    labels_txt = Path(work) / "vocab.txt"
+    labels_txt.write_text("\n".join(vocab_texts) + "\n")
+    feats, meta = build_bank.build(str(full), str(labels_txt), str(build_bank.tokenizer.DEFAULT_VOCAB))
+    safetensors_io.save(str(bank_out), {"bank.features": feats}, meta)
+    return feats, {t: i for i, t in enumerate(vocab_texts)}
+
+
+def save_weights(model, cfg, path, with_clip=False):
+    sd = {k: v.detach().to(torch.float16) for k, v in model.state_dict().items()
+          if with_clip or not k.startswith("text.clip.")}
+    safetensors_io.save(str(path), sd, M.weights_metadata(cfg))
+
+
+def lr_at(step, elapsed, budget, lr):
+    warm = min(1.0, (step + 1) / 100)
+    return lr * warm * (0.01 + 0.99 * 0.5 * (1 + math.cos(math.pi * min(1.0, elapsed / budget))))
+
+
+def fit(model, cfg, data, params, a, gen, bank=None, log_tau=None, checkpoint=None):
+    """Adam on the paper's losses until a.steps steps (if > 0) or a.minutes; returns
+    the total loss of every step."""
+    opt = torch.optim.Adam(params, lr=a.lr)
+    budget = a.minutes * 60
+    t0, step, avg, saved, history = time.time(), 0, {}, time.time(), []
+    model.train()
+    while True:
+        elapsed = time.time() - t0
+        if (a.steps and step >= a.steps) or (not a.steps and elapsed >= budget):
+            break
+        for g in opt.param_groups:
+            g["lr"] = lr_at(step, elapsed, budget if not a.steps else float("inf"), a.lr)
+        bt = batch(cfg, data, a.batch, gen, bank, a.label_dropout)
+        res = losses(model, cfg, bt, log_tau)
+        opt.zero_grad()
+        res["total"].backward()
+        torch.nn.utils.clip_grad_norm_(params, 1.0)
+        opt.step()
+        history.append(float(res["total"]))
+        for k, v in res.items():
+            avg[k] = avg.get(k, 0.0) + float(v)
+        step += 1
+        if step % a.log_every == 0:
+            msg = " ".join(f"{k}={v / a.log_every:.4g}" for k, v in avg.items())
+            tau = f" tau={float(log_tau.exp()):.3f}" if log_tau is not None else ""
+            print(f"step {step} t={time.time() - t0:.0f}s lr={opt.param_groups[0]['lr']:.2e} {msg}{tau}", flush=True)
+            avg = {}
+        if checkpoint and time.time() - saved > 300:   # a usable file even if the run is stopped early
+            checkpoint()
+            saved = time.time()
+    model.eval()
+    print(f"trained: {step} steps in {time.time() - t0:.0f} s", flush=True)
+    return history
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--variant", choices=["online", "offline"], required=True)
+    ap.add_argument("--config", default="small", choices=list(CONFIGS))
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--data-seed", type=int, default=1000)
+    ap.add_argument("--sequences", type=int, default=80)
+    ap.add_argument("--batch", type=int, default=32)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--minutes", type=float, default=45, help="wall-time budget of the optimisation")
+    ap.add_argument("--steps", type=int, default=0, help="stop after this many steps (0: the time budget)")
+    ap.add_argument("--label-dropout", type=float, default=0.2)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--log-every", type=int, default=20)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--out-bank", help="offline: the label bank of the vocabulary")
+    a = ap.parse_args(argv)
+    torch.set_num_threads(a.threads)
+    torch.manual_seed(a.seed)
+    gen = torch.Generator().manual_seed(a.seed)
+    cfg = make_config(a.config, a.variant)
+    t_start = time.time()
+    data = load_data(cfg, a.data_seed, a.sequences, np.random.default_rng(a.seed))
+    frames = sum(d[0].shape[0] for d in data)
+    print(f"data: {a.sequences} sequences (seeds {a.data_seed}..{a.data_seed + a.sequences - 1}), {frames} frames, "
+          f"{time.time() - t_start:.0f} s", flush=True)
+    model = init_model(cfg, a.seed)
+    bank, log_tau = None, None
+    params = [p for p in model.parameters() if p.requires_grad]
+    if model.offline:
+        if not a.out_bank:
+            ap.error("--variant offline needs --out-bank")
+        vocab = [k for k in motion.KINDS]
+        with tempfile.TemporaryDirectory() as work:
+            bank = make_bank(model, cfg, vocab, a.out_bank, work)
+        log_tau = torch.nn.Parameter(torch.tensor(math.log(0.07)))
+        params.append(log_tau)
+    print(f"model: {a.variant} {a.config}, {sum(p.numel() for p in params)} trained parameters", flush=True)
+    fit(model, cfg, data, params, a, gen, bank, log_tau, checkpoint=lambda: save_weights(model, cfg, a.out))
+    model.eval()
+    save_weights(model, cfg, a.out)
+    print(f"done: wrote {a.out}; {time.time() - t_start:.0f} s in all", flush=True)
+    return model
+
+
+if __name__ == "__main__":
+    main()
