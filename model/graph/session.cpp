@@ -77,7 +77,7 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
   run_.vars = CompiledModel::vars(labels ? labels->n : 0);
   if (labels) {
     const float* clip = labels->clip.data();
-    if (labels->clip.empty()) {
+    if (labels->clip.empty() && labels->n > 0) {  // a window may have no labels at all
       // Token ids only: the session's CLIP tower (optimised kernels, no allocation).
       if (!tower_)
         throw Error(source + ": labels given as tokens, but the model has no CLIP tower; give bank features");

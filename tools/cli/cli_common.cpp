@@ -5,6 +5,9 @@
 #include <iterator>
 
 #include "model/api/error.h"
+#include "model/drivers/preprocess.h"
+#include "model/drivers/stream.h"
+#include "model/text/text.h"
 
 namespace imutext::cli {
 
@@ -18,9 +21,10 @@ Args parse(int argc, char** argv) {
   if (argc < 2) throw Error(std::string("no command given\n") + kUsage);
   Args a;
   a.cmd = argv[1];
-  static const char* kFlags[] = {"dump", "profile", "stream", "truncate"};
-  static const char* kValued[] = {"weights", "input",  "output", "golden", "reference", "threads", "isa",  "runs",
-                                  "labels",  "engine", "mode",   "hops",   "realtime",  "bank",    "vocab"};
+  static const char* kFlags[] = {"dump", "profile", "stream", "truncate", "no-labels"};
+  static const char* kValued[] = {"weights", "input",  "output",          "golden",   "reference", "threads",  "isa",
+                                  "runs",    "labels", "engine",          "mode",     "hops",      "realtime", "bank",
+                                  "vocab",   "truth",  "calibrate-tpose", "precision"};
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];
     if (s.rfind("--", 0) != 0) {  // positional: `tokenize` texts, `bank build`
@@ -66,6 +70,57 @@ Isa isa_option(const Args& a) {
     return i;
   }
   throw Error("--isa must be scalar, avx2 or avx512, got '" + v + "'");
+}
+
+namespace {
+
+// Tensor `name` as [L, 6, 12] with L >= 1; finite values and orthonormal rotations
+// (check_frame, model/drivers/stream.h), naming frame and sensor.
+std::vector<float> read_frames(const SafeTensors& in, const std::string& name, const Config& cfg, int64_t& L) {
+  const auto& info = in.info(name);
+  if (info.shape.size() != 3 || info.shape[0] < 1 || info.shape[1] != 6 || info.shape[2] != 12)
+    throw Error(in.path() + ": tensor '" + name + "' has shape " + shape_string(info.shape) +
+                ", expected [L, 6, 12] with L >= 1");
+  L = info.shape[0];
+  std::vector<float> x = in.to_f32(name);
+  for (int64_t f = 0; f < L; ++f) check_frame(x.data() + f * cfg.imu_floats(), f, (in.path() + ": " + name).c_str());
+  return x;
+}
+
+}  // namespace
+
+std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L) {
+  const bool raw = !in.has("imu") && in.has("imu_raw");
+  if (!raw && !in.has("imu")) throw Error(in.path() + ": needs a tensor 'imu' or 'imu_raw' [L,6,12]");
+  std::vector<float> x = read_frames(in, raw ? "imu_raw" : "imu", cfg, L);
+  if (!raw) return x;
+  std::vector<float> n(x.size());
+  normalize_imu(x.data(), L, cfg.acc_scale, n.data());
+  return n;
+}
+
+std::vector<float> read_imu_raw(const SafeTensors& in, const Config& cfg, int64_t& L) {
+  if (!in.has("imu_raw")) throw Error(in.path() + ": needs a tensor 'imu_raw' [L,6,12] (raw readings)");
+  return read_frames(in, "imu_raw", cfg, L);
+}
+
+void resolve_label_features(const Model& model, const Args& a, std::vector<SequenceLabel>& labels, int threads) {
+  std::vector<std::string> texts;
+  std::vector<size_t> which;
+  for (size_t i = 0; i < labels.size(); ++i)
+    if (labels[i].tokens.empty() && labels[i].clip.empty()) texts.push_back(labels[i].text), which.push_back(i);
+  if (texts.empty()) return;
+  std::unique_ptr<LabelBank> bank;
+  std::unique_ptr<ClipTokenizer> tok;
+  if (a.has("bank")) bank = std::make_unique<LabelBank>(LabelBank::load(a.opt.at("bank"), model));
+  if (a.has("vocab")) tok = std::make_unique<ClipTokenizer>(ClipTokenizer::from_gz(a.opt.at("vocab")));
+  LabelEncoder enc(model, tok.get(), bank.get(), threads);
+  const size_t w = model.config.text->width;
+  std::vector<float> f(texts.size() * w);
+  enc.encode(texts, f.data());
+  for (size_t k = 0; k < which.size(); ++k) labels[which[k]].clip.assign(f.begin() + k * w, f.begin() + (k + 1) * w);
+  std::printf("labels    %zu texts: %ld from the bank, %ld through the CLIP tower\n", texts.size(),
+              static_cast<long>(enc.stats().bank_hits), static_cast<long>(enc.stats().tower_labels));
 }
 
 }  // namespace imutext::cli

@@ -7,6 +7,9 @@
 #include <vector>
 
 #include "kernels/common/cpu.h"
+#include "model/drivers/sequence.h"
+#include "model/io/params.h"
+#include "model/io/safetensors.h"
 
 namespace imutext::cli {
 
@@ -36,7 +39,17 @@ std::string engine_option(const Args& a);
 // when it is unknown or this machine cannot run it (no silent fallback).
 Isa isa_option(const Args& a);
 
+// imu or imu_raw [L, 6, 12] from an input file, every frame validated (check_frame),
+// normalised (SPEC §1) when raw; sets L. Throws naming the file, tensor and shape.
+std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L);
+// imu_raw [L, 6, 12] as it is (validated the same way), for calibration before SPEC §1.
+std::vector<float> read_imu_raw(const SafeTensors& in, const Config& cfg, int64_t& L);
+// Labels without tokens get CLIP features from --bank, else the tokenizer (--vocab) and
+// the model's CLIP tower, through one LabelEncoder (cache: each text encoded once).
+void resolve_label_features(const Model& model, const Args& a, std::vector<SequenceLabel>& labels, int threads);
+
 int cmd_run(const Args& a);
+int cmd_eval(const Args& a);
 int cmd_validate(const Args& a);
 int cmd_info(const Args& a);
 int cmd_bench(const Args& a);

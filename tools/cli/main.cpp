@@ -1,5 +1,5 @@
 // imutext command-line program: argument dispatch and the usage text. Each command is
-// in its own file (run.cpp, validate.cpp, info.cpp, bench.cpp with bench_stream.cpp,
+// in its own file (run.cpp, eval.cpp, validate.cpp, info.cpp, bench.cpp with bench_stream.cpp,
 // tokenize.cpp, bank.cpp); option parsing in cli_common.cpp.
 #include <cstdio>
 #include <exception>
@@ -28,6 +28,17 @@ const char* const kUsage = R"(usage:
       --isa scalar|avx2|avx512 (run, validate, info, bench): the instruction set every
       kernel of the fast engine runs; default the widest this machine has, or the
       IMUTEXT_ISA environment variable. An ISA the machine lacks is an error.
+  imutext eval --weights W.safetensors --input IMU.safetensors --truth TRUTH.safetensors
+               [--labels LABELS.json [--bank B] [--vocab V] | --no-labels] [--calibrate-tpose S]
+               [--precision fp32|bf16] [--threads N] [--isa I]
+      Runs the model over the sequence (online: SPEC §8 streaming; offline: the SPEC §8
+      offline driver, smoothed output, with the labels or none) and compares it with the
+      ground truth of tools/reference/motion.py (rot6d, pos [L,15,*], kind [L]): per
+      motion kind and overall, SIP error (deg, hips and shoulders), angular error (deg,
+      15 joints), position error (cm, root-aligned) and jitter (m/s³, TransPose's). The
+      last line is `sip_deg=<a> ang_deg=<b> pos_cm=<c> jitter=<d>`. --calibrate-tpose S:
+      the first S seconds are a still T-pose; calibrate the sensor mounting from them
+      (model/drivers/calibration.h) and leave them out of the metrics. bf16: not yet.
   imutext tokenize --vocab bpe_simple_vocab_16e6.txt.gz [--truncate] TEXT…
       CLIP BPE ids of each TEXT, one line each, SOT … EOT, unpadded. A text over the
       77-token context is an error unless --truncate (then it ends with EOT, as CLIP).
@@ -62,6 +73,7 @@ int main(int argc, char** argv) {
     if (!a.pos.empty() && a.cmd != "tokenize" && a.cmd != "bank")
       throw Error("unexpected argument '" + a.pos[0] + "'\n" + kUsage);
     if (a.cmd == "run") return cmd_run(a);
+    if (a.cmd == "eval") return cmd_eval(a);
     if (a.cmd == "validate") return cmd_validate(a);
     if (a.cmd == "info") return cmd_info(a);
     if (a.cmd == "bench") return cmd_bench(a);

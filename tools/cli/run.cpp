@@ -23,50 +23,10 @@ namespace imutext::cli {
 
 namespace {
 
-// imu or imu_raw as [L, 6, 12], normalised.
-std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L) {
-  const bool raw = !in.has("imu") && in.has("imu_raw");
-  const std::string name = raw ? "imu_raw" : "imu";
-  if (!in.has(name)) throw Error(in.path() + ": needs a tensor 'imu' or 'imu_raw' [L,6,12]");
-  const auto& info = in.info(name);
-  if (info.shape.size() != 3 || info.shape[0] < 1 || info.shape[1] != 6 || info.shape[2] != 12)
-    throw Error(in.path() + ": tensor '" + name + "' has shape " + shape_string(info.shape) +
-                ", expected [L, 6, 12] with L >= 1");
-  L = info.shape[0];
-  std::vector<float> x = in.to_f32(name);
-  // Finite values and orthonormal rotations (model/drivers/stream.h), naming frame and sensor.
-  for (int64_t f = 0; f < L; ++f) check_frame(x.data() + f * cfg.imu_floats(), f, (in.path() + ": " + name).c_str());
-  if (!raw) return x;
-  std::vector<float> n(x.size());
-  normalize_imu(x.data(), L, cfg.acc_scale, n.data());
-  return n;
-}
-
 double median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
-}
-
-// Labels without tokens get CLIP features from --bank, else the tokenizer (--vocab) and
-// the model's CLIP tower, through one LabelEncoder (cache: each text encoded once).
-void resolve_label_features(const Model& model, const Args& a, std::vector<SequenceLabel>& labels, int threads) {
-  std::vector<std::string> texts;
-  std::vector<size_t> which;
-  for (size_t i = 0; i < labels.size(); ++i)
-    if (labels[i].tokens.empty() && labels[i].clip.empty()) texts.push_back(labels[i].text), which.push_back(i);
-  if (texts.empty()) return;
-  std::unique_ptr<LabelBank> bank;
-  std::unique_ptr<ClipTokenizer> tok;
-  if (a.has("bank")) bank = std::make_unique<LabelBank>(LabelBank::load(a.opt.at("bank"), model));
-  if (a.has("vocab")) tok = std::make_unique<ClipTokenizer>(ClipTokenizer::from_gz(a.opt.at("vocab")));
-  LabelEncoder enc(model, tok.get(), bank.get(), threads);
-  const size_t w = model.config.text->width;
-  std::vector<float> f(texts.size() * w);
-  enc.encode(texts, f.data());
-  for (size_t k = 0; k < which.size(); ++k) labels[which[k]].clip.assign(f.begin() + k * w, f.begin() + (k + 1) * w);
-  std::printf("labels    %zu texts: %ld from the bank, %ld through the CLIP tower\n", texts.size(),
-              static_cast<long>(enc.stats().bank_hits), static_cast<long>(enc.stats().tower_labels));
 }
 
 }  // namespace

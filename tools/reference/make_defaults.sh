@@ -66,6 +66,13 @@ else
     --out "$seq" | tail -n 1
 fi
 
+# The held-out synthetic sequence of the main job's accuracy check (and of the trained
+# files' README numbers): motion.py seed 7 (training uses 1000 and up), 20 s, random
+# sensor mounting with a 1 s T-pose first. Budgeted with the trained files.
+if fresh "$W/heldout/imu.safetensors" "$W/heldout/truth.safetensors" "$W/heldout/labels.json"; then
+  echo "heldout: up to date"
+else "$PY" "$here/motion.py" --seed 7 --seconds 20 --mounting --out "$W/heldout"; fi
+
 if [ "$base" = 1 ]; then
   export_model base_online        --config base --variant online  --init default --seed 11
   export_model base_offline       --config base --variant offline --init default --seed 12

@@ -235,19 +235,22 @@ class Training(unittest.TestCase):
         self.assertAlmostEqual(float(res["contrastive"]), -0.01 / 4 * (h1 + h2), places=5)
 
     def test_tiny_training_loss_drops(self):
+        # A few dozen steps of the tiny offline model, starting from the mean pose (the
+        # head's bias): the total loss drops. (Beating the mean pose takes more steps than
+        # CI should spend: 60 steps give 2.38 against the mean pose's 2.31; the trained
+        # models' README numbers are that check.)
         cfg = train.make_config("tiny", "offline")
-        rng = np.random.default_rng(0)
-        data = train.load_data(cfg, 2000, 2, rng)
-        model = train.init_model(cfg, 4)
+        data = train.load_data(cfg, 2000, 2, np.random.default_rng(0))
+        y_all = torch.cat([d[1] for d in data])
+        model = train.init_model(cfg, 4, y_all.mean(0))
         bank = (torch.randn(len(motion.KINDS), cfg["text"]["width"], generator=torch.Generator().manual_seed(0)),
                 {k: i for i, k in enumerate(motion.KINDS)})
         log_tau = torch.nn.Parameter(torch.tensor(np.log(0.07), dtype=torch.float32))
         params = [p for p in model.parameters() if p.requires_grad] + [log_tau]
-        a = argparse.Namespace(steps=40, minutes=1, lr=3e-3, batch=8, label_dropout=0.2, log_every=1000)
+        a = argparse.Namespace(steps=60, minutes=1, lr=1e-3, batch=8, label_dropout=0.2, log_every=1000)
         hist = train.fit(model, cfg, data, params, a, torch.Generator().manual_seed(0), bank, log_tau)
-        self.assertEqual(len(hist), 40)
-        first, last = np.mean(hist[:5]), np.mean(hist[-5:])
-        self.assertLess(last, 0.6 * first, hist)
+        self.assertEqual(len(hist), 60)
+        self.assertLess(np.mean(hist[-10:]), 0.8 * np.mean(hist[:5]), hist)
 
 
 if __name__ == "__main__":

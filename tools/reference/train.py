@@ -20,7 +20,8 @@ frames, averaged over the batch:
          starts at 0.07, kept ≥ 0.01); windows trained without labels are left out.
 Training resamples x̃ = x + σ·ε (SPEC §3). Adam, learning rate --lr with a 100-step
 warm-up and a cosine decay over the --minutes budget (the paper's 2e-5 is for a
-much longer run), gradient norm clipped at 1.
+much longer run; at 1e-3 the small model collapsed to the mean pose within 100
+steps and stayed there), gradient norm clipped at 1.
 
 Offline: the frozen CLIP part is random (export.py --init stress, seeded with
 --seed), so label features mean nothing outside the training vocabulary (KINDS).
@@ -125,7 +126,10 @@ def losses(model, cfg, bt, log_tau=None, resample=True):
     ds = ((y[..., 9 * J:] - yt[..., 9 * J:]) ** 2).sum(-1)
     u = trace["sensor.u"]                                                  # [B,T,6]
     S2 = u.sum(-1) ** 2
-    res = {"rot": dq.mean(), "pos": dp.mean(), "vel": ds.mean()}
+    res = {"rot": dq.mean(), "pos": dp.mean(), "vel": ds.mean(),
+           # spread of the predicted 6D over the batch (the truth's is ~0.1): a model that
+           # collapsed to the mean pose shows ~0 here
+           "pred_std": y[..., :6 * J].detach().std((0, 1)).mean()}
     res["recon"] = LAMBDA * res["rot"] + BETA * res["pos"] + ALPHA * res["vel"]
     res["sigma"] = DELTA * (dq / S2 + dp / S2 + (u ** 2).sum(-1)).mean()
     res["total"] = res["recon"] + res["sigma"]
@@ -141,11 +145,22 @@ def losses(model, cfg, bt, log_tau=None, resample=True):
     return res
 
 
-def init_model(cfg, seed):
+def init_model(cfg, seed, y_mean=None):
+    """PyTorch's own initialisation of every layer (Linear: uniform ±1/sqrt(fan_in)),
+    the sensor embedding E as a Linear of fan-in 12, embeddings and groups N(0, 0.02²),
+    σ's output bias −4 (σ ≈ 0.02: resampling starts gentle) and, given y_mean [138], the
+    head's output bias at the mean target. With export.py's N(0, 0.02²) for all weights
+    the small model's output hardly depended on its input (spread 1e-3 against the
+    truth's 0.1) and training settled on the mean pose within 150 steps."""
+    torch.manual_seed(seed)
     model = M.IMUText(cfg)
-    export.init_parameters(model, "default", seed)
     with torch.no_grad():
-        model.sensor.unc.fc2.bias.fill_(-4.0)   # σ ≈ 0.02 at the start: resampling barely perturbs
+        model.sensor.embed.weight.uniform_(-12 ** -0.5, 12 ** -0.5)
+        for p in (model.sensor.pos, *([model.text.group, model.fusion.group] if model.offline else [])):
+            p.normal_(0, 0.02)
+        model.sensor.unc.fc2.bias.fill_(-4.0)
+        if y_mean is not None:
+            model.head.fc2.bias.copy_(y_mean)
     if model.offline:
         clip = M.IMUText(cfg)                     # the frozen random CLIP: stress init, seeded
         export.init_parameters(clip, "stress", seed)
@@ -222,7 +237,7 @@ def main(argv=None):
     ap.add_argument("--data-seed", type=int, default=1000)
     ap.add_argument("--sequences", type=int, default=80)
     ap.add_argument("--batch", type=int, default=32)
-    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--lr", type=float, default=5e-4)
     ap.add_argument("--minutes", type=float, default=45, help="wall-time budget of the optimisation")
     ap.add_argument("--steps", type=int, default=0, help="stop after this many steps (0: the time budget)")
     ap.add_argument("--label-dropout", type=float, default=0.2)
@@ -240,7 +255,7 @@ def main(argv=None):
     frames = sum(d[0].shape[0] for d in data)
     print(f"data: {a.sequences} sequences (seeds {a.data_seed}..{a.data_seed + a.sequences - 1}), {frames} frames, "
           f"{time.time() - t_start:.0f} s", flush=True)
-    model = init_model(cfg, a.seed)
+    model = init_model(cfg, a.seed, torch.cat([d[1] for d in data]).mean(0))
     bank, log_tau = None, None
     params = [p for p in model.parameters() if p.requires_grad]
     if model.offline:

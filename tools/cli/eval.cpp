@@ -1,0 +1,183 @@
+// imutext eval: a model on a recorded (or synthetic) sequence against its ground truth,
+// with the paper's pose metrics (model/drivers/metrics.h) per motion kind and overall.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "kernels/pose/pose.h"
+#include "model/api/error.h"
+#include "model/drivers/calibration.h"
+#include "model/drivers/metrics.h"
+#include "model/drivers/preprocess.h"
+#include "model/drivers/sequence.h"
+#include "model/graph/session.h"
+#include "model/io/params.h"
+#include "model/io/quote.h"
+#include "model/io/safetensors.h"
+#include "model/text/text.h"
+#include "tools/cli/cli_common.h"
+
+namespace imutext::cli {
+
+namespace {
+
+struct Truth {
+  std::vector<float> rotmat;  // [L, J, 3, 3], from the true 6D (SPEC §7 Gram–Schmidt)
+  std::vector<float> pos;     // [L, J, 3]
+  std::vector<int32_t> kind;  // [L]
+  std::vector<std::string> kinds;
+};
+
+// truth.safetensors of tools/reference/motion.py: rot6d [L,J,6], pos [L,J,3], kind [L]
+// I32, kind names in metadata imutext.kinds (a JSON array). L must match the input's.
+Truth read_truth(const std::string& path, const Config& cfg, int64_t L) {
+  const SafeTensors f = SafeTensors::open(path);
+  const int64_t J = cfg.num_joints();
+  const auto need = [&](const std::string& name, std::vector<int64_t> shape) {
+    if (!f.has(name)) throw Error(path + ": needs a tensor '" + name + "' " + shape_string(shape));
+    const auto& s = f.info(name).shape;
+    if (!s.empty() && s[0] != L)
+      throw Error(path + ": tensor '" + name + "' has " + std::to_string(s[0]) + " frames, the input has " +
+                  std::to_string(L) + " (truth and input must be the same sequence)");
+    if (s != shape)
+      throw Error(path + ": tensor '" + name + "' has shape " + shape_string(s) + ", expected " + shape_string(shape));
+  };
+  need("rot6d", {L, J, 6});
+  need("pos", {L, J, 3});
+  need("kind", {L});
+  Truth t;
+  const std::vector<float> r6 = f.to_f32("rot6d");
+  t.rotmat.resize(L * J * 9);
+  for (int64_t i = 0; i < L * J; ++i) rot6d_to_rotmat_ref(r6.data() + i * 6, t.rotmat.data() + i * 9);
+  t.pos = f.to_f32("pos");
+  t.kind = f.to_i32("kind");
+  const auto it = f.metadata().find("imutext.kinds");
+  int32_t max_kind = 0;
+  for (int32_t k : t.kind) max_kind = std::max(max_kind, k);
+  if (it != f.metadata().end()) {
+    const auto j = nlohmann::json::parse(it->second, nullptr, false);
+    if (!j.is_array()) throw Error(path + ": metadata imutext.kinds is not a JSON array: " + quote(it->second));
+    for (const auto& s : j) {
+      if (!s.is_string()) throw Error(path + ": metadata imutext.kinds holds a non-string: " + quote(it->second));
+      t.kinds.push_back(s.get<std::string>());
+    }
+  }
+  for (int32_t k = static_cast<int32_t>(t.kinds.size()); k <= max_kind; ++k)
+    t.kinds.push_back("kind " + std::to_string(k));
+  for (int64_t i = 0; i < L; ++i)
+    if (t.kind[i] < 0)
+      throw Error(path + ": tensor 'kind' frame " + std::to_string(i) + " is " + std::to_string(t.kind[i]) +
+                  ", expected >= 0");
+  return t;
+}
+
+// --calibrate-tpose S: the first frames (S seconds) are a still T-pose, as
+// `motion.py --mounting` makes them. Its devices report in the body world itself, so the
+// world alignment is the identity; the T-pose gives the device-to-bone offsets
+// (model/drivers/calibration.h). Returns the model input [L, 6, 12].
+std::vector<float> calibrated_input(const std::vector<float>& raw, int64_t L, int64_t tpose, float acc_scale) {
+  Calibration cal;
+  const float eye[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  cal.align_world(eye, eye);
+  cal.calibrate_tpose(raw.data(), tpose);
+  std::vector<float> out(raw.size());
+  for (int64_t t = 0; t < L; ++t) cal.to_model(raw.data() + t * 72, acc_scale, out.data() + t * 72, t);
+  return out;
+}
+
+int64_t tpose_frames(const Args& a, int64_t L) {
+  if (!a.has("calibrate-tpose")) return 0;
+  const std::string& v = a.opt.at("calibrate-tpose");
+  char* end = nullptr;
+  const double s = std::strtod(v.c_str(), &end);
+  if (v.empty() || *end || !(s > 0) || s > 1e6)
+    throw Error("--calibrate-tpose must be a positive number of seconds, got '" + v + "'");
+  const int64_t n = static_cast<int64_t>(std::floor(s * 60 + 0.5));
+  if (n < 1 || n >= L)
+    throw Error("--calibrate-tpose " + v + " is " + std::to_string(n) + " frames; the input has " + std::to_string(L) +
+                " (the T-pose must be at least one frame and leave frames to evaluate)");
+  return n;
+}
+
+}  // namespace
+
+int cmd_eval(const Args& a) {
+  const std::string precision = a.has("precision") ? a.opt.at("precision") : "fp32";
+  if (precision == "bf16")
+    throw Error("--precision bf16 is not available yet (SPEC §10 bf16 is being added, issue 14); use fp32");
+  if (precision != "fp32") throw Error("--precision must be fp32 or bf16, got '" + precision + "'");
+  const Model model = Model::load(a.need("weights"));
+  const Config& cfg = model.config;
+  const SafeTensors in = SafeTensors::open(a.need("input"));
+  const std::string truth_path = a.need("truth");
+  int64_t L = 0;
+  std::vector<float> imu;
+  int64_t first = 0;
+  if (a.has("calibrate-tpose")) {
+    const std::vector<float> raw = read_imu_raw(in, cfg, L);
+    first = tpose_frames(a, L);
+    imu = calibrated_input(raw, L, first, cfg.acc_scale);
+  } else {
+    imu = read_imu(in, cfg, L);
+  }
+  const Truth truth = read_truth(truth_path, cfg, L);
+  if (cfg.offline() && a.has("labels") == a.has("no-labels"))
+    throw Error(model.path +
+                " is an offline model: give --labels LABELS.json (with --bank B or --vocab V) or --no-labels");
+  if (!cfg.offline() && (a.has("labels") || a.has("no-labels")))
+    throw Error(model.path + " is an online model (no text encoder): --labels / --no-labels are for offline models");
+
+  const int threads = int_option(a, "threads", 2, 1, 256);
+  const auto cm = CompiledModel::compile(model, isa_option(a));
+  Session session(cm, SessionOptions{.threads = threads});
+  SequenceOutputs s;
+  size_t n_labels = 0;
+  if (cfg.offline()) {
+    std::vector<std::string> warnings;
+    std::vector<SequenceLabel> labels;
+    if (a.has("labels")) labels = read_labels_json(a.opt.at("labels"), &warnings, cfg.text->context);
+    for (const auto& w : warnings) std::fprintf(stderr, "imutext: warning: %s\n", w.c_str());
+    resolve_label_features(model, a, labels, threads);
+    n_labels = labels.size();
+    s = run_sequence(model, imu.data(), L, labels,
+                     [&](const float* win, const WindowLabels& lb) { return session.run(win, &lb); });
+  } else {
+    s = run_stream(cfg, imu.data(), L, [&](const float* win) { return session.run(win, nullptr); });
+  }
+  // Offline models are judged on their smoothed output (SPEC §7, the paper's too).
+  const std::vector<float>& head = cfg.offline() ? s.head_out_smoothed : s.head_out;
+  const std::vector<float>& rot = cfg.offline() ? s.rotmat_smoothed : s.rotmat;
+  const int J = cfg.num_joints(), Y = cfg.head_out();
+  std::vector<float> pos(L * J * 3), root(L * 9);
+  for (int64_t t = 0; t < L; ++t) {
+    std::copy_n(head.data() + t * Y + cfg.rot6d_floats(), J * 3, pos.data() + t * J * 3);
+    std::copy_n(imu.data() + t * cfg.imu_floats() + 3, 9, root.data() + t * 9);  // R'_root = R_root (§1)
+  }
+  const int kinds = static_cast<int>(truth.kinds.size());
+  const std::vector<PoseMetrics> m = pose_metrics(L, cfg.joints, rot.data(), truth.rotmat.data(), pos.data(),
+                                                  truth.pos.data(), root.data(), truth.kind.data(), kinds, first);
+
+  const std::string how = !cfg.offline()       ? "online, SPEC §8 streaming"
+                          : a.has("no-labels") ? "offline, no labels"
+                                               : "offline, " + std::to_string(n_labels) + " labels";
+  std::printf("model     %s (%s)\n", model.path.c_str(), how.c_str());
+  std::printf("frames    %ld (%ld evaluated%s), %ld windows\n", static_cast<long>(L), static_cast<long>(L - first),
+              first ? ", T-pose calibration frames left out" : "", static_cast<long>(s.windows));
+  std::printf("%-18s %7s %8s %8s %7s %9s %11s\n", "kind", "frames", "sip_deg", "ang_deg", "pos_cm", "jitter",
+              "jitter_true");
+  for (int k = 0; k <= kinds; ++k) {
+    if (!m[k].frames) continue;
+    std::printf("%-18s %7ld %8.2f %8.2f %7.2f %9.1f %11.1f\n", k < kinds ? truth.kinds[k].c_str() : "all",
+                static_cast<long>(m[k].frames), m[k].sip_deg, m[k].ang_deg, m[k].pos_cm, m[k].jitter, m[k].jitter_true);
+  }
+  const PoseMetrics& all = m[kinds];
+  std::printf("sip_deg=%.3f ang_deg=%.3f pos_cm=%.3f jitter=%.2f\n", all.sip_deg, all.ang_deg, all.pos_cm, all.jitter);
+  return 0;
+}
+
+}  // namespace imutext::cli

@@ -1,0 +1,90 @@
+"""The ablation of README "A trained model": on held-out synthetic sequences (motion.py
+seeds other than the training ones, which start at 1000), `imutext eval` of the offline
+model with its labels, the same model without labels, and the online model; the
+frame-weighted means over all sequences, overall and on the ambiguous kinds, as a
+Markdown table (like the paper's Table 3).
+
+    python3 ablation.py --cli build/imutext --seeds 1-8 --seconds 40 --work /tmp/ablation
+
+Weights default to weights/trained_online.safetensors and trained_offline(.bank).
+"""
+import argparse
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import motion  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+ROW = re.compile(r"^(?P<kind>.+?)\s+(?P<frames>\d+)\s+(?P<sip>[\d.]+)\s+(?P<ang>[\d.]+)\s+(?P<pos>[\d.]+)"
+                 r"\s+(?P<jit>[\d.]+)\s+(?P<jt>[\d.]+)$")
+FOCUS = ["all", "sit still", "stand still", "sit down", "stand up"]
+
+
+def parse(out):
+    """Rows of `imutext eval`'s table: kind -> (frames, sip, ang, pos, jitter)."""
+    rows = {}
+    started = False
+    for line in out.splitlines():
+        if line.startswith("kind "):
+            started = True
+            continue
+        if started and not line.startswith("sip_deg="):
+            m = ROW.match(line.strip())
+            if m:
+                rows[m["kind"]] = (int(m["frames"]), float(m["sip"]), float(m["ang"]), float(m["pos"]), float(m["jit"]))
+    return rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cli", default=str(ROOT / "build/imutext"))
+    ap.add_argument("--seeds", default="1-8", help="held-out motion.py seeds, a-b")
+    ap.add_argument("--seconds", type=float, default=40)
+    ap.add_argument("--online", default=str(ROOT / "weights/trained_online.safetensors"))
+    ap.add_argument("--offline", default=str(ROOT / "weights/trained_offline.safetensors"))
+    ap.add_argument("--bank", default=str(ROOT / "weights/trained_offline.bank.safetensors"))
+    ap.add_argument("--work", required=True)
+    ap.add_argument("--threads", default="2")
+    a = ap.parse_args(argv)
+    lo, hi = (int(x) for x in a.seeds.split("-"))
+    if hi >= 1000:
+        ap.error("held-out seeds must be below 1000 (training uses 1000 and up)")
+    runs = {"offline, labels": ["--weights", a.offline, "--labels", "{d}/labels.json", "--bank", a.bank],
+            "offline, no labels": ["--weights", a.offline, "--no-labels"],
+            "online (no text)": ["--weights", a.online]}
+    sums = {name: {} for name in runs}
+    for seed in range(lo, hi + 1):
+        d = Path(a.work) / f"seed{seed}"
+        seq = motion.generate(seed, a.seconds)
+        motion.write(seq, d, {"seed": seed, "seconds": a.seconds, "source": "ablation.py"})
+        for name, args in runs.items():
+            cmd = [a.cli, "eval", *[x.format(d=d) for x in args], "--input", f"{d}/imu.safetensors",
+                   "--truth", f"{d}/truth.safetensors", "--threads", a.threads]
+            r = subprocess.run(cmd, capture_output=True, text=True)
+            if r.returncode:
+                sys.exit(f"{' '.join(cmd)} failed:\n{r.stdout}{r.stderr}")
+            for kind, (n, *vals) in parse(r.stdout).items():
+                acc = sums[name].setdefault(kind, [0, 0.0, 0.0, 0.0, 0.0])
+                acc[0] += n
+                for i, v in enumerate(vals):
+                    acc[1 + i] += n * v
+        print(f"seed {seed}: done", file=sys.stderr)
+    kinds = FOCUS + sorted(k for k in sums["online (no text)"] if k not in FOCUS)
+    print(f"Held-out motion.py seeds {lo}-{hi}, {a.seconds:g} s each; frame-weighted means "
+          "(jitter: frames with three predecessors, weighted the same).\n")
+    print("| kind | frames | model | SIP err (deg) | ang err (deg) | pos err (cm) | jitter (m/s³) |")
+    print("|---|---:|---|---:|---:|---:|---:|")
+    for kind in kinds:
+        for name in runs:
+            acc = sums[name].get(kind)
+            if not acc:
+                continue
+            n = acc[0]
+            print(f"| {kind} | {n} | {name} | {acc[1] / n:.2f} | {acc[2] / n:.2f} | {acc[3] / n:.2f} | {acc[4] / n:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
