@@ -24,3 +24,25 @@ endif()
 if(NOT out MATCHES "within SPEC tolerance")
   message(FATAL_ERROR "the main job's poses are not within the SPEC tolerance of the reference")
 endif()
+
+# The accuracy half: `imutext eval` of the trained online model on the held-out sequence.
+set(MAX_ANG_DEG 10)
+foreach(f trained_online.safetensors heldout/imu.safetensors heldout/truth.safetensors)
+  if(NOT EXISTS ${WEIGHTS}/${f})
+    message(FATAL_ERROR "${WEIGHTS}/${f} is missing (committed; see weights/README.md)")
+  endif()
+endforeach()
+execute_process(COMMAND ${CLI} eval --weights ${WEIGHTS}/trained_online.safetensors
+                        --input ${WEIGHTS}/heldout/imu.safetensors --truth ${WEIGHTS}/heldout/truth.safetensors
+                        --calibrate-tpose 1
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+message(STATUS "${out}${err}")
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "the main job's accuracy check failed (exit ${rc})")
+endif()
+if(NOT out MATCHES "sip_deg=([0-9.]+) ang_deg=([0-9.]+) pos_cm=([0-9.]+) jitter=([0-9.]+)\n$")
+  message(FATAL_ERROR "imutext eval did not end with its metrics line")
+endif()
+if(CMAKE_MATCH_2 GREATER MAX_ANG_DEG)
+  message(FATAL_ERROR "the trained online model's angular error ${CMAKE_MATCH_2} deg is above ${MAX_ANG_DEG}")
+endif()

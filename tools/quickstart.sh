@@ -11,7 +11,7 @@ BUILD=${IMUTEXT_BUILD:-$ROOT/build}
 
 PACKAGES=(build-essential cmake ninja-build pkg-config git
           libeigen3-dev libxsimd-dev nlohmann-json3-dev libgtest-dev libgmock-dev
-          libbenchmark-dev libdnnl-dev zlib1g-dev python3-torch python3-numpy
+          libbenchmark-dev libdnnl-dev zlib1g-dev python3-torch python3-numpy python3-matplotlib
           clang-14 libclang-rt-14-dev libomp-14-dev  # sanitizers and fuzzing
           clang-format-14)                          # the format check of command 2
 missing=()
@@ -38,3 +38,9 @@ echo "== main job: base online model, SPEC §8 streaming over weights/sample_imu
 "$BUILD/imutext" run --weights weights/base_online.safetensors \
   --input weights/sample_imu.safetensors --output "$BUILD/sample_poses.safetensors" \
   --reference weights/sample_imu.ref.base_online.safetensors
+
+echo "== main job, accuracy: the trained online model (trained on synthetic motion, weights/README.md),"
+echo "   SPEC §8 streaming over the held-out synthetic weights/heldout/ (motion.py --seed 7 --seconds 20"
+echo "   --mounting: calibrated from its 1 s T-pose), against its ground truth"
+"$BUILD/imutext" eval --weights weights/trained_online.safetensors --input weights/heldout/imu.safetensors \
+  --truth weights/heldout/truth.safetensors --calibrate-tpose 1
