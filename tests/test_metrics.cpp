@@ -213,5 +213,31 @@ TEST(EvalCli, Errors) {
   EXPECT_NE(r.out.find("offline, no labels"), std::string::npos) << r.out;
 }
 
+TEST(EvalCli, TposeCalibrationOfTheHeldOutSequence) {
+  if (!cli::have("trained_online.safetensors") || !cli::have("heldout/imu.safetensors"))
+    GTEST_SKIP() << "no trained files";
+  // weights/heldout has random sensor mountings: uncalibrated, the model reads rotated
+  // sensors; calibrated from its 1 s T-pose, it reads the bones. The angular error must
+  // show it (measured 17.9° against 8.0°).
+  const std::string args = "eval --weights " + kDir + "/trained_online.safetensors --input " + kDir +
+                           "/heldout/imu.safetensors --truth " + kDir + "/heldout/truth.safetensors --threads 1";
+  const auto ang = [](const std::string& out) {
+    double sip = 0, a = -1, pos = 0, jit = 0;
+    std::sscanf(out.substr(out.rfind("sip_deg=")).c_str(), "sip_deg=%lf ang_deg=%lf pos_cm=%lf jitter=%lf", &sip, &a,
+                &pos, &jit);
+    return a;
+  };
+  const auto raw = sh(args), cal = sh(args + " --calibrate-tpose 1");
+  ASSERT_EQ(raw.code, 0) << raw.out;
+  ASSERT_EQ(cal.code, 0) << cal.out;
+  EXPECT_NE(cal.out.find("1140 evaluated"), std::string::npos) << cal.out;
+  EXPECT_LT(ang(cal.out), 0.7 * ang(raw.out)) << raw.out << cal.out;
+  // The bank-only offline model without labels: windows with no label at all.
+  const auto off = sh("eval --weights " + kDir + "/trained_offline.safetensors --input " + kDir +
+                      "/heldout/imu.safetensors --truth " + kDir + "/heldout/truth.safetensors --calibrate-tpose 1 " +
+                      "--no-labels --threads 1");
+  EXPECT_EQ(off.code, 0) << off.out;
+}
+
 }  // namespace
 }  // namespace imutext
