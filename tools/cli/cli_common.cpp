@@ -1,10 +1,17 @@
 #include "tools/cli/cli_common.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <cstdlib>
 #include <iterator>
+#include <memory>
 
 #include "model/api/error.h"
+#include "model/drivers/preprocess.h"
+#include "model/drivers/stream.h"
+#include "model/text/bank.h"
+#include "model/text/text.h"
+#include "model/text/tokenizer.h"
 
 namespace imutext::cli {
 
@@ -18,11 +25,11 @@ Args parse(int argc, char** argv) {
   if (argc < 2) throw Error(std::string("no command given\n") + kUsage);
   Args a;
   a.cmd = argv[1];
-  static const char* kFlags[] = {"dump", "profile", "stream", "truncate"};
-  static const char* kValued[] = {"weights",  "input",     "output",   "golden", "reference", "threads",
-                                  "isa",      "runs",      "labels",   "engine", "mode",      "hops",
-                                  "realtime", "bank",      "vocab",    "poses",  "format",    "calibrate-tpose",
-                                  "acc-unit", "acc-frame", "precision"};
+  static const char* kFlags[] = {"dump", "profile", "stream", "truncate", "no-labels"};
+  static const char* kValued[] = {"weights",  "input",     "output",    "golden", "reference", "threads",
+                                  "isa",      "runs",      "labels",    "engine", "mode",      "hops",
+                                  "realtime", "bank",      "vocab",     "poses",  "format",    "calibrate-tpose",
+                                  "acc-unit", "acc-frame", "precision", "truth"};
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];
     if (s.rfind("--", 0) != 0) {  // positional: `tokenize` texts, `bank build`
@@ -77,6 +84,51 @@ CompileOptions compile_options(const Args& a) {
   if (o.precision != Precision::kF32 && a.has("engine") && a.opt.at("engine") == "plain")
     throw Error("--precision bf16 needs the fast engine: the plain engine is the float32 reference");
   return o;
+}
+
+namespace {
+
+// Tensor `name` as [L, 6, 12] with L >= 1; finite values and orthonormal rotations
+// (check_frame, model/drivers/stream.h), naming frame and sensor.
+std::vector<float> read_frames(const SafeTensors& in, const std::string& name, const Config& cfg, int64_t& L) {
+  const auto& info = in.info(name);
+  if (info.shape.size() != 3 || info.shape[0] < 1 || info.shape[1] != 6 || info.shape[2] != 12)
+    throw Error(in.path() + ": tensor '" + name + "' has shape " + shape_string(info.shape) +
+                ", expected [L, 6, 12] with L >= 1");
+  L = info.shape[0];
+  std::vector<float> x = in.to_f32(name);
+  for (int64_t f = 0; f < L; ++f) check_frame(x.data() + f * cfg.imu_floats(), f, (in.path() + ": " + name).c_str());
+  return x;
+}
+
+}  // namespace
+
+std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L) {
+  const bool raw = !in.has("imu") && in.has("imu_raw");
+  if (!raw && !in.has("imu")) throw Error(in.path() + ": needs a tensor 'imu' or 'imu_raw' [L,6,12]");
+  std::vector<float> x = read_frames(in, raw ? "imu_raw" : "imu", cfg, L);
+  if (!raw) return x;
+  std::vector<float> n(x.size());
+  normalize_imu(x.data(), L, cfg.acc_scale, n.data());
+  return n;
+}
+
+std::vector<float> read_imu_raw(const SafeTensors& in, const Config& cfg, int64_t& L) {
+  if (!in.has("imu_raw")) throw Error(in.path() + ": needs a tensor 'imu_raw' [L,6,12] (raw readings)");
+  return read_frames(in, "imu_raw", cfg, L);
+}
+
+void resolve_label_features(const Model& model, const Args& a, std::vector<SequenceLabel>& labels, int threads) {
+  const size_t texts = std::count_if(labels.begin(), labels.end(),
+                                     [](const SequenceLabel& l) { return l.tokens.empty() && l.clip.empty(); });
+  if (!texts) return;
+  std::unique_ptr<LabelBank> bank;
+  std::unique_ptr<ClipTokenizer> tok;
+  if (a.has("bank")) bank = std::make_unique<LabelBank>(LabelBank::load(a.opt.at("bank"), model));
+  if (a.has("vocab")) tok = std::make_unique<ClipTokenizer>(ClipTokenizer::from_gz(a.opt.at("vocab")));
+  const LabelEncoder::Stats st = resolve_label_texts(model, labels, tok.get(), bank.get(), threads);
+  std::printf("labels    %zu texts: %ld from the bank, %ld through the CLIP tower\n", texts,
+              static_cast<long>(st.bank_hits), static_cast<long>(st.tower_labels));
 }
 
 }  // namespace imutext::cli

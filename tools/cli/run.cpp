@@ -29,21 +29,6 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-// Labels without tokens get CLIP features from --bank, else the tokenizer (--vocab) and
-// the model's CLIP tower (resolve_label_texts: each text encoded once).
-void resolve_label_features(const Model& model, const Args& a, std::vector<SequenceLabel>& labels, int threads) {
-  const size_t texts = std::count_if(labels.begin(), labels.end(),
-                                     [](const SequenceLabel& l) { return l.tokens.empty() && l.clip.empty(); });
-  if (!texts) return;
-  std::unique_ptr<LabelBank> bank;
-  std::unique_ptr<ClipTokenizer> tok;
-  if (a.has("bank")) bank = std::make_unique<LabelBank>(LabelBank::load(a.opt.at("bank"), model));
-  if (a.has("vocab")) tok = std::make_unique<ClipTokenizer>(ClipTokenizer::from_gz(a.opt.at("vocab")));
-  const LabelEncoder::Stats st = resolve_label_texts(model, labels, tok.get(), bank.get(), threads);
-  std::printf("labels    %zu texts: %ld from the bank, %ld through the CLIP tower\n", texts,
-              static_cast<long>(st.bank_hits), static_cast<long>(st.tower_labels));
-}
-
 }  // namespace
 
 int cmd_run(const Args& a) {
