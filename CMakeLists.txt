@@ -33,11 +33,31 @@ if(IMUTEXT_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
-# Baseline ISA is x86-64-v3 (AVX2+FMA); AVX-512 code lives only in files named
-# *_avx512.cpp, compiled with extra flags and entered through runtime dispatch, so the
-# build never needs an AVX-512 machine.
-set(IMUTEXT_BASE_FLAGS -march=x86-64-v3)
-set(IMUTEXT_AVX512_FLAGS -mavx512f -mavx512bw -mavx512dq -mavx512vl)
+# Target architecture. Everything but the ISA units is plain C++ on the target's
+# baseline (generic x86-64, or ARMv8-A, whose Advanced SIMD is always there), so the
+# library runs on any machine of its architecture. ISA code lives only in files named
+# for it, compiled for their architecture only and entered through run-time dispatch
+# (kernels/common/cpu.h): *_avx2.cpp (x86-64-v3 flags), *_avx512.cpp (x86-64-v3 plus
+# AVX-512), *_x86.cpp (baseline flags, target attributes inside), *_neon.cpp (AArch64).
+# Another architecture builds the scalar path only.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  set(IMUTEXT_ARCH x86)
+elseif(CMAKE_SYSTEM_PROCESSOR MATCHES "^(aarch64|arm64|ARM64)$")
+  set(IMUTEXT_ARCH arm64)
+else()
+  set(IMUTEXT_ARCH generic)
+endif()
+message(STATUS "imutext: target ${CMAKE_SYSTEM_PROCESSOR} (${IMUTEXT_ARCH} kernel units)")
+set(IMUTEXT_BASE_FLAGS "")
+set(IMUTEXT_AVX2_FLAGS -march=x86-64-v3)
+set(IMUTEXT_AVX512_FLAGS -march=x86-64-v3 -mavx512f -mavx512bw -mavx512dq -mavx512vl)
+# Units of the other architectures are left out of the build.
+set(IMUTEXT_FOREIGN_UNITS "_(neon|avx2|avx512|x86)\\.cpp$")
+if(IMUTEXT_ARCH STREQUAL "x86")
+  set(IMUTEXT_FOREIGN_UNITS "_neon\\.cpp$")
+elseif(IMUTEXT_ARCH STREQUAL "arm64")
+  set(IMUTEXT_FOREIGN_UNITS "_(avx2|avx512|x86)\\.cpp$")
+endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3")
 set(CMAKE_C_FLAGS_RELEASE "-O3")
 
@@ -52,6 +72,8 @@ find_package(ZLIB REQUIRED)
 
 file(GLOB_RECURSE IMUTEXT_KERNEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/kernels/*.cpp)
 file(GLOB_RECURSE IMUTEXT_MODEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/model/*.cpp)
+list(FILTER IMUTEXT_KERNEL_SOURCES EXCLUDE REGEX "${IMUTEXT_FOREIGN_UNITS}")
+list(FILTER IMUTEXT_MODEL_SOURCES EXCLUDE REGEX "${IMUTEXT_FOREIGN_UNITS}")
 add_library(imutext STATIC ${IMUTEXT_KERNEL_SOURCES} ${IMUTEXT_MODEL_SOURCES})
 target_include_directories(imutext PUBLIC
   $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}>
@@ -63,6 +85,8 @@ target_link_libraries(imutext PUBLIC OpenMP::OpenMP_CXX PRIVATE $<BUILD_INTERFAC
 foreach(src IN LISTS IMUTEXT_KERNEL_SOURCES IMUTEXT_MODEL_SOURCES)
   if(src MATCHES "_avx512\\.cpp$")
     set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512_FLAGS}")
+  elseif(src MATCHES "_avx2\\.cpp$")
+    set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX2_FLAGS}")
   endif()
 endforeach()
 
@@ -105,7 +129,16 @@ install(TARGETS imutext_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 if(IMUTEXT_BUILD_TESTS)
   enable_testing()
-  find_package(GTest REQUIRED)
+  # A cross build has no GoogleTest for its target installed: IMUTEXT_GTEST_SOURCE builds
+  # it from sources (Debian's googletest package: /usr/src/googletest).
+  set(IMUTEXT_GTEST_SOURCE "" CACHE PATH "GoogleTest sources to build instead of find_package(GTest)")
+  if(IMUTEXT_GTEST_SOURCE)
+    set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
+    set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+    add_subdirectory(${IMUTEXT_GTEST_SOURCE} ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL SYSTEM)
+  else()
+    find_package(GTest REQUIRED)
+  endif()
   include(GoogleTest)
   file(GLOB IMUTEXT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*.cpp)
   add_executable(imutext_tests ${IMUTEXT_TEST_SOURCES})
@@ -156,14 +189,19 @@ endif()
 
 # Kernel benchmarks (Google Benchmark): one binary from every bench/bench_*.cpp, with
 # bench/*_avx512.cpp compiled with the AVX-512 flags (entered only after a runtime
-# check), against oneDNN and Eigen.
+# check), against oneDNN and Eigen. x86-64 only, on the x86-64-v3 baseline (its FMA peak
+# and Eigen comparison are AVX2 code); on ARM64 tools/neon_report.py stands in for it.
+if(IMUTEXT_BUILD_BENCH AND NOT IMUTEXT_ARCH STREQUAL "x86")
+  message(STATUS "imutext: kernel benchmarks are x86-64 only, not built")
+  set(IMUTEXT_BUILD_BENCH OFF)
+endif()
 if(IMUTEXT_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   find_package(dnnl REQUIRED)
   file(GLOB IMUTEXT_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/bench_*.cpp
        ${CMAKE_SOURCE_DIR}/bench/*_avx512.cpp)
   add_executable(imutext_bench_kernels ${IMUTEXT_BENCH_SOURCES} ${CMAKE_SOURCE_DIR}/bench/peak.cpp)
-  target_compile_options(imutext_bench_kernels PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
+  target_compile_options(imutext_bench_kernels PRIVATE ${IMUTEXT_AVX2_FLAGS} -Wall -Wextra)
   foreach(src IN LISTS IMUTEXT_BENCH_SOURCES)
     if(src MATCHES "_avx512\\.cpp$")
       set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512_FLAGS}")

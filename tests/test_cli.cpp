@@ -178,8 +178,14 @@ TEST(Cli, BankBuildEqualsReferenceBuilderAndFeedsRun) {
 // errors, never a silent fallback.
 TEST(Cli, IsaOptionCompilesForThatIsa) {
   const std::string w = kDir + "/tiny_online_stress";
-  for (const char* isa : {"scalar", "avx2", "avx512"}) {
-    if (std::string(isa) == "avx512" && !isa_supported(Isa::kAvx512)) continue;
+  for (Isa i : kAllIsas) {
+    const std::string isa(isa_name(i));
+    if (!isa_supported(i)) {
+      const Result no = sh("info --weights " + w + ".safetensors --isa " + isa);
+      EXPECT_EQ(no.code, 2) << isa;
+      EXPECT_NE(no.out.find("this machine cannot run " + isa + " code"), std::string::npos) << no.out;
+      continue;
+    }
     const Result v = sh("validate --weights " + w + ".safetensors --golden " + w + ".golden.safetensors --isa " + isa);
     EXPECT_EQ(v.code, 0) << isa << "\n" << v.out;
     const Result i = sh("info --weights " + w + ".safetensors --isa " + isa);
@@ -189,7 +195,7 @@ TEST(Cli, IsaOptionCompilesForThatIsa) {
   }
   const Result bad = sh("bench --weights " + w + ".safetensors --isa sse9");
   EXPECT_EQ(bad.code, 2);
-  EXPECT_NE(bad.out.find("--isa must be scalar, avx2 or avx512, got 'sse9'"), std::string::npos) << bad.out;
+  EXPECT_NE(bad.out.find("--isa must be scalar, avx2, avx512 or neon, got 'sse9'"), std::string::npos) << bad.out;
 }
 
 }  // namespace

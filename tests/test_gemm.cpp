@@ -122,15 +122,19 @@ constexpr Epilogue kEpilogues[] = {Epilogue::kBias, Epilogue::kBiasGelu, Epilogu
 
 TEST(GemmTable, VariantTableIsConsistent) {
   ASSERT_FALSE(gemm_variants().empty());
-  int defaults[3] = {};
+  int defaults[std::size(kAllIsas)] = {};
   for (const GemmVariant& v : gemm_variants()) {
     EXPECT_EQ(v.nr, gemm_nr(v.isa)) << v.name;
     EXPECT_NE(v.name.find(isa_name(v.isa)), std::string_view::npos) << v.name;
     EXPECT_EQ(v.name.substr(0, 9), "f32-gemm-") << v.name;
     defaults[static_cast<int>(v.isa)] += v.is_default;
   }
-  for (int d : defaults) EXPECT_EQ(d, 1);
-  for (Isa isa : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) {
+  for (Isa isa : kAllIsas) {
+    EXPECT_EQ(defaults[static_cast<int>(isa)], isa_compiled(isa) ? 1 : 0) << isa_name(isa);
+    if (!isa_compiled(isa)) {  // another architecture's ISA: no variant, and no silent fallback
+      EXPECT_THROW(gemm_variant(isa), std::invalid_argument) << isa_name(isa);
+      continue;
+    }
     EXPECT_EQ(gemm_variant(isa).isa, isa);
     EXPECT_TRUE(gemm_variant(isa).is_default);
   }
@@ -143,7 +147,7 @@ TEST(GemmTable, PackedLayout) {
   const int N = 5, K = 3;
   const float w[N * K] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15};
   const float b[N] = {-1, -2, -3, -4, -5};
-  for (Isa isa : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) {
+  for (Isa isa : kAllIsas) {
     const int nr = gemm_nr(isa);
     ASSERT_EQ(gemm_packed_floats(N, K, isa), static_cast<size_t>(nr) * (K + 1));
     std::vector<float> p(gemm_packed_floats(N, K, isa), -99.f);

@@ -113,7 +113,7 @@ TEST_P(PlanIsa, EveryOpRunsTheCompiledIsa) {
     if (o.gemm) EXPECT_EQ(o.gemm, gemm_variant(isa).run) << o.label;
 }
 
-INSTANTIATE_TEST_SUITE_P(All, PlanIsa, ::testing::Values(Isa::kScalar, Isa::kAvx2, Isa::kAvx512),
+INSTANTIATE_TEST_SUITE_P(All, PlanIsa, ::testing::ValuesIn(kAllIsas),
                          [](const auto& info) { return std::string(isa_name(info.param)); });
 
 // SPEC §3–§7 FLOPs counted by hand (multiply-adds × 2), as the graph's cost model.

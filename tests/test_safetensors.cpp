@@ -177,15 +177,22 @@ TEST(SafeTensors, F16DecodesExactly) {
   EXPECT_TRUE(std::signbit(nan[1]));
 }
 
-#if defined(__FLT16_MAX__)
-// Every one of the 65536 half-precision patterns agrees with the compiler's _Float16.
+// The compiler's IEEE half type: GCC 12 has _Float16 in C++ on x86-64 but not on
+// AArch64, where the ACLE's __fp16 (IEEE format by default) is the same conversion.
+#if defined(__aarch64__)
+#define IMUTEXT_COMPILER_HALF __fp16
+#elif defined(__FLT16_MAX__)
+#define IMUTEXT_COMPILER_HALF _Float16
+#endif
+#if defined(IMUTEXT_COMPILER_HALF)
+// Every one of the 65536 half-precision patterns agrees with the compiler's half type.
 TEST(SafeTensors, F16AllPatternsMatchCompiler) {
   std::vector<uint16_t> all(65536);
   for (uint32_t i = 0; i < 65536; ++i) all[i] = static_cast<uint16_t>(i);
   const std::vector<float> v = parse(u16_file("F16", all)).to_f32("h");
   int bad = 0;
   for (uint32_t i = 0; i < 65536; ++i) {
-    const float ref = static_cast<float>(std::bit_cast<_Float16>(all[i]));
+    const float ref = static_cast<float>(std::bit_cast<IMUTEXT_COMPILER_HALF>(all[i]));
     if (std::isnan(ref) ? !std::isnan(v[i]) : bits(ref) != bits(v[i])) {
       if (++bad < 5) ADD_FAILURE() << "F16 0x" << std::hex << i << ": " << v[i] << " vs " << ref;
     }

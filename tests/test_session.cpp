@@ -116,8 +116,7 @@ INSTANTIATE_TEST_SUITE_P(All, SessionGolden,
                          ::testing::Combine(::testing::Values("tiny_online_default", "tiny_online_stress",
                                                               "tiny_offline_default", "tiny_offline_stress",
                                                               "base_online", "base_online_stress", "base_offline"),
-                                            ::testing::Values(1, 2),
-                                            ::testing::Values(Isa::kScalar, Isa::kAvx2, Isa::kAvx512)),
+                                            ::testing::Values(1, 2), ::testing::ValuesIn(kAllIsas)),
                          [](const auto& info) {
                            return std::get<0>(info.param) + "_t" + std::to_string(std::get<1>(info.param)) + "_" +
                                   std::string(isa_name(std::get<2>(info.param)));

@@ -101,7 +101,12 @@ INSTANTIATE_VARIANTS(Softmax, softmax_variants());
 
 // softmax_variant(isa) resolves a variant of that ISA for every ISA.
 TEST(SoftmaxTable, LookupPerIsa) {
-  for (Isa isa : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) EXPECT_EQ(softmax_variant(isa).isa, isa);
+  for (Isa isa : kAllIsas) {
+    if (isa_compiled(isa))
+      EXPECT_EQ(softmax_variant(isa).isa, isa);
+    else
+      EXPECT_THROW(softmax_variant(isa), std::invalid_argument) << isa_name(isa);
+  }
 }
 
 }  // namespace

@@ -13,13 +13,19 @@ PACKAGES=(build-essential cmake ninja-build pkg-config git
           libeigen3-dev libxsimd-dev nlohmann-json3-dev libgtest-dev libgmock-dev
           libbenchmark-dev libdnnl-dev zlib1g-dev python3-torch python3-numpy
           clang-14 libclang-rt-14-dev libomp-14-dev  # sanitizers and fuzzing
-          clang-format-14)                          # the format check of command 2
+          clang-format-14                           # the format check of command 2
+          g++-aarch64-linux-gnu binutils-aarch64-linux-gnu qemu-user googletest  # tools/arm64.sh
+          zlib1g-dev:arm64 libxsimd-dev:arm64)      # the cross build's libraries (multiarch)
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+SUDO=; [[ $(id -u) -ne 0 ]] && SUDO=sudo
+if ! dpkg --print-foreign-architectures | grep -qx arm64; then
+  echo "== dpkg --add-architecture arm64 (multiarch arm64 libraries for the cross build)"
+  $SUDO dpkg --add-architecture arm64
+fi
 if ((${#missing[@]})); then
-  SUDO=; [[ $(id -u) -ne 0 ]] && SUDO=sudo
   echo "== apt-get install ${missing[*]}"
   $SUDO apt-get update -q
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q "${missing[@]}"

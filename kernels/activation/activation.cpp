@@ -52,8 +52,7 @@ constexpr ActivationVariant kScalarVariants[] = {
 }  // namespace
 
 std::span<const ActivationVariant> activation_variants() {
-  return registry::join<ActivationVariant>(
-      {detail::activation_variants_avx512(), detail::activation_variants_avx2(), kScalarVariants});
+  return registry::join<ActivationVariant>({IMUTEXT_ISA_TABLES(activation_variants) kScalarVariants});
 }
 
 const ActivationVariant& activation_variant(Isa isa) {

@@ -39,6 +39,7 @@ const ActivationVariant& activation_variant(Isa isa);
 namespace detail {
 std::span<const ActivationVariant> activation_variants_avx512();  // activation_avx512.cpp
 std::span<const ActivationVariant> activation_variants_avx2();    // activation_avx2.cpp
+std::span<const ActivationVariant> activation_variants_neon();    // activation_neon.cpp (AArch64)
 }  // namespace detail
 
 }  // namespace imutext

@@ -140,8 +140,7 @@ void check_range(int b, int e, int n) { require(0 <= b && b <= e && e <= n, "bad
 }  // namespace
 
 std::span<const AttentionVariant> attention_variants() {
-  return registry::join<AttentionVariant>(
-      {detail::attention_variants_avx512(), detail::attention_variants_avx2(), kScalarVariants});
+  return registry::join<AttentionVariant>({IMUTEXT_ISA_TABLES(attention_variants) kScalarVariants});
 }
 
 const AttentionVariant& attention_variant(Isa isa) {

@@ -102,6 +102,7 @@ const AttentionVariant& attention_variant(Isa isa);
 namespace detail {
 std::span<const AttentionVariant> attention_variants_avx512();  // attention_avx512.cpp
 std::span<const AttentionVariant> attention_variants_avx2();    // attention_avx2.cpp
+std::span<const AttentionVariant> attention_variants_neon();    // attention_neon.cpp (AArch64)
 }  // namespace detail
 
 }  // namespace imutext

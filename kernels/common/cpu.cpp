@@ -4,15 +4,45 @@
 #include <cstdlib>
 
 namespace imutext {
+namespace {
+#if IMUTEXT_ARCH_X86
+constexpr bool kX86 = true;
+#else
+constexpr bool kX86 = false;
+#endif
+#if IMUTEXT_ARCH_ARM64
+constexpr bool kArm64 = true;
+#else
+constexpr bool kArm64 = false;
+#endif
+}  // namespace
 
 bool isa_supported(Isa isa) {
-  __builtin_cpu_init();  // needed when called from static initialisers
   switch (isa) {
     case Isa::kScalar: return true;
-    case Isa::kAvx2: return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#if IMUTEXT_ARCH_X86
+    case Isa::kAvx2:
+      __builtin_cpu_init();  // needed when called from static initialisers
+      return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
     case Isa::kAvx512:
+      __builtin_cpu_init();
       return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
              __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl");
+#else
+    case Isa::kAvx2:
+    case Isa::kAvx512: return false;
+#endif
+    case Isa::kNeon: return kArm64;  // Advanced SIMD is mandatory in ARMv8-A: no run-time check
+  }
+  return false;
+}
+
+bool isa_compiled(Isa isa) {
+  switch (isa) {
+    case Isa::kScalar: return true;
+    case Isa::kAvx2:
+    case Isa::kAvx512: return kX86;
+    case Isa::kNeon: return kArm64;
   }
   return false;
 }
@@ -22,6 +52,7 @@ std::string_view isa_name(Isa isa) {
     case Isa::kScalar: return "scalar";
     case Isa::kAvx2: return "avx2";
     case Isa::kAvx512: return "avx512";
+    case Isa::kNeon: return "neon";
   }
   return "?";
 }
@@ -29,8 +60,8 @@ std::string_view isa_name(Isa isa) {
 namespace {
 
 Isa widest() {
-  if (isa_supported(Isa::kAvx512)) return Isa::kAvx512;
-  if (isa_supported(Isa::kAvx2)) return Isa::kAvx2;
+  for (Isa i : {Isa::kAvx512, Isa::kAvx2, Isa::kNeon})
+    if (isa_supported(i)) return i;
   return Isa::kScalar;
 }
 
@@ -39,13 +70,14 @@ Isa choose() {
   const char* env = std::getenv("IMUTEXT_ISA");
   if (!env || !*env) return w;
   const std::string_view s = env;
-  for (Isa i : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) {
+  for (Isa i : kAllIsas) {
     if (s != isa_name(i)) continue;
     if (isa_supported(i)) return i;
     std::fprintf(stderr, "imutext: IMUTEXT_ISA=%s is not supported here, using %s\n", env, isa_name(w).data());
     return w;
   }
-  std::fprintf(stderr, "imutext: unknown IMUTEXT_ISA=%s (scalar|avx2|avx512), using %s\n", env, isa_name(w).data());
+  std::fprintf(stderr, "imutext: unknown IMUTEXT_ISA=%s (scalar|avx2|avx512|neon), using %s\n", env,
+               isa_name(w).data());
   return w;
 }
 

@@ -7,6 +7,7 @@
 // optionally `is_default` (several variants of one ISA: the one the graph uses).
 #include <array>
 #include <initializer_list>
+#include <iterator>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -14,6 +15,18 @@
 #include <vector>
 
 #include "kernels/common/cpu.h"
+
+// The per-ISA tables of a family that this build compiles, each followed by a comma:
+// detail::<list>_avx512(), detail::<list>_avx2() on x86-64, detail::<list>_neon() on
+// AArch64, none elsewhere. A family joins them before its scalar table:
+//   registry::join<V>({IMUTEXT_ISA_TABLES(layernorm_variants) kScalarVariants})
+#if IMUTEXT_ARCH_X86
+#define IMUTEXT_ISA_TABLES(list) detail::list##_avx512(), detail::list##_avx2(),
+#elif IMUTEXT_ARCH_ARM64
+#define IMUTEXT_ISA_TABLES(list) detail::list##_neon(),
+#else
+#define IMUTEXT_ISA_TABLES(list)
+#endif
 
 namespace imutext::registry {
 
@@ -57,8 +70,11 @@ const V& variant_for(std::span<const V> all, Isa isa, std::string_view family) {
 // what every <family>_variant(isa) returns, cheap enough for a per-call entry point.
 template <class V>
 const V& variant_cached(std::span<const V> all, Isa isa, std::string_view family) {
-  static const std::array<const V*, 3> table = {find_variant(all, Isa::kScalar), find_variant(all, Isa::kAvx2),
-                                                find_variant(all, Isa::kAvx512)};
+  static const auto table = [&] {
+    std::array<const V*, std::size(kAllIsas)> t{};
+    for (Isa i : kAllIsas) t[static_cast<int>(i)] = find_variant(all, i);
+    return t;
+  }();
   if (const V* v = table[static_cast<int>(isa)]) return *v;
   return variant_for(all, isa, family);
 }

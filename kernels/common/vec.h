@@ -1,13 +1,19 @@
 #pragma once
 // Register traits shared by the element-wise and attention families (layernorm,
 // softmax, activation, attention). Each family's kernels are templates on a traits type
-// V (VecAvx512, VecAvx2, VecScalar) and compiled once per ISA in its own translation
-// unit (*_avx512.cpp with -mavx512*, *_avx2.cpp with the x86-64-v3 baseline, the scalar
-// one in the family's .cpp): one source, one truth per family. The traits are the
-// register operations and the vector exp of kernels/common/vmath.h; what a family adds
-// on top (GELU, softplus, …) lives in that family's *_impl.h. Intrinsics where xsimd
-// 8.1 cannot: FMA on AVX-512, masked tail loads/stores, horizontal reductions, gathers.
+// V (VecAvx512, VecAvx2, VecNeon, VecScalar) and compiled once per ISA in its own
+// translation unit (*_avx512.cpp with -mavx512*, *_avx2.cpp with -march=x86-64-v3,
+// *_neon.cpp on AArch64, the scalar one in the family's .cpp, plain C++): one source,
+// one truth per family. Each traits type exists only where its unit's flags enable it.
+// The traits are the register operations and the vector exp of kernels/common/vmath.h;
+// what a family adds on top (GELU, softplus, …) lives in that family's *_impl.h.
+// Intrinsics where xsimd 8.1 cannot: FMA on AVX-512, masked tail loads/stores,
+// horizontal reductions, gathers.
+#if defined(__x86_64__)
 #include <immintrin.h>
+#elif defined(__aarch64__)
+#include <arm_neon.h>
+#endif
 
 #include <cmath>
 #include <cstdint>
@@ -60,6 +66,7 @@ struct VecAvx512 {
 };
 #endif
 
+#if defined(__AVX2__) && defined(__FMA__)
 struct VecAvx2 {
   using R = __m256;
   using arch = xsimd::fma3<xsimd::avx2>;
@@ -102,6 +109,49 @@ struct VecAvx2 {
   static R exp(R x) { return exp_v<arch>(x); }
   static R exp_softmax(R x) { return exp_softmax_v<arch>(x); }
 };
+#endif
+
+#if defined(__aarch64__)
+// AArch64 Advanced SIMD: 4 lanes. NEON has no masked loads or stores: tails go through
+// a 16-byte stack buffer, so no byte past p + n is touched (as the x86 masked forms).
+// max is a > b ? a : b (compare + bit select), the scalar and x86 maxps rule, rather than
+// fmax (which propagates NaN from either side), so every ISA orders NaNs alike.
+struct VecNeon {
+  using R = float32x4_t;
+  using arch = xsimd::neon64;
+  static constexpr int W = 4;
+  static constexpr const char* name = "neon";
+  static R zero() { return vdupq_n_f32(0.f); }
+  static R set1(float f) { return vdupq_n_f32(f); }
+  static R load(const float* p) { return vld1q_f32(p); }
+  static void store(float* p, R v) { vst1q_f32(p, v); }
+  static R load_n(const float* p, int n, float fill = 0.f) {
+    float t[W] = {fill, fill, fill, fill};
+    for (int i = 0; i < n; ++i) t[i] = p[i];
+    return vld1q_f32(t);
+  }
+  static void store_n(float* p, R v, int n) {
+    float t[W];
+    vst1q_f32(t, v);
+    for (int i = 0; i < n; ++i) p[i] = t[i];
+  }
+  static R add(R a, R b) { return vaddq_f32(a, b); }
+  static R sub(R a, R b) { return vsubq_f32(a, b); }
+  static R mul(R a, R b) { return vmulq_f32(a, b); }
+  static R max(R a, R b) { return vbslq_f32(vcgtq_f32(a, b), a, b); }
+  static R fmadd(R a, R b, R c) { return vfmaq_f32(c, a, b); }
+  // c + p·b, or c itself when p == 0 (so 0·Inf adds nothing).
+  static R fmadd_nz(float p, R b, R c) { return p != 0.f ? vfmaq_n_f32(c, b, p) : c; }
+  static float hsum(R v) { return vaddvq_f32(v); }
+  static float hmax(R v) { return vmaxvq_f32(v); }
+  static R gather(const float* base, const int32_t* idx) {
+    const float t[W] = {base[idx[0]], base[idx[1]], base[idx[2]], base[idx[3]]};
+    return vld1q_f32(t);
+  }
+  static R exp(R x) { return exp_v<arch>(x); }
+  static R exp_softmax(R x) { return exp_softmax_v<arch>(x); }
+};
+#endif
 
 // One lane, plain C++ on float (exp in double, as the references): the portable path of
 // the templated families.

@@ -1,11 +1,13 @@
 #pragma once
 // Vector math shared by the kernel families, written once on xsimd 8.1 batches and
 // compiled per ISA by the translation unit that instantiates it (fb<xsimd::avx512f> in
-// *_avx512.cpp, fb<xsimd::fma3<xsimd::avx2>> in baseline code). xsimd batches convert
-// to and from the native register (__m512, __m256), so intrinsics code (the GEMM
-// epilogue) calls these directly. Intrinsics only where xsimd 8.1 cannot: FMA on
-// AVX-512 (its avx512f arch has no fma kernel and would emit mul+add, since -std=c++20
-// disables contraction) and scalef.
+// *_avx512.cpp, fb<xsimd::fma3<xsimd::avx2>> in *_avx2.cpp, fb<xsimd::neon64> in
+// *_neon.cpp). xsimd batches convert to and from the native register (__m512, __m256,
+// float32x4_t), so intrinsics code (the GEMM epilogue) calls these directly. Intrinsics
+// only where xsimd 8.1 cannot: FMA on AVX-512 (its avx512f arch has no fma kernel and
+// would emit mul+add, since -std=c++20 disables contraction) and scalef; on NEON64 the
+// fused z − x·y (xsimd's fnma is mul then sub there) and round-to-nearest (xsimd's
+// generic nearbyint is five instructions, frintn is one).
 //
 // exp: one Cody–Waite reduction x = n·ln2 + r, |r| ≤ ln2/2 (ln2 split in a 16-bit head,
 // so n·ln2_hi is exact), and one degree-7 Taylor polynomial in Horner/FMA form
@@ -27,7 +29,11 @@
 // exp's argument at −87 changes erf and GELU by less than 1e-37. Bounds asserted over a
 // sweep of the floats in tests/test_activation.cpp (ErfGeluDenseSweep): |erf − erf| and
 // |GELU − GELU| ≤ 1e-6 absolute (the measured maxima are in bench/RESULTS.md).
+#if defined(__x86_64__)
 #include <immintrin.h>
+#elif defined(__aarch64__)
+#include <arm_neon.h>
+#endif
 
 #include <cstdint>
 
@@ -55,6 +61,11 @@ inline fb<A> fmadd(fb<A> x, fb<A> y, fb<A> z) {
 template <class A>
 inline fb<A> fnmadd(fb<A> x, fb<A> y, fb<A> z) {
   return xsimd::fnma(x, y, z);
+}
+// x rounded to the nearest integer, ties to even (the default rounding mode).
+template <class A>
+inline fb<A> round_even(fb<A> x) {
+  return xsimd::nearbyint(x);
 }
 // p·2^n for integral n with 2^n normal (n ∈ [−126, 127]): n in the exponent field.
 template <class A>
@@ -90,12 +101,26 @@ inline fb<xsimd::avx512f> ldexp_full<xsimd::avx512f>(fb<xsimd::avx512f> p, fb<xs
   return _mm512_scalef_ps(p, n);
 }
 #endif
+#if defined(__aarch64__)
+template <>
+inline fb<xsimd::neon64> fmadd<xsimd::neon64>(fb<xsimd::neon64> x, fb<xsimd::neon64> y, fb<xsimd::neon64> z) {
+  return vfmaq_f32(z, x, y);
+}
+template <>
+inline fb<xsimd::neon64> fnmadd<xsimd::neon64>(fb<xsimd::neon64> x, fb<xsimd::neon64> y, fb<xsimd::neon64> z) {
+  return vfmsq_f32(z, x, y);
+}
+template <>
+inline fb<xsimd::neon64> round_even<xsimd::neon64>(fb<xsimd::neon64> x) {
+  return vrndnq_f32(x);
+}
+#endif
 
 // e^r for the reduced r of x = n·ln2 + r (n returned): the one exp polynomial.
 template <class A>
 inline fb<A> exp_reduced(fb<A> x, fb<A>& n) {
   using B = fb<A>;
-  n = xsimd::nearbyint(x * B(1.44269504088896341f));
+  n = round_even(x * B(1.44269504088896341f));
   B r = fmadd(n, B(-0.693145751953125f), x);  // exact: n has ≤ 8 bits, ln2_hi 16
   r = fmadd(n, B(-1.428606765330187e-06f), r);
   B p = B(1.f / 5040.f);

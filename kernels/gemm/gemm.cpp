@@ -35,6 +35,7 @@ int gemm_nr(GemmIsa isa) {
   switch (isa) {
     case GemmIsa::kAvx512: return 32;  // two zmm per row
     case GemmIsa::kAvx2: return 16;    // two ymm per row
+    case GemmIsa::kNeon: return 16;    // four q registers per row (gemm_neon.cpp)
     case GemmIsa::kScalar: return 8;
   }
   return 8;
@@ -111,8 +112,7 @@ std::span<const GemmVariant> gemm_variants_scalar() { return kScalarVariants; }
 // Variant table and dispatch.
 
 std::span<const GemmVariant> gemm_variants() {
-  return registry::join<GemmVariant>(
-      {detail::gemm_variants_avx512(), detail::gemm_variants_avx2(), detail::gemm_variants_scalar()});
+  return registry::join<GemmVariant>({IMUTEXT_ISA_TABLES(gemm_variants) detail::gemm_variants_scalar()});
 }
 
 const GemmVariant& gemm_variant(Isa isa) { return registry::variant_cached(gemm_variants(), isa, "gemm"); }

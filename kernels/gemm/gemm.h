@@ -49,7 +49,7 @@ void gemm_ref(const GemmArgs& a);
 // so the micro-kernel reads one panel front to back. Columns past N are zero in
 // both bias and weights, so a tail panel computes harmless zeros that are never
 // stored. A panel is NR·(K+1) floats; with dst 64-byte aligned every panel of the
-// AVX-512 (NR = 32) and AVX2 (NR = 16) layouts starts on a 64-byte boundary.
+// AVX-512 (NR = 32), AVX2 and NEON (NR = 16) layouts starts on a 64-byte boundary.
 int gemm_nr(GemmIsa isa);
 size_t gemm_packed_floats(int N, int K, GemmIsa isa);
 // `w` is [N,K] row-major (nn.Linear.weight), `bias` [N] or nullptr. `dst` holds
@@ -105,11 +105,12 @@ const GemmVariant& gemm_variant(Isa isa);
 
 namespace detail {
 // The per-ISA variant tables, each defined in its own translation unit (gemm.cpp,
-// gemm_avx2.cpp, gemm_avx512.cpp) and joined by gemm_variants(). Returning a table runs
+// gemm_avx2.cpp, gemm_avx512.cpp, gemm_neon.cpp) and joined by gemm_variants(). Returning a table runs
 // no ISA code; a variant's `run` may be called only when supported() is true.
 std::span<const GemmVariant> gemm_variants_scalar();
 std::span<const GemmVariant> gemm_variants_avx2();
 std::span<const GemmVariant> gemm_variants_avx512();
+std::span<const GemmVariant> gemm_variants_neon();  // gemm_neon.cpp (AArch64)
 }  // namespace detail
 
 }  // namespace imutext

@@ -37,8 +37,7 @@ constexpr LayerNormVariant kScalarVariants[] = {
 }  // namespace
 
 std::span<const LayerNormVariant> layernorm_variants() {
-  return registry::join<LayerNormVariant>(
-      {detail::layernorm_variants_avx512(), detail::layernorm_variants_avx2(), kScalarVariants});
+  return registry::join<LayerNormVariant>({IMUTEXT_ISA_TABLES(layernorm_variants) kScalarVariants});
 }
 
 const LayerNormVariant& layernorm_variant(Isa isa) {

@@ -2,7 +2,7 @@
 // LayerNorm over the last axis (nn.LayerNorm, biased variance, affine).
 //
 //   layernorm_ref          the scalar oracle (double)
-//   layernorm_variants()   every variant (scalar, avx2, avx512), for tests and benchmarks
+//   layernorm_variants()   every variant (scalar, avx2, avx512, neon), for tests and benchmarks
 //   layernorm_variant(isa) the one a compiled model runs for `isa`
 #include <span>
 #include <string_view>
@@ -36,6 +36,7 @@ const LayerNormVariant& layernorm_variant(Isa isa);
 namespace detail {
 std::span<const LayerNormVariant> layernorm_variants_avx512();  // layernorm_avx512.cpp
 std::span<const LayerNormVariant> layernorm_variants_avx2();    // layernorm_avx2.cpp
+std::span<const LayerNormVariant> layernorm_variants_neon();    // layernorm_neon.cpp (AArch64)
 }  // namespace detail
 
 }  // namespace imutext

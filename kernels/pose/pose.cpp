@@ -52,7 +52,7 @@ constexpr PoseVariant kScalarVariants[] = {
 }  // namespace
 
 std::span<const PoseVariant> pose_variants() {
-  return registry::join<PoseVariant>({detail::pose_variants_avx512(), detail::pose_variants_avx2(), kScalarVariants});
+  return registry::join<PoseVariant>({IMUTEXT_ISA_TABLES(pose_variants) kScalarVariants});
 }
 
 const PoseVariant& pose_variant(Isa isa) { return registry::variant_cached(pose_variants(), isa, "pose"); }

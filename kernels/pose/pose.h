@@ -2,7 +2,7 @@
 // Head post-processing (SPEC §7): 6D rotation → matrix, and the offline moving average.
 //
 //   rot6d_to_rotmat_ref, smooth_ref   the scalar oracles
-//   pose_variants()                   every variant (avx512, avx2, scalar), for tests and
+//   pose_variants()                   every variant (avx512, avx2, neon, scalar), for tests and
 //                                     benchmarks
 //   pose_variant(isa)                 the one a compiled model runs for `isa`
 #include <span>
@@ -25,7 +25,7 @@ void smooth_ref(const float* x, int T, int channels, int window, float* y);
 // rot6d_to_rotmat_ref, with the same operations in the same order (IEEE sqrt and
 // division, no FMA): a few ulp from the reference (whose mul+add the compiler contracts
 // to FMAs), times the conditioning ‖r[3:6]‖/‖u‖ in b2 and b3; zero vectors give zeros
-// as there. Vectorised across the n vectors (a stack transpose of W = 16 / 8 / 1 at a
+// as there. Vectorised across the n vectors (a stack transpose of W = 16 / 8 / 4 / 1 at a
 // time, the "stack16" of the name). No allocation.
 // smooth: same contract as smooth_ref: a running sum over time in double, vectorised
 // across channels, each output rounded once to float (within 1 ulp of the reference
@@ -46,6 +46,7 @@ const PoseVariant& pose_variant(Isa isa);
 namespace detail {
 std::span<const PoseVariant> pose_variants_avx512();  // pose_avx512.cpp
 std::span<const PoseVariant> pose_variants_avx2();    // pose_avx2.cpp
+std::span<const PoseVariant> pose_variants_neon();    // pose_neon.cpp (AArch64)
 }  // namespace detail
 
 }  // namespace imutext

@@ -1,7 +1,8 @@
 #pragma once
 // Templated bodies of the pose family (kernels/pose.h), on a small traits type P below
-// (PoseAvx512, PoseAvx2, PoseScalar). Included only by pose_avx512.cpp, pose_avx2.cpp
-// and pose.cpp (scalar). vec.h's traits lack sqrt, division and double lanes, hence
+// (PoseAvx512, PoseAvx2, PoseNeon, PoseScalar). Included only by pose_avx512.cpp,
+// pose_avx2.cpp, pose_neon.cpp and pose.cpp (scalar); each traits type exists only
+// under its unit's flags. vec.h's traits lack sqrt, division and double lanes, hence
 // these. Nothing allocates.
 //
 // rot6d: W vectors at a time are transposed on the stack into six component registers,
@@ -15,7 +16,11 @@
 // W/2 doubles), + x[t+half+1] − x[t−half] per step, divided by the window's count in
 // double and rounded once to float, as the reference's double sum. Tail channels are
 // masked loads/stores.
+#if defined(__x86_64__)
 #include <immintrin.h>
+#elif defined(__aarch64__)
+#include <arm_neon.h>
+#endif
 
 #include <algorithm>
 #include <cmath>
@@ -60,6 +65,7 @@ struct PoseAvx512 {
 };
 #endif
 
+#if defined(__AVX2__)
 struct PoseAvx2 {
   using R = __m256;
   using D = __m256d;
@@ -94,6 +100,43 @@ struct PoseAvx2 {
       _mm256_maskstore_ps(p, mask(n), v);
   }
 };
+#endif
+
+#if defined(__aarch64__)
+// 4 lanes; the double sums are two float64x2_t (lanes 0–1, 2–3). Tails through a stack
+// buffer (NEON has no masked loads): only lanes [0, n) of p are read or written.
+struct PoseNeon {
+  using R = float32x4_t;
+  using D = float64x2_t;
+  static constexpr int W = 4;
+  static R load(const float* p) { return vld1q_f32(p); }
+  static void store(float* p, R v) { vst1q_f32(p, v); }
+  static R set1(float f) { return vdupq_n_f32(f); }
+  static R add(R a, R b) { return vaddq_f32(a, b); }
+  static R sub(R a, R b) { return vsubq_f32(a, b); }
+  static R mul(R a, R b) { return vmulq_f32(a, b); }
+  static R div(R a, R b) { return vdivq_f32(a, b); }
+  static R sqrt(R a) { return vsqrtq_f32(a); }
+  static R max(R a, R b) { return vbslq_f32(vcgtq_f32(a, b), a, b); }  // maxps's rule (vec.h)
+  static void load_d(const float* p, int n, D& lo, D& hi) {
+    float t[W] = {0.f, 0.f, 0.f, 0.f};
+    for (int i = 0; i < n; ++i) t[i] = p[i];
+    const R v = vld1q_f32(t);
+    lo = vcvt_f64_f32(vget_low_f32(v));
+    hi = vcvt_high_f64_f32(v);
+  }
+  static D dzero() { return vdupq_n_f64(0.0); }
+  static D dadd(D a, D b) { return vaddq_f64(a, b); }
+  static D dsub(D a, D b) { return vsubq_f64(a, b); }
+  static void store_div(float* p, D lo, D hi, double cnt, int n) {
+    const D c = vdupq_n_f64(cnt);
+    const R v = vcvt_high_f32_f64(vcvt_f32_f64(vdivq_f64(lo, c)), vdivq_f64(hi, c));
+    float t[W];
+    vst1q_f32(t, v);
+    for (int i = 0; i < n; ++i) p[i] = t[i];
+  }
+};
+#endif
 
 // One lane (hi unused): the portable path.
 struct PoseScalar {

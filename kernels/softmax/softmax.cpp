@@ -38,8 +38,7 @@ constexpr SoftmaxVariant kScalarVariants[] = {
 }  // namespace
 
 std::span<const SoftmaxVariant> softmax_variants() {
-  return registry::join<SoftmaxVariant>(
-      {detail::softmax_variants_avx512(), detail::softmax_variants_avx2(), kScalarVariants});
+  return registry::join<SoftmaxVariant>({IMUTEXT_ISA_TABLES(softmax_variants) kScalarVariants});
 }
 
 const SoftmaxVariant& softmax_variant(Isa isa) { return registry::variant_cached(softmax_variants(), isa, "softmax"); }

@@ -28,6 +28,7 @@ const SoftmaxVariant& softmax_variant(Isa isa);
 namespace detail {
 std::span<const SoftmaxVariant> softmax_variants_avx512();
 std::span<const SoftmaxVariant> softmax_variants_avx2();
+std::span<const SoftmaxVariant> softmax_variants_neon();  // softmax_neon.cpp (AArch64)
 }  // namespace detail
 
 }  // namespace imutext

@@ -16,8 +16,8 @@
 namespace imutext::api {
 
 // The instruction set every kernel of a compiled model uses. kDefault: the widest
-// this machine runs, or IMUTEXT_ISA when set (scalar | avx2 | avx512).
-enum class Isa { kDefault, kScalar, kAvx2, kAvx512 };
+// this machine runs, or IMUTEXT_ISA when set (scalar | avx2 | avx512 | neon).
+enum class Isa { kDefault, kScalar, kAvx2, kAvx512, kNeon };
 
 // A loaded and compiled model (weights file of SPEC §9), shared by sessions and
 // streams; immutable, safe to share between threads.
@@ -29,7 +29,7 @@ class Model {
   int frames() const;       // T, the window length
   bool offline() const;     // takes text labels (SPEC §5); streams need online models
   int stream_hop() const;   // frames between two windows of a stream
-  std::string isa() const;  // "scalar" | "avx2" | "avx512"
+  std::string isa() const;  // "scalar" | "avx2" | "avx512" | "neon"
 
  private:
   struct Impl;

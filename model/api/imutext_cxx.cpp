@@ -15,6 +15,7 @@ imutext::Isa resolve(Isa isa) {
     case Isa::kScalar: return imutext::Isa::kScalar;
     case Isa::kAvx2: return imutext::Isa::kAvx2;
     case Isa::kAvx512: return imutext::Isa::kAvx512;
+    case Isa::kNeon: return imutext::Isa::kNeon;
     case Isa::kDefault: break;
   }
   return best_isa();

@@ -2,16 +2,16 @@
 // appended after a single 1 bit and zero padding.
 #include "model/io/sha256.h"
 
-#include <cpuid.h>
-#include <immintrin.h>
-
 #include <algorithm>
 #include <cstring>
 
-namespace imutext {
-namespace {
+#include "kernels/common/cpu.h"
 
-constexpr std::array<uint32_t, 64> kRound = {
+namespace imutext {
+namespace detail {
+// FIPS 180-4 §4.2.2, shared with sha256_x86.cpp.
+extern const std::array<uint32_t, 64> kSha256Round;
+const std::array<uint32_t, 64> kSha256Round = {
     0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4, 0xab1c5ed5,
     0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe, 0x9bdc06a7, 0xc19bf174,
     0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f, 0x4a7484aa, 0x5cb0a9dc, 0x76f988da,
@@ -20,47 +20,15 @@ constexpr std::array<uint32_t, 64> kRound = {
     0xa2bfe8a1, 0xa81a664b, 0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070,
     0x19a4c116, 0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
     0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7, 0xc67178f2};
+#if IMUTEXT_ARCH_X86
+bool sha_ni_supported();                                                           // sha256_x86.cpp
+void sha256_blocks_shani(std::array<uint32_t, 8>& h, const uint8_t* p, size_t n);  // sha256_x86.cpp
+#endif
+}  // namespace detail
+
+namespace {
 
 constexpr uint32_t rotr(uint32_t x, int n) { return (x >> n) | (x << (32 - n)); }
-
-// The x86 SHA extensions (Intel SHA-NI; AMD since Zen). sha256rnds2 does two rounds on
-// the state held as ABEF | CDGH (two xmm), taking W+K for those rounds in the low 64
-// bits of its third operand; sha256msg1/msg2 compute the message schedule four words
-// at a time: W[i] = σ1(W[i-2]) + W[i-7] + σ0(W[i-15]) + W[i-16].
-__attribute__((target("sha,sse4.1"))) void blocks_shani(std::array<uint32_t, 8>& h, const uint8_t* p, size_t n) {
-  const __m128i bswap = _mm_set_epi64x(0x0c0d0e0f08090a0bLL, 0x0405060700010203LL);  // big-endian words
-  __m128i dcba = _mm_loadu_si128(reinterpret_cast<const __m128i*>(&h[0]));           // lanes a b c d
-  __m128i hgfe = _mm_loadu_si128(reinterpret_cast<const __m128i*>(&h[4]));           // lanes e f g h
-  const __m128i cdab = _mm_shuffle_epi32(dcba, 0xB1);
-  const __m128i efgh = _mm_shuffle_epi32(hgfe, 0x1B);
-  __m128i abef = _mm_alignr_epi8(cdab, efgh, 8);
-  __m128i cdgh = _mm_blend_epi16(efgh, cdab, 0xF0);
-  for (; n > 0; --n, p += 64) {
-    const __m128i abef0 = abef, cdgh0 = cdgh;
-    __m128i w[4];  // W[4g .. 4g+4) for the last four groups g
-    for (int g = 0; g < 16; ++g) {
-      __m128i& x = w[g & 3];
-      if (g < 4) {
-        x = _mm_shuffle_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 16 * g)), bswap);
-      } else {                                                                  // x holds W of group g-4 here
-        const __m128i w7 = _mm_alignr_epi8(w[(g - 1) & 3], w[(g - 2) & 3], 4);  // W[4g-7 .. 4g-4]
-        x = _mm_sha256msg2_epu32(_mm_add_epi32(_mm_sha256msg1_epu32(x, w[(g - 3) & 3]), w7), w[(g - 1) & 3]);
-      }
-      __m128i wk = _mm_add_epi32(x, _mm_loadu_si128(reinterpret_cast<const __m128i*>(&kRound[4 * g])));
-      cdgh = _mm_sha256rnds2_epu32(cdgh, abef, wk);
-      wk = _mm_shuffle_epi32(wk, 0x0E);
-      abef = _mm_sha256rnds2_epu32(abef, cdgh, wk);
-    }
-    abef = _mm_add_epi32(abef, abef0);
-    cdgh = _mm_add_epi32(cdgh, cdgh0);
-  }
-  const __m128i feba = _mm_shuffle_epi32(abef, 0x1B);
-  const __m128i dchg = _mm_shuffle_epi32(cdgh, 0xB1);
-  dcba = _mm_blend_epi16(feba, dchg, 0xF0);
-  hgfe = _mm_alignr_epi8(dchg, feba, 8);
-  _mm_storeu_si128(reinterpret_cast<__m128i*>(&h[0]), dcba);
-  _mm_storeu_si128(reinterpret_cast<__m128i*>(&h[4]), hgfe);
-}
 
 // FIPS 180-4 §6.2.2, one block.
 void block_portable(std::array<uint32_t, 8>& h_, const uint8_t* p) {
@@ -77,7 +45,8 @@ void block_portable(std::array<uint32_t, 8>& h_, const uint8_t* p) {
   uint32_t a = h_[0], b = h_[1], c = h_[2], d = h_[3];
   uint32_t e = h_[4], f = h_[5], g = h_[6], h = h_[7];
   for (int t = 0; t < 64; ++t) {
-    const uint32_t t1 = h + (rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25)) + ((e & f) ^ (~e & g)) + kRound[t] + w[t];
+    const uint32_t t1 =
+        h + (rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25)) + ((e & f) ^ (~e & g)) + detail::kSha256Round[t] + w[t];
     const uint32_t t2 = (rotr(a, 2) ^ rotr(a, 13) ^ rotr(a, 22)) + ((a & b) ^ (a & c) ^ (b & c));
     h = g;
     g = f;
@@ -101,14 +70,11 @@ void block_portable(std::array<uint32_t, 8>& h_, const uint8_t* p) {
 }  // namespace
 
 bool Sha256::sha_extensions_supported() {
-  static const bool yes = [] {
-    unsigned a, b, c, d;
-    // CPUID leaf 7: EBX bit 29 = SHA; the code also needs SSSE3/SSE4.1 (leaf 1 ECX 9, 19).
-    if (!__get_cpuid_count(7, 0, &a, &b, &c, &d) || !(b & (1u << 29))) return false;
-    if (!__get_cpuid(1, &a, &b, &c, &d)) return false;
-    return (c & (1u << 9)) && (c & (1u << 19));
-  }();
-  return yes;
+#if IMUTEXT_ARCH_X86
+  return detail::sha_ni_supported();
+#else
+  return false;  // the ARMv8 SHA-256 instructions are not used (yet): portable code
+#endif
 }
 
 Sha256::Sha256(Impl impl)
@@ -116,7 +82,9 @@ Sha256::Sha256(Impl impl)
                                                                     0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19} {}
 
 void Sha256::blocks(const uint8_t* p, size_t n) {
-  if (shani_) return blocks_shani(h_, p, n);
+#if IMUTEXT_ARCH_X86
+  if (shani_) return detail::sha256_blocks_shani(h_, p, n);
+#endif
   for (; n > 0; --n, p += 64) block_portable(h_, p);
 }
 

@@ -60,12 +60,12 @@ std::string engine_option(const Args& a) {
 Isa isa_option(const Args& a) {
   if (!a.has("isa")) return best_isa();
   const std::string& v = a.opt.at("isa");
-  for (Isa i : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) {
+  for (Isa i : kAllIsas) {
     if (v != isa_name(i)) continue;
     if (!isa_supported(i)) throw Error("--isa " + v + ": this machine cannot run " + v + " code");
     return i;
   }
-  throw Error("--isa must be scalar, avx2 or avx512, got '" + v + "'");
+  throw Error("--isa must be scalar, avx2, avx512 or neon, got '" + v + "'");
 }
 
 }  // namespace imutext::cli

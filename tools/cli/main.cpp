@@ -25,7 +25,7 @@ const char* const kUsage = R"(usage:
       OUT holds the outputs of SPEC §9 with L frames (offline: also *_smoothed and
       sim [windows]); --dump adds every intermediate (window mode). --reference
       compares the outputs with a reference export.
-      --isa scalar|avx2|avx512 (run, validate, info, bench): the instruction set every
+      --isa scalar|avx2|avx512|neon (run, validate, info, bench): the instruction set every
       kernel of the fast engine runs; default the widest this machine has, or the
       IMUTEXT_ISA environment variable. An ISA the machine lacks is an error.
   imutext tokenize --vocab bpe_simple_vocab_16e6.txt.gz [--truncate] TEXT…

@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# ARM64 under emulation (README "ARM64"): cross-builds the library and the test binary
+# for aarch64-linux-gnu (cmake/aarch64-linux-gnu.cmake, GoogleTest from Debian's
+# /usr/src/googletest) into build-arm64/, runs a subset of the suite under qemu-aarch64,
+# and prints the static profile of the NEON GEMM micro-kernels (tools/neon_report.py;
+# qemu gives no meaningful timings). The subset: every NEON variant's kernel tests, the
+# variant tables, the tiny and base online goldens at 1 and 2 threads (session and
+# every traced tensor), the tiny offline golden, and 1 vs 2 threads bit-identical. Each
+# pattern states how many tests it must match (tools/gtest_filter.sh), and a skipped
+# test (a missing base golden: run tools/quickstart.sh --setup first) is a failure.
+#   bash tools/arm64.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+BUILD=${IMUTEXT_ARM64_BUILD:-$ROOT/build-arm64}
+for tool in aarch64-linux-gnu-g++ aarch64-linux-gnu-objdump qemu-aarch64; do
+  command -v "$tool" > /dev/null || {
+    echo "arm64.sh: $tool missing (tools/quickstart.sh --setup installs it)" >&2
+    exit 2
+  }
+done
+
+echo "== cross-build ($BUILD)"
+cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release \
+  -DCMAKE_TOOLCHAIN_FILE="$ROOT/cmake/aarch64-linux-gnu.cmake" \
+  -DIMUTEXT_GTEST_SOURCE=/usr/src/googletest -DIMUTEXT_BUILD_BENCH=OFF > /dev/null
+cmake --build "$BUILD" -j"$(nproc)" --target imutext_tests imutext_cli
+
+# The emulator line of the toolchain file, as a wrapper gtest_filter.sh can execute.
+RUN="$BUILD/imutext_tests.qemu"
+cat > "$RUN" << EOF
+#!/bin/sh
+exec qemu-aarch64 -L /usr/aarch64-linux-gnu -E LD_LIBRARY_PATH=/usr/aarch64-linux-gnu/lib "$BUILD/imutext_tests" "\$@"
+EOF
+chmod +x "$RUN"
+
+TESTS=(
+  '*neon*>=44'  # every NEON variant of each family (TEST_P), SessionGolden and PlanIsa on neon
+  'GemmTable.*>=2' 'SoftmaxTable.*>=1'
+  'All/FastGolden.*/tiny_online_default_threads*>=2' 'All/FastGolden.*/base_online_threads*>=2'
+  'Session.BitIdenticalAcrossThreadCountsAndRuns>=1'
+  'Golden.TinyOnlineDefault>=1'  # the plain engine (scalar references) once
+)
+# The NEON SessionGolden tests of the large files beyond base_online are left out (the
+# base offline CLIP tower and stress variant: minutes under emulation, same kernels).
+EXCLUDE='-All/SessionGolden.*/base_offline_*:All/SessionGolden.*/base_online_stress_*'
+filter=$(bash "$ROOT/tools/gtest_filter.sh" "$RUN" "${TESTS[@]}")
+echo "== tests under qemu-aarch64 (OMP_WAIT_POLICY=passive: spinning emulated threads only burn the host)"
+log="$BUILD/arm64_tests.log"
+OMP_WAIT_POLICY=passive "$RUN" --gtest_filter="$filter$EXCLUDE" | tee "$log" | grep -E '^\[ +(OK|FAILED|SKIPPED) \]|^\[==|PASSED'
+if grep -q '^\[  SKIPPED \]' "$log"; then
+  echo "arm64.sh: tests were skipped (base files missing? tools/quickstart.sh --setup makes them)" >&2
+  exit 1
+fi
+grep -q '^\[  PASSED  \]' "$log" && ! grep -q '^\[  FAILED  \]' "$log"
+
+echo "== static profile of the NEON micro-kernels (no timings from emulation)"
+/usr/bin/python3 "$ROOT/tools/neon_report.py" "$BUILD"

@@ -1,0 +1,146 @@
+#!/usr/bin/env python3
+"""What emulation cannot time: the static profile of the NEON GEMM micro-kernels.
+
+qemu-user gives no meaningful timings, so this reads the cross-built object's
+disassembly (aarch64-linux-gnu-objdump) instead. For every register tile of
+kernels/gemm/gemm_neon.cpp (rows x columns, with or without prefetch) it finds the
+K loop (the backward branch whose body holds the most fmla), and prints per loop
+iteration: k steps, FMAs (fmla .4s = 4), loads and bytes loaded, FMAs per loaded byte,
+stack accesses (spills) and the instruction mix. It also prints the instruction mix of
+every NEON unit of the other families. Exit 1 when a full-width tile's K loop touches
+the stack (a spill: the register budget of gemm_neon.cpp's header is broken) or holds
+fewer fmla than one k step needs.
+
+  tools/neon_report.py BUILD_DIR [--objdump aarch64-linux-gnu-objdump]
+"""
+import argparse
+import collections
+import pathlib
+import re
+import subprocess
+import sys
+
+FUNC = re.compile(r"^([0-9a-f]+) <(.*)>:$")
+INSN = re.compile(r"^\s*([0-9a-f]+):\s+(\S+)\s*(.*)$")
+TILE = re.compile(r"[Tt]ile<(\d+), (\d+), (true|false)>")
+
+
+def disassemble(objdump, obj):
+    out = subprocess.run([objdump, "-d", "--no-show-raw-insn", "-C", str(obj)], check=True,
+                         capture_output=True, text=True).stdout
+    funcs, cur = {}, None
+    for line in out.splitlines():
+        m = FUNC.match(line)
+        if m:
+            cur = funcs.setdefault(m.group(2), [])
+            continue
+        m = INSN.match(line)
+        if m and cur is not None:
+            cur.append((int(m.group(1), 16), m.group(2), m.group(3)))
+    return funcs
+
+
+def load_bytes(op, args):
+    """Bytes read by a load instruction, 0 for anything else."""
+    regs = re.findall(r"\b([qdswx])\d+\b", args.split("[")[0])
+    size = {"q": 16, "d": 8, "s": 4, "w": 4, "x": 8}
+    if op in ("ldr", "ldur"):
+        return size[regs[0]] if regs else 0
+    if op == "ldp":
+        return 2 * size[regs[0]] if regs else 0
+    if op.startswith("ld1r"):
+        return 4
+    if op.startswith("ld1"):
+        return 16 * len(re.findall(r"v\d+\.4s", args))
+    return 0
+
+
+def fmas(op, args):
+    if op != "fmla":
+        return 0
+    return 4 if ".4s" in args.split(",")[0] else 2 if ".2s" in args.split(",")[0] else 1
+
+
+def k_loop(insns):
+    """The backward branch range [target, branch] with the most fmla."""
+    best = None
+    for i, (addr, op, args) in enumerate(insns):
+        if not (op.startswith("b.") or op in ("b", "cbnz", "cbz", "tbnz", "tbz")):
+            continue
+        m = re.search(r"\b([0-9a-f]+) <", args)
+        if not m or int(m.group(1), 16) >= addr:
+            continue
+        target = int(m.group(1), 16)
+        body = [x for x in insns[: i + 1] if x[0] >= target]
+        n = sum(1 for _, o, _ in body if o == "fmla")
+        if best is None or n > best[0]:
+            best = (n, body)
+    return best[1] if best else []
+
+
+def report_gemm(funcs):
+    tiles = {}
+    for name, insns in funcs.items():
+        m = TILE.search(name)
+        if not m or not any(op == "fmla" for _, op, _ in insns):
+            continue  # Tile::run that only jumps to tile<>
+        key = (int(m.group(1)), int(m.group(2)), m.group(3) == "true")
+        if key not in tiles or len(insns) > len(tiles[key]):
+            tiles[key] = insns
+    if not tiles:
+        sys.exit("neon_report: no GEMM tiles found in the disassembly")
+    print("NEON GEMM micro-kernels (kernels/gemm/gemm_neon.cpp), K loop per iteration:")
+    print(f"{'tile':>10} {'pf':>3} {'k/it':>4} {'insns':>5} {'fmla':>4} {'FMAs':>5} {'loads':>5} "
+          f"{'bytes':>5} {'FMA/B':>5} {'spill':>5}  mix")
+    bad = []
+    rows_max = max(r for r, _, _ in tiles)
+    for (rows, nv, pf), insns in sorted(tiles.items(), key=lambda t: (-t[0][0], -t[0][1], t[0][2])):
+        body = k_loop(insns)
+        mix = collections.Counter(op for _, op, _ in body)
+        f = sum(fmas(op, a) for _, op, a in body)
+        loads = [(op, a) for _, op, a in body if load_bytes(op, a)]
+        nbytes = sum(load_bytes(op, a) for op, a in loads)
+        spills = sum(1 for _, op, a in body if "[sp" in a)
+        per_k = rows * 8 * nv  # FMAs of one k step
+        ks = f // per_k if per_k else 0
+        ratio = f / nbytes if nbytes else 0.0
+        mix_s = " ".join(f"{op}:{n}" for op, n in mix.most_common())
+        print(f"{rows:>5}x{8 * nv:<4} {'y' if pf else 'n':>3} {ks:>4} {len(body):>5} {mix['fmla']:>4} {f:>5} "
+              f"{len(loads):>5} {nbytes:>5} {ratio:>5.2f} {spills:>5}  {mix_s}")
+        if rows == rows_max and (spills or ks < 1):
+            bad.append(f"{rows}x{8 * nv} pf={pf}: {spills} stack accesses, {ks} k steps in the K loop")
+    return bad
+
+
+def report_mix(objs, objdump):
+    print("\nOther NEON units, whole-object instruction mix (fmla/fmul/fadd… = vector FP):")
+    for obj in objs:
+        mix = collections.Counter()
+        for insns in disassemble(objdump, obj).values():
+            mix.update(op for _, op, _ in insns)
+        total = sum(mix.values())
+        fp = {k: v for k, v in mix.items() if k in ("fmla", "fmls", "fmul", "fadd", "fsub", "fdiv", "fmax", "fsqrt",
+                                                    "frintn", "fcvtzs", "scvtf", "bsl", "bif", "bit", "fcmgt")}
+        top = " ".join(f"{k}:{v}" for k, v in sorted(fp.items(), key=lambda kv: -kv[1]))
+        print(f"  {obj.name:<28} {total:>6} insns; {top}")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("build", type=pathlib.Path)
+    ap.add_argument("--objdump", default="aarch64-linux-gnu-objdump")
+    a = ap.parse_args()
+    objs = sorted(a.build.glob("CMakeFiles/imutext.dir/kernels/*/*_neon.cpp.o"))
+    gemm = [o for o in objs if o.name == "gemm_neon.cpp.o"]
+    if not gemm:
+        sys.exit(f"neon_report: no gemm_neon.cpp.o under {a.build} (cross-build first: tools/arm64.sh)")
+    bad = report_gemm(disassemble(a.objdump, gemm[0]))
+    report_mix([o for o in objs if o not in gemm], a.objdump)
+    if bad:
+        print("\nneon_report: FAILED\n  " + "\n  ".join(bad))
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
