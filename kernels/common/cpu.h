@@ -12,7 +12,7 @@ namespace imutext {
 
 enum class Isa : uint8_t {
   kScalar,  // portable C++, always available: the reference path for every family
-  kAvx2,    // AVX2 + FMA (x86-64-v3, the build's baseline)
+  kAvx2,    // AVX2 + FMA (x86-64-v3; the *_avx2.cpp units)
   kAvx512,  // AVX-512 F/BW/DQ/VL
   kNeon,    // AArch64 Advanced SIMD (part of every ARMv8-A core)
 };

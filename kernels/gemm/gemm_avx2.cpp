@@ -1,7 +1,7 @@
 // AVX2 GEMM variant: a 6×16 register tile (two ymm per row, 12 accumulators + 2
 // weight vectors + 1 broadcast = 15 of 16 ymm) over NR = 16 panels; the same shape
 // of code as gemm_avx512.cpp, the same driver loop (kernels/gemm/gemm_driver.h). Built
-// with the baseline flags (x86-64-v3). Intrinsics: xsimd 8.1 has no masked
+// with -march=x86-64-v3 (CMakeLists.txt). Intrinsics: xsimd 8.1 has no masked
 // loads/stores for the N tails.
 #include <immintrin.h>
 
