@@ -142,7 +142,7 @@ constexpr Epilogue kEpilogues[] = {Epilogue::kBias, Epilogue::kBiasGelu, Epilogu
 
 TEST(GemmTable, VariantTableIsConsistent) {
   ASSERT_FALSE(gemm_variants().empty());
-  int defaults[3][2] = {};
+  int defaults[std::size(kAllIsas)][2] = {};
   for (const GemmVariant& v : gemm_variants()) {
     EXPECT_EQ(v.nr, gemm_nr(v.isa)) << v.name;
     EXPECT_NE(v.name.find(isa_name(v.isa)), std::string_view::npos) << v.name;
@@ -150,8 +150,12 @@ TEST(GemmTable, VariantTableIsConsistent) {
     EXPECT_EQ(v.name.ends_with("bf16"), v.needs_avx512_bf16) << v.name;
     defaults[static_cast<int>(v.isa)][static_cast<int>(v.type)] += v.is_default;
   }
-  for (auto& d : defaults) EXPECT_EQ(d[0], 1);  // one f32 default per ISA
-  for (Isa isa : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) {
+  for (Isa isa : kAllIsas) {
+    EXPECT_EQ(defaults[static_cast<int>(isa)][0], isa_compiled(isa) ? 1 : 0) << isa_name(isa);  // one f32 default
+    if (!isa_compiled(isa)) {  // another architecture's ISA: no variant, and no silent fallback
+      EXPECT_THROW(gemm_variant(isa), std::invalid_argument) << isa_name(isa);
+      continue;
+    }
     EXPECT_EQ(gemm_variant(isa).isa, isa);
     EXPECT_TRUE(gemm_variant(isa).is_default);
   }
@@ -169,7 +173,7 @@ TEST(GemmTable, PackedLayout) {
   const int N = 5, K = 3;
   const float w[N * K] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15};
   const float b[N] = {-1, -2, -3, -4, -5};
-  for (Isa isa : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) {
+  for (Isa isa : kAllIsas) {
     const int nr = gemm_nr(isa);
     ASSERT_EQ(gemm_packed_floats(N, K, isa), static_cast<size_t>(nr) * (K + 1));
     std::vector<float> p(gemm_packed_floats(N, K, isa), -99.f);

@@ -14,7 +14,9 @@ PACKAGES=(build-essential cmake ninja-build pkg-config git
           libbenchmark-dev libdnnl-dev zlib1g-dev python3-torch python3-numpy python3-matplotlib
           clang-14 libclang-rt-14-dev libomp-14-dev  # sanitizers and fuzzing
           clang-format-14                           # the format check of command 2
-          pybind11-dev python3-pybind11 python3-dev)  # the Python module
+          pybind11-dev python3-pybind11 python3-dev  # the Python module
+          g++-aarch64-linux-gnu binutils-aarch64-linux-gnu qemu-user googletest  # tools/arm64.sh
+          zlib1g-dev:arm64 libxsimd-dev:arm64)      # the cross build's libraries (multiarch)
 # Installed without recommends (Blender's pull in desktop packages a batch check needs
 # none of): Blender loads the exported BVH in command 2 (ctest blender_bvh).
 LEAN_PACKAGES=(blender)
@@ -22,8 +24,12 @@ missing=() missing_lean=()
 installed() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
 for p in "${PACKAGES[@]}"; do installed "$p" || missing+=("$p"); done
 for p in "${LEAN_PACKAGES[@]}"; do installed "$p" || missing_lean+=("$p"); done
+SUDO=; [[ $(id -u) -ne 0 ]] && SUDO=sudo
+if ! dpkg --print-foreign-architectures | grep -qx arm64; then
+  echo "== dpkg --add-architecture arm64 (multiarch arm64 libraries for the cross build)"
+  $SUDO dpkg --add-architecture arm64
+fi
 if ((${#missing[@]} + ${#missing_lean[@]})); then
-  SUDO=; [[ $(id -u) -ne 0 ]] && SUDO=sudo
   echo "== apt-get install ${missing[*]} ${missing_lean[*]}"
   $SUDO apt-get update -q
   if ((${#missing[@]})); then DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q "${missing[@]}"; fi

@@ -1,11 +1,13 @@
 #pragma once
 // Vector math shared by the kernel families, written once on xsimd 8.1 batches and
 // compiled per ISA by the translation unit that instantiates it (fb<xsimd::avx512f> in
-// *_avx512.cpp, fb<xsimd::fma3<xsimd::avx2>> in baseline code). xsimd batches convert
-// to and from the native register (__m512, __m256), so intrinsics code (the GEMM
-// epilogue) calls these directly. Intrinsics only where xsimd 8.1 cannot: FMA on
-// AVX-512 (its avx512f arch has no fma kernel and would emit mul+add, since -std=c++20
-// disables contraction) and scalef.
+// *_avx512.cpp, fb<xsimd::fma3<xsimd::avx2>> in *_avx2.cpp, fb<xsimd::neon64> in
+// *_neon.cpp). xsimd batches convert to and from the native register (__m512, __m256,
+// float32x4_t), so intrinsics code (the GEMM epilogue) calls these directly. Intrinsics
+// only where xsimd 8.1 cannot: FMA on AVX-512 (its avx512f arch has no fma kernel and
+// would emit mul+add, since -std=c++20 disables contraction) and scalef; on NEON64 the
+// fused z − x·y (xsimd's fnma is mul then sub there) and round-to-nearest (xsimd's
+// generic nearbyint is five instructions, frintn is one).
 //
 // exp: one Cody–Waite reduction x = n·ln2 + r, |r| ≤ ln2/2 (ln2 split in a 16-bit head,
 // so n·ln2_hi is exact), and one degree-7 Taylor polynomial in Horner/FMA form
@@ -27,7 +29,11 @@
 // piecewise polynomial (gelu_v). Bounds asserted over a sweep of the floats in
 // tests/test_activation.cpp (ErfGeluDenseSweep): |erf − erf| ≤ 1e-6 and
 // |GELU − GELU| ≤ 4e-7 absolute (the measured maxima are in bench/RESULTS.md).
+#if defined(__x86_64__)
 #include <immintrin.h>
+#elif defined(__aarch64__)
+#include <arm_neon.h>
+#endif
 
 #include <cstdint>
 
@@ -57,6 +63,11 @@ inline fb<A> fmadd(fb<A> x, fb<A> y, fb<A> z) {
 template <class A>
 inline fb<A> fnmadd(fb<A> x, fb<A> y, fb<A> z) {
   return xsimd::fnma(x, y, z);
+}
+// x rounded to the nearest integer, ties to even (the default rounding mode).
+template <class A>
+inline fb<A> round_even(fb<A> x) {
+  return xsimd::nearbyint(x);
 }
 // p·2^n for integral n with 2^n normal (n ∈ [−126, 127]): n in the exponent field.
 template <class A>
@@ -92,12 +103,26 @@ inline fb<xsimd::avx512f> ldexp_full<xsimd::avx512f>(fb<xsimd::avx512f> p, fb<xs
   return _mm512_scalef_ps(p, n);
 }
 #endif
+#if defined(__aarch64__)
+template <>
+inline fb<xsimd::neon64> fmadd<xsimd::neon64>(fb<xsimd::neon64> x, fb<xsimd::neon64> y, fb<xsimd::neon64> z) {
+  return vfmaq_f32(z, x, y);
+}
+template <>
+inline fb<xsimd::neon64> fnmadd<xsimd::neon64>(fb<xsimd::neon64> x, fb<xsimd::neon64> y, fb<xsimd::neon64> z) {
+  return vfmsq_f32(z, x, y);
+}
+template <>
+inline fb<xsimd::neon64> round_even<xsimd::neon64>(fb<xsimd::neon64> x) {
+  return vrndnq_f32(x);
+}
+#endif
 
 // e^r for the reduced r of x = n·ln2 + r (n returned): the one exp polynomial.
 template <class A>
 inline fb<A> exp_reduced(fb<A> x, fb<A>& n) {
   using B = fb<A>;
-  n = xsimd::nearbyint(x * B(1.44269504088896341f));
+  n = round_even(x * B(1.44269504088896341f));
   B r = fmadd(n, B(-0.693145751953125f), x);  // exact: n has ≤ 8 bits, ln2_hi 16
   r = fmadd(n, B(-1.428606765330187e-06f), r);
   B p = B(1.f / 5040.f);
@@ -193,30 +218,44 @@ inline fb<xsimd::fma3<xsimd::avx2>> lane_lookup<xsimd::fma3<xsimd::avx2>>(const 
 // x − x·e for x > 0, x·e for x ≤ 0. |GELU − GELU(double)| ≤ 4e-7 over the floats
 // (ErfGeluDenseSweep; the measured maximum is the output's own rounding, 2.4e-7).
 // NaN → NaN, +inf → +inf, −inf → NaN (as the double formula −inf·0).
+// The erfc form, e = ½·erfc(|x|/√2) through erfc_nonneg_v: for vector widths without a
+// lane-permute table (NEON's 4 lanes); max error 2.4e-7 (ErfGeluDenseSweep).
+template <class A>
+inline fb<A> gelu_erfc_v(fb<A> x) {
+  using B = fb<A>;
+  const B e = B(0.5f) * erfc_nonneg_v(xsimd::abs(x) * B(0.70710678118654752f));  // Φ(−|x|)
+  const B xe = x * e;
+  const B pos = xsimd::select(e == B(0.f), x, x - xe);  // x·(1 − e), rounded once
+  return xsimd::select(x > B(0.f), pos, xe);
+}
+
 template <class A>
 inline fb<A> gelu_v(fb<A> x) {
   using B = fb<A>;
   using I = ib<A>;
   constexpr int kLanes = static_cast<int>(B::size);
-  static_assert(kLanes == 16 || kLanes == 8, "a GELU table per vector width");
-  constexpr int kDeg = kLanes == 16 ? 5 : 7;
-  const auto& table = []() -> const float(&)[kDeg + 1][kLanes] {
-    if constexpr (kLanes == 16)
-      return kGelu16_5;
-    else
-      return kGelu8_7;
-  }();
-  constexpr float w = kGeluMax / kLanes;
-  const B a = xsimd::abs(x);
-  // segment; NaN and huge |x| convert to INT_MIN, then e is 0 by the select below
-  const I s = xsimd::min(xsimd::to_int(a * B(1.f / w)), I(kLanes - 1));
-  const B t = fnmadd(xsimd::to_float(s), B(w), a);
-  B p = lane_lookup<A>(table[kDeg], s);
-  for (int k = kDeg - 1; k >= 0; --k) p = fmadd(p, t, lane_lookup<A>(table[k], s));
-  const B e = xsimd::select(a < B(kGeluMax), p, B(0.f));
-  const B xe = x * e;
-  const B pos = xsimd::select(e == B(0.f), x, x - xe);  // x·(1 − e), rounded once; +inf stays +inf
-  return xsimd::select(x > B(0.f), pos, xe);
+  if constexpr (kLanes != 16 && kLanes != 8) {
+    return gelu_erfc_v(x);
+  } else {
+    constexpr int kDeg = kLanes == 16 ? 5 : 7;
+    const auto& table = []() -> const float(&)[kDeg + 1][kLanes] {
+      if constexpr (kLanes == 16)
+        return kGelu16_5;
+      else
+        return kGelu8_7;
+    }();
+    constexpr float w = kGeluMax / kLanes;
+    const B a = xsimd::abs(x);
+    // segment; NaN and huge |x| convert to INT_MIN, then e is 0 by the select below
+    const I s = xsimd::min(xsimd::to_int(a * B(1.f / w)), I(kLanes - 1));
+    const B t = fnmadd(xsimd::to_float(s), B(w), a);
+    B p = lane_lookup<A>(table[kDeg], s);
+    for (int k = kDeg - 1; k >= 0; --k) p = fmadd(p, t, lane_lookup<A>(table[k], s));
+    const B e = xsimd::select(a < B(kGeluMax), p, B(0.f));
+    const B xe = x * e;
+    const B pos = xsimd::select(e == B(0.f), x, x - xe);  // x·(1 − e), rounded once; +inf stays +inf
+    return xsimd::select(x > B(0.f), pos, xe);
+  }
 }
 
 }  // namespace imutext::vec

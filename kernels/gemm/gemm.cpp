@@ -42,6 +42,7 @@ int gemm_nr(GemmIsa isa) {
   switch (isa) {
     case GemmIsa::kAvx512: return 32;  // two zmm per row
     case GemmIsa::kAvx2: return 16;    // two ymm per row
+    case GemmIsa::kNeon: return 16;    // four q registers per row (gemm_neon.cpp)
     case GemmIsa::kScalar: return 8;
   }
   return 8;
@@ -165,8 +166,12 @@ void bf16_round_rows_scalar(const float* x, int rows, int64_t ldx, int K, uint16
 // Variant table and dispatch.
 
 std::span<const GemmVariant> gemm_variants() {
-  return registry::join<GemmVariant>({detail::gemm_variants_avx512bf16(), detail::gemm_variants_avx512(),
-                                      detail::gemm_variants_avx2(), detail::gemm_variants_scalar()});
+#if IMUTEXT_ARCH_X86
+  return registry::join<GemmVariant>(
+      {detail::gemm_variants_avx512bf16(), IMUTEXT_ISA_TABLES(gemm_variants) detail::gemm_variants_scalar()});
+#else
+  return registry::join<GemmVariant>({IMUTEXT_ISA_TABLES(gemm_variants) detail::gemm_variants_scalar()});
+#endif
 }
 
 namespace {
@@ -184,8 +189,8 @@ const GemmVariant* find_gemm(Isa isa, GemmType type) {
 const GemmVariant& gemm_variant(Isa isa, GemmType type) {
   // Resolved once per (ISA, type): gemm() calls this per call.
   static const auto table = [] {
-    std::array<std::array<const GemmVariant*, 2>, 3> t{};
-    for (Isa i : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512})
+    std::array<std::array<const GemmVariant*, 2>, std::size(kAllIsas)> t{};
+    for (Isa i : kAllIsas)
       for (GemmType ty : {GemmType::kF32, GemmType::kBf16})
         t[static_cast<int>(i)][static_cast<int>(ty)] = find_gemm(i, ty);
     return t;

@@ -60,7 +60,7 @@ void gemm_ref(const GemmArgs& a);
 // so the micro-kernel reads one panel front to back. Columns past N are zero in
 // both bias and weights, so a tail panel computes harmless zeros that are never
 // stored. A panel is NR·(K+1) floats; with dst 64-byte aligned every panel of the
-// AVX-512 (NR = 32) and AVX2 (NR = 16) layouts starts on a 64-byte boundary.
+// AVX-512 (NR = 32), AVX2 and NEON (NR = 16) layouts starts on a 64-byte boundary.
 //
 // kBf16 packs the same panels with the weights as bf16 pairs along k, the layout
 // vdpbf16ps multiplies (one 32-bit word = two k steps of one column):
@@ -138,12 +138,13 @@ inline constexpr size_t kGemmBf16StackBytes = 64 * 1024;
 
 namespace detail {
 // The per-ISA variant tables, each defined in its own translation unit (gemm.cpp,
-// gemm_avx2.cpp, gemm_avx512.cpp) and joined by gemm_variants(). Returning a table runs
+// gemm_avx2.cpp, gemm_avx512.cpp, gemm_neon.cpp) and joined by gemm_variants(). Returning a table runs
 // no ISA code; a variant's `run` may be called only when supported() is true.
 std::span<const GemmVariant> gemm_variants_scalar();
 std::span<const GemmVariant> gemm_variants_avx2();
 std::span<const GemmVariant> gemm_variants_avx512();
 std::span<const GemmVariant> gemm_variants_avx512bf16();
+std::span<const GemmVariant> gemm_variants_neon();  // gemm_neon.cpp (AArch64)
 }  // namespace detail
 
 }  // namespace imutext

@@ -30,7 +30,7 @@ const char* const kUsage = R"(usage:
       frame,sensor,qw,qx,qy,qz (or r00..r22),ax,ay,az (README "Recordings in"); raw
       inputs are calibrated with --calibrate-tpose SECONDS (the first SECONDS are a still
       T-pose), --acc-unit (default m/s2) and --acc-frame (default global).
-      --isa scalar|avx2|avx512 (run, validate, info, bench): the instruction set every
+      --isa scalar|avx2|avx512|neon (run, validate, info, bench): the instruction set every
       kernel of the fast engine runs; default the widest this machine has, or the
       IMUTEXT_ISA environment variable. An ISA the machine lacks is an error.
       --precision fp32|bf16 (run, validate, info, bench; fast engine): SPEC §10. bf16
