@@ -218,12 +218,20 @@ def speedups(rows):
     """speed-up = (fastest peer median at the same case and thread count) / median."""
     for r in rows:
         peers = [p["median_ms"] for p in rows if p["case"] == r["case"] and
-                 p["threads"] == r["threads"] and p["engine"] != "imutext" and
+                 p["threads"] == r["threads"] and not p["engine"].startswith("imutext") and
                  p["max_rel_err"] <= TOL]
         r["speedup_vs_best_peer"] = (min(peers) / r["median_ms"]) if peers else None
 
 
 TOL = 1e-3   # SPEC §9 rotmat tolerance; the largest any output may differ by to count
+TOL_BF16 = 3e-2  # SPEC §10, against the float32 reference, rotmat* exempt on random weights
+
+
+def judged_err(r):
+    """(error, tolerance) a row is judged by: bf16 rows at SPEC §10 without rotmat*."""
+    if r["engine"].endswith("-bf16"):
+        return max(v for n, v in r["rel_err"].items() if not n.startswith("rotmat")), TOL_BF16
+    return r["max_rel_err"], TOL
 
 
 def markdown(rows, info, skipped):
@@ -248,9 +256,11 @@ def markdown(rows, info, skipped):
         for r in sorted((r for r in rows if r["case"] == case),
                         key=lambda r: (ENGINES.index(r["engine"]), r["threads"])):
             su = f"{r['speedup_vs_best_peer']:.2f}×" if r["speedup_vs_best_peer"] else "—"
-            err = f"{r['max_rel_err']:.1e}" if r["engine"] != REF[0] or r["threads"] != REF[1] \
-                else "0 (reference)"
-            if r["max_rel_err"] > TOL:
+            e, tol = judged_err(r)
+            err = f"{e:.1e}" if r["engine"] != REF[0] or r["threads"] != REF[1] else "0 (reference)"
+            if r["engine"].endswith("-bf16"):
+                err += " (bf16, rotmat exempt)"
+            if e > tol:
                 err += " **WRONG**"
             name = f"**{r['engine']}**" if r["engine"] == "imutext" else r["engine"]
             lines.append(f"| {name} | {r['threads']} | {r['median_ms']:.3f} | {r['p10_ms']:.3f} | "
