@@ -94,11 +94,11 @@ Isa isa_from(const std::optional<std::string>& name) {
   throw py::value_error("isa: expected 'scalar', 'avx2' or 'avx512', got '" + *name + "'");
 }
 
-// issue 14 adds bf16 to CompileOptions; until it is merged only fp32 exists here.
-void check_precision(const std::string& p) {
-  if (p == "fp32") return;
-  if (p == "bf16") throw py::value_error("precision: 'bf16' is not yet available in this build (only 'fp32')");
-  throw py::value_error("precision: expected 'fp32', got '" + p + "'");
+// "fp32" | "bf16" (SPEC §10), else ValueError naming the argument.
+Precision precision_from(const std::string& p) {
+  if (p == "fp32") return Precision::kF32;
+  if (p == "bf16") return Precision::kBf16;
+  throw py::value_error("precision: expected 'fp32' or 'bf16', got '" + p + "'");
 }
 
 // Offline window labels from a dict {"group": int32 [N], "time": float32 [N], and
@@ -163,9 +163,18 @@ struct PyBank {
 class PySession {
  public:
   PySession(const PyModel& m, int threads, const std::string& precision) : m_(m) {
-    check_precision(precision);
+    const Precision p = precision_from(precision);
     if (threads < 1 || threads > 256) throw py::value_error("threads: expected 1..256");
-    s_ = std::make_unique<Session>(m.cm, SessionOptions{.threads = threads});
+    // The model is compiled for fp32 at load; bf16 compiles its own plan (same ISA).
+    std::shared_ptr<const CompiledModel> cm = m.cm;
+    if (p != m.cm->precision()) {
+      try {
+        cm = CompiledModel::compile(m.model, {.isa = m.cm->isa(), .precision = p});
+      } catch (const std::invalid_argument& e) {  // no bf16 GEMM for this ISA
+        throw py::value_error(std::string("precision: ") + e.what());
+      }
+    }
+    s_ = std::make_unique<Session>(cm, SessionOptions{.threads = threads});
   }
 
   py::dict run(const py::handle& imu, const std::optional<py::dict>& labels) {

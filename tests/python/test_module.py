@@ -115,8 +115,18 @@ class BadArguments(unittest.TestCase):
             self.session.run(x)
 
     def test_precision_and_files(self):
-        with self.assertRaisesRegex(ValueError, "bf16.*not yet available"):
-            imutext.Session(self.model, precision="bf16")
+        # SPEC §10 bf16 against the bf16 golden the reference exports (5e-3; rotmat exempt)
+        path = WEIGHTS / "tiny_online_default.bf16.golden.safetensors"
+        self.assertTrue(path.exists(), "made by tools/reference/make_defaults.sh")
+        g = load(path.name)
+        m = imutext.Model.load(str(WEIGHTS / "tiny_online_default.safetensors"))
+        out = imutext.Session(m, threads=1, precision="bf16").run(g["imu"].numpy())
+        fp = imutext.Session(m, threads=1).run(g["imu"].numpy())
+        for name in ("sigma", "head.out", "rot6d", "pos", "root_vel"):
+            ref = g[name].double().numpy()
+            err = np.abs(out[name] - ref).max() / np.abs(ref).max()
+            self.assertLess(err, 5e-3, name)
+        self.assertFalse(np.array_equal(out["head.out"], fp["head.out"]))  # it is not the fp32 run
         with self.assertRaisesRegex(ValueError, "precision"):
             imutext.Session(self.model, precision="fp64")
         with self.assertRaisesRegex(imutext.Error, "no_such_file.safetensors"):
