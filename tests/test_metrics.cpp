@@ -239,5 +239,39 @@ TEST(EvalCli, TposeCalibrationOfTheHeldOutSequence) {
   EXPECT_EQ(off.code, 0) << off.out;
 }
 
+// SPEC §10 on a trained model: bf16 poses are as good as float32 ones on the held-out
+// sequence (issue 14: angular error within 0.5°, position error within 2 %; measured
+// online 8.030 vs 8.031°, 4.941 vs 4.936 cm; offline with labels 6.577 vs 6.578°).
+TEST(EvalCli, Bf16PoseErrorsMatchFloat32OnTheTrainedModels) {
+  if (!cli::have("trained_online.safetensors") || !cli::have("heldout/imu.safetensors"))
+    GTEST_SKIP() << "no trained files";
+  const std::string seq = " --input " + kDir + "/heldout/imu.safetensors --truth " + kDir +
+                          "/heldout/truth.safetensors --calibrate-tpose 1 --threads 1";
+  const std::string online = "eval --weights " + kDir + "/trained_online.safetensors" + seq;
+  const std::string offline = "eval --weights " + kDir + "/trained_offline.safetensors --bank " + kDir +
+                              "/trained_offline.bank.safetensors --labels " + kDir + "/heldout/labels.json" + seq;
+  struct M {
+    double sip = -1, ang = -1, pos = -1, jit = -1;
+  };
+  const auto metrics = [](const std::string& out) {
+    M m;
+    const size_t at = out.rfind("sip_deg=");
+    if (at != std::string::npos)
+      std::sscanf(out.c_str() + at, "sip_deg=%lf ang_deg=%lf pos_cm=%lf jitter=%lf", &m.sip, &m.ang, &m.pos, &m.jit);
+    return m;
+  };
+  for (const std::string& cmd : {online, offline}) {
+    const auto f = sh(cmd), b = sh(cmd + " --precision bf16");
+    ASSERT_EQ(f.code, 0) << f.out;
+    ASSERT_EQ(b.code, 0) << b.out;
+    const M mf = metrics(f.out), mb = metrics(b.out);
+    ASSERT_GT(mf.ang, 0) << f.out;
+    ASSERT_GT(mb.ang, 0) << b.out;
+    EXPECT_LE(std::fabs(mb.ang - mf.ang), 0.5) << cmd;
+    EXPECT_LE(std::fabs(mb.pos - mf.pos), 0.02 * mf.pos) << cmd;
+    EXPECT_NE(f.out.substr(f.out.rfind("sip_deg=")), b.out.substr(b.out.rfind("sip_deg="))) << "bf16 ran float32?";
+  }
+}
+
 }  // namespace
 }  // namespace imutext
