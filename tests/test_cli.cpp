@@ -188,8 +188,8 @@ TEST(Cli, IsaOptionCompilesForThatIsa) {
     }
     const Result v = sh("validate --weights " + w + ".safetensors --golden " + w + ".golden.safetensors --isa " + isa);
     EXPECT_EQ(v.code, 0) << isa << "\n" << v.out;
-    const Result i = sh("info --weights " + w + ".safetensors --isa " + isa);
-    EXPECT_NE(i.out.find(std::string("(") + isa + " f32 panels"), std::string::npos) << i.out;
+    const Result info = sh("info --weights " + w + ".safetensors --isa " + isa);
+    EXPECT_NE(info.out.find(std::string("(") + isa + " f32 panels"), std::string::npos) << info.out;
     const Result b = sh("bench --weights " + w + ".safetensors --runs 3 --threads 1 --isa " + isa);
     EXPECT_NE(b.out.find(std::string("isa      ") + isa + ","), std::string::npos) << b.out;
   }
