@@ -87,10 +87,7 @@ struct WidenTile {
     const __m512i hi_mask = _mm512_set1_epi32(static_cast<int>(0xFFFF0000u));
     const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + kNr);
     const auto step = [&](int c, int q) {
-      if constexpr (PF) {
-        _mm_prefetch(reinterpret_cast<const char*>(w + q * kNr + kPrefetch), _MM_HINT_T0);
-        _mm_prefetch(reinterpret_cast<const char*>(w + q * kNr + kPrefetch + 16), _MM_HINT_T0);
-      }
+      if constexpr (PF) avx512::prefetch_panel_row(w + q * kNr, kPrefetch);
       __m512 we[NV], wo[NV];
       for (int v = 0; v < NV; ++v) {
         const __m512i p = _mm512_load_si512(w + q * kNr + 16 * v);
@@ -107,10 +104,7 @@ struct WidenTile {
         }
       }
     };
-    int q = 0;
-    for (; q + C <= pairs; q += C)
-      for (int c = 0; c < C; ++c) step(c, q + c);
-    for (; q < pairs; ++q) step(0, q);
+    avx512::for_pair_steps<C>(pairs, step);
     avx512::store_acc(acc, y, ldy, e, cols);
   }
 };

@@ -53,4 +53,22 @@ inline constexpr int kPartials = MR* NV >= 8   ? 1
                                  : MR* NV >= 4 ? 2
                                                : 4;
 
+// The bf16 tiles' k loop: step(c, q) for every pair step q, in groups of C so that
+// partial sum c takes the steps q ≡ c (mod C), then the tail on sum 0.
+template <int C, class Step>
+inline void for_pair_steps(int pairs, Step&& step) {
+  int q = 0;
+#pragma GCC unroll 2
+  for (; q + C <= pairs; q += C)
+    for (int c = 0; c < C; ++c) step(c, q + c);
+  for (; q < pairs; ++q) step(0, q);
+}
+
+// Software prefetch of both 64-byte lines of a 32-column panel row (128 bytes of bf16
+// pairs or float32 halves) `ahead` 4-byte words past p.
+inline void prefetch_panel_row(const uint32_t* p, int ahead) {
+  _mm_prefetch(reinterpret_cast<const char*>(p + ahead), _MM_HINT_T0);
+  _mm_prefetch(reinterpret_cast<const char*>(p + ahead + 16), _MM_HINT_T0);
+}
+
 }  // namespace imutext::avx512

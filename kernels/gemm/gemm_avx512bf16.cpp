@@ -34,10 +34,7 @@ struct DotTile {
     avx512::init_acc(acc, panel);
     const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + kNr);
     const auto step = [&](int c, int q) {
-      if constexpr (PF) {
-        _mm_prefetch(reinterpret_cast<const char*>(w + q * kNr + kPrefetch), _MM_HINT_T0);
-        _mm_prefetch(reinterpret_cast<const char*>(w + q * kNr + kPrefetch + 16), _MM_HINT_T0);
-      }
+      if constexpr (PF) avx512::prefetch_panel_row(w + q * kNr, kPrefetch);
       __m512bh wv[NV];
       for (int v = 0; v < NV; ++v) wv[v] = (__m512bh)_mm512_load_si512(w + q * kNr + 16 * v);
       for (int r = 0; r < MR; ++r) {
@@ -45,11 +42,7 @@ struct DotTile {
         for (int v = 0; v < NV; ++v) acc[c][r][v] = _mm512_dpbf16_ps(acc[c][r][v], xb, wv[v]);
       }
     };
-    int q = 0;
-#pragma GCC unroll 2
-    for (; q + C <= pairs; q += C)
-      for (int c = 0; c < C; ++c) step(c, q + c);
-    for (; q < pairs; ++q) step(0, q);
+    avx512::for_pair_steps<C>(pairs, step);
     avx512::store_acc(acc, y, ldy, e, cols);
   }
 };
