@@ -69,7 +69,9 @@ find_package(xsimd REQUIRED)
 # Debian's xsimd 8.1 package config links a target "xtl" it does not depend on (xsimd
 # is header-only and we use none of xtl); drop it so consumers do not link -lxtl.
 set_target_properties(xsimd PROPERTIES INTERFACE_LINK_LIBRARIES "")
-find_package(OpenMP REQUIRED)
+# The library's threads are its own (model/graph/team.h); OpenMP is for the benchmarks'
+# peers (oneDNN's runtime), found there.
+find_package(Threads REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
 
@@ -83,7 +85,7 @@ target_include_directories(imutext PUBLIC
   $<INSTALL_INTERFACE:include>)
 target_compile_options(imutext PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
 # Header-only dependencies only at build time, so the installed package does not need them.
-target_link_libraries(imutext PUBLIC OpenMP::OpenMP_CXX PRIVATE $<BUILD_INTERFACE:xsimd>
+target_link_libraries(imutext PUBLIC Threads::Threads PRIVATE $<BUILD_INTERFACE:xsimd>
                       $<BUILD_INTERFACE:nlohmann_json::nlohmann_json> $<BUILD_INTERFACE:Eigen3::Eigen> ZLIB::ZLIB)
 foreach(src IN LISTS IMUTEXT_KERNEL_SOURCES IMUTEXT_MODEL_SOURCES)
   if(src MATCHES "_avx512\\.cpp$")
@@ -96,7 +98,7 @@ foreach(src IN LISTS IMUTEXT_KERNEL_SOURCES IMUTEXT_MODEL_SOURCES)
 endforeach()
 
 file(GLOB IMUTEXT_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/cli/*.cpp)
-add_executable(imutext_cli ${IMUTEXT_CLI_SOURCES})
+add_executable(imutext_cli ${IMUTEXT_CLI_SOURCES} ${CMAKE_SOURCE_DIR}/bench/machine.cpp)
 set_target_properties(imutext_cli PROPERTIES OUTPUT_NAME imutext)
 target_compile_options(imutext_cli PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
 target_link_libraries(imutext_cli PRIVATE imutext nlohmann_json::nlohmann_json)
@@ -263,9 +265,10 @@ endif()
 if(IMUTEXT_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   find_package(dnnl REQUIRED)
+  find_package(OpenMP REQUIRED)
   file(GLOB IMUTEXT_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/bench_*.cpp
        ${CMAKE_SOURCE_DIR}/bench/*_avx512.cpp)
-  add_executable(imutext_bench_kernels ${IMUTEXT_BENCH_SOURCES} ${CMAKE_SOURCE_DIR}/bench/peak.cpp)
+  add_executable(imutext_bench_kernels ${IMUTEXT_BENCH_SOURCES} ${CMAKE_SOURCE_DIR}/bench/machine.cpp)
   target_compile_options(imutext_bench_kernels PRIVATE ${IMUTEXT_AVX2_FLAGS} -Wall -Wextra)
   foreach(src IN LISTS IMUTEXT_BENCH_SOURCES)
     if(src MATCHES "_avx512\\.cpp$")

@@ -5,7 +5,7 @@
 //   UGSA    4·T·36·c         (6×6 pairs per frame, all heads)
 //   self    4·pairs·w        (pairs = L² or L(L+1)/2 causal)
 //   cross   4·T·Nk·C
-// Counters: GFLOPs, pct_peak (bench/peak.h).
+// Counters: GFLOPs, pct_peak (bench/machine.h).
 #include <cstdint>
 #include <random>
 #include <string>
@@ -13,7 +13,7 @@
 
 #include <benchmark/benchmark.h>
 
-#include "bench/peak.h"
+#include "bench/machine.h"
 #include "kernels/attention/attention.h"
 
 namespace imutext::bench {

@@ -3,9 +3,10 @@
 // weights reordered once into its preferred layout (format_tag::any), and Eigen.
 // fp32 and bf16 (ours: the bf16-gemm variants; oneDNN: "onednn-bf16"), bias included (kBias epilogue; ours also with
 // the fused GELU, ".../gelu"), single thread; ".../cold" is ours with the weights out of cache, as in the graph.
-// Counters: GFLOPs = 2·M·N·K / time, pct_peak = that as a share of the measured FMA peak (bench/peak.h).
+// Counters: GFLOPs = 2·M·N·K / time, pct_peak = that as a share of the measured FMA peak (bench/machine.h).
 #include <algorithm>
 #include <cstdio>
+#include <map>
 #include <cstdlib>
 #include <memory>
 #include <random>
@@ -17,7 +18,7 @@
 #include <benchmark/benchmark.h>
 
 #include "bench/gemm_eigen.h"
-#include "bench/peak.h"
+#include "bench/machine.h"
 #include "kernels/common/cpu.h"
 #include "kernels/gemm/gemm.h"
 #include "oneapi/dnnl/dnnl.hpp"
@@ -47,13 +48,40 @@ std::vector<float> rnd(size_t n, unsigned seed) {
   return v;
 }
 
+// Read bandwidth (1 thread) at a working-set size, measured once per size.
+double bandwidth(size_t bytes) {
+  static std::map<size_t, double> seen;
+  auto it = seen.find(bytes);
+  if (it == seen.end()) it = seen.emplace(bytes, read_bandwidth_gbs(bytes, 1)).first;
+  return it->second;
+}
+// Where a benchmark's weights come from: hot, the L2 when they fit in half of it, else
+// the L3; cold (bm_ours_cold), the 64 MB of copies it cycles through.
+enum class Weights { kHot, kCold };
+double weight_bandwidth(size_t weight_bytes, Weights w) {
+  if (w == Weights::kCold) return bandwidth(64u << 20);
+  return weight_bytes <= l2_bytes() / 2 ? bandwidth(256u << 10) : bandwidth(8u << 20);
+}
+
 // pct_peak: of the float32 FMA peak, or for bf16 of the vdpbf16ps peak where the CPU
 // has one (the widening bf16 variant runs float32 FMAs: its peak is the FMA one).
-void set_counters(benchmark::State& st, const Shape& s, bool bf16_dot = false) {
+// pct_roofline (when the packed weight bytes are given): of the shape's roofline
+// bound, FLOPs at that peak or weights at their level's bandwidth plus activations
+// (x in, y out) at the L2's, whichever takes longer (bench/machine.h).
+void set_counters(benchmark::State& st, const Shape& s, bool bf16_dot = false, size_t weight_bytes = 0,
+                  Weights where = Weights::kHot) {
   const double gflop = 2.0 * s.M * s.N * s.K / 1e9 * static_cast<double>(st.iterations());
   st.counters["GFLOPs"] = benchmark::Counter(gflop, benchmark::Counter::kIsRate);
   const double peak = bf16_dot ? peak_bf16_gflops() : peak_gflops();
   st.counters["pct_peak"] = benchmark::Counter(gflop * 100.0 / peak, benchmark::Counter::kIsRate);
+  if (weight_bytes == 0) return;
+  const double act = 4.0 * (static_cast<double>(s.M) * s.K + static_cast<double>(s.M) * s.N);
+  const Bound b = roofline(2.0 * s.M * s.N * s.K, peak, static_cast<double>(weight_bytes),
+                           weight_bandwidth(weight_bytes, where), act, bandwidth(256u << 10));
+  // % of bound = bound time / measured time, summed as a rate over the iterations.
+  st.counters["pct_roofline"] =
+      benchmark::Counter(100.0 * b.seconds() * static_cast<double>(st.iterations()), benchmark::Counter::kIsRate);
+  st.counters["memory_bound"] = b.memory_bound() ? 1 : 0;
 }
 
 void bm_ours(benchmark::State& st, Shape s, GemmVariant v, Epilogue e) {
@@ -68,7 +96,7 @@ void bm_ours(benchmark::State& st, Shape s, GemmVariant v, Epilogue e) {
     benchmark::DoNotOptimize(y.get());
     benchmark::ClobberMemory();
   }
-  set_counters(st, s, v.needs_avx512_bf16);
+  set_counters(st, s, v.needs_avx512_bf16, gemm_packed_floats(s.N, s.K, v.isa, v.type) * sizeof(float));
 }
 
 // The default variant with the weights cold, as in the graph, where a window streams
@@ -91,7 +119,7 @@ void bm_ours_cold(benchmark::State& st, Shape s, GemmVariant v) {
     benchmark::DoNotOptimize(y.get());
     benchmark::ClobberMemory();
   }
-  set_counters(st, s, v.needs_avx512_bf16);
+  set_counters(st, s, v.needs_avx512_bf16, floats * sizeof(float), Weights::kCold);
 }
 
 // bf16: oneDNN's bf16 matmul (bf16 source and weights, float32 bias and output). Its

@@ -24,9 +24,12 @@ Config base_config(bool offline) {
 }
 
 // Two ops conflict when one writes what the other reads or writes (thread 0 after
-// thread 0 never does: program order on one thread).
+// thread 0 never does: program order on one thread; nor two ops split by the same
+// frames, each thread keeping to its own: that they really do is checked where the
+// graph runs, bit for bit across thread counts and under TSan, tools/sanitize.sh).
 bool conflict(const plan::Op& a, const plan::Op& b) {
   if (a.split == plan::Split::kThread0 && b.split == plan::Split::kThread0) return false;
+  if (a.frames && a.frames == b.frames) return false;
   auto meets = [](const std::vector<int>& x, const std::vector<int>& y) {
     for (int i : x)
       for (int j : y)
@@ -64,14 +67,22 @@ TEST(Plan, BarriersCoverEveryHazardAndNoMore) {
   expect_barriers_exact(tower.plan(), "CLIP tower");
   // The base online window. The hand-placed schedule the plan replaced waited 68 times
   // per window (2 + 1 uncertainty/embedding, 7 per block × 8 blocks, 1 sensor norm,
-  // 2 per merge × 2, 2 restore, 2 head).
+  // 2 per merge × 2, 2 restore, 2 head). Split by frames, the sensor encoder, the
+  // head and stage 0 but for its window attention need none: 2 per stage-0 block (into
+  // and out of the window attention), 1 into the first merge, 2 per merge, 7 per block
+  // of stages 1–2 (split by output panels), 2 restore.
   AlignedFloats none;
   WindowBuffers b;
   const Config cfg = base_config(false);
   const plan::Plan p = plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
                                    [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
   expect_barriers_exact(p, "base online");
-  EXPECT_EQ(p.barriers(), 2 + 1 + 7 * (cfg.sensor_depth + 6) + 1 + 2 * 2 + 2 + 2);
+  EXPECT_EQ(p.barriers(), 2 * cfg.depths[0] + 1 + 2 * 2 + 7 * (cfg.depths[1] + cfg.depths[2]) + 2);
+  int by_frames = 0;
+  for (const plan::Op& o : p.ops) by_frames += o.frames == cfg.frames;
+  // 2 uncertainty + embedding + 7 per sensor block + sensor norm; 7 per stage-0 block
+  // less its attention; head 2 + pose.
+  EXPECT_EQ(by_frames, 3 + 7 * cfg.sensor_depth + 1 + 6 * cfg.depths[0] + 3);
 }
 
 class PlanIsa : public ::testing::TestWithParam<Isa> {};

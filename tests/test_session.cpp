@@ -141,14 +141,21 @@ TEST(Session, BitIdenticalAcrossThreadCountsAndRuns) {
     const WindowLabels bank = l.in.has_labels ? bank_labels(l) : WindowLabels{};
     const WindowLabels* lb = l.in.has_labels ? &bank : nullptr;
     Session one(cm, {.threads = 1}), two(cm, {.threads = 2});
+    // 3 threads: frame shares (27/27/26) that differ from the row shares; no spin: every
+    // wait sleeps and is woken (model/graph/team.h).
+    Session three(cm, {.threads = 3, .spin_us = 0});
     const WindowOutputs a = one.run(l.in.imu.data(), lb);
     const WindowOutputs b = two.run(l.in.imu.data(), lb);
     const WindowOutputs c = two.run(l.in.imu.data(), lb);
+    const WindowOutputs d = three.run(l.in.imu.data(), lb);
     EXPECT_EQ(a.head_out, b.head_out) << stem;
     EXPECT_EQ(a.sigma, b.sigma) << stem;
     EXPECT_EQ(a.rotmat, b.rotmat) << stem;
     EXPECT_EQ(a.sim, b.sim) << stem;
     EXPECT_EQ(b.head_out, c.head_out) << stem;
+    EXPECT_EQ(a.head_out, d.head_out) << stem << ", 3 threads";
+    EXPECT_EQ(a.sigma, d.sigma) << stem << ", 3 threads";
+    EXPECT_EQ(a.sim, d.sim) << stem << ", 3 threads";
   }
   EXPECT_GE(checked, 2) << "models compared";
   if (!not_checked.empty()) GTEST_SKIP() << "not checked (made by command 1):" << not_checked;

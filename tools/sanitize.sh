@@ -3,14 +3,13 @@
 #   1. ASan + UBSan (clang-14, RelWithDebInfo, -fno-sanitize-recover): the whole
 #      GoogleTest suite through ctest, leak detection on. (clang: the instrumented
 #      build took 433 s of CPU here; gcc 12's was several times that.)
-#   2. TSan (clang-14, libomp): the concurrency tests (two Sessions on two std::threads,
-#      2-thread sessions bit-identical to 1-thread ones, goldens on 2 threads, Stream,
-#      the tokenizer's shared cache). OpenMP: the library's parallel region runs on
-#      clang's libomp with LLVM's Archer OMPT tool (libarcher.so) loaded, which tells
-#      TSan about OpenMP barriers and region fork/join, so the 2-thread OpenMP graph is
-#      checked too (libgomp under TSan reports its own uninstrumented barriers as
-#      races). One suppression: called_from_lib:libomp.so.5 (libomp's internal pthread
-#      calls, uninstrumented); nothing in imutext code is suppressed.
+#   2. TSan (clang-14): the concurrency tests (the thread team's barrier, two Sessions
+#      on two std::threads, 2- and 3-thread sessions bit-identical to 1-thread ones,
+#      goldens on 2 threads, Stream, the tokenizer's shared cache). The library's
+#      threads are its own (model/graph/team.h: std::thread, std::atomic), so TSan sees
+#      every barrier and checks that no op of the plan touches what another thread
+#      wrote without one between (the plan's derived barriers, by-frames splits
+#      included). Nothing is suppressed.
 #   3. filters (not in the default): checks the TSan filter's counts (below) against
 #      an existing Release test binary ($IMUTEXT_TESTS_BIN, default build/imutext_tests)
 #      without building or running anything; ctest runs it (sanitize_filters).
@@ -26,7 +25,7 @@ JOBS=${IMUTEXT_JOBS:-2}
 steps=("$@")
 # The TSan step's tests: each pattern with the fewest tests it may match (today's
 # counts; raise them when tests are added).
-TSAN_TESTS=('Session.*>=9' 'All/SessionGolden.*tiny*>=24' 'Stream.*>=6' '*Thread*>=3' '*Concurren*>=1')
+TSAN_TESTS=('Team.*>=6' 'Session.*>=9' 'All/SessionGolden.*tiny*>=24' 'Stream.*>=6' '*Thread*>=3' '*Concurren*>=1')
 ((${#steps[@]})) || steps=(asan tsan)
 
 run_asan() {
@@ -54,23 +53,15 @@ run_asan() {
 
 run_tsan() {
   local B=$ROOT/build-tsan
-  local ARCHER=${IMUTEXT_ARCHER:-/usr/lib/llvm-14/lib/libarcher.so}
-  [[ -f $ARCHER ]] || { echo "sanitize.sh: $ARCHER missing (libomp-14-dev)"; exit 1; }
-  echo "== TSan build ($B, clang-14 + libomp)"
+  echo "== TSan build ($B, clang-14)"
   cmake -S "$ROOT" -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
     -DIMUTEXT_SANITIZE=thread -DIMUTEXT_BUILD_BENCH=OFF -DIMUTEXT_BUILD_PYTHON=OFF > /dev/null
   cmake --build "$B" -j"$JOBS" --target imutext_tests
-  # libomp itself is not instrumented: its own pthread calls (mutexes it initialises in
-  # a worker and locks in the master) are reported unless ignored. called_from_lib
-  # ignores only the interceptors called from inside libomp; the library's code inside
-  # parallel regions stays checked, with Archer supplying the barrier semantics.
-  printf 'called_from_lib:libomp.so.5\n' > "$B/tsan.supp"
-  echo "== TSan: concurrency tests (OpenMP via Archer)"
+  echo "== TSan: concurrency tests"
   local filter
   filter=$(bash "$ROOT/tools/gtest_filter.sh" "$B/imutext_tests" "${TSAN_TESTS[@]}")
-  OMP_TOOL_LIBRARIES=$ARCHER ARCHER_OPTIONS=verbose=1 \
-  TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:history_size=4:suppressions=$B/tsan.supp \
+  TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:history_size=4 \
     "$B/imutext_tests" --gtest_filter="$filter"
 }
 

@@ -1,7 +1,5 @@
 #include "model/graph/plan.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -144,26 +142,43 @@ void Builder::window_attention(const std::string& rel_bias, int qkv, int out, in
 
 void Builder::self_attention(int qkv, int out, Dim L, int w, int heads) {
   Op& o = op(OpCode::kSelfAttention, OpKind::kAttention, Split::kRows, {qkv}, {out});
+  o.row_local = false;  // every query row reads every key row
   o.in = qkv, o.out = out, o.M = L, o.keys = L, o.K = w, o.heads = heads;
   o.attention = &attention_variant(isa_);
 }
 
 void Builder::cross_attention(int q, int kv, int out, int T, Dim Nk, int C, int heads) {
   Op& o = op(OpCode::kCrossAttention, OpKind::kAttention, Split::kRows, {q, kv}, {out});
+  o.row_local = false;  // every query row reads every text row
   o.in = q, o.in2 = kv, o.out = out, o.M = T, o.keys = Nk, o.K = C, o.heads = heads;
   o.attention = &attention_variant(isa_);
 }
 
 namespace {
 
-// A barrier follows an op when the next op reads what the team wrote since the last
-// barrier, or writes what it read or wrote (thread 0 after thread 0 needs none: one
-// thread, program order). Conservative on purpose: rows split alike are not exempted.
+// Ops whose rows are whole frames of the window: row-local row splits and row-split
+// GEMMs with M a multiple of T.
+void derive_frames(Plan& p, int T) {
+  if (T <= 0) return;
+  for (Op& o : p.ops) {
+    const int M = o.M.fixed;
+    const bool rows = (o.split == Split::kRows && o.row_local) || (o.split == Split::kGemm && M >= kGemmRowSplit);
+    if (rows && o.M.var == Var::kNone && M > 0 && M % T == 0 && o.code != OpCode::kSensorCls) o.frames = T;
+  }
+}
+
+// A barrier follows an op when the next op reads what another thread may have written
+// since the last barrier, or writes what another may have read or written: thread 0
+// after thread 0 needs none (one thread, program order), nor a by-frames op after
+// by-frames ops (each thread keeps to its own frames in both).
 void derive_barriers(Plan& p) {
   const size_t nb = p.buffers.size();
-  std::vector<uint8_t> wr(nb), rd(nb);  // bit 0: by the team, bit 1: by thread 0 alone
+  // Who touched a buffer since the last barrier: bit 0 the team (any split), bit 1
+  // thread 0 alone, bit 2 the team by frames.
+  std::vector<uint8_t> wr(nb), rd(nb);
+  auto who = [](const Op& o) -> uint8_t { return o.split == Split::kThread0 ? 2 : o.frames ? 4 : 1; };
   auto hazard = [&](const Op& o) {
-    const uint8_t other = o.split == Split::kThread0 ? 1 : 3;  // what this op conflicts with
+    const uint8_t other = 7 & ~(who(o) == 1 ? 0 : who(o));  // what this op conflicts with
     for (int b : o.reads)
       if (wr[b] & other) return true;
     for (int b : o.writes)
@@ -172,9 +187,8 @@ void derive_barriers(Plan& p) {
   };
   for (size_t i = 0; i < p.ops.size(); ++i) {
     Op& o = p.ops[i];
-    const uint8_t who = o.split == Split::kThread0 ? 2 : 1;
-    for (int b : o.reads) rd[b] |= who;
-    for (int b : o.writes) wr[b] |= who;
+    for (int b : o.reads) rd[b] |= who(o);
+    for (int b : o.writes) wr[b] |= who(o);
     const bool last = i + 1 == p.ops.size();
     if (!last && hazard(p.ops[i + 1])) {
       o.barrier_after = true;
@@ -198,6 +212,7 @@ Plan build(const Params* params, Isa isa, Precision precision, AlignedFloats& pa
   spec(fill);
   fill.plan_.isa = isa;
   fill.plan_.precision = precision;
+  derive_frames(fill.plan_, fill.frames_);
   derive_barriers(fill.plan_);
   return std::move(fill.plan_);
 }
@@ -219,12 +234,14 @@ double Op::flops(const Vars& v) const {
   }
 }
 
+double Op::weight_bytes() const {
+  return code == OpCode::kLinear || code == OpCode::kSensorCls ? 4.0 * gemm_packed_floats(N, K, w.isa, w.type) : 0;
+}
+
 double Op::bytes_read(const Vars& v) const {
   const double m = M.at(v);
   switch (code) {
-    case OpCode::kLinear:
-      return 4.0 *
-             (gemm_packed_floats(N, K, w.isa, w.type) + m * K + (epilogue == Epilogue::kBiasResidual ? m * N : 0));
+    case OpCode::kLinear: return weight_bytes() + 4.0 * (m * K + (epilogue == Epilogue::kBiasResidual ? m * N : 0));
     case OpCode::kLayerNorm: return 4.0 * (m * K + 2 * K);
     case OpCode::kWindowAttention: return 4.0 * (3 * m * K + heads * m * window);
     case OpCode::kUgsaAttention:
@@ -263,10 +280,12 @@ double Plan::flops(const Vars& v) const {
   return f;
 }
 
-void Profile::reset(const Plan& p) {
+void Profile::reset(const Plan& p, int nt) {
   ms = {};
   windows = 0;
+  threads = nt;
   op_ms.assign(p.ops.size(), 0.0);
+  wait_ms.assign(static_cast<size_t>(nt) * p.ops.size(), 0.0);
   gemms.clear();
   gemms.reserve(p.ops.size());  // at most one shape per op: the run never allocates
 }
@@ -285,14 +304,22 @@ void plan_arena(const Plan& p, AlignedFloats& arena, Run& run) {
 // ---- ops -------------------------------------------------------------------------------
 namespace {
 
+// Thread tid's rows of an op split by rows: whole frames when the op is by frames.
+Range rows(const Op& o, int M, int tid, int nt) {
+  if (!o.frames) return share(M, tid, nt);
+  const Range f = share(o.frames, tid, nt);
+  const int per = M / o.frames;
+  return {f.b * per, f.e * per};
+}
+
 // One Linear split across the team: by rows when there are enough of them (every
 // thread streams the whole panel set from L2), else by whole output panels.
 void team_linear(const Op& o, const float* x, int M, float* y, int tid, int nt) {
   const PackedGemm& w = o.w;
   if (M <= 0) return;
   if (nt == 1) return o.gemm(w, x, M, o.ldx, y, o.ldy, o.epilogue, 0, w.N);
-  if (M >= 64) {
-    const Range r = share(M, tid, nt);
+  if (M >= kGemmRowSplit) {
+    const Range r = rows(o, M, tid, nt);
     if (!r.empty())
       o.gemm(w, x + static_cast<size_t>(r.b) * o.ldx, r.e - r.b, o.ldx, y + static_cast<size_t>(r.b) * o.ldy, o.ldy,
              o.epilogue, 0, w.N);
@@ -309,14 +336,14 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
   switch (o.code) {
     case OpCode::kLinear: return team_linear(o, B[o.in], M, B[o.out], tid, nt);
     case OpCode::kLayerNorm: {
-      const Range s = share(M, tid, nt);
+      const Range s = rows(o, M, tid, nt);
       if (!s.empty())
         o.layernorm(B[o.in] + static_cast<size_t>(s.b) * o.K, s.e - s.b, o.K, o.K, o.c0, o.c1, team::kLnEps,
                     B[o.out] + static_cast<size_t>(s.b) * o.K, o.K);
       return;
     }
     case OpCode::kUgsaAttention: {
-      const Range s = share(M, tid, nt);
+      const Range s = rows(o, M, tid, nt);
       return o.attention->ugsa(B[o.in], B[o.in2], M, o.K, o.heads, B[o.out], s.b, s.e);
     }
     case OpCode::kWindowAttention: {
@@ -324,11 +351,11 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
       return o.attention->window(B[o.in], B[o.out], M, o.K, o.heads, o.window, o.shift, o.c0, s.b, s.e);
     }
     case OpCode::kSelfAttention: {
-      const Range s = share(M, tid, nt);
+      const Range s = rows(o, M, tid, nt);
       return o.attention->self(B[o.in], M, o.K, o.heads, false, nullptr, B[o.out], s.b, s.e);
     }
     case OpCode::kCrossAttention: {
-      const Range s = share(M, tid, nt);
+      const Range s = rows(o, M, tid, nt);
       return o.attention->cross(B[o.in], B[o.in2], M, o.keys.at(r.vars), o.K, o.heads, nullptr, B[o.out], s.b, s.e);
     }
     case OpCode::kSensorInput: {
@@ -336,7 +363,7 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
       // out: z [T·6, c]; c0: E [6, 12, c], c1: e + pos [6, c]; f: σ floor.
       constexpr int F = Config::imu_floats(), S = Config::kSensors, J = Config::kSensorChannels;
       const int c = o.K;
-      const Range s = share(M, tid, nt);
+      const Range s = rows(o, M, tid, nt);
       const float* imu = B[o.in];
       for (int t = s.b; t < s.e; ++t) {
         float* sg = B[o.in2] + t * F;
@@ -403,14 +430,14 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
       return;
     }
     case OpCode::kAddTable: {
-      const Range s = share(M, tid, nt);
+      const Range s = rows(o, M, tid, nt);
       float* x = B[o.out];
       for (size_t i = static_cast<size_t>(s.b) * o.K; i < static_cast<size_t>(s.e) * o.K; ++i) x[i] += o.c0[i];
       return;
     }
     case OpCode::kPoseOutput: {
       // in: head out [T, Y], in2: σ [T, 72]; out: rotmat [T, J·9], aux: σ out [T, 72].
-      const Range s = share(M, tid, nt);
+      const Range s = rows(o, M, tid, nt);
       const int Y = o.K, J = o.N;
       for (int t = s.b; t < s.e; ++t) {
         constexpr int F = Config::sigma_floats();
@@ -438,7 +465,7 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
       return;
     }
     case OpCode::kQuickGelu: {
-      const Range s = share(M, tid, nt);
+      const Range s = rows(o, M, tid, nt);
       if (!s.empty()) o.activation->quick_gelu(B[o.out] + static_cast<size_t>(s.b) * o.N, (s.e - s.b) * o.N);
       return;
     }
@@ -453,9 +480,11 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
 }
 
 // Thread 0's clock: each op's time since the previous lap is charged to its kind, its
-// index and (GEMMs) its shape; barrier waits to their own kind.
+// index and (GEMMs) its shape; barrier waits to their own kind. Every thread's clock:
+// its wait at the barrier after op i, into its own row of wait_ms.
 struct Lap {
   Profile* p;
+  int tid;
   std::chrono::steady_clock::time_point t = std::chrono::steady_clock::now();
   double since_last() {
     const auto n = std::chrono::steady_clock::now();
@@ -465,6 +494,10 @@ struct Lap {
   }
   void op(const Op& o, size_t i, const Vars& v) {
     if (!p) return;
+    if (tid != 0) {
+      t = std::chrono::steady_clock::now();
+      return;
+    }
     const double d = since_last();
     p->ms[static_cast<int>(o.kind)] += d;
     p->op_ms[i] += d;
@@ -477,13 +510,17 @@ struct Lap {
       }
     if (p->gemms.size() < p->gemms.capacity()) p->gemms.push_back({M, o.K, o.N, d, 1});
   }
-  void barrier() {
-    if (p) p->ms[static_cast<int>(OpKind::kBarrier)] += since_last();
+  void barrier(size_t i) {
+    if (!p) return;
+    const double d = since_last();
+    p->wait_ms[static_cast<size_t>(tid) * p->op_ms.size() + i] += d;
+    if (tid == 0) p->ms[static_cast<int>(OpKind::kBarrier)] += d;
   }
 };
 
-void run_ops(const Plan& p, const Run& r, int tid, int nt, Profile* profile, const TraceFn* trace) {
-  Lap lap{tid == 0 ? profile : nullptr};
+void run_ops(const Plan& p, const Run& r, team::Team& team, int tid, Profile* profile, const TraceFn* trace) {
+  const int nt = team.threads();
+  Lap lap{profile, tid};
   const bool tracing = trace && *trace;
   for (size_t i = 0; i < p.ops.size(); ++i) {
     const Op& o = p.ops[i];
@@ -492,33 +529,39 @@ void run_ops(const Plan& p, const Run& r, int tid, int nt, Profile* profile, con
       lap.op(o, i, r.vars);
     }
     if (o.barrier_after) {
-#pragma omp barrier
-      lap.barrier();
+      team.barrier();
+      lap.barrier(i);
     }
     // Traced: every thread has finished the op, thread 0 reports, the team waits until
     // it has been read (tracing allocates; it is for numerics checks, not speed).
     if (tracing && !o.traces.empty()) {
-      if (!o.barrier_after) {
-#pragma omp barrier
-      }
+      if (!o.barrier_after) team.barrier();
       if (tid == 0)
         for (const Trace& t : o.traces) {
           std::vector<int64_t> shape;
           for (const Dim& d : t.shape) shape.push_back(d.at(r.vars));
           (*trace)(t.name, r.bufs[t.buf], std::move(shape));
         }
-#pragma omp barrier
+      team.barrier();
     }
   }
 }
 
 }  // namespace
 
-void run_plan(const Plan& p, const Run& r, int threads, Profile* profile, const TraceFn* trace) {
+void run_plan(const Plan& p, const Run& r, team::Team& team, Profile* profile, const TraceFn* trace) {
   if (profile) ++profile->windows;
-  if (threads == 1) return run_ops(p, r, 0, 1, profile, trace);
-#pragma omp parallel num_threads(threads)
-  run_ops(p, r, omp_get_thread_num(), omp_get_num_threads(), profile, trace);
+  struct Job {
+    const Plan& p;
+    const Run& r;
+    team::Team& team;
+    Profile* profile;
+    const TraceFn* trace;
+  } job{p, r, team, profile, trace};
+  team.run([](void* c, int tid) {
+    const Job& j = *static_cast<const Job*>(c);
+    run_ops(j.p, j.r, j.team, tid, j.profile, j.trace);
+  }, &job);
 }
 
 }  // namespace plan

@@ -4,7 +4,7 @@
 // arena buffers it reads and writes, its shape, its thread split, its SPEC §9 trace
 // names, and its FLOPs and bytes. Built by code that reads like the SPEC (one call
 // per op, in order: model/graph/window_graph.cpp, model/text/clip.cpp); run by one
-// loop (run_plan) inside one OpenMP region. Barriers are derived from the buffers the
+// loop (run_plan) inside one run of a thread team (model/graph/team.h). Barriers are derived from the buffers the
 // ops touch, never placed by hand; profiling, tracing and FLOP counts are each written
 // once, here, from the plan.
 #include <array>
@@ -21,6 +21,7 @@
 #include "kernels/gemm/gemm.h"
 #include "kernels/layernorm/layernorm.h"
 #include "kernels/pose/pose.h"
+#include "model/graph/team.h"
 #include "model/graph/window.h"
 #include "model/io/params.h"
 
@@ -98,12 +99,16 @@ enum class OpCode : uint8_t {
 
 // How an op's work is shared by the team.
 enum class Split : uint8_t {
-  kGemm,     // by rows when M ≥ 64, else by output panels (team_linear)
-  kRows,     // contiguous rows
+  kGemm,     // by rows when M ≥ kGemmRowSplit, else by output panels (team_linear)
+  kRows,     // contiguous rows (whole frames when Op::frames is set)
   kItems,    // contiguous work items (window attention: head × window)
   kThread0,  // thread 0 alone
   kLabels,   // label i on thread i mod nt
 };
+
+// A GEMM with at least this many rows is split by rows (every thread streams the whole
+// panel set from L2), else by output panels (each streams its own weights once).
+constexpr int kGemmRowSplit = 64;
 
 struct Trace {
   std::string name;
@@ -137,12 +142,17 @@ struct Op {
   int heads = 0, window = 0, shift = 0;
   float f = 0.f;
   bool trace_only = false;     // runs only when tracing (the online sensor CLS)
-  bool barrier_after = false;  // derived: the next op touches what this team wrote
+  bool row_local = true;       // kRows: touches only its own rows of every buffer (not attention over rows)
+  // Derived: the op's M rows are `frames` whole frames of the window, split by frame, so
+  // every such op gives a thread the same frames and two in a row need no barrier.
+  int frames = 0;
+  bool barrier_after = false;  // derived: the next op touches what another thread wrote
   std::vector<Trace> traces;
 
   int gemm_m(const Vars& v) const { return code == OpCode::kSensorCls ? 1 : M.at(v); }  // GEMM rows
   double flops(const Vars& v) const;                                                    // multiply-adds × 2
   double bytes_read(const Vars& v) const;                                               // weights + input activations
+  double weight_bytes() const;                                                          // packed panels (GEMMs)
 };
 
 struct Buffer {
@@ -178,6 +188,10 @@ std::vector<GemmShape> gemm_shapes(const Plan& p, const Vars& v);
 class Builder {
  public:
   Builder(const Params* params, Isa isa, Precision precision) : p_(params), isa_(isa), precision_(precision) {}
+  // The window's frame count: ops whose rows are whole frames (row-local, a multiple of
+  // T) are split by frames, which lets the barrier derivation chain them (SPEC §3's
+  // sensor encoder and every [T, C] op are per frame).
+  void frames(int T) { frames_ = T; }
 
   int buffer(const std::string& name, size_t floats);
   int external(const std::string& name);
@@ -214,6 +228,7 @@ class Builder {
   const Params* p_;
   Isa isa_;
   Precision precision_;
+  int frames_ = 0;
   float* base_ = nullptr;
   size_t off_ = 0;
   Plan plan_;
@@ -237,27 +252,31 @@ struct Run {
 };
 
 // Milliseconds per op kind and per op summed over `windows` runs (thread 0's view),
-// and the GEMM share split by shape (M×K→N, in the order the graph first runs them).
+// every thread's barrier wait after each op, and the GEMM share split by shape (M×K→N,
+// in the order the graph first runs them).
 struct Profile {
   std::array<double, static_cast<int>(OpKind::kCount)> ms{};
-  std::vector<double> op_ms;  // by op index, sized when profiling is turned on
+  std::vector<double> op_ms;    // by op index, sized when profiling is turned on
+  std::vector<double> wait_ms;  // [threads][ops]: thread t's wait at the barrier after op i
+  int threads = 1;
   long windows = 0;
+  double wait(int tid, size_t op) const { return wait_ms[static_cast<size_t>(tid) * op_ms.size() + op]; }
   struct Gemm {
     int M, K, N;
     double ms;
     long calls;
   };
   std::vector<Gemm> gemms;  // capacity reserved: running does not allocate
-  void reset(const Plan& p);
+  void reset(const Plan& p, int threads);
 };
 
 // Lays out the plan's arena buffers in `arena` (one allocation) and fills run.bufs for
 // them; externals are left null for the caller to bind.
 void plan_arena(const Plan& p, AlignedFloats& arena, Run& run);
 
-// The run loop: every op in order on `threads` threads (one OpenMP region), a barrier
+// The run loop: every op in order on the team's threads (one Team::run), a barrier
 // where the plan says, tracing and profiling when asked. No allocation unless tracing.
-void run_plan(const Plan& p, const Run& run, int threads, Profile* profile, const TraceFn* trace);
+void run_plan(const Plan& p, const Run& run, team::Team& team, Profile* profile, const TraceFn* trace);
 
 }  // namespace plan
 

@@ -43,13 +43,15 @@ std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels) {
 
 Session::Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt) : cm_(std::move(cm)), opt_(opt) {
   if (opt_.threads < 1) throw Error("session: threads must be >= 1, got " + std::to_string(opt_.threads));
+  if (opt_.spin_us < 0) throw Error("session: spin_us must be >= 0, got " + std::to_string(opt_.spin_us));
+  team_ = std::make_shared<team::Team>(opt_.threads, opt_.spin_us);
   const plan::Plan& p = cm_->plan();
-  if (opt_.profile) profile_.reset(p);
+  if (opt_.profile) profile_.reset(p, opt_.threads);
   plan::plan_arena(p, arena_, run_);
   const Config& cfg = cm_->config();
   const size_t T = cfg.frames;
   if (cfg.offline() && cm_->model().params.has_clip()) {
-    tower_ = std::make_unique<ClipTower>(cm_->model_ptr(), opt_.threads, cm_->isa(), cm_->precision());
+    tower_ = std::make_unique<ClipTower>(cm_->model_ptr(), team_, cm_->isa(), cm_->precision());
     clip_.assign(static_cast<size_t>(cfg.max_labels) * cfg.text->width, 0.f);
   }
   out_.sigma.assign(T * cfg.imu_floats(), 0.f);
@@ -86,7 +88,7 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
     }
     run_.bufs[b.clip] = const_cast<float*>(clip);
   }
-  plan::run_plan(cm_->plan(), run_, opt_.threads, opt_.profile ? &profile_ : nullptr, &trace_);
+  plan::run_plan(cm_->plan(), run_, *team_, opt_.profile ? &profile_ : nullptr, &trace_);
   check_window_outputs(cfg, out_, source);
   return out_;
 }

@@ -6,7 +6,7 @@
 // window-attention bias and shift mask combined into one table, constant additive
 // tables folded, and one kernel variant per op for the model's ISA. Many Sessions may
 // share one CompiledModel. A Session owns one arena with every activation at an offset
-// computed once; run() allocates nothing and runs the plan in one OpenMP region.
+// computed once; run() allocates nothing and runs the plan on the session's thread team.
 #include <cstddef>
 #include <memory>
 #include <string>
@@ -63,7 +63,11 @@ std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels = 0);
 
 struct SessionOptions {
   int threads = 2;
-  bool profile = false;  // per-op timing on thread 0 (a clock read per op)
+  bool profile = false;  // per-op timing (a clock read per op and barrier)
+  // How long a thread waiting at a barrier, or for the next window, spins before it
+  // sleeps (model/graph/team.h): long enough for a window's waits on idle cores, short
+  // enough that a wait for a descheduled thread gives its core away.
+  int spin_us = team::kDefaultSpinUs;
 };
 
 using OpKind = plan::OpKind;
@@ -85,6 +89,7 @@ class Session {
 
   size_t arena_bytes() const { return arena_.size() * sizeof(float); }
   int threads() const { return opt_.threads; }
+  int spin_us() const { return opt_.spin_us; }
   const SessionProfile& profile() const { return profile_; }
   const CompiledModel& compiled() const { return *cm_; }
   // Reports every named intermediate of SPEC §9 during run() (for `imutext validate
@@ -94,6 +99,7 @@ class Session {
  private:
   std::shared_ptr<const CompiledModel> cm_;
   SessionOptions opt_;
+  std::shared_ptr<team::Team> team_;  // shared with the CLIP tower
   AlignedFloats arena_;
   plan::Run run_;
   WindowOutputs out_;

@@ -1,8 +1,23 @@
 #pragma once
-// How a planned op's work is shared by an OpenMP team (model/graph/plan.cpp): each
-// thread takes its static share; barriers come from the plan.
+// How a planned op's work is shared by a team of threads (model/graph/plan.cpp), and
+// the team itself.
+//
+// Team is a persistent set of worker threads with a spin-then-sleep barrier, in place
+// of an OpenMP region. libgomp's waiting is chosen by OMP_WAIT_POLICY / GOMP_SPINCOUNT,
+// read once when the process starts, so a library cannot choose it for the program it
+// lives in; and both of its settings fail somewhere we run (bench/RESULTS.md, "Two
+// threads"): spinning (the default) collapses when another process holds a core (p99
+// 150–300× the median: a barrier waits out the scheduler slice of a descheduled
+// thread while its partner burns the other core), passive pays a futex wake at every
+// one of a window's barriers. Here a waiting thread spins for a bounded time (enough
+// for the barrier waits of a window on idle cores), then sleeps on a futex
+// (std::atomic::wait), and is woken only when it sleeps.
 #include <algorithm>
+#include <atomic>
 #include <cstddef>
+#include <cstdint>
+#include <thread>
+#include <vector>
 
 namespace imutext::team {
 
@@ -21,5 +36,53 @@ inline Range share(int n, int tid, int nt) {
   const int b = tid * q + std::min(tid, r);
   return {b, b + q + (tid < r ? 1 : 0)};
 }
+
+// How long a waiting thread spins before it sleeps, by default: the longest barrier
+// wait of a base window on two idle cores is ≈ 20 µs (`imutext bench --profile`), and a
+// window is ≈ 1–2 ms, so 100 µs keeps every in-window wait spinning while bounding
+// what a wait for a descheduled thread costs the core (bench/RESULTS.md).
+constexpr int kDefaultSpinUs = 100;
+
+class Team {
+ public:
+  // threads ≥ 1 (1: no worker, run() calls on the caller's thread). spin_us ≥ 0.
+  explicit Team(int threads, int spin_us = kDefaultSpinUs);
+  ~Team();
+  Team(const Team&) = delete;
+  Team& operator=(const Team&) = delete;
+
+  int threads() const { return nt_; }
+  int spin_us() const { return spin_us_; }
+
+  // Runs fn(ctx, tid) on every thread of the team, tid 0 on the caller's; returns when
+  // all have returned. Not reentrant, one caller at a time. Allocates nothing.
+  void run(void (*fn)(void* ctx, int tid), void* ctx);
+  // Inside run(): returns once every thread of the team has called it (the writes of
+  // each before the call are visible to all after it).
+  void barrier();
+
+  // How often a wait has gone to sleep (a futex wait), since construction; for tests.
+  uint64_t sleeps() const { return sleeps_.load(std::memory_order_relaxed); }
+
+ private:
+  void worker(int tid);
+  // Returns once `word` differs from `seen`: spin up to spin_us_, then sleep.
+  uint32_t wait_change(const std::atomic<uint32_t>& word, uint32_t seen);
+  // After a change of `word`: wakes its sleepers, if there are any.
+  void wake(std::atomic<uint32_t>& word);
+
+  const int nt_;
+  const int spin_us_;
+  // Own cache lines: the counters are hammered by every thread.
+  alignas(64) std::atomic<uint32_t> job_{0};  // generation of run() calls
+  alignas(64) std::atomic<uint32_t> arrived_{0};
+  alignas(64) std::atomic<uint32_t> bar_{0};  // generation of completed barriers
+  alignas(64) std::atomic<int> sleepers_{0};
+  std::atomic<uint64_t> sleeps_{0};
+  void (*fn_)(void*, int) = nullptr;
+  void* ctx_ = nullptr;
+  bool stop_ = false;
+  std::vector<std::thread> workers_;
+};
 
 }  // namespace imutext::team

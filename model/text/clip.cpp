@@ -64,12 +64,22 @@ std::vector<GemmShape> clip_gemm_shapes(const Config& cfg, int rows) {
   return plan::gemm_shapes(p, v);
 }
 
+namespace {
+std::shared_ptr<team::Team> new_team(int threads) {
+  if (threads < 1) throw Error("clip tower: threads must be >= 1, got " + std::to_string(threads));
+  return std::make_shared<team::Team>(threads);
+}
+}  // namespace
+
 ClipTower::ClipTower(std::shared_ptr<const Model> model, int threads, Isa isa, Precision precision)
-    : model_(std::move(model)), threads_(threads) {
+    : ClipTower(std::move(model), new_team(threads), isa, precision) {}
+
+ClipTower::ClipTower(std::shared_ptr<const Model> model, std::shared_ptr<team::Team> team, Isa isa,
+                     Precision precision)
+    : model_(std::move(model)), team_(std::move(team)) {
   const Config& cfg = model_->config;
   if (!cfg.offline() || !model_->params.has_clip())
     throw Error(model_->path + ": no text.clip.* tensors, so no CLIP tower (use a label bank)");
-  if (threads < 1) throw Error("clip tower: threads must be >= 1, got " + std::to_string(threads));
   check_fast_engine_limits(cfg, model_->path);
   plan_ = plan::build(&model_->params, isa, precision, packed_,
                       [&](Builder& g) { build_clip_graph(g, cfg, features_buf_); });
@@ -114,7 +124,7 @@ void ClipTower::run(const int32_t* tokens, int n, float* features) {
   run_.vars = {};
   run_.vars[static_cast<int>(Var::kLabels)] = n;
   run_.vars[static_cast<int>(Var::kClipRows)] = rows;
-  plan::run_plan(plan_, run_, threads_, nullptr, nullptr);
+  plan::run_plan(plan_, run_, *team_, nullptr, nullptr);
 }
 
 }  // namespace imutext

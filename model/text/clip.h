@@ -25,6 +25,8 @@ class ClipTower {
                      Precision precision = Precision::kF32);
   // The same on a model the caller keeps alive for as long as the tower lives.
   explicit ClipTower(const Model& model, int threads = 2, Isa isa = best_isa(), Precision precision = Precision::kF32);
+  // Runs on a team shared with its owner (a Session and its tower take turns).
+  ClipTower(std::shared_ptr<const Model> model, std::shared_ptr<team::Team> team, Isa isa, Precision precision);
 
   // tokens: [n, context] (SOT, BPE ids, EOT, zero padding); features: [n, width].
   // Throws Error naming the label for an id outside the vocabulary, a label with no
@@ -40,7 +42,7 @@ class ClipTower {
 
  private:
   std::shared_ptr<const Model> model_;
-  int threads_;
+  std::shared_ptr<team::Team> team_;
   AlignedFloats packed_, arena_;
   plan::Plan plan_;
   plan::Run run_;

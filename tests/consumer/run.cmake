@@ -27,7 +27,7 @@ run(${cbuild}/consumer_c ${WEIGHTS})
 # pkg-config: required (a missing pkg-config fails the test, it does not skip it), the
 # .pc found under the install's own libdir (multiarch: lib/<triplet>), and the C
 # consumer compiled and linked by the C compiler (CC), so the .pc's Libs must carry
-# everything a C link needs (the C++ runtime, OpenMP, zlib).
+# everything a C link needs (the C++ runtime, threads, zlib).
 find_program(PKG_CONFIG pkg-config)
 if(NOT PKG_CONFIG)
   message(FATAL_ERROR "pkg-config not found: install it (apt-get install pkg-config); the .pc half of this test needs it")

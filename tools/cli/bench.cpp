@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/machine.h"
 #include "model/drivers/preprocess.h"
 #include "model/graph/session.h"
 #include "model/io/params.h"
@@ -33,6 +34,52 @@ std::vector<float> bench_window(const Config& cfg) {
   return imu;
 }
 
+// The machine's limits for one plan on `threads` threads: the FMA (or bf16 dot) peak
+// of that many cores, the read bandwidth of activations (L2-resident, 256 KB a
+// thread) and of the weights (the plan's packed bytes, split across the threads: the
+// level a window streams them from).
+struct Roofline {
+  int threads;
+  double gflops, gemm_gflops;  // per thread: float32 FMA peak; the GEMMs' (bf16 dot in bf16 mode)
+  size_t weights;              // packed bytes
+  double act_gbs, weight_gbs;  // aggregate over the threads
+
+  // A row-split GEMM has every thread read all its weights; a panel split shares them.
+  double weight_traffic(const plan::Op& o, const plan::Vars& v) const {
+    const bool by_rows = o.code == plan::OpCode::kLinear && o.gemm_m(v) >= plan::kGemmRowSplit;
+    return o.weight_bytes() * (by_rows ? threads : 1);
+  }
+  bench::Bound bound(const plan::Op& o, const plan::Vars& v) const {
+    const double peak = (o.kind == OpKind::kGemm ? gemm_gflops : gflops) * (o.split == plan::Split::kThread0 ? 1 : threads);
+    const double bw_scale = o.split == plan::Split::kThread0 ? 1.0 / threads : 1.0;  // one thread: its share of the bandwidth
+    return bench::roofline(o.flops(v), peak, weight_traffic(o, v), weight_gbs * bw_scale,
+                           o.bytes_read(v) - o.weight_bytes(), act_gbs * bw_scale);
+  }
+  bool weights_dominate(const plan::Op& o, const plan::Vars& v) const {
+    return weight_traffic(o, v) / weight_gbs > (o.bytes_read(v) - o.weight_bytes()) / act_gbs;
+  }
+  void print() const {
+    std::printf(
+        "roofline, %d thread%s: peak %.1f GFLOP/s per thread (FMA%s); reads: activations %.1f GB/s (L2, 256 KB a "
+        "thread), weights %.1f GB/s (%.1f MB packed, %.1f MB a thread: %s)\n",
+        threads, threads > 1 ? "s" : "", gflops,
+        gemm_gflops != gflops ? (", GEMMs " + std::to_string(static_cast<int>(gemm_gflops)) + " bf16 dot").c_str() : "",
+        act_gbs, weight_gbs, weights / 1e6, weights / 1e6 / threads, bench::level_name(weights / threads, threads));
+  }
+};
+
+Roofline measure_roofline(const CompiledModel& cm, int threads) {
+  Roofline r{};
+  r.threads = threads;
+  r.gflops = bench::peak_gflops();
+  const bool dot = cm.precision() == Precision::kBf16 && cm.isa() == Isa::kAvx512 && has_avx512_bf16();
+  r.gemm_gflops = dot ? bench::peak_bf16_gflops() : r.gflops;
+  r.weights = cm.packed_bytes();
+  r.act_gbs = bench::read_bandwidth_gbs(256 << 10, threads);
+  r.weight_gbs = bench::read_bandwidth_gbs(r.weights / threads, threads);
+  return r;
+}
+
 }  // namespace
 
 int cmd_bench(const Args& a) {
@@ -49,8 +96,9 @@ int cmd_bench(const Args& a) {
   const int nl = int_option(a, "labels", 8, 0, cfg.max_labels);
   const CompileOptions opt = compile_options(a);
   const auto cm = CompiledModel::compile(model, opt.isa, opt.precision);
-  Session s(cm, {.threads = threads});
-  Session prof(cm, {.threads = threads, .profile = true});
+  const int spin = int_option(a, "spin-us", team::kDefaultSpinUs, 0, 10000000);
+  Session s(cm, {.threads = threads, .spin_us = spin});
+  Session prof(cm, {.threads = threads, .profile = true, .spin_us = spin});
   const std::vector<float> imu = bench_window(cfg);
   WindowLabels labels;
   if (cfg.offline()) {  // bank-style labels: fixed pseudo-random CLIP features
@@ -79,12 +127,18 @@ int cmd_bench(const Args& a) {
     for (int k = 0; k < static_cast<int>(OpKind::kCount); ++k)
       std::printf("  %-13s %7.3f ms  %5.1f %%\n", op_kind_name(static_cast<OpKind>(k)), p.ms[k] / p.windows,
                   100 * p.ms[k] / total);
-    // Every op of the plan, in order: where the window's time goes, op by op.
+    // Every op of the plan, in order: where the window's time goes, op by op, against
+    // its own roofline bound, and each thread's wait at the barrier after it.
     const plan::Plan& pl = cm->plan();
     const plan::Vars vars = CompiledModel::vars(cfg.offline() ? nl : 0);
-    std::printf("per op (thread 0; GFLOP/s and GB/s = the whole op over thread 0's time):\n");
-    std::printf("  %3s %-36s %-12s %-18s %9s %8s %7s\n", "#", "op", "kind", "M x K -> N", "us/window", "GFLOP/s",
-                "GB/s");
+    const Roofline roof = measure_roofline(*cm, threads);
+    roof.print();
+    std::printf(
+        "per op (thread 0's time; bound: FLOPs at the peak or bytes at their level's bandwidth, whichever is longer; "
+        "wait: each thread's barrier wait after the op):\n");
+    std::printf("  %3s %-36s %-12s %-18s %9s %8s %7s %8s %6s %-8s %s\n", "#", "op", "kind", "M x K -> N", "us/window",
+                "GFLOP/s", "GB/s", "bound_us", "%bound", "limit", "wait_us by thread");
+    double sum_us = 0, sum_bound = 0, sum_bound_mem = 0, sum_us_mem = 0;
     for (size_t i = 0; i < pl.ops.size(); ++i) {
       const plan::Op& o = pl.ops[i];
       if (o.trace_only) continue;
@@ -93,9 +147,32 @@ int cmd_bench(const Args& a) {
       if (o.kind == OpKind::kGemm || o.kind == OpKind::kNorm)
         std::snprintf(shape, sizeof shape, "%d x %d -> %d", o.kind == OpKind::kGemm ? o.gemm_m(vars) : o.M.at(vars),
                       o.K, o.kind == OpKind::kNorm ? o.K : o.N);
-      std::printf("  %3zu %-36.36s %-12s %-18s %9.1f %8.1f %7.1f\n", i, o.label.c_str(), op_kind_name(o.kind), shape,
-                  us, us > 0 ? o.flops(vars) / (us * 1e3) : 0.0, us > 0 ? o.bytes_read(vars) / (us * 1e3) : 0.0);
+      const bench::Bound b = roof.bound(o, vars);
+      const double bus = 1e6 * b.seconds();
+      sum_us += us, sum_bound += bus;
+      if (b.memory_bound()) sum_bound_mem += bus, sum_us_mem += us;
+      std::string waits;
+      for (int t = 0; t < p.threads; ++t) {
+        char w[16];
+        std::snprintf(w, sizeof w, "%s%.1f", t ? " / " : "", 1e3 * p.wait(t, i) / p.windows);
+        waits += w;
+      }
+      const bool bounded = bus > 0;
+      std::printf("  %3zu %-36.36s %-12s %-18s %9.1f %8.1f %7.1f %8.1f %6s %-8s %s\n", i, o.label.c_str(),
+                  op_kind_name(o.kind), shape, us, us > 0 ? o.flops(vars) / (us * 1e3) : 0.0,
+                  us > 0 ? o.bytes_read(vars) / (us * 1e3) : 0.0, bus,
+                  bounded && us > 0 ? std::to_string(static_cast<int>(100 * bus / us + 0.5)).c_str() : "-",
+                  !bounded ? "-" : !b.memory_bound() ? "compute" : roof.weights_dominate(o, vars) ? "weights" : "acts",
+                  pl.ops[i].barrier_after ? waits.c_str() : "");
     }
+    double waited = 0;
+    for (int t = 0; t < p.threads; ++t)
+      for (size_t i = 0; i < pl.ops.size(); ++i) waited += p.wait(t, i);
+    std::printf(
+        "roofline window: %.3f ms (%.3f ms of it in memory-bound ops); ops ran %.3f ms (memory-bound ops %.3f ms), "
+        "%.1f %% of their bound; barrier waits %.3f ms per thread per window\n",
+        sum_bound / 1e3, sum_bound_mem / 1e3, sum_us / 1e3, sum_us_mem / 1e3, sum_us > 0 ? 100 * sum_bound / sum_us : 0,
+        waited / p.threads / p.windows);
     // GFLOP/s: the whole GEMM's work over thread 0's time in it (with N threads each
     // thread does about 1/N of it; compare 1-thread rows with bench "gemm/…[/cold]").
     std::printf("per GEMM shape (thread 0; GFLOP/s = whole GEMM / thread 0's time):\n");
@@ -108,8 +185,8 @@ int cmd_bench(const Args& a) {
   }
   std::printf("model    %s (%s%s)\n", model.path.c_str(), cfg.offline() ? "offline, labels " : "online",
               cfg.offline() ? std::to_string(nl).c_str() : "");
-  std::printf("isa      %s, precision %s, threads %d, runs %d\n", std::string(isa_name(cm->isa())).c_str(),
-              precision_name(cm->precision()), threads, runs);
+  std::printf("isa      %s, precision %s, threads %d (spin %d us), runs %d\n", std::string(isa_name(cm->isa())).c_str(),
+              precision_name(cm->precision()), threads, spin, runs);
   std::printf("work     %.1f MFLOP per window\n", flops / 1e6);
   std::printf("window   median %.3f ms, p99 %.3f ms, min %.3f ms\n", med, p99, ms.front());
   std::printf("median_ms=%.4f p99_ms=%.4f gflops=%.1f\n", med, p99, flops / (med * 1e6));

@@ -29,7 +29,7 @@ Args parse(int argc, char** argv) {
   static const char* kValued[] = {"weights",  "input",     "output",    "golden", "reference", "threads",
                                   "isa",      "runs",      "labels",    "engine", "mode",      "hops",
                                   "realtime", "bank",      "vocab",     "poses",  "format",    "calibrate-tpose",
-                                  "acc-unit", "acc-frame", "precision", "truth"};
+                                  "acc-unit", "acc-frame", "precision", "truth",  "spin-us"};
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];
     if (s.rfind("--", 0) != 0) {  // positional: `tokenize` texts, `bank build`

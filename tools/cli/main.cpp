@@ -67,12 +67,16 @@ const char* const kUsage = R"(usage:
   imutext info --weights W.safetensors [--isa I] [--precision P]
       Prints the configuration, parameter count, packed and arena bytes.
   imutext bench --weights W.safetensors [--threads N] [--runs R] [--labels K] [--profile] [--isa I] [--precision P]
+                [--spin-us U]
       Times the planned window graph in-process on a fixed input (offline models: K
       bank-style labels, default 8) and prints median and p99 ms per window; the last
       line is `median_ms=<x> p99_ms=<y> gflops=<z>`. --profile adds a per-op-kind
       breakdown (GEMM, attention, layernorm, element-wise, barrier wait), the time of
-      every op of the plan (its weights' name, M x K -> N, GFLOP/s, GB/s read) and the
-      GEMM time per shape M x K -> N with its in-graph GFLOP/s.
+      every op of the plan (its weights' name, M x K -> N, GFLOP/s, GB/s read) against
+      its roofline bound (FLOPs at the measured FMA peak, or its bytes at the measured
+      read bandwidth of L2 for activations and of the level the packed weights stream
+      from), each thread's barrier wait after it, and the GEMM time per shape.
+      --spin-us: how long a waiting thread spins before it sleeps (default 100).
   imutext bench --stream --weights W.safetensors [--threads N] [--hops H] [--realtime S] [--isa I] [--precision P]
       SPEC §8 streaming of a synthetic 60 Hz sequence (online models): per-hop latency
       (median, p99, max over H hops, default 10000, frames pushed back to back) and

@@ -1,0 +1,91 @@
+#include "model/graph/team.h"
+
+#include <chrono>
+#include <stdexcept>
+#include <string>
+
+namespace imutext::team {
+namespace {
+
+inline void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#elif defined(__aarch64__)
+  asm volatile("yield");
+#endif
+}
+
+}  // namespace
+
+Team::Team(int threads, int spin_us) : nt_(threads), spin_us_(spin_us) {
+  if (threads < 1) throw std::invalid_argument("team: threads must be >= 1, got " + std::to_string(threads));
+  if (spin_us < 0) throw std::invalid_argument("team: spin_us must be >= 0, got " + std::to_string(spin_us));
+  workers_.reserve(threads - 1);
+  for (int t = 1; t < threads; ++t) workers_.emplace_back([this, t] { worker(t); });
+}
+
+Team::~Team() {
+  stop_ = true;  // published by the job_ change the workers acquire
+  job_.fetch_add(1, std::memory_order_seq_cst);
+  wake(job_);
+  for (std::thread& w : workers_) w.join();
+}
+
+uint32_t Team::wait_change(const std::atomic<uint32_t>& word, uint32_t seen) {
+  using clock = std::chrono::steady_clock;
+  const clock::time_point until = clock::now() + std::chrono::microseconds(spin_us_);
+  for (unsigned i = 1;; ++i) {
+    const uint32_t v = word.load(std::memory_order_acquire);
+    if (v != seen) return v;
+    cpu_relax();
+    if (i % 64 == 0 && clock::now() >= until) break;  // a clock read per 64 pauses: ~1 % of the spin
+  }
+  // Sleep. The waker changes `word` then reads sleepers_; we count ourselves in, then
+  // read `word` (inside wait()): with both sequentially consistent, either it sees us
+  // and wakes us, or we see its change and do not sleep.
+  sleepers_.fetch_add(1, std::memory_order_seq_cst);
+  sleeps_.fetch_add(1, std::memory_order_relaxed);
+  uint32_t v;
+  while ((v = word.load(std::memory_order_seq_cst)) == seen) word.wait(seen, std::memory_order_seq_cst);
+  sleepers_.fetch_sub(1, std::memory_order_seq_cst);
+  return v;
+}
+
+void Team::wake(std::atomic<uint32_t>& word) {
+  if (sleepers_.load(std::memory_order_seq_cst) > 0) word.notify_all();
+}
+
+void Team::barrier() {
+  if (nt_ == 1) return;
+  const uint32_t gen = bar_.load(std::memory_order_acquire);
+  // Each arrival releases its thread's writes into arrived_'s chain of RMWs; the last
+  // arriver acquires them all and publishes them with the generation change.
+  if (arrived_.fetch_add(1, std::memory_order_acq_rel) + 1 == static_cast<uint32_t>(nt_)) {
+    arrived_.store(0, std::memory_order_relaxed);
+    bar_.fetch_add(1, std::memory_order_seq_cst);
+    wake(bar_);
+  } else {
+    wait_change(bar_, gen);
+  }
+}
+
+void Team::run(void (*fn)(void*, int), void* ctx) {
+  if (nt_ == 1) return fn(ctx, 0);
+  fn_ = fn, ctx_ = ctx;
+  job_.fetch_add(1, std::memory_order_seq_cst);
+  wake(job_);
+  fn(ctx, 0);
+  barrier();  // the join: every worker has finished fn
+}
+
+void Team::worker(int tid) {
+  uint32_t seen = 0;
+  for (;;) {
+    seen = wait_change(job_, seen);
+    if (stop_) return;
+    fn_(ctx_, tid);
+    barrier();
+  }
+}
+
+}  // namespace imutext::team

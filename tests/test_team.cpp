@@ -1,0 +1,111 @@
+// The thread team (model/graph/team.h): its barrier orders every thread's writes, its
+// waits sleep once the spin runs out and are woken, and it runs nothing twice.
+#include "model/graph/team.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+namespace imutext::team {
+namespace {
+
+// Each round every thread writes its slot (plain ints), waits at the barrier, reads
+// every other thread's slot, waits again: a barrier that let a thread through early
+// shows as a stale slot (and as a race under TSan, tools/sanitize.sh).
+struct Rounds {
+  Team* team;
+  int rounds;
+  std::vector<int> slot;
+  std::atomic<int> stale{0}, calls{0};
+};
+
+void rounds_job(void* c, int tid) {
+  Rounds& r = *static_cast<Rounds*>(c);
+  const int nt = r.team->threads();
+  r.calls.fetch_add(1);
+  for (int k = 0; k < r.rounds; ++k) {
+    r.slot[tid] = k * nt + tid;
+    r.team->barrier();
+    for (int t = 0; t < nt; ++t)
+      if (r.slot[t] != k * nt + t) r.stale.fetch_add(1);
+    r.team->barrier();
+  }
+}
+
+int run_rounds(Team& team, int rounds) {
+  Rounds r{&team, rounds, std::vector<int>(team.threads(), -1)};
+  team.run(rounds_job, &r);
+  EXPECT_EQ(r.calls.load(), team.threads()) << "every thread runs the job exactly once";
+  return r.stale.load();
+}
+
+TEST(Team, BarrierOrdersEveryThreadsWrites) {
+  for (int nt : {1, 2, 3, 4})
+    for (int spin : {kDefaultSpinUs, 0}) {  // 0: every wait that finds nothing sleeps
+      Team team(nt, spin);
+      for (int run = 0; run < 4; ++run) EXPECT_EQ(run_rounds(team, 50), 0) << nt << " threads, spin " << spin;
+    }
+}
+
+TEST(Team, WaitsSleepWhenTheSpinRunsOutAndAreWoken) {
+  Team team(2, 0);
+  EXPECT_EQ(run_rounds(team, 100), 0);
+  // With no spin, the worker sleeps between runs at least: it went to sleep and was
+  // woken by the next run (else the second run would hang or miss the worker).
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_EQ(run_rounds(team, 100), 0);
+  EXPECT_GE(team.sleeps(), 1u);
+}
+
+TEST(Team, WorkerAsleepAfterIdleRunsTheNextJob) {
+  Team team(2, 50);
+  EXPECT_EQ(run_rounds(team, 10), 0);
+  const uint64_t before = team.sleeps();
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // ≫ 50 µs: the worker sleeps
+  EXPECT_EQ(run_rounds(team, 10), 0);
+  EXPECT_GT(team.sleeps(), before);
+}
+
+TEST(Team, OneThreadRunsOnTheCaller) {
+  Team team(1);
+  struct Ctx {
+    std::thread::id id;
+    int tid = -1, calls = 0;
+  } c;
+  team.run(
+      [](void* p, int tid) {
+        Ctx& c = *static_cast<Ctx*>(p);
+        c.id = std::this_thread::get_id(), c.tid = tid, ++c.calls;
+      },
+      &c);
+  EXPECT_EQ(c.id, std::this_thread::get_id());
+  EXPECT_EQ(c.tid, 0);
+  EXPECT_EQ(c.calls, 1);
+  EXPECT_EQ(team.sleeps(), 0u);
+}
+
+TEST(Team, RejectsBadArguments) {
+  EXPECT_THROW(Team(0), std::invalid_argument);
+  EXPECT_THROW(Team(2, -1), std::invalid_argument);
+}
+
+TEST(Team, ShareCoversEveryItemOnce) {
+  for (int n : {0, 1, 5, 80, 481})
+    for (int nt : {1, 2, 3, 7}) {
+      int next = 0;
+      for (int t = 0; t < nt; ++t) {
+        const Range r = share(n, t, nt);
+        EXPECT_EQ(r.b, next) << n << " items, " << nt << " threads";
+        EXPECT_LE(r.e - r.b, n / nt + 1);
+        next = r.e;
+      }
+      EXPECT_EQ(next, n);
+    }
+}
+
+}  // namespace
+}  // namespace imutext::team
