@@ -29,11 +29,12 @@ Config base_config(bool offline) {
 // graph runs, bit for bit across thread counts and under TSan, tools/sanitize.sh).
 bool conflict(const plan::Op& a, const plan::Op& b) {
   if (a.split == plan::Split::kThread0 && b.split == plan::Split::kThread0) return false;
-  if (a.frames && a.frames == b.frames) return false;
-  auto meets = [](const std::vector<int>& x, const std::vector<int>& y) {
+  const bool by_frames = a.frames && a.frames == b.frames;
+  // By frames, a shared buffer conflicts only when the two lay its frames out differently.
+  auto meets = [&](const std::vector<int>& x, const std::vector<int>& y) {
     for (int i : x)
       for (int j : y)
-        if (i == j) return true;
+        if (i == j && (!by_frames || a.frame_floats(i) == 0 || a.frame_floats(i) != b.frame_floats(i))) return true;
     return false;
   };
   return meets(a.writes, b.reads) || meets(a.writes, b.writes) || meets(a.reads, b.writes);

@@ -161,6 +161,32 @@ TEST(Session, BitIdenticalAcrossThreadCountsAndRuns) {
   if (!not_checked.empty()) GTEST_SKIP() << "not checked (made by command 1):" << not_checked;
 }
 
+// A missing barrier shows as an output that differs now and then (a race between two
+// ops that share a buffer): many runs on 2 and 3 threads, each bit for bit the
+// 1-thread one. Under TSan (tools/sanitize.sh) a single run suffices to report it. The
+// base model is the one whose sensor encoder and stage 0 are split by frames with
+// buffers laid out differently from op to op (the first version of the by-frames
+// derivation missed that, and this test caught it 2 times in 15 on AVX2).
+TEST(Session, ManyRunsOnSeveralThreadsAreBitIdentical) {
+  if (!have("base_online")) GTEST_SKIP() << "no base_online (made by command 1)";
+  const Loaded l = load("base_online");
+  for (Isa isa : kAllIsas) {
+    if (!isa_supported(isa)) continue;
+    const auto cm = CompiledModel::compile(l.model, isa);
+    Session one(cm, {.threads = 1});
+    const WindowOutputs ref = one.run(l.in.imu.data());
+    for (int threads : {2, 3}) {
+      Session s(cm, {.threads = threads});
+      int differ = 0;
+      for (int r = 0; r < 8; ++r) {
+        const WindowOutputs& o = s.run(l.in.imu.data());
+        differ += o.head_out != ref.head_out || o.sigma != ref.sigma;
+      }
+      EXPECT_EQ(differ, 0) << isa_name(isa) << ", " << threads << " threads: runs that differ from 1 thread";
+    }
+  }
+}
+
 TEST(Session, RunAllocatesNothing) {
   for (const char* stem : {"tiny_online_stress", "tiny_offline_stress"}) {
     if (!have(stem)) GTEST_SKIP() << "no " << stem;

@@ -170,30 +170,45 @@ void derive_frames(Plan& p, int T) {
 // A barrier follows an op when the next op reads what another thread may have written
 // since the last barrier, or writes what another may have read or written: thread 0
 // after thread 0 needs none (one thread, program order), nor a by-frames op after
-// by-frames ops (each thread keeps to its own frames in both).
+// by-frames ops that laid the buffer out alike (each thread keeps to its own frames'
+// floats in both; the same buffer holds [T, 128] in one op and [T·6, 64] in another,
+// and then a frame's floats differ).
 void derive_barriers(Plan& p) {
   const size_t nb = p.buffers.size();
   // Who touched a buffer since the last barrier: bit 0 the team (any split), bit 1
-  // thread 0 alone, bit 2 the team by frames.
+  // thread 0 alone, bit 2 the team by frames, with `width` floats per frame (kMixed:
+  // read with several).
+  constexpr size_t kMixed = ~size_t{0};
   std::vector<uint8_t> wr(nb), rd(nb);
+  std::vector<size_t> width(nb);
   auto who = [](const Op& o) -> uint8_t { return o.split == Split::kThread0 ? 2 : o.frames ? 4 : 1; };
   auto hazard = [&](const Op& o) {
     const uint8_t other = 7 & ~(who(o) == 1 ? 0 : who(o));  // what this op conflicts with
+    auto frames_clash = [&](int b, uint8_t seen) {
+      const size_t w = o.frame_floats(b);
+      return who(o) == 4 && (seen & 4) && (w == 0 || width[b] != w);
+    };
     for (int b : o.reads)
-      if (wr[b] & other) return true;
+      if ((wr[b] & other) || frames_clash(b, wr[b])) return true;
     for (int b : o.writes)
-      if ((wr[b] | rd[b]) & other) return true;
+      if (((wr[b] | rd[b]) & other) || frames_clash(b, wr[b] | rd[b])) return true;
     return false;
+  };
+  auto touch = [&](const Op& o, int b) {
+    if (who(o) != 4) return;
+    const size_t w = o.frame_floats(b);
+    width[b] = width[b] == 0 ? w : width[b] == w ? w : kMixed;
   };
   for (size_t i = 0; i < p.ops.size(); ++i) {
     Op& o = p.ops[i];
-    for (int b : o.reads) rd[b] |= who(o);
-    for (int b : o.writes) wr[b] |= who(o);
+    for (int b : o.reads) rd[b] |= who(o), touch(o, b);
+    for (int b : o.writes) wr[b] |= who(o), touch(o, b);
     const bool last = i + 1 == p.ops.size();
     if (!last && hazard(p.ops[i + 1])) {
       o.barrier_after = true;
       std::fill(wr.begin(), wr.end(), 0);
       std::fill(rd.begin(), rd.end(), 0);
+      std::fill(width.begin(), width.end(), 0);
     }
   }
 }
@@ -231,6 +246,22 @@ double Op::flops(const Vars& v) const {
     case OpCode::kSelfAttention:
     case OpCode::kCrossAttention: return 2 * (2 * m * k * K);
     default: return 0;  // element-wise work is not counted (as ONNX's FLOP counts)
+  }
+}
+
+// What exec() touches per frame, by op code (the roles of in / in2 / out / aux there).
+size_t Op::frame_floats(int b) const {
+  if (!frames) return 0;
+  constexpr size_t S = Config::kSensors, F = Config::imu_floats();
+  const size_t rows = static_cast<size_t>(M.fixed / frames);  // rows per frame
+  switch (code) {
+    case OpCode::kLinear: return rows * (b == in ? ldx : ldy);
+    case OpCode::kLayerNorm:
+    case OpCode::kAddTable: return rows * K;
+    case OpCode::kUgsaAttention: return b == in ? S * 3 * K : b == in2 ? S : S * K;  // qkv, u, out
+    case OpCode::kSensorInput: return b == in || b == in2 ? F : b == aux ? S : S * K;  // imu, σ, u, z
+    case OpCode::kPoseOutput: return b == in ? K : b == out ? N * 9 : F;             // head, rotmat, σ, σ out
+    default: return 0;
   }
 }
 

@@ -153,6 +153,9 @@ struct Op {
   double flops(const Vars& v) const;                                                    // multiply-adds × 2
   double bytes_read(const Vars& v) const;                                               // weights + input activations
   double weight_bytes() const;                                                          // packed panels (GEMMs)
+  // By-frames ops: the floats of buffer `buf` that one frame's work reads or writes (its
+  // layout of the buffer: frame f owns [f·w, (f+1)·w)); 0 when unknown.
+  size_t frame_floats(int buf) const;
 };
 
 struct Buffer {

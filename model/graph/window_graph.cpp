@@ -23,8 +23,7 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   g.frames(T);
   // Buffers by role, each reused by every op of that role: the residual stream x, its
   // normed copy n, qkv, attention output, MLP hidden; the text side likewise.
-  const size_t hid = std::max({static_cast<size_t>(cfg.mlp_ratio) * R, static_cast<size_t>(T) * S * cfg.sensor_mlp,
-                               static_cast<size_t>(T) * cfg.unc_hidden, R});
+  const size_t hid = std::max({static_cast<size_t>(cfg.mlp_ratio) * R, static_cast<size_t>(T) * S * cfg.sensor_mlp, R});
   b.imu = g.external("imu");
   b.head = g.external("head_out");
   b.sigma_out = g.external("sigma");
@@ -32,6 +31,9 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   int x = g.buffer("x", R), n = g.buffer("n", R);
   const int qkv = g.buffer("qkv", 3 * R), att = g.buffer("att", R), h = g.buffer("hid", hid);
   const int sigma = g.buffer("sigma", static_cast<size_t>(T) * F), u = g.buffer("u", static_cast<size_t>(T) * S);
+  // Its own buffer: laid out [T, unc_hidden], not as the sensor MLP's [T·6, sensor_mlp],
+  // so the by-frames sensor encoder needs no barrier between them.
+  const int uh = g.buffer("unc.hid", static_cast<size_t>(T) * cfg.unc_hidden);
 
   // x += proj(attention(qkv(LN1(x)))), `attend` adding the attention op itself.
   auto attention_block = [&](const std::string& pre, const char* attn, int xs, int ns, int q, int a, Dim rows, int D,
@@ -52,8 +54,8 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
 
   // §3.1 Uncertainty σ = softplus(fc2(GELU(fc1(x)))) + floor; u_k = Σ σ per sensor;
   // §3.3 embedding z_s = x_s·E[s] + (e[s] + pos[s]), into x as [T·6, c].
-  g.linear("sensor.unc.fc1", b.imu, h, T, F, cfg.unc_hidden, Epilogue::kBiasGelu);
-  g.linear("sensor.unc.fc2", h, sigma, T, cfg.unc_hidden, F, Epilogue::kBias);
+  g.linear("sensor.unc.fc1", b.imu, uh, T, F, cfg.unc_hidden, Epilogue::kBiasGelu);
+  g.linear("sensor.unc.fc2", uh, sigma, T, cfg.unc_hidden, F, Epilogue::kBias);
   {
     float* add = g.take(static_cast<size_t>(S) * c);
     if (add && g.param("sensor.pos"))

@@ -6,7 +6,7 @@
 // descheduled; CPU time does not).
 // CPU: (1) process CPU time of the back-to-back run per second of 60 Hz input; (2) a
 // paced run: one frame every 1/60 s (absolute sleeps) for realtime_s seconds, process
-// CPU time (all threads, including OpenMP spinning between hops) per wall second.
+// CPU time (all threads, including the team's spinning before it sleeps between hops) per wall second.
 #include "tools/cli/bench_stream.h"
 
 #include <algorithm>
