@@ -256,7 +256,7 @@ endif()
 
 # Kernel benchmarks (Google Benchmark): one binary from every bench/bench_*.cpp, with
 # bench/*_avx512.cpp compiled with the AVX-512 flags (entered only after a runtime
-# check), against oneDNN and Eigen. x86-64 only, on the x86-64-v3 baseline (its FMA peak
+# check), against oneDNN, XNNPACK and Eigen. x86-64 only, on the x86-64-v3 baseline (its FMA peak
 # and Eigen comparison are AVX2 code); on ARM64 tools/neon_report.py stands in for it.
 if(IMUTEXT_BUILD_BENCH AND NOT IMUTEXT_ARCH STREQUAL "x86")
   message(STATUS "imutext: kernel benchmarks are x86-64 only, not built")
@@ -265,6 +265,16 @@ endif()
 if(IMUTEXT_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   find_package(dnnl REQUIRED)
+  # XNNPACK, the GEMM peer edge runtimes are built on (bench_gemm.cpp): Debian's
+  # libxnnpack-dev ships no CMake or pkg-config file, and its header includes pthreadpool.h.
+  find_path(IMUTEXT_XNNPACK_INCLUDE xnnpack.h)
+  find_path(IMUTEXT_PTHREADPOOL_INCLUDE pthreadpool.h)
+  find_library(IMUTEXT_XNNPACK_LIB XNNPACK)
+  if(NOT IMUTEXT_XNNPACK_INCLUDE OR NOT IMUTEXT_PTHREADPOOL_INCLUDE OR NOT IMUTEXT_XNNPACK_LIB)
+    message(FATAL_ERROR "imutext: the kernel benchmarks need XNNPACK (xnnpack.h, pthreadpool.h, "
+                        "libXNNPACK.so): apt-get install libxnnpack-dev libpthreadpool-dev, "
+                        "or configure with -DIMUTEXT_BUILD_BENCH=OFF")
+  endif()
   find_package(OpenMP REQUIRED)
   file(GLOB IMUTEXT_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/bench_*.cpp
        ${CMAKE_SOURCE_DIR}/bench/*_avx512.cpp)
@@ -275,8 +285,10 @@ if(IMUTEXT_BUILD_BENCH)
       set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512_FLAGS}")
     endif()
   endforeach()
+  target_include_directories(imutext_bench_kernels SYSTEM PRIVATE ${IMUTEXT_XNNPACK_INCLUDE}
+                             ${IMUTEXT_PTHREADPOOL_INCLUDE})
   target_link_libraries(imutext_bench_kernels PRIVATE imutext benchmark::benchmark DNNL::dnnl
-                        Eigen3::Eigen OpenMP::OpenMP_CXX)
+                        ${IMUTEXT_XNNPACK_LIB} Eigen3::Eigen OpenMP::OpenMP_CXX)
   # Model-level benchmarks (CLIP tower, offline window) read weights/ from the source tree.
   target_compile_definitions(imutext_bench_kernels PRIVATE IMUTEXT_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 endif()

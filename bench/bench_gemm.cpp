@@ -1,13 +1,16 @@
 // GEMM at every Linear shape of the base model (SPEC §3–§7): ours (every supported
 // variant of gemm_variants(), on weights packed once), oneDNN's matmul primitive on
-// weights reordered once into its preferred layout (format_tag::any), and Eigen.
+// weights reordered once into its preferred layout (format_tag::any), XNNPACK's
+// fully_connected_nc_f32 operator (weights packed once, at its creation), and Eigen.
 // fp32 and bf16 (ours: the bf16-gemm variants; oneDNN: "onednn-bf16"), bias included (kBias epilogue; ours also with
-// the fused GELU, ".../gelu"), single thread; ".../cold" is ours with the weights out of cache, as in the graph.
+// the fused GELU, ".../gelu"), single thread; ".../cold" is ours (and XNNPACK) with the weights out of cache, as in
+// the graph.
 // Counters: GFLOPs = 2·M·N·K / time, pct_peak = that as a share of the measured FMA peak (bench/machine.h).
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
-#include <map>
 #include <cstdlib>
+#include <map>
 #include <memory>
 #include <random>
 #include <set>
@@ -23,6 +26,7 @@
 #include "kernels/gemm/gemm.h"
 #include "oneapi/dnnl/dnnl.hpp"
 #include "tests/gemm_shapes.h"
+#include "xnnpack.h"
 
 #define EIGEN_LINEAR_NAME eigen_linear_avx2
 #include "bench/eigen_linear.inc"
@@ -103,10 +107,11 @@ void bm_ours(benchmark::State& st, Shape s, GemmVariant v, Epilogue e) {
 // 20 MB of prepacked weights (base online) through a 1–2 MB L2: enough packed copies to
 // fill 64 MB, a different one every call, so each call reads its weights from L3 or
 // DRAM. The hot/cold ratio is the cache cost of the shape.
+size_t cold_copies(size_t weight_bytes) { return std::max<size_t>(2, (64u << 20) / weight_bytes); }
 void bm_ours_cold(benchmark::State& st, Shape s, GemmVariant v) {
   const auto w = rnd(static_cast<size_t>(s.N) * s.K, 1), b = rnd(s.N, 2), xs = rnd(static_cast<size_t>(s.M) * s.K, 3);
   const size_t floats = gemm_packed_floats(s.N, s.K, v.isa, v.type);
-  const size_t copies = std::max<size_t>(2, (64u << 20) / (floats * sizeof(float)));
+  const size_t copies = cold_copies(floats * sizeof(float));
   Buf packed = alloc(floats * copies);
   for (size_t c = 0; c < copies; ++c) gemm_pack(w.data(), b.data(), s.N, s.K, v.isa, packed.get() + c * floats, v.type);
   Buf x = alloc(static_cast<size_t>(s.M) * s.K), y = alloc(static_cast<size_t>(s.M) * s.N);
@@ -158,6 +163,57 @@ void bm_onednn(benchmark::State& st, Shape s, bool bf16) {
   set_counters(st, s, bf16 && peak_bf16_gflops() > 0);
 }
 
+// XNNPACK's fully-connected operator (float32, the 2022 API of Debian 12's
+// libxnnpack-dev: batch size and threadpool given at setup). Weights [N,K] row-major as
+// nn.Linear (no XNN_FLAG_TRANSPOSE_WEIGHTS), bias, no clamp (output range ±infinity),
+// no threadpool: the calling thread alone. Created and set up once; only
+// xnn_run_operator is timed. Cold: the operator packs its weights inside itself, so
+// cold_copies operators (sized by the unpacked weights and bias), a different one every
+// call, as in bm_ours_cold. One untimed run per operator checks the first and last
+// rows against a double dot product, so a misread layout cannot pass as a fast peer.
+struct XnnDelete {
+  void operator()(xnn_operator_t op) const { xnn_delete_operator(op); }
+};
+using XnnOp = std::unique_ptr<xnn_operator, XnnDelete>;
+void bm_xnnpack(benchmark::State& st, Shape s, bool cold) {
+  static const xnn_status init = xnn_initialize(nullptr);
+  if (init != xnn_status_success) return st.SkipWithError("xnn_initialize failed (unsupported CPU?)");
+  const auto w = rnd(static_cast<size_t>(s.N) * s.K, 1), b = rnd(s.N, 2);
+  // XNNPACK may read XNN_EXTRA_BYTES past the input.
+  std::vector<float> x = rnd(static_cast<size_t>(s.M) * s.K + XNN_EXTRA_BYTES / sizeof(float), 3);
+  std::vector<float> y(static_cast<size_t>(s.M) * s.N);
+  const size_t copies = cold ? cold_copies((static_cast<size_t>(s.N) * s.K + s.N) * sizeof(float)) : 1;
+  std::vector<XnnOp> ops;
+  for (size_t c = 0; c < copies; ++c) {
+    xnn_operator_t op = nullptr;
+    if (xnn_create_fully_connected_nc_f32(s.K, s.N, s.K, s.N, w.data(), b.data(), -INFINITY, INFINITY, 0, &op) !=
+        xnn_status_success)
+      return st.SkipWithError("xnn_create_fully_connected_nc_f32 failed");
+    ops.emplace_back(op);
+    if (xnn_setup_fully_connected_nc_f32(op, s.M, x.data(), y.data(), nullptr) != xnn_status_success ||
+        xnn_run_operator(op, nullptr) != xnn_status_success)
+      return st.SkipWithError("xnn_setup_fully_connected_nc_f32 or xnn_run_operator failed");
+    for (int m : {0, s.M - 1})
+      for (int n = 0; n < s.N; ++n) {
+        double ref = b[n];
+        for (int k = 0; k < s.K; ++k) ref += double(x[size_t(m) * s.K + k]) * w[size_t(n) * s.K + k];
+        if (std::abs(y[size_t(m) * s.N + n] - ref) > 1e-4 * (1 + std::abs(ref)))
+          return st.SkipWithError("XNNPACK's output differs from the reference (weight layout?)");
+      }
+  }
+  size_t c = 0;
+  for (auto _ : st) {
+    if (xnn_run_operator(ops[c].get(), nullptr) != xnn_status_success) {
+      st.SkipWithError("xnn_run_operator failed");
+      break;
+    }
+    c = c + 1 == copies ? 0 : c + 1;
+    benchmark::DoNotOptimize(y.data());
+    benchmark::ClobberMemory();
+  }
+  set_counters(st, s);
+}
+
 void bm_eigen(benchmark::State& st, Shape s, bool avx512) {
   const auto w = rnd(static_cast<size_t>(s.N) * s.K, 1), b = rnd(s.N, 2), x = rnd(static_cast<size_t>(s.M) * s.K, 3);
   std::vector<float> y(static_cast<size_t>(s.M) * s.N);
@@ -187,6 +243,8 @@ const bool kRegistered = [] {
     }
     benchmark::RegisterBenchmark((base + "onednn").c_str(), bm_onednn, s, false);
     benchmark::RegisterBenchmark((base + "onednn-bf16").c_str(), bm_onednn, s, true);
+    benchmark::RegisterBenchmark((base + "xnnpack").c_str(), bm_xnnpack, s, false);
+    benchmark::RegisterBenchmark((base + "xnnpack/cold").c_str(), bm_xnnpack, s, true);
     benchmark::RegisterBenchmark((base + "eigen-avx2").c_str(), bm_eigen, s, false);
     if (isa_supported(Isa::kAvx512)) benchmark::RegisterBenchmark((base + "eigen-avx512").c_str(), bm_eigen, s, true);
   }

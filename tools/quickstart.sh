@@ -11,7 +11,8 @@ BUILD=${IMUTEXT_BUILD:-$ROOT/build}
 
 PACKAGES=(build-essential cmake ninja-build pkg-config git
           libeigen3-dev libxsimd-dev nlohmann-json3-dev libgtest-dev libgmock-dev
-          libbenchmark-dev libdnnl-dev zlib1g-dev python3-torch python3-numpy python3-matplotlib
+          libbenchmark-dev libdnnl-dev libxnnpack-dev libpthreadpool-dev  # kernel bench peers
+          zlib1g-dev python3-torch python3-numpy python3-matplotlib
           clang-14 libclang-rt-14-dev libomp-14-dev  # sanitizers and fuzzing
           clang-format-14                           # the format check of command 2
           pybind11-dev python3-pybind11 python3-dev  # the Python module

@@ -21,6 +21,7 @@ SUDO=; [[ $(id -u) -ne 0 ]] && SUDO=sudo
 need=()
 for p in python3-torch python3-numpy python3-matplotlib libgfortran5 cmake ninja-build \
          libeigen3-dev libxsimd-dev nlohmann-json3-dev libbenchmark-dev libdnnl-dev \
+         libxnnpack-dev libpthreadpool-dev \
          libgtest-dev libgmock-dev zlib1g-dev; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || need+=("$p")
 done
