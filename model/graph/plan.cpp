@@ -80,6 +80,14 @@ float* Builder::take(size_t n) {
   return r;
 }
 
+const float* Builder::constant(const std::string& name) {
+  if (!p_) return nullptr;
+  const std::span<const float> src = p_->get(name);
+  float* dst = take(src.size());
+  if (dst) std::copy(src.begin(), src.end(), dst);
+  return dst;
+}
+
 Op& Builder::op(OpCode code, OpKind kind, Split split, std::vector<int> reads, std::vector<int> writes) {
   Op o{};
   o.code = code, o.kind = kind, o.split = split;
@@ -111,7 +119,20 @@ PackedGemm Builder::pack(const std::string& weight, const std::string& bias, int
     throw std::invalid_argument("imutext: " + weight + ": K = " + std::to_string(K) +
                                 " is past the bf16 GEMM's limit of " + std::to_string(kGemmBf16StackBytes / 2));
   float* dst = take(gemm_packed_floats(N, K, isa_, precision_));
-  if (dst && p_) gemm_pack(p_->ptr(weight), bias.empty() ? nullptr : p_->ptr(bias), N, K, isa_, dst, precision_);
+  if (dst && p_) {
+    // Panels are independent: packed ~256 KB of weight rows at a time, each chunk's file
+    // pages released once packed, so the peak stays near the packed size.
+    const float* w = p_->ptr(weight);
+    const float* b = bias.empty() ? nullptr : p_->ptr(bias);
+    const int nr = gemm_nr(isa_), rows = std::max(nr, (65536 / std::max(K, 1)) / nr * nr);
+    for (int n0 = 0; n0 < N; n0 += rows) {
+      const int n = std::min(rows, N - n0);
+      const std::span<const float> part(w + static_cast<size_t>(n0) * K, static_cast<size_t>(n) * K);
+      gemm_pack(part.data(), b ? b + n0 : nullptr, n, K, isa_, dst + gemm_packed_floats(n0, K, isa_, precision_),
+                precision_);
+      p_->release(part);
+    }
+  }
   return gemm_packed(dst, N, K, isa_, precision_);
 }
 
@@ -122,7 +143,7 @@ void Builder::layernorm(const std::string& prefix, int in, int out, Dim rows, in
   Op& o = op(OpCode::kLayerNorm, OpKind::kNorm, Split::kRows, {in}, {out});
   o.label = prefix;
   o.in = in, o.out = out, o.M = rows, o.K = dim;
-  o.c0 = param(gamma), o.c1 = param(beta);
+  o.c0 = constant(gamma), o.c1 = constant(beta);
   o.layernorm = layernorm_variant(isa_).run;
 }
 
@@ -196,6 +217,7 @@ Plan build(const Params* params, Isa isa, Precision precision, AlignedFloats& pa
     fill.base_ = packed.data();
   }
   spec(fill);
+  if (params) params->release_all();  // the rest: small tensors folded into tables
   fill.plan_.isa = isa;
   fill.plan_.precision = precision;
   derive_barriers(fill.plan_);

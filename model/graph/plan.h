@@ -181,9 +181,13 @@ class Builder {
 
   int buffer(const std::string& name, size_t floats);
   int external(const std::string& name);
+  // A parameter, read while building (to fold into a table); an op keeps none of these.
   const float* param(const std::string& name) const { return p_ ? p_->ptr(name) : nullptr; }
   // Storage in the packed buffer (nullptr in the counting pass or shapes-only).
   float* take(size_t floats);
+  // A parameter an op runs from, copied into the packed buffer (nullptr as take): the
+  // plan holds no pointer into the weights, whose file pages build() releases.
+  const float* constant(const std::string& name);
 
   void linear(const std::string& prefix, int in, int out, Dim M, int K, int N, Epilogue e, bool bias = true,
               std::string weight = "", std::string bias_name = "");
@@ -219,7 +223,9 @@ class Builder {
   Plan plan_;
 };
 
-// Runs `spec` (count pass, then fill pass), packs into `packed`, derives the barriers.
+// Runs `spec` (count pass, then fill pass), packs into `packed`, derives the barriers,
+// and releases the weights file's pages (Params::release_all): the plan runs from
+// `packed` alone.
 // Throws std::invalid_argument when no GEMM variant runs `precision` on `isa` here.
 Plan build(const Params* params, Isa isa, Precision precision, AlignedFloats& packed,
            const std::function<void(Builder&)>& spec);

@@ -48,7 +48,7 @@ Session::Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt) : 
   plan::plan_arena(p, arena_, run_);
   const Config& cfg = cm_->config();
   const size_t T = cfg.frames;
-  if (cfg.offline() && cm_->model().params.has_clip()) {
+  if (cfg.offline() && cm_->model().params.has_clip() && opt_.clip_tower) {
     tower_ = std::make_unique<ClipTower>(cm_->model_ptr(), opt_.threads, cm_->isa(), cm_->precision());
     clip_.assign(static_cast<size_t>(cfg.max_labels) * cfg.text->width, 0.f);
   }
@@ -80,7 +80,10 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
     if (labels->clip.empty() && labels->n > 0) {  // a window may have no labels at all
       // Token ids only: the session's CLIP tower (optimised kernels, no allocation).
       if (!tower_)
-        throw Error(source + ": labels given as tokens, but the model has no CLIP tower; give bank features");
+        throw Error(source + (cm_->model().params.has_clip()
+                                  ? ": labels given as tokens, but the session was made without its CLIP tower "
+                                    "(SessionOptions::clip_tower); give bank features"
+                                  : ": labels given as tokens, but the model has no CLIP tower; give bank features"));
       tower_->run(labels->tokens.data(), labels->n, clip_.data());
       clip = clip_.data();
     }

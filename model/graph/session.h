@@ -64,6 +64,10 @@ std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels = 0);
 struct SessionOptions {
   int threads = 2;
   bool profile = false;  // per-op timing on thread 0 (a clock read per op)
+  // Offline models with CLIP weights: the session's own tower, for run() with token-id
+  // labels. false: none (its packed weights and worst-case arena, ~100 MB in base, are
+  // not made); run() then takes CLIP features only, as for a bank-only model.
+  bool clip_tower = true;
 };
 
 using OpKind = plan::OpKind;

@@ -60,7 +60,7 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
     plan::Op& o = g.op(OpCode::kSensorInput, OpKind::kElementwise, Split::kRows, {b.imu, sigma}, {sigma, u, x});
     o.label = "sensor.embed";
     o.in = b.imu, o.in2 = sigma, o.aux = u, o.out = x, o.M = T, o.K = c;
-    o.c0 = g.param("sensor.embed.weight"), o.c1 = add, o.f = cfg.sigma_floor;
+    o.c0 = g.constant("sensor.embed.weight"), o.c1 = add, o.f = cfg.sigma_floor;
     o.activation = &g.activation();
     g.trace("sensor.u", u, {T, S});
     g.trace("sensor.embed.out", x, {T, S, c});
@@ -130,7 +130,7 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
     {
       plan::Op& o = g.op(OpCode::kTextInput, OpKind::kElementwise, Split::kThread0, {b.clip}, {tx});
       o.label = "text.in";
-      o.in = b.clip, o.out = tx, o.M = rows, o.K = w, o.c0 = g.param("text.cls"), o.c1 = g.param("text.group");
+      o.in = b.clip, o.out = tx, o.M = rows, o.K = w, o.c0 = g.constant("text.cls"), o.c1 = g.constant("text.group");
       g.trace("text.clip.out", b.clip, {Dim(Var::kLabels), w});
       g.trace("text.in", tx, {rows, w});
     }
@@ -151,7 +151,8 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
       plan::Op& o = g.op(OpCode::kFusionText, OpKind::kElementwise, Split::kThread0, {cls, m}, {m});
       o.label = "fusion.text_in";
       o.in = cls, o.out = m, o.M = rows, o.K = C;
-      o.c0 = g.param("fusion.group") ? g.param("fusion.group") + C : nullptr;
+      const float* group = g.constant("fusion.group");
+      o.c0 = group ? group + C : nullptr;
     }
     {
       float* add = g.take(R);

@@ -1,6 +1,9 @@
 // The SPEC §9 tensor list for a config, and binding a file against it.
 #include "model/io/params.h"
 
+#include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <set>
 
 #include "model/api/error.h"
@@ -41,6 +44,15 @@ class SpecList {
 };
 
 bool is_clip(std::string_view name) { return name.starts_with(kClipPrefix); }
+
+// Load-time passes over a mapped tensor go 1 MB at a time, releasing each chunk after
+// it (SafeTensors::release), so loading never holds a whole large tensor resident.
+constexpr size_t kChunkBytes = size_t{1} << 20;
+template <class F>
+void for_chunks(std::span<const std::byte> bytes, F&& f) {
+  for (size_t at = 0; at < bytes.size(); at += kChunkBytes)
+    f(bytes.subspan(at, std::min(kChunkBytes, bytes.size() - at)));
+}
 
 // "'a', 'b', 'c' and 7 more": lists in error messages stay readable.
 std::string name_list(const std::vector<std::string>& names, size_t cap = 10) {
@@ -142,7 +154,7 @@ std::vector<ParamSpec> expected_params(const Config& cfg, bool with_clip) {
   return std::move(l.out);
 }
 
-Params Params::bind(const SafeTensors& file, const Config& cfg) {
+Params Params::bind_impl(const SafeTensors& file, const Config& cfg, bool view) {
   const std::vector<std::string> names = file.names();  // sorted
   size_t clip_in_file = 0;
   for (const auto& n : names) clip_in_file += is_clip(n);
@@ -192,30 +204,65 @@ Params Params::bind(const SafeTensors& file, const Config& cfg) {
   Params p;
   p.has_clip_ = with_clip;
   for (const auto& spec : expected) {
-    std::vector<float> v = file.to_f32(spec.name);
-    check_finite(v, file.path(), spec.name);
-    p.tensors_.emplace(spec.name, std::move(v));
+    Tensor& t = p.tensors_[spec.name];
+    const std::span<const std::byte> raw = file.raw(spec.name);
+    if (view && file.info(spec.name).dtype == DType::F32 && std::endian::native == std::endian::little &&
+        reinterpret_cast<uintptr_t>(raw.data()) % alignof(float) == 0) {
+      t.view = {reinterpret_cast<const float*>(raw.data()), raw.size() / sizeof(float)};
+    } else {
+      t.owned = file.to_f32(spec.name);
+      t.view = t.owned;
+    }
+    if (!t.owned.empty()) {
+      check_finite(t.view, file.path(), spec.name);
+      continue;
+    }
+    // A view is scanned and released a chunk at a time: a 100 MB table is never all resident.
+    for_chunks(raw, [&](std::span<const std::byte> part) {
+      const std::span<const float> f(reinterpret_cast<const float*>(part.data()), part.size() / sizeof(float));
+      if (first_nonfinite(f) != f.size()) check_finite(t.view, file.path(), spec.name);  // names the element
+      file.release(part.data(), part.size());
+    });
   }
   return p;
+}
+
+Params Params::bind(const SafeTensors& file, const Config& cfg) { return bind_impl(file, cfg, false); }
+
+Params Params::bind(std::shared_ptr<const SafeTensors> file, const Config& cfg) {
+  Params p = bind_impl(*file, cfg, true);
+  p.file_ = std::move(file);
+  return p;
+}
+
+std::span<const std::byte> Params::source() const { return file_ ? file_->mapping() : std::span<const std::byte>{}; }
+
+void Params::release(std::span<const float> part) const {
+  if (file_) file_->release(part.data(), part.size_bytes());
+}
+
+void Params::release_all() const {
+  if (file_) file_->release_all();
 }
 
 std::span<const float> Params::get(std::string_view name) const {
   auto it = tensors_.find(name);
   if (it == tensors_.end()) throw Error("no parameter " + quote(name));
-  return it->second;
+  return it->second.view;
 }
 
 bool Params::has(std::string_view name) const { return tensors_.contains(name); }
 
 size_t Params::count() const {
   size_t n = 0;
-  for (const auto& [_, v] : tensors_) n += v.size();
+  for (const auto& [_, t] : tensors_) n += t.view.size();
   return n;
 }
 
-Model Model::load(const std::string& path) { return from_file(SafeTensors::open(path)); }
+namespace {
 
-Model Model::from_file(const SafeTensors& file) {
+// keep: the mapped file, for views (Model::load); null: copies (from_file).
+Model bind_model(const SafeTensors& file, std::shared_ptr<const SafeTensors> keep) {
   const std::string& path = file.path();
   const std::string& format = file.metadata_value("imutext.format");
   if (format != "1") {
@@ -225,15 +272,32 @@ Model Model::from_file(const SafeTensors& file) {
   Model m;
   m.path = path;
   m.config = Config::from_json(file.metadata_value("imutext.config"), path);
-  m.params = Params::bind(file, m.config);
+  m.params = keep ? Params::bind(std::move(keep), m.config) : Params::bind(file, m.config);
   if (m.params.has_clip()) {
     Sha256 h;
     for (const auto& n : file.names()) {  // sorted by name, as SPEC §5 asks
-      if (is_clip(n)) h.update(file.raw(n));
+      if (!is_clip(n)) continue;
+      for_chunks(file.raw(n), [&](std::span<const std::byte> part) {
+        h.update(part);
+        file.release(part.data(), part.size());
+      });
     }
     m.clip_digest = h.hex_digest();
   }
   return m;
 }
+
+}  // namespace
+
+Model Model::load(const std::string& path) {
+  auto file = std::make_shared<const SafeTensors>(SafeTensors::open(path));
+  Model m = bind_model(*file, file);
+  // Binding read every page (finiteness, CLIP digest); what runs reads them again: the
+  // fast engine once, to pack, the plain engine each window (from the page cache).
+  m.params.release_all();
+  return m;
+}
+
+Model Model::from_file(const SafeTensors& file) { return bind_model(file, nullptr); }
 
 }  // namespace imutext

@@ -398,6 +398,24 @@ std::span<const std::byte> SafeTensors::raw(std::string_view name) const {
   return {impl_->data + t.begin, t.end - t.begin};
 }
 
+std::span<const std::byte> SafeTensors::mapping() const {
+  return {static_cast<const std::byte*>(impl_->map), impl_->map_size};
+}
+
+void SafeTensors::release(const void* p, size_t n) const {
+  const auto lo = reinterpret_cast<uintptr_t>(impl_->map), hi = lo + impl_->map_size;
+  const auto page = static_cast<uintptr_t>(sysconf(_SC_PAGESIZE));
+  const uintptr_t b = std::max(lo, (reinterpret_cast<uintptr_t>(p) + page - 1) & ~(page - 1));
+  const uintptr_t e = std::min(hi, (reinterpret_cast<uintptr_t>(p) + n) & ~(page - 1));
+  if (!impl_->map || e <= b) return;
+  // Advice only: a failure leaves the pages resident, which is still correct.
+  (void)madvise(reinterpret_cast<void*>(b), e - b, MADV_DONTNEED);
+}
+
+void SafeTensors::release_all() const {
+  if (impl_->map) (void)madvise(impl_->map, impl_->map_size, MADV_DONTNEED);
+}
+
 std::vector<float> SafeTensors::to_f32(std::string_view name) const {
   const TensorInfo& t = impl_->get(name);
   const std::byte* p = impl_->data + t.begin;

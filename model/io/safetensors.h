@@ -60,6 +60,17 @@ class SafeTensors {
   const std::string& metadata_value(std::string_view key) const;
 
   std::span<const std::byte> raw(std::string_view name) const;
+  // The mapped file (empty for from_bytes): the address range Params views and the
+  // fast engine must not point into.
+  std::span<const std::byte> mapping() const;
+  // Drops this process's resident pages of [p, p + n) (the whole pages inside it) or of
+  // the whole mapping: madvise(MADV_DONTNEED). The mapping is PROT_READ and
+  // MAP_PRIVATE, so it never holds a private (copied-on-write) page: a later read maps
+  // the file's page again from the page cache (a minor fault, a disk read if the cache
+  // evicted it) and sees the same bytes. Only residency changes, never contents, so
+  // every view stays valid. A no-op for from_bytes and for ranges outside the mapping.
+  void release(const void* p, size_t n) const;
+  void release_all() const;
   // Converted copies. to_f32 accepts F32, F16 and BF16 (F16 with subnormals, Inf and
   // NaN as IEEE); to_i32 accepts I32 and I64 (range-checked). Wrong dtype throws.
   std::vector<float> to_f32(std::string_view name) const;

@@ -28,7 +28,11 @@ void build_clip_graph(Builder& g, const Config& cfg, int& features) {
   plan::Op& e = g.op(OpCode::kClipEmbed, OpKind::kElementwise, Split::kLabels, {}, {x});
   e.label = "text.clip.embedding";
   e.out = x, e.K = w;
-  e.c0 = g.param("text.clip.token_embedding.weight"), e.c1 = g.param("text.clip.positional_embedding");
+  // The token table stays in the weights (a view into the mapped file, SafeTensors:
+  // vocab × width, 101 MB in base): a run reads only its labels' rows, so only their
+  // pages are resident, where a packed copy would keep all of it. The one op pointer
+  // not into the packed buffer (tests/test_memory.cpp checks that it is the only one).
+  e.c0 = g.param("text.clip.token_embedding.weight"), e.c1 = g.constant("text.clip.positional_embedding");
   for (int l = 0; l < tc.clip_layers; ++l) {
     const std::string pre = "text.clip.transformer.resblocks." + std::to_string(l);
     // x += out_proj(causal MHA(ln_1(x))), heads split per label.

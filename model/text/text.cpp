@@ -13,9 +13,9 @@ namespace imutext {
 
 LabelEncoder::LabelEncoder(const Model& model, const ClipTokenizer* tokenizer, const LabelBank* bank, int threads,
                            size_t cache_capacity)
-    : model_(model), tokenizer_(tokenizer), bank_(bank), capacity_(cache_capacity) {
+    : model_(model), tokenizer_(tokenizer), bank_(bank), threads_(threads), capacity_(cache_capacity) {
   if (!model.config.offline()) throw Error(model.path + ": an online model takes no labels");
-  if (model.params.has_clip()) tower_ = std::make_unique<ClipTower>(model, threads);
+  if (threads < 1) throw Error("label encoder: threads must be >= 1, got " + std::to_string(threads));
 }
 
 LabelEncoder::Stats resolve_label_texts(const Model& model, std::vector<SequenceLabel>& labels,
@@ -57,10 +57,11 @@ void LabelEncoder::encode(std::span<const std::string> texts, float* out) {
     misses.push_back(i);
   }
   if (misses.empty()) return;
-  if (!tower_ || !tokenizer_)
+  if (!model_.params.has_clip() || !tokenizer_)
     throw Error("label " + quote(texts[misses[0]]) + " is not in the label bank, and " +
-                (!tower_ ? model_.path + " has no CLIP weights to encode it"
-                         : std::string("no CLIP vocabulary was given to the tokenizer (--vocab)")));
+                (!model_.params.has_clip() ? model_.path + " has no CLIP weights to encode it"
+                                           : std::string("no CLIP vocabulary was given to the tokenizer (--vocab)")));
+  if (!tower_) tower_ = std::make_unique<ClipTower>(model_, threads_);
   // One tower batch (at most max_labels per run) for every miss.
   const size_t batch = static_cast<size_t>(model_.config.max_labels);
   std::vector<int32_t> tokens;

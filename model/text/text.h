@@ -42,7 +42,8 @@ class LabelEncoder {
   const Model& model_;
   const ClipTokenizer* tokenizer_;
   const LabelBank* bank_;
-  std::unique_ptr<ClipTower> tower_;
+  std::unique_ptr<ClipTower> tower_;  // built at the first miss: a bank-only run packs no tower
+  int threads_;
   size_t capacity_;
   std::list<std::pair<std::string, std::vector<float>>> lru_;  // front = most recent
   std::unordered_map<std::string, decltype(lru_)::iterator> index_;

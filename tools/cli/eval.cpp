@@ -131,7 +131,7 @@ int cmd_eval(const Args& a) {
 
   const int threads = int_option(a, "threads", 2, 1, 256);
   const auto cm = CompiledModel::compile(model, opt.isa, opt.precision);
-  Session session(cm, SessionOptions{.threads = threads});
+  Session session(cm, SessionOptions{.threads = threads, .clip_tower = false});  // the driver gives it features
   SequenceOutputs s;
   size_t n_labels = 0;
   if (cfg.offline()) {

@@ -63,7 +63,9 @@ int cmd_run(const Args& a) {
   if (!plain) {
     const CompileOptions opt = compile_options(a);
     cm = CompiledModel::compile(model, opt.isa, opt.precision);
-    session = std::make_unique<Session>(cm, SessionOptions{.threads = threads});
+    // Only a window's token labels run the session's tower; offline sequences give it
+    // features (run_sequence encodes token labels once, with a tower of its own).
+    session = std::make_unique<Session>(cm, SessionOptions{.threads = threads, .clip_tower = mode == "window"});
   }
   const auto run_window = [&](const float* win, const WindowLabels* lb, const TraceFn& trace) {
     return plain ? run_window_plain(model, win, lb, trace) : session->run(win, lb);
