@@ -1,6 +1,7 @@
 // SPEC §8 offline sequences and SPEC §5 label selection, against tools/reference/
 // sequence.py (weights/sequence.ref.tiny_offline_stress.safetensors: 167 frames, three
 // windows, frame labels that merge, 17 sequence labels so k >= 15 selects ⌈k/3⌉).
+#include <algorithm>
 #include <filesystem>
 #include <tuple>
 
@@ -10,7 +11,9 @@
 #include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
 #include "model/graph/session.h"
+#include "model/text/bank.h"
 #include "model/text/clip.h"
+#include "model/text/text.h"
 #include "tests/test_util.h"
 
 namespace imutext {
@@ -91,6 +94,47 @@ TEST(Sequence, SessionMatchesReferenceOnOneAndTwoThreads) {
     EXPECT_EQ(o.window_t0, (std::vector<int64_t>{0, 80, s.L - 80}));
     expect_outputs(s, o);
   }
+}
+
+// The trained bank-only offline model (no text.clip.*) over the held-out sequence, its
+// labels' features from its label bank, against sequence.py --bank on the same files
+// (weights/sequence.ref.trained_offline.safetensors, made by make_defaults.sh: 4.3 MB,
+// not committed). Label texts go through the same resolve_label_texts as `imutext eval`.
+TEST(Sequence, TrainedOfflineWithBankMatchesReference) {
+  const std::string ref = kDir + "/sequence.ref.trained_offline.safetensors";
+  if (!std::filesystem::exists(ref)) GTEST_SKIP() << "no " << ref << " (tools/reference/make_defaults.sh makes it)";
+  Model m = Model::load(kDir + "/trained_offline.safetensors");
+  ASSERT_FALSE(m.params.has_clip()) << "the trained offline model ships bank-only";
+  const SafeTensors in = SafeTensors::open(kDir + "/heldout/imu.safetensors");
+  const auto raw = in.to_f32("imu_raw");
+  const int64_t L = in.info("imu_raw").shape[0];
+  std::vector<float> imu(raw.size());
+  normalize_imu(raw.data(), L, m.config.acc_scale, imu.data());
+  auto labels = read_labels_json(kDir + "/heldout/labels.json", nullptr, m.config.text->context);
+  const LabelBank bank = LabelBank::load(kDir + "/trained_offline.bank.safetensors", m);
+  const auto st = resolve_label_texts(m, labels, nullptr, &bank, 1);
+  EXPECT_EQ(st.tower_labels, 0);
+  for (const auto& l : labels)
+    ASSERT_EQ(l.clip.size(), static_cast<size_t>(m.config.text->width)) << l.text << ": not resolved from the bank";
+  Seq s{std::move(m), SafeTensors::open(ref), std::move(imu), L, std::move(labels)};
+  // The SPEC §5 selection per window, as the reference made it.
+  const auto idx = s.golden.to_i32("select.index");
+  const int K = s.model.config.max_labels, T = s.model.config.frames;
+  ASSERT_EQ(static_cast<int64_t>(idx.size()), K * ((L + T - 1) / T));
+  for (int64_t w = 0; w * K < static_cast<int64_t>(idx.size()); ++w) {
+    const auto sel = select_labels(s.model.config, s.labels, L, std::min(w * T, L - T));
+    for (int k = 0; k < K; ++k)
+      EXPECT_EQ(k < static_cast<int>(sel.size()) ? sel[k].index : -1, idx[w * K + k]) << "window " << w;
+  }
+  const auto cm = CompiledModel::compile(s.model);
+  for (int threads : {1, 2}) {
+    Session session(cm, {.threads = threads});
+    expect_outputs(s, run_sequence(s.model, s.imu.data(), L, s.labels,
+                                   [&](const float* w, const WindowLabels& lb) { return session.run(w, &lb); }));
+  }
+  expect_outputs(s, run_sequence(s.model, s.imu.data(), L, s.labels, [&](const float* w, const WindowLabels& lb) {
+                   return run_window_plain(s.model, w, &lb);
+                 }));
 }
 
 TEST(Sequence, PlainEngineMatchesReference) {

@@ -93,6 +93,19 @@ if fresh "$W/heldout/imu.safetensors" "$W/heldout/truth.safetensors" "$W/heldout
   echo "heldout: up to date"
 else "$PY" "$here/motion.py" --seed 7 --seconds 20 --mounting --out "$W/heldout"; fi
 
+# The PyTorch numerics of the bank-only trained offline model: the §8 driver over the
+# held-out sequence (raw readings, uncalibrated), its labels' features from the bank.
+# 4.3 MB, so not committed (weights/README.md); the committed trained files are read
+# from weights/ even with --out.
+tw="$ROOT/weights/trained_offline.safetensors" tb="$ROOT/weights/trained_offline.bank.safetensors"
+tref="$W/sequence.ref.trained_offline.safetensors"
+if fresh "$tref" && [ "$tref" -nt "$tw" ] && [ "$tref" -nt "$tb" ] && [ "$tref" -nt "$W/heldout/imu.safetensors" ]; then
+  echo "sequence.ref.trained_offline: up to date"
+else
+  "$PY" "$here/sequence.py" --weights "$tw" --bank "$tb" --input "$W/heldout/imu.safetensors" \
+    --labels "$W/heldout/labels.json" --out "$tref" | tail -n 1
+fi
+
 if [ "$base" = 1 ]; then
   export_model base_online        --config base --variant online  --init default --seed 11
   export_model base_offline       --config base --variant offline --init default --seed 12

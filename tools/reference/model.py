@@ -665,7 +665,8 @@ def weights_metadata(cfg):
 
 def load_model(path, need_clip=True):
     """Build IMUText from a weights file (config from its metadata), parameters as
-    float32 (F16/BF16 files are widened exactly). Returns (model, metadata)."""
+    float32 (F16/BF16 files are widened exactly). need_clip=False accepts a bank-only
+    offline file (model.has_clip False). Returns (model, metadata)."""
     tensors, meta = safetensors_io.load(path)
     if meta.get("imutext.format") != "1":
         raise ValueError(f"{path}: imutext.format is {meta.get('imutext.format')!r}, want '1'")
@@ -673,6 +674,8 @@ def load_model(path, need_clip=True):
     model = IMUText(cfg)
     sd = {k: v.float() for k, v in tensors.items()}
     missing, unexpected = model.load_state_dict(sd, strict=False)
+    # A bank-only file (SPEC §9) leaves text.clip.* out: its tower is random, not the file's.
+    model.has_clip = model.offline and not any(k.startswith("text.clip.") for k in missing)
     if not need_clip:
         missing = [k for k in missing if not k.startswith("text.clip.")]
     if missing or unexpected:

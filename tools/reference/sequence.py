@@ -13,6 +13,15 @@ equal text when their texts are equal.
 
     python3 sequence.py --weights W.safetensors --input imu.safetensors --labels labels.json --out ref.safetensors
     python3 sequence.py --weights W.safetensors --golden-demo --frames 167 --seed 11 --out G.safetensors
+    python3 sequence.py --weights W.safetensors --input imu.safetensors --labels labels.json \
+        --bank B.safetensors --out ref.safetensors
+
+--bank takes each label's CLIP features from a label bank (SPEC §5: `bank.features
+[K,w]`, the K texts in `imutext.bank_labels`) by exact text instead of running the
+CLIP tower, so a bank-only weights file (no text.clip.*, SPEC §9) runs; a text the
+bank lacks goes through the tower when the file has one, else is an error. The output
+then also holds `select.index [W,max_labels]` / `select.time` (the per-window SPEC §5
+selection, -1 past the last).
 
 --golden-demo makes the committed sequence golden: synth.generate(frames, seed) and a
 fixed label set that merges equal frame labels, drops an empty span and selects
@@ -92,8 +101,42 @@ def window_starts(L, T):
     return starts
 
 
-def run_sequence(model, imu_raw, labels, tokens):
-    """imu_raw [L,6,12]; labels (normalised, see normalise_labels); tokens [N,ctx] I32.
+def read_bank(path):
+    """A label bank: ({text: row}, features [K,w])."""
+    tensors, meta = safetensors_io.load(path)
+    if meta.get("imutext.format") != "1":
+        raise ValueError(f"{path}: imutext.format is {meta.get('imutext.format')!r}, want '1'")
+    texts = json.loads(meta["imutext.bank_labels"])
+    feats = tensors["bank.features"].float()
+    if feats.shape[0] != len(texts):
+        raise ValueError(f"{path}: bank.features has {feats.shape[0]} rows for {len(texts)} labels")
+    return {t: i for i, t in enumerate(texts)}, feats
+
+
+def label_features(model, labels, tokens, bank=None, bank_path="bank"):
+    """CLIP features [N,w] of the labels: bank rows by exact text (SPEC §5), the rest
+    through the model's CLIP tower; a text the bank lacks is an error without one."""
+    w = model.cfg["text"]["width"]
+    if not labels:
+        return torch.zeros(0, w)
+    index, feats = bank if bank is not None else ({}, None)
+    miss = [i for i, l in enumerate(labels) if l["text"] not in index]
+    if miss and not getattr(model, "has_clip", True):
+        raise ValueError(f"label {labels[miss[0]]['text']!r} is not in {bank_path} and the weights have no "
+                         "text.clip.* to encode it")
+    out = torch.zeros(len(labels), w)
+    with torch.no_grad():
+        if miss:
+            out[miss] = model.text.clip(tokens[miss]).float()
+    for i, l in enumerate(labels):
+        if l["text"] in index:
+            out[i] = feats[index[l["text"]]]
+    return out
+
+
+def run_sequence(model, imu_raw, labels, tokens, clip=None):
+    """imu_raw [L,6,12]; labels (normalised, see normalise_labels); tokens [N,ctx] I32;
+    clip: the labels' CLIP features [N,w] (label_features), else CLIP on the tokens.
     Returns ({name: tensor}, selections)."""
     cfg = model.cfg
     if not model.offline:
@@ -102,9 +145,8 @@ def run_sequence(model, imu_raw, labels, tokens):
     if L < 1:
         raise ValueError("need at least one frame")
     imu = M.normalize_imu(imu_raw, cfg["acc_scale"])
-    w = cfg["text"]["width"]
-    with torch.no_grad():
-        clip = model.text.clip(tokens) if len(labels) else torch.zeros(0, w)
+    if clip is None:
+        clip = label_features(model, labels, tokens)
     C = 9 * len(cfg["joints"]) + 3
     y = torch.empty(L, C)
     sigma = torch.empty(L, 72)
@@ -166,6 +208,17 @@ def demo_labels(L):
     return labels
 
 
+def selection_tensors(cfg, selections):
+    """select.index [W,max_labels] (-1 past the last) and select.time: SPEC §5 per window."""
+    W, K = len(selections), cfg["max_labels"]
+    sel_index = torch.full((W, K), -1, dtype=torch.int32)
+    sel_time = torch.zeros(W, K)
+    for w, sel in enumerate(selections):
+        for k, (i, _, t) in enumerate(sel):
+            sel_index[w, k], sel_time[w, k] = i, t
+    return {"select.index": sel_index, "select.time": sel_time}
+
+
 def golden_tensors(cfg, imu_raw, labels, res, selections):
     """The committed golden: inputs, per-window selections and the outputs the C++
     driver must match (head.out holds rot6d/pos/root_vel; sigma and the rotmat
@@ -176,15 +229,9 @@ def golden_tensors(cfg, imu_raw, labels, res, selections):
         torch.zeros(0, cfg["text"]["context"], dtype=torch.int32)
     span = torch.tensor([[l["start"], l["end"]] if l.get("start") is not None else [-1, -1]
                          for l in labels], dtype=torch.int32).reshape(N, 2)
-    W, K = len(selections), cfg["max_labels"]
-    sel_index = torch.full((W, K), -1, dtype=torch.int32)
-    sel_time = torch.zeros(W, K)
-    for w, sel in enumerate(selections):
-        for k, (i, _, t) in enumerate(sel):
-            sel_index[w, k], sel_time[w, k] = i, t
     return {"imu_raw": imu_raw, "label_tokens": tokens, "label_group":
             torch.tensor([l["group"] for l in labels], dtype=torch.int32), "label_span": span,
-            "select.index": sel_index, "select.time": sel_time,
+            **selection_tensors(cfg, selections),
             **{k: res[k] for k in ("head.out", "head.out_smoothed", "sim")}}
 
 
@@ -197,8 +244,9 @@ def main(argv=None):
     ap.add_argument("--frames", type=int, default=167)
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--out", required=True)
+    ap.add_argument("--bank", help="label bank: CLIP features by text (a bank-only file needs one)")
     a = ap.parse_args(argv)
-    model, meta = M.load_model(a.weights, need_clip=True)
+    model, meta = M.load_model(a.weights, need_clip=a.bank is None)
     cfg = model.cfg
     if a.golden_demo:
         imu_raw = synth.generate(a.frames, a.seed)
@@ -210,14 +258,16 @@ def main(argv=None):
     labels = normalise_labels(raw_labels)
     tokens = torch.stack([text_tokens(cfg, l["text"]) for l in labels]) if labels else \
         torch.zeros(0, cfg["text"]["context"], dtype=torch.int32)
-    res, selections = run_sequence(model, imu_raw, labels, tokens)
+    bank = read_bank(a.bank) if a.bank else None
+    res, selections = run_sequence(model, imu_raw, labels, tokens,
+                                   label_features(model, labels, tokens, bank, a.bank))
     info = {"weights": Path(a.weights).name, "frames": imu_raw.shape[0], "source": "tools/reference/sequence.py",
             "labels": labels, "windows": window_starts(imu_raw.shape[0], cfg["frames"])}
     gmeta = {"imutext.format": "1", "imutext.config": meta["imutext.config"], "imutext.sequence": json.dumps(info)}
     if a.golden_demo:
         safetensors_io.save(a.out, golden_tensors(cfg, imu_raw, labels, res, selections), gmeta)
     else:
-        safetensors_io.save(a.out, res, gmeta)
+        safetensors_io.save(a.out, {**res, **(selection_tensors(cfg, selections) if a.bank else {})}, gmeta)
     for w, sel in zip(info["windows"], selections):
         print(f"window t0={w}: " + ", ".join(f"{labels[i]['text']}@{t:g}" for i, _, t in sel))
     print(f"{a.out}: {imu_raw.shape[0]} frames, {len(selections)} windows, sim {res['sim'].tolist()}")

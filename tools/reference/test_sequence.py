@@ -1,11 +1,17 @@
 """Unit tests of sequence.py: SPEC §5 label selection and the §8 offline window layout
-(the same cases as tests/test_sequence.cpp SelectLabelsRules)."""
+(the same cases as tests/test_sequence.cpp SelectLabelsRules), and labels from a bank."""
 import sys
 import unittest
 from pathlib import Path
 
+import torch
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import model as M  # noqa: E402
 import sequence as S  # noqa: E402
+import synth  # noqa: E402
+
+WEIGHTS = Path(__file__).resolve().parents[2] / "weights"
 
 CFG = {"frames": 80, "seq_label_threshold": 15, "max_labels": 32}
 
@@ -43,6 +49,42 @@ class SelectLabels(unittest.TestCase):
         self.assertEqual(S.window_starts(37, 80), [0])
         self.assertEqual(S.window_starts(160, 80), [0, 80])
         self.assertEqual(S.window_starts(167, 80), [0, 80, 87])
+
+
+class BankLabels(unittest.TestCase):
+    def test_bank_features_give_what_the_tower_gives(self):
+        # A bank made of the tower's own features: the driver's outputs are the same,
+        # and a bank row is used as it is (a changed row changes the outputs).
+        model, _ = M.load_model(WEIGHTS / "tiny_offline_stress.safetensors")
+        cfg = model.cfg
+        labels = S.normalise_labels([lab("walk", 1, 0, 50), lab("wave", 1, 40, 90), lab("tired", 0)])
+        tokens = torch.stack([S.text_tokens(cfg, l["text"]) for l in labels])
+        with torch.no_grad():
+            feats = model.text.clip(tokens)
+        bank = ({"tired": 0, "walk": 1, "wave": 2}, feats[[2, 0, 1]])
+        imu_raw = synth.generate(100, 3)
+        tower, _ = S.run_sequence(model, imu_raw, labels, tokens)
+        banked, _ = S.run_sequence(model, imu_raw, labels, tokens, S.label_features(model, labels, tokens, bank))
+        for k in ("head.out", "head.out_smoothed", "sim", "sigma"):
+            self.assertTrue(torch.equal(tower[k], banked[k]), k)
+        bank[1][0] += 1.0
+        moved, _ = S.run_sequence(model, imu_raw, labels, tokens, S.label_features(model, labels, tokens, bank))
+        self.assertFalse(torch.equal(tower["head.out"], moved["head.out"]))
+
+    def test_bank_only_file(self):
+        w = WEIGHTS / "trained_offline.safetensors"
+        with self.assertRaisesRegex(ValueError, "missing"):
+            M.load_model(w)                  # no text.clip.*: needs a bank
+        model, _ = M.load_model(w, need_clip=False)
+        self.assertFalse(model.has_clip)
+        bank = S.read_bank(WEIGHTS / "trained_offline.bank.safetensors")
+        labels = S.normalise_labels([lab("sit still", 1, 0, 40), lab("walk", 0)])
+        tokens = torch.zeros(2, model.cfg["text"]["context"], dtype=torch.int32)
+        f = S.label_features(model, labels, tokens, bank)
+        self.assertTrue(torch.equal(f[0], bank[1][bank[0]["sit still"]]))
+        self.assertTrue(torch.equal(f[1], bank[1][bank[0]["walk"]]))
+        with self.assertRaisesRegex(ValueError, "'moonwalk' is not in"):
+            S.label_features(model, labels + [lab("moonwalk", 0)], torch.zeros(3, 77, dtype=torch.int32), bank)
 
 
 if __name__ == "__main__":
