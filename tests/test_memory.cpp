@@ -137,6 +137,33 @@ TEST(Memory, ReleasedFileStaysReleasedAndMatchesGolden) {
   }
 }
 
+// A 16-bit file (the committed tiny ones are F16): the fast engine packs from the
+// file's bytes, converting a chunk at a time, so no F32 copy of a weight is kept; the
+// plain engine converts each tensor once when it first reads it.
+TEST(Memory, SixteenBitFileIsConvertedOnlyForThePlainEngine) {
+  for (const char* stem : {"tiny_online_stress", "tiny_offline_stress"}) {
+    const Model m = Model::load(kDir + "/" + stem + ".safetensors");
+    ASSERT_EQ(SafeTensors::open(kDir + "/" + stem + ".safetensors").info("head.fc1.weight").dtype, DType::F16);
+    EXPECT_EQ(m.params.converted_bytes(), 0u) << stem;
+    const SafeTensors g = SafeTensors::open(kDir + "/" + stem + ".golden.safetensors");
+    const GoldenInputs in = read_golden_inputs(m, g);
+    WindowLabels bank = in.labels;
+    if (in.has_labels) bank.tokens.clear(), bank.clip = g.to_f32("text.clip.out");
+    Session s(CompiledModel::compile(m), {.threads = 1, .clip_tower = false});
+    const WindowOutputs& o = s.run(in.imu.data(), in.has_labels ? &bank : nullptr);
+    const auto ref = g.to_f32("head.out");
+    const auto d = compare_tensor("head.out", {m.config.frames, m.config.head_out()}, o.head_out.data(), ref.data(),
+                                  static_cast<int64_t>(ref.size()));
+    EXPECT_TRUE(d.ok) << stem << ": " << d.rel_err;
+    // Only the small tensors folded into tables at build time (positions, biases,
+    // attention bias tables) were converted for good.
+    const size_t all = m.params.count() * sizeof(float);
+    EXPECT_LT(m.params.converted_bytes(), all / 20) << stem << ": " << m.params.converted_bytes() << " of " << all;
+    for (const auto& t : validate_plain(m, g)) EXPECT_TRUE(t.ok) << stem << " plain " << t.name;
+    EXPECT_EQ(m.params.converted_bytes(), all) << stem;
+  }
+}
+
 // Packing in chunks of rows (each chunk's pages released) gives the panels packing
 // the whole weight gives; base_online has Linears of several chunks.
 TEST(Memory, ChunkedPackingEqualsWholePacking) {

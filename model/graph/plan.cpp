@@ -82,9 +82,10 @@ float* Builder::take(size_t n) {
 
 const float* Builder::constant(const std::string& name) {
   if (!p_) return nullptr;
-  const std::span<const float> src = p_->get(name);
-  float* dst = take(src.size());
-  if (dst) std::copy(src.begin(), src.end(), dst);
+  const size_t n = p_->size(name);
+  float* dst = take(n);
+  std::vector<float> scratch;
+  if (dst) std::ranges::copy(p_->read(name, 0, n, scratch), dst);
   return dst;
 }
 
@@ -120,17 +121,18 @@ PackedGemm Builder::pack(const std::string& weight, const std::string& bias, int
                                 " is past the bf16 GEMM's limit of " + std::to_string(kGemmBf16StackBytes / 2));
   float* dst = take(gemm_packed_floats(N, K, isa_, precision_));
   if (dst && p_) {
-    // Panels are independent: packed ~256 KB of weight rows at a time, each chunk's file
-    // pages released once packed, so the peak stays near the packed size.
-    const float* w = p_->ptr(weight);
-    const float* b = bias.empty() ? nullptr : p_->ptr(bias);
+    // Panels are independent: packed 64 K weights at a time (16-bit files converted per
+    // chunk), each chunk's file pages released once packed: the peak stays near the
+    // packed size.
     const int nr = gemm_nr(isa_), rows = std::max(nr, (65536 / std::max(K, 1)) / nr * nr);
+    std::vector<float> ws, bs;
     for (int n0 = 0; n0 < N; n0 += rows) {
       const int n = std::min(rows, N - n0);
-      const std::span<const float> part(w + static_cast<size_t>(n0) * K, static_cast<size_t>(n) * K);
-      gemm_pack(part.data(), b ? b + n0 : nullptr, n, K, isa_, dst + gemm_packed_floats(n0, K, isa_, precision_),
+      const size_t at = static_cast<size_t>(n0) * K, len = static_cast<size_t>(n) * K;
+      const float* b = bias.empty() ? nullptr : p_->read(bias, n0, n, bs).data();
+      gemm_pack(p_->read(weight, at, len, ws).data(), b, n, K, isa_, dst + gemm_packed_floats(n0, K, isa_, precision_),
                 precision_);
-      p_->release(part);
+      p_->release(weight, at, len);
     }
   }
   return gemm_packed(dst, N, K, isa_, precision_);

@@ -205,24 +205,39 @@ Params Params::bind_impl(const SafeTensors& file, const Config& cfg, bool view) 
   p.has_clip_ = with_clip;
   for (const auto& spec : expected) {
     Tensor& t = p.tensors_[spec.name];
+    const TensorInfo& info = file.info(spec.name);
     const std::span<const std::byte> raw = file.raw(spec.name);
-    if (view && file.info(spec.name).dtype == DType::F32 && std::endian::native == std::endian::little &&
+    t.n = static_cast<size_t>(info.numel());
+    t.elem = dtype_size(info.dtype);
+    if (view) t.raw = raw;
+    if (view && info.dtype == DType::F32 && std::endian::native == std::endian::little &&
         reinterpret_cast<uintptr_t>(raw.data()) % alignof(float) == 0) {
-      t.view = {reinterpret_cast<const float*>(raw.data()), raw.size() / sizeof(float)};
+      t.view = {reinterpret_cast<const float*>(raw.data()), t.n};
+    } else if (view && info.dtype != DType::F32) {
+      t.lazy = true;
     } else {
       t.owned = file.to_f32(spec.name);
       t.view = t.owned;
-    }
-    if (!t.owned.empty()) {
       check_finite(t.view, file.path(), spec.name);
       continue;
     }
-    // A view is scanned and released a chunk at a time: a 100 MB table is never all resident.
-    for_chunks(raw, [&](std::span<const std::byte> part) {
-      const std::span<const float> f(reinterpret_cast<const float*>(part.data()), part.size() / sizeof(float));
-      if (first_nonfinite(f) != f.size()) check_finite(t.view, file.path(), spec.name);  // names the element
-      file.release(part.data(), part.size());
-    });
+    // Scanned and released a chunk at a time: a 100 MB table is never all resident, and
+    // a 16-bit one is not converted for good.
+    std::vector<float> scratch;
+    const size_t chunk = kChunkBytes / t.elem;
+    for (size_t at = 0; at < t.n; at += chunk) {
+      const size_t k = std::min(chunk, t.n - at);
+      std::span<const float> f;
+      if (t.lazy) {
+        scratch.resize(k);
+        file.to_f32(spec.name, at, k, scratch.data());
+        f = scratch;
+      } else {
+        f = t.view.subspan(at, k);
+      }
+      if (first_nonfinite(f) != f.size()) check_finite(file.to_f32(spec.name), file.path(), spec.name);  // names it
+      file.release(raw.data() + at * t.elem, k * t.elem);
+    }
   }
   return p;
 }
@@ -237,25 +252,52 @@ Params Params::bind(std::shared_ptr<const SafeTensors> file, const Config& cfg) 
 
 std::span<const std::byte> Params::source() const { return file_ ? file_->mapping() : std::span<const std::byte>{}; }
 
-void Params::release(std::span<const float> part) const {
-  if (file_) file_->release(part.data(), part.size_bytes());
+void Params::release(std::string_view name, size_t offset, size_t n) const {
+  const Tensor& t = find(name);
+  if (file_ && !t.raw.empty() && offset <= t.n && n <= t.n - offset)
+    file_->release(t.raw.data() + offset * t.elem, n * t.elem);
 }
 
 void Params::release_all() const {
   if (file_) file_->release_all();
 }
 
-std::span<const float> Params::get(std::string_view name) const {
+const Params::Tensor& Params::find(std::string_view name) const {
   auto it = tensors_.find(name);
   if (it == tensors_.end()) throw Error("no parameter " + quote(name));
-  return it->second.view;
+  return it->second;
 }
+
+std::span<const float> Params::get(std::string_view name) const {
+  const Tensor& t = find(name);
+  if (t.lazy) std::call_once(t.once, [&] { t.view = t.owned = file_->to_f32(name); });
+  return t.view;
+}
+
+std::span<const float> Params::read(std::string_view name, size_t offset, size_t n, std::vector<float>& scratch) const {
+  const Tensor& t = find(name);
+  if (offset > t.n || n > t.n - offset)
+    throw Error("parameter " + quote(name) + ": elements [" + std::to_string(offset) + ", +" + std::to_string(n) +
+                ") past its " + std::to_string(t.n));
+  if (!t.lazy) return t.view.subspan(offset, n);
+  scratch.resize(n);
+  file_->to_f32(name, offset, n, scratch.data());
+  return scratch;
+}
+
+size_t Params::size(std::string_view name) const { return find(name).n; }
 
 bool Params::has(std::string_view name) const { return tensors_.contains(name); }
 
 size_t Params::count() const {
   size_t n = 0;
-  for (const auto& [_, t] : tensors_) n += t.view.size();
+  for (const auto& [_, t] : tensors_) n += t.n;
+  return n;
+}
+
+size_t Params::converted_bytes() const {
+  size_t n = 0;
+  for (const auto& [_, t] : tensors_) n += t.owned.size() * sizeof(float);
   return n;
 }
 

@@ -1,10 +1,11 @@
 #pragma once
 // Binding a weights file to a configuration: the exact tensor list of SPEC §9 for a
-// config, checked against the file (missing, unexpected, wrong shape), converted to
-// F32 once at load.
+// config, checked against the file (missing, unexpected, wrong shape, non-finite),
+// read as F32 in place or converted (Params::bind).
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <span>
 #include <string>
 #include <string_view>
@@ -32,7 +33,8 @@ class Params {
   static Params bind(const SafeTensors& file, const Config& cfg);
   // The same on a mapped file the Params keeps: F32 tensors at a 4-byte aligned offset
   // are views into the mapping (no copy; little-endian hosts); F16 and BF16 tensors are
-  // converted into heap copies, which stay for the plain engine.
+  // converted to F32 the first time get() asks for one (the plain engine), on the heap,
+  // and kept; read() converts a range without keeping it (what the fast engine packs).
   static Params bind(std::shared_ptr<const SafeTensors> file, const Config& cfg);
 
   Params() = default;
@@ -41,8 +43,14 @@ class Params {
   Params(const Params&) = delete;  // the views point into this object's copies
   Params& operator=(const Params&) = delete;
 
-  // Throws Error("no parameter '<name>'") for names not bound.
+  // Throws Error("no parameter '<name>'") for names not bound. Thread-safe (a 16-bit
+  // tensor is converted once).
   std::span<const float> get(std::string_view name) const;
+  size_t size(std::string_view name) const;  // elements
+  // Elements [offset, offset + n) of `name` as F32: a span into get()'s storage, or,
+  // for a 16-bit tensor not converted for good, converted into `scratch`.
+  std::span<const float> read(std::string_view name, size_t offset, size_t n, std::vector<float>& scratch) const;
+  size_t converted_bytes() const;  // heap F32 copies made so far (16-bit tensors, unaligned F32)
   const float* ptr(std::string_view name) const { return get(name).data(); }
   bool has(std::string_view name) const;
   bool has_clip() const { return has_clip_; }
@@ -54,14 +62,19 @@ class Params {
   // (SafeTensors::release): the fast engine calls these once it has packed what it
   // runs from. Views stay valid (a read faults the page back in from the page cache),
   // so the plain engine still runs; copies are not touched.
-  void release(std::span<const float> part) const;  // of get(name): the pages inside it
+  void release(std::string_view name, size_t offset, size_t n) const;  // its elements [offset, offset + n)
   void release_all() const;
 
  private:
   struct Tensor {
-    std::vector<float> owned;     // F16/BF16 converted, or an F32 copy
-    std::span<const float> view;  // into `owned` or into the mapping
+    std::span<const std::byte> raw;  // the file's bytes (mapped files only)
+    size_t n = 0, elem = 4;          // elements, bytes per element in the file
+    bool lazy = false;               // 16-bit, converted at the first get()
+    mutable std::once_flag once;
+    mutable std::vector<float> owned;     // F16/BF16 converted, or an F32 copy
+    mutable std::span<const float> view;  // into `owned` or into the mapping
   };
+  const Tensor& find(std::string_view name) const;
   static Params bind_impl(const SafeTensors& file, const Config& cfg, bool view);
   std::map<std::string, Tensor, std::less<>> tensors_;
   std::shared_ptr<const SafeTensors> file_;  // kept alive for the views
@@ -77,8 +90,9 @@ struct Model {
   Params params;
   std::string clip_digest;  // hex, empty when the file has no text.clip.*
 
-  // F32 tensors stay in the mapped file (Params views), their pages released after
-  // the load's checks; the fast engine packs from them and releases them again.
+  // Tensors stay in the mapped file (Params views; 16-bit ones converted on demand),
+  // their pages released after the load's checks; the fast engine packs from them and
+  // releases them again.
   static Model load(const std::string& path);
   // The same on an opened file (SafeTensors::from_bytes in the fuzzer); path = file.path().
   // Every tensor is copied.

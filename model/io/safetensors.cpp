@@ -417,23 +417,29 @@ void SafeTensors::release_all() const {
 }
 
 std::vector<float> SafeTensors::to_f32(std::string_view name) const {
+  std::vector<float> out(static_cast<size_t>(impl_->get(name).numel()));
+  to_f32(name, 0, out.size(), out.data());
+  return out;
+}
+
+void SafeTensors::to_f32(std::string_view name, size_t offset, size_t n, float* dst) const {
   const TensorInfo& t = impl_->get(name);
+  if (offset > static_cast<size_t>(t.numel()) || n > static_cast<size_t>(t.numel()) - offset)
+    impl_->fail(t.name, "elements [" + std::to_string(offset) + ", +" + std::to_string(n) + ") past its " +
+                            std::to_string(t.numel()));
   const std::byte* p = impl_->data + t.begin;
-  const auto n = static_cast<size_t>(t.numel());
-  std::vector<float> out(n);
   switch (t.dtype) {
     case DType::F32:
-      if (n) std::memcpy(out.data(), p, n * 4);
+      if (n) std::memcpy(dst, p + 4 * offset, n * 4);
       break;
     case DType::F16:
-      for (size_t i = 0; i < n; ++i) out[i] = f16_to_f32(load_le<uint16_t>(p + 2 * i));
+      for (size_t i = 0; i < n; ++i) dst[i] = f16_to_f32(load_le<uint16_t>(p + 2 * (offset + i)));
       break;
     case DType::BF16:
-      for (size_t i = 0; i < n; ++i) out[i] = bf16_to_float(load_le<uint16_t>(p + 2 * i));
+      for (size_t i = 0; i < n; ++i) dst[i] = bf16_to_float(load_le<uint16_t>(p + 2 * (offset + i)));
       break;
     default: impl_->fail(t.name, "has dtype " + std::string(dtype_name(t.dtype)) + ", expected F32, F16 or BF16");
   }
-  return out;
 }
 
 std::vector<float> SafeTensors::to_f32(std::string_view name, std::span<const int64_t> expected_shape) const {

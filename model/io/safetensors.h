@@ -74,6 +74,8 @@ class SafeTensors {
   // Converted copies. to_f32 accepts F32, F16 and BF16 (F16 with subnormals, Inf and
   // NaN as IEEE); to_i32 accepts I32 and I64 (range-checked). Wrong dtype throws.
   std::vector<float> to_f32(std::string_view name) const;
+  // Elements [offset, offset + n) of `name` converted into dst (F32, F16, BF16).
+  void to_f32(std::string_view name, size_t offset, size_t n, float* dst) const;
   std::vector<int32_t> to_i32(std::string_view name) const;
   // Checks the shape too: Error("<file>: tensor '<name>' has shape [..], expected [..]").
   std::vector<float> to_f32(std::string_view name, std::span<const int64_t> expected_shape) const;
