@@ -78,6 +78,15 @@ float* Builder::take(size_t n) {
   return r;
 }
 
+const float* Builder::constant(const std::string& name) {
+  if (!p_) return nullptr;
+  const size_t n = p_->size(name);
+  float* dst = take(n);
+  std::vector<float> scratch;
+  if (dst) std::ranges::copy(p_->read(name, 0, n, scratch), dst);
+  return dst;
+}
+
 Op& Builder::op(OpCode code, OpKind kind, Split split, std::vector<int> reads, std::vector<int> writes) {
   Op o{};
   o.code = code, o.kind = kind, o.split = split;
@@ -109,7 +118,21 @@ PackedGemm Builder::pack(const std::string& weight, const std::string& bias, int
     throw std::invalid_argument("imutext: " + weight + ": K = " + std::to_string(K) +
                                 " is past the bf16 GEMM's limit of " + std::to_string(kGemmBf16StackBytes / 2));
   float* dst = take(gemm_packed_floats(N, K, isa_, precision_));
-  if (dst && p_) gemm_pack(p_->ptr(weight), bias.empty() ? nullptr : p_->ptr(bias), N, K, isa_, dst, precision_);
+  if (dst && p_) {
+    // Panels are independent: packed 64 K weights at a time (16-bit files converted per
+    // chunk), each chunk's file pages released once packed: the peak stays near the
+    // packed size.
+    const int nr = gemm_nr(isa_), rows = std::max(nr, (65536 / std::max(K, 1)) / nr * nr);
+    std::vector<float> ws, bs;
+    for (int n0 = 0; n0 < N; n0 += rows) {
+      const int n = std::min(rows, N - n0);
+      const size_t at = static_cast<size_t>(n0) * K, len = static_cast<size_t>(n) * K;
+      const float* b = bias.empty() ? nullptr : p_->read(bias, n0, n, bs).data();
+      gemm_pack(p_->read(weight, at, len, ws).data(), b, n, K, isa_, dst + gemm_packed_floats(n0, K, isa_, precision_),
+                precision_);
+      p_->release(weight, at, len);
+    }
+  }
   return gemm_packed(dst, N, K, isa_, precision_);
 }
 
@@ -120,7 +143,7 @@ void Builder::layernorm(const std::string& prefix, int in, int out, Dim rows, in
   Op& o = op(OpCode::kLayerNorm, OpKind::kNorm, Split::kRows, {in}, {out});
   o.label = prefix;
   o.in = in, o.out = out, o.M = rows, o.K = dim;
-  o.c0 = param(gamma), o.c1 = param(beta);
+  o.c0 = constant(gamma), o.c1 = constant(beta);
   o.layernorm = layernorm_variant(isa_).run;
 }
 
@@ -225,6 +248,7 @@ Plan build(const Params* params, Isa isa, Precision precision, AlignedFloats& pa
     fill.base_ = packed.data();
   }
   spec(fill);
+  if (params) params->release_all();  // the rest: small tensors folded into tables
   fill.plan_.isa = isa;
   fill.plan_.precision = precision;
   derive_frames(fill.plan_, fill.frames_);
