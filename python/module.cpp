@@ -170,7 +170,7 @@ class PySession {
     if (p != m.cm->precision()) {
       try {
         cm = CompiledModel::compile(m.model, {.isa = m.cm->isa(), .precision = p});
-      } catch (const std::invalid_argument& e) {  // no bf16 GEMM for this ISA
+      } catch (const std::invalid_argument& e) {  // e.g. a K past the bf16 GEMM's limit
         throw py::value_error(std::string("precision: ") + e.what());
       }
     }

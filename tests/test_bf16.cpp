@@ -1,8 +1,8 @@
 // SPEC §10 bf16 mode through the compiled graph: against bf16 goldens (the PyTorch
 // reference with the same rounding points, tools/reference/model.py bf16_linears) at
 // 5e-3, against every float32 golden at 3e-2 (rotmat* exempt), the plan's Linears in
-// bf16 and nothing else, 1 vs 2 threads bit-identical, and the errors when no bf16
-// path exists. The bf16 GEMM kernels themselves: tests/test_gemm.cpp.
+// bf16 and nothing else on every ISA (each has a bf16 GEMM), 1 vs 2 threads
+// bit-identical, and the errors. The bf16 GEMM kernels themselves: tests/test_gemm.cpp.
 #include <filesystem>
 #include <stdexcept>
 #include <string>
@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "kernels/gemm/gemm.h"
 #include "model/api/imutext.h"
 #include "model/api/imutext.hpp"
 #include "model/drivers/golden.h"
@@ -30,9 +31,9 @@ std::vector<TensorDiff> run_bf16(const std::string& stem, const std::string& gol
   return validate_session(model, g, threads, isa, Precision::kBf16);
 }
 
-// bf16 against the bf16 golden, on the ISAs with a bf16 GEMM (scalar; AVX-512 runs
-// vdpbf16ps here, or widens where the CPU lacks AVX512-BF16). tiny_online_bf16w is a
-// weights file stored in BF16 (make_defaults.sh), read as such.
+// bf16 against the bf16 golden on every ISA (scalar; AVX2 and NEON widen bf16 to
+// float32; AVX-512 runs vdpbf16ps here, or widens where the CPU lacks AVX512-BF16).
+// tiny_online_bf16w is a weights file stored in BF16 (make_defaults.sh), read as such.
 class Bf16Golden : public ::testing::TestWithParam<std::tuple<std::string, int, Isa>> {};
 TEST_P(Bf16Golden, MatchesBf16Reference) {
   const auto [stem, threads, isa] = GetParam();
@@ -70,7 +71,7 @@ TEST_P(Bf16Golden, MatchesBf16Reference) {
 INSTANTIATE_TEST_SUITE_P(All, Bf16Golden,
                          ::testing::Combine(::testing::Values("tiny_online_default", "tiny_offline_default",
                                                               "tiny_online_bf16w", "base_online"),
-                                            ::testing::Values(1, 2), ::testing::Values(Isa::kScalar, Isa::kAvx512)),
+                                            ::testing::Values(1, 2), ::testing::ValuesIn(kAllIsas)),
                          [](const auto& info) {
                            return std::get<0>(info.param) + "_t" + std::to_string(std::get<1>(info.param)) + "_" +
                                   std::string(isa_name(std::get<2>(info.param)));
@@ -107,56 +108,91 @@ INSTANTIATE_TEST_SUITE_P(All, Bf16VsFloat32,
                          ::testing::Values("tiny_online_default", "tiny_online_stress", "tiny_offline_default",
                                            "tiny_offline_stress", "base_online", "base_online_stress", "base_offline"));
 
-// The plan: every GEMM op packed and dispatched for bf16, half the weight bytes; the
-// sensor embedding and everything that is not a Linear untouched.
+// The plan, on every ISA this machine runs: every GEMM op packed and dispatched for
+// bf16 (that ISA's bf16 variant), half the weight bytes; the sensor embedding and
+// everything that is not a Linear untouched.
 TEST(Bf16Plan, EveryLinearAndOnlyTheLinearsRunBf16) {
   const Model m = Model::load(kDir + "/tiny_offline_stress.safetensors");
-  const auto f32 = CompiledModel::compile(m, Isa::kAvx512, Precision::kF32);
-  const auto bf = CompiledModel::compile(m, Isa::kAvx512, Precision::kBf16);
-  EXPECT_EQ(bf->precision(), Precision::kBf16);
-  ASSERT_EQ(f32->plan().ops.size(), bf->plan().ops.size());
-  size_t w32 = 0, w16 = 0;
-  int gemms = 0;
-  for (size_t i = 0; i < bf->plan().ops.size(); ++i) {
-    const plan::Op &a = f32->plan().ops[i], &b = bf->plan().ops[i];
-    ASSERT_EQ(a.code, b.code);
-    if (b.kind != plan::OpKind::kGemm) {
-      EXPECT_EQ(a.layernorm, b.layernorm) << b.label;
-      EXPECT_EQ(a.attention, b.attention) << b.label;
-      continue;
+  int isas = 0;
+  for (Isa isa : kAllIsas) {
+    if (!isa_supported(isa)) continue;
+    ++isas;
+    SCOPED_TRACE(isa_name(isa));
+    const auto f32 = CompiledModel::compile(m, isa, Precision::kF32);
+    const auto bf = CompiledModel::compile(m, isa, Precision::kBf16);
+    EXPECT_EQ(bf->precision(), Precision::kBf16);
+    const GemmVariant& v = gemm_variant(isa, GemmType::kBf16);
+    EXPECT_EQ(v.isa, isa);
+    EXPECT_EQ(v.type, GemmType::kBf16);
+    ASSERT_EQ(f32->plan().ops.size(), bf->plan().ops.size());
+    size_t w32 = 0, w16 = 0;
+    int gemms = 0;
+    for (size_t i = 0; i < bf->plan().ops.size(); ++i) {
+      const plan::Op &a = f32->plan().ops[i], &b = bf->plan().ops[i];
+      ASSERT_EQ(a.code, b.code);
+      if (b.kind != plan::OpKind::kGemm) {
+        EXPECT_EQ(a.layernorm, b.layernorm) << b.label;
+        EXPECT_EQ(a.attention, b.attention) << b.label;
+        continue;
+      }
+      ++gemms;
+      EXPECT_EQ(b.w.type, GemmType::kBf16) << b.label;
+      EXPECT_EQ(b.w.isa, isa) << b.label;
+      EXPECT_EQ(b.gemm, v.run) << b.label;
+      EXPECT_NE(a.gemm, v.run) << b.label;
+      w32 += gemm_packed_floats(a.N, a.K, isa), w16 += gemm_packed_floats(b.N, b.K, isa, b.w.type);
     }
-    ++gemms;
-    EXPECT_EQ(b.w.type, GemmType::kBf16) << b.label;
-    EXPECT_EQ(b.gemm, gemm_variant(Isa::kAvx512, GemmType::kBf16).run) << b.label;
-    w32 += gemm_packed_floats(a.N, a.K, Isa::kAvx512), w16 += gemm_packed_floats(b.N, b.K, Isa::kAvx512, b.w.type);
+    EXPECT_GT(gemms, 20);
+    EXPECT_LT(static_cast<double>(w16), 0.6 * static_cast<double>(w32));  // K/2 + 1 of K + 1 per panel
+    EXPECT_LT(bf->packed_bytes(), f32->packed_bytes());
   }
-  EXPECT_GT(gemms, 20);
-  EXPECT_LT(static_cast<double>(w16), 0.6 * static_cast<double>(w32));  // K/2 + 1 of K + 1 per panel
-  EXPECT_LT(bf->packed_bytes(), f32->packed_bytes());
+  EXPECT_GE(isas, 2);  // scalar and this machine's SIMD ISA at least
 }
 
 TEST(Bf16Plan, BitIdenticalAcrossThreadCounts) {
   const Model m = Model::load(kDir + "/tiny_offline_stress.safetensors");
   const SafeTensors g = SafeTensors::open(kDir + "/tiny_offline_stress.golden.safetensors");
   const GoldenInputs in = read_golden_inputs(m, g);
-  const auto cm = CompiledModel::compile(m, best_isa(), Precision::kBf16);
-  Session one(cm, {.threads = 1}), two(cm, {.threads = 2});
-  const WindowOutputs a = one.run(in.imu.data(), &in.labels);
-  const WindowOutputs b = two.run(in.imu.data(), &in.labels);
-  EXPECT_EQ(a.head_out, b.head_out);
-  EXPECT_EQ(a.sigma, b.sigma);
-  EXPECT_EQ(a.sim, b.sim);
+  for (Isa isa : kAllIsas) {
+    if (!isa_supported(isa)) continue;
+    SCOPED_TRACE(isa_name(isa));
+    const auto cm = CompiledModel::compile(m, isa, Precision::kBf16);
+    Session one(cm, {.threads = 1}), two(cm, {.threads = 2});
+    const WindowOutputs a = one.run(in.imu.data(), &in.labels);
+    const WindowOutputs b = two.run(in.imu.data(), &in.labels);
+    EXPECT_EQ(a.head_out, b.head_out);
+    EXPECT_EQ(a.sigma, b.sigma);
+    EXPECT_EQ(a.sim, b.sim);
+  }
 }
 
-// No bf16 GEMM for AVX2: an error that says so, not a float32 model.
-TEST(Bf16Plan, NoBf16PathIsAnError) {
+// Every ISA has a bf16 GEMM now, so "no bf16 path" cannot be reached through a plan on
+// an ISA this machine runs (EveryLinearAndOnlyTheLinearsRunBf16 compiles them all). What
+// is left: an ISA the machine lacks is refused for bf16 as for float32, never run as
+// another ISA or in float32; the kernel table names the missing variant for an ISA this
+// build has no code for (another architecture's); a precision outside the enum.
+TEST(Bf16Plan, ErrorsNameTheReason) {
   const Model m = Model::load(kDir + "/tiny_online_default.safetensors");
-  try {
-    CompiledModel::compile(m, Isa::kAvx2, Precision::kBf16);
-    ADD_FAILURE() << "compiled bf16 for avx2";
-  } catch (const std::invalid_argument& e) {  // as for an ISA the machine lacks
-    EXPECT_NE(std::string(e.what()).find("no bf16 GEMM variant for avx2"), std::string::npos) << e.what();
+  const auto message = [](const auto& f) -> std::string {  // as for an ISA the machine lacks in float32
+    try {
+      f();
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "(did not throw)";
+  };
+  int lacking = 0;
+  for (Isa isa : kAllIsas) {
+    if (isa_supported(isa)) continue;
+    ++lacking;
+    const std::string name(isa_name(isa));
+    EXPECT_EQ(message([&] { CompiledModel::compile(m, isa, Precision::kBf16); }),
+              "imutext: this machine cannot run " + name + " code");
+    if (!isa_compiled(isa))
+      EXPECT_EQ(message([&] { gemm_variant(isa, GemmType::kBf16); }),
+                "imutext: no bf16 GEMM variant for " + name + " runs on this machine");
   }
+  EXPECT_GE(lacking, 1);  // x86 lacks neon, AArch64 avx2 and avx512
   EXPECT_ERROR(parse_precision("fp16", "--precision"), "--precision", "fp16");
 }
 
@@ -201,12 +237,8 @@ TEST(Bf16Api, CxxModelAndStreamRunBf16) {
   const auto m = api::Model::load(w, api::Isa::kDefault, api::Precision::kBf16);
   EXPECT_EQ(m.precision(), "bf16");
   EXPECT_EQ(api::Model::load(w).precision(), "fp32");
-  try {
-    api::Model::load(w, api::Isa::kAvx2, api::Precision::kBf16);
-    ADD_FAILURE() << "loaded bf16 for avx2";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("bf16"), std::string::npos) << e.what();
-  }
+  if (isa_supported(Isa::kAvx2))  // widening bf16 GEMM (bf16-gemm-5x16-avx2)
+    EXPECT_EQ(api::Model::load(w, api::Isa::kAvx2, api::Precision::kBf16).precision(), "bf16");
 }
 
 }  // namespace

@@ -200,8 +200,8 @@ TEST(Cli, IsaOptionCompilesForThatIsa) {
 
 // --precision bf16 (SPEC §10) on every command that compiles the fast engine: validate
 // passes against the bf16 golden (and says what it compared), info shows the precision
-// and fewer prepacked bytes, bench says what it timed; no bf16 path or a plain engine
-// are errors, never a float32 run.
+// and fewer prepacked bytes (on AVX2 too), bench says what it timed; a bad value or
+// the plain engine are errors, never a float32 run.
 TEST(Cli, PrecisionOption) {
   const std::string w = kDir + "/tiny_online_default";
   ASSERT_TRUE(have("tiny_online_default.bf16.golden.safetensors")) << "made by tools/reference/make_defaults.sh";
@@ -232,9 +232,12 @@ TEST(Cli, PrecisionOption) {
   r = sh("info --weights " + w + ".safetensors --precision fp16");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.out.find("--precision must be fp32 or bf16, got 'fp16'"), std::string::npos) << r.out;
-  r = sh("info --weights " + w + ".safetensors --precision bf16 --isa avx2");
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find("no bf16 GEMM variant for avx2"), std::string::npos) << r.out;
+  if (isa_supported(Isa::kAvx2)) {  // every ISA has a bf16 GEMM: AVX2 widens bf16 to float32
+    r = sh("info --weights " + w + ".safetensors --precision bf16 --isa avx2");
+    EXPECT_EQ(r.code, 0) << r.out;
+    EXPECT_NE(r.out.find("precision   bf16"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("(avx2 bf16 panels"), std::string::npos) << r.out;
+  }
   r = sh("validate --weights " + w + ".safetensors --golden " + w +
          ".golden.safetensors --engine plain --precision bf16");
   EXPECT_EQ(r.code, 2);

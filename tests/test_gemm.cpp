@@ -4,9 +4,10 @@
 // bf16 variants run the same cases against gemm_ref in bf16 mode (x and W rounded to
 // bf16 the same way, products in double), with the same tolerance over the rounded
 // operands: their products are exact, so only the float32 accumulation differs. The
-// vdpbf16ps variant and the widening one both meet it, so they agree with each other
-// within twice it (they are not bit-identical: vdpbf16ps adds a pair's two products
-// before rounding into the sum, the widening variant rounds after each).
+// vdpbf16ps variant and the widening ones (AVX-512, AVX2, NEON, scalar) all meet it, so
+// they agree with each other within twice it (they are not bit-identical: vdpbf16ps
+// adds a pair's two products before rounding into the sum and flushes denormals, the
+// widening variants round after each product).
 //
 // Tolerance per output element (float accumulation against a double reference):
 //   |y − ref| ≤ (K + 2)·ε·(Σ_k |x_k·w_k| + |b| + |y_in|) + a,   ε = FLT_EPSILON (2^-23)
@@ -158,9 +159,16 @@ TEST(GemmTable, VariantTableIsConsistent) {
     }
     EXPECT_EQ(gemm_variant(isa).isa, isa);
     EXPECT_TRUE(gemm_variant(isa).is_default);
+    if (!isa_supported(isa)) continue;
+    // every ISA this machine runs has a bf16 GEMM of its own (no fallback to another ISA)
+    EXPECT_EQ(gemm_variant(isa, GemmType::kBf16).isa, isa);
+    EXPECT_EQ(gemm_variant(isa, GemmType::kBf16).type, GemmType::kBf16);
   }
-  // bf16: scalar everywhere; on AVX-512 vdpbf16ps where the CPU has it, else widening.
+  // bf16: scalar, AVX2 and NEON widen; on AVX-512 vdpbf16ps where the CPU has it, else
+  // widening.
   EXPECT_EQ(gemm_variant(Isa::kScalar, GemmType::kBf16).name, "bf16-gemm-4x8-scalar");
+  if (isa_supported(Isa::kAvx2)) EXPECT_EQ(gemm_variant(Isa::kAvx2, GemmType::kBf16).name, "bf16-gemm-5x16-avx2");
+  if (isa_supported(Isa::kNeon)) EXPECT_EQ(gemm_variant(Isa::kNeon, GemmType::kBf16).name, "bf16-gemm-4x16-neon");
   if (isa_supported(Isa::kAvx512))
     EXPECT_EQ(gemm_variant(Isa::kAvx512, GemmType::kBf16).name,
               has_avx512_bf16() ? "bf16-gemm-12x32-avx512bf16" : "bf16-gemm-12x32-avx512");
@@ -191,7 +199,7 @@ TEST(GemmTable, PackedLayoutBf16) {
   const int N = 5, K = 3;
   const float w[N * K] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 1.00390625f};  // last: a tie, rounds to 1
   const float b[N] = {-1, -2, -3, -4, -5.001f};
-  for (Isa isa : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512}) {
+  for (Isa isa : kAllIsas) {  // NR = 8 (scalar), 16 (AVX2, NEON), 32 (AVX-512)
     const int nr = gemm_nr(isa);
     ASSERT_EQ(gemm_packed_floats(N, K, isa, GemmType::kBf16), static_cast<size_t>(nr) * (2 + 1));
     std::vector<float> p(gemm_packed_floats(N, K, isa, GemmType::kBf16), -99.f);

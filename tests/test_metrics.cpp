@@ -187,9 +187,6 @@ TEST(EvalCli, Errors) {
   EXPECT_NE(r.out.find("has 100 frames, the input has 317"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("'rot6d'"), std::string::npos) << r.out;
   const std::string full = write_truth("full_truth.safetensors", ref, 317);
-  r = sh(base + full + " --precision bf16 --isa avx2");  // no bf16 GEMM there: an error, not float32
-  EXPECT_EQ(r.code, 2) << r.out;
-  EXPECT_NE(r.out.find("no bf16 GEMM variant for avx2"), std::string::npos) << r.out;
   r = sh(base + full + " --precision fp64");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--precision must be fp32 or bf16"), std::string::npos) << r.out;

@@ -3,9 +3,10 @@
 # for aarch64-linux-gnu (cmake/aarch64-linux-gnu.cmake, GoogleTest from Debian's
 # /usr/src/googletest) into build-arm64/, runs a subset of the suite under qemu-aarch64,
 # and prints the static profile of the NEON GEMM micro-kernels (tools/neon_report.py;
-# qemu gives no meaningful timings). The subset: every NEON variant's kernel tests, the
-# variant tables, the tiny and base online goldens at 1 and 2 threads (session and
-# every traced tensor), the tiny offline golden, and 1 vs 2 threads bit-identical. Each
+# qemu gives no meaningful timings). The subset: every NEON variant's kernel tests (f32
+# and bf16), the variant tables, the tiny and base online goldens at 1 and 2 threads
+# (session and every traced tensor), the tiny offline golden, the bf16 goldens and
+# plans on neon, and 1 vs 2 threads bit-identical. Each
 # pattern states how many tests it must match (tools/gtest_filter.sh), and a skipped
 # test (a missing base golden: run tools/quickstart.sh --setup first) is a failure.
 #   bash tools/arm64.sh
@@ -36,14 +37,19 @@ chmod +x "$RUN"
 
 TESTS=(
   '*neon*>=44'  # every NEON variant of each family (TEST_P), SessionGolden and PlanIsa on neon
-  'GemmTable.*>=2' 'SoftmaxTable.*>=1'
+  '*bf16_gemm_4x16_neon*>=12'  # the NEON bf16 GEMM's kernel tests (Gemm.*, Bf16Gemm.*)
+  'All/Bf16Golden.*/tiny_*_neon>=6' 'All/Bf16Golden.*/base_online_t2_neon>=1'  # bf16 goldens (5e-3)
+  'Bf16Plan.*>=3'  # bf16 plans on scalar and neon, 1 vs 2 threads, the errors
+  'GemmTable.*>=3' 'SoftmaxTable.*>=1'
   'All/FastGolden.*/tiny_online_default_threads*>=2' 'All/FastGolden.*/base_online_threads*>=2'
   'Session.BitIdenticalAcrossThreadCountsAndRuns>=1'
   'Golden.TinyOnlineDefault>=1'  # the plain engine (scalar references) once
 )
 # The NEON SessionGolden tests of the large files beyond base_online are left out (the
-# base offline CLIP tower and stress variant: minutes under emulation, same kernels).
+# base offline CLIP tower and stress variant: minutes under emulation, same kernels), and
+# the 1-thread base online bf16 golden (the 2-thread one runs the same kernels).
 EXCLUDE='-All/SessionGolden.*/base_offline_*:All/SessionGolden.*/base_online_stress_*'
+EXCLUDE+=':All/Bf16Golden.*/base_online_t1_neon'
 filter=$(bash "$ROOT/tools/gtest_filter.sh" "$RUN" "${TESTS[@]}")
 echo "== tests under qemu-aarch64 (OMP_WAIT_POLICY=passive: spinning emulated threads only burn the host)"
 log="$BUILD/arm64_tests.log"

@@ -6,7 +6,8 @@ disassembly (aarch64-linux-gnu-objdump) instead. For every register tile of
 kernels/gemm/gemm_neon.cpp (rows x columns, with or without prefetch) it finds the
 K loop (the backward branch whose body holds the most fmla), and prints per loop
 iteration: k steps, FMAs (fmla .4s = 4), loads and bytes loaded, FMAs per loaded byte,
-stack accesses (spills) and the instruction mix. It also prints the instruction mix of
+stack accesses (spills) and the instruction mix; the bf16 tiles (WidenTile: k steps
+counted singly, two per pair step) likewise. It also prints the instruction mix of
 every NEON unit of the other families. Exit 1 when a full-width tile's K loop touches
 the stack (a spill: the register budget of gemm_neon.cpp's header is broken) or holds
 fewer fmla than one k step needs.
@@ -22,7 +23,8 @@ import sys
 
 FUNC = re.compile(r"^([0-9a-f]+) <(.*)>:$")
 INSN = re.compile(r"^\s*([0-9a-f]+):\s+(\S+)\s*(.*)$")
-TILE = re.compile(r"[Tt]ile<(\d+), (\d+), (true|false)>")
+# tile<R, NV, PF> / Tile<…>::run: f32; WidenTile<…>::run: bf16 (pair panels, widened)
+TILE = re.compile(r"(\w*)[Tt]ile<(\d+), (\d+), (true|false)>")
 
 
 def disassemble(objdump, obj):
@@ -84,17 +86,18 @@ def report_gemm(funcs):
         m = TILE.search(name)
         if not m or not any(op == "fmla" for _, op, _ in insns):
             continue  # Tile::run that only jumps to tile<>
-        key = (int(m.group(1)), int(m.group(2)), m.group(3) == "true")
+        kind = "bf16" if m.group(1) == "Widen" else "f32"
+        key = (kind, int(m.group(2)), int(m.group(3)), m.group(4) == "true")
         if key not in tiles or len(insns) > len(tiles[key]):
             tiles[key] = insns
     if not tiles:
         sys.exit("neon_report: no GEMM tiles found in the disassembly")
     print("NEON GEMM micro-kernels (kernels/gemm/gemm_neon.cpp), K loop per iteration:")
-    print(f"{'tile':>10} {'pf':>3} {'k/it':>4} {'insns':>5} {'fmla':>4} {'FMAs':>5} {'loads':>5} "
+    print(f"{'type':>4} {'tile':>10} {'pf':>3} {'k/it':>4} {'insns':>5} {'fmla':>4} {'FMAs':>5} {'loads':>5} "
           f"{'bytes':>5} {'FMA/B':>5} {'spill':>5}  mix")
     bad = []
-    rows_max = max(r for r, _, _ in tiles)
-    for (rows, nv, pf), insns in sorted(tiles.items(), key=lambda t: (-t[0][0], -t[0][1], t[0][2])):
+    rows_max = {kind: max(r for k, r, _, _ in tiles if k == kind) for kind, _, _, _ in tiles}
+    for (kind, rows, nv, pf), insns in sorted(tiles.items(), key=lambda t: (t[0][0] != "f32", -t[0][1], -t[0][2], t[0][3])):
         body = k_loop(insns)
         mix = collections.Counter(op for _, op, _ in body)
         f = sum(fmas(op, a) for _, op, a in body)
@@ -105,10 +108,10 @@ def report_gemm(funcs):
         ks = f // per_k if per_k else 0
         ratio = f / nbytes if nbytes else 0.0
         mix_s = " ".join(f"{op}:{n}" for op, n in mix.most_common())
-        print(f"{rows:>5}x{8 * nv:<4} {'y' if pf else 'n':>3} {ks:>4} {len(body):>5} {mix['fmla']:>4} {f:>5} "
+        print(f"{kind:>4} {rows:>5}x{8 * nv:<4} {'y' if pf else 'n':>3} {ks:>4} {len(body):>5} {mix['fmla']:>4} {f:>5} "
               f"{len(loads):>5} {nbytes:>5} {ratio:>5.2f} {spills:>5}  {mix_s}")
-        if rows == rows_max and (spills or ks < 1):
-            bad.append(f"{rows}x{8 * nv} pf={pf}: {spills} stack accesses, {ks} k steps in the K loop")
+        if rows == rows_max[kind] and (spills or ks < 1):
+            bad.append(f"{kind} {rows}x{8 * nv} pf={pf}: {spills} stack accesses, {ks} k steps in the K loop")
     return bad
 
 

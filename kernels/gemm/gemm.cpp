@@ -204,7 +204,7 @@ void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy
   if (n_end < 0) n_end = w.N;
   assert(w.nr == gemm_nr(w.isa) && n_begin % w.nr == 0 && (n_end == w.N || n_end % w.nr == 0));
   assert(ldx >= w.K && n_end <= w.N && n_begin <= n_end);
-  assert(w.type == GemmType::kF32 || static_cast<size_t>(w.K) <= kGemmBf16StackBytes / 2);
+  assert(w.type == GemmType::kF32 || w.K <= kGemmBf16MaxK);
   if (M <= 0 || n_begin >= n_end) return;
   gemm_variant(w.isa, w.type).run(w, x, M, ldx, y, ldy, e, n_begin, n_end);
 }

@@ -101,9 +101,10 @@ inline PackedGemm gemm_packed(const float* data, int N, int K, GemmIsa isa, Gemm
 // contiguous buffer read with another shape; a column block (the q of a fused qkv)
 // is a pointer offset with the wider ld.
 //
-// A kBf16 call rounds x to bf16 pairs once, into a stack buffer of kGemmBf16StackBytes
-// (rows in chunks that fit it: every GEMM of the base window is one chunk, so its
-// weights stream once), then runs the tiles on the pairs.
+// A kBf16 call rounds x to bf16 once, into a stack buffer of kGemmBf16StackBytes (rows
+// in chunks that fit it: every GEMM of the base window is one chunk, so its weights
+// stream once), then runs the tiles on the rounded rows (bf16 pairs, or on AVX2 and
+// NEON the rounded values as floats: gemm_driver.h).
 void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin = 0,
           int n_end = -1);
 
@@ -114,7 +115,12 @@ void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy
 // not 12+8). gemm() runs gemm_variant(w.isa, w.type), the default variant of w.isa and
 // w.type; tests and benchmarks iterate over all. bf16 variants are named
 // "bf16-gemm-12x32-avx512bf16" (vdpbf16ps; needs AVX512-BF16) and
-// "bf16-gemm-12x32-avx512" (widens the bf16 pairs to float32 and FMAs: any AVX-512).
+// "bf16-gemm-12x32-avx512" (widens the bf16 pairs to float32 and FMAs: any AVX-512),
+// "bf16-gemm-5x16-avx2" and "bf16-gemm-4x16-neon" (the same widening), and
+// "bf16-gemm-4x8-scalar": every ISA has a bf16 variant. The widening ones round each
+// exact product into the float32 sum in turn; vdpbf16ps adds a pair's two products
+// before one rounding and flushes denormals: they agree within the bf16 tolerance of
+// tests/test_gemm.cpp, not bit for bit.
 using GemmFn = void (*)(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin,
                         int n_end);
 struct GemmVariant {
@@ -130,11 +136,14 @@ struct GemmVariant {
 std::span<const GemmVariant> gemm_variants();
 // The variant of `isa` and `type` a compiled model runs: the supported one marked
 // is_default, else the first supported one (bf16 on AVX-512 without AVX512-BF16: the
-// widening variant). Throws std::invalid_argument naming the reason when none exists.
+// widening variant). Throws std::invalid_argument naming the reason when none exists
+// (an ISA this build has no code for: another architecture's).
 const GemmVariant& gemm_variant(Isa isa, GemmType type = GemmType::kF32);
 
-// Bytes of stack a kBf16 call uses for its rounded activations.
+// Bytes of stack a kBf16 call uses for its rounded activations, and the largest K it
+// takes: one row of them as floats (the AVX2/NEON form, gemm_driver.h) must fit.
 inline constexpr size_t kGemmBf16StackBytes = 64 * 1024;
+inline constexpr int kGemmBf16MaxK = static_cast<int>(kGemmBf16StackBytes / sizeof(float));
 
 namespace detail {
 // The per-ISA variant tables, each defined in its own translation unit (gemm.cpp,

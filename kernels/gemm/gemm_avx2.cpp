@@ -1,8 +1,9 @@
-// AVX2 GEMM variant: a 6×16 register tile (two ymm per row, 12 accumulators + 2
-// weight vectors + 1 broadcast = 15 of 16 ymm) over NR = 16 panels; the same shape
-// of code as gemm_avx512.cpp, the same driver loop (kernels/gemm/gemm_driver.h). Built
-// with -march=x86-64-v3 (CMakeLists.txt). Intrinsics: xsimd 8.1 has no masked
-// loads/stores for the N tails.
+// AVX2 GEMM variants over NR = 16 panels (two ymm per row), by the same driver loop as
+// gemm_avx512.cpp (kernels/gemm/gemm_driver.h). Built with -march=x86-64-v3
+// (CMakeLists.txt). Intrinsics: xsimd 8.1 has no masked loads/stores for the N tails.
+//
+//   f32-gemm-6x16-avx2    12 accumulators + 2 weight vectors + 1 broadcast = 15 of 16 ymm
+//   bf16-gemm-5x16-avx2   gemm.h's bf16 pair panels widened to float32 (see WidenTile)
 #include <immintrin.h>
 
 #include <algorithm>
@@ -39,6 +40,17 @@ __attribute__((noinline)) void epilogue_avx2(const float* out, int rows, int nv,
       _mm256_maskstore_ps(yr + 8 * v, mask[v], a);
     }
   }
+}
+
+// Parks the sums in a stack tile and runs the epilogue from there: with the GELU
+// inlined next to the K loop, GCC 12 otherwise spills every accumulator to the stack
+// on each k step (16 ymm are not enough for both).
+template <int MR, int NV>
+inline void store_tile(const __m256 (&acc)[MR][NV], float* y, int64_t ldy, Epilogue e, int cols) {
+  alignas(32) float out[MR][8 * NV];
+  for (int r = 0; r < MR; ++r)
+    for (int v = 0; v < NV; ++v) _mm256_store_ps(&out[r][8 * v], acc[r][v]);
+  epilogue_avx2(&out[0][0], MR, NV, y, ldy, e, cols);
 }
 
 template <int MR, int NV, bool PF>
@@ -97,13 +109,7 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
         for (int c = 1; c < C; ++c) acc[r][v] = _mm256_add_ps(acc[r][v], part[c][r][v]);
       }
   }
-  // Park the sums in a stack tile and run the epilogue from there: with the GELU
-  // inlined next to the K loop, GCC 12 otherwise spills every accumulator to the
-  // stack on each k step (16 ymm are not enough for both).
-  alignas(32) float out[MR][8 * NV];
-  for (int r = 0; r < MR; ++r)
-    for (int v = 0; v < NV; ++v) _mm256_store_ps(&out[r][8 * v], acc[r][v]);
-  epilogue_avx2(&out[0][0], MR, NV, y, ldy, e, cols);
+  store_tile<MR, NV>(acc, y, ldy, e, cols);
 }
 
 template <int MR, int NV, bool PF>
@@ -113,8 +119,119 @@ struct Tile {
   }
 };
 
+// bf16 without AVX512-BF16, on AVX2. Each 32-bit word of a bf16 panel (gemm.h: two
+// k steps of one column) widens to two floats by integer ops alone: the low half
+// shifted up 16 bits is the even k's weight, the word with its low half cleared the
+// odd k's; x comes rounded and already widened (gemm_driver.h, the float form), one
+// broadcast per row and k. Per pair step the tile runs the even k then the odd k, each
+// with the f32 tile's register budget: 12 accumulators + 2 widened weights + 1
+// broadcast + the 0xFFFF0000 mask = 16 of 16 ymm; the odd weights are re-read from L1
+// with the mask folded into vpand, so no more registers are live. (Widening all four
+// at once needs 18: 6×16 would spill; 4×16 fits but has 8 accumulators, the FMA
+// latency's bare minimum, and 2/3 of the FMAs per broadcast.)
+//
+// Numerics: the products of bf16 values are exact in float32, and each is rounded into
+// the float32 sum in k order (even k, then odd k), as the AVX-512 widening variant
+// does. vdpbf16ps (bf16-gemm-12x32-avx512bf16) adds both products of a pair and then
+// rounds once, and flushes denormal inputs and results to zero: the sums differ in the
+// last bits (within the bf16 tolerance of tests/test_gemm.cpp), not bit-identical.
+// One pair step of WidenTile into acc: the even k, then the odd k. The loads go
+// through __restrict float pointers, as in tile<>: through plain __m256i pointers GCC
+// 12 stored every sum to the stack on each step (seen in the disassembly).
+template <int MR, int NV, bool PF>
+__attribute__((always_inline)) inline void pair_step(__m256 (&acc)[MR][NV], const float* __restrict w,
+                                                     const float* __restrict x, int64_t ldx, __m256i hi_mask) {
+  if constexpr (PF) _mm_prefetch(reinterpret_cast<const char*>(w + kPrefetch), _MM_HINT_T0);
+  __m256 wv[NV];
+  for (int v = 0; v < NV; ++v)
+    wv[v] = _mm256_castsi256_ps(_mm256_slli_epi32(_mm256_castps_si256(_mm256_load_ps(w + 8 * v)), 16));
+  for (int r = 0; r < MR; ++r) {
+    const __m256 xb = _mm256_set1_ps(x[r * ldx]);
+    for (int v = 0; v < NV; ++v) acc[r][v] = _mm256_fmadd_ps(xb, wv[v], acc[r][v]);
+  }
+  for (int v = 0; v < NV; ++v)
+    wv[v] = _mm256_castsi256_ps(_mm256_and_si256(_mm256_castps_si256(_mm256_load_ps(w + 8 * v)), hi_mask));
+  for (int r = 0; r < MR; ++r) {
+    const __m256 xb = _mm256_set1_ps(x[r * ldx + 1]);
+    for (int v = 0; v < NV; ++v) acc[r][v] = _mm256_fmadd_ps(xb, wv[v], acc[r][v]);
+  }
+}
+
+// bf16 without AVX512-BF16, on AVX2. Each 32-bit word of a bf16 panel (gemm.h: two
+// k steps of one column) widens to two floats by integer ops alone: the low half
+// shifted up 16 bits is the even k's weight, the word with its low half cleared the
+// odd k's; x comes rounded and already widened (gemm_driver.h, the float form), one
+// broadcast per row and k. Per pair step the tile runs the even k, then the odd k
+// (the odd weights re-read from L1 with the mask folded into vpand), so the registers
+// live at once are MR·2 accumulators + 2 widened weights + 1 broadcast + the
+// 0xFFFF0000 mask: 5 rows take 14 of the 16 ymm. 6 rows (16 of 16, the f32 tile's
+// MR) left GCC one short: it spilled an accumulator on every pair step, a store and
+// reload on that sum's dependency chain. The model's M (480, 80, 40, 20) are
+// multiples of 5.
+//
+// Numerics: the products of bf16 values are exact in float32, and each is rounded into
+// the float32 sum in k order (even k, then odd k), as the AVX-512 widening variant
+// does. vdpbf16ps (bf16-gemm-12x32-avx512bf16) adds both products of a pair and then
+// rounds once, and flushes denormal inputs and results to zero: the sums differ in the
+// last bits (within the bf16 tolerance of tests/test_gemm.cpp), not bit for bit.
+template <int MR, int NV, bool PF>
+struct WidenTile {
+  static void run(int pairs, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
+                  int64_t ldy, Epilogue e, int cols) {
+    constexpr int C = detail::gemm_partials(MR * NV);
+    const __m256i hi_mask = _mm256_set1_epi32(static_cast<int>(0xFFFF0000u));
+    const float* __restrict w = panel + kNr;  // pair words, kNr per pair step
+    __m256 acc[MR][NV];
+    for (int v = 0; v < NV; ++v)
+      for (int r = 0; r < MR; ++r) acc[r][v] = _mm256_load_ps(panel + 8 * v);
+    // C = 1 is a loop of its own on acc (as in tile<> above): GCC 12 spills when the
+    // tail loop sits next to it.
+    if constexpr (C == 1) {
+      for (int q = 0; q < pairs; ++q) pair_step<MR, NV, PF>(acc, w + q * kNr, x + 2 * q, ldx, hi_mask);
+    } else {
+      __m256 part[C - 1][MR][NV];
+      for (int c = 0; c < C - 1; ++c)
+        for (int r = 0; r < MR; ++r)
+          for (int v = 0; v < NV; ++v) part[c][r][v] = _mm256_setzero_ps();
+      int q = 0;
+      for (; q + C <= pairs; q += C) {
+        pair_step<MR, NV, PF>(acc, w + q * kNr, x + 2 * q, ldx, hi_mask);
+        for (int c = 1; c < C; ++c)
+          pair_step<MR, NV, PF>(part[c - 1], w + (q + c) * kNr, x + 2 * (q + c), ldx, hi_mask);
+      }
+      for (; q < pairs; ++q) pair_step<MR, NV, PF>(acc, w + q * kNr, x + 2 * q, ldx, hi_mask);
+      for (int c = 0; c < C - 1; ++c)
+        for (int r = 0; r < MR; ++r)
+          for (int v = 0; v < NV; ++v) acc[r][v] = _mm256_add_ps(acc[r][v], part[c][r][v]);
+    }
+    store_tile<MR, NV>(acc, y, ldy, e, cols);
+  }
+};
+
+// x rounded to bf16 (nearest even, NaN kept quiet: kernels/common/bf16.h's rule in
+// integer AVX2) and widened back to float, 8 at a time: the float form of the rounded
+// rows (gemm_driver.h).
+void round_rows(const float* x, int rows, int64_t ldx, int K, float* dst) {
+  const int width = 2 * ((K + 1) / 2);
+  const __m256i one = _mm256_set1_epi32(1), bias = _mm256_set1_epi32(0x7FFF), abs = _mm256_set1_epi32(0x7FFFFFFF),
+                inf = _mm256_set1_epi32(0x7F800000), quiet = _mm256_set1_epi32(0x00400000),
+                hi = _mm256_set1_epi32(static_cast<int>(0xFFFF0000u));
+  for (int r = 0; r < rows; ++r, x += ldx, dst += width)
+    for (int k = 0; k < width; k += 8) {
+      const __m256i u = _mm256_castps_si256(_mm256_maskload_ps(x + k, lane_mask(K - k)));
+      const __m256i odd = _mm256_and_si256(_mm256_srli_epi32(u, 16), one);
+      const __m256i rounded = _mm256_and_si256(_mm256_add_epi32(u, _mm256_add_epi32(bias, odd)), hi);
+      // |u| > Inf as signed integers: both sides are below 2^31
+      const __m256i nan = _mm256_cmpgt_epi32(_mm256_and_si256(u, abs), inf);
+      const __m256i h = _mm256_blendv_epi8(rounded, _mm256_and_si256(_mm256_or_si256(u, quiet), hi), nan);
+      _mm256_maskstore_ps(dst + k, lane_mask(width - k), _mm256_castsi256_ps(h));
+    }
+}
+
 constexpr GemmVariant kVariants[] = {
     {"f32-gemm-6x16-avx2", GemmIsa::kAvx2, 6, kNr, detail::gemm_panels<Tile, 6, kNr, true>, true},
+    {"bf16-gemm-5x16-avx2", GemmIsa::kAvx2, 5, kNr, detail::gemm_panels_bf16<WidenTile, 5, kNr, true, round_rows>, true,
+     GemmType::kBf16},
 };
 
 }  // namespace

@@ -104,7 +104,7 @@ struct WidenTile {
         }
       }
     };
-    avx512::for_pair_steps<C>(pairs, step);
+    detail::for_pair_steps<C>(pairs, step);
     avx512::store_acc(acc, y, ldy, e, cols);
   }
 };

@@ -9,6 +9,7 @@
 
 #include "kernels/common/vmath.h"
 #include "kernels/gemm/gemm.h"
+#include "kernels/gemm/gemm_driver.h"
 
 namespace imutext::avx512 {
 
@@ -46,23 +47,9 @@ inline void store_acc(__m512 (&acc)[C][MR][NV], float* y, int64_t ldy, Epilogue 
   }
 }
 
-// A tile of fewer than 8 accumulators would wait on FMA latency (4 cycles, 2 per
-// cycle), so small tiles (M = 1…3) keep C independent partial sums over k mod C.
+// Partial sums over k for a tile of MR rows × NV zmm (gemm_driver.h).
 template <int MR, int NV>
-inline constexpr int kPartials = MR* NV >= 8   ? 1
-                                 : MR* NV >= 4 ? 2
-                                               : 4;
-
-// The bf16 tiles' k loop: step(c, q) for every pair step q, in groups of C so that
-// partial sum c takes the steps q ≡ c (mod C), then the tail on sum 0.
-template <int C, class Step>
-inline void for_pair_steps(int pairs, Step&& step) {
-  int q = 0;
-#pragma GCC unroll 2
-  for (; q + C <= pairs; q += C)
-    for (int c = 0; c < C; ++c) step(c, q + c);
-  for (; q < pairs; ++q) step(0, q);
-}
+inline constexpr int kPartials = detail::gemm_partials(MR* NV);
 
 // Software prefetch of both 64-byte lines of a 32-column panel row (128 bytes of bf16
 // pairs or float32 halves) `ahead` 4-byte words past p.

@@ -42,7 +42,7 @@ struct DotTile {
         for (int v = 0; v < NV; ++v) acc[c][r][v] = _mm512_dpbf16_ps(acc[c][r][v], xb, wv[v]);
       }
     };
-    avx512::for_pair_steps<C>(pairs, step);
+    detail::for_pair_steps<C>(pairs, step);
     avx512::store_acc(acc, y, ldy, e, cols);
   }
 };

@@ -11,6 +11,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <type_traits>
 #include <utility>
 
 #include "kernels/gemm/gemm.h"
@@ -18,7 +19,8 @@
 namespace imutext::detail {
 
 // y[0..R, 0..cols) = epilogue(bias + x·panel), cols ≤ NV·NR/2 live columns. X is float
-// (kF32: K steps of x) or uint32_t (kBf16: ⌈K/2⌉ bf16 pairs of x, `k` counts pairs).
+// (kF32: K steps of x; kBf16 on AVX2/NEON: 2⌈K/2⌉ rounded values, `k` counts pairs) or
+// uint32_t (kBf16: ⌈K/2⌉ bf16 pairs of x, `k` counts pairs).
 template <class X>
 using GemmTileFnT = void (*)(int k, const X* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
                              int cols);
@@ -68,28 +70,62 @@ void gemm_panels(const PackedGemm& w, const float* x, int M, int ldx, float* y, 
                                                   e, n_begin, n_end);
 }
 
-// Rounds rows × K floats of x (row stride ldx) to bf16 into dst, row r at r·2⌈K/2⌉
-// bf16 (an odd K ends each row with a zero): the pairs kBf16 tiles read. One per ISA
-// unit, each rounding as kernels/common/bf16.h does.
-using Bf16RoundFn = void (*)(const float* x, int rows, int64_t ldx, int K, uint16_t* dst);
+// Accumulators a tile keeps per k step decide how many partial sums over k it needs:
+// fewer than 8 independent FMA chains wait on the FMA latency (4 cycles, 2 per cycle
+// on the x86 and ARM cores here), so small tiles (M = 1…3) keep C sums over k mod C.
+constexpr int gemm_partials(int accumulators) { return accumulators >= 8 ? 1 : accumulators >= 4 ? 2 : 4; }
+
+// The bf16 tiles' k loop: step(c, q) for every pair step q, in groups of C so that
+// partial sum c takes the steps q ≡ c (mod C), then the tail on sum 0 (C = 1 has none).
+// The AVX-512 tiles use it; the AVX2 and NEON ones write their loops out (see there).
+template <int C, class Step>
+inline void for_pair_steps(int pairs, Step&& step) {
+  int q = 0;
+#pragma GCC unroll 2
+  for (; q + C <= pairs; q += C)
+    for (int c = 0; c < C; ++c) step(c, q + c);
+  if constexpr (C > 1)
+    for (; q < pairs; ++q) step(0, q);
+}
+
+// Rounds rows × K floats of x (row stride ldx) to bf16 into dst, 2⌈K/2⌉ values per
+// row (an odd K ends each row with a zero), each ISA unit rounding as
+// kernels/common/bf16.h does. Two forms, by what the tile broadcasts per row:
+//   uint16_t dst: the bf16 halves; the tile reads a row as ⌈K/2⌉ uint32_t pair words
+//                 (vdpbf16ps multiplies them as they are; the AVX-512 widening and
+//                 scalar tiles widen them);
+//   float dst:    the rounded values widened back to float32 (same numbers, twice the
+//                 bytes); the tile reads a row as 2⌈K/2⌉ floats and broadcasts one per
+//                 half of a pair step, as the f32 tile does. For ISAs with no
+//                 broadcast-and-widen (AVX2, NEON): widening x in the tile would cost
+//                 two ALU ops per row and pair step, on every panel.
+template <class X>
+using Bf16RoundFnT = void (*)(const float* x, int rows, int64_t ldx, int K, X* dst);
+using Bf16RoundFn = Bf16RoundFnT<uint16_t>;
 void bf16_round_rows_scalar(const float* x, int rows, int64_t ldx, int K, uint16_t* dst);
 
+template <class X>
+X bf16_round_dst(Bf16RoundFnT<X>);  // the element a Round writes (unevaluated only)
+
 // kBf16: x rounded once per chunk of rows that fits the stack buffer (every GEMM of the
-// base window is one chunk, so the panels stream once), then the panel loop on pairs.
-template <template <int, int, bool> class Tile, int MR, int NR, bool kPrefetch, Bf16RoundFn Round>
+// base window is one chunk, so the panels stream once), then the panel loop on the
+// rounded rows (pair words or floats, as Round writes them).
+template <template <int, int, bool> class Tile, int MR, int NR, bool kPrefetch, auto Round>
 void gemm_panels_bf16(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin,
                       int n_end) {
+  using Dst = decltype(bf16_round_dst(Round));
+  using X = std::conditional_t<std::is_same_v<Dst, float>, float, uint32_t>;  // what the tile reads
   if (n_end < 0) n_end = w.N;
   const int pairs = (w.K + 1) / 2;
+  const int row = std::is_same_v<X, float> ? 2 * pairs : pairs;  // X elements per rounded row
   constexpr int kWords = kGemmBf16StackBytes / 4;
-  alignas(64) uint32_t buf[kWords];
-  const int chunk = std::max(1, kWords / pairs);  // gemm() refuses K > 2·kWords
+  alignas(64) X buf[kWords];
+  const int chunk = std::max(1, kWords / row);  // gemm() refuses K > kGemmBf16MaxK
   for (int m0 = 0; m0 < M; m0 += chunk) {
     const int rows = std::min(chunk, M - m0);
-    Round(x + static_cast<int64_t>(m0) * ldx, rows, ldx, w.K, reinterpret_cast<uint16_t*>(buf));
-    gemm_panel_loop<uint32_t, Tile, MR, NR, kPrefetch>(w.data, static_cast<size_t>(NR) * (pairs + 1), pairs, buf, rows,
-                                                       pairs, y + static_cast<int64_t>(m0) * ldy, ldy, e, n_begin,
-                                                       n_end);
+    Round(x + static_cast<int64_t>(m0) * ldx, rows, ldx, w.K, reinterpret_cast<Dst*>(buf));
+    gemm_panel_loop<X, Tile, MR, NR, kPrefetch>(w.data, static_cast<size_t>(NR) * (pairs + 1), pairs, buf, rows, row,
+                                                y + static_cast<int64_t>(m0) * ldy, ldy, e, n_begin, n_end);
   }
 }
 

@@ -1,5 +1,6 @@
-// NEON GEMM variant (AArch64 builds only): a 5×16 register tile over NR = 16 packed
-// panels of gemm.h, by the shared panel/row-block driver (kernels/gemm/gemm_driver.h).
+// NEON GEMM variants (AArch64 builds only): f32-gemm-5x16-neon, a 5×16 register tile
+// over NR = 16 packed panels of gemm.h, by the shared panel/row-block driver
+// (kernels/gemm/gemm_driver.h), and bf16-gemm-4x16-neon on the bf16 panels (WidenTile).
 //
 // Why 5×16: AArch64 has 32 128-bit registers (4 floats). Per k step the tile loads the
 // panel's 16 weights (4 q registers, in memory order) and, for each row, x[r, k] (4
@@ -15,6 +16,7 @@
 // Intrinsics: xsimd 8.1 has no fmla by element.
 #include <arm_neon.h>
 
+#include "kernels/common/bf16.h"
 #include "kernels/common/vmath.h"
 #include "kernels/gemm/gemm.h"
 #include "kernels/gemm/gemm_driver.h"
@@ -54,6 +56,16 @@ __attribute__((noinline)) void epilogue_neon(const float* out, int rows, int nv,
       }
     }
   }
+}
+
+// Parks a tile's sums on the stack for the out-of-line epilogue.
+template <int MR, int NV>
+inline void store_tile(const float32x4_t (&acc)[MR][2 * NV], float* y, int64_t ldy, Epilogue e, int cols) {
+  alignas(16) float out[MR][8 * NV];
+  IMUTEXT_UNROLL
+  for (int r = 0; r < MR; ++r) IMUTEXT_UNROLL
+  for (int q = 0; q < 2 * NV; ++q) vst1q_f32(&out[r][4 * q], acc[r][q]);
+  epilogue_neon(&out[0][0], MR, NV, y, ldy, e, cols);
 }
 
 // One MR×(8·NV) tile: NV halves of 8 columns, 2 q registers each.
@@ -131,12 +143,7 @@ void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict
       for (int c = 1; c < C; ++c) acc[r][q] = vaddq_f32(acc[r][q], part[c][r][q]);
     }
   }
-  // Parked on the stack for the out-of-line epilogue.
-  alignas(16) float out[MR][4 * Q];
-  IMUTEXT_UNROLL
-  for (int r = 0; r < MR; ++r) IMUTEXT_UNROLL
-  for (int q = 0; q < Q; ++q) vst1q_f32(&out[r][4 * q], acc[r][q]);
-  epilogue_neon(&out[0][0], MR, NV, y, ldy, e, cols);
+  store_tile<MR, NV>(acc, y, ldy, e, cols);
 }
 
 template <int MR, int NV, bool PF>
@@ -146,8 +153,104 @@ struct Tile {
   }
 };
 
+// One pair step of WidenTile into acc, written out as in gemm_avx2.cpp: through
+// detail::for_pair_steps's lambda GCC 12 kept the 4×16 tile's sums partly on the stack
+// (17 stack accesses per loop iteration in tools/neon_report.py; none this way).
+template <int MR, int Q, bool PF>
+__attribute__((always_inline)) inline void pair_step(float32x4_t (&acc)[MR][Q], const uint32_t* __restrict w,
+                                                     const float* __restrict x, int64_t ldx, uint32x4_t hi) {
+  if constexpr (PF) __builtin_prefetch(w + kPrefetch, 0, 3);
+  float32x4_t we[Q], wo[Q];
+  IMUTEXT_UNROLL
+  for (int q = 0; q < Q; ++q) {
+    const uint32x4_t raw = vld1q_u32(w + 4 * q);
+    we[q] = vreinterpretq_f32_u32(vshlq_n_u32(raw, 16));
+    wo[q] = vreinterpretq_f32_u32(vandq_u32(raw, hi));
+  }
+  IMUTEXT_UNROLL
+  for (int r = 0; r < MR; ++r) {
+    const float32x2_t xv = vld1_f32(x + r * ldx);
+    IMUTEXT_UNROLL
+    for (int q = 0; q < Q; ++q) {
+      acc[r][q] = vfmaq_lane_f32(acc[r][q], we[q], xv, 0);
+      acc[r][q] = vfmaq_lane_f32(acc[r][q], wo[q], xv, 1);
+    }
+  }
+}
+
+// bf16 on NEON (AArch64 has no bf16 dot product before Armv8.6's BFDOT, which the
+// baseline lacks): each 32-bit word of a bf16 panel (gemm.h: two k steps of one column)
+// widens to two floats by integer ops, the low half shifted up 16 bits (the even k's
+// weight, vshl) and the word with its low half cleared (the odd k's, vand); x comes
+// rounded and already widened (gemm_driver.h's float form), one 8-byte load of a row's
+// pair, then fmla by lane 0 and lane 1. Why 4×16: per pair step the tile holds MR·4
+// accumulators + 8 widened weights + MR x pairs + the mask: 16 + 8 + 4 + 1 = 29 of 32
+// registers, where 5 rows would need 34; 16 accumulators still cover the FMA
+// latency (8 needed), and the model's M (480, 80, 40, 20) are multiples of 4 too.
+// Numerics as bf16-gemm-5x16-avx2 (gemm_avx2.cpp): exact products, each rounded into
+// the float32 sum in k order; vdpbf16ps rounds a pair's two products once.
+template <int MR, int NV, bool PF>
+struct WidenTile {
+  static void run(int pairs, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
+                  int64_t ldy, Epilogue e, int cols) {
+    constexpr int Q = 2 * NV;  // q registers per row
+    constexpr int C = detail::gemm_partials(MR * Q);
+    const uint32x4_t hi = vdupq_n_u32(0xFFFF0000u);
+    const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + kNr);  // kNr words per pair step
+    float32x4_t acc[MR][Q];
+    IMUTEXT_UNROLL
+    for (int q = 0; q < Q; ++q) {
+      const float32x4_t b = vld1q_f32(panel + 4 * q);
+      IMUTEXT_UNROLL
+      for (int r = 0; r < MR; ++r) acc[r][q] = b;
+    }
+    if constexpr (C == 1) {
+      for (int p = 0; p < pairs; ++p) pair_step<MR, Q, PF>(acc, w + p * kNr, x + 2 * p, ldx, hi);
+    } else {
+      float32x4_t part[C - 1][MR][Q];
+      IMUTEXT_UNROLL
+      for (int c = 0; c < C - 1; ++c) IMUTEXT_UNROLL
+      for (int r = 0; r < MR; ++r) IMUTEXT_UNROLL
+      for (int q = 0; q < Q; ++q) part[c][r][q] = vdupq_n_f32(0.f);
+      int p = 0;
+      for (; p + C <= pairs; p += C) {
+        pair_step<MR, Q, PF>(acc, w + p * kNr, x + 2 * p, ldx, hi);
+        IMUTEXT_UNROLL
+        for (int c = 1; c < C; ++c) pair_step<MR, Q, PF>(part[c - 1], w + (p + c) * kNr, x + 2 * (p + c), ldx, hi);
+      }
+      for (; p < pairs; ++p) pair_step<MR, Q, PF>(acc, w + p * kNr, x + 2 * p, ldx, hi);
+      IMUTEXT_UNROLL
+      for (int c = 0; c < C - 1; ++c) IMUTEXT_UNROLL
+      for (int r = 0; r < MR; ++r) IMUTEXT_UNROLL
+      for (int q = 0; q < Q; ++q) acc[r][q] = vaddq_f32(acc[r][q], part[c][r][q]);
+    }
+    store_tile<MR, NV>(acc, y, ldy, e, cols);
+  }
+};
+
+// x rounded to bf16 (nearest even, NaN kept quiet: kernels/common/bf16.h's rule in
+// integer NEON) and widened back to float, 4 at a time (the K tail by bf16.h itself).
+void round_rows(const float* x, int rows, int64_t ldx, int K, float* dst) {
+  const int width = 2 * ((K + 1) / 2);
+  const uint32x4_t one = vdupq_n_u32(1), bias = vdupq_n_u32(0x7FFF), abs = vdupq_n_u32(0x7FFFFFFF),
+                   inf = vdupq_n_u32(0x7F800000), quiet = vdupq_n_u32(0x00400000), hi = vdupq_n_u32(0xFFFF0000u);
+  for (int r = 0; r < rows; ++r, x += ldx, dst += width) {
+    int k = 0;
+    for (; k + 4 <= K; k += 4) {
+      const uint32x4_t u = vreinterpretq_u32_f32(vld1q_f32(x + k));
+      const uint32x4_t odd = vandq_u32(vshrq_n_u32(u, 16), one);
+      const uint32x4_t rounded = vandq_u32(vaddq_u32(u, vaddq_u32(bias, odd)), hi);
+      const uint32x4_t nan = vcgtq_u32(vandq_u32(u, abs), inf);
+      vst1q_f32(dst + k, vreinterpretq_f32_u32(vbslq_u32(nan, vandq_u32(vorrq_u32(u, quiet), hi), rounded)));
+    }
+    for (; k < width; ++k) dst[k] = k < K ? bf16_round(x[k]) : 0.f;
+  }
+}
+
 constexpr GemmVariant kVariants[] = {
     {"f32-gemm-5x16-neon", GemmIsa::kNeon, 5, kNr, detail::gemm_panels<Tile, 5, kNr, true>, true},
+    {"bf16-gemm-4x16-neon", GemmIsa::kNeon, 4, kNr, detail::gemm_panels_bf16<WidenTile, 4, kNr, true, round_rows>, true,
+     GemmType::kBf16},
 };
 
 }  // namespace

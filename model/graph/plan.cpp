@@ -107,9 +107,9 @@ void Builder::linear(const std::string& prefix, int in, int out, Dim M, int K, i
 }
 
 PackedGemm Builder::pack(const std::string& weight, const std::string& bias, int N, int K) {
-  if (precision_ == Precision::kBf16 && static_cast<size_t>(K) > kGemmBf16StackBytes / 2)
+  if (precision_ == Precision::kBf16 && K > kGemmBf16MaxK)
     throw std::invalid_argument("imutext: " + weight + ": K = " + std::to_string(K) +
-                                " is past the bf16 GEMM's limit of " + std::to_string(kGemmBf16StackBytes / 2));
+                                " is past the bf16 GEMM's limit of " + std::to_string(kGemmBf16MaxK));
   float* dst = take(gemm_packed_floats(N, K, isa_, precision_));
   if (dst && p_) gemm_pack(p_->ptr(weight), bias.empty() ? nullptr : p_->ptr(bias), N, K, isa_, dst, precision_);
   return gemm_packed(dst, N, K, isa_, precision_);

@@ -35,7 +35,8 @@ const char* const kUsage = R"(usage:
       IMUTEXT_ISA environment variable. An ISA the machine lacks is an error.
       --precision fp32|bf16 (run, validate, info, bench; fast engine): SPEC §10. bf16
       rounds every Linear's weights and inputs to bf16 (float32 sums; the rest stays
-      float32); default fp32. bf16 where no bf16 GEMM exists (--isa avx2) is an error.
+      float32); default fp32. Every --isa has a bf16 GEMM (vdpbf16ps on AVX512-BF16,
+      elsewhere bf16 widened to float32: the same numbers within the bf16 tolerance).
   imutext export --poses OUT.safetensors --format bvh|smpl --output FILE
       A 24-joint SMPL motion from what `run` wrote (offline: the smoothed pose): the
       regressed global rotations made local down the SMPL tree, the pelvis from its
