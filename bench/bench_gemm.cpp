@@ -71,7 +71,7 @@ void bm_ours(benchmark::State& st, Shape s, GemmVariant v, Epilogue e) {
   set_counters(st, s, v.needs_avx512_bf16);
 }
 
-// The default variant with the weights cold, as in the graph, where a window streams
+// A default variant with the weights cold, as in the graph, where a window streams
 // 20 MB of prepacked weights (base online) through a 1–2 MB L2: enough packed copies to
 // fill 64 MB, a different one every call, so each call reads its weights from L3 or
 // DRAM. The hot/cold ratio is the cache cost of the shape.
@@ -154,7 +154,9 @@ const bool kRegistered = [] {
       benchmark::RegisterBenchmark((base + std::string(v.name)).c_str(), bm_ours, s, v, Epilogue::kBias);
       // the fused GELU epilogue (the model's fc1 shapes), timed like the plain one
       benchmark::RegisterBenchmark((base + std::string(v.name) + "/gelu").c_str(), bm_ours, s, v, Epilogue::kBiasGelu);
-      if (&v == &gemm_variant(best_isa()) || &v == &gemm_variant(best_isa(), GemmType::kBf16))
+      // cold: what a compiled model runs, per SIMD ISA and type (AVX2's bf16 vs f32 is
+      // the weight-bytes question)
+      if (v.isa != Isa::kScalar && &v == &gemm_variant(v.isa, v.type))
         benchmark::RegisterBenchmark((base + std::string(v.name) + "/cold").c_str(), bm_ours_cold, s, v);
     }
     benchmark::RegisterBenchmark((base + "onednn").c_str(), bm_onednn, s, false);
