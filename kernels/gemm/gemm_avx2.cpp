@@ -119,22 +119,6 @@ struct Tile {
   }
 };
 
-// bf16 without AVX512-BF16, on AVX2. Each 32-bit word of a bf16 panel (gemm.h: two
-// k steps of one column) widens to two floats by integer ops alone: the low half
-// shifted up 16 bits is the even k's weight, the word with its low half cleared the
-// odd k's; x comes rounded and already widened (gemm_driver.h, the float form), one
-// broadcast per row and k. Per pair step the tile runs the even k then the odd k, each
-// with the f32 tile's register budget: 12 accumulators + 2 widened weights + 1
-// broadcast + the 0xFFFF0000 mask = 16 of 16 ymm; the odd weights are re-read from L1
-// with the mask folded into vpand, so no more registers are live. (Widening all four
-// at once needs 18: 6×16 would spill; 4×16 fits but has 8 accumulators, the FMA
-// latency's bare minimum, and 2/3 of the FMAs per broadcast.)
-//
-// Numerics: the products of bf16 values are exact in float32, and each is rounded into
-// the float32 sum in k order (even k, then odd k), as the AVX-512 widening variant
-// does. vdpbf16ps (bf16-gemm-12x32-avx512bf16) adds both products of a pair and then
-// rounds once, and flushes denormal inputs and results to zero: the sums differ in the
-// last bits (within the bf16 tolerance of tests/test_gemm.cpp), not bit-identical.
 // One pair step of WidenTile into acc: the even k, then the odd k. The loads go
 // through __restrict float pointers, as in tile<>: through plain __m256i pointers GCC
 // 12 stored every sum to the stack on each step (seen in the disassembly).
@@ -184,8 +168,7 @@ struct WidenTile {
     __m256 acc[MR][NV];
     for (int v = 0; v < NV; ++v)
       for (int r = 0; r < MR; ++r) acc[r][v] = _mm256_load_ps(panel + 8 * v);
-    // C = 1 is a loop of its own on acc (as in tile<> above): GCC 12 spills when the
-    // tail loop sits next to it.
+    // C = 1 is a loop of its own on acc, as in tile<> above (see why there).
     if constexpr (C == 1) {
       for (int q = 0; q < pairs; ++q) pair_step<MR, NV, PF>(acc, w + q * kNr, x + 2 * q, ldx, hi_mask);
     } else {

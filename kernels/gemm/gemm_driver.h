@@ -95,7 +95,7 @@ inline void for_pair_steps(int pairs, Step&& step) {
 //                 (vdpbf16ps multiplies them as they are; the AVX-512 widening and
 //                 scalar tiles widen them);
 //   float dst:    the rounded values widened back to float32 (same numbers, twice the
-//                 bytes); the tile reads a row as 2⌈K/2⌉ floats and broadcasts one per
+//                 bytes: a 128 KB stack buffer); the tile reads a row as 2⌈K/2⌉ floats and broadcasts one per
 //                 half of a pair step, as the f32 tile does. For ISAs with no
 //                 broadcast-and-widen (AVX2, NEON): widening x in the tile would cost
 //                 two ALU ops per row and pair step, on every panel.
@@ -118,7 +118,9 @@ void gemm_panels_bf16(const PackedGemm& w, const float* x, int M, int ldx, float
   if (n_end < 0) n_end = w.N;
   const int pairs = (w.K + 1) / 2;
   const int row = std::is_same_v<X, float> ? 2 * pairs : pairs;  // X elements per rounded row
-  constexpr int kWords = kGemmBf16StackBytes / 4;
+  // kGemmBf16StackBytes of pairs, twice that of floats: the same rows per chunk either
+  // way, so the base window's largest K (20 × 1536) is one chunk in both forms
+  constexpr int kWords = kGemmBf16StackBytes / 4 * (std::is_same_v<X, float> ? 2 : 1);
   alignas(64) X buf[kWords];
   const int chunk = std::max(1, kWords / row);  // gemm() refuses K > kGemmBf16MaxK
   for (int m0 = 0; m0 < M; m0 += chunk) {
