@@ -101,7 +101,7 @@ inline PackedGemm gemm_packed(const float* data, int N, int K, GemmIsa isa, Gemm
 // contiguous buffer read with another shape; a column block (the q of a fused qkv)
 // is a pointer offset with the wider ld.
 //
-// A kBf16 call rounds x to bf16 once, into a stack buffer of kGemmBf16StackBytes (rows
+// A kBf16 call rounds x to bf16 once, into a stack buffer (kGemmBf16StackBytes; rows
 // in chunks that fit it: every GEMM of the base window is one chunk, so its weights
 // stream once), then runs the tiles on the rounded rows (bf16 pairs, or on AVX2 and
 // NEON the rounded values as floats: gemm_driver.h).
@@ -140,8 +140,8 @@ std::span<const GemmVariant> gemm_variants();
 // (an ISA this build has no code for: another architecture's).
 const GemmVariant& gemm_variant(Isa isa, GemmType type = GemmType::kF32);
 
-// Bytes of stack a kBf16 call uses for its rounded activations, and the largest K it
-// takes: one row of them as floats (the AVX2/NEON form, gemm_driver.h) must fit.
+// Bytes of stack a kBf16 call uses for its rounded activations as bf16 pairs (twice
+// that as floats, the AVX2/NEON form: gemm_driver.h), and the largest K it takes.
 inline constexpr size_t kGemmBf16StackBytes = 64 * 1024;
 inline constexpr int kGemmBf16MaxK = static_cast<int>(kGemmBf16StackBytes / sizeof(float));
 
