@@ -36,8 +36,8 @@ EOF
 chmod +x "$RUN"
 
 TESTS=(
-  '*neon*>=44'  # every NEON variant of each family (TEST_P), SessionGolden and PlanIsa on neon
-  '*bf16_gemm_4x16_neon*>=12'  # the NEON bf16 GEMM's kernel tests (Gemm.*, Bf16Gemm.*)
+  '*neon*>=64'  # every NEON variant of each family (TEST_P), SessionGolden, PlanIsa, Bf16Golden on neon
+  '*bf16_gemm_4x16_neon*>=11'  # the NEON bf16 GEMM's kernel tests (9 Gemm.*, 2 Bf16Gemm.*)
   'All/Bf16Golden.*/tiny_*_neon>=6' 'All/Bf16Golden.*/base_online_t2_neon>=1'  # bf16 goldens (5e-3)
   'Bf16Plan.*>=3'  # bf16 plans on scalar and neon, 1 vs 2 threads, the errors
   'GemmTable.*>=3' 'SoftmaxTable.*>=1'
