@@ -23,6 +23,7 @@
 #include <memory>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -285,6 +286,33 @@ TEST_P(Gemm, ColumnSplitMatchesFullCall) {
       v.run(pw, x.data(), M, K, halves.data(), N, e, 0, split);
       v.run(pw, x.data(), M, K, halves.data(), N, e, split, N);
       EXPECT_EQ(full, halves) << v.name << " N=" << N;
+    }
+  }
+}
+
+// Rows are independent bit for bit (gemm.h): any run of rows, from 1 to past two tiles,
+// starting anywhere, gives the bits the 80-row call gives for them, so a stream can
+// encode a hop's new frames alone. Shapes with N tails of ≤ NR/2 columns (the half tiles)
+// and without, every epilogue.
+TEST_P(Gemm, RowsDoNotDependOnM) {
+  const GemmVariant& v = GetParam();
+  constexpr int kRows = 80;
+  for (auto [N, K] : {std::pair{72, 128}, {48, 16}, {16, 64}, {138, 96}, {128, 72}, {40, 9}}) {
+    const auto x = random_vec(static_cast<size_t>(kRows) * K, 21), w = random_vec(static_cast<size_t>(N) * K, 22);
+    const auto b = random_vec(N, 23), y0 = random_vec(static_cast<size_t>(kRows) * N, 24);
+    const Packed p = pack_for(v, w.data(), b.data(), N, K);
+    for (Epilogue e : kEpilogues) {
+      std::vector<float> full = y0;
+      v.run(p.w, x.data(), kRows, K, full.data(), N, e, 0, N);
+      for (int M = 1; M <= 2 * v.mr + 3; ++M)
+        for (int m0 : {0, 1, kRows - M}) {
+          std::vector<float> part = y0;
+          const size_t at = static_cast<size_t>(m0) * N;
+          v.run(p.w, x.data() + static_cast<size_t>(m0) * K, M, K, part.data() + at, N, e, 0, N);
+          EXPECT_EQ(std::memcmp(part.data() + at, full.data() + at, static_cast<size_t>(M) * N * sizeof(float)), 0)
+              << v.name << " N=" << N << " K=" << K << " e=" << static_cast<int>(e) << ": rows [" << m0 << ", "
+              << m0 + M << ") alone differ from the same rows of the 80-row call";
+        }
     }
   }
 }

@@ -161,11 +161,48 @@ TEST(Plan, FlopsMatchTheSpecCountedByHand) {
                                      [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
     for (int n : {0, 1, 8, 32}) {
       if (!offline && n) continue;
-      EXPECT_NEAR(p.flops(CompiledModel::vars(n)), hand_flops(cfg, n), 1e-9 * hand_flops(cfg, n))
+      EXPECT_NEAR(p.flops(CompiledModel::vars(cfg, n)), hand_flops(cfg, n), 1e-9 * hand_flops(cfg, n))
           << (offline ? "offline" : "online") << ", " << n << " labels";
     }
   }
   EXPECT_NEAR(hand_flops(base_config(false), 0), 279.2e6, 0.05e6);  // README's base window
+}
+
+// The sensor encoder is a section a stream runs on its new frames alone (Session::
+// encode_frames): its ops read only the input window, every row count in it follows
+// Var::kFrames, and the ops after it read nothing it wrote but sensor.out and σ, the rows
+// a stream assembles from its cache.
+TEST(Plan, SensorSectionHandsOnOnlySensorOutAndSigma) {
+  const Config cfg = base_config(false);
+  AlignedFloats none;
+  WindowBuffers b;
+  const plan::Plan p = plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
+                                   [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
+  ASSERT_GT(b.sensor_ops, 0u);
+  ASSERT_LT(b.sensor_ops, p.ops.size());
+  EXPECT_EQ(p.ops[b.sensor_ops - 1].label, "sensor.norm");
+  EXPECT_EQ(p.ops[b.sensor_ops].label, "htt.stages.0.blocks.0.norm1");
+  std::set<int> section_writes;
+  for (size_t i = 0; i < b.sensor_ops; ++i) {
+    const plan::Op& o = p.ops[i];
+    EXPECT_EQ(o.M.var, plan::Var::kFrames) << o.label;
+    for (int r : o.reads)
+      EXPECT_TRUE(r == b.imu || section_writes.count(r)) << o.label << " reads " << p.buffers[r].name;
+    section_writes.insert(o.writes.begin(), o.writes.end());
+  }
+  std::set<int> rest_writes;
+  for (size_t i = b.sensor_ops; i < p.ops.size(); ++i) {
+    const plan::Op& o = p.ops[i];
+    EXPECT_NE(o.M.var, plan::Var::kFrames) << o.label;
+    for (int r : o.reads)
+      if (section_writes.count(r) && !rest_writes.count(r))
+        EXPECT_TRUE(r == b.sensor_out || r == b.sigma) << o.label << " reads " << p.buffers[r].name;
+    rest_writes.insert(o.writes.begin(), o.writes.end());
+  }
+  // A window's row counts: T frames, 6 tokens per frame.
+  const plan::Vars v = CompiledModel::vars(cfg, 0);
+  EXPECT_EQ(p.ops[0].M.at(v), cfg.frames);
+  EXPECT_EQ(p.ops[b.sensor_ops - 1].M.at(v), cfg.frames * Config::kSensors);
 }
 
 TEST(Plan, GemmShapesAreTheModels) {

@@ -2,8 +2,10 @@
 // no heap allocation in run(), concurrent sessions sharing one model.
 #include <malloc.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <new>
 #include <set>
@@ -19,6 +21,7 @@
 #include "model/graph/session.h"
 #include "model/io/safetensors.h"
 #include "tests/alloc_count.h"
+#include "tests/test_util.h"
 
 // ---- allocation counting: every allocator entry point of this binary (tests/alloc_count.h)
 namespace {
@@ -178,6 +181,79 @@ TEST(Session, RunAllocatesNothing) {
     }
   }
   SKIP_IF_NOT_COUNTED();
+}
+
+// SPEC §3 is per frame and every kernel of it is row-invariant: the sensor encoder run on
+// any chunk of a window's frames (1 frame up to all T, chunks that start anywhere) gives
+// the rows of sensor.out and σ that Session::run computes for those frames, bit for bit;
+// and run_encoded on the window's rows gives run()'s outputs. 1 and 2 threads, float32
+// and bf16 (when this machine has a bf16 GEMM).
+TEST(Session, EncodeFramesGivesTheWindowsRowsForAnyChunk) {
+  int checked = 0;
+  for (const char* stem : {"tiny_online_stress", "base_online_stress"}) {
+    if (!have(stem)) continue;
+    const Loaded l = load(stem);
+    const Config& cfg = l.model.config;
+    const int T = cfg.frames, C = cfg.dim, F = cfg.sigma_floats();
+    for (Precision prec : {Precision::kF32, Precision::kBf16}) {
+      std::shared_ptr<const CompiledModel> cm;
+      try {
+        cm = CompiledModel::compile(l.model, best_isa(), prec);
+      } catch (const std::invalid_argument&) {
+        continue;  // no bf16 GEMM on this machine
+      }
+      for (int threads : {1, 2}) {
+        SCOPED_TRACE(std::string(stem) + " " + precision_name(prec) + ", " + std::to_string(threads) + " threads");
+        Session s(cm, {.threads = threads});
+        std::vector<float> sensor_out;
+        s.set_trace([&](const std::string& name, const float* d, std::vector<int64_t> shape) {
+          if (name == "sensor.out") sensor_out.assign(d, d + shape[0] * shape[1]);
+        });
+        const WindowOutputs want = s.run(l.in.imu.data());
+        s.set_trace({});
+        ASSERT_EQ(sensor_out.size(), static_cast<size_t>(T) * C);
+        std::vector<float> out(sensor_out.size()), sigma(want.sigma.size());
+        for (int chunk : {1, 2, 3, 4, 5, 7, 10, 13, 16, 29, T}) {
+          std::fill(out.begin(), out.end(), 0.f), std::fill(sigma.begin(), sigma.end(), 0.f);
+          for (int t0 = 0; t0 < T; t0 += chunk) {
+            const int n = std::min(chunk, T - t0);
+            const Session::SensorRows r = s.encode_frames(l.in.imu.data() + static_cast<size_t>(t0) * 72, n);
+            std::copy_n(r.out, static_cast<size_t>(n) * C, out.data() + static_cast<size_t>(t0) * C);
+            std::copy_n(r.sigma, static_cast<size_t>(n) * F, sigma.data() + static_cast<size_t>(t0) * F);
+          }
+          EXPECT_EQ(std::memcmp(out.data(), sensor_out.data(), out.size() * sizeof(float)), 0)
+              << "sensor.out, chunks of " << chunk << " frames";
+          EXPECT_EQ(std::memcmp(sigma.data(), want.sigma.data(), sigma.size() * sizeof(float)), 0)
+              << "sigma, chunks of " << chunk << " frames";
+        }
+        const Session::SensorRows w = s.window_rows();
+        std::copy(out.begin(), out.end(), w.out);
+        std::copy(sigma.begin(), sigma.end(), w.sigma);
+        const WindowOutputs& got = s.run_encoded();
+        EXPECT_EQ(got.head_out, want.head_out);
+        EXPECT_EQ(got.rotmat, want.rotmat);
+        EXPECT_EQ(got.sigma, want.sigma);
+        ++checked;
+      }
+    }
+  }
+  if (checked == 0) GTEST_SKIP() << "no stress goldens";
+}
+
+TEST(Session, EncodeFramesRefusesBadInput) {
+  if (!have("tiny_online_stress") || !have("tiny_offline_stress")) GTEST_SKIP() << "no tiny goldens";
+  const Loaded on = load("tiny_online_stress");
+  Session s(CompiledModel::compile(on.model), {.threads = 1});
+  const int T = on.model.config.frames;
+  EXPECT_TRUE(throws_with([&] { s.encode_frames(on.in.imu.data(), 0); }, {"encode_frames", "1 to", "got 0"}));
+  EXPECT_TRUE(throws_with([&] { s.encode_frames(on.in.imu.data(), T + 1); }, {"encode_frames", "got"}));
+  std::vector<float> bad(on.in.imu.begin(), on.in.imu.begin() + 3 * 72);
+  bad[2 * 72 + 5 * 12 + 1] = std::nanf("");
+  EXPECT_TRUE(throws_with([&] { s.encode_frames(bad.data(), 3); }, {"frame 2", "sensor 5", "NaN"}));
+  const Loaded off = load("tiny_offline_stress");
+  Session so(CompiledModel::compile(off.model), {.threads = 1});
+  EXPECT_TRUE(throws_with([&] { so.encode_frames(off.in.imu.data(), 5); }, {"online models"}));
+  EXPECT_TRUE(throws_with([&] { so.run_encoded(); }, {"online models"}));
 }
 
 // Stream: after construction, push/poll/finish allocate nothing (callback and poll mode).

@@ -3,8 +3,10 @@
 // the hop) in callback and poll mode on 1 and 2 threads, run_stream equal to Stream,
 // and input validation.
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <limits>
+#include <tuple>
 
 #include <gtest/gtest.h>
 
@@ -158,6 +160,80 @@ TEST(Stream, RunStreamOnSessionMatchesReference) {
   for (int64_t n = c.stream_hop; n - c.frames + c.stream_emit <= s.L - 1; n += c.stream_hop)
     runs += n - c.frames + c.stream_emit + c.stream_hop > 0;
   EXPECT_EQ(o.windows, runs);
+}
+
+// A stream encodes each frame once (SPEC §3 is per frame) and runs the rest of the window
+// on the cached rows: every emitted frame's head_out, rotmat and σ must be the bits
+// Session::run gives on the same window (the StreamCore schedule, each window run whole),
+// across the stream's start (frame-0 padding), many hops and finish()'s padding, on 1 and
+// 2 threads, float32 and bf16, for streams shorter than the hop, than a window, and longer.
+TEST(Stream, ReusedFramesGiveTheFullWindowsBits) {
+  const SafeTensors in = SafeTensors::open(kDir + "/sample_imu.safetensors");
+  const std::vector<float> raw = in.to_f32("imu_raw");
+  const int64_t Lmax = in.info("imu_raw").shape[0];
+  int checked = 0;
+  for (const char* stem : {"tiny_online_stress", "base_online_stress"}) {
+    if (!exists(std::string(stem) + ".safetensors")) continue;
+    const Model m = Model::load(kDir + "/" + stem + ".safetensors");
+    const Config& cfg = m.config;
+    const int Y = cfg.head_out(), S = cfg.sigma_floats(), R = cfg.rotmat_floats(), P = S + Y + R;
+    std::vector<float> imu(raw.size());
+    normalize_imu(raw.data(), Lmax, cfg.acc_scale, imu.data());
+    for (Precision prec : {Precision::kF32, Precision::kBf16}) {
+      std::shared_ptr<const CompiledModel> cm;
+      try {
+        cm = CompiledModel::compile(m, best_isa(), prec);
+      } catch (const std::invalid_argument&) {
+        continue;  // no bf16 GEMM on this machine
+      }
+      for (int threads : {1, 2})
+        for (int64_t L : {int64_t{3}, int64_t{12}, int64_t{83}, Lmax}) {
+          SCOPED_TRACE(std::string(stem) + " " + precision_name(prec) + ", " + std::to_string(threads) +
+                       " threads, L = " + std::to_string(L));
+          // Reference: every due window through Session::run.
+          std::vector<float> want(static_cast<size_t>(L) * P), got(want.size());
+          Session ref(cm, {.threads = threads});
+          StreamCore core(cfg);
+          const auto take = [&] {
+            const WindowOutputs& w = ref.run(core.window());
+            for (int k = 0; k < core.emit_count(); ++k) {
+              const size_t pos = core.emit_pos() + k;
+              float* d = want.data() + static_cast<size_t>(core.emit_frame() + k) * P;
+              std::copy_n(w.sigma.data() + pos * S, S, d);
+              std::copy_n(w.head_out.data() + pos * Y, Y, d + S);
+              std::copy_n(w.rotmat.data() + pos * R, R, d + S + Y);
+            }
+            core.commit();
+          };
+          for (int64_t f = 0; f < L; ++f)
+            if (core.push(imu.data() + f * 72)) take();
+          core.finish();
+          while (core.pad()) take();
+          // The stream, fed raw frames as a device would.
+          int64_t n = 0;
+          Stream st(cm, {.threads = threads, .on_pose = [&](const StreamPose& p) {
+                           float* d = got.data() + static_cast<size_t>(p.frame) * P;
+                           std::copy_n(p.sigma, S, d);
+                           std::copy_n(p.head_out, Y, d + S);
+                           std::copy_n(p.rotmat, R, d + S + Y);
+                           ++n;
+                         }});
+          for (int64_t f = 0; f < L; ++f) st.push(raw.data() + f * 72);
+          st.finish();
+          ASSERT_EQ(n, L);
+          int bad = 0;
+          for (int64_t f = 0; f < L; ++f)
+            for (auto [name, off, len] : {std::tuple{"sigma", 0, S}, {"head_out", S, Y}, {"rotmat", S + Y, R}}) {
+              const size_t at = static_cast<size_t>(f) * P + off;
+              if (std::memcmp(got.data() + at, want.data() + at, len * sizeof(float)) != 0 && ++bad <= 5)
+                ADD_FAILURE() << "frame " << f << ": " << name << " differs from the full window's";
+            }
+          EXPECT_EQ(bad, 0);
+          ++checked;
+        }
+    }
+  }
+  if (checked == 0) GTEST_SKIP() << "no stress models";
 }
 
 TEST(Stream, ShortStreamsEmitEveryFrameOnce) {

@@ -95,6 +95,11 @@ inline PackedGemm gemm_packed(const float* data, int N, int K, GemmIsa isa, Gemm
 // threads by output columns, each thread writing its own columns of the same y.
 // x and y must not overlap. No allocation, no threads.
 //
+// Rows are independent, bit for bit: row m of y depends only on row m of x and W (each
+// variant sums every output in one order, whatever M, the row blocks or the column
+// range), so any subset of rows computes the same bits as the full call. Streaming
+// relies on it: it encodes only a hop's new frames (model/drivers/stream.h).
+//
 // The leading dimensions make the model's reshapes pure views: the patch merge
 // [L, D] → [L/2, 2D] is x with M = L/2, K = 2D, ldx = 2D over the same buffer, and
 // the restore reshape [T/4, 4C] → [T, C] (base: [20,384] → [80,96]) is the same

@@ -14,7 +14,7 @@
 namespace imutext {
 namespace {
 
-constexpr int kNr = 16;
+constexpr int kNr = 16, kMr = 6;
 // Software prefetch of the packed weights, as in gemm_avx512.cpp (first row block of
 // each panel; one 64-byte line per k step, the panel row): 2 KB ahead, for the same
 // reason (cold weights; measured in bench/RESULTS.md).
@@ -44,10 +44,13 @@ __attribute__((noinline)) void epilogue_avx2(const float* out, int rows, int nv,
 template <int MR, int NV, bool PF>
 void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
           int64_t ldy, Epilogue e, int cols) {
-  // Fewer than 8 accumulators would wait on FMA latency: keep C partial sums over k
-  // (k mod C) for the small tiles. C = 1 keeps a plain loop: GCC 12 spills the 6×16
-  // tile's accumulators on every k step if the K tail loop sits next to it.
-  constexpr int C = MR * NV >= 8 ? 1 : MR * NV >= 4 ? 2 : 4;
+  // Fewer than 8 accumulators would wait on FMA latency: the full 6-row tile of one
+  // half (6 accumulators) keeps C = 2 partial sums over k (k mod C). C is the full
+  // tile's, not this block's rows: a row of y must be the same bits whatever M or row
+  // block computed it (gemm.h), so every NV = 1 tile sums as the 6-row one does. C = 1
+  // keeps a plain loop: GCC 12 spills the 6×16 tile's accumulators on every k step if
+  // the K tail loop sits next to it.
+  constexpr int C = kMr * NV >= 8 ? 1 : 2;
   __m256 acc[MR][NV];
   const float* __restrict w = panel + kNr;
   if constexpr (C == 1) {
@@ -114,7 +117,7 @@ struct Tile {
 };
 
 constexpr GemmVariant kVariants[] = {
-    {"f32-gemm-6x16-avx2", GemmIsa::kAvx2, 6, kNr, detail::gemm_panels<Tile, 6, kNr, true>, true},
+    {"f32-gemm-6x16-avx2", GemmIsa::kAvx2, kMr, kNr, detail::gemm_panels<Tile, kMr, kNr, true>, true},
 };
 
 }  // namespace

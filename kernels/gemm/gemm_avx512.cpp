@@ -35,30 +35,20 @@ constexpr int kPrefetch = 512;
 template <int MR, int NV, bool PF>
 void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
           int64_t ldy, Epilogue e, int cols) {
-  constexpr int C = avx512::kPartials<MR, NV>;
-  __m512 acc[C][MR][NV];
+  __m512 acc[MR][NV];
   avx512::init_acc(acc, panel);
   const float* __restrict w = panel + kNr;
-  int k = 0;
 #pragma GCC unroll 2
-  for (; k + C <= K; k += C, w += C * kNr) {
-    for (int c = 0; c < C; ++c) {
-      if constexpr (PF) {
-        _mm_prefetch(reinterpret_cast<const char*>(w + c * kNr + kPrefetch), _MM_HINT_T0);
-        _mm_prefetch(reinterpret_cast<const char*>(w + c * kNr + kPrefetch + 16), _MM_HINT_T0);
-      }
-      __m512 wv[NV];
-      for (int v = 0; v < NV; ++v) wv[v] = _mm512_load_ps(w + c * kNr + 16 * v);
-      for (int r = 0; r < MR; ++r) {
-        const __m512 xb = _mm512_set1_ps(x[r * ldx + k + c]);
-        for (int v = 0; v < NV; ++v) acc[c][r][v] = _mm512_fmadd_ps(xb, wv[v], acc[c][r][v]);
-      }
+  for (int k = 0; k < K; ++k, w += kNr) {
+    if constexpr (PF) {
+      _mm_prefetch(reinterpret_cast<const char*>(w + kPrefetch), _MM_HINT_T0);
+      _mm_prefetch(reinterpret_cast<const char*>(w + kPrefetch + 16), _MM_HINT_T0);
     }
-  }
-  for (; k < K; ++k, w += kNr) {  // K tail when C > 1
-    for (int v = 0; v < NV; ++v) {
-      const __m512 wv = _mm512_load_ps(w + 16 * v);
-      for (int r = 0; r < MR; ++r) acc[0][r][v] = _mm512_fmadd_ps(_mm512_set1_ps(x[r * ldx + k]), wv, acc[0][r][v]);
+    __m512 wv[NV];
+    for (int v = 0; v < NV; ++v) wv[v] = _mm512_load_ps(w + 16 * v);
+    for (int r = 0; r < MR; ++r) {
+      const __m512 xb = _mm512_set1_ps(x[r * ldx + k]);
+      for (int v = 0; v < NV; ++v) acc[r][v] = _mm512_fmadd_ps(xb, wv[v], acc[r][v]);
     }
   }
   avx512::store_acc(acc, y, ldy, e, cols);
@@ -81,12 +71,11 @@ template <int MR, int NV, bool PF>
 struct WidenTile {
   static void run(int pairs, const uint32_t* __restrict x, int64_t ldx, const float* __restrict panel,
                   float* __restrict y, int64_t ldy, Epilogue e, int cols) {
-    constexpr int C = avx512::kPartials<MR, NV>;
-    __m512 acc[C][MR][NV];
+    __m512 acc[MR][NV];
     avx512::init_acc(acc, panel);
     const __m512i hi_mask = _mm512_set1_epi32(static_cast<int>(0xFFFF0000u));
     const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + kNr);
-    const auto step = [&](int c, int q) {
+    const auto step = [&](int q) {
       if constexpr (PF) avx512::prefetch_panel_row(w + q * kNr, kPrefetch);
       __m512 we[NV], wo[NV];
       for (int v = 0; v < NV; ++v) {
@@ -99,12 +88,12 @@ struct WidenTile {
         const __m512 xe = _mm512_castsi512_ps(_mm512_slli_epi32(xp, 16));
         const __m512 xo = _mm512_castsi512_ps(_mm512_and_si512(xp, hi_mask));
         for (int v = 0; v < NV; ++v) {
-          acc[c][r][v] = _mm512_fmadd_ps(xe, we[v], acc[c][r][v]);
-          acc[c][r][v] = _mm512_fmadd_ps(xo, wo[v], acc[c][r][v]);
+          acc[r][v] = _mm512_fmadd_ps(xe, we[v], acc[r][v]);
+          acc[r][v] = _mm512_fmadd_ps(xo, wo[v], acc[r][v]);
         }
       }
     };
-    avx512::for_pair_steps<C>(pairs, step);
+    avx512::for_pair_steps(pairs, step);
     avx512::store_acc(acc, y, ldy, e, cols);
   }
 };

@@ -15,30 +15,23 @@ namespace imutext::avx512 {
 // lanes [0, n) of 16, n clamped to [0, 16]
 inline __mmask16 lanes(int n) { return static_cast<__mmask16>(n >= 16 ? 0xFFFF : n <= 0 ? 0 : (1u << n) - 1); }
 
-// acc[c][r][v] = bias (c = 0) or 0: C partial sums over k mod C, MR rows, NV halves.
-template <int C, int MR, int NV>
-inline void init_acc(__m512 (&acc)[C][MR][NV], const float* panel) {
+// acc[r][v] = the panel's bias: MR rows, NV halves.
+template <int MR, int NV>
+inline void init_acc(__m512 (&acc)[MR][NV], const float* panel) {
   for (int v = 0; v < NV; ++v) {
     const __m512 b = _mm512_load_ps(panel + 16 * v);
-    for (int r = 0; r < MR; ++r) {
-      acc[0][r][v] = b;
-      for (int c = 1; c < C; ++c) acc[c][r][v] = _mm512_setzero_ps();
-    }
+    for (int r = 0; r < MR; ++r) acc[r][v] = b;
   }
 }
 
-// Sums the partial sums, then y[r, 0..16·NV) (op)= epilogue(acc) with the columns
-// masked to `cols` live ones.
-template <int C, int MR, int NV>
-inline void store_acc(__m512 (&acc)[C][MR][NV], float* y, int64_t ldy, Epilogue e, int cols) {
-  for (int c = 1; c < C; ++c)
-    for (int r = 0; r < MR; ++r)
-      for (int v = 0; v < NV; ++v) acc[0][r][v] = _mm512_add_ps(acc[0][r][v], acc[c][r][v]);
+// y[r, 0..16·NV) (op)= epilogue(acc) with the columns masked to `cols` live ones.
+template <int MR, int NV>
+inline void store_acc(__m512 (&acc)[MR][NV], float* y, int64_t ldy, Epilogue e, int cols) {
   const __mmask16 mask[2] = {lanes(cols), lanes(cols - 16)};
   for (int r = 0; r < MR; ++r) {
     float* yr = y + r * ldy;
     for (int v = 0; v < NV; ++v) {
-      __m512 a = acc[0][r][v];
+      __m512 a = acc[r][v];
       if (e == Epilogue::kBiasGelu) a = vec::gelu_v<xsimd::avx512f>(a);
       if (e == Epilogue::kBiasResidual) a = _mm512_add_ps(a, _mm512_maskz_loadu_ps(mask[v], yr + 16 * v));
       _mm512_mask_storeu_ps(yr + 16 * v, mask[v], a);
@@ -46,22 +39,16 @@ inline void store_acc(__m512 (&acc)[C][MR][NV], float* y, int64_t ldy, Epilogue 
   }
 }
 
-// A tile of fewer than 8 accumulators would wait on FMA latency (4 cycles, 2 per
-// cycle), so small tiles (M = 1…3) keep C independent partial sums over k mod C.
-template <int MR, int NV>
-inline constexpr int kPartials = MR* NV >= 8   ? 1
-                                 : MR* NV >= 4 ? 2
-                                               : 4;
-
-// The bf16 tiles' k loop: step(c, q) for every pair step q, in groups of C so that
-// partial sum c takes the steps q ≡ c (mod C), then the tail on sum 0.
-template <int C, class Step>
+// Every row's sums run k = 0…K−1 in order into one accumulator, whatever the tile's row
+// count: a row of y is the same bits whatever M, row block or thread split computed it
+// (gemm.h). So small tiles (M = 1…3) do not split k into partial sums to hide the FMA
+// latency: that would change their rounding (in the base model only the offline
+// 1×96→96 GEMV runs such a tile).
+// The bf16 tiles' k loop: step(q) for every pair step q.
+template <class Step>
 inline void for_pair_steps(int pairs, Step&& step) {
-  int q = 0;
 #pragma GCC unroll 2
-  for (; q + C <= pairs; q += C)
-    for (int c = 0; c < C; ++c) step(c, q + c);
-  for (; q < pairs; ++q) step(0, q);
+  for (int q = 0; q < pairs; ++q) step(q);
 }
 
 // Software prefetch of both 64-byte lines of a 32-column panel row (128 bytes of bf16

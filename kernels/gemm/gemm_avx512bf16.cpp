@@ -28,21 +28,19 @@ template <int MR, int NV, bool PF>
 struct DotTile {
   static void run(int pairs, const uint32_t* __restrict x, int64_t ldx, const float* __restrict panel,
                   float* __restrict y, int64_t ldy, Epilogue e, int cols) {
-    // vdpbf16ps has the FMA's latency class: small tiles keep partial sums too.
-    constexpr int C = avx512::kPartials<MR, NV>;
-    __m512 acc[C][MR][NV];
+    __m512 acc[MR][NV];
     avx512::init_acc(acc, panel);
     const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + kNr);
-    const auto step = [&](int c, int q) {
+    const auto step = [&](int q) {
       if constexpr (PF) avx512::prefetch_panel_row(w + q * kNr, kPrefetch);
       __m512bh wv[NV];
       for (int v = 0; v < NV; ++v) wv[v] = (__m512bh)_mm512_load_si512(w + q * kNr + 16 * v);
       for (int r = 0; r < MR; ++r) {
         const __m512bh xb = (__m512bh)_mm512_set1_epi32(static_cast<int>(x[r * ldx + q]));
-        for (int v = 0; v < NV; ++v) acc[c][r][v] = _mm512_dpbf16_ps(acc[c][r][v], xb, wv[v]);
+        for (int v = 0; v < NV; ++v) acc[r][v] = _mm512_dpbf16_ps(acc[r][v], xb, wv[v]);
       }
     };
-    avx512::for_pair_steps<C>(pairs, step);
+    avx512::for_pair_steps(pairs, step);
     avx512::store_acc(acc, y, ldy, e, cols);
   }
 };

@@ -22,9 +22,9 @@
 namespace imutext {
 namespace {
 
-constexpr int kNr = 16;
+constexpr int kNr = 16, kMr = 5;
 
-// The row, register and partial-sum loops of a tile are unrolled early, so that GCC's
+// The row and register loops of a tile are unrolled early, so that GCC's
 // scalar replacement turns acc[][] into registers. Left to the late complete unroll
 // (GCC 12, AArch64) the array stays in memory and every accumulator is stored to the
 // stack on each k step (seen in the disassembly; tools/neon_report.py checks for it).
@@ -61,74 +61,29 @@ template <int MR, int NV, bool PF>
 void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
           int64_t ldy, Epilogue e, int cols) {
   constexpr int Q = 2 * NV;  // q registers per row
-  // Fewer than 8 accumulators would wait on FMA latency: the small tiles (M = 1…3) keep
-  // C partial sums over k mod C, added at the end. C = 1 is a plain loop of its own:
-  // with the K tail loop next to it GCC 12 stores every accumulator to the stack on each
-  // k step (as in gemm_avx2.cpp).
-  constexpr int C = MR * Q >= 8 ? 1 : MR * Q >= 4 ? 2 : 4;
+  // One accumulator per output, k summed in order: a row of y is the same bits whatever
+  // M or row block computed it (gemm.h), so small tiles (M = 1…3) do not split k into
+  // partial sums, whose rounding would differ from the full 5-row tile's. That tile has
+  // ≥ 8 accumulators for either NV, enough to cover the FMA latency.
+  static_assert(kMr * 2 >= 8, "the full tile of one half needs 8 accumulators");
   float32x4_t acc[MR][Q];
   const float* __restrict w = panel + kNr;
-  if constexpr (C == 1) {
+  IMUTEXT_UNROLL
+  for (int q = 0; q < Q; ++q) {
+    const float32x4_t b = vld1q_f32(panel + 4 * q);
     IMUTEXT_UNROLL
-    for (int q = 0; q < Q; ++q) {
-      const float32x4_t b = vld1q_f32(panel + 4 * q);
-      IMUTEXT_UNROLL
-      for (int r = 0; r < MR; ++r) acc[r][q] = b;
-    }
-    for (int k = 0; k < K; ++k, w += kNr) {
-      if constexpr (PF) __builtin_prefetch(w + kPrefetch, 0, 3);
-      float32x4_t wv[Q];
-      IMUTEXT_UNROLL
-      for (int q = 0; q < Q; ++q) wv[q] = vld1q_f32(w + 4 * q);
-      IMUTEXT_UNROLL
-      for (int r = 0; r < MR; ++r) {
-        const float xv = x[r * ldx + k];
-        IMUTEXT_UNROLL
-        for (int q = 0; q < Q; ++q) acc[r][q] = vfmaq_n_f32(acc[r][q], wv[q], xv);
-      }
-    }
-  } else {
-    float32x4_t part[C][MR][Q];
+    for (int r = 0; r < MR; ++r) acc[r][q] = b;
+  }
+  for (int k = 0; k < K; ++k, w += kNr) {
+    if constexpr (PF) __builtin_prefetch(w + kPrefetch, 0, 3);
+    float32x4_t wv[Q];
     IMUTEXT_UNROLL
-    for (int q = 0; q < Q; ++q) {
-      const float32x4_t b = vld1q_f32(panel + 4 * q);
-      IMUTEXT_UNROLL
-      for (int r = 0; r < MR; ++r) {
-        part[0][r][q] = b;
-        IMUTEXT_UNROLL
-        for (int c = 1; c < C; ++c) part[c][r][q] = vdupq_n_f32(0.f);
-      }
-    }
-    int k = 0;
-    for (; k + C <= K; k += C, w += C * kNr) {
-      IMUTEXT_UNROLL
-      for (int c = 0; c < C; ++c) {
-        if constexpr (PF) __builtin_prefetch(w + c * kNr + kPrefetch, 0, 3);
-        float32x4_t wv[Q];
-        IMUTEXT_UNROLL
-        for (int q = 0; q < Q; ++q) wv[q] = vld1q_f32(w + c * kNr + 4 * q);
-        IMUTEXT_UNROLL
-        for (int r = 0; r < MR; ++r) {
-          const float xv = x[r * ldx + k + c];
-          IMUTEXT_UNROLL
-          for (int q = 0; q < Q; ++q) part[c][r][q] = vfmaq_n_f32(part[c][r][q], wv[q], xv);
-        }
-      }
-    }
-    for (; k < K; ++k, w += kNr) {  // K tail
-      IMUTEXT_UNROLL
-      for (int q = 0; q < Q; ++q) {
-        const float32x4_t wv = vld1q_f32(w + 4 * q);
-        IMUTEXT_UNROLL
-        for (int r = 0; r < MR; ++r) part[0][r][q] = vfmaq_n_f32(part[0][r][q], wv, x[r * ldx + k]);
-      }
-    }
+    for (int q = 0; q < Q; ++q) wv[q] = vld1q_f32(w + 4 * q);
     IMUTEXT_UNROLL
-    for (int r = 0; r < MR; ++r) IMUTEXT_UNROLL
-    for (int q = 0; q < Q; ++q) {
-      acc[r][q] = part[0][r][q];
+    for (int r = 0; r < MR; ++r) {
+      const float xv = x[r * ldx + k];
       IMUTEXT_UNROLL
-      for (int c = 1; c < C; ++c) acc[r][q] = vaddq_f32(acc[r][q], part[c][r][q]);
+      for (int q = 0; q < Q; ++q) acc[r][q] = vfmaq_n_f32(acc[r][q], wv[q], xv);
     }
   }
   // Parked on the stack for the out-of-line epilogue.
@@ -147,7 +102,7 @@ struct Tile {
 };
 
 constexpr GemmVariant kVariants[] = {
-    {"f32-gemm-5x16-neon", GemmIsa::kNeon, 5, kNr, detail::gemm_panels<Tile, 5, kNr, true>, true},
+    {"f32-gemm-5x16-neon", GemmIsa::kNeon, kMr, kNr, detail::gemm_panels<Tile, kMr, kNr, true>, true},
 };
 
 }  // namespace

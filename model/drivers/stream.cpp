@@ -58,7 +58,6 @@ StreamCore::StreamCore(const Config& cfg)
       hop_(cfg.stream_hop),
       emit0_(cfg.stream_emit),
       ring_(static_cast<size_t>(cfg.frames) * kFrame),
-      first_(kFrame),
       window_(static_cast<size_t>(cfg.frames) * kFrame) {
   if (hop_ < 1 || emit0_ < 0 || emit0_ + hop_ > T_)
     throw Error("stream: need stream_hop >= 1 and 0 <= stream_emit <= frames - stream_hop");
@@ -80,11 +79,9 @@ bool StreamCore::advance() {
   if (lo != emitted_)
     throw Error("stream: internal error, frame " + std::to_string(lo) + " due while " + std::to_string(emitted_) +
                 " frames were emitted");
-  for (int i = 0; i < T_; ++i) {
-    const int64_t f = n_ - T_ + i;
-    const float* src = f < 0 ? first_.data() : ring_.data() + static_cast<size_t>(f % T_) * kFrame;
-    std::copy_n(src, kFrame, window_.data() + static_cast<size_t>(i) * kFrame);
-  }
+  for (int i = 0; i < T_; ++i)
+    std::copy_n(ring_.data() + static_cast<size_t>(frame_at(i) % T_) * kFrame, kFrame,
+                window_.data() + static_cast<size_t>(i) * kFrame);
   emit_frame_ = lo;
   emit_pos_ = emit0_ + static_cast<int>(lo - first);
   emit_count_ = static_cast<int>(hi - lo);
@@ -93,8 +90,7 @@ bool StreamCore::advance() {
 
 bool StreamCore::push(const float* frame) {
   if (finished_) throw Error("stream: frame " + std::to_string(received_) + " pushed after finish()");
-  std::copy_n(frame, kFrame, ring_.data() + static_cast<size_t>(n_ % T_) * kFrame);
-  if (n_ == 0) std::copy_n(frame, kFrame, first_.data());
+  std::copy_n(frame, kFrame, ring_.data() + static_cast<size_t>(received_ % T_) * kFrame);
   ++received_;
   return advance();
 }
@@ -107,13 +103,8 @@ void StreamCore::finish() {
 
 bool StreamCore::pad() {
   if (!finished_) throw Error("stream: pad() before finish()");
-  while (emitted_ < received_) {
-    // Copy of the last real frame as virtual frame n.
-    const float* last = ring_.data() + static_cast<size_t>((received_ - 1) % T_) * kFrame;
-    float* dst = ring_.data() + static_cast<size_t>(n_ % T_) * kFrame;
-    if (dst != last) std::copy_n(last, kFrame, dst);
+  while (emitted_ < received_)  // virtual frame n: a copy of the last real frame (frame_at)
     if (advance()) return true;
-  }
   return false;
 }
 
@@ -124,7 +115,9 @@ Stream::Stream(std::shared_ptr<const CompiledModel> cm, StreamOptions opt)
       opt_(std::move(opt)),
       session_(cm_, {.threads = opt_.threads}),
       core_(cm_->config()),
-      norm_(kFrame) {
+      norm_(kFrame),
+      enc_out_(static_cast<size_t>(cm_->config().frames) * cm_->config().dim),
+      enc_sigma_(static_cast<size_t>(cm_->config().frames) * cm_->config().sigma_floats()) {
   const Config& cfg = cm_->config();
   pose_floats_ = cfg.sigma_floats() + cfg.head_out() + cfg.rotmat_floats();
   if (cfg.offline())
@@ -141,10 +134,38 @@ Stream::Stream(std::shared_ptr<const CompiledModel> cm, StreamOptions opt)
   }
 }
 
+// The due window as Session::run would compute it, each frame's sensor encoder run once.
+// The real frames not yet encoded, [max(encoded, window start), received), sit at
+// consecutive window positions; their rows go to the cache, then the window's T rows are
+// gathered from it (padding positions take frame 0's or the last frame's rows: identical
+// inputs, identical rows).
+const WindowOutputs& Stream::run_window() {
+  const int T = cm_->config().frames, C = cm_->config().dim, F = cm_->config().sigma_floats();
+  const int64_t start = core_.window_start(), from = std::max(encoded_, start), to = core_.received();
+  if (to > from) {
+    const int count = static_cast<int>(to - from);
+    const Session::SensorRows r =
+        session_.encode_frames(core_.window() + static_cast<size_t>(from - start) * kFrame, count);
+    for (int k = 0; k < count; ++k) {
+      const size_t slot = static_cast<size_t>((from + k) % T);
+      std::copy_n(r.out + static_cast<size_t>(k) * C, C, enc_out_.data() + slot * C);
+      std::copy_n(r.sigma + static_cast<size_t>(k) * F, F, enc_sigma_.data() + slot * F);
+    }
+    encoded_ = to;
+  }
+  const Session::SensorRows w = session_.window_rows();
+  for (int i = 0; i < T; ++i) {
+    const size_t slot = static_cast<size_t>(core_.frame_at(i) % T);
+    std::copy_n(enc_out_.data() + slot * C, C, w.out + static_cast<size_t>(i) * C);
+    std::copy_n(enc_sigma_.data() + slot * F, F, w.sigma + static_cast<size_t>(i) * F);
+  }
+  return session_.run_encoded();
+}
+
 void Stream::run_and_deliver() {
   const Config& cfg = cm_->config();
   const int S = cfg.sigma_floats(), Y = cfg.head_out(), R = cfg.rotmat_floats();
-  const WindowOutputs& w = session_.run(core_.window());
+  const WindowOutputs& w = run_window();
   ++windows_;
   for (int k = 0; k < core_.emit_count(); ++k) {
     const int pos = core_.emit_pos() + k;

@@ -12,7 +12,10 @@
 // Stream owns one Session on a shared CompiledModel, validates every raw reading at
 // push, normalises it (SPEC §1) and delivers each real frame's pose exactly once, in
 // order, through a callback or a fixed-capacity poll queue. Nothing allocates after
-// construction; the cost of a push is one window of the graph every stream_hop frames.
+// construction. Every stream_hop frames a push runs the sensor encoder (SPEC §3, per
+// frame) on the frames it has not seen, then the rest of the window on the T frames'
+// cached rows: the same bits as Session::run on the window.
+#include <algorithm>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -63,6 +66,10 @@ class StreamCore {
 
   // The due window [T, 6, 12], its first emitted frame and window position, and how many.
   const float* window() const { return window_.data(); }
+  // The due window's frames: virtual frame window_start() + i at position i, a copy of
+  // real frame frame_at(i) (frame 0 before the stream's start, the last frame after its end).
+  int64_t window_start() const { return n_ - T_; }
+  int64_t frame_at(int i) const { return std::clamp<int64_t>(n_ - T_ + i, 0, received_ - 1); }
   int64_t emit_frame() const { return emit_frame_; }
   int emit_pos() const { return emit_pos_; }
   int emit_count() const { return emit_count_; }
@@ -72,8 +79,7 @@ class StreamCore {
  private:
   bool advance();  // n += 1 virtual frame; true when a window is due
   int T_, hop_, emit0_;
-  std::vector<float> ring_;    // [T, 72]: virtual frame f at slot f % T
-  std::vector<float> first_;   // frame 0
+  std::vector<float> ring_;    // [T, 72]: real frame f at slot f % T
   std::vector<float> window_;  // [T, 72]
   int64_t n_ = 0;              // virtual frames (real + padding) so far
   int64_t received_ = 0, emitted_ = 0;
@@ -128,12 +134,17 @@ class Stream {
 
  private:
   void accept(const float* imu);
+  const WindowOutputs& run_window();
   void run_and_deliver();
   std::shared_ptr<const CompiledModel> cm_;
   StreamOptions opt_;
   Session session_;
   StreamCore core_;
   std::vector<float> norm_;  // [72]
+  // SPEC §3 per frame, computed once: real frame f's sensor.out and σ rows at slot f % T.
+  std::vector<float> enc_out_;    // [T, C]
+  std::vector<float> enc_sigma_;  // [T, 72]
+  int64_t encoded_ = 0;           // real frames [0, encoded_) have been encoded
   // Poll queue: fixed ring of poses, each sigma | head_out | rotmat.
   int pose_floats_ = 0;        // 72 + 138 + 135
   std::vector<float> q_data_;  // [capacity, pose_floats_]

@@ -124,7 +124,7 @@ void Builder::layernorm(const std::string& prefix, int in, int out, Dim rows, in
   o.layernorm = layernorm_variant(isa_).run;
 }
 
-void Builder::ugsa(int qkv, int u, int out, int T, int c, int heads) {
+void Builder::ugsa(int qkv, int u, int out, Dim T, int c, int heads) {
   Op& o = op(OpCode::kUgsaAttention, OpKind::kAttention, Split::kRows, {qkv, u}, {out});
   o.in = qkv, o.in2 = u, o.out = out, o.M = T, o.K = c, o.heads = heads;
   o.attention = &attention_variant(isa_);
@@ -157,13 +157,17 @@ void Builder::cross_attention(int q, int kv, int out, int T, Dim Nk, int C, int 
 namespace {
 
 // Ops whose rows are whole frames of the window: row-local row splits and row-split
-// GEMMs with M a multiple of T.
+// GEMMs with M a multiple of T, and every op whose rows count Var::kFrames (the
+// per-frame sensor encoder: T frames in a window, a stream's new frames in a section
+// run; its GEMMs split by frames at any M, so its barriers hold for every frame count).
 void derive_frames(Plan& p, int T) {
   if (T <= 0) return;
   for (Op& o : p.ops) {
     const int M = o.M.fixed;
+    const bool per_frame = o.M.var == Var::kFrames && o.split != Split::kThread0;
     const bool rows = (o.split == Split::kRows && o.row_local) || (o.split == Split::kGemm && M >= kGemmRowSplit);
-    if (rows && o.M.var == Var::kNone && M > 0 && M % T == 0 && o.code != OpCode::kSensorCls) o.frames = T;
+    if (per_frame || (rows && o.M.var == Var::kNone && M > 0 && M % T == 0 && o.code != OpCode::kSensorCls))
+      o.frames = T;
   }
 }
 
@@ -307,8 +311,11 @@ namespace {
 // Thread tid's rows of an op split by rows: whole frames when the op is by frames.
 Range rows(const Op& o, int M, int tid, int nt) {
   if (!o.frames) return share(M, tid, nt);
-  const Range f = share(o.frames, tid, nt);
-  const int per = M / o.frames;
+  // Per-frame ops (Var::kFrames) run on the run's frame count, M.per rows each.
+  const int frames = o.M.var == Var::kFrames ? M / o.M.per : o.frames;
+  if (frames <= 0) return {0, 0};
+  const Range f = share(frames, tid, nt);
+  const int per = M / frames;
   return {f.b * per, f.e * per};
 }
 
@@ -318,7 +325,7 @@ void team_linear(const Op& o, const float* x, int M, float* y, int tid, int nt) 
   const PackedGemm& w = o.w;
   if (M <= 0) return;
   if (nt == 1) return o.gemm(w, x, M, o.ldx, y, o.ldy, o.epilogue, 0, w.N);
-  if (M >= kGemmRowSplit) {
+  if (M >= kGemmRowSplit || o.frames) {  // by-frames GEMMs always split by rows (derive_frames)
     const Range r = rows(o, M, tid, nt);
     if (!r.empty())
       o.gemm(w, x + static_cast<size_t>(r.b) * o.ldx, r.e - r.b, o.ldx, y + static_cast<size_t>(r.b) * o.ldy, o.ldy,
@@ -518,11 +525,12 @@ struct Lap {
   }
 };
 
-void run_ops(const Plan& p, const Run& r, team::Team& team, int tid, Profile* profile, const TraceFn* trace) {
+void run_ops(const Plan& p, const Run& r, size_t begin, size_t end, team::Team& team, int tid, Profile* profile,
+             const TraceFn* trace) {
   const int nt = team.threads();
   Lap lap{profile, tid};
   const bool tracing = trace && *trace;
-  for (size_t i = 0; i < p.ops.size(); ++i) {
+  for (size_t i = begin; i < end; ++i) {
     const Op& o = p.ops[i];
     if (!o.trace_only || tracing) {
       exec(o, r, tid, nt);
@@ -551,16 +559,22 @@ void run_ops(const Plan& p, const Run& r, team::Team& team, int tid, Profile* pr
 
 void run_plan(const Plan& p, const Run& r, team::Team& team, Profile* profile, const TraceFn* trace) {
   if (profile) ++profile->windows;
+  run_plan_ops(p, r, 0, p.ops.size(), team, profile, trace);
+}
+
+void run_plan_ops(const Plan& p, const Run& r, size_t begin, size_t end, team::Team& team, Profile* profile,
+                  const TraceFn* trace) {
   struct Job {
     const Plan& p;
     const Run& r;
+    size_t begin, end;
     team::Team& team;
     Profile* profile;
     const TraceFn* trace;
-  } job{p, r, team, profile, trace};
+  } job{p, r, begin, end, team, profile, trace};
   team.run([](void* c, int tid) {
     const Job& j = *static_cast<const Job*>(c);
-    run_ops(j.p, j.r, j.team, tid, j.profile, j.trace);
+    run_ops(j.p, j.r, j.begin, j.end, j.team, tid, j.profile, j.trace);
   }, &job);
 }
 

@@ -63,15 +63,17 @@ Precision parse_precision(const std::string& s, const std::string& what);
 
 namespace plan {
 
-// Row counts only known per run: an offline window's labels, the CLIP tower's rows.
-enum class Var : uint8_t { kNone, kLabels, kTextRows, kClipRows, kCount };
+// Row counts only known per run: an offline window's labels, the CLIP tower's rows, the
+// frames the per-frame sensor encoder runs on (T for a window; a stream's new frames).
+enum class Var : uint8_t { kNone, kLabels, kTextRows, kClipRows, kFrames, kCount };
 using Vars = std::array<int, static_cast<int>(Var::kCount)>;
 struct Dim {
   int fixed = 0;
   Var var = Var::kNone;
+  int per = 1;                  // rows per unit of the var (sensor tokens: 6 per frame)
   Dim(int n = 0) : fixed(n) {}  // NOLINT: a fixed size reads as a number
-  Dim(Var v, int plus = 0) : fixed(plus), var(v) {}
-  int at(const Vars& v) const { return fixed + (var == Var::kNone ? 0 : v[static_cast<int>(var)]); }
+  Dim(Var v, int plus = 0, int times = 1) : fixed(plus), var(v), per(times) {}
+  int at(const Vars& v) const { return fixed + (var == Var::kNone ? 0 : per * v[static_cast<int>(var)]); }
 };
 
 // What kind of work an op is, for the profile.
@@ -208,7 +210,7 @@ class Builder {
   GemmFn gemm() const { return gemm_variant(isa_, precision_).run; }
   void layernorm(const std::string& prefix, int in, int out, Dim rows, int dim, std::string gamma = "",
                  std::string beta = "");
-  void ugsa(int qkv, int u, int out, int T, int c, int heads);
+  void ugsa(int qkv, int u, int out, Dim T, int c, int heads);
   void window_attention(const std::string& rel_bias, int qkv, int out, int L, int D, int heads, int window,
                         int bias_window, int shift);
   void self_attention(int qkv, int out, Dim L, int w, int heads);
@@ -217,6 +219,7 @@ class Builder {
   Op& op(OpCode code, OpKind kind, Split split, std::vector<int> reads, std::vector<int> writes);
   void trace(const std::string& name, int buf, std::vector<Dim> shape);
   Op& last() { return plan_.ops.back(); }
+  size_t ops() const { return plan_.ops.size(); }  // ops added so far: where a section ends
 
   Isa isa() const { return isa_; }
   Precision precision() const { return precision_; }
@@ -277,6 +280,11 @@ void plan_arena(const Plan& p, AlignedFloats& arena, Run& run);
 // The run loop: every op in order on the team's threads (one Team::run), a barrier
 // where the plan says, tracing and profiling when asked. No allocation unless tracing.
 void run_plan(const Plan& p, const Run& run, team::Team& team, Profile* profile, const TraceFn* trace);
+// The same for ops [begin, end) alone: a section of the plan whose inputs the caller has
+// put in place (a stream's sensor encoder on its new frames, then the rest of the window).
+// Not counted as a window in the profile.
+void run_plan_ops(const Plan& p, const Run& run, size_t begin, size_t end, team::Team& team, Profile* profile,
+                  const TraceFn* trace);
 
 }  // namespace plan
 

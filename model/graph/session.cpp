@@ -24,21 +24,22 @@ std::shared_ptr<const CompiledModel> CompiledModel::compile(const Model& model, 
   return compile(std::shared_ptr<const Model>(std::shared_ptr<const Model>(), &model), CompileOptions{isa, precision});
 }
 
-plan::Vars CompiledModel::vars(int n_labels) {
+plan::Vars CompiledModel::vars(const Config& cfg, int n_labels) {
   plan::Vars v{};
+  v[static_cast<int>(plan::Var::kFrames)] = cfg.frames;
   v[static_cast<int>(plan::Var::kLabels)] = n_labels;
   v[static_cast<int>(plan::Var::kTextRows)] = n_labels + 1;
   return v;
 }
 
-double CompiledModel::window_flops(int n_labels) const { return plan_.flops(vars(n_labels)); }
+double CompiledModel::window_flops(int n_labels) const { return plan_.flops(vars(config(), n_labels)); }
 
 std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels) {
   AlignedFloats none;
   WindowBuffers b;
   const plan::Plan p = plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
                                    [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
-  return plan::gemm_shapes(p, CompiledModel::vars(n_labels));
+  return plan::gemm_shapes(p, CompiledModel::vars(cfg, n_labels));
 }
 
 Session::Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt) : cm_(std::move(cm)), opt_(opt) {
@@ -76,7 +77,7 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
   const WindowBuffers& b = cm_->buffers();
   run_.bufs[b.imu] = const_cast<float*>(imu);  // read only: no op writes the input
   run_.labels = labels;
-  run_.vars = CompiledModel::vars(labels ? labels->n : 0);
+  run_.vars = CompiledModel::vars(cfg, labels ? labels->n : 0);
   if (labels) {
     const float* clip = labels->clip.data();
     if (labels->clip.empty() && labels->n > 0) {  // a window may have no labels at all
@@ -89,6 +90,42 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
     run_.bufs[b.clip] = const_cast<float*>(clip);
   }
   plan::run_plan(cm_->plan(), run_, *team_, opt_.profile ? &profile_ : nullptr, &trace_);
+  check_window_outputs(cfg, out_, source);
+  return out_;
+}
+
+Session::SensorRows Session::window_rows() {
+  const WindowBuffers& b = cm_->buffers();
+  return {run_.bufs[b.sensor_out], run_.bufs[b.sigma]};
+}
+
+Session::SensorRows Session::encode_frames(const float* imu, int frames) {
+  const Config& cfg = cm_->config();
+  const std::string& source = cm_->model().path;
+  if (cfg.offline()) throw Error(source + ": encode_frames is for online models (streaming, SPEC §8)");
+  if (frames < 1 || frames > cfg.frames)
+    throw Error("session: encode_frames needs 1 to " + std::to_string(cfg.frames) + " frames, got " +
+                std::to_string(frames));
+  check_window_finite(imu, frames, source);
+  const WindowBuffers& b = cm_->buffers();
+  run_.bufs[b.imu] = const_cast<float*>(imu);  // read only: no op writes the input
+  run_.labels = nullptr;
+  run_.vars = CompiledModel::vars(cfg, 0);
+  run_.vars[static_cast<int>(plan::Var::kFrames)] = frames;
+  plan::run_plan_ops(cm_->plan(), run_, 0, b.sensor_ops, *team_, opt_.profile ? &profile_ : nullptr, &trace_);
+  return window_rows();
+}
+
+const WindowOutputs& Session::run_encoded() {
+  const Config& cfg = cm_->config();
+  const std::string& source = cm_->model().path;
+  if (cfg.offline()) throw Error(source + ": run_encoded is for online models (streaming, SPEC §8)");
+  const plan::Plan& p = cm_->plan();
+  run_.labels = nullptr;
+  run_.vars = CompiledModel::vars(cfg, 0);
+  if (opt_.profile) ++profile_.windows;
+  plan::run_plan_ops(p, run_, cm_->buffers().sensor_ops, p.ops.size(), *team_, opt_.profile ? &profile_ : nullptr,
+                     &trace_);
   check_window_outputs(cfg, out_, source);
   return out_;
 }

@@ -47,7 +47,8 @@ class CompiledModel {
   double window_flops(int n_labels) const;
   const plan::Plan& plan() const { return plan_; }
   const WindowBuffers& buffers() const { return bufs_; }
-  static plan::Vars vars(int n_labels);
+  // The run-time row counts of one window of `cfg`: T frames, n_labels labels.
+  static plan::Vars vars(const Config& cfg, int n_labels);
 
  private:
   CompiledModel() = default;
@@ -86,6 +87,25 @@ class Session {
   // from a bank in labels->clip, or token ids alone, run through the session's CLIP
   // tower. Returns outputs owned by the session, valid until the next run().
   const WindowOutputs& run(const float* imu, const WindowLabels* labels = nullptr);
+
+  // A window in two parts, for streaming (model/drivers/stream.h). SPEC §3 is per frame
+  // and every kernel of it computes a row the same bits whatever rows come with it, so
+  // each frame's sensor encoder output need be computed only once:
+  //  - encode_frames runs the sensor encoder (the plan's ops [0, sensor_ops)) alone on
+  //    `frames` ≤ T normalised frames imu [frames, 6, 12] and returns their rows:
+  //    sensor.out [frames, C] and σ [frames, 72], valid until the next call;
+  //  - window_rows() is where the rest of the window reads them: the caller writes the
+  //    window's T rows there (the same buffers: copy encode_frames' rows out first);
+  //  - run_encoded runs the rest (SPEC §4–§7) on them. Online models only.
+  // Together they give what run() gives on the same window, bit for bit, and allocate
+  // nothing.
+  struct SensorRows {
+    float* out;    // sensor.out rows, C floats each
+    float* sigma;  // σ rows, 72 floats each
+  };
+  SensorRows encode_frames(const float* imu, int frames);
+  SensorRows window_rows();
+  const WindowOutputs& run_encoded();
 
   size_t arena_bytes() const { return arena_.size() * sizeof(float); }
   int threads() const { return opt_.threads; }

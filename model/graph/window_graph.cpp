@@ -32,6 +32,8 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   int x = g.buffer("x", R), n = g.buffer("n", R);
   const int qkv = g.buffer("qkv", 3 * R), att = g.buffer("att", R), h = g.buffer("hid", hid);
   const int sigma = g.buffer("sigma", static_cast<size_t>(T) * F), u = g.buffer("u", static_cast<size_t>(T) * S);
+  // §3 is per frame: its rows count frames (T in a window, a stream's new frames).
+  const Dim frames(Var::kFrames), tokens(Var::kFrames, 0, S);
 
   // x += proj(attention(qkv(LN1(x)))), `attend` adding the attention op itself.
   auto attention_block = [&](const std::string& pre, const char* attn, int xs, int ns, int q, int a, Dim rows, int D,
@@ -52,31 +54,32 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
 
   // §3.1 Uncertainty σ = softplus(fc2(GELU(fc1(x)))) + floor; u_k = Σ σ per sensor;
   // §3.3 embedding z_s = x_s·E[s] + (e[s] + pos[s]), into x as [T·6, c].
-  g.linear("sensor.unc.fc1", b.imu, h, T, F, cfg.unc_hidden, Epilogue::kBiasGelu);
-  g.linear("sensor.unc.fc2", h, sigma, T, cfg.unc_hidden, F, Epilogue::kBias);
+  g.linear("sensor.unc.fc1", b.imu, h, frames, F, cfg.unc_hidden, Epilogue::kBiasGelu);
+  g.linear("sensor.unc.fc2", h, sigma, frames, cfg.unc_hidden, F, Epilogue::kBias);
   {
     float* add = g.take(static_cast<size_t>(S) * c);
     if (add && g.param("sensor.pos"))
       for (int i = 0; i < S * c; ++i) add[i] = g.param("sensor.embed.bias")[i] + g.param("sensor.pos")[i];
     plan::Op& o = g.op(OpCode::kSensorInput, OpKind::kElementwise, Split::kRows, {b.imu, sigma}, {sigma, u, x});
     o.label = "sensor.embed";
-    o.in = b.imu, o.in2 = sigma, o.aux = u, o.out = x, o.M = T, o.K = c;
+    o.in = b.imu, o.in2 = sigma, o.aux = u, o.out = x, o.M = frames, o.K = c;
     o.c0 = g.param("sensor.embed.weight"), o.c1 = add, o.f = cfg.sigma_floor;
     o.activation = &g.activation();
-    g.trace("sensor.u", u, {T, S});
-    g.trace("sensor.embed.out", x, {T, S, c});
+    g.trace("sensor.u", u, {frames, S});
+    g.trace("sensor.embed.out", x, {frames, S, c});
   }
   // §3.4 UGSA blocks over the T·6 sensor tokens.
   for (int i = 0; i < cfg.sensor_depth; ++i) {
     const std::string pre = "sensor.blocks." + std::to_string(i);
-    attention_block(pre, "attn", x, n, qkv, att, T * S, c, [&] { g.ugsa(qkv, u, att, T, c, cfg.sensor_heads); });
-    mlp_block(pre, "norm2", x, n, h, T * S, c, cfg.sensor_mlp);
-    g.trace(pre + ".out", x, {T, S, c});
+    attention_block(pre, "attn", x, n, qkv, att, tokens, c, [&] { g.ugsa(qkv, u, att, frames, c, cfg.sensor_heads); });
+    mlp_block(pre, "norm2", x, n, h, tokens, c, cfg.sensor_mlp);
+    g.trace(pre + ".out", x, {frames, S, c});
   }
   // §3.5 O = flatten(LN(z)): [T·6, c] is [T, C]; the normed copy becomes the stream.
-  g.layernorm("sensor.norm", x, n, T * S, c);
+  g.layernorm("sensor.norm", x, n, tokens, c);
   std::swap(x, n);
-  g.trace("sensor.out", x, {T, C});
+  g.trace("sensor.out", x, {frames, C});
+  b.sensor_out = x, b.sigma = sigma, b.sensor_ops = g.ops();
 
   // §4 HTT stages of Swin blocks, window attention alternately shifted.
   for (int s = 0; s < cfg.stages(); ++s) {

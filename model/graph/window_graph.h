@@ -4,9 +4,13 @@
 
 namespace imutext {
 
-// The plan's external buffers, bound per run by the Session.
+// The plan's external buffers, bound per run by the Session, and its per-frame section:
+// ops [0, sensor_ops) are the sensor encoder (SPEC §3, rows per Var::kFrames), leaving
+// sensor.out [T, C] in `sensor_out` and σ [T, 72] in `sigma` for the ops after them.
 struct WindowBuffers {
   int imu = -1, clip = -1, head = -1, sigma_out = -1, rotmat = -1;
+  int sensor_out = -1, sigma = -1;
+  size_t sensor_ops = 0;
 };
 
 // Adds every op of one window for `cfg` to `g`, in SPEC order.

@@ -130,7 +130,7 @@ int cmd_bench(const Args& a) {
     // Every op of the plan, in order: where the window's time goes, op by op, against
     // its own roofline bound, and each thread's wait at the barrier after it.
     const plan::Plan& pl = cm->plan();
-    const plan::Vars vars = CompiledModel::vars(cfg.offline() ? nl : 0);
+    const plan::Vars vars = CompiledModel::vars(cfg, cfg.offline() ? nl : 0);
     const Roofline roof = measure_roofline(*cm, threads);
     roof.print();
     std::printf(
