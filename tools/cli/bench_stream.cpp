@@ -1,9 +1,10 @@
 // imutext bench --stream (see bench_stream.h).
 //
 // Latency: frames are pushed back to back; a push that runs a window is a hop, timed
-// with steady_clock around push() (normalisation, ring, window copy, graph, delivery),
-// and with the process CPU clock (on a shared, loaded machine wall time includes time
-// descheduled; CPU time does not).
+// with steady_clock around push() (normalisation, ring, window copy, the new frames'
+// sensor encoder, graph, delivery), and with the process CPU clock (on a shared, loaded
+// machine wall time includes time descheduled; CPU time does not). The window alone
+// (Session::run) is timed on both clocks too, for the hop / window ratio.
 // CPU: (1) process CPU time of the back-to-back run per second of 60 Hz input; (2) a
 // paced run: one frame every 1/60 s (absolute sleeps) for realtime_s seconds, process
 // CPU time (all threads, including OpenMP spinning between hops) per wall second.
@@ -59,7 +60,7 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s, C
   const std::vector<float> raw = frames(cycle);
 
   // Median window time of the graph alone (the reference for the per-hop p99).
-  std::vector<double> win;
+  std::vector<double> win, win_cpu;  // wall and process CPU time per window
   {
     Session s(cm, {.threads = threads});
     std::vector<float> imu(static_cast<size_t>(cfg.frames) * cfg.imu_floats());
@@ -67,11 +68,14 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s, C
     const int runs = std::max(200, std::min(2000, hops / 5));
     for (int i = 0; i < 50; ++i) s.run(imu.data());
     for (int i = 0; i < runs; ++i) {
+      const double p0 = cpu_seconds();
       const auto t0 = std::chrono::steady_clock::now();
       s.run(imu.data());
       win.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      win_cpu.push_back(1e3 * (cpu_seconds() - p0));
     }
     std::sort(win.begin(), win.end());
+    std::sort(win_cpu.begin(), win_cpu.end());
   }
 
   double sink = 0;
@@ -123,12 +127,15 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s, C
   const double med = pct(h, 0.5), p99 = pct(h, 0.99), mx = h.back(), wmed = pct(win, 0.5);
   std::printf("model      %s (online), isa %s, precision %s, threads %d\n", model.path.c_str(),
               std::string(isa_name(cm->isa())).c_str(), precision_name(cm->precision()), threads);
-  std::printf("window     graph alone: median %.4f ms over %zu runs\n", wmed, win.size());
+  std::printf("window     graph alone: median %.4f ms over %zu runs (process CPU time: median %.4f ms)\n", wmed,
+              win.size(), pct(win_cpu, 0.5));
   std::printf("hops       %zu timed (%zu warm-up dropped), every %d frames\n", h.size(), warm, cfg.stream_hop);
   std::printf("per hop    median %.4f ms, p99 %.4f ms, max %.4f ms (p99 / window median = %.2f)\n", med, p99, mx,
               p99 / wmed);
-  std::printf("per hop CPU process CPU time (all threads): median %.4f ms, p99 %.4f ms, max %.4f ms\n", pct(hc, 0.5),
-              pct(hc, 0.99), hc.back());
+  std::printf(
+      "per hop CPU process CPU time (all threads): median %.4f ms, p99 %.4f ms, max %.4f ms (median / window's = "
+      "%.3f)\n",
+      pct(hc, 0.5), pct(hc, 0.99), hc.back(), pct(hc, 0.5) / pct(win_cpu, 0.5));
   std::printf("other push median %.5f ms, max %.4f ms (%zu pushes)\n", pct(other_ms, 0.5), other_ms.back(),
               other_ms.size());
   std::printf("cpu        back-to-back: %.3f s CPU for %.1f s of 60 Hz input (%.1f s wall) = %.3f%% of one core\n",
@@ -137,9 +144,9 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s, C
     std::printf("cpu        paced 60 Hz: %.3f s CPU over %.1f s wall = %.3f%% of one core (%ld late frames)\n", rt_cpu,
                 rt_wall, 100 * rt_cpu / rt_wall, static_cast<long>(late));
   std::printf(
-      "hop_median_ms=%.4f hop_p99_ms=%.4f hop_max_ms=%.4f window_median_ms=%.4f hop_cpu_median_ms=%.4f "
-      "hop_cpu_p99_ms=%.4f cpu_pct_b2b=%.3f cpu_pct_paced=%.3f\n",
-      med, p99, mx, wmed, pct(hc, 0.5), pct(hc, 0.99), 100 * cpu_b2b / input_s,
+      "hop_median_ms=%.4f hop_p99_ms=%.4f hop_max_ms=%.4f window_median_ms=%.4f window_cpu_median_ms=%.4f "
+      "hop_cpu_median_ms=%.4f hop_cpu_p99_ms=%.4f cpu_pct_b2b=%.3f cpu_pct_paced=%.3f\n",
+      med, p99, mx, wmed, pct(win_cpu, 0.5), pct(hc, 0.5), pct(hc, 0.99), 100 * cpu_b2b / input_s,
       realtime_s > 0 ? 100 * rt_cpu / rt_wall : -1.0);
   return std::isfinite(sink) ? 0 : 1;
 }
