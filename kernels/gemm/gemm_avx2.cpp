@@ -56,10 +56,12 @@ inline void store_tile(const __m256 (&acc)[MR][NV], float* y, int64_t ldy, Epilo
 template <int MR, int NV, bool PF>
 void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
           int64_t ldy, Epilogue e, int cols) {
-  // Fewer than 8 accumulators would wait on FMA latency: keep C partial sums over k
-  // (k mod C) for the small tiles. C = 1 keeps a plain loop: GCC 12 spills the 6×16
-  // tile's accumulators on every k step if the K tail loop sits next to it.
-  constexpr int C = MR * NV >= 8 ? 1 : MR * NV >= 4 ? 2 : 4;
+  // Fewer than 8 accumulators would wait on FMA latency: the full 6-row tile of one
+  // half keeps C = 2 partial sums over k (k mod C). C is the full tile's, never this
+  // block's rows: a row of y must be the same bits whatever M or row block computed it
+  // (gemm.h). C = 1 keeps a plain loop: GCC 12 spills the 6×16 tile's accumulators on
+  // every k step if the K tail loop sits next to it.
+  constexpr int C = detail::gemm_partials(6 * NV);
   __m256 acc[MR][NV];
   const float* __restrict w = panel + kNr;
   if constexpr (C == 1) {
@@ -162,7 +164,7 @@ template <int MR, int NV, bool PF>
 struct WidenTile {
   static void run(int pairs, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
                   int64_t ldy, Epilogue e, int cols) {
-    constexpr int C = detail::gemm_partials(MR * NV);
+    constexpr int C = detail::gemm_partials(5 * NV);  // the full 5-row tile's (gemm.h: rows independent)
     const __m256i hi_mask = _mm256_set1_epi32(static_cast<int>(0xFFFF0000u));
     const float* __restrict w = panel + kNr;  // pair words, kNr per pair step
     __m256 acc[MR][NV];

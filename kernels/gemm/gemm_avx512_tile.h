@@ -47,9 +47,12 @@ inline void store_acc(__m512 (&acc)[C][MR][NV], float* y, int64_t ldy, Epilogue 
   }
 }
 
-// Partial sums over k for a tile of MR rows × NV zmm (gemm_driver.h).
+// Partial sums over k: the count is the variant's full tile's (both AVX-512 f32 tiles
+// and the bf16 ones have ≥ 8 rows × NV zmm, so 1), never a block's rows: a row of y is
+// the same bits whatever M, row block or thread split computed it (gemm.h; a stream
+// encodes only a hop's new frames). The C > 1 paths stay for tiles that need them.
 template <int MR, int NV>
-inline constexpr int kPartials = detail::gemm_partials(MR* NV);
+inline constexpr int kPartials = detail::gemm_partials(8 * NV);
 
 // Software prefetch of both 64-byte lines of a 32-column panel row (128 bytes of bf16
 // pairs or float32 halves) `ahead` 4-byte words past p.

@@ -73,11 +73,13 @@ template <int MR, int NV, bool PF>
 void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
           int64_t ldy, Epilogue e, int cols) {
   constexpr int Q = 2 * NV;  // q registers per row
-  // Fewer than 8 accumulators would wait on FMA latency: the small tiles (M = 1…3) keep
-  // C partial sums over k mod C, added at the end. C = 1 is a plain loop of its own:
+  // Fewer than 8 accumulators would wait on FMA latency, but the full 5-row tile has
+  // ≥ 8 for either width, so C = 1: the count is the full tile's, never a block's rows
+  // (a row of y is the same bits whatever M or row block computed it, gemm.h). The C > 1
+  // path stays for tiles that need it. C = 1 is a plain loop of its own:
   // with the K tail loop next to it GCC 12 stores every accumulator to the stack on each
   // k step (as in gemm_avx2.cpp).
-  constexpr int C = MR * Q >= 8 ? 1 : MR * Q >= 4 ? 2 : 4;
+  constexpr int C = detail::gemm_partials(5 * Q);
   float32x4_t acc[MR][Q];
   const float* __restrict w = panel + kNr;
   if constexpr (C == 1) {
@@ -194,7 +196,7 @@ struct WidenTile {
   static void run(int pairs, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
                   int64_t ldy, Epilogue e, int cols) {
     constexpr int Q = 2 * NV;  // q registers per row
-    constexpr int C = detail::gemm_partials(MR * Q);
+    constexpr int C = detail::gemm_partials(4 * Q);  // the full 4-row tile's (gemm.h: rows independent)
     const uint32x4_t hi = vdupq_n_u32(0xFFFF0000u);
     const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + kNr);  // kNr words per pair step
     float32x4_t acc[MR][Q];
