@@ -143,10 +143,10 @@ TEST(Session, BitIdenticalAcrossThreadCountsAndRuns) {
     const auto cm = CompiledModel::compile(l.model);
     const WindowLabels bank = l.in.has_labels ? bank_labels(l) : WindowLabels{};
     const WindowLabels* lb = l.in.has_labels ? &bank : nullptr;
-    Session one(cm, {.threads = 1}), two(cm, {.threads = 2});
+    Session one(cm, {.threads = 1}), two(cm, {.threads = 2, .adapt_threads = false});
     // 3 threads: frame shares (27/27/26) that differ from the row shares; no spin: every
     // wait sleeps and is woken (model/graph/team.h).
-    Session three(cm, {.threads = 3, .spin_us = 0});
+    Session three(cm, {.threads = 3, .spin_us = 0, .adapt_threads = false});
     const WindowOutputs a = one.run(l.in.imu.data(), lb);
     const WindowOutputs b = two.run(l.in.imu.data(), lb);
     const WindowOutputs c = two.run(l.in.imu.data(), lb);
@@ -179,7 +179,7 @@ TEST(Session, ManyRunsOnSeveralThreadsAreBitIdentical) {
     Session one(cm, {.threads = 1});
     const WindowOutputs ref = one.run(l.in.imu.data());
     for (int threads : {2, 3}) {
-      Session s(cm, {.threads = threads});
+      Session s(cm, {.threads = threads, .adapt_threads = false});  // every run on all threads, even on a busy machine
       int differ = 0;
       for (int r = 0; r < 8; ++r) {
         const WindowOutputs& o = s.run(l.in.imu.data());

@@ -25,7 +25,7 @@ struct Rounds {
 
 void rounds_job(void* c, int tid) {
   Rounds& r = *static_cast<Rounds*>(c);
-  const int nt = r.team->threads();
+  const int nt = r.team->active();
   r.calls.fetch_add(1);
   for (int k = 0; k < r.rounds; ++k) {
     r.slot[tid] = k * nt + tid;
@@ -39,20 +39,20 @@ void rounds_job(void* c, int tid) {
 int run_rounds(Team& team, int rounds) {
   Rounds r{&team, rounds, std::vector<int>(team.threads(), -1)};
   team.run(rounds_job, &r);
-  EXPECT_EQ(r.calls.load(), team.threads()) << "every thread runs the job exactly once";
+  EXPECT_EQ(r.calls.load(), team.active()) << "every thread runs the job exactly once";
   return r.stale.load();
 }
 
 TEST(Team, BarrierOrdersEveryThreadsWrites) {
   for (int nt : {1, 2, 3, 4})
     for (int spin : {kDefaultSpinUs, 0}) {  // 0: every wait that finds nothing sleeps
-      Team team(nt, spin);
+      Team team(nt, spin, false);  // not adapting: every run on all threads
       for (int run = 0; run < 4; ++run) EXPECT_EQ(run_rounds(team, 50), 0) << nt << " threads, spin " << spin;
     }
 }
 
 TEST(Team, WaitsSleepWhenTheSpinRunsOutAndAreWoken) {
-  Team team(2, 0);
+  Team team(2, 0, false);
   EXPECT_EQ(run_rounds(team, 100), 0);
   // With no spin, the worker sleeps between runs at least: it went to sleep and was
   // woken by the next run (else the second run would hang or miss the worker).
@@ -62,12 +62,36 @@ TEST(Team, WaitsSleepWhenTheSpinRunsOutAndAreWoken) {
 }
 
 TEST(Team, WorkerAsleepAfterIdleRunsTheNextJob) {
-  Team team(2, 50);
+  Team team(2, 50, false);
   EXPECT_EQ(run_rounds(team, 10), 0);
   const uint64_t before = team.sleeps();
   std::this_thread::sleep_for(std::chrono::milliseconds(20));  // ≫ 50 µs: the worker sleeps
   EXPECT_EQ(run_rounds(team, 10), 0);
   EXPECT_GT(team.sleeps(), before);
+}
+
+// Adapting, the team runs alone when that is faster and whole when that is: here the
+// job itself makes one mode slow (1 ms of sleep on thread 0 in it).
+struct Slow {
+  Team* team;
+  int slow_when;  // active() at which the job sleeps
+  int solo = 0;
+};
+void slow_job(void* c, int tid) {
+  Slow& s = *static_cast<Slow*>(c);
+  if (tid != 0) return;
+  s.solo += s.team->active() == 1;
+  if (s.team->active() == s.slow_when) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+}
+
+TEST(Team, AdaptingRunsTheFasterMode) {
+  Team whole_slow(2, 100, true), alone_slow(2, 100, true), fixed(2, 100, false);
+  Slow a{&whole_slow, 2}, b{&alone_slow, 1}, c{&fixed, 2};
+  for (int r = 0; r < 300; ++r) whole_slow.run(slow_job, &a), alone_slow.run(slow_job, &b), fixed.run(slow_job, &c);
+  EXPECT_GE(a.solo, 290) << "whole is slow: alone but for the probes (runs 8 and 256)";
+  EXPECT_LE(b.solo, 2) << "alone is slow: only the probes";
+  EXPECT_EQ(c.solo, 0) << "not adapting: always whole";
+  EXPECT_EQ(whole_slow.solo_runs(), static_cast<uint64_t>(a.solo));
 }
 
 TEST(Team, OneThreadRunsOnTheCaller) {

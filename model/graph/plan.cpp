@@ -582,7 +582,7 @@ struct Lap {
 
 void run_ops(const Plan& p, const Run& r, size_t begin, size_t end, team::Team& team, int tid, Profile* profile,
              const TraceFn* trace) {
-  const int nt = team.threads();
+  const int nt = team.active();
   Lap lap{profile, tid};
   const bool tracing = trace && *trace;
   for (size_t i = begin; i < end; ++i) {

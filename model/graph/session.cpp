@@ -45,7 +45,7 @@ std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels) {
 Session::Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt) : cm_(std::move(cm)), opt_(opt) {
   if (opt_.threads < 1) throw Error("session: threads must be >= 1, got " + std::to_string(opt_.threads));
   if (opt_.spin_us < 0) throw Error("session: spin_us must be >= 0, got " + std::to_string(opt_.spin_us));
-  team_ = std::make_shared<team::Team>(opt_.threads, opt_.spin_us);
+  team_ = std::make_shared<team::Team>(opt_.threads, opt_.spin_us, opt_.adapt_threads);
   const plan::Plan& p = cm_->plan();
   if (opt_.profile) profile_.reset(p, opt_.threads);
   plan::plan_arena(p, arena_, run_);

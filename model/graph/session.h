@@ -69,6 +69,10 @@ struct SessionOptions {
   // sleeps (model/graph/team.h): long enough for a window's waits on idle cores, short
   // enough that a wait for a descheduled thread gives its core away.
   int spin_us = team::kDefaultSpinUs;
+  // Time windows on all threads and on the calling thread alone, and run the faster
+  // (trying the other every team::kProbeRuns windows): same bits either way; on shared
+  // cores, where another process may hold one, one thread is often faster than two.
+  bool adapt_threads = true;
   // Offline models with CLIP weights: the session's own tower, for run() with token-id
   // labels. false: none (its packed weights and worst-case arena, ~100 MB in base, are
   // not made); run() then takes CLIP features only, as for a bank-only model.

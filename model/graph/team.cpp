@@ -17,7 +17,7 @@ inline void cpu_relax() {
 
 }  // namespace
 
-Team::Team(int threads, int spin_us) : nt_(threads), spin_us_(spin_us) {
+Team::Team(int threads, int spin_us, bool adapt) : nt_(threads), spin_us_(spin_us), adapt_(adapt), active_(threads) {
   if (threads < 1) throw std::invalid_argument("team: threads must be >= 1, got " + std::to_string(threads));
   if (spin_us < 0) throw std::invalid_argument("team: spin_us must be >= 0, got " + std::to_string(spin_us));
   workers_.reserve(threads - 1);
@@ -56,7 +56,7 @@ void Team::wake(std::atomic<uint32_t>& word) {
 }
 
 void Team::barrier() {
-  if (nt_ == 1) return;
+  if (active_ == 1) return;
   const uint32_t gen = bar_.load(std::memory_order_acquire);
   // Each arrival releases its thread's writes into arrived_'s chain of RMWs; the last
   // arriver acquires them all and publishes them with the generation change.
@@ -71,11 +71,28 @@ void Team::barrier() {
 
 void Team::run(void (*fn)(void*, int), void* ctx) {
   if (nt_ == 1) return fn(ctx, 0);
-  fn_ = fn, ctx_ = ctx;
-  job_.fetch_add(1, std::memory_order_seq_cst);
-  wake(job_);
-  fn(ctx, 0);
-  barrier();  // the join: every worker has finished fn
+  // The mode this run: the faster by its estimate, the other on a probe run.
+  const uint64_t n = ++runs_;
+  const bool probe = adapt_ && (n == 8 || n % kProbeRuns == 0);
+  const bool faster_alone = ns_[1] > 0 && ns_[1] < ns_[0];
+  const bool alone = adapt_ && (faster_alone != probe);
+  const auto t0 = std::chrono::steady_clock::now();
+  if (alone) {
+    active_ = 1;
+    ++solo_total_;
+    fn(ctx, 0);
+  } else {
+    active_ = nt_;
+    fn_ = fn, ctx_ = ctx;
+    job_.fetch_add(1, std::memory_order_seq_cst);
+    wake(job_);
+    fn(ctx, 0);
+    barrier();  // the join: every worker has finished fn
+  }
+  if (!adapt_) return;
+  const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
+  double& est = ns_[alone];
+  est = probe || est == 0 ? ns : est + (ns - est) / 4;  // a probe's fresh time replaces the old
 }
 
 void Team::worker(int tid) {

@@ -42,17 +42,25 @@ inline Range share(int n, int tid, int nt) {
 // window is ≈ 1–2 ms, so 100 µs keeps every in-window wait spinning while bounding
 // what a wait for a descheduled thread costs the core (bench/RESULTS.md).
 constexpr int kDefaultSpinUs = 100;
+// adapt: the team times its runs on all threads and on the caller's thread alone and
+// keeps to the faster, trying the other at run 8 and then every kProbeRuns runs. Both
+// give the same bits (tests/test_session.cpp), so only the time changes: when another
+// process holds a core, two threads that wait for each other lose to one
+// (bench/RESULTS.md, "Two threads").
+constexpr int kProbeRuns = 256;
 
 class Team {
  public:
   // threads ≥ 1 (1: no worker, run() calls on the caller's thread). spin_us ≥ 0.
-  explicit Team(int threads, int spin_us = kDefaultSpinUs);
+  explicit Team(int threads, int spin_us = kDefaultSpinUs, bool adapt = true);
   ~Team();
   Team(const Team&) = delete;
   Team& operator=(const Team&) = delete;
 
   int threads() const { return nt_; }
   int spin_us() const { return spin_us_; }
+  // Threads the current (or last) run() uses: threads(), or 1 when alone is faster.
+  int active() const { return active_; }
 
   // Runs fn(ctx, tid) on every thread of the team, tid 0 on the caller's; returns when
   // all have returned. Not reentrant, one caller at a time. Allocates nothing.
@@ -61,8 +69,10 @@ class Team {
   // each before the call are visible to all after it).
   void barrier();
 
-  // How often a wait has gone to sleep (a futex wait), since construction; for tests.
+  // How often a wait has gone to sleep (a futex wait) since construction, and how many
+  // runs went on the caller's thread alone; for tests and profiles.
   uint64_t sleeps() const { return sleeps_.load(std::memory_order_relaxed); }
+  uint64_t solo_runs() const { return solo_total_; }
 
  private:
   void worker(int tid);
@@ -73,6 +83,10 @@ class Team {
 
   const int nt_;
   const int spin_us_;
+  const bool adapt_;
+  int active_;
+  uint64_t runs_ = 0, solo_total_ = 0;
+  double ns_[2] = {0, 0};  // run time estimates: [0] all threads, [1] alone (0: not measured)
   // Own cache lines: the counters are hammered by every thread.
   alignas(64) std::atomic<uint32_t> job_{0};  // generation of run() calls
   alignas(64) std::atomic<uint32_t> arrived_{0};
