@@ -71,7 +71,8 @@ TEST(Team, WorkerAsleepAfterIdleRunsTheNextJob) {
 }
 
 // Adapting, the team runs alone when that is faster and whole when that is: here the
-// job itself makes one mode slow (1 ms of sleep on thread 0 in it).
+// job itself makes one mode slow (5 ms of sleep on thread 0 in it: more than a busy
+// machine's scheduling delays, which may make a single run of the other mode slow too).
 struct Slow {
   Team* team;
   int slow_when;  // active() at which the job sleeps
@@ -81,15 +82,15 @@ void slow_job(void* c, int tid) {
   Slow& s = *static_cast<Slow*>(c);
   if (tid != 0) return;
   s.solo += s.team->active() == 1;
-  if (s.team->active() == s.slow_when) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  if (s.team->active() == s.slow_when) std::this_thread::sleep_for(std::chrono::milliseconds(5));
 }
 
 TEST(Team, AdaptingRunsTheFasterMode) {
   Team whole_slow(2, 100, true), alone_slow(2, 100, true), fixed(2, 100, false);
-  Slow a{&whole_slow, 2}, b{&alone_slow, 1}, c{&fixed, 2};
+  Slow a{&whole_slow, 2}, b{&alone_slow, 1}, c{&fixed, 1};
   for (int r = 0; r < 300; ++r) whole_slow.run(slow_job, &a), alone_slow.run(slow_job, &b), fixed.run(slow_job, &c);
-  EXPECT_GE(a.solo, 290) << "whole is slow: alone but for the probes (runs 8 and 256)";
-  EXPECT_LE(b.solo, 2) << "alone is slow: only the probes";
+  EXPECT_GE(a.solo, 280) << "whole is slow: alone but for the first 15 runs and the probe at run 256";
+  EXPECT_LE(b.solo, 10) << "alone is slow: the probes (and a few runs after a probe a busy machine slowed)";
   EXPECT_EQ(c.solo, 0) << "not adapting: always whole";
   EXPECT_EQ(whole_slow.solo_runs(), static_cast<uint64_t>(a.solo));
 }

@@ -1,5 +1,7 @@
 #include "model/graph/team.h"
 
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <stdexcept>
 #include <string>
@@ -71,11 +73,10 @@ void Team::barrier() {
 
 void Team::run(void (*fn)(void*, int), void* ctx) {
   if (nt_ == 1) return fn(ctx, 0);
-  // The mode this run: the faster by its estimate, the other on a probe run.
+  // The mode this run: the current one, the other on a probe run.
   const uint64_t n = ++runs_;
-  const bool probe = adapt_ && (n == 8 || n % kProbeRuns == 0);
-  const bool faster_alone = ns_[1] > 0 && ns_[1] < ns_[0];
-  const bool alone = adapt_ && (faster_alone != probe);
+  const bool probe = adapt_ && (n == 16 || n % kProbeRuns == 0);
+  const bool alone = adapt_ && (alone_ != probe);
   const auto t0 = std::chrono::steady_clock::now();
   if (alone) {
     active_ = 1;
@@ -91,8 +92,31 @@ void Team::run(void (*fn)(void*, int), void* ctx) {
   }
   if (!adapt_) return;
   const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
-  double& est = ns_[alone];
-  est = probe || est == 0 ? ns : est + (ns - est) / 4;  // a probe's fresh time replaces the old
+  auto median = [this] {
+    std::array<double, 8> r = recent_;
+    const size_t k = std::min<size_t>(recent_n_, r.size());
+    std::nth_element(r.begin(), r.begin() + k / 2, r.begin() + k);
+    return k ? r[k / 2] : 0.0;
+  };
+  if (!probe) {
+    recent_[recent_n_++ % recent_.size()] = ns;
+    // 8 runs after a switch: back to the old mode if the new one's median is worse
+    // than the old one's was (the probe that won was a lucky run).
+    if (recent_n_ == recent_.size() && before_ > 0 && median() > before_) {
+      alone_ = !alone_;
+      recent_n_ = 0;
+    }
+    if (recent_n_ >= recent_.size()) before_ = 0;
+    return;
+  }
+  // The current mode's median of its last runs (its first, cold runs age out), against
+  // the probe: only a probe 10 % faster switches, and one slow run cannot.
+  const double m = median();
+  if (m > 0 && ns < 0.9 * m) {
+    alone_ = alone;
+    before_ = m;
+    recent_n_ = 0;
+  }
 }
 
 void Team::worker(int tid) {

@@ -13,6 +13,7 @@
 // for the barrier waits of a window on idle cores), then sleeps on a futex
 // (std::atomic::wait), and is woken only when it sleeps.
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
@@ -43,7 +44,9 @@ inline Range share(int n, int tid, int nt) {
 // what a wait for a descheduled thread costs the core (bench/RESULTS.md).
 constexpr int kDefaultSpinUs = 100;
 // adapt: the team times its runs on all threads and on the caller's thread alone and
-// keeps to the faster, trying the other at run 8 and then every kProbeRuns runs. Both
+// keeps to the faster: it tries the other at run 16 and then every kProbeRuns runs, and
+// switches when that probe beats the median of the current mode's last 8 runs by 10 %
+// (and back, if the new mode's first 8 runs then have the worse median). Both
 // give the same bits (tests/test_session.cpp), so only the time changes: when another
 // process holds a core, two threads that wait for each other lose to one
 // (bench/RESULTS.md, "Two threads").
@@ -86,7 +89,10 @@ class Team {
   const bool adapt_;
   int active_;
   uint64_t runs_ = 0, solo_total_ = 0;
-  double ns_[2] = {0, 0};  // run time estimates: [0] all threads, [1] alone (0: not measured)
+  bool alone_ = false;              // the current mode: the caller's thread alone
+  std::array<double, 8> recent_{};  // the current mode's last run times, ns
+  size_t recent_n_ = 0;
+  double before_ = 0;  // the previous mode's median, for 8 runs after a switch
   // Own cache lines: the counters are hammered by every thread.
   alignas(64) std::atomic<uint32_t> job_{0};  // generation of run() calls
   alignas(64) std::atomic<uint32_t> arrived_{0};
