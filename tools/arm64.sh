@@ -51,9 +51,9 @@ TESTS=(
 EXCLUDE='-All/SessionGolden.*/base_offline_*:All/SessionGolden.*/base_online_stress_*'
 EXCLUDE+=':All/Bf16Golden.*/base_online_t1_neon'
 filter=$(bash "$ROOT/tools/gtest_filter.sh" "$RUN" "${TESTS[@]}")
-echo "== tests under qemu-aarch64 (OMP_WAIT_POLICY=passive: spinning emulated threads only burn the host)"
+echo "== tests under qemu-aarch64"
 log="$BUILD/arm64_tests.log"
-OMP_WAIT_POLICY=passive "$RUN" --gtest_filter="$filter$EXCLUDE" | tee "$log" | grep -E '^\[ +(OK|FAILED|SKIPPED) \]|^\[==|PASSED'
+"$RUN" --gtest_filter="$filter$EXCLUDE" | tee "$log" | grep -E '^\[ +(OK|FAILED|SKIPPED) \]|^\[==|PASSED'
 if grep -q '^\[  SKIPPED \]' "$log"; then
   echo "arm64.sh: tests were skipped (base files missing? tools/quickstart.sh --setup makes them)" >&2
   exit 1

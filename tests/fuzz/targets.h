@@ -240,7 +240,7 @@ inline Outcome session_outcome(const uint8_t* d, size_t n) {
   bool finite = true, moderate = true;
   for (float x : imu) finite &= std::isfinite(x), moderate &= std::fabs(x) <= 1e3f;
   const bool check = finite && moderate;
-  // Every input on 1 thread; every 4th also on 2 (OpenMP), so the 60 s budget is
+  // Every input on 1 thread; every 4th also on 2 (the thread team), so the 60 s budget is
   // spent mostly on inputs rather than on thread wake-ups under ASan.
   for (Session* s : {&fx.one, &fx.two}) {
     if (s == &fx.two && mode % 4 != 2) continue;
