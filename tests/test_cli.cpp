@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -202,6 +203,38 @@ TEST(Cli, IsaOptionCompilesForThatIsa) {
 // passes against the bf16 golden (and says what it compared), info shows the precision
 // and fewer prepacked bytes (on AVX2 too), bench says what it timed; a bad value or
 // the plain engine are errors, never a float32 run.
+// bench --profile: every op of the plan gets a row with its roofline bound, and a GEMM's
+// bound is at least its FLOPs at the peak the run printed (2·M·K·N over threads × peak,
+// computed here from the printed shape), whichever limit it names.
+TEST(Cli, BenchProfilePrintsEachOpsRoofline) {
+  const Result r = sh("bench --weights " + kDir + "/tiny_online_stress.safetensors --runs 20 --threads 2 --profile");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const size_t at = r.out.find("peak ");
+  ASSERT_NE(at, std::string::npos) << r.out;
+  const double peak = std::stod(r.out.substr(at + 5));  // GFLOP/s per thread
+  ASSERT_GT(peak, 1.0);
+  EXPECT_NE(r.out.find("roofline window: "), std::string::npos) << r.out;
+  std::istringstream lines(r.out);
+  std::string line;
+  int gemms = 0;
+  while (std::getline(lines, line)) {
+    int idx, M, K, N;
+    char label[128], kind[32];
+    double us, gflops, gbs, bound;
+    char pct[16], limit[16];
+    if (std::sscanf(line.c_str(), " %d %127s %31s %d x %d -> %d %lf %lf %lf %lf %15s %15s", &idx, label, kind, &M, &K,
+                    &N, &us, &gflops, &gbs, &bound, pct, limit) != 12 ||
+        std::string(kind) != "gemm")
+      continue;
+    ++gemms;
+    const double compute_us = 2.0 * M * K * N / (2 * peak * 1e3);
+    EXPECT_GE(bound, compute_us * 0.999 - 0.05) << line;  // printed to 0.1 µs
+    EXPECT_TRUE(std::string(limit) == "compute" || std::string(limit) == "weights" || std::string(limit) == "acts")
+        << line;
+  }
+  EXPECT_GE(gemms, 10) << r.out;
+}
+
 TEST(Cli, PrecisionOption) {
   const std::string w = kDir + "/tiny_online_default";
   ASSERT_TRUE(have("tiny_online_default.bf16.golden.safetensors")) << "made by tools/reference/make_defaults.sh";

@@ -20,8 +20,8 @@ namespace imutext {
 namespace {
 
 constexpr int kNr = 32;
-// Software prefetch distance in 4-byte words (2 KB ahead, as the f32 tile: the same
-// bytes of cold weights per step of work).
+// Software prefetch distance in 4-byte words: 2 KB ahead. The f32 tiles moved to 8 KB
+// on 2026-12-16 (gemm_avx512.cpp, measured for float32 only); this one was not re-measured.
 constexpr int kPrefetch = 512;
 
 template <int MR, int NV, bool PF>
