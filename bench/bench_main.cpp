@@ -26,7 +26,8 @@ int main(int argc, char** argv) {
   // Read bandwidth of one core at working sets that live in L2, in L3 and in DRAM (the
   // cold GEMM benchmarks cycle through 64 MB of weights): the roofline's other roof.
   namespace b = imutext::bench;
-  std::printf("read bandwidth (single core; L2 %zu KB, L3 %zu MB as reported):", b::l2_bytes() >> 10, b::l3_bytes() >> 20);
+  std::printf("read bandwidth (single core; L2 %zu KB, L3 %zu MB as reported):", b::l2_bytes() >> 10,
+              b::l3_bytes() >> 20);
   for (size_t bytes : {size_t{256} << 10, size_t{8} << 20, size_t{64} << 20, size_t{512} << 20}) {
     const double gbs = b::read_bandwidth_gbs(bytes, 1);
     std::printf(" %zu KB (%s) %.1f GB/s;", bytes >> 10, b::level_name(bytes, 1), gbs);

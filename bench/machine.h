@@ -36,8 +36,7 @@ struct Bound {
   double seconds() const { return compute_s > memory_s ? compute_s : memory_s; }
   bool memory_bound() const { return memory_s > compute_s; }
 };
-inline Bound roofline(double flops, double gflops, double bytes_a, double gbs_a, double bytes_b = 0,
-                      double gbs_b = 1) {
+inline Bound roofline(double flops, double gflops, double bytes_a, double gbs_a, double bytes_b = 0, double gbs_b = 1) {
   return {flops / (gflops * 1e9), bytes_a / (gbs_a * 1e9) + bytes_b / (gbs_b * 1e9)};
 }
 

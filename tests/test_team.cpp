@@ -1,14 +1,14 @@
 // The thread team (model/graph/team.h): its barrier orders every thread's writes, its
 // waits sleep once the spin runs out and are woken, and it runs nothing twice.
-#include "model/graph/team.h"
-
-#include <gtest/gtest.h>
-
 #include <atomic>
 #include <chrono>
 #include <stdexcept>
 #include <thread>
 #include <vector>
+
+#include <gtest/gtest.h>
+
+#include "model/graph/team.h"
 
 namespace imutext::team {
 namespace {
@@ -46,7 +46,7 @@ int run_rounds(Team& team, int rounds) {
 TEST(Team, BarrierOrdersEveryThreadsWrites) {
   for (int nt : {1, 2, 3, 4})
     for (int spin : {kDefaultSpinUs, 0}) {  // 0: every wait that finds nothing sleeps
-      Team team(nt, spin, false);  // not adapting: every run on all threads
+      Team team(nt, spin, false);           // not adapting: every run on all threads
       for (int run = 0; run < 4; ++run) EXPECT_EQ(run_rounds(team, 50), 0) << nt << " threads, spin " << spin;
     }
 }

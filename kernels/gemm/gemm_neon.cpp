@@ -195,7 +195,7 @@ template <int MR, int NV, bool PF>
 struct WidenTile {
   static void run(int pairs, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
                   int64_t ldy, Epilogue e, int cols) {
-    constexpr int Q = 2 * NV;  // q registers per row
+    constexpr int Q = 2 * NV;                        // q registers per row
     constexpr int C = detail::gemm_partials(4 * Q);  // the full 4-row tile's (gemm.h: rows independent)
     const uint32x4_t hi = vdupq_n_u32(0xFFFF0000u);
     const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + kNr);  // kNr words per pair step

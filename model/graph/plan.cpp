@@ -286,9 +286,9 @@ size_t Op::frame_floats(int b) const {
     case OpCode::kLinear: return rows * (b == in ? ldx : ldy);
     case OpCode::kLayerNorm:
     case OpCode::kAddTable: return rows * K;
-    case OpCode::kUgsaAttention: return b == in ? S * 3 * K : b == in2 ? S : S * K;  // qkv, u, out
+    case OpCode::kUgsaAttention: return b == in ? S * 3 * K : b == in2 ? S : S * K;    // qkv, u, out
     case OpCode::kSensorInput: return b == in || b == in2 ? F : b == aux ? S : S * K;  // imu, σ, u, z
-    case OpCode::kPoseOutput: return b == in ? K : b == out ? N * 9 : F;             // head, rotmat, σ, σ out
+    case OpCode::kPoseOutput: return b == in ? K : b == out ? N * 9 : F;               // head, rotmat, σ, σ out
     default: return 0;
   }
 }
@@ -627,10 +627,12 @@ void run_plan_ops(const Plan& p, const Run& r, size_t begin, size_t end, team::T
     Profile* profile;
     const TraceFn* trace;
   } job{p, r, begin, end, team, profile, trace};
-  team.run([](void* c, int tid) {
-    const Job& j = *static_cast<const Job*>(c);
-    run_ops(j.p, j.r, j.begin, j.end, j.team, tid, j.profile, j.trace);
-  }, &job);
+  team.run(
+      [](void* c, int tid) {
+        const Job& j = *static_cast<const Job*>(c);
+        run_ops(j.p, j.r, j.begin, j.end, j.team, tid, j.profile, j.trace);
+      },
+      &job);
 }
 
 }  // namespace plan

@@ -143,8 +143,8 @@ struct Op {
   const float* c2 = nullptr;
   int heads = 0, window = 0, shift = 0;
   float f = 0.f;
-  bool trace_only = false;     // runs only when tracing (the online sensor CLS)
-  bool row_local = true;       // kRows: touches only its own rows of every buffer (not attention over rows)
+  bool trace_only = false;  // runs only when tracing (the online sensor CLS)
+  bool row_local = true;    // kRows: touches only its own rows of every buffer (not attention over rows)
   // Derived: the op's M rows are `frames` whole frames of the window, split by frame, so
   // every such op gives a thread the same frames and two in a row need no barrier.
   int frames = 0;

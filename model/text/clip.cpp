@@ -78,8 +78,7 @@ std::shared_ptr<team::Team> new_team(int threads) {
 ClipTower::ClipTower(std::shared_ptr<const Model> model, int threads, Isa isa, Precision precision)
     : ClipTower(std::move(model), new_team(threads), isa, precision) {}
 
-ClipTower::ClipTower(std::shared_ptr<const Model> model, std::shared_ptr<team::Team> team, Isa isa,
-                     Precision precision)
+ClipTower::ClipTower(std::shared_ptr<const Model> model, std::shared_ptr<team::Team> team, Isa isa, Precision precision)
     : model_(std::move(model)), team_(std::move(team)) {
   const Config& cfg = model_->config;
   if (!cfg.offline() || !model_->params.has_clip())

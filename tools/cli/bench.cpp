@@ -50,8 +50,10 @@ struct Roofline {
     return o.weight_bytes() * (by_rows ? threads : 1);
   }
   bench::Bound bound(const plan::Op& o, const plan::Vars& v) const {
-    const double peak = (o.kind == OpKind::kGemm ? gemm_gflops : gflops) * (o.split == plan::Split::kThread0 ? 1 : threads);
-    const double bw_scale = o.split == plan::Split::kThread0 ? 1.0 / threads : 1.0;  // one thread: its share of the bandwidth
+    const double peak =
+        (o.kind == OpKind::kGemm ? gemm_gflops : gflops) * (o.split == plan::Split::kThread0 ? 1 : threads);
+    const double bw_scale =
+        o.split == plan::Split::kThread0 ? 1.0 / threads : 1.0;  // one thread: its share of the bandwidth
     return bench::roofline(o.flops(v), peak, weight_traffic(o, v), weight_gbs * bw_scale,
                            o.bytes_read(v) - o.weight_bytes(), act_gbs * bw_scale);
   }
@@ -162,7 +164,10 @@ int cmd_bench(const Args& a) {
                   op_kind_name(o.kind), shape, us, us > 0 ? o.flops(vars) / (us * 1e3) : 0.0,
                   us > 0 ? o.bytes_read(vars) / (us * 1e3) : 0.0, bus,
                   bounded && us > 0 ? std::to_string(static_cast<int>(100 * bus / us + 0.5)).c_str() : "-",
-                  !bounded ? "-" : !b.memory_bound() ? "compute" : roof.weights_dominate(o, vars) ? "weights" : "acts",
+                  !bounded                         ? "-"
+                  : !b.memory_bound()              ? "compute"
+                  : roof.weights_dominate(o, vars) ? "weights"
+                                                   : "acts",
                   pl.ops[i].barrier_after ? waits.c_str() : "");
     }
     double waited = 0;
