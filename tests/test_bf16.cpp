@@ -3,6 +3,7 @@
 // 5e-3, against every float32 golden at 3e-2 (rotmat* exempt), the plan's Linears in
 // bf16 and nothing else on every ISA (each has a bf16 GEMM), 1 vs 2 threads
 // bit-identical, and the errors. The bf16 GEMM kernels themselves: tests/test_gemm.cpp.
+#include <algorithm>
 #include <filesystem>
 #include <stdexcept>
 #include <string>
@@ -46,24 +47,21 @@ TEST_P(Bf16Golden, MatchesBf16Reference) {
   const auto diffs = run_bf16(stem, g, threads, isa);
   ASSERT_GT(diffs.size(), 20u) << "the golden holds too few tensors to be a real check";
   // A bf16 golden reproduces itself only to its float32-vs-float64 spread (export.py
-  // records it): a tensor past 5e-3 passes only if that spread is itself near 5e-3
-  // (≥ 4e-3) and the engine is within 1.5× of it (base_online root_vel: spread 4.9e-3,
-  // measured 5.5e-3 on avx512 and 6.1e-3 on the scalar path).
+  // records it, validate_with judges a tensor against max(5e-3, 1.5 × spread), capped
+  // at 7.5e-3): base_online root_vel, spread 4.9e-3, measured 5.5e-3 on avx512 and
+  // 6.1e-3 on the scalar path. Every tensor must pass; a looser bound only where the
+  // recorded spread asks for it.
   const SafeTensors golden = SafeTensors::open(kDir + "/" + g);
   const auto& meta = golden.metadata();
-  const auto sc =
-      meta.count("imutext.selfcheck") ? nlohmann::json::parse(meta.at("imutext.selfcheck")) : nlohmann::json::object();
+  ASSERT_TRUE(meta.count("imutext.selfcheck")) << g << " records no self-check spread";
+  const auto sc = nlohmann::json::parse(meta.at("imutext.selfcheck"));
   int judged = 0;
   for (const auto& d : diffs) {
     ASSERT_TRUE(d.problem.empty()) << d.name << ": " << d.problem;
-    if (!d.ok) {
-      const double spread = sc.contains(d.name) ? sc[d.name].get<double>() : 0.0;
-      EXPECT_GE(spread, 4e-3) << d.name << ": rel_err " << d.rel_err << " > " << d.tolerance
-                              << " where the reference reproduces itself to " << spread;
-      EXPECT_LE(d.rel_err, 1.5 * spread) << d.name;
-    }
+    EXPECT_TRUE(d.ok) << d.name << ": rel_err " << d.rel_err << " > " << d.tolerance;
     if (d.exempt) continue;
-    EXPECT_EQ(d.tolerance, 5e-3) << d.name;
+    const double spread = sc.contains(d.name) ? sc[d.name].get<double>() : 0.0;
+    EXPECT_DOUBLE_EQ(d.tolerance, std::clamp(1.5 * spread, 5e-3, 7.5e-3)) << d.name;
     ++judged;
   }
   EXPECT_GE(judged, 20);

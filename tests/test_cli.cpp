@@ -199,10 +199,6 @@ TEST(Cli, IsaOptionCompilesForThatIsa) {
   EXPECT_NE(bad.out.find("--isa must be scalar, avx2, avx512 or neon, got 'sse9'"), std::string::npos) << bad.out;
 }
 
-// --precision bf16 (SPEC §10) on every command that compiles the fast engine: validate
-// passes against the bf16 golden (and says what it compared), info shows the precision
-// and fewer prepacked bytes (on AVX2 too), bench says what it timed; a bad value or
-// the plain engine are errors, never a float32 run.
 // bench --profile: every op of the plan gets a row with its roofline bound, and a GEMM's
 // bound is at least its FLOPs at the peak the run printed (2·M·K·N over threads × peak,
 // computed here from the printed shape), whichever limit it names.
@@ -235,6 +231,10 @@ TEST(Cli, BenchProfilePrintsEachOpsRoofline) {
   EXPECT_GE(gemms, 10) << r.out;
 }
 
+// --precision bf16 (SPEC §10) on every command that compiles the fast engine: validate
+// passes against the bf16 golden (and says what it compared), info shows the precision
+// and fewer prepacked bytes (on AVX2 too), bench says what it timed; a bad value or
+// the plain engine are errors, never a float32 run.
 TEST(Cli, PrecisionOption) {
   const std::string w = kDir + "/tiny_online_default";
   ASSERT_TRUE(have("tiny_online_default.bf16.golden.safetensors")) << "made by tools/reference/make_defaults.sh";
@@ -242,6 +242,15 @@ TEST(Cli, PrecisionOption) {
   EXPECT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("precision bf16; golden computed in bf16"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("exempt (SPEC §10)"), std::string::npos) << r.out;  // rotmat
+  // base_online's root_vel golden reproduces itself only to 4.9e-3 (its recorded
+  // spread): validate judges it as Bf16Golden does and says so.
+  if (have("base_online.bf16.golden.safetensors")) {
+    const std::string b = kDir + "/base_online";
+    const Result rb =
+        sh("validate --weights " + b + ".safetensors --golden " + b + ".bf16.golden.safetensors --precision bf16");
+    EXPECT_EQ(rb.code, 0) << rb.out;
+    EXPECT_NE(rb.out.find("the reference's own spread"), std::string::npos) << rb.out;
+  }
   r = sh("validate --weights " + w + ".safetensors --golden " + w + ".bf16.golden.safetensors");
   EXPECT_EQ(r.code, 0) << r.out;  // float32 engine vs bf16 golden: 3e-2
   const auto bytes = [](const std::string& out) {

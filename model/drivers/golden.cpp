@@ -152,7 +152,21 @@ std::vector<TensorDiff> validate_session(const Model& model, const SafeTensors& 
 std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& golden, const TracedRunner& run,
                                       Precision engine) {
   const Precision ref_precision = golden_precision(golden);
-  const auto tolerance = [&](const std::string& name) { return golden_tolerance(name, engine, ref_precision); };
+  nlohmann::json spreads = nlohmann::json::object();
+  if (engine == Precision::kBf16 && ref_precision == Precision::kBf16) {
+    const auto& meta = golden.metadata();
+    const auto it = meta.find("imutext.selfcheck");
+    if (it != meta.end()) spreads = nlohmann::json::parse(it->second, nullptr, false);
+    if (!spreads.is_object()) throw Error(golden.path() + ": imutext.selfcheck is not a JSON object");
+  }
+  const auto spread = [&](const std::string& name) {
+    const auto it = spreads.find(name);
+    return it != spreads.end() && it->is_number() ? it->get<double>() : 0.0;
+  };
+  const auto tolerance = [&](const std::string& name) {
+    const double tol = golden_tolerance(name, engine, ref_precision);
+    return std::isinf(tol) ? tol : std::clamp(1.5 * spread(name), tol, 1.5 * tol);
+  };
   const GoldenInputs in = read_golden_inputs(model, golden);
   std::map<std::string, NamedTensor> produced;
   const TraceFn trace = [&](const std::string& name, const float* data, std::vector<int64_t> shape) {
@@ -191,6 +205,7 @@ std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& gol
     const std::vector<float> ref = golden.to_f32(name);
     diffs.push_back(compare_tensor(name, info.shape, it->second.data.data(), ref.data(),
                                    static_cast<int64_t>(ref.size()), tolerance(name)));
+    diffs.back().spread = spread(name);
   }
   return diffs;
 }

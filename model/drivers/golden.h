@@ -23,6 +23,7 @@ struct TensorDiff {
   double rel_err = 0;      // max_abs_err / max_ref (max_abs_err when max_ref == 0)
   double tolerance = 0;    // SPEC §9: 1e-4, rotmat* 1e-3; §10 for bf16 (golden_tolerance)
   bool exempt = false;     // reported, not judged (rotmat* in bf16, SPEC §10)
+  double spread = 0;       // how closely the reference reproduced this tensor itself (bf16 goldens; 0: unknown)
   bool ok = false;
   std::string problem;  // set when the engine did not produce the tensor or the shape differs
 };
@@ -68,6 +69,10 @@ std::vector<NamedTensor> sequence_output_tensors(const Config& cfg, const Sequen
 // normalisation (imu_raw → imu). A golden tensor the engine did not produce fails.
 using TracedRunner = std::function<WindowOutputs(const float* imu, const WindowLabels* labels, const TraceFn& trace)>;
 // `engine`: the precision `run` computes in, for the tolerances (golden_tolerance).
+// A bf16 golden records, per tensor, how far the reference's own float32 run is from
+// it (export.py's imutext.selfcheck): a bf16 rounding that flips with the summation
+// order moves a tensor by that much in any float32 engine, so a tensor is judged
+// against max(5e-3, 1.5 × that spread), never more than 1.5 × 5e-3.
 std::vector<TensorDiff> validate_with(const Model& model, const SafeTensors& golden, const TracedRunner& run,
                                       Precision engine = Precision::kF32);
 // The plain engine (scalar references).

@@ -13,15 +13,25 @@ namespace imutext::cli {
 
 namespace {
 
+std::string status(const TensorDiff& d) {
+  if (!d.problem.empty()) return "FAIL: " + d.problem;
+  if (d.exempt) return "exempt (SPEC §10)";
+  std::string s = d.ok ? "ok" : "FAIL";
+  // Say why a bf16 tolerance is above 5e-3: the golden reproduces itself only so far.
+  if (d.tolerance > 5e-3 && d.spread > 0) {
+    char buf[96];
+    std::snprintf(buf, sizeof buf, " (tol 1.5x the reference's own spread %.2e)", d.spread);
+    s += buf;
+  }
+  return s;
+}
+
 void print_diffs(const std::vector<TensorDiff>& diffs) {
   std::printf("%-36s %-16s %12s %12s %10s  %s\n", "tensor", "shape", "max_abs_err", "rel_err", "tol", "status");
   for (const auto& d : diffs)
-    std::printf("%-36s %-16s %12.3e %12.3e %10.0e  %s\n", d.name.c_str(), shape_string(d.shape).c_str(), d.max_abs_err,
+    std::printf("%-36s %-16s %12.3e %12.3e %10.2e  %s\n", d.name.c_str(), shape_string(d.shape).c_str(), d.max_abs_err,
                 d.rel_err, d.tolerance,
-                d.problem.empty() ? (d.exempt ? "exempt (SPEC §10)"
-                                     : d.ok   ? "ok"
-                                              : "FAIL")
-                                  : ("FAIL: " + d.problem).c_str());
+                status(d).c_str());
 }
 
 }  // namespace
@@ -40,8 +50,9 @@ int cmd_validate(const Args& a) {
   print_diffs(diffs);
   const auto bad = std::count_if(diffs.begin(), diffs.end(), [](const TensorDiff& d) { return !d.ok; });
   double worst = 0;
-  for (const auto& d : diffs) worst = std::max(worst, d.rel_err);
-  std::printf("%zu tensors, %ld above tolerance, worst rel_err %.3e\n", diffs.size(), static_cast<long>(bad), worst);
+  for (const auto& d : diffs)
+    if (!d.exempt) worst = std::max(worst, d.rel_err);  // exempt tensors are reported, not judged
+  std::printf("%zu tensors, %ld above tolerance, worst judged rel_err %.3e\n", diffs.size(), static_cast<long>(bad), worst);
   return bad == 0 ? 0 : 1;
 }
 
