@@ -34,18 +34,9 @@ if ((${#need[@]})); then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q "${need[@]}"
 fi
 
-# PyTorch on Debian links the system libblas.so.3, which here is the reference BLAS
-# (~2 GFLOP/s). For PyTorch at its best the PyTorch children load Debian's OpenBLAS
-# (libopenblas0-openmp: it shares PyTorch's libgomp pool; the pthread build's own pool
-# fights the OpenMP one at 2 threads) from a private copy extracted under out/, through
-# LD_LIBRARY_PATH in those processes only: the machine's BLAS selection is not changed.
-OB=$OUT/openblas/usr/lib/x86_64-linux-gnu/openblas-openmp
-if [[ ! -e $OB/libblas.so.3 ]]; then
-  echo "== OpenBLAS for the PyTorch peers (apt-get download libopenblas0-openmp, extract to out/openblas)"
-  mkdir -p "$OUT/openblas/deb"
-  (cd "$OUT/openblas/deb" && rm -f ./*.deb && apt-get download libopenblas0-openmp 2>&1 | grep -v "^W: Download is performed unsandboxed" || true)
-  dpkg-deb -x "$OUT"/openblas/deb/libopenblas0-openmp_*.deb "$OUT/openblas"
-fi
+# The PyTorch children get Debian's OpenBLAS privately (tools/reference/openblas.sh).
+source "$ROOT/tools/reference/openblas.sh"
+OB=$(private_openblas "$OUT/openblas")
 
 if [[ ! -d $HERE/node_modules/onnxruntime-node ]]; then
   echo "== npm ci onnxruntime-node (ONNXRUNTIME_NODE_INSTALL=skip: the install step downloads nothing)"
