@@ -1,7 +1,7 @@
 // imutext peer for bench/peers/run.py: the C++ window graph (CompiledModel + Session)
 // behind the same line protocol as the PyTorch and ONNX Runtime peers.
 //
-//   imutext_peer --weights W.safetensors --inputs DIR --threads N
+//   imutext_peer --weights W.safetensors --inputs DIR --threads N [--adapt 0|1]
 //
 // DIR holds the fixed window written by bench/peers/peer_export.py: imu.f32 [T,6,12] and,
 // for offline models, clip.f32 [N,w] (bank CLIP features), group.i32 [N], time.f32 [N],
@@ -12,6 +12,7 @@
 // Prints "ready imutext <isa>", then serves stdin:
 //   run          -> one Session::run on the fixed input, prints elapsed ms (steady_clock)
 //   out PREFIX   -> one run; writes PREFIX.{head_out,rotmat,sigma[,sim]}.f32
+//   stats        -> the team's state: threads, active threads, solo runs, sleeps
 //                   (clip case: PREFIX.features.f32)
 //   quit         -> exits
 #include <chrono>
@@ -102,7 +103,8 @@ int main(int argc, char** argv) {
     const int nl = std::stoi(option(argc, argv, "labels", "0"));
     const std::string precision = option(argc, argv, "precision", "fp32");
     const auto cm = CompiledModel::compile(model, best_isa(), parse_precision(precision, "--precision"));
-    Session session(cm, {.threads = threads});
+    // --adapt 0: always all threads (SessionOptions::adapt_threads is on by default).
+    Session session(cm, {.threads = threads, .adapt_threads = option(argc, argv, "adapt", "1") != "0"});
     const std::vector<float> imu = read_raw<float>(dir + "/imu.f32", static_cast<size_t>(cfg.frames) * 72);
     WindowLabels labels;
     if (cfg.offline()) {
@@ -131,6 +133,10 @@ int main(int argc, char** argv) {
         write_raw(prefix + ".sigma.f32", o.sigma.data(), o.sigma.size());
         if (o.has_sim) write_raw(prefix + ".sim.f32", &o.sim, 1);
         std::printf("ok\n");
+      } else if (line == "stats") {  // the team's choices so far (adaptive mode)
+        const auto& t = session.team();
+        std::printf("threads %d active %d solo_runs %llu sleeps %llu\n", session.threads(), t.active(),
+                    static_cast<unsigned long long>(t.solo_runs()), static_cast<unsigned long long>(t.sleeps()));
       } else if (line == "quit") {
         break;
       } else {

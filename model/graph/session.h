@@ -118,6 +118,9 @@ class Session {
   size_t arena_bytes() const { return arena_.size() * sizeof(float); }
   int threads() const { return opt_.threads; }
   int spin_us() const { return opt_.spin_us; }
+  // The team that runs the windows: how many threads it runs on now (adaptive mode),
+  // how many windows ran solo, how often a waiter slept.
+  const team::Team& team() const { return *team_; }
   const SessionProfile& profile() const { return profile_; }
   const CompiledModel& compiled() const { return *cm_; }
   // Reports every named intermediate of SPEC §9 during run() (for `imutext validate
