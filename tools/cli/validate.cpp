@@ -30,8 +30,7 @@ void print_diffs(const std::vector<TensorDiff>& diffs) {
   std::printf("%-36s %-16s %12s %12s %10s  %s\n", "tensor", "shape", "max_abs_err", "rel_err", "tol", "status");
   for (const auto& d : diffs)
     std::printf("%-36s %-16s %12.3e %12.3e %10.2e  %s\n", d.name.c_str(), shape_string(d.shape).c_str(), d.max_abs_err,
-                d.rel_err, d.tolerance,
-                status(d).c_str());
+                d.rel_err, d.tolerance, status(d).c_str());
 }
 
 }  // namespace
@@ -52,7 +51,8 @@ int cmd_validate(const Args& a) {
   double worst = 0;
   for (const auto& d : diffs)
     if (!d.exempt) worst = std::max(worst, d.rel_err);  // exempt tensors are reported, not judged
-  std::printf("%zu tensors, %ld above tolerance, worst judged rel_err %.3e\n", diffs.size(), static_cast<long>(bad), worst);
+  std::printf("%zu tensors, %ld above tolerance, worst judged rel_err %.3e\n", diffs.size(), static_cast<long>(bad),
+              worst);
   return bad == 0 ? 0 : 1;
 }
 

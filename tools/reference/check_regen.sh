@@ -4,7 +4,7 @@
 # sample_labels.txt, and the trained models trained_* with their training logs
 # train_logs/, which train.py makes in 45 min each: their commands and seeds are in
 # weights/README.md); the tiny set is under its 2.9 MB budget, and the trained files
-# with the held-out sequence they are evaluated on (heldout/) under their own 5 MB.
+# with the held-out sequence they are evaluated on (heldout/) under their own 36 MB.
 # Regenerates into a temporary directory and compares.
 #   tools/reference/check_regen.sh
 set -euo pipefail
@@ -43,6 +43,6 @@ budget() {  # label, limit, files…
   fi
 }
 budget "weights/ files (tiny set)" 2900000 "${tiny[@]}"
-budget "trained models, logs and held-out sequence" 5000000 "${big[@]+"${big[@]}"}"
+budget "trained models, logs and held-out sequence" 36000000 "${big[@]+"${big[@]}"}"
 [ "$bad" = 0 ] && echo "== regeneration: $n committed weights files byte-identical"
 exit $bad

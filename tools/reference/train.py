@@ -1,9 +1,12 @@
 """Train the reference model (model.py) on synthetic motion (motion.py) with the
 paper's three losses, and write an imutext weights file (F16).
 
-    python3 train.py --variant online  --seed 1 --minutes 45 --out trained_online.safetensors
-    python3 train.py --variant offline --seed 2 --minutes 45 --out trained_offline.safetensors \
+    bash train.sh --variant online  --seed 1 --minutes 40 --out trained_online.safetensors
+    bash train.sh --variant offline --seed 2 --minutes 40 --out trained_offline.safetensors \
         --out-bank trained_offline.bank.safetensors
+
+train.sh runs this file with Debian's OpenBLAS in its own process: with the reference
+BLAS Debian's PyTorch links by default, a base step takes ~20x as long.
 
 Data: --sequences sequences of 20-60 s from motion.py seeds data_seed … data_seed+n−1
 (training seeds start at 1000; held-out evaluation uses seeds below 1000), cut into
@@ -20,16 +23,16 @@ frames, averaged over the batch:
          starts at 0.07, kept ≥ 0.01); windows trained without labels are left out.
 Training resamples x̃ = x + σ·ε (SPEC §3). Adam, learning rate --lr with a 100-step
 warm-up and a cosine decay over the --minutes budget (the paper's 2e-5 is for a
-much longer run; at 1e-3 the small model collapsed to the mean pose within 100
-steps and stayed there), gradient norm clipped at 1.
+much longer run; at 1e-3 a smaller model collapsed to the mean pose within 100
+steps and stayed there; the shipped base models used 3e-4), gradient norm clipped at 1.
 
 Offline: the frozen CLIP part is random (export.py --init stress, seeded with
 --seed), so label features mean nothing outside the training vocabulary (KINDS).
 The bank (--out-bank) holds the features of that vocabulary; the weights file is
 written bank-only (no text.clip.*, SPEC §9). A window keeps its labels with
 probability 1 − --label-dropout, otherwise it has none, so running the model without
-labels is a mode it has seen. --config small (the default) is what the shipped files
-use; see SMALL below and weights/README.md for why not base.
+labels is a mode it has seen. --config base (the default) is what the shipped files
+use; small (below) is for quick experiments.
 """
 import argparse
 import math
@@ -52,9 +55,9 @@ import sequence  # noqa: E402
 
 LAMBDA, BETA, ALPHA, DELTA, GAMMA = 1.0, 10.0, 1.0, 0.1, 0.01
 
-# The trained configuration: base's structure (stages, depths, heads, window, fusion)
-# at sensor_dim 6 (C = 36 instead of 96), about 1/7 of base's work per window, because
-# base trains at ~7 CPU-s per batch of 32 here (weights/README.md); text width 64.
+# A configuration for quick experiments: base's structure (stages, depths, heads,
+# window, fusion) at sensor_dim 6 (C = 36 instead of 96), about 1/7 of base's work per
+# window; text width 64. (The shipped models were "small" until training got OpenBLAS.)
 SMALL = M.copy.deepcopy(M.BASE)
 SMALL.update(sensor_dim=6, sensor_mlp=24, unc_hidden=64, dim=36)
 SMALL["text"].update(width=64, heads=1, mlp=256)
@@ -232,12 +235,12 @@ def fit(model, cfg, data, params, a, gen, bank=None, log_tau=None, checkpoint=No
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--variant", choices=["online", "offline"], required=True)
-    ap.add_argument("--config", default="small", choices=list(CONFIGS))
+    ap.add_argument("--config", default="base", choices=list(CONFIGS))
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--data-seed", type=int, default=1000)
     ap.add_argument("--sequences", type=int, default=80)
     ap.add_argument("--batch", type=int, default=32)
-    ap.add_argument("--lr", type=float, default=5e-4)
+    ap.add_argument("--lr", type=float, default=3e-4)
     ap.add_argument("--minutes", type=float, default=45, help="wall-time budget of the optimisation")
     ap.add_argument("--steps", type=int, default=0, help="stop after this many steps (0: the time budget)")
     ap.add_argument("--label-dropout", type=float, default=0.2)
