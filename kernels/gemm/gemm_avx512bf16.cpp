@@ -20,9 +20,11 @@ namespace imutext {
 namespace {
 
 constexpr int kNr = 32;
-// Software prefetch distance in 4-byte words: 2 KB ahead. The f32 tiles moved to 8 KB
-// on 2026-12-16 (gemm_avx512.cpp, measured for float32 only); this one was not re-measured.
-constexpr int kPrefetch = 512;
+// Software prefetch distance in 4-byte words: 8 KB ahead, as the f32 tile's. Measured
+// 2026-12-16 (AMD EPYC, base online in bf16, 2 KB / 4 KB / 8 KB interleaved, 6 rounds,
+// bench/RESULTS.md): 8 KB 0.94× the 2 KB window on 1 thread (median of the rounds'
+// ratios; faster in 4 of 6), 1.00× on 2.
+constexpr int kPrefetch = 2048;
 
 template <int MR, int NV, bool PF>
 struct DotTile {
