@@ -5,16 +5,22 @@
 #include <filesystem>
 #include <functional>
 #include <initializer_list>
+#include <ostream>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include "kernels/common/cpu.h"
 #include "kernels/pose/pose.h"
 #include "model/api/error.h"
 
 namespace imutext {
+
+// gtest prints a test parameter holding an Isa by this (found by ADL), not as
+// "1-byte object <03>".
+inline void PrintTo(Isa isa, std::ostream* os) { *os << isa_name(isa); }
 
 // Runs f; passes when it throws imutext::Error whose message holds every word.
 inline ::testing::AssertionResult throws_with(const std::function<void()>& f,
