@@ -125,7 +125,11 @@ void gemm_panels_bf16(const PackedGemm& w, const float* x, int M, int ldx, float
   const int chunk = std::max(1, kWords / row);  // gemm() refuses K > kGemmBf16MaxK
   for (int m0 = 0; m0 < M; m0 += chunk) {
     const int rows = std::min(chunk, M - m0);
-    Round(x + static_cast<int64_t>(m0) * ldx, rows, ldx, w.K, reinterpret_cast<Dst*>(buf));
+    const float* xr = x + static_cast<int64_t>(m0) * ldx;
+    if (ldx == w.K && w.K % 2 == 0)  // contiguous rows, rounded as one: no per-row overhead (K = 16: a third of the call)
+      Round(xr, 1, 0, rows * w.K, reinterpret_cast<Dst*>(buf));
+    else
+      Round(xr, rows, ldx, w.K, reinterpret_cast<Dst*>(buf));
     gemm_panel_loop<X, Tile, MR, NR, kPrefetch>(w.data, static_cast<size_t>(NR) * (pairs + 1), pairs, buf, rows, row,
                                                 y + static_cast<int64_t>(m0) * ldy, ldy, e, n_begin, n_end);
   }
