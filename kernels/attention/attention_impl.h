@@ -17,6 +17,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <type_traits>
 
 #include "kernels/attention/attention.h"
 #include "kernels/common/vec.h"
@@ -34,13 +35,18 @@ struct Attention {
 
   static int round_up(int n) { return (n + W - 1) / W * W; }
 
-  // Kt[d·ldk + j] = key(j)[d] for j < nk, zeros for j ∈ [nk, ldk).
+  // Kt[d·ldk + j] = key(j)[d] for j < nk.
   template <class KeyFn>
   static void transpose_keys(KeyFn key, int nk, int dh, int ldk, float* Kt) {
     for (int j = 0; j < nk; ++j) {
       const float* k = key(j);
       for (int d = 0; d < dh; ++d) Kt[d * ldk + j] = k[d];
     }
+  }
+  // Kt's padding columns [nk, ldk) set to 0 (their logits are replaced by −inf; zeros
+  // keep stale stack bits, NaN or denormal, out of the FMAs). Once per call: every
+  // transpose of a call has the same nk and leaves them alone.
+  static void zero_key_padding(int nk, int dh, int ldk, float* Kt) {
     for (int d = 0; d < dh; ++d)
       for (int j = nk; j < ldk; ++j) Kt[d * ldk + j] = 0.f;
   }
@@ -52,6 +58,93 @@ struct Attention {
   // registers) takes 2.
   static constexpr int kRows = W == 8 ? 2 : 4;
 
+  // Calls f(std::integral_constant<int, NB>) for NB = nb ∈ [1, kCh]: the register
+  // blocks of a chunk as a compile-time count, so that its loops unroll on constant
+  // indices and the accumulators stay in registers (with a run-time count GCC kept
+  // them in memory, a store and a load per FMA in P·V; bench/RESULTS.md).
+  template <class F>
+  static void with_blocks(int nb, F&& f) {
+    static_assert(kCh == 4);
+    switch (nb) {
+      case 1: return f(std::integral_constant<int, 1>{});
+      case 2: return f(std::integral_constant<int, 2>{});
+      case 3: return f(std::integral_constant<int, 3>{});
+      default: return f(std::integral_constant<int, 4>{});
+    }
+  }
+
+  // Logits of rows r < NR for keys [c0, c0 + NB·W) into S_r (scale·q_r·k_j + add_r[j],
+  // −inf past nk[r]).
+  template <int NR, int NB>
+  static void logits(const float* const* q, const float* Kt, int ldk, int dh, const int* nk, float scale,
+                     const float* const* add, int c0, float* S) {
+    R acc[NR][NB];
+#pragma GCC unroll 4
+    for (int r = 0; r < NR; ++r)
+#pragma GCC unroll 4
+      for (int b = 0; b < NB; ++b) acc[r][b] = V::zero();
+    const float* kt = Kt + c0;
+    for (int d = 0; d < dh; ++d, kt += ldk) {
+      R k[NB];
+#pragma GCC unroll 4
+      for (int b = 0; b < NB; ++b) k[b] = V::load(kt + b * W);
+#pragma GCC unroll 4
+      for (int r = 0; r < NR; ++r) {
+        const R qd = V::set1(q[r][d]);
+#pragma GCC unroll 4
+        for (int b = 0; b < NB; ++b) acc[r][b] = V::fmadd(qd, k[b], acc[r][b]);
+      }
+    }
+    const R sc = V::set1(scale);
+#pragma GCC unroll 4
+    for (int r = 0; r < NR; ++r)
+#pragma GCC unroll 4
+      for (int b = 0; b < NB; ++b) {
+        const int j0 = c0 + b * W, rem = nk[r] - j0;
+        float* sr = S + r * kMaxKeysPad + j0;
+        if (rem <= 0) {
+          V::store(sr, V::set1(kNegInf));
+          continue;
+        }
+        const R a = add[r] ? (rem >= W ? V::load(add[r] + j0) : V::load_n(add[r] + j0, rem)) : V::zero();
+        V::store(sr, V::fmadd(acc[r][b], sc, a));
+        for (int j = rem; j < W; ++j) sr[j] = kNegInf;
+      }
+  }
+
+  // out_r[d0, d0 + rem∧NB·W) = inv_r · Σ_{j < nk} e_rj v_j[d0, …), e_rj in S_r.
+  template <int NR, int NB, class ValFn>
+  static void weighted_values(const float* S, int nk, ValFn value, int d0, int rem, const R* inv, float* const* out) {
+    R acc[NR][NB];
+#pragma GCC unroll 4
+    for (int r = 0; r < NR; ++r)
+#pragma GCC unroll 4
+      for (int b = 0; b < NB; ++b) acc[r][b] = V::zero();
+    for (int j = 0; j < nk; ++j) {
+      const float* v = value(j) + d0;
+      R vv[NB];
+#pragma GCC unroll 4
+      for (int b = 0; b < NB; ++b) vv[b] = rem - b * W >= W ? V::load(v + b * W) : V::load_n(v + b * W, rem - b * W);
+#pragma GCC unroll 4
+      for (int r = 0; r < NR; ++r) {
+        const float p = S[r * kMaxKeysPad + j];
+#pragma GCC unroll 4
+        for (int b = 0; b < NB; ++b) acc[r][b] = V::fmadd_nz(p, vv[b], acc[r][b]);
+      }
+    }
+#pragma GCC unroll 4
+    for (int r = 0; r < NR; ++r)
+#pragma GCC unroll 4
+      for (int b = 0; b < NB; ++b) {
+        const int n = rem - b * W;
+        const R o = V::mul(acc[r][b], inv[r]);
+        if (n >= W)
+          V::store(out[r] + d0 + b * W, o);
+        else
+          V::store_n(out[r] + d0 + b * W, o, n);
+      }
+  }
+
   // Rows r < NR against the same keys: logits scale·q_r·k_j + add_r[j] (add_r may be
   // null) for j < nk[r], softmax, out_r[0, dh) = Σ_j p_rj·v_j, a key whose weight is
   // exactly 0 contributing nothing (as in the references, even when v_j is not finite).
@@ -62,39 +155,9 @@ struct Attention {
     int nk_max = 0;
     for (int r = 0; r < NR; ++r) nk_max = std::max(nk_max, nk[r]);
     const int nkp = round_up(nk_max);
-    const R sc = V::set1(scale);
-    for (int c0 = 0; c0 < nkp; c0 += kCh * W) {
-      const int nb = std::min(kCh, (nkp - c0) / W);
-      R acc[NR][kCh];
-      for (int r = 0; r < NR; ++r)
-        for (int b = 0; b < kCh; ++b) acc[r][b] = V::zero();
-      const float* kt = Kt + c0;
-      for (int d = 0; d < dh; ++d, kt += ldk) {
-        R k[kCh];
-#pragma GCC unroll 4
-        for (int b = 0; b < kCh; ++b)
-          if (b < nb) k[b] = V::load(kt + b * W);
-#pragma GCC unroll 4
-        for (int r = 0; r < NR; ++r) {
-          const R qd = V::set1(q[r][d]);
-#pragma GCC unroll 4
-          for (int b = 0; b < kCh; ++b)
-            if (b < nb) acc[r][b] = V::fmadd(qd, k[b], acc[r][b]);
-        }
-      }
-      for (int r = 0; r < NR; ++r)
-        for (int b = 0; b < nb; ++b) {
-          const int j0 = c0 + b * W, rem = nk[r] - j0;
-          float* sr = S + r * kMaxKeysPad + j0;
-          if (rem <= 0) {
-            V::store(sr, V::set1(kNegInf));
-            continue;
-          }
-          const R a = add[r] ? (rem >= W ? V::load(add[r] + j0) : V::load_n(add[r] + j0, rem)) : V::zero();
-          V::store(sr, V::fmadd(acc[r][b], sc, a));
-          for (int j = rem; j < W; ++j) sr[j] = kNegInf;
-        }
-    }
+    for (int c0 = 0; c0 < nkp; c0 += kCh * W)
+      with_blocks(std::min(kCh, (nkp - c0) / W),
+                  [&](auto nb) { logits<NR, decltype(nb)::value>(q, Kt, ldk, dh, nk, scale, add, c0, S); });
     // softmax of each row over S_r[0, nkp) (kernels/softmax/softmax_impl.h): e stored,
     // the 1/Σe scale applied in P·V; every key excluded → zeros (as softmax_ref's).
     float invf[NR];
@@ -103,33 +166,10 @@ struct Attention {
     for (int r = 0; r < NR; ++r) inv[r] = V::set1(invf[r]);
     // out_r = inv_r · Σ_j e_rj v_j, a vector over d in chunks of kCh registers
     for (int d0 = 0; d0 < dh; d0 += kCh * W) {
-      const int rem = dh - d0, nb = std::min(kCh, (rem + W - 1) / W);
-      R acc[NR][kCh];
-      for (int r = 0; r < NR; ++r)
-        for (int b = 0; b < kCh; ++b) acc[r][b] = V::zero();
-      for (int j = 0; j < nk_max; ++j) {
-        const float* v = value(j) + d0;
-        R vv[kCh];
-#pragma GCC unroll 4
-        for (int b = 0; b < kCh; ++b)
-          if (b < nb) vv[b] = rem - b * W >= W ? V::load(v + b * W) : V::load_n(v + b * W, rem - b * W);
-#pragma GCC unroll 4
-        for (int r = 0; r < NR; ++r) {
-          const float p = S[r * kMaxKeysPad + j];
-#pragma GCC unroll 4
-          for (int b = 0; b < kCh; ++b)
-            if (b < nb) acc[r][b] = V::fmadd_nz(p, vv[b], acc[r][b]);
-        }
-      }
-      for (int r = 0; r < NR; ++r)
-        for (int b = 0; b < nb; ++b) {
-          const int n = rem - b * W;
-          const R o = V::mul(acc[r][b], inv[r]);
-          if (n >= W)
-            V::store(out[r] + d0 + b * W, o);
-          else
-            V::store_n(out[r] + d0 + b * W, o, n);
-        }
+      const int rem = dh - d0;
+      with_blocks(std::min(kCh, (rem + W - 1) / W), [&](auto nb) {
+        weighted_values<NR, decltype(nb)::value>(S, nk_max, value, d0, rem, inv, out);
+      });
     }
   }
 
@@ -160,6 +200,7 @@ struct Attention {
     alignas(64) float S[kRows * kMaxKeysPad];
     const float* vrow[kAttnMaxWindow];
     int tok[kAttnMaxWindow];
+    zero_key_padding(I, dh, ldk, Kt);
     for (int item = item_begin; item < item_end; ++item) {
       const int h = item / nw, w0 = (item % nw) * I;
       for (int j = 0; j < I; ++j) tok[j] = (w0 + j + shift) % L;  // roll(x, −shift)
@@ -190,6 +231,7 @@ struct Attention {
       for (int j = 0; j < L; ++j) madd[j] = key_valid[j] ? 0.f : kNegInf;
     const float* add = key_valid ? madd : nullptr;
     const int nk_all = causal ? q_end : L;  // keys any query of the range can see
+    zero_key_padding(nk_all, dh, ldk, Kt);
     for (int h = 0; h < heads; ++h) {
       const float* kbase = qkv + w + h * dh;
       const float* vbase = qkv + 2 * w + h * dh;
@@ -218,6 +260,7 @@ struct Attention {
     if (key_valid)
       for (int j = 0; j < Nk; ++j) madd[j] = key_valid[j] ? 0.f : kNegInf;
     const float* add = key_valid ? madd : nullptr;
+    zero_key_padding(Nk, dh, ldk, Kt);
     for (int h = 0; h < heads; ++h) {
       const float* kbase = kv + h * dh;
       const float* vbase = kv + C + h * dh;

@@ -51,9 +51,12 @@ struct VecAvx512 {
   static R mul(R a, R b) { return _mm512_mul_ps(a, b); }
   static R max(R a, R b) { return _mm512_max_ps(a, b); }
   static R fmadd(R a, R b, R c) { return _mm512_fmadd_ps(a, b, c); }
-  // c + p·b, or c itself when p == 0 (so 0·Inf adds nothing); branch-free by mask.
+  // c + p·b, or c itself when p == 0 (so 0·Inf adds nothing); branch-free by mask,
+  // the mask from a vector compare of the broadcast (NEQ_UQ: NaN ≠ 0, as p != 0.f),
+  // not from scalar flags (ucomiss, setp, kmov: 4 instructions per FMA in P·V).
   static R fmadd_nz(float p, R b, R c) {
-    return _mm512_mask3_fmadd_ps(_mm512_set1_ps(p), b, c, static_cast<__mmask16>(-(p != 0.f)));
+    const R pv = _mm512_set1_ps(p);
+    return _mm512_mask3_fmadd_ps(pv, b, c, _mm512_cmp_ps_mask(pv, _mm512_setzero_ps(), _CMP_NEQ_UQ));
   }
   static float hsum(R v) { return _mm512_reduce_add_ps(v); }
   static float hmax(R v) { return _mm512_reduce_max_ps(v); }
