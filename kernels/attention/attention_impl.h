@@ -167,9 +167,8 @@ struct Attention {
     // out_r = inv_r · Σ_j e_rj v_j, a vector over d in chunks of kCh registers
     for (int d0 = 0; d0 < dh; d0 += kCh * W) {
       const int rem = dh - d0;
-      with_blocks(std::min(kCh, (rem + W - 1) / W), [&](auto nb) {
-        weighted_values<NR, decltype(nb)::value>(S, nk_max, value, d0, rem, inv, out);
-      });
+      with_blocks(std::min(kCh, (rem + W - 1) / W),
+                  [&](auto nb) { weighted_values<NR, decltype(nb)::value>(S, nk_max, value, d0, rem, inv, out); });
     }
   }
 
