@@ -422,11 +422,11 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
     }
     case OpCode::kSensorInput: {
       // in: imu [T, 72], in2: σ [T, 72] (pre-activation in, σ out), aux: u [T, 6],
-      // out: z [T·6, c]; c0: E [6, 12, c], c1: e + pos [6, c]; f: σ floor.
+      // out: z [T·6, c]; w: sensor 0's packed E[0]ᵀ with bias e[0] + pos[0], the other
+      // sensors' following it; f: σ floor.
       constexpr int F = Config::imu_floats(), S = Config::kSensors, J = Config::kSensorChannels;
       const int c = o.K;
       const Range s = rows(o, M, tid, nt);
-      const float* imu = B[o.in];
       for (int t = s.b; t < s.e; ++t) {
         float* sg = B[o.in2] + t * F;
         o.activation->softplus_floor(sg, F, o.f);
@@ -435,15 +435,13 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
           for (int j = 0; j < J; ++j) acc += sg[k * J + j];
           B[o.aux][t * S + k] = acc;
         }
-        for (int k = 0; k < S; ++k) {
-          float* z = B[o.out] + (t * S + k) * c;
-          std::copy_n(o.c1 + k * c, c, z);
-          for (int j = 0; j < J; ++j) {
-            const float v = imu[t * F + k * J + j];
-            const float* e = o.c0 + (k * J + j) * c;
-            for (int i = 0; i < c; ++i) z[i] += v * e[i];
-          }
-        }
+      }
+      if (s.e <= s.b) return;
+      const size_t per = gemm_packed_floats(c, J, o.w.isa, o.w.type);
+      for (int k = 0; k < S; ++k) {  // z_s = x_s·E[s] + (e[s] + pos[s]) for the range's frames
+        PackedGemm wk = o.w;
+        wk.data += k * per;
+        o.gemm(wk, B[o.in] + s.b * F + k * J, s.e - s.b, F, B[o.out] + (s.b * S + k) * c, S * c, Epilogue::kBias, 0, c);
       }
       return;
     }

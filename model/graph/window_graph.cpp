@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <string>
+#include <vector>
 
 #include "model/drivers/preprocess.h"
 
@@ -59,13 +60,27 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   g.linear("sensor.unc.fc1", b.imu, uh, frames, F, cfg.unc_hidden, Epilogue::kBiasGelu);
   g.linear("sensor.unc.fc2", uh, sigma, frames, cfg.unc_hidden, F, Epilogue::kBias);
   {
-    float* add = g.take(static_cast<size_t>(S) * c);
-    if (add && g.param("sensor.pos"))
-      for (int i = 0; i < S * c; ++i) add[i] = g.param("sensor.embed.bias")[i] + g.param("sensor.pos")[i];
+    // The embedding runs as one float32 GEMM per sensor (x_s [frames, 12] → [frames, c],
+    // bias e[s] + pos[s]) in both precisions: SPEC §10 rounds only the Linears.
+    const int J = Config::kSensorChannels;
+    const size_t per = gemm_packed_floats(c, J, g.isa(), GemmType::kF32);
+    float* packed = g.take(S * per);
+    if (packed && g.param("sensor.pos")) {
+      const float *E = g.param("sensor.embed.weight"), *e = g.param("sensor.embed.bias"), *pos = g.param("sensor.pos");
+      std::vector<float> w(static_cast<size_t>(c) * J), bias(c);
+      for (int k = 0; k < S; ++k) {
+        for (int i = 0; i < c; ++i) {
+          bias[i] = e[k * c + i] + pos[k * c + i];
+          for (int j = 0; j < J; ++j) w[i * J + j] = E[(k * J + j) * c + i];  // E[s] is [12, c]: W = E[s]ᵀ
+        }
+        gemm_pack(w.data(), bias.data(), c, J, g.isa(), packed + k * per, GemmType::kF32);
+      }
+    }
     plan::Op& o = g.op(OpCode::kSensorInput, OpKind::kElementwise, Split::kRows, {b.imu, sigma}, {sigma, u, x});
     o.label = "sensor.embed";
     o.in = b.imu, o.in2 = sigma, o.aux = u, o.out = x, o.M = frames, o.K = c;
-    o.c0 = g.constant("sensor.embed.weight"), o.c1 = add, o.f = cfg.sigma_floor;
+    o.w = gemm_packed(packed, c, J, g.isa(), GemmType::kF32), o.f = cfg.sigma_floor;
+    o.gemm = gemm_variant(g.isa(), GemmType::kF32).run;
     o.activation = &g.activation();
     g.trace("sensor.u", u, {frames, S});
     g.trace("sensor.embed.out", x, {frames, S, c});
