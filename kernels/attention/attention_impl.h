@@ -277,6 +277,19 @@ struct Attention {
     }
   }
 
+  // out[d·W + l] = base[off[l] + d] for d < n: W rows of n floats as n vectors over
+  // the rows. Traits with an in-register transpose (AVX-512) use it, W columns at a
+  // time; the others gather.
+  static void columns(const float* base, const int32_t* off, int n, float* out) {
+    for (int d0 = 0; d0 < n; d0 += W) {
+      const int m = std::min(W, n - d0);
+      if constexpr (requires { V::transpose_rows(base, off, m, out); })
+        V::transpose_rows(base + d0, off, m, out + d0 * W);
+      else
+        for (int d = 0; d < m; ++d) V::store(out + (d0 + d) * W, V::gather(base + d0 + d, off));
+    }
+  }
+
   // UGSA: W frames per step in the lanes. Tail frames repeat the last frame of the
   // range (gathers stay in bounds) and are not written.
   static void ugsa(const float* qkv, const float* u, int T, int c, int heads, float* out, int t_begin, int t_end) {
@@ -285,7 +298,7 @@ struct Attention {
     const float sq = static_cast<float>(std::sqrt(static_cast<double>(dh)));
     alignas(64) int32_t fidx[W], uidx[W];
     alignas(64) float Kr[6 * kUgsaMaxHeadDim * W], Vr[6 * kUgsaMaxHeadDim * W];
-    alignas(64) float ob[kUgsaMaxHeadDim * W];
+    alignas(64) float ob[kUgsaMaxHeadDim * W], qr[kUgsaMaxHeadDim * W];
     alignas(64) float scr[6 * W];
     for (int t0 = t_begin; t0 < t_end; t0 += W) {
       const int nt = std::min(W, t_end - t0);
@@ -301,17 +314,16 @@ struct Attention {
         sck[k] = V::load(scr + k * W);
       }
       for (int h = 0; h < heads; ++h) {
-        for (int k = 0; k < 6; ++k)
-          for (int d = 0; d < dh; ++d) {
-            V::store(Kr + (k * dh + d) * W, V::gather(qkv + k * ld + c + h * dh + d, fidx));
-            V::store(Vr + (k * dh + d) * W, V::gather(qkv + k * ld + 2 * c + h * dh + d, fidx));
-          }
+        for (int k = 0; k < 6; ++k) {
+          columns(qkv + k * ld + c + h * dh, fidx, dh, Kr + k * dh * W);
+          columns(qkv + k * ld + 2 * c + h * dh, fidx, dh, Vr + k * dh * W);
+        }
         for (int jq = 0; jq < 6; ++jq) {
           R s[6];
           for (int k = 0; k < 6; ++k) s[k] = V::zero();
-          const float* qb = qkv + jq * ld + h * dh;
+          columns(qkv + jq * ld + h * dh, fidx, dh, qr);
           for (int d = 0; d < dh; ++d) {
-            const R qd = V::gather(qb + d, fidx);
+            const R qd = V::load(qr + d * W);
             for (int k = 0; k < 6; ++k) s[k] = V::fmadd(qd, V::load(Kr + (k * dh + d) * W), s[k]);
           }
           R m = V::set1(kNegInf);

@@ -64,6 +64,33 @@ struct VecAvx512 {
   static R gather(const float* base, const int32_t* idx) {
     return _mm512_i32gather_ps(_mm512_loadu_si512(idx), base, 4);
   }
+  // out[d·16 + l] = base[off[l] + d] for d < n ≤ 16: 16 rows of n floats as n vectors
+  // over the rows, by masked row loads and a 16×16 in-register transpose (48 shuffles),
+  // in place of n gathers (UGSA; bench/RESULTS.md).
+  static void transpose_rows(const float* base, const int32_t* off, int n, float* out) {
+    __m512 r[16], a[16];
+    for (int l = 0; l < 16; ++l) r[l] = _mm512_maskz_loadu_ps(mask(n), base + off[l]);
+    for (int i = 0; i < 16; i += 2) {  // per 128-bit lane: rows i, i+1 interleaved
+      a[i] = _mm512_unpacklo_ps(r[i], r[i + 1]);
+      a[i + 1] = _mm512_unpackhi_ps(r[i], r[i + 1]);
+    }
+    for (int g = 0; g < 16; g += 4) {  // r[g + e], per 128-bit lane: element e of rows g…g+3
+      r[g] = _mm512_shuffle_ps(a[g], a[g + 2], 0x44);
+      r[g + 1] = _mm512_shuffle_ps(a[g], a[g + 2], 0xEE);
+      r[g + 2] = _mm512_shuffle_ps(a[g + 1], a[g + 3], 0x44);
+      r[g + 3] = _mm512_shuffle_ps(a[g + 1], a[g + 3], 0xEE);
+    }
+    for (int e = 0; e < 4; ++e) {  // column 4L + e: 128-bit lane L of r[e], r[4 + e], r[8 + e], r[12 + e]
+      const __m512 c0 = _mm512_shuffle_f32x4(r[e], r[4 + e], 0x88), c1 = _mm512_shuffle_f32x4(r[e], r[4 + e], 0xDD);
+      const __m512 c2 = _mm512_shuffle_f32x4(r[8 + e], r[12 + e], 0x88);
+      const __m512 c3 = _mm512_shuffle_f32x4(r[8 + e], r[12 + e], 0xDD);
+      a[e] = _mm512_shuffle_f32x4(c0, c2, 0x88);
+      a[4 + e] = _mm512_shuffle_f32x4(c1, c3, 0x88);
+      a[8 + e] = _mm512_shuffle_f32x4(c0, c2, 0xDD);
+      a[12 + e] = _mm512_shuffle_f32x4(c1, c3, 0xDD);
+    }
+    for (int d = 0; d < n; ++d) _mm512_store_ps(out + d * 16, a[d]);
+  }
   static R exp(R x) { return exp_v<arch>(x); }
   static R exp_softmax(R x) { return exp_softmax_v<arch>(x); }
 };
