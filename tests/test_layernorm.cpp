@@ -8,6 +8,7 @@
 #include <cfloat>
 #include <cmath>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -81,6 +82,27 @@ TEST_P(LayerNorm, TailsStridesInPlace) {
     check(GetParam(), {5, dim, 0, 0, false, 0.f, 100.f}, seed++);
   }
   check(GetParam(), {4, 96, 96, 96, false, 5.f, 0.f}, seed++);  // constant rows: var 0
+}
+
+// A row's bits do not depend on the rows computed with it (the graph splits rows across
+// threads, a stream normalises a hop's new frames): the AVX-512 dim-16 path computes 16
+// rows at a time in the lanes, so this checks it per lane too.
+TEST_P(LayerNorm, RowsIndependentOfTheSplit) {
+  const LayerNormVariant& v = GetParam();
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-1.f, 1.f);
+  for (int dim : {8, 16, 96}) {
+    const int rows = 37;
+    std::vector<float> x(static_cast<size_t>(rows) * dim), g(dim), b(dim);
+    for (float& f : x) f = 3.f + u(rng);
+    for (float& f : g) f = 1.f + 0.5f * u(rng);
+    for (float& f : b) f = u(rng);
+    std::vector<float> whole(x.size()), parts(x.size());
+    v.run(x.data(), rows, dim, dim, g.data(), b.data(), 1e-5f, whole.data(), dim);
+    for (auto [r0, r1] : {std::pair{0, 5}, {5, 21}, {21, 22}, {22, 37}})
+      v.run(x.data() + r0 * dim, r1 - r0, dim, dim, g.data(), b.data(), 1e-5f, parts.data() + r0 * dim, dim);
+    ASSERT_EQ(parts, whole) << v.name << " dim " << dim;
+  }
 }
 
 INSTANTIATE_VARIANTS(LayerNorm, layernorm_variants());
