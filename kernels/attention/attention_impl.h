@@ -201,12 +201,12 @@ struct Attention {
     int tok[kAttnMaxWindow];
     zero_key_padding(I, dh, ldk, Kt);
     for (int item = item_begin; item < item_end; ++item) {
-      const int h = item / nw, w0 = (item % nw) * I;
+      const int h = item % heads, w = item / heads, w0 = w * I;
       for (int j = 0; j < I; ++j) tok[j] = (w0 + j + shift) % L;  // roll(x, −shift)
       const float* kbase = qkv + D + h * dh;
       transpose_keys([&](int j) { return kbase + static_cast<int64_t>(tok[j]) * ld; }, I, dh, ldk, Kt);
       for (int j = 0; j < I; ++j) vrow[j] = qkv + static_cast<int64_t>(tok[j]) * ld + 2 * D + h * dh;
-      const float* tab = table + static_cast<int64_t>(item) * I * I;
+      const float* tab = table + static_cast<int64_t>(h * nw + w) * I * I;
       attend_all(
           I, Kt, ldk, dh, scale,
           [&](int i, const float*& q, int& nk, const float*& add, float*& o) {
