@@ -188,7 +188,7 @@ void derive_frames(Plan& p, int T) {
   for (Op& o : p.ops) {
     const int M = o.M.fixed;
     const bool per_frame = o.M.var == Var::kFrames && o.split != Split::kThread0;
-    const bool rows = (o.split == Split::kRows && o.row_local) || (o.split == Split::kGemm && M >= kGemmRowSplit);
+    const bool rows = (o.split == Split::kRows && o.row_local) || (o.split == Split::kGemm && M >= gemm_row_split(o.w.type));
     if (per_frame || (rows && o.M.var == Var::kNone && M > 0 && M % T == 0 && o.code != OpCode::kSensorCls))
       o.frames = T;
   }
@@ -380,7 +380,7 @@ void team_linear(const Op& o, const float* x, int M, float* y, int tid, int nt) 
   const PackedGemm& w = o.w;
   if (M <= 0) return;
   if (nt == 1) return o.gemm(w, x, M, o.ldx, y, o.ldy, o.epilogue, 0, w.N);
-  if (M >= kGemmRowSplit || o.frames) {  // by-frames GEMMs always split by rows (derive_frames)
+  if (M >= gemm_row_split(w.type) || o.frames) {  // by-frames GEMMs always split by rows (derive_frames)
     const Range r = rows(o, M, tid, nt);
     if (!r.empty())
       o.gemm(w, x + static_cast<size_t>(r.b) * o.ldx, r.e - r.b, o.ldx, y + static_cast<size_t>(r.b) * o.ldy, o.ldy,

@@ -101,16 +101,20 @@ enum class OpCode : uint8_t {
 
 // How an op's work is shared by the team.
 enum class Split : uint8_t {
-  kGemm,     // by rows when M ≥ kGemmRowSplit, else by output panels (team_linear)
+  kGemm,     // by rows when M ≥ gemm_row_split(type), else by output panels (team_linear)
   kRows,     // contiguous rows (whole frames when Op::frames is set)
-  kItems,    // contiguous work items (window attention: head × window)
+  kItems,    // contiguous work items (window attention: window × head)
   kThread0,  // thread 0 alone
   kLabels,   // label i on thread i mod nt
 };
 
-// A GEMM with at least this many rows is split by rows (every thread streams the whole
-// panel set from L2), else by output panels (each streams its own weights once).
-constexpr int kGemmRowSplit = 64;
+// A GEMM with at least this many rows is split by rows, else by output panels. By rows,
+// every thread streams all the weights but reads only its own rows of x, which the
+// previous row-split op left in its cache; by panels each thread streams its own
+// weights once but reads every row of x, half of them from the other core. Measured
+// (bench/RESULTS.md, 2026-12-16, interleaved): float32 40 (64 → 40: 2 threads 0.97×;
+// 20 costs 1.03×), bf16, whose weights are half the bytes, 20 (0.95× again).
+constexpr int gemm_row_split(GemmType type) { return type == GemmType::kBf16 ? 20 : 40; }
 
 struct Trace {
   std::string name;

@@ -46,7 +46,7 @@ struct Roofline {
 
   // A row-split GEMM has every thread read all its weights; a panel split shares them.
   double weight_traffic(const plan::Op& o, const plan::Vars& v) const {
-    const bool by_rows = o.code == plan::OpCode::kLinear && o.gemm_m(v) >= plan::kGemmRowSplit;
+    const bool by_rows = o.code == plan::OpCode::kLinear && o.gemm_m(v) >= plan::gemm_row_split(o.w.type);
     return o.weight_bytes() * (by_rows ? threads : 1);
   }
   bench::Bound bound(const plan::Op& o, const plan::Vars& v) const {
