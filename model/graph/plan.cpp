@@ -188,7 +188,8 @@ void derive_frames(Plan& p, int T) {
   for (Op& o : p.ops) {
     const int M = o.M.fixed;
     const bool per_frame = o.M.var == Var::kFrames && o.split != Split::kThread0;
-    const bool rows = (o.split == Split::kRows && o.row_local) || (o.split == Split::kGemm && M >= gemm_row_split(o.w.type));
+    const bool rows =
+        (o.split == Split::kRows && o.row_local) || (o.split == Split::kGemm && M >= gemm_row_split(o.w.type));
     if (per_frame || (rows && o.M.var == Var::kNone && M > 0 && M % T == 0 && o.code != OpCode::kSensorCls))
       o.frames = T;
   }
