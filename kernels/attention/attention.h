@@ -73,7 +73,8 @@ void window_attention_table(const float* rel_bias, int L, int heads, int window,
 // [item_begin, item_end). Items write disjoint parts of out. qkv [L, 3D], out [L, D].
 void window_attention(const float* qkv, float* out, int L, int D, int heads, int window, int shift, const float* table,
                       int item_begin, int item_end);
-// UGSA: frames [t_begin, t_end), frames on the SIMD axis (gathers from [T·6, 3c]).
+// UGSA: frames [t_begin, t_end), frames on the SIMD axis (rows of [T·6, 3c] transposed
+// into lanes: in registers on AVX-512, by gathers elsewhere).
 void ugsa_attention(const float* qkv, const float* u, int T, int c, int heads, float* out, int t_begin, int t_end);
 // Self-attention (text and CLIP blocks): query rows [q_begin, q_end), all heads.
 void self_attention(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid, float* out,

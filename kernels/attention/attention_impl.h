@@ -10,7 +10,8 @@
 // horizontal reduction per key); the softmax runs on that logit vector in registers'
 // width (softmax_rows, the row kernel of kernels/softmax/softmax_impl.h); P·V is a
 // vector over the head width, skipping keys whose weight is exactly 0. UGSA instead
-// puts frames on the SIMD axis (6 keys only): gathers from the [T·6, 3c] layout,
+// puts frames on the SIMD axis (6 keys only): W frames' rows of the [T·6, 3c] layout
+// transposed into lanes (columns: in registers on AVX-512, gathers elsewhere),
 // everything per frame in lanes (its softmax is across 6 registers, lane by lane, with
 // the same exp_softmax), outputs scattered through a stack buffer.
 #include <algorithm>
