@@ -68,8 +68,8 @@ void window_attention_table(const float* rel_bias, int L, int heads, int window,
                             float* dst);
 // Work items are (window, head) pairs numbered w·heads + h, window-major: a thread's
 // share of items is then a contiguous run of windows, i.e. of rows, the rows a
-// row-split qkv GEMM (M ≥ 64: stage 0) left in that thread's cache (2 threads: stage
-// 0's unshifted attention 15 → 8 µs per op, bench/RESULTS.md). A thread runs
+// row-split qkv GEMM (plan::gemm_row_split) left in that thread's cache (2 threads:
+// stage 0's unshifted attention 15 → 8 µs per op, bench/RESULTS.md). A thread runs
 // [item_begin, item_end). Items write disjoint parts of out. qkv [L, 3D], out [L, D].
 void window_attention(const float* qkv, float* out, int L, int D, int heads, int window, int shift, const float* table,
                       int item_begin, int item_end);

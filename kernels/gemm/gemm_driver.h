@@ -126,8 +126,9 @@ void gemm_panels_bf16(const PackedGemm& w, const float* x, int M, int ldx, float
   for (int m0 = 0; m0 < M; m0 += chunk) {
     const int rows = std::min(chunk, M - m0);
     const float* xr = x + static_cast<int64_t>(m0) * ldx;
-    if (ldx == w.K &&
-        w.K % 2 == 0)  // contiguous rows, rounded as one: no per-row overhead (K = 16: a third of the call)
+    // contiguous rows (and an even K: no pad between them) round as one long row, without
+    // the per-row loop overhead (at K = 16 a third of the call)
+    if (ldx == w.K && w.K % 2 == 0)
       Round(xr, 1, 0, rows * w.K, reinterpret_cast<Dst*>(buf));
     else
       Round(xr, rows, ldx, w.K, reinterpret_cast<Dst*>(buf));
