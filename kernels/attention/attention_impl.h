@@ -5,8 +5,8 @@
 // stack buffers; nothing allocates.
 //
 // Window, self- and cross-attention share one row core (attend): per head the keys are
-// transposed once into Kt[d][j] (row stride ldk = keys rounded up to the vector), so the
-// logits of a query are a vector over keys, Σ_d q[d]·Kt[d][:] (broadcast-FMA, no
+// transposed once into Kt[j / W][d][j % W] (blocks of one register of keys), so the
+// logits of a query are a vector over keys, Σ_d q[d]·Kt[·][d][:] (broadcast-FMA, no
 // horizontal reduction per key); the softmax runs on that logit vector in registers'
 // width (softmax_rows, the row kernel of kernels/softmax/softmax_impl.h); P·V is a
 // vector over the head width, skipping keys whose weight is exactly 0. UGSA instead
@@ -36,20 +36,27 @@ struct Attention {
 
   static int round_up(int n) { return (n + W - 1) / W * W; }
 
-  // Kt[d·ldk + j] = key(j)[d] for j < nk.
-  template <class KeyFn>
-  static void transpose_keys(KeyFn key, int nk, int dh, int ldk, float* Kt) {
-    for (int j = 0; j < nk; ++j) {
-      const float* k = key(j);
-      for (int d = 0; d < dh; ++d) Kt[d * ldk + j] = k[d];
+  // Kt in blocks of W keys: Kt[(b·dh + d)·W + l] = key(b·W + l)[d], key j at base +
+  // off[j] for j < nk. off is padded to round_up(nk) with off[nk − 1]: a last block's
+  // spare lanes hold copies of a real key (finite whenever the keys are, no stale stack
+  // bits in the FMAs; their logits are replaced by −inf). In registers where the traits
+  // can transpose (AVX-512, 16 keys × 16 d a step) and the block holds at least half a
+  // register of real keys, else element by element (the lanes of a short block).
+  static void transpose_keys(const float* base, int32_t* off, int nk, int dh, float* Kt) {
+    if (nk == 0) return;
+    const int nkp = round_up(nk);
+    for (int j = nk; j < nkp; ++j) off[j] = off[nk - 1];
+    for (int b = 0; b < nkp / W; ++b) {
+      float* kb = Kt + b * dh * W;
+      const int real = std::min(W, nk - b * W);
+      if constexpr (requires { V::transpose_rows(base, off, dh, kb); })
+        if (2 * real >= W) {
+          columns(base, off + b * W, dh, kb);
+          continue;
+        }
+      for (int l = 0; l < W; ++l)
+        for (int d = 0; d < dh; ++d) kb[d * W + l] = base[off[b * W + l] + d];
     }
-  }
-  // Kt's padding columns [nk, ldk) set to 0 (their logits are replaced by −inf; zeros
-  // keep stale stack bits, NaN or denormal, out of the FMAs). Once per call: every
-  // transpose of a call has the same nk and leaves them alone.
-  static void zero_key_padding(int nk, int dh, int ldk, float* Kt) {
-    for (int d = 0; d < dh; ++d)
-      for (int j = nk; j < ldk; ++j) Kt[d * ldk + j] = 0.f;
   }
 
   // Query rows handled together. One row alone is a chain of dependent FMAs (Σ_d over
@@ -74,21 +81,30 @@ struct Attention {
     }
   }
 
+  // f(std::true_type) or f(std::false_type): a run-time flag as a template argument.
+  template <class F>
+  static void with_flag(bool flag, F&& f) {
+    if (flag)
+      f(std::true_type{});
+    else
+      f(std::false_type{});
+  }
+
   // Logits of rows r < NR for keys [c0, c0 + NB·W) into S_r (scale·q_r·k_j + add_r[j],
   // −inf past nk[r]).
   template <int NR, int NB>
-  static void logits(const float* const* q, const float* Kt, int ldk, int dh, const int* nk, float scale,
+  static void logits(const float* const* q, const float* Kt, int dh, const int* nk, float scale,
                      const float* const* add, int c0, float* S) {
     R acc[NR][NB];
 #pragma GCC unroll 4
     for (int r = 0; r < NR; ++r)
 #pragma GCC unroll 4
       for (int b = 0; b < NB; ++b) acc[r][b] = V::zero();
-    const float* kt = Kt + c0;
-    for (int d = 0; d < dh; ++d, kt += ldk) {
+    const float* kt = Kt + c0 * dh;  // key block c0 / W
+    for (int d = 0; d < dh; ++d) {
       R k[NB];
 #pragma GCC unroll 4
-      for (int b = 0; b < NB; ++b) k[b] = V::load(kt + b * W);
+      for (int b = 0; b < NB; ++b) k[b] = V::load(kt + (b * dh + d) * W);
 #pragma GCC unroll 4
       for (int r = 0; r < NR; ++r) {
         const R qd = V::set1(q[r][d]);
@@ -113,8 +129,10 @@ struct Attention {
       }
   }
 
-  // out_r[d0, d0 + rem∧NB·W) = inv_r · Σ_{j < nk} e_rj v_j[d0, …), e_rj in S_r.
-  template <int NR, int NB, class ValFn>
+  // out_r[d0, d0 + rem∧NB·W) = inv_r · Σ_{j < nk} e_rj v_j[d0, …), e_rj in S_r; NZ:
+  // skipping keys whose e_rj is exactly 0 (otherwise there are none); FULL: rem ≥ NB·W,
+  // no tail masks (AVX2: the masks' registers made GCC spill an accumulator).
+  template <int NR, int NB, bool NZ, bool FULL, class ValFn>
   static void weighted_values(const float* S, int nk, ValFn value, int d0, int rem, const R* inv, float* const* out) {
     R acc[NR][NB];
 #pragma GCC unroll 4
@@ -125,12 +143,14 @@ struct Attention {
       const float* v = value(j) + d0;
       R vv[NB];
 #pragma GCC unroll 4
-      for (int b = 0; b < NB; ++b) vv[b] = rem - b * W >= W ? V::load(v + b * W) : V::load_n(v + b * W, rem - b * W);
+      for (int b = 0; b < NB; ++b)
+        vv[b] = FULL || rem - b * W >= W ? V::load(v + b * W) : V::load_n(v + b * W, rem - b * W);
 #pragma GCC unroll 4
       for (int r = 0; r < NR; ++r) {
         const float p = S[r * kMaxKeysPad + j];
 #pragma GCC unroll 4
-        for (int b = 0; b < NB; ++b) acc[r][b] = V::fmadd_nz(p, vv[b], acc[r][b]);
+        for (int b = 0; b < NB; ++b)
+          acc[r][b] = NZ ? V::fmadd_nz(p, vv[b], acc[r][b]) : V::fmadd(V::set1(p), vv[b], acc[r][b]);
       }
     }
 #pragma GCC unroll 4
@@ -139,7 +159,7 @@ struct Attention {
       for (int b = 0; b < NB; ++b) {
         const int n = rem - b * W;
         const R o = V::mul(acc[r][b], inv[r]);
-        if (n >= W)
+        if (FULL || n >= W)
           V::store(out[r] + d0 + b * W, o);
         else
           V::store_n(out[r] + d0 + b * W, o, n);
@@ -151,32 +171,47 @@ struct Attention {
   // exactly 0 contributing nothing (as in the references, even when v_j is not finite).
   // S: scratch of NR × kMaxKeysPad floats.
   template <int NR, class ValFn>
-  static void attend(const float* const* q, const float* Kt, int ldk, int dh, const int* nk, float scale,
+  static void attend(const float* const* q, const float* Kt, int dh, const int* nk, float scale,
                      const float* const* add, ValFn value, float* S, float* const* out) {
     int nk_max = 0;
     for (int r = 0; r < NR; ++r) nk_max = std::max(nk_max, nk[r]);
     const int nkp = round_up(nk_max);
     for (int c0 = 0; c0 < nkp; c0 += kCh * W)
       with_blocks(std::min(kCh, (nkp - c0) / W),
-                  [&](auto nb) { logits<NR, decltype(nb)::value>(q, Kt, ldk, dh, nk, scale, add, c0, S); });
+                  [&](auto nb) { logits<NR, decltype(nb)::value>(q, Kt, dh, nk, scale, add, c0, S); });
     // softmax of each row over S_r[0, nkp) (kernels/softmax/softmax_impl.h): e stored,
     // the 1/Σe scale applied in P·V; every key excluded → zeros (as softmax_ref's).
     float invf[NR];
     softmax_rows<V, NR>(S, kMaxKeysPad, nkp, invf);
     R inv[NR];
     for (int r = 0; r < NR; ++r) inv[r] = V::set1(invf[r]);
+    // Keys of weight exactly 0 are skipped (fmadd_nz, a compare per key and row). Most
+    // row groups have none (an excluded key has weight 0: shifted windows' other
+    // regions, causal and padded keys), and then a plain FMA is the same operation.
+    bool zero = false;
+    for (int r = 0; r < NR; ++r)
+      for (int j0 = 0; j0 < nk_max; j0 += W) {
+        const float* e = S + r * kMaxKeysPad + j0;
+        zero |= V::any_zero(nk_max - j0 >= W ? V::load(e) : V::load_n(e, nk_max - j0, 1.f));
+      }
     // out_r = inv_r · Σ_j e_rj v_j, a vector over d in chunks of kCh registers
     for (int d0 = 0; d0 < dh; d0 += kCh * W) {
       const int rem = dh - d0;
-      with_blocks(std::min(kCh, (rem + W - 1) / W),
-                  [&](auto nb) { weighted_values<NR, decltype(nb)::value>(S, nk_max, value, d0, rem, inv, out); });
+      with_blocks(std::min(kCh, (rem + W - 1) / W), [&](auto nb) {
+        constexpr int NB = decltype(nb)::value;
+        with_flag(zero, [&](auto nz) {
+          with_flag(rem >= NB * W, [&](auto full) {
+            weighted_values<NR, NB, decltype(nz)::value, decltype(full)::value>(S, nk_max, value, d0, rem, inv, out);
+          });
+        });
+      });
     }
   }
 
   // Rows [0, n) through attend in groups of kRows, the tail one row at a time. row(i,
   // q, nk, add, out) fills row i's query, key count, additive row and output.
   template <class RowFn, class ValFn>
-  static void attend_all(int n, const float* Kt, int ldk, int dh, float scale, RowFn row, ValFn value, float* S) {
+  static void attend_all(int n, const float* Kt, int dh, float scale, RowFn row, ValFn value, float* S) {
     const float* q[kRows];
     const float* add[kRows];
     float* out[kRows];
@@ -184,32 +219,32 @@ struct Attention {
     int i = 0;
     for (; i + kRows <= n; i += kRows) {
       for (int r = 0; r < kRows; ++r) row(i + r, q[r], nk[r], add[r], out[r]);
-      attend<kRows>(q, Kt, ldk, dh, nk, scale, add, value, S, out);
+      attend<kRows>(q, Kt, dh, nk, scale, add, value, S, out);
     }
     for (; i < n; ++i) {
       row(i, q[0], nk[0], add[0], out[0]);
-      attend<1>(q, Kt, ldk, dh, nk, scale, add, value, S, out);
+      attend<1>(q, Kt, dh, nk, scale, add, value, S, out);
     }
   }
 
   static void window(const float* qkv, float* out, int L, int D, int heads, int I, int shift, const float* table,
                      int item_begin, int item_end) {
-    const int dh = D / heads, nw = L / I, ld = 3 * D, ldk = round_up(I);
+    const int dh = D / heads, nw = L / I, ld = 3 * D;
     const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
     alignas(64) float Kt[kAttnMaxHeadDim * ((kAttnMaxWindow + 15) / 16 * 16)];
     alignas(64) float S[kRows * kMaxKeysPad];
     const float* vrow[kAttnMaxWindow];
     int tok[kAttnMaxWindow];
-    zero_key_padding(I, dh, ldk, Kt);
+    alignas(64) int32_t off[(kAttnMaxWindow + 15) / 16 * 16];
     for (int item = item_begin; item < item_end; ++item) {
       const int h = item % heads, w = item / heads, w0 = w * I;
       for (int j = 0; j < I; ++j) tok[j] = (w0 + j + shift) % L;  // roll(x, −shift)
-      const float* kbase = qkv + D + h * dh;
-      transpose_keys([&](int j) { return kbase + static_cast<int64_t>(tok[j]) * ld; }, I, dh, ldk, Kt);
+      for (int j = 0; j < I; ++j) off[j] = tok[j] * ld;
+      transpose_keys(qkv + D + h * dh, off, I, dh, Kt);
       for (int j = 0; j < I; ++j) vrow[j] = qkv + static_cast<int64_t>(tok[j]) * ld + 2 * D + h * dh;
       const float* tab = table + static_cast<int64_t>(h * nw + w) * I * I;
       attend_all(
-          I, Kt, ldk, dh, scale,
+          I, Kt, dh, scale,
           [&](int i, const float*& q, int& nk, const float*& add, float*& o) {
             q = qkv + static_cast<int64_t>(tok[i]) * ld + h * dh;
             nk = I;
@@ -222,22 +257,22 @@ struct Attention {
 
   static void self(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid, float* out,
                    int q_begin, int q_end) {
-    const int dh = w / heads, ld = 3 * w, ldk = round_up(L);
+    const int dh = w / heads, ld = 3 * w;
     const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
     alignas(64) float Kt[kAttnMaxHeadDim * kMaxKeysPad];
     alignas(64) float S[kRows * kMaxKeysPad];
     alignas(64) float madd[kMaxKeysPad];
+    alignas(64) int32_t off[kMaxKeysPad];
     if (key_valid)
       for (int j = 0; j < L; ++j) madd[j] = key_valid[j] ? 0.f : kNegInf;
     const float* add = key_valid ? madd : nullptr;
     const int nk_all = causal ? q_end : L;  // keys any query of the range can see
-    zero_key_padding(nk_all, dh, ldk, Kt);
     for (int h = 0; h < heads; ++h) {
-      const float* kbase = qkv + w + h * dh;
       const float* vbase = qkv + 2 * w + h * dh;
-      transpose_keys([&](int j) { return kbase + static_cast<int64_t>(j) * ld; }, nk_all, dh, ldk, Kt);
+      for (int j = 0; j < nk_all; ++j) off[j] = j * ld;
+      transpose_keys(qkv + w + h * dh, off, nk_all, dh, Kt);
       attend_all(
-          q_end - q_begin, Kt, ldk, dh, scale,
+          q_end - q_begin, Kt, dh, scale,
           [&](int r, const float*& q, int& nk, const float*& a, float*& o) {
             const int i = q_begin + r;
             q = qkv + static_cast<int64_t>(i) * ld + h * dh;
@@ -252,21 +287,21 @@ struct Attention {
   static void cross(const float* q, const float* kv, int T, int Nk, int C, int heads, const uint8_t* key_valid,
                     float* out, int t_begin, int t_end) {
     (void)T;
-    const int dh = C / heads, ldk = round_up(Nk);
+    const int dh = C / heads;
     const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
     alignas(64) float Kt[kAttnMaxHeadDim * kMaxKeysPad];
     alignas(64) float S[kRows * kMaxKeysPad];
     alignas(64) float madd[kMaxKeysPad];
+    alignas(64) int32_t off[kMaxKeysPad];
     if (key_valid)
       for (int j = 0; j < Nk; ++j) madd[j] = key_valid[j] ? 0.f : kNegInf;
     const float* add = key_valid ? madd : nullptr;
-    zero_key_padding(Nk, dh, ldk, Kt);
     for (int h = 0; h < heads; ++h) {
-      const float* kbase = kv + h * dh;
       const float* vbase = kv + C + h * dh;
-      transpose_keys([&](int j) { return kbase + static_cast<int64_t>(j) * 2 * C; }, Nk, dh, ldk, Kt);
+      for (int j = 0; j < Nk; ++j) off[j] = j * 2 * C;
+      transpose_keys(kv + h * dh, off, Nk, dh, Kt);
       attend_all(
-          t_end - t_begin, Kt, ldk, dh, scale,
+          t_end - t_begin, Kt, dh, scale,
           [&](int r, const float*& qr, int& nk, const float*& a, float*& o) {
             const int t = t_begin + r;
             qr = q + static_cast<int64_t>(t) * C + h * dh;

@@ -58,6 +58,8 @@ struct VecAvx512 {
     const R pv = _mm512_set1_ps(p);
     return _mm512_mask3_fmadd_ps(pv, b, c, _mm512_cmp_ps_mask(pv, _mm512_setzero_ps(), _CMP_NEQ_UQ));
   }
+  // Some lane is exactly ±0 (NaN is not).
+  static bool any_zero(R v) { return _mm512_cmp_ps_mask(v, _mm512_setzero_ps(), _CMP_EQ_OQ) != 0; }
   static float hsum(R v) { return _mm512_reduce_add_ps(v); }
   static float hmax(R v) { return _mm512_reduce_max_ps(v); }
   // base[idx[l]] for every lane.
@@ -121,6 +123,7 @@ struct VecAvx2 {
   static R fmadd(R a, R b, R c) { return _mm256_fmadd_ps(a, b, c); }
   // c + p·b, or c itself when p == 0 (so 0·Inf adds nothing).
   static R fmadd_nz(float p, R b, R c) { return p != 0.f ? _mm256_fmadd_ps(_mm256_set1_ps(p), b, c) : c; }
+  static bool any_zero(R v) { return _mm256_movemask_ps(_mm256_cmp_ps(v, _mm256_setzero_ps(), _CMP_EQ_OQ)) != 0; }
   static float hsum(R v) {
     __m128 s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
     s = _mm_add_ps(s, _mm_movehl_ps(s, s));
@@ -172,6 +175,7 @@ struct VecNeon {
   static R fmadd(R a, R b, R c) { return vfmaq_f32(c, a, b); }
   // c + p·b, or c itself when p == 0 (so 0·Inf adds nothing).
   static R fmadd_nz(float p, R b, R c) { return p != 0.f ? vfmaq_n_f32(c, b, p) : c; }
+  static bool any_zero(R v) { return vmaxvq_u32(vceqzq_f32(v)) != 0; }
   static float hsum(R v) { return vaddvq_f32(v); }
   static float hmax(R v) { return vmaxvq_f32(v); }
   static R gather(const float* base, const int32_t* idx) {
@@ -203,6 +207,7 @@ struct VecScalar {
   static R max(R a, R b) { return a > b ? a : b; }
   static R fmadd(R a, R b, R c) { return std::fma(a, b, c); }
   static R fmadd_nz(float p, R b, R c) { return p != 0.f ? std::fma(p, b, c) : c; }
+  static bool any_zero(R v) { return v == 0.f; }
   static float hsum(R v) { return v; }
   static float hmax(R v) { return v; }
   static R gather(const float* base, const int32_t* idx) { return base[idx[0]]; }
