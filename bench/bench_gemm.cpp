@@ -129,8 +129,10 @@ void bm_ours_cold(benchmark::State& st, Shape s, GemmVariant v) {
 
 // bf16: oneDNN's bf16 matmul (bf16 source and weights, float32 bias and output). Its
 // source is handed over already in bf16 (converted once, outside the loop), while ours
-// rounds x inside every call: the comparison favours oneDNN.
-void bm_onednn(benchmark::State& st, Shape s, bool bf16) {
+// rounds x inside every call: the comparison favours oneDNN. `convert_src` (the
+// "onednn-bf16-f32src" row) times what a graph feeding it float32 activations runs, as
+// ours does: the reorder of x from float32 to bf16, then the matmul.
+void bm_onednn(benchmark::State& st, Shape s, bool bf16, bool convert_src) {
   using namespace dnnl;
   using dt = memory::data_type;
   using tag = memory::format_tag;
@@ -150,12 +152,14 @@ void bm_onednn(benchmark::State& st, Shape s, bool bf16) {
   memory w_packed(pd.weights_desc(), eng);
   reorder(w_user, w_packed).execute(strm, w_user, w_packed);  // once, outside the loop (and to bf16)
   memory x_user({{M, K}, dt::f32, tag::ab}, eng, x.data()), src(src_md, eng);
-  reorder(x_user, src).execute(strm, x_user, src);
+  const reorder to_src(x_user, src);
+  to_src.execute(strm, x_user, src);
   strm.wait();
   memory dst(dst_md, eng, y.data()), bias(bias_md, eng, b.data());
   const std::unordered_map<int, memory> args = {
       {DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, w_packed}, {DNNL_ARG_BIAS, bias}, {DNNL_ARG_DST, dst}};
   for (auto _ : st) {
+    if (convert_src) to_src.execute(strm, x_user, src);
     prim.execute(strm, args);
     strm.wait();
     benchmark::ClobberMemory();
@@ -243,8 +247,9 @@ const bool kRegistered = [] {
       if (v.isa != Isa::kScalar && &v == &gemm_variant(v.isa, v.type))
         benchmark::RegisterBenchmark((base + std::string(v.name) + "/cold").c_str(), bm_ours_cold, s, v);
     }
-    benchmark::RegisterBenchmark((base + "onednn").c_str(), bm_onednn, s, false);
-    benchmark::RegisterBenchmark((base + "onednn-bf16").c_str(), bm_onednn, s, true);
+    benchmark::RegisterBenchmark((base + "onednn").c_str(), bm_onednn, s, false, false);
+    benchmark::RegisterBenchmark((base + "onednn-bf16").c_str(), bm_onednn, s, true, false);
+    benchmark::RegisterBenchmark((base + "onednn-bf16-f32src").c_str(), bm_onednn, s, true, true);
     benchmark::RegisterBenchmark((base + "xnnpack").c_str(), bm_xnnpack, s, false);
     benchmark::RegisterBenchmark((base + "xnnpack/cold").c_str(), bm_xnnpack, s, true);
     benchmark::RegisterBenchmark((base + "eigen-avx2").c_str(), bm_eigen, s, false);
