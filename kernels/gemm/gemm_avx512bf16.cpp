@@ -53,14 +53,18 @@ struct DotTile {
 // second operand, so the words land in memory order: the pair layout).
 void round_rows(const float* x, int rows, int64_t ldx, int K, uint16_t* dst) {
   const int width = 2 * ((K + 1) / 2);
-  for (int r = 0; r < rows; ++r, x += ldx, dst += width)
-    for (int k = 0; k < width; k += 32) {
+  for (int r = 0; r < rows; ++r, x += ldx, dst += width) {
+    int k = 0;
+    for (; k + 32 <= K; k += 32)  // whole steps: plain loads and store
+      _mm512_storeu_si512(dst + k, (__m512i)_mm512_cvtne2ps_pbh(_mm512_loadu_ps(x + k + 16), _mm512_loadu_ps(x + k)));
+    for (; k < width; k += 32) {
       const __m512 lo = _mm512_maskz_loadu_ps(avx512::lanes(K - k), x + k);
       const __m512 hi = _mm512_maskz_loadu_ps(avx512::lanes(K - k - 16), x + k + 16);
       const __m512i h = (__m512i)_mm512_cvtne2ps_pbh(hi, lo);
       const __mmask32 m = width - k >= 32 ? 0xFFFFFFFFu : (1u << (width - k)) - 1;
       _mm512_mask_storeu_epi16(dst + k, m, h);
     }
+  }
 }
 
 constexpr GemmVariant kVariants[] = {
