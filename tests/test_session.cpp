@@ -12,6 +12,8 @@
 #include <string>
 #include <string_view>
 #include <thread>
+#include <tuple>
+#include <vector>
 
 #include <gtest/gtest-spi.h>
 #include <gtest/gtest.h>
@@ -205,6 +207,57 @@ TEST(Session, RunAllocatesNothing) {
       g_counting = false;
       EXPECT_NO_ALLOCS() << stem << ", " << threads << " threads";
     }
+  }
+  SKIP_IF_NOT_COUNTED();
+}
+
+// SessionOptions::reuse_text: a window with the previous window's text inputs skips the
+// text encoder and gives the bits of a session that computes every window whole; a
+// change in any input (a time, a group, one CLIP value, the label count) recomputes it.
+// The reuses are counted, so the comparison is known to cover the skipped path; the
+// runs, hits and misses alike, allocate nothing.
+TEST(Session, TextReuseGivesTheWholeWindowsBits) {
+  const char* stem = "tiny_offline_stress";
+  if (!have(stem)) GTEST_SKIP() << "no " << stem;
+  const Loaded l = load(stem);
+  const auto cm = CompiledModel::compile(l.model);
+  const WindowLabels bank = bank_labels(l);
+  ASSERT_GE(bank.n, 2);
+  std::vector<float> imu2 = l.in.imu;
+  for (size_t i = 0; i < imu2.size(); ++i) imu2[i] += 0.05f * std::sin(0.1f * static_cast<float>(i));
+  WindowLabels moved = bank, regrouped = bank, touched = bank, fewer = bank;
+  moved.time[1] += 1.f;
+  regrouped.group[0] = 1 - regrouped.group[0];
+  touched.clip[bank.clip.size() / 2] = std::nextafter(touched.clip[bank.clip.size() / 2], 1e9f);
+  fewer.n = bank.n - 1;
+  fewer.group.pop_back(), fewer.time.pop_back();
+  fewer.clip.resize(fewer.clip.size() / bank.n * fewer.n);
+  // (window, labels, reused?)
+  const std::vector<std::tuple<const float*, const WindowLabels*, bool>> steps = {
+      {l.in.imu.data(), &bank, false}, {imu2.data(), &bank, true},           {imu2.data(), &moved, false},
+      {imu2.data(), &moved, true},     {l.in.imu.data(), &regrouped, false}, {l.in.imu.data(), &touched, false},
+      {imu2.data(), &fewer, false},    {l.in.imu.data(), &fewer, true},      {l.in.imu.data(), &bank, false}};
+  for (int threads : {1, 2}) {
+    Session reuse(cm, {.threads = threads, .adapt_threads = false});
+    Session whole(cm, {.threads = threads, .adapt_threads = false, .reuse_text = false});
+    int64_t expected = 0;
+    for (size_t k = 0; k < steps.size(); ++k) {
+      const auto& [imu, lb, reused] = steps[k];
+      const WindowOutputs& a = reuse.run(imu, lb);
+      expected += reused;
+      EXPECT_EQ(reuse.text_reuses(), expected) << "step " << k << ", " << threads << " threads";
+      const WindowOutputs& b = whole.run(imu, lb);
+      EXPECT_EQ(a.head_out, b.head_out) << "step " << k << ", " << threads << " threads";
+      EXPECT_EQ(a.sigma, b.sigma) << "step " << k;
+      EXPECT_EQ(a.rotmat, b.rotmat) << "step " << k;
+      EXPECT_EQ(a.sim, b.sim) << "step " << k;
+    }
+    EXPECT_EQ(whole.text_reuses(), 0);
+    g_allocs = 0;
+    g_counting = true;
+    for (int r = 0; r < 20; ++r) reuse.run(l.in.imu.data(), r % 3 ? &bank : &moved);
+    g_counting = false;
+    EXPECT_NO_ALLOCS() << threads << " threads, text reused and recomputed";
   }
   SKIP_IF_NOT_COUNTED();
 }

@@ -474,11 +474,13 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
       return;
     }
     case OpCode::kFusionText: {
-      // in: F_cls [C], out: M [n+1, C] (M_0 first); c0: fusion.group[1].
+      // in: F_cls [C], in2: the text encoder's M [n+1, C] (M_0 first), out: M for the
+      // fusion blocks; c0: fusion.group[1].
       if (tid != 0) return;
       const int C = o.K, R = M;
       const float* a = B[o.in];
       float* m = B[o.out];
+      std::copy_n(B[o.in2], static_cast<size_t>(R) * C, m);
       double ab = 0, aa = 0, bb = 0;
       for (int i = 0; i < C; ++i) ab += double(a[i]) * m[i], aa += double(a[i]) * a[i], bb += double(m[i]) * m[i];
       r.out->sim = static_cast<float>(ab / std::sqrt(std::max(aa * bb, 1e-16)));

@@ -1,5 +1,7 @@
 #include "model/graph/session.h"
 
+#include <algorithm>
+#include <cstring>
 #include <string>
 
 #include "model/text/clip.h"
@@ -55,6 +57,11 @@ Session::Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt) : 
     tower_ = std::make_unique<ClipTower>(cm_->model_ptr(), team_, cm_->isa(), cm_->precision());
     clip_.assign(static_cast<size_t>(cfg.max_labels) * cfg.text->width, 0.f);
   }
+  if (cfg.offline() && opt_.reuse_text) {
+    text_key_.clip.reserve(static_cast<size_t>(cfg.max_labels) * cfg.text->width);
+    text_key_.time.reserve(cfg.max_labels);
+    text_key_.group.reserve(cfg.max_labels);
+  }
   out_.sigma.assign(T * cfg.imu_floats(), 0.f);
   out_.head_out.assign(T * cfg.head_out(), 0.f);
   out_.rotmat.assign(T * cfg.rotmat_floats(), 0.f);
@@ -92,9 +99,34 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
     }
     run_.bufs[b.clip] = const_cast<float*>(clip);
   }
-  plan::run_plan(cm_->plan(), run_, *team_, opt_.profile ? &profile_ : nullptr, &trace_);
+  const plan::Plan& p = cm_->plan();
+  const bool keyed = labels && cfg.offline() && opt_.reuse_text && !opt_.profile && !trace_;
+  if (keyed && same_text(*labels, run_.bufs[b.clip])) {
+    // M from the previous window is still in text_out (no other op writes it)
+    plan::run_plan_ops(p, run_, 0, b.text_begin, *team_, nullptr, nullptr);
+    plan::run_plan_ops(p, run_, b.text_end, p.ops.size(), *team_, nullptr, nullptr);
+    ++text_reuses_;
+  } else {
+    text_key_.n = -1;  // text_out is being overwritten
+    plan::run_plan(p, run_, *team_, opt_.profile ? &profile_ : nullptr, &trace_);
+    if (keyed) {  // within the capacity reserved at construction (n ≤ max_labels, checked)
+      const size_t n = labels->n, w = cfg.text->width;
+      text_key_.clip.assign(run_.bufs[b.clip], run_.bufs[b.clip] + n * w);
+      text_key_.time.assign(labels->time.begin(), labels->time.begin() + n);
+      text_key_.group.assign(labels->group.begin(), labels->group.begin() + n);
+      text_key_.n = labels->n;
+    }
+  }
   check_window_outputs(cfg, out_, source);
   return out_;
+}
+
+bool Session::same_text(const WindowLabels& lb, const float* clip) const {
+  const size_t n = lb.n, w = cm_->config().text->width;
+  return text_key_.n == lb.n &&
+         (n == 0 || (std::memcmp(text_key_.time.data(), lb.time.data(), n * sizeof(float)) == 0 &&
+                     std::memcmp(text_key_.group.data(), lb.group.data(), n * sizeof(int32_t)) == 0 &&
+                     std::memcmp(text_key_.clip.data(), clip, n * w * sizeof(float)) == 0));
 }
 
 Session::SensorRows Session::window_rows() {

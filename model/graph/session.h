@@ -77,6 +77,12 @@ struct SessionOptions {
   // labels. false: none (its packed weights and worst-case arena, ~100 MB in base, are
   // not made); run() then takes CLIP features only, as for a bank-only model.
   bool clip_tower = true;
+  // Offline models: a window whose labels' CLIP features, times and groups are bitwise
+  // those of the session's previous window skips the text encoder (SPEC §5 is a
+  // function of them alone) and reuses its M: the same bits, ≈ 40 % of a base offline
+  // window's work with 8 labels (a sequence label spans every full window alike, time
+  // 40). Not while profiling or tracing, which report every op.
+  bool reuse_text = true;
 };
 
 using OpKind = plan::OpKind;
@@ -122,6 +128,8 @@ class Session {
   // how many windows ran solo, how often a waiter slept.
   const team::Team& team() const { return *team_; }
   const SessionProfile& profile() const { return profile_; }
+  // Windows that reused the previous window's text encoder output (reuse_text).
+  int64_t text_reuses() const { return text_reuses_; }
   const CompiledModel& compiled() const { return *cm_; }
   // Reports every named intermediate of SPEC §9 during run() (for `imutext validate
   // --engine fast`); an empty function turns it off. Tracing allocates.
@@ -138,6 +146,14 @@ class Session {
   TraceFn trace_;
   std::unique_ptr<ClipTower> tower_;  // offline models with CLIP weights
   std::vector<float> clip_;           // [max_labels, width] tower output
+  // The text inputs of the window whose M is in the text_out buffer (n < 0: none).
+  struct TextKey {
+    int n = -1;
+    std::vector<float> clip, time;  // capacity for max_labels, reserved at construction
+    std::vector<int32_t> group;
+  } text_key_;
+  int64_t text_reuses_ = 0;
+  bool same_text(const WindowLabels& lb, const float* clip) const;
 };
 
 }  // namespace imutext

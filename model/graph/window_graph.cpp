@@ -147,6 +147,8 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
     const int tqkv = g.buffer("text.qkv", nmax * 3 * w), tatt = g.buffer("text.att", nmax * w);
     const int thid = g.buffer("text.hid", nmax * tc.mlp);
     const int m = g.buffer("m", nmax * C), mt = g.buffer("m.n", nmax * C), kv = g.buffer("kv", nmax * 2 * C);
+    b.text_out = g.buffer("text.out", nmax * C);  // M as §5 leaves it, kept for reuse
+    b.text_begin = g.ops();
     // §5 text: w̄_i = clip_i + sinusoid_w(time_i) + group[g_i], CLS first.
     {
       plan::Op& o = g.op(OpCode::kTextInput, OpKind::kElementwise, Split::kThread0, {b.clip}, {tx});
@@ -163,15 +165,16 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
       g.trace(pre + ".out", tx, {rows, w});
     }
     g.layernorm("text.norm", tx, tn, rows, w);
-    g.linear("text.proj", tn, m, rows, w, C, Epilogue::kBias);
-    g.trace("text.out", m, {rows, C});
+    g.linear("text.proj", tn, b.text_out, rows, w, C, Epilogue::kBias);
+    g.trace("text.out", b.text_out, {rows, C});
+    b.text_end = g.ops();
 
     // §6 fusion inputs: sim = cos(F_cls, M_0) before M gets its group and sinusoid;
     // F += sinusoid_C(t) + group[0], folded into one table at load.
     {
-      plan::Op& o = g.op(OpCode::kFusionText, OpKind::kElementwise, Split::kThread0, {cls, m}, {m});
+      plan::Op& o = g.op(OpCode::kFusionText, OpKind::kElementwise, Split::kThread0, {cls, b.text_out}, {m});
       o.label = "fusion.text_in";
-      o.in = cls, o.out = m, o.M = rows, o.K = C;
+      o.in = cls, o.in2 = b.text_out, o.out = m, o.M = rows, o.K = C;
       const float* group = g.constant("fusion.group");
       o.c0 = group ? group + C : nullptr;
     }

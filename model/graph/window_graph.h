@@ -11,6 +11,12 @@ struct WindowBuffers {
   int imu = -1, clip = -1, head = -1, sigma_out = -1, rotmat = -1;
   int sensor_out = -1, sigma = -1;
   size_t sensor_ops = 0;
+  // Offline models: ops [text_begin, text_end) are the text encoder (SPEC §5 steps 2–3),
+  // from the labels' CLIP features, times and groups alone to M in `text_out`, which no
+  // op after them writes: a window whose text inputs equal the previous window's may
+  // skip them (Session, SessionOptions::reuse_text).
+  size_t text_begin = 0, text_end = 0;
+  int text_out = -1;
 };
 
 // Adds every op of one window for `cfg` to `g`, in SPEC order.

@@ -99,7 +99,9 @@ int cmd_bench(const Args& a) {
   const CompileOptions opt = compile_options(a);
   const auto cm = CompiledModel::compile(model, opt.isa, opt.precision);
   const int spin = int_option(a, "spin-us", team::kDefaultSpinUs, 0, 10000000);
-  Session s(cm, {.threads = threads, .spin_us = spin});
+  // The timed session computes every window whole (its labels are the same every window,
+  // which reuse_text would skip); an offline model's text reuse is timed after it.
+  Session s(cm, {.threads = threads, .spin_us = spin, .reuse_text = false});
   Session prof(cm, {.threads = threads, .profile = true, .spin_us = spin});
   const std::vector<float> imu = bench_window(cfg);
   WindowLabels labels;
@@ -119,6 +121,19 @@ int cmd_bench(const Args& a) {
   }
   std::sort(ms.begin(), ms.end());
   const double med = ms[ms.size() / 2], p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+  double reuse_med = 0;  // offline: windows with the previous window's labels (SessionOptions::reuse_text)
+  if (cfg.offline()) {
+    Session r(cm, {.threads = threads, .spin_us = spin});
+    std::vector<double> rm(runs);
+    for (int i = 0; i < std::min(50, runs); ++i) r.run(imu.data(), lb);
+    for (int i = 0; i < runs; ++i) {
+      const auto t0 = std::chrono::steady_clock::now();
+      r.run(imu.data(), lb);
+      rm[i] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    }
+    std::sort(rm.begin(), rm.end());
+    reuse_med = rm[rm.size() / 2];
+  }
   const double flops = cm->window_flops(cfg.offline() ? nl : 0);
   if (a.has("profile")) {  // a separate session, so the timed runs carry no clock reads
     for (int i = 0; i < runs; ++i) prof.run(imu.data(), lb);
@@ -194,6 +209,8 @@ int cmd_bench(const Args& a) {
               precision_name(cm->precision()), threads, spin, runs);
   std::printf("work     %.1f MFLOP per window\n", flops / 1e6);
   std::printf("window   median %.3f ms, p99 %.3f ms, min %.3f ms\n", med, p99, ms.front());
+  if (cfg.offline())
+    std::printf("reuse    median %.3f ms with the previous window's labels (text encoder skipped)\n", reuse_med);
   std::printf("median_ms=%.4f p99_ms=%.4f gflops=%.1f\n", med, p99, flops / (med * 1e6));
   return 0;
 }
