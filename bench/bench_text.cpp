@@ -66,7 +66,9 @@ void BM_OfflineWindow(benchmark::State& st) {
   Base* b = base();
   if (!b) return st.SkipWithError("needs weights/base_offline.* (command 1) and CLIP's vocabulary");
   const int mode = static_cast<int>(st.range(0));
-  Session s(CompiledModel::compile(b->model), {.threads = 2});
+  // the text encoder every window, as the labels were new (they are the same every
+  // iteration, which reuse_text would skip)
+  Session s(CompiledModel::compile(b->model), {.threads = 2, .reuse_text = false});
   LabelEncoder enc(b->model, b->tok.get(), mode == 0 ? b->bank.get() : nullptr, 2, mode == 2 ? 0 : 1024);
   WindowLabels lb = b->in.labels;
   lb.tokens.clear();

@@ -104,7 +104,10 @@ int main(int argc, char** argv) {
     const std::string precision = option(argc, argv, "precision", "fp32");
     const auto cm = CompiledModel::compile(model, best_isa(), parse_precision(precision, "--precision"));
     // --adapt 0: always all threads (SessionOptions::adapt_threads is on by default).
-    Session session(cm, {.threads = threads, .adapt_threads = option(argc, argv, "adapt", "1") != "0"});
+    // Every window whole, as the peers compute it: the fixed labels would otherwise let
+    // the session reuse its text encoder output (SessionOptions::reuse_text).
+    Session session(
+        cm, {.threads = threads, .adapt_threads = option(argc, argv, "adapt", "1") != "0", .reuse_text = false});
     const std::vector<float> imu = read_raw<float>(dir + "/imu.f32", static_cast<size_t>(cfg.frames) * 72);
     WindowLabels labels;
     if (cfg.offline()) {
