@@ -1,6 +1,5 @@
 #include "model/graph/session.h"
 
-#include <algorithm>
 #include <cstring>
 #include <string>
 

@@ -79,9 +79,9 @@ struct SessionOptions {
   bool clip_tower = true;
   // Offline models: a window whose labels' CLIP features, times and groups are bitwise
   // those of the session's previous window skips the text encoder (SPEC §5 is a
-  // function of them alone) and reuses its M: the same bits, ≈ 40 % of a base offline
-  // window's work with 8 labels (a sequence label spans every full window alike, time
-  // 40). Not while profiling or tracing, which report every op.
+  // function of them alone) and reuses its M: the same bits, a third of a base offline
+  // window's time with 8 labels (bench/RESULTS.md; a sequence label spans every full
+  // window alike, time 40). Not while profiling or tracing, which report every op.
   bool reuse_text = true;
 };
 
