@@ -112,26 +112,24 @@ int cmd_bench(const Args& a) {
     for (int i = 0; i < nl; ++i) labels.group.push_back(i % 2), labels.time.push_back(10.f * i);
   }
   const WindowLabels* lb = cfg.offline() ? &labels : nullptr;
-  for (int i = 0; i < std::min(50, runs); ++i) s.run(imu.data(), lb);  // warm-up
-  std::vector<double> ms(runs);
-  for (int i = 0; i < runs; ++i) {
-    const auto t0 = std::chrono::steady_clock::now();
-    s.run(imu.data(), lb);
-    ms[i] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  }
-  std::sort(ms.begin(), ms.end());
+  // `runs` timed windows after a warm-up, sorted (ms)
+  auto time_windows = [&](Session& session) {
+    for (int i = 0; i < std::min(50, runs); ++i) session.run(imu.data(), lb);
+    std::vector<double> t(runs);
+    for (int i = 0; i < runs; ++i) {
+      const auto t0 = std::chrono::steady_clock::now();
+      session.run(imu.data(), lb);
+      t[i] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    }
+    std::sort(t.begin(), t.end());
+    return t;
+  };
+  const std::vector<double> ms = time_windows(s);
   const double med = ms[ms.size() / 2], p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
   double reuse_med = 0;  // offline: windows with the previous window's labels (SessionOptions::reuse_text)
   if (cfg.offline()) {
     Session r(cm, {.threads = threads, .spin_us = spin});
-    std::vector<double> rm(runs);
-    for (int i = 0; i < std::min(50, runs); ++i) r.run(imu.data(), lb);
-    for (int i = 0; i < runs; ++i) {
-      const auto t0 = std::chrono::steady_clock::now();
-      r.run(imu.data(), lb);
-      rm[i] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    }
-    std::sort(rm.begin(), rm.end());
+    const std::vector<double> rm = time_windows(r);
     reuse_med = rm[rm.size() / 2];
   }
   const double flops = cm->window_flops(cfg.offline() ? nl : 0);
