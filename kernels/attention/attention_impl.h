@@ -40,22 +40,21 @@ struct Attention {
   // off[j] for j < nk. off is padded to round_up(nk) with off[nk − 1]: a last block's
   // spare lanes hold copies of a real key (finite whenever the keys are, no stale stack
   // bits in the FMAs; their logits are replaced by −inf). In registers where the traits
-  // can transpose (AVX-512, 16 keys × 16 d a step) and the block holds at least half a
-  // register of real keys, else element by element (the lanes of a short block).
+  // can transpose (AVX-512, 16 keys × 16 d a step) whatever the block's count of real
+  // keys: a block costs the same either way, while element by element it took W·dh
+  // scalar loads and stores (window attention's 20 keys leave a block of 4;
+  // bench/RESULTS.md); else element by element.
   static void transpose_keys(const float* base, int32_t* off, int nk, int dh, float* Kt) {
     if (nk == 0) return;
     const int nkp = round_up(nk);
     for (int j = nk; j < nkp; ++j) off[j] = off[nk - 1];
     for (int b = 0; b < nkp / W; ++b) {
       float* kb = Kt + b * dh * W;
-      const int real = std::min(W, nk - b * W);
       if constexpr (requires { V::transpose_rows(base, off, dh, kb); })
-        if (2 * real >= W) {
-          columns(base, off + b * W, dh, kb);
-          continue;
-        }
-      for (int l = 0; l < W; ++l)
-        for (int d = 0; d < dh; ++d) kb[d * W + l] = base[off[b * W + l] + d];
+        columns(base, off + b * W, dh, kb);
+      else
+        for (int l = 0; l < W; ++l)
+          for (int d = 0; d < dh; ++d) kb[d * W + l] = base[off[b * W + l] + d];
     }
   }
 
@@ -125,7 +124,7 @@ struct Attention {
         }
         const R a = add[r] ? (rem >= W ? V::load(add[r] + j0) : V::load_n(add[r] + j0, rem)) : V::zero();
         V::store(sr, V::fmadd(acc[r][b], sc, a));
-        for (int j = rem; j < W; ++j) sr[j] = kNegInf;
+        if (rem < W) V::store_n(sr + rem, V::set1(kNegInf), W - rem);
       }
   }
 
@@ -238,7 +237,8 @@ struct Attention {
     alignas(64) int32_t off[(kAttnMaxWindow + 15) / 16 * 16];
     for (int item = item_begin; item < item_end; ++item) {
       const int h = item % heads, w = item / heads, w0 = w * I;
-      for (int j = 0; j < I; ++j) tok[j] = (w0 + j + shift) % L;  // roll(x, −shift)
+      // roll(x, −shift): token (w0 + j + shift) mod L, counted without a division
+      for (int j = 0, t = (w0 + shift) % L; j < I; ++j, t = t + 1 == L ? 0 : t + 1) tok[j] = t;
       for (int j = 0; j < I; ++j) off[j] = tok[j] * ld;
       transpose_keys(qkv + D + h * dh, off, I, dh, Kt);
       for (int j = 0; j < I; ++j) vrow[j] = qkv + static_cast<int64_t>(tok[j]) * ld + 2 * D + h * dh;

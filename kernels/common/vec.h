@@ -91,7 +91,11 @@ struct VecAvx512 {
       a[8 + e] = _mm512_shuffle_f32x4(c0, c2, 0xDD);
       a[12 + e] = _mm512_shuffle_f32x4(c1, c3, 0xDD);
     }
-    for (int d = 0; d < n; ++d) _mm512_store_ps(out + d * 16, a[d]);
+    // unrolled with a test per row: as a loop to n, GCC spilled a[] and copied n rows
+    // with rep movsq (a sixth of window attention's key setup)
+#pragma GCC unroll 16
+    for (int d = 0; d < 16; ++d)
+      if (d < n) _mm512_store_ps(out + d * 16, a[d]);
   }
   static R exp(R x) { return exp_v<arch>(x); }
   static R exp_softmax(R x) { return exp_softmax_v<arch>(x); }
