@@ -34,7 +34,7 @@ bool conflict(const plan::Op& a, const plan::Op& b) {
   auto meets = [&](const std::vector<int>& x, const std::vector<int>& y) {
     for (int i : x)
       for (int j : y)
-        if (i == j && (!by_frames || a.frame_floats(i) == 0 || a.frame_floats(i) != b.frame_floats(i))) return true;
+        if (i == j && (!by_frames || a.unit_floats(i) == 0 || a.unit_floats(i) != b.unit_floats(i))) return true;
     return false;
   };
   return meets(a.writes, b.reads) || meets(a.writes, b.writes) || meets(a.reads, b.writes);
@@ -44,14 +44,21 @@ void expect_barriers_exact(const plan::Plan& p, const std::string& what) {
   ASSERT_FALSE(p.ops.empty());
   size_t seg = 0;  // first op of the current barrier-free segment
   for (size_t j = 0; j < p.ops.size(); ++j) {
+    // trace-only ops run between barriers of their own, when tracing (run_ops)
+    if (p.ops[j].trace_only) {
+      EXPECT_FALSE(p.ops[j].barrier_after) << what << ": op " << j << " (" << p.ops[j].label << ")";
+      continue;
+    }
     for (size_t i = seg; i < j; ++i)
-      EXPECT_FALSE(conflict(p.ops[i], p.ops[j])) << what << ": op " << i << " (" << p.ops[i].label << ") and op " << j
+      EXPECT_FALSE(!p.ops[i].trace_only && conflict(p.ops[i], p.ops[j])) << what << ": op " << i << " (" << p.ops[i].label << ") and op " << j
                                                  << " (" << p.ops[j].label << ") with no barrier between";
     if (p.ops[j].barrier_after) {
       // Needed: the next op conflicts with some op of the segment this barrier closes.
-      ASSERT_LT(j + 1, p.ops.size()) << what << ": barrier after the last op";
+      size_t k = j + 1;  // the next op that runs when not tracing
+      while (k < p.ops.size() && p.ops[k].trace_only) ++k;
+      ASSERT_LT(k, p.ops.size()) << what << ": barrier after the last op";
       bool needed = false;
-      for (size_t i = seg; i <= j; ++i) needed |= conflict(p.ops[i], p.ops[j + 1]);
+      for (size_t i = seg; i <= j; ++i) needed |= !p.ops[i].trace_only && conflict(p.ops[i], p.ops[k]);
       EXPECT_TRUE(needed) << what << ": superfluous barrier after op " << j << " (" << p.ops[j].label << ")";
       seg = j + 1;
     }
@@ -68,22 +75,32 @@ TEST(Plan, BarriersCoverEveryHazardAndNoMore) {
   expect_barriers_exact(tower.plan(), "CLIP tower");
   // The base online window. The hand-placed schedule the plan replaced waited 68 times
   // per window (2 + 1 uncertainty/embedding, 7 per block × 8 blocks, 1 sensor norm,
-  // 2 per merge × 2, 2 restore, 2 head). Split by frames, the sensor encoder, the
-  // head and stage 0 but for its window attention need none: 2 per stage-0 block (into
-  // and out of the window attention), 1 into the first merge, 2 per merge, 7 per block
-  // of stages 1–2 (split by output panels), 2 restore.
+  // 2 per merge × 2, 2 restore, 2 head). Split by units of 4 frames (the last stage's
+  // tokens), the sensor encoder, the head, stage 0, its merge and stage 1 (M = 40: its
+  // GEMMs split by rows in float32) need none but into and out of each window attention
+  // (2 per block); stage 1's merge and the restore 2 each (their M = 20 GEMMs split by
+  // output panels), 7 per stage-2 block.
   AlignedFloats none;
   WindowBuffers b;
   const Config cfg = base_config(false);
   const plan::Plan p = plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
                                    [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
   expect_barriers_exact(p, "base online");
-  EXPECT_EQ(p.barriers(), 2 * cfg.depths[0] + 1 + 2 * 2 + 7 * (cfg.depths[1] + cfg.depths[2]) + 2);
+  EXPECT_EQ(p.barriers(), 2 * cfg.depths[0] + 2 * cfg.depths[1] + 2 + 7 * cfg.depths[2] + 2);
   int by_frames = 0;
-  for (const plan::Op& o : p.ops) by_frames += o.frames == cfg.frames;
-  // 2 uncertainty + embedding + 7 per sensor block + sensor norm; 7 per stage-0 block
-  // less its attention; head 2 + pose.
-  EXPECT_EQ(by_frames, 3 + 7 * cfg.sensor_depth + 1 + 6 * cfg.depths[0] + 3);
+  for (const plan::Op& o : p.ops) by_frames += o.frames == cfg.frames && o.units == cfg.frames / 4;
+  // 2 uncertainty + embedding + 7 per sensor block + sensor norm; 7 per stage-0 and
+  // stage-1 block less its attention; the merges' 2 + 1 ops (the second's GEMM by
+  // panels); stage 2's 2 LayerNorms per block and the final one; head 2 + pose.
+  EXPECT_EQ(by_frames, 3 + 7 * cfg.sensor_depth + 1 + 6 * (cfg.depths[0] + cfg.depths[1]) + 3 + 2 * cfg.depths[2] + 1 + 3);
+  // bf16, whose GEMMs split by rows from M = 20: stage 2, the merges and the restore by
+  // units too, so a window waits only into and out of its window attentions (the
+  // online sensor CLS after the restore reads every row, but runs only when tracing,
+  // between barriers of its own).
+  const plan::Plan pb = plan::build(nullptr, Isa::kScalar, Precision::kBf16, none,
+                                    [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
+  expect_barriers_exact(pb, "base online bf16");
+  EXPECT_EQ(pb.barriers(), 2 * (cfg.depths[0] + cfg.depths[1] + cfg.depths[2]));
 }
 
 class PlanIsa : public ::testing::TestWithParam<Isa> {};

@@ -179,19 +179,20 @@ void Builder::cross_attention(int q, int kv, int out, int T, Dim Nk, int C, int 
 
 namespace {
 
-// Ops whose rows are whole frames of the window: row-local row splits and row-split
-// GEMMs with M a multiple of T, and every op whose rows count Var::kFrames (the
-// per-frame sensor encoder: T frames in a window, a stream's new frames in a section
-// run; its GEMMs split by frames at any M, so its barriers hold for every frame count).
-void derive_frames(Plan& p, int T) {
-  if (T <= 0) return;
+// Ops whose rows are whole units of the window (Builder::frames): row-local row splits
+// and row-split GEMMs with M a multiple of the units (the HTT's [T / 2^s, ·] ops as well
+// as the [T, ·] ones), and every op whose rows count Var::kFrames (the per-frame sensor
+// encoder: T frames in a window, a stream's new frames in a section run; its GEMMs split
+// by units at any M, so its barriers hold for every frame count).
+void derive_frames(Plan& p, int T, int units) {
+  if (T <= 0 || units <= 0 || T % units != 0) return;
   for (Op& o : p.ops) {
     const int M = o.M.fixed;
     const bool per_frame = o.M.var == Var::kFrames && o.split != Split::kThread0;
     const bool rows =
         (o.split == Split::kRows && o.row_local) || (o.split == Split::kGemm && M >= gemm_row_split(o.w.type));
-    if (per_frame || (rows && o.M.var == Var::kNone && M > 0 && M % T == 0 && o.code != OpCode::kSensorCls))
-      o.frames = T;
+    if (per_frame || (rows && o.M.var == Var::kNone && M > 0 && M % units == 0 && o.code != OpCode::kSensorCls))
+      o.frames = T, o.units = units;
   }
 }
 
@@ -204,7 +205,7 @@ void derive_frames(Plan& p, int T) {
 void derive_barriers(Plan& p) {
   const size_t nb = p.buffers.size();
   // Who touched a buffer since the last barrier: bit 0 the team (any split), bit 1
-  // thread 0 alone, bit 2 the team by frames, with `width` floats per frame (kMixed:
+  // thread 0 alone, bit 2 the team by frames, with `width` floats per unit (kMixed:
   // read with several).
   constexpr size_t kMixed = ~size_t{0};
   std::vector<uint8_t> wr(nb), rd(nb);
@@ -213,7 +214,7 @@ void derive_barriers(Plan& p) {
   auto hazard = [&](const Op& o) {
     const uint8_t other = 7 & ~(who(o) == 1 ? 0 : who(o));  // what this op conflicts with
     auto frames_clash = [&](int b, uint8_t seen) {
-      const size_t w = o.frame_floats(b);
+      const size_t w = o.unit_floats(b);
       return who(o) == 4 && (seen & 4) && (w == 0 || width[b] != w);
     };
     for (int b : o.reads)
@@ -224,15 +225,21 @@ void derive_barriers(Plan& p) {
   };
   auto touch = [&](const Op& o, int b) {
     if (who(o) != 4) return;
-    const size_t w = o.frame_floats(b);
+    const size_t w = o.unit_floats(b);
     width[b] = width[b] == 0 ? w : width[b] == w ? w : kMixed;
   };
-  for (size_t i = 0; i < p.ops.size(); ++i) {
+  // Trace-only ops are left out: they run only when tracing, and then between two
+  // barriers of their own (run_ops).
+  auto next = [&](size_t i) {
+    while (i < p.ops.size() && p.ops[i].trace_only) ++i;
+    return i;
+  };
+  for (size_t i = next(0); i < p.ops.size(); i = next(i + 1)) {
     Op& o = p.ops[i];
     for (int b : o.reads) rd[b] |= who(o), touch(o, b);
     for (int b : o.writes) wr[b] |= who(o), touch(o, b);
-    const bool last = i + 1 == p.ops.size();
-    if (!last && hazard(p.ops[i + 1])) {
+    const size_t j = next(i + 1);
+    if (j < p.ops.size() && hazard(p.ops[j])) {
       o.barrier_after = true;
       std::fill(wr.begin(), wr.end(), 0);
       std::fill(rd.begin(), rd.end(), 0);
@@ -256,7 +263,7 @@ Plan build(const Params* params, Isa isa, Precision precision, AlignedFloats& pa
   if (params) params->release_all();  // the rest: small tensors folded into tables
   fill.plan_.isa = isa;
   fill.plan_.precision = precision;
-  derive_frames(fill.plan_, fill.frames_);
+  derive_frames(fill.plan_, fill.frames_, fill.units_);
   derive_barriers(fill.plan_);
   return std::move(fill.plan_);
 }
@@ -278,18 +285,19 @@ double Op::flops(const Vars& v) const {
   }
 }
 
-// What exec() touches per frame, by op code (the roles of in / in2 / out / aux there).
-size_t Op::frame_floats(int b) const {
+// What exec() touches per unit, by op code (the roles of in / in2 / out / aux there).
+size_t Op::unit_floats(int b) const {
   if (!frames) return 0;
   constexpr size_t S = Config::kSensors, F = Config::imu_floats();
-  const size_t rows = static_cast<size_t>(M.var == Var::kFrames ? M.per : M.fixed / frames);  // rows per frame
+  const size_t g = static_cast<size_t>(frames / units);  // frames per unit
+  const size_t rows = M.var == Var::kFrames ? M.per * g : static_cast<size_t>(M.fixed / units);  // rows per unit
   switch (code) {
     case OpCode::kLinear: return rows * (b == in ? ldx : ldy);
     case OpCode::kLayerNorm:
     case OpCode::kAddTable: return rows * K;
-    case OpCode::kUgsaAttention: return b == in ? S * 3 * K : b == in2 ? S : S * K;    // qkv, u, out
-    case OpCode::kSensorInput: return b == in || b == in2 ? F : b == aux ? S : S * K;  // imu, σ, u, z
-    case OpCode::kPoseOutput: return b == in ? K : b == out ? N * 9 : F;               // head, rotmat, σ, σ out
+    case OpCode::kUgsaAttention: return g * (b == in ? S * 3 * K : b == in2 ? S : S * K);    // qkv, u, out
+    case OpCode::kSensorInput: return g * (b == in || b == in2 ? F : b == aux ? S : S * K);  // imu, σ, u, z
+    case OpCode::kPoseOutput: return g * (b == in ? K : b == out ? N * 9 : F);               // head, rotmat, σ, σ out
     default: return 0;
   }
 }
@@ -364,15 +372,19 @@ void plan_arena(const Plan& p, AlignedFloats& arena, Run& run) {
 // ---- ops -------------------------------------------------------------------------------
 namespace {
 
-// Thread tid's rows of an op split by rows: whole frames when the op is by frames.
+// Thread tid's rows of an op split by rows: whole units when the op is by frames.
 Range rows(const Op& o, int M, int tid, int nt) {
   if (!o.frames) return share(M, tid, nt);
-  // Per-frame ops (Var::kFrames) run on the run's frame count, M.per rows each.
-  const int frames = o.M.var == Var::kFrames ? M / o.M.per : o.frames;
-  if (frames <= 0) return {0, 0};
-  const Range f = share(frames, tid, nt);
-  const int per = M / frames;
-  return {f.b * per, f.e * per};
+  if (o.M.var == Var::kFrames) {
+    // Per-frame ops run on the run's frame count F, M.per rows each, in units of g
+    // frames as every by-frames op (a stream's new frames may end in a short unit).
+    const int F = M / o.M.per, g = o.frames / o.units;
+    const Range u = share((F + g - 1) / g, tid, nt);
+    return {std::min(u.b * g, F) * o.M.per, std::min(u.e * g, F) * o.M.per};
+  }
+  const int per = M / o.units;  // rows per unit
+  const Range u = share(o.units, tid, nt);
+  return {u.b * per, u.e * per};
 }
 
 // One Linear split across the team: by rows when there are enough of them (every
@@ -588,18 +600,20 @@ void run_ops(const Plan& p, const Run& r, size_t begin, size_t end, team::Team& 
   const bool tracing = trace && *trace;
   for (size_t i = begin; i < end; ++i) {
     const Op& o = p.ops[i];
-    if (!o.trace_only || tracing) {
-      exec(o, r, tid, nt);
-      lap.op(o, i, r.vars);
+    if (o.trace_only) {
+      if (!tracing) continue;
+      team.barrier();  // the derived barriers leave trace-only ops out (derive_barriers)
     }
-    if (o.barrier_after) {
+    exec(o, r, tid, nt);
+    lap.op(o, i, r.vars);
+    if (o.barrier_after || o.trace_only) {
       team.barrier();
       lap.barrier(i);
     }
     // Traced: every thread has finished the op, thread 0 reports, the team waits until
     // it has been read (tracing allocates; it is for numerics checks, not speed).
     if (tracing && !o.traces.empty()) {
-      if (!o.barrier_after) team.barrier();
+      if (!o.barrier_after && !o.trace_only) team.barrier();
       if (tid == 0)
         for (const Trace& t : o.traces) {
           std::vector<int64_t> shape;

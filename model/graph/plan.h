@@ -149,9 +149,10 @@ struct Op {
   float f = 0.f;
   bool trace_only = false;  // runs only when tracing (the online sensor CLS)
   bool row_local = true;    // kRows: touches only its own rows of every buffer (not attention over rows)
-  // Derived: the op's M rows are `frames` whole frames of the window, split by frame, so
-  // every such op gives a thread the same frames and two in a row need no barrier.
-  int frames = 0;
+  // Derived: the op's M rows cover the window's `frames` frames in `units` equal runs
+  // (Builder::frames) and are split by whole units, so every such op gives a thread the
+  // same frames and two in a row need no barrier.
+  int frames = 0, units = 0;
   bool barrier_after = false;  // derived: the next op touches what another thread wrote
   std::vector<Trace> traces;
 
@@ -159,9 +160,9 @@ struct Op {
   double flops(const Vars& v) const;                                                    // multiply-adds × 2
   double bytes_read(const Vars& v) const;                                               // weights + input activations
   double weight_bytes() const;                                                          // packed panels (GEMMs)
-  // By-frames ops: the floats of buffer `buf` that one frame's work reads or writes (its
-  // layout of the buffer: frame f owns [f·w, (f+1)·w)); 0 when unknown.
-  size_t frame_floats(int buf) const;
+  // By-frames ops: the floats of buffer `buf` that one unit's work reads or writes (its
+  // layout of the buffer: unit u owns [u·w, (u+1)·w)); 0 when unknown.
+  size_t unit_floats(int buf) const;
 };
 
 struct Buffer {
@@ -197,10 +198,12 @@ std::vector<GemmShape> gemm_shapes(const Plan& p, const Vars& v);
 class Builder {
  public:
   Builder(const Params* params, Isa isa, Precision precision) : p_(params), isa_(isa), precision_(precision) {}
-  // The window's frame count: ops whose rows are whole frames (row-local, a multiple of
-  // T) are split by frames, which lets the barrier derivation chain them (SPEC §3's
-  // sensor encoder and every [T, C] op are per frame).
-  void frames(int T) { frames_ = T; }
+  // The window's frame count T and its split into `units` equal runs of frames: ops
+  // whose rows are whole units (row-local, a multiple of `units` rows, each row a run of
+  // consecutive frames) are split by units, which lets the barrier derivation chain
+  // them (SPEC §3's sensor encoder and every [T, C] op are per frame; an HTT stage's
+  // tokens are runs of 2^s frames, so its last stage's tokens are the window's units).
+  void frames(int T, int units) { frames_ = T, units_ = units; }
 
   int buffer(const std::string& name, size_t floats);
   int external(const std::string& name);
@@ -242,7 +245,7 @@ class Builder {
   const Params* p_;
   Isa isa_;
   Precision precision_;
-  int frames_ = 0;
+  int frames_ = 0, units_ = 0;
   float* base_ = nullptr;
   size_t off_ = 0;
   Plan plan_;

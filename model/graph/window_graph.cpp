@@ -21,7 +21,8 @@ using plan::Var;
 void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   const int T = cfg.frames, C = cfg.dim, c = cfg.sensor_dim, F = cfg.imu_floats(), S = Config::kSensors;
   const size_t R = static_cast<size_t>(T) * C;
-  g.frames(T);
+  // units: the last HTT stage's tokens (each 2^(stages−1) frames; Config checks T divides)
+  g.frames(T, T >> (cfg.stages() - 1));
   // Buffers by role, each reused by every op of that role: the residual stream x, its
   // normed copy n, qkv, attention output, MLP hidden; the text side likewise.
   const size_t hid = std::max({static_cast<size_t>(cfg.mlp_ratio) * R, static_cast<size_t>(T) * S * cfg.sensor_mlp, R});
