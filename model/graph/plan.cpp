@@ -289,7 +289,7 @@ double Op::flops(const Vars& v) const {
 size_t Op::unit_floats(int b) const {
   if (!frames) return 0;
   constexpr size_t S = Config::kSensors, F = Config::imu_floats();
-  const size_t g = static_cast<size_t>(frames / units);  // frames per unit
+  const size_t g = static_cast<size_t>(frames / units);                                          // frames per unit
   const size_t rows = M.var == Var::kFrames ? M.per * g : static_cast<size_t>(M.fixed / units);  // rows per unit
   switch (code) {
     case OpCode::kLinear: return rows * (b == in ? ldx : ldy);
