@@ -13,7 +13,7 @@
 // puts frames on the SIMD axis (6 keys only): W frames' rows of the [T·6, 3c] layout
 // transposed into lanes (columns: in registers on AVX-512, gathers elsewhere),
 // everything per frame in lanes (its softmax is across 6 registers, lane by lane, with
-// the same exp_softmax), outputs scattered through a stack buffer.
+// the same exp_softmax), outputs transposed back into rows the same way.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -326,16 +326,27 @@ struct Attention {
     }
   }
 
+  // The inverse of columns: base[off[l] + d] = in[d·W + l] for d < n, l < rows.
+  static void rows_from_columns(const float* in, int n, float* base, const int32_t* off, int rows) {
+    for (int d0 = 0; d0 < n; d0 += W) {
+      const int m = std::min(W, n - d0);
+      if constexpr (requires { V::transpose_cols(in, m, base, off, rows); })
+        V::transpose_cols(in + d0 * W, m, base + d0, off, rows);
+      else
+        for (int l = 0; l < rows; ++l)
+          for (int d = 0; d < m; ++d) base[off[l] + d0 + d] = in[(d0 + d) * W + l];
+    }
+  }
+
   // UGSA: W frames per step in the lanes. Tail frames repeat the last frame of the
   // range (gathers stay in bounds) and are not written.
   static void ugsa(const float* qkv, const float* u, int T, int c, int heads, float* out, int t_begin, int t_end) {
     (void)T;
     const int dh = c / heads, ld = 3 * c, fstride = 6 * ld;
     const float sq = static_cast<float>(std::sqrt(static_cast<double>(dh)));
-    alignas(64) int32_t fidx[W], uidx[W];
+    alignas(64) int32_t fidx[W], uidx[W], ooff[W];
     alignas(64) float Kr[6 * kUgsaMaxHeadDim * W], Vr[6 * kUgsaMaxHeadDim * W];
     alignas(64) float ob[kUgsaMaxHeadDim * W], qr[kUgsaMaxHeadDim * W];
-    alignas(64) float scr[6 * W];
     for (int t0 = t_begin; t0 < t_end; t0 += W) {
       const int nt = std::min(W, t_end - t0);
       for (int l = 0; l < W; ++l) {
@@ -345,9 +356,7 @@ struct Attention {
       }
       R sck[6];  // 1/(sqrt(dh)·u_k) per lane
       for (int k = 0; k < 6; ++k) {
-        V::store(scr + k * W, V::mul(V::set1(sq), V::gather(u + k, uidx)));
-        for (int l = 0; l < W; ++l) scr[k * W + l] = 1.f / scr[k * W + l];
-        sck[k] = V::load(scr + k * W);
+        sck[k] = V::div(V::set1(1.f), V::mul(V::set1(sq), V::gather(u + k, uidx)));
       }
       for (int h = 0; h < heads; ++h) {
         for (int k = 0; k < 6; ++k) {
@@ -372,18 +381,14 @@ struct Attention {
             s[k] = V::exp_softmax(V::sub(s[k], m));
             sum = V::add(sum, s[k]);
           }
-          V::store(scr, sum);
-          for (int l = 0; l < W; ++l) scr[l] = 1.f / scr[l];
-          const R inv = V::load(scr);
+          const R inv = V::div(V::set1(1.f), sum);
           for (int d = 0; d < dh; ++d) {
             R o = V::zero();
             for (int k = 0; k < 6; ++k) o = V::fmadd(s[k], V::load(Vr + (k * dh + d) * W), o);
             V::store(ob + d * W, V::mul(o, inv));
           }
-          for (int l = 0; l < nt; ++l) {
-            float* o = out + (static_cast<int64_t>(t0 + l) * 6 + jq) * c + h * dh;
-            for (int d = 0; d < dh; ++d) o[d] = ob[d * W + l];
-          }
+          for (int l = 0; l < nt; ++l) ooff[l] = ((t0 - t_begin + l) * 6 + jq) * c;
+          rows_from_columns(ob, dh, out + (static_cast<int64_t>(t_begin) * 6) * c + h * dh, ooff, nt);
         }
       }
     }

@@ -49,6 +49,7 @@ struct VecAvx512 {
   static R add(R a, R b) { return _mm512_add_ps(a, b); }
   static R sub(R a, R b) { return _mm512_sub_ps(a, b); }
   static R mul(R a, R b) { return _mm512_mul_ps(a, b); }
+  static R div(R a, R b) { return _mm512_div_ps(a, b); }
   static R max(R a, R b) { return _mm512_max_ps(a, b); }
   static R fmadd(R a, R b, R c) { return _mm512_fmadd_ps(a, b, c); }
   // c + p·b, or c itself when p == 0 (so 0·Inf adds nothing); branch-free by mask,
@@ -66,12 +67,9 @@ struct VecAvx512 {
   static R gather(const float* base, const int32_t* idx) {
     return _mm512_i32gather_ps(_mm512_loadu_si512(idx), base, 4);
   }
-  // out[d·16 + l] = base[off[l] + d] for d < n ≤ 16: 16 rows of n floats as n vectors
-  // over the rows, by masked row loads and a 16×16 in-register transpose (48 shuffles),
-  // in place of n gathers (UGSA; bench/RESULTS.md).
-  static void transpose_rows(const float* base, const int32_t* off, int n, float* out) {
-    __m512 r[16], a[16];
-    for (int l = 0; l < 16; ++l) r[l] = _mm512_maskz_loadu_ps(mask(n), base + off[l]);
+  // r[i] lane j ↔ r[j] lane i: the 16×16 transpose of 16 registers (48 shuffles).
+  static void transpose16(__m512 (&r)[16]) {
+    __m512 a[16];
     for (int i = 0; i < 16; i += 2) {  // per 128-bit lane: rows i, i+1 interleaved
       a[i] = _mm512_unpacklo_ps(r[i], r[i + 1]);
       a[i + 1] = _mm512_unpackhi_ps(r[i], r[i + 1]);
@@ -91,11 +89,30 @@ struct VecAvx512 {
       a[8 + e] = _mm512_shuffle_f32x4(c0, c2, 0xDD);
       a[12 + e] = _mm512_shuffle_f32x4(c1, c3, 0xDD);
     }
-    // unrolled with a test per row: as a loop to n, GCC spilled a[] and copied n rows
-    // with rep movsq (a sixth of window attention's key setup)
+    for (int i = 0; i < 16; ++i) r[i] = a[i];
+  }
+  // out[d·16 + l] = base[off[l] + d] for d < n ≤ 16: 16 rows of n floats as n vectors
+  // over the rows, by masked row loads and transpose16, in place of n gathers (UGSA;
+  // bench/RESULTS.md). The stores are unrolled with a test per row: as a loop to n,
+  // GCC spilled the registers and copied n rows with rep movsq.
+  static void transpose_rows(const float* base, const int32_t* off, int n, float* out) {
+    __m512 r[16];
+    for (int l = 0; l < 16; ++l) r[l] = _mm512_maskz_loadu_ps(mask(n), base + off[l]);
+    transpose16(r);
 #pragma GCC unroll 16
     for (int d = 0; d < 16; ++d)
-      if (d < n) _mm512_store_ps(out + d * 16, a[d]);
+      if (d < n) _mm512_store_ps(out + d * 16, r[d]);
+  }
+  // The inverse: base[off[l] + d] = in[d·16 + l] for d < n ≤ 16 and rows l < rows ≤ 16
+  // (UGSA's outputs, frames in lanes back to rows, in place of a scalar store per value).
+  static void transpose_cols(const float* in, int n, float* base, const int32_t* off, int rows) {
+    __m512 r[16];
+#pragma GCC unroll 16
+    for (int d = 0; d < 16; ++d) r[d] = d < n ? _mm512_load_ps(in + d * 16) : _mm512_setzero_ps();
+    transpose16(r);
+#pragma GCC unroll 16
+    for (int l = 0; l < 16; ++l)
+      if (l < rows) _mm512_mask_storeu_ps(base + off[l], mask(n), r[l]);
   }
   static R exp(R x) { return exp_v<arch>(x); }
   static R exp_softmax(R x) { return exp_softmax_v<arch>(x); }
@@ -123,6 +140,7 @@ struct VecAvx2 {
   static R add(R a, R b) { return _mm256_add_ps(a, b); }
   static R sub(R a, R b) { return _mm256_sub_ps(a, b); }
   static R mul(R a, R b) { return _mm256_mul_ps(a, b); }
+  static R div(R a, R b) { return _mm256_div_ps(a, b); }
   static R max(R a, R b) { return _mm256_max_ps(a, b); }
   static R fmadd(R a, R b, R c) { return _mm256_fmadd_ps(a, b, c); }
   // c + p·b, or c itself when p == 0 (so 0·Inf adds nothing).
@@ -175,6 +193,7 @@ struct VecNeon {
   static R add(R a, R b) { return vaddq_f32(a, b); }
   static R sub(R a, R b) { return vsubq_f32(a, b); }
   static R mul(R a, R b) { return vmulq_f32(a, b); }
+  static R div(R a, R b) { return vdivq_f32(a, b); }
   static R max(R a, R b) { return vbslq_f32(vcgtq_f32(a, b), a, b); }
   static R fmadd(R a, R b, R c) { return vfmaq_f32(c, a, b); }
   // c + p·b, or c itself when p == 0 (so 0·Inf adds nothing).
@@ -208,6 +227,7 @@ struct VecScalar {
   static R add(R a, R b) { return a + b; }
   static R sub(R a, R b) { return a - b; }
   static R mul(R a, R b) { return a * b; }
+  static R div(R a, R b) { return a / b; }
   static R max(R a, R b) { return a > b ? a : b; }
   static R fmadd(R a, R b, R c) { return std::fma(a, b, c); }
   static R fmadd_nz(float p, R b, R c) { return p != 0.f ? std::fma(p, b, c) : c; }
