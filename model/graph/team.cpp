@@ -33,9 +33,9 @@ Team::~Team() {
   for (std::thread& w : workers_) w.join();
 }
 
-uint32_t Team::wait_change(const std::atomic<uint32_t>& word, uint32_t seen) {
+uint32_t Team::wait_change(const std::atomic<uint32_t>& word, uint32_t seen, int spin_us) {
   using clock = std::chrono::steady_clock;
-  const clock::time_point until = clock::now() + std::chrono::microseconds(spin_us_);
+  const clock::time_point until = clock::now() + std::chrono::microseconds(spin_us);
   for (unsigned i = 1;; ++i) {
     const uint32_t v = word.load(std::memory_order_acquire);
     if (v != seen) return v;
@@ -57,7 +57,9 @@ void Team::wake(std::atomic<uint32_t>& word) {
   if (sleepers_.load(std::memory_order_seq_cst) > 0) word.notify_all();
 }
 
-void Team::barrier() {
+void Team::barrier() { barrier_spin(spin_us_); }
+
+void Team::barrier_spin(int spin_us) {
   if (active_ == 1) return;
   const uint32_t gen = bar_.load(std::memory_order_acquire);
   // Each arrival releases its thread's writes into arrived_'s chain of RMWs; the last
@@ -67,7 +69,7 @@ void Team::barrier() {
     bar_.fetch_add(1, std::memory_order_seq_cst);
     wake(bar_);
   } else {
-    wait_change(bar_, gen);
+    wait_change(bar_, gen, spin_us);
   }
 }
 
@@ -87,6 +89,7 @@ void Team::run(void (*fn)(void*, int), void* ctx) {
     fn_ = fn, ctx_ = ctx;
     job_.fetch_add(1, std::memory_order_seq_cst);
     wake(job_);
+    barrier_spin(start_spin_us());  // every worker awake (kStartSpinUs)
     fn(ctx, 0);
     barrier();  // the join: every worker has finished fn
   }
@@ -122,8 +125,9 @@ void Team::run(void (*fn)(void*, int), void* ctx) {
 void Team::worker(int tid) {
   uint32_t seen = 0;
   for (;;) {
-    seen = wait_change(job_, seen);
+    seen = wait_change(job_, seen, spin_us_);
     if (stop_) return;
+    barrier_spin(start_spin_us());
     fn_(ctx_, tid);
     barrier();
   }

@@ -43,6 +43,13 @@ inline Range share(int n, int tid, int nt) {
 // window is ≈ 1–2 ms, so 100 µs keeps every in-window wait spinning while bounding
 // what a wait for a descheduled thread costs the core (bench/RESULTS.md).
 constexpr int kDefaultSpinUs = 100;
+// A run starts with every thread checked in, the caller spinning up to this long for
+// workers that slept between runs (their wake-up is late on a VM whose idle vCPU has
+// halted). A run that started without them had the threads' barrier waits outlast the
+// spin in turn, a futex sleep and wake at most barriers: with 10 ms between windows,
+// 2 threads took a median 5.0–5.4 ms against 2.0–2.2 on 1; with the check-in 2.2–2.3
+// (bench/RESULTS.md, "Waking the team").
+constexpr int kStartSpinUs = 2000;
 // adapt: the team times its runs on all threads and on the caller's thread alone and
 // keeps to the faster: it tries the other at run 16 and then every kProbeRuns runs, and
 // switches when that probe beats the median of the current mode's last 8 runs by 10 %
@@ -79,8 +86,11 @@ class Team {
 
  private:
   void worker(int tid);
-  // Returns once `word` differs from `seen`: spin up to spin_us_, then sleep.
-  uint32_t wait_change(const std::atomic<uint32_t>& word, uint32_t seen);
+  void barrier_spin(int spin_us);  // barrier() with its own spin limit
+  // The start's spin: kStartSpinUs, or none when the team never spins (spin_us 0).
+  int start_spin_us() const { return spin_us_ > 0 ? std::max(spin_us_, kStartSpinUs) : 0; }
+  // Returns once `word` differs from `seen`: spin up to spin_us, then sleep.
+  uint32_t wait_change(const std::atomic<uint32_t>& word, uint32_t seen, int spin_us);
   // After a change of `word`: wakes its sleepers, if there are any.
   void wake(std::atomic<uint32_t>& word);
 
