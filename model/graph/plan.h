@@ -102,7 +102,7 @@ enum class OpCode : uint8_t {
 // How an op's work is shared by the team.
 enum class Split : uint8_t {
   kGemm,     // by rows when M ≥ gemm_row_split(type), else by output panels (team_linear)
-  kRows,     // contiguous rows (whole frames when Op::frames is set)
+  kRows,     // contiguous rows (whole units of frames when Op::frames is set)
   kItems,    // contiguous work items (window attention: window × head)
   kThread0,  // thread 0 alone
   kLabels,   // label i on thread i mod nt
