@@ -353,6 +353,7 @@ struct Attention {
         const int t = std::min(t0 + l, t_end - 1);
         fidx[l] = t * fstride;
         uidx[l] = t * 6;
+        ooff[l] = (t0 - t_begin + l) * 6 * c;  // frame t0 + l's output rows, from t_begin's
       }
       R sck[6];  // 1/(sqrt(dh)·u_k) per lane
       for (int k = 0; k < 6; ++k) {
@@ -387,8 +388,7 @@ struct Attention {
             for (int k = 0; k < 6; ++k) o = V::fmadd(s[k], V::load(Vr + (k * dh + d) * W), o);
             V::store(ob + d * W, V::mul(o, inv));
           }
-          for (int l = 0; l < nt; ++l) ooff[l] = ((t0 - t_begin + l) * 6 + jq) * c;
-          rows_from_columns(ob, dh, out + (static_cast<int64_t>(t_begin) * 6) * c + h * dh, ooff, nt);
+          rows_from_columns(ob, dh, out + (static_cast<int64_t>(t_begin) * 6 + jq) * c + h * dh, ooff, nt);
         }
       }
     }
