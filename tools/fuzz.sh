@@ -7,6 +7,7 @@
 # tests/fuzz/regressions/<target>/ once fixed, with <input>.expect stating "accepted" or
 # "refused: <text of the message>": tests/test_corruption.cpp replays it and checks).
 #   tools/fuzz.sh [seconds per target (60)] [target...]
+# IMUTEXT_JOBS (default 2) targets run at a time.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
@@ -38,18 +39,29 @@ for t in "${targets[@]}"; do
 done
 /usr/bin/python3 tests/fuzz/make_seeds.py "$B/corpus" > /dev/null
 
+# Each libFuzzer process is single-threaded: run JOBS targets at a time (each still gets
+# its SECS), then judge them in order.
+fuzz_one() {
+  local t=$1 rc=0
+  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+    "$B/fuzz_$t" -max_total_time="$SECS" -timeout=20 -rss_limit_mb=2560 -max_len=524288 \
+    -print_final_stats=1 -artifact_prefix="$B/artifacts/$t/" "$B/corpus/$t" > "$B/fuzz_$t.log" 2>&1 || rc=$?
+  echo "$rc" > "$B/fuzz_$t.rc"
+}
+for t in "${targets[@]}"; do
+  mkdir -p "$B/corpus/$t" "$B/artifacts/$t"
+  rm -f "$B/fuzz_$t.rc"
+  while (($(jobs -rp | wc -l) >= JOBS)); do wait -n || true; done
+  echo "== fuzz_$t: ${SECS} s"
+  fuzz_one "$t" &
+done
+wait
+
 fail=0
 summary=()
 for t in "${targets[@]}"; do
-  mkdir -p "$B/corpus/$t" "$B/artifacts/$t"
   log=$B/fuzz_$t.log
-  echo "== fuzz_$t: ${SECS} s"
-  set +e
-  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-    "$B/fuzz_$t" -max_total_time="$SECS" -timeout=20 -rss_limit_mb=2560 -max_len=524288 \
-    -print_final_stats=1 -artifact_prefix="$B/artifacts/$t/" "$B/corpus/$t" > "$log" 2>&1
-  rc=$?
-  set -e
+  rc=$(cat "$B/fuzz_$t.rc" 2> /dev/null || echo 1)
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
   cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*' || echo "?")
   if ((rc == 0)) && ! [[ $execs =~ ^[0-9]+$ && $execs -gt 0 ]]; then
