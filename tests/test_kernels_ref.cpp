@@ -299,5 +299,22 @@ TEST(Preprocess, Sinusoid) {
   EXPECT_FLOAT_EQ(s[3], static_cast<float>(std::cos(0.01)));
 }
 
+// The plan's ops pass precomputed divisors; the plain engine and load-time tables do
+// not: both must give the same bits, and the divisors must be 10000^(2k/d).
+TEST(Preprocess, SinusoidDivisorsGiveTheSameBits) {
+  for (int d : {2, 4, 96, 512}) {
+    const std::vector<double> div = sinusoid_divisors(d);
+    ASSERT_EQ(div.size(), static_cast<size_t>(d / 2));
+    EXPECT_EQ(div[0], 1.0);
+    if (d >= 4) EXPECT_NEAR(div[d / 4], 100.0, 1e-12);  // 10000^(1/2)
+    std::vector<float> a(d, 0.25f), b(d, 0.25f);
+    for (double t : {0.0, 1.0, 37.5, -12.25, 1234.5678, 1e5 + 0.1}) {
+      sinusoid(t, d, a.data(), true);
+      sinusoid(t, d, b.data(), true, div.data());
+      for (int i = 0; i < d; ++i) ASSERT_EQ(a[i], b[i]) << "d " << d << " t " << t << " element " << i;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace imutext

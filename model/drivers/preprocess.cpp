@@ -37,9 +37,19 @@ void normalize_imu(const float* raw, int64_t frames, float acc_scale, float* out
   }
 }
 
-void sinusoid(double t, int d, float* out, bool accumulate) {
+namespace {
+double divisor(int k, int d) { return std::pow(10000.0, 2.0 * k / d); }
+}  // namespace
+
+std::vector<double> sinusoid_divisors(int d) {
+  std::vector<double> v(static_cast<size_t>(d / 2));
+  for (int k = 0; k < d / 2; ++k) v[k] = divisor(k, d);
+  return v;
+}
+
+void sinusoid(double t, int d, float* out, bool accumulate, const double* divisors) {
   for (int k = 0; 2 * k < d; ++k) {
-    const double arg = t / std::pow(10000.0, 2.0 * k / d);
+    const double arg = t / (divisors ? divisors[k] : divisor(k, d));
     const float s = static_cast<float>(std::sin(arg)), c = static_cast<float>(std::cos(arg));
     if (accumulate) {
       out[2 * k] += s;

@@ -2,6 +2,7 @@
 // Preprocessing ops that sit outside the fixed-shape graph: SPEC §1 root-frame
 // normalisation and the §5/§6 sinusoidal encodings.
 #include <cstdint>
+#include <vector>
 
 namespace imutext {
 
@@ -12,6 +13,10 @@ void normalize_imu(const float* raw, int64_t frames, float acc_scale, float* out
 
 // sinusoid_d(t)[2k] = sin(t / 10000^(2k/d)), [2k+1] = cos(...), in double, rounded to
 // float. d must be even. Adds into out[0..d) when `accumulate`, else writes.
-void sinusoid(double t, int d, float* out, bool accumulate);
+// `divisors`, when given, are sinusoid_divisors(d): the same values, so the same bits,
+// without a pow per pair (pow was 60 % of a sinusoid's time: 29 → 12 ns a pair).
+void sinusoid(double t, int d, float* out, bool accumulate, const double* divisors = nullptr);
+// 10000^(2k/d) for k < d/2.
+std::vector<double> sinusoid_divisors(int d);
 
 }  // namespace imutext

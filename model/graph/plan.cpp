@@ -471,16 +471,19 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
       return o.gemm(o.w, B[o.aux], 1, C, B[o.out], C, Epilogue::kBias, 0, o.w.N);
     }
     case OpCode::kTextInput: {
-      // in: clip [n, w], out: text rows [n+1, w]; c0: text.cls, c1: text.group [2, w].
-      if (tid != 0) return;
+      // in: clip [n, w], out: text rows [n+1, w] (CLS first); c0: text.cls, c1: text.group [2, w].
       const WindowLabels& lb = *r.labels;
       const int w = o.K;
-      std::copy_n(o.c0, w, B[o.out]);
-      for (int i = 0; i < lb.n; ++i) {
-        float* row = B[o.out] + static_cast<size_t>(i + 1) * w;
-        const float* g = o.c1 + lb.group[i] * w;
-        std::copy_n(B[o.in] + static_cast<size_t>(i) * w, w, row);
-        sinusoid(lb.time[i], w, row, true);
+      const Range s = rows(o, M, tid, nt);
+      for (int i = s.b; i < s.e; ++i) {
+        float* row = B[o.out] + static_cast<size_t>(i) * w;
+        if (i == 0) {
+          std::copy_n(o.c0, w, row);
+          continue;
+        }
+        const float* g = o.c1 + lb.group[i - 1] * w;
+        std::copy_n(B[o.in] + static_cast<size_t>(i - 1) * w, w, row);
+        sinusoid(lb.time[i - 1], w, row, true, o.divisors.data());
         for (int d = 0; d < w; ++d) row[d] += g[d];
       }
       return;
@@ -488,19 +491,23 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
     case OpCode::kFusionText: {
       // in: F_cls [C], in2: the text encoder's M [n+1, C] (M_0 first), out: M for the
       // fusion blocks; c0: fusion.group[1].
-      if (tid != 0) return;
-      const int C = o.K, R = M;
+      const int C = o.K;
+      const Range s = rows(o, M, tid, nt);
       const float* a = B[o.in];
       float* m = B[o.out];
-      std::copy_n(B[o.in2], static_cast<size_t>(R) * C, m);
-      double ab = 0, aa = 0, bb = 0;
-      for (int i = 0; i < C; ++i) ab += double(a[i]) * m[i], aa += double(a[i]) * a[i], bb += double(m[i]) * m[i];
-      r.out->sim = static_cast<float>(ab / std::sqrt(std::max(aa * bb, 1e-16)));
-      r.out->has_sim = true;
-      for (int i = 0; i < R; ++i) {
+      std::copy_n(B[o.in2] + static_cast<size_t>(s.b) * C, static_cast<size_t>(s.e - s.b) * C,
+                  m + static_cast<size_t>(s.b) * C);
+      for (int i = s.b; i < s.e; ++i) {
         float* row = m + static_cast<size_t>(i) * C;
+        if (i == 0) {  // before M_0 gets its group
+          double ab = 0, aa = 0, bb = 0;
+          for (int d = 0; d < C; ++d)
+            ab += double(a[d]) * row[d], aa += double(a[d]) * a[d], bb += double(row[d]) * row[d];
+          r.out->sim = static_cast<float>(ab / std::sqrt(std::max(aa * bb, 1e-16)));
+          r.out->has_sim = true;
+        }
         for (int d = 0; d < C; ++d) row[d] += o.c0[d];
-        if (i >= 1) sinusoid(r.labels->time[i - 1], C, row, true);
+        if (i >= 1) sinusoid(r.labels->time[i - 1], C, row, true, o.divisors.data());
       }
       return;
     }

@@ -89,8 +89,8 @@ enum class OpCode : uint8_t {
   kCrossAttention,   // §6
   kSensorInput,      // §3.1 σ = softplus(·) + floor, u_k = Σσ; §3.3 embedding z
   kSensorCls,        // cls(mean_t F): one row, thread 0
-  kTextInput,        // §5 CLS | clip + sinusoid + group, thread 0
-  kFusionText,       // §6 sim = cos(F_cls, M_0), then M += group + sinusoid, thread 0
+  kTextInput,        // §5 CLS | clip + sinusoid + group, by rows
+  kFusionText,       // §6 sim = cos(F_cls, M_0) (row 0's thread), then M += group + sinusoid, by rows
   kAddTable,         // x[t] += table[t] by rows
   kPoseOutput,       // §7 σ out, 6D → rotation matrices
   kClipEmbed,        // §5.1 token + position embedding of the live positions
@@ -147,8 +147,9 @@ struct Op {
   const float* c2 = nullptr;
   int heads = 0, window = 0, shift = 0;
   float f = 0.f;
-  bool trace_only = false;  // runs only when tracing (the online sensor CLS)
-  bool row_local = true;    // kRows: touches only its own rows of every buffer (not attention over rows)
+  std::vector<double> divisors;  // the op's sinusoid_divisors (§5 text.in, §6 fusion.text_in)
+  bool trace_only = false;       // runs only when tracing (the online sensor CLS)
+  bool row_local = true;         // kRows: touches only its own rows of every buffer (not attention over rows)
   // Derived: the op's M rows cover the window's `frames` frames in `units` equal runs
   // (Builder::frames) and are split by whole units, so every such op gives a thread the
   // same frames and two in a row need no barrier.

@@ -152,9 +152,10 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
     b.text_begin = g.ops();
     // §5 text: w̄_i = clip_i + sinusoid_w(time_i) + group[g_i], CLS first.
     {
-      plan::Op& o = g.op(OpCode::kTextInput, OpKind::kElementwise, Split::kThread0, {b.clip}, {tx});
+      plan::Op& o = g.op(OpCode::kTextInput, OpKind::kElementwise, Split::kRows, {b.clip}, {tx});
       o.label = "text.in";
       o.in = b.clip, o.out = tx, o.M = rows, o.K = w, o.c0 = g.constant("text.cls"), o.c1 = g.constant("text.group");
+      o.divisors = sinusoid_divisors(w);
       g.trace("text.clip.out", b.clip, {Dim(Var::kLabels), w});
       g.trace("text.in", tx, {rows, w});
     }
@@ -173,9 +174,11 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
     // §6 fusion inputs: sim = cos(F_cls, M_0) before M gets its group and sinusoid;
     // F += sinusoid_C(t) + group[0], folded into one table at load.
     {
-      plan::Op& o = g.op(OpCode::kFusionText, OpKind::kElementwise, Split::kThread0, {cls, b.text_out}, {m});
+      plan::Op& o = g.op(OpCode::kFusionText, OpKind::kElementwise, Split::kRows, {cls, b.text_out}, {m});
       o.label = "fusion.text_in";
       o.in = cls, o.in2 = b.text_out, o.out = m, o.M = rows, o.K = C;
+      o.divisors = sinusoid_divisors(C);
+      o.row_local = false;  // row 0's thread reads all of F_cls
       const float* group = g.constant("fusion.group");
       o.c0 = group ? group + C : nullptr;
     }
