@@ -463,11 +463,12 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
       if (tid != 0) return;
       const int C = o.K;
       const float* x = B[o.in];
-      for (int i = 0; i < C; ++i) {
-        float acc = 0.f;
-        for (int t = 0; t < M; ++t) acc += x[t * C + i];
-        B[o.aux][i] = acc / M;
-      }
+      // t outer, so the adds run along rows (vectorised); each column's sum keeps its order
+      float* mean = B[o.aux];
+      std::fill_n(mean, C, 0.f);
+      for (int t = 0; t < M; ++t)
+        for (int i = 0; i < C; ++i) mean[i] += x[t * C + i];
+      for (int i = 0; i < C; ++i) mean[i] /= M;
       return o.gemm(o.w, B[o.aux], 1, C, B[o.out], C, Epilogue::kBias, 0, o.w.N);
     }
     case OpCode::kTextInput: {
