@@ -105,6 +105,55 @@ TEST(Plan, BarriersCoverEveryHazardAndNoMore) {
   EXPECT_EQ(pb.barriers(), 2 * (cfg.depths[0] + cfg.depths[1] + cfg.depths[2]));
 }
 
+// The tail a stream hop may restrict (Builder::tail, Session::run_encoded): it starts
+// right after the window's last attention (online: the last HTT block's; offline: the
+// last fusion block's cross-attention), after a barrier, and holds only row-local ops
+// whose rows are whole units; an op that mixes rows cannot be put in it.
+TEST(Plan, TailIsEveryRowLocalOpAfterTheLastAttention) {
+  AlignedFloats none;
+  WindowBuffers b;
+  for (bool offline : {false, true})
+    for (Precision prec : {Precision::kF32, Precision::kBf16}) {
+      const Config cfg = base_config(offline);
+      const plan::Plan p =
+          plan::build(nullptr, Isa::kScalar, prec, none, [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
+      const std::string what = std::string(offline ? "offline " : "online ") + precision_name(prec);
+      size_t first = p.ops.size();
+      for (size_t i = 0; i < p.ops.size(); ++i)
+        if (p.ops[i].tail_units) {
+          first = i;
+          break;
+        }
+      ASSERT_LT(first, p.ops.size()) << what;
+      const std::string last_block = offline ? "fusion.blocks." + std::to_string(cfg.fusion->depth - 1) + ".xattn"
+                                             : "htt.stages." + std::to_string(cfg.stages() - 1) + ".blocks." +
+                                                   std::to_string(cfg.depths[cfg.stages() - 1] - 1) + ".attn";
+      EXPECT_EQ(p.ops[first].label, last_block + ".proj") << what;
+      EXPECT_EQ(p.ops[first - 1].kind, plan::OpKind::kAttention) << what;
+      EXPECT_TRUE(p.ops[first - 1].barrier_after) << what;
+      EXPECT_EQ(p.units, cfg.frames >> (cfg.stages() - 1)) << what;
+      for (size_t i = first; i < p.ops.size(); ++i) {
+        const plan::Op& o = p.ops[i];
+        if (o.trace_only) continue;
+        EXPECT_EQ(o.tail_units, p.units) << what << ": " << o.label;
+        EXPECT_TRUE(o.code == plan::OpCode::kLinear || o.code == plan::OpCode::kLayerNorm ||
+                    o.code == plan::OpCode::kPoseOutput)
+            << what << ": " << o.label;
+      }
+      for (size_t i = 0; i < first; ++i) EXPECT_EQ(p.ops[i].tail_units, 0) << what << ": " << p.ops[i].label;
+    }
+  // An attention op in the tail is refused.
+  const Config cfg = base_config(false);
+  EXPECT_THROW(plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
+                           [&](plan::Builder& g) {
+                             build_window_graph(g, cfg, b);
+                             const size_t at = g.ops();
+                             g.self_attention(0, 1, plan::Dim(cfg.frames), cfg.dim, 4);
+                             g.tail(at);
+                           }),
+               std::logic_error);
+}
+
 class PlanIsa : public ::testing::TestWithParam<Isa> {};
 
 TEST_P(PlanIsa, EveryOpRunsTheCompiledIsa) {

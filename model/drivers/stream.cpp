@@ -134,11 +134,12 @@ Stream::Stream(std::shared_ptr<const CompiledModel> cm, StreamOptions opt)
   }
 }
 
-// The due window as Session::run would compute it, each frame's sensor encoder run once.
-// The real frames not yet encoded, [max(encoded, window start), received), sit at
-// consecutive window positions; their rows go to the cache, then the window's T rows are
-// gathered from it (padding positions take frame 0's or the last frame's rows: identical
-// inputs, identical rows).
+// The due window's emitted frames as Session::run would compute them, each frame's
+// sensor encoder run once and the plan's tail (the last block's MLP, the restore, the
+// head) only on the units holding the emitted frames. The real frames not yet encoded,
+// [max(encoded, window start), received), sit at consecutive window positions; their
+// rows go to the cache, then the window's T rows are gathered from it (padding positions
+// take frame 0's or the last frame's rows: identical inputs, identical rows).
 const WindowOutputs& Stream::run_window() {
   const int T = cm_->config().frames, C = cm_->config().dim, F = cm_->config().sigma_floats();
   const int64_t start = core_.window_start(), from = std::max(encoded_, start), to = core_.received();
@@ -159,7 +160,7 @@ const WindowOutputs& Stream::run_window() {
     std::copy_n(enc_out_.data() + slot * C, C, w.out + static_cast<size_t>(i) * C);
     std::copy_n(enc_sigma_.data() + slot * F, F, w.sigma + static_cast<size_t>(i) * F);
   }
-  return session_.run_encoded();
+  return session_.run_encoded(core_.emit_pos(), core_.emit_count());
 }
 
 void Stream::run_and_deliver() {

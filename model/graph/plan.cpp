@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <stdexcept>
 
 #include "model/drivers/preprocess.h"
 #include "model/graph/team.h"
@@ -85,6 +87,17 @@ const float* Builder::constant(const std::string& name) {
   std::vector<float> scratch;
   if (dst) std::ranges::copy(p_->read(name, 0, n, scratch), dst);
   return dst;
+}
+
+void Builder::tail(size_t first) {
+  for (size_t i = first; i < plan_.ops.size(); ++i) {
+    Op& o = plan_.ops[i];
+    if (o.trace_only) continue;
+    const bool local = o.code == OpCode::kLinear || o.code == OpCode::kLayerNorm || o.code == OpCode::kPoseOutput;
+    if (!local || o.M.var != Var::kNone || units_ <= 0 || o.M.fixed % units_ != 0)
+      throw std::logic_error("plan: " + o.label + " cannot be in the tail (not row-local by units)");
+    o.tail_units = units_;
+  }
 }
 
 Op& Builder::op(OpCode code, OpKind kind, Split split, std::vector<int> reads, std::vector<int> writes) {
@@ -263,8 +276,20 @@ Plan build(const Params* params, Isa isa, Precision precision, AlignedFloats& pa
   if (params) params->release_all();  // the rest: small tensors folded into tables
   fill.plan_.isa = isa;
   fill.plan_.precision = precision;
+  fill.plan_.units = fill.units_;
   derive_frames(fill.plan_, fill.frames_, fill.units_);
   derive_barriers(fill.plan_);
+  // A tail starts after a barrier: its first op may give a thread rows another wrote.
+  const std::vector<Op>& ops = fill.plan_.ops;
+  for (size_t i = 0, prev = SIZE_MAX; i < ops.size(); ++i) {
+    if (ops[i].trace_only) continue;
+    if (ops[i].tail_units) {
+      if (prev != SIZE_MAX && !ops[prev].barrier_after)
+        throw std::logic_error("plan: the tail starts at " + ops[i].label + " without a barrier before it");
+      break;
+    }
+    prev = i;
+  }
   return std::move(fill.plan_);
 }
 
@@ -373,7 +398,8 @@ void plan_arena(const Plan& p, AlignedFloats& arena, Run& run) {
 namespace {
 
 // Thread tid's rows of an op split by rows: whole units when the op is by frames.
-Range rows(const Op& o, int M, int tid, int nt) {
+// `units`: the op's units in this run (fewer than o.units when a tail is restricted).
+Range rows(const Op& o, int M, int tid, int nt, int units) {
   if (!o.frames) return share(M, tid, nt);
   if (o.M.var == Var::kFrames) {
     // Per-frame ops run on the run's frame count F, M.per rows each, in units of g
@@ -382,19 +408,20 @@ Range rows(const Op& o, int M, int tid, int nt) {
     const Range u = share((F + g - 1) / g, tid, nt);
     return {std::min(u.b * g, F) * o.M.per, std::min(u.e * g, F) * o.M.per};
   }
-  const int per = M / o.units;  // rows per unit
-  const Range u = share(o.units, tid, nt);
+  const int per = M / units;  // rows per unit
+  const Range u = share(units, tid, nt);
   return {u.b * per, u.e * per};
 }
+Range rows(const Op& o, int M, int tid, int nt) { return rows(o, M, tid, nt, o.units); }
 
 // One Linear split across the team: by rows when there are enough of them (every
 // thread streams the whole panel set from L2), else by whole output panels.
-void team_linear(const Op& o, const float* x, int M, float* y, int tid, int nt) {
+void team_linear(const Op& o, const float* x, int M, float* y, int tid, int nt, int units) {
   const PackedGemm& w = o.w;
   if (M <= 0) return;
   if (nt == 1) return o.gemm(w, x, M, o.ldx, y, o.ldy, o.epilogue, 0, w.N);
   if (M >= gemm_row_split(w.type) || o.frames) {  // by-frames GEMMs always split by rows (derive_frames)
-    const Range r = rows(o, M, tid, nt);
+    const Range r = rows(o, M, tid, nt, units);
     if (!r.empty())
       o.gemm(w, x + static_cast<size_t>(r.b) * o.ldx, r.e - r.b, o.ldx, y + static_cast<size_t>(r.b) * o.ldy, o.ldy,
              o.epilogue, 0, w.N);
@@ -407,14 +434,23 @@ void team_linear(const Op& o, const float* x, int M, float* y, int tid, int nt) 
 
 void exec(const Op& o, const Run& r, int tid, int nt) {
   float* const* B = r.bufs.data();
-  const int M = o.M.at(r.vars);
+  int M = o.M.at(r.vars);
+  // A restricted tail op runs rows [row0, row0 + M): its units [tail_begin, tail_end).
+  size_t row0 = 0;
+  int units = o.units;
+  if (o.tail_units && r.tail_end > r.tail_begin) {
+    const int per = M / o.tail_units;
+    row0 = static_cast<size_t>(r.tail_begin) * per;
+    units = r.tail_end - r.tail_begin;
+    M = units * per;
+  }
   switch (o.code) {
-    case OpCode::kLinear: return team_linear(o, B[o.in], M, B[o.out], tid, nt);
+    case OpCode::kLinear: return team_linear(o, B[o.in] + row0 * o.ldx, M, B[o.out] + row0 * o.ldy, tid, nt, units);
     case OpCode::kLayerNorm: {
-      const Range s = rows(o, M, tid, nt);
+      const Range s = rows(o, M, tid, nt, units);
       if (!s.empty())
-        o.layernorm(B[o.in] + static_cast<size_t>(s.b) * o.K, s.e - s.b, o.K, o.K, o.c0, o.c1, team::kLnEps,
-                    B[o.out] + static_cast<size_t>(s.b) * o.K, o.K);
+        o.layernorm(B[o.in] + (row0 + s.b) * o.K, s.e - s.b, o.K, o.K, o.c0, o.c1, team::kLnEps,
+                    B[o.out] + (row0 + s.b) * o.K, o.K);
       return;
     }
     case OpCode::kUgsaAttention: {
@@ -520,9 +556,9 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
     }
     case OpCode::kPoseOutput: {
       // in: head out [T, Y], in2: σ [T, 72]; out: rotmat [T, J·9], aux: σ out [T, 72].
-      const Range s = rows(o, M, tid, nt);
+      const Range s = rows(o, M, tid, nt, units);
       const int Y = o.K, J = o.N;
-      for (int t = s.b; t < s.e; ++t) {
+      for (int t = static_cast<int>(row0) + s.b; t < static_cast<int>(row0) + s.e; ++t) {
         constexpr int F = Config::sigma_floats();
         std::copy_n(B[o.in2] + t * F, F, B[o.aux] + t * F);
         o.pose->rot6d(B[o.in] + t * Y, J, B[o.out] + static_cast<size_t>(t) * J * 9);

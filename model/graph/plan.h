@@ -149,7 +149,10 @@ struct Op {
   float f = 0.f;
   std::vector<double> divisors;  // the op's sinusoid_divisors (§5 text.in, §6 fusion.text_in)
   bool trace_only = false;       // runs only when tracing (the online sensor CLS)
-  bool row_local = true;         // kRows: touches only its own rows of every buffer (not attention over rows)
+  // > 0: a tail op (Builder::tail), its M rows in tail_units equal runs, of which a run
+  // may compute only some (Run::tail_begin/end).
+  int tail_units = 0;
+  bool row_local = true;  // kRows: touches only its own rows of every buffer (not attention over rows)
   // Derived: the op's M rows cover the window's `frames` frames in `units` equal runs
   // (Builder::frames) and are split by whole units, so every such op gives a thread the
   // same frames and two in a row need no barrier.
@@ -175,6 +178,7 @@ struct Buffer {
 struct Plan {
   Isa isa = Isa::kScalar;
   Precision precision = Precision::kF32;
+  int units = 0;  // Builder::frames: the window's units
   std::vector<Buffer> buffers;
   std::vector<Op> ops;
   size_t arena_floats() const;
@@ -205,6 +209,12 @@ class Builder {
   // them (SPEC §3's sensor encoder and every [T, C] op are per frame; an HTT stage's
   // tokens are runs of 2^s frames, so its last stage's tokens are the window's units).
   void frames(int T, int units) { frames_ = T, units_ = units; }
+  // Ops [first, end) are the tail: row-local to the end of the plan (Linear, LayerNorm,
+  // pose output; trace-only ops aside), each op's rows whole units, after a barrier, so
+  // a run that needs only some frames (a stream hop emits 5 of 80) may compute only
+  // their units (Run::tail_begin/end) and get those rows' bits. Throws std::logic_error
+  // for an op that is not row-local.
+  void tail(size_t first);
 
   int buffer(const std::string& name, size_t floats);
   int external(const std::string& name);
@@ -269,6 +279,9 @@ struct Run {
   const int* len = nullptr;         // CLIP: live positions per label
   const int* off = nullptr;         // CLIP: first row per label
   int context = 0;
+  // tail_end > tail_begin: the tail ops (Op::tail_units) compute only the rows of units
+  // [tail_begin, tail_end); the other rows of their outputs are left as they were.
+  int tail_begin = 0, tail_end = 0;
 };
 
 // Milliseconds per op kind and per op summed over `windows` runs (thread 0's view),

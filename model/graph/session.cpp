@@ -84,6 +84,7 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
   run_.bufs[b.imu] = const_cast<float*>(imu);  // read only: no op writes the input
   run_.labels = labels;
   run_.vars = CompiledModel::vars(cfg, labels ? labels->n : 0);
+  run_.tail_begin = run_.tail_end = 0;  // every row
   if (labels) {
     const float* clip = labels->clip.data();
     if (labels->clip.empty() && labels->n > 0) {  // a window may have no labels at all
@@ -146,21 +147,33 @@ Session::SensorRows Session::encode_frames(const float* imu, int frames) {
   run_.labels = nullptr;
   run_.vars = CompiledModel::vars(cfg, 0);
   run_.vars[static_cast<int>(plan::Var::kFrames)] = frames;
+  run_.tail_begin = run_.tail_end = 0;
   plan::run_plan_ops(cm_->plan(), run_, 0, b.sensor_ops, *team_, opt_.profile ? &profile_ : nullptr, &trace_);
   return window_rows();
 }
 
-const WindowOutputs& Session::run_encoded() {
+const WindowOutputs& Session::run_encoded(int first, int count) {
   const Config& cfg = cm_->config();
   const std::string& source = cm_->model().path;
   if (cfg.offline()) throw Error(source + ": run_encoded is for online models (streaming, SPEC §8)");
+  if (count < 0) first = 0, count = cfg.frames;
+  if (first < 0 || count < 1 || first + count > cfg.frames)
+    throw Error("session: run_encoded needs frames within [0, " + std::to_string(cfg.frames) + "), got " +
+                std::to_string(first) + " + " + std::to_string(count));
   const plan::Plan& p = cm_->plan();
   run_.labels = nullptr;
   run_.vars = CompiledModel::vars(cfg, 0);
+  // The tail computes only the units holding the frames asked for (every row when
+  // profiling or tracing, whose figures and traces are the whole window's).
+  const int per = cfg.frames / p.units;
+  const bool part = !opt_.profile && !trace_ && (first > 0 || count < cfg.frames);
+  run_.tail_begin = part ? first / per : 0;
+  run_.tail_end = part ? (first + count + per - 1) / per : 0;
   if (opt_.profile) ++profile_.windows;
   plan::run_plan_ops(p, run_, cm_->buffers().sensor_ops, p.ops.size(), *team_, opt_.profile ? &profile_ : nullptr,
                      &trace_);
-  check_window_outputs(cfg, out_, source);
+  run_.tail_begin = run_.tail_end = 0;
+  check_window_outputs(cfg, out_, source, first, count);
   return out_;
 }
 

@@ -110,7 +110,10 @@ class Session {
   //    sensor.out [frames, C] and σ [frames, 72], valid until the next call;
   //  - window_rows() is where the rest of the window reads them: the caller writes the
   //    window's T rows there (the same buffers: copy encode_frames' rows out first);
-  //  - run_encoded runs the rest (SPEC §4–§7) on them. Online models only.
+  //  - run_encoded runs the rest (SPEC §4–§7) on them. Online models only. Given
+  //    `first` and `count`, only window frames [first, first + count) of the outputs
+  //    are due (a stream hop emits 5): the plan's tail computes only the units holding
+  //    them (Builder::tail) and only they are checked; the other rows are stale.
   // Together they give what run() gives on the same window, bit for bit, and allocate
   // nothing.
   struct SensorRows {
@@ -119,7 +122,7 @@ class Session {
   };
   SensorRows encode_frames(const float* imu, int frames);
   SensorRows window_rows();
-  const WindowOutputs& run_encoded();
+  const WindowOutputs& run_encoded(int first = 0, int count = -1);
 
   size_t arena_bytes() const { return arena_.size() * sizeof(float); }
   int threads() const { return opt_.threads; }

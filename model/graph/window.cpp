@@ -54,11 +54,14 @@ void check_window_inputs(const Config& cfg, const float* imu, const WindowLabels
 }
 
 namespace {
-void check_finite(const std::vector<float>& v, int per_frame, const char* name, const std::string& source) {
+void check_finite(const std::vector<float>& v, int per_frame, const char* name, const std::string& source, int first,
+                  int count) {
+  const size_t b = static_cast<size_t>(first) * per_frame,
+               e = count < 0 ? v.size() : static_cast<size_t>(first + count) * per_frame;
   bool bad = false;
-  for (float x : v) bad |= !(std::fabs(x) <= 3.4028235e38f);  // NaN fails too
+  for (size_t i = b; i < e; ++i) bad |= !(std::fabs(v[i]) <= 3.4028235e38f);  // NaN fails too
   if (!bad) return;
-  for (size_t i = 0; i < v.size(); ++i) {
+  for (size_t i = b; i < e; ++i) {
     if (std::isfinite(v[i])) continue;
     throw Error(source + ": output '" + name + "' frame " + std::to_string(i / per_frame) + " value " +
                 std::to_string(i % per_frame) + " is " + (std::isnan(v[i]) ? "NaN" : "infinite") +
@@ -67,10 +70,11 @@ void check_finite(const std::vector<float>& v, int per_frame, const char* name, 
 }
 }  // namespace
 
-void check_window_outputs(const Config& cfg, const WindowOutputs& out, const std::string& source) {
-  check_finite(out.sigma, cfg.sigma_floats(), "sigma", source);
-  check_finite(out.head_out, cfg.head_out(), "head_out", source);
-  check_finite(out.rotmat, cfg.rotmat_floats(), "rotmat", source);
+void check_window_outputs(const Config& cfg, const WindowOutputs& out, const std::string& source, int first,
+                          int count) {
+  check_finite(out.sigma, cfg.sigma_floats(), "sigma", source, first, count);
+  check_finite(out.head_out, cfg.head_out(), "head_out", source, first, count);
+  check_finite(out.rotmat, cfg.rotmat_floats(), "rotmat", source, first, count);
   if (out.has_sim && !std::isfinite(out.sim)) throw Error(source + ": output 'sim' is not finite");
 }
 

@@ -49,6 +49,8 @@ void check_window_inputs(const Config& cfg, const float* imu, const WindowLabels
 // ("<source>: output 'rotmat' frame 12 value 40 is NaN"). Finite inputs can still
 // overflow with extreme weights; a NaN pose must not reach the caller silently. Both
 // engines call it (a scan of T·345 floats: ≈0.1 % of a base window).
-void check_window_outputs(const Config& cfg, const WindowOutputs& out, const std::string& source);
+// Frames [first, first + count) of the outputs (count < 0: all of them).
+void check_window_outputs(const Config& cfg, const WindowOutputs& out, const std::string& source, int first = 0,
+                          int count = -1);
 
 }  // namespace imutext

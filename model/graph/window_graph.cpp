@@ -39,12 +39,15 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   // §3 is per frame: its rows count frames (T in a window, a stream's new frames).
   const Dim frames(Var::kFrames), tokens(Var::kFrames, 0, S);
 
+  // Where the tail starts (Builder::tail): after the last op that mixes frames.
+  size_t tail = 0;
   // x += proj(attention(qkv(LN1(x)))), `attend` adding the attention op itself.
   auto attention_block = [&](const std::string& pre, const char* attn, int xs, int ns, int q, int a, Dim rows, int D,
                              auto attend) {
     g.layernorm(pre + ".norm1", xs, ns, rows, D);
     g.linear(pre + "." + attn + ".qkv", ns, q, rows, D, 3 * D, Epilogue::kBias);
     attend();
+    tail = g.ops();
     if (g.last().label.empty()) g.last().label = pre + "." + attn;
     g.linear(pre + "." + attn + ".proj", a, xs, rows, D, D, Epilogue::kBiasResidual);
   };
@@ -210,6 +213,7 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
       g.linear(pre + ".xattn.q", n, qkv, T, C, C, Epilogue::kBias);
       g.cross_attention(qkv, kv, att, T, rows, C, heads);
       g.last().label = pre + ".xattn";
+      tail = g.ops();
       g.linear(pre + ".xattn.proj", att, x, T, C, C, Epilogue::kBiasResidual);
       mlp_block(pre, "norm3", x, n, h, T, C, cfg.mlp_ratio * C);
       g.trace(pre + ".out", x, {T, C});
@@ -226,6 +230,8 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   o.label = "head.rotmat";
   o.in = b.head, o.in2 = sigma, o.out = b.rotmat, o.aux = b.sigma_out, o.M = T, o.K = Y, o.N = cfg.num_joints();
   o.pose = &g.pose();
+  // The rest is per token or per frame: a stream hop computes only its emitted frames' units.
+  g.tail(tail);
 }
 
 }  // namespace imutext
