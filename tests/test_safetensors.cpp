@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iterator>
 #include <limits>
 #include <random>
 #include <string>
@@ -112,6 +113,14 @@ TEST(SafeTensors, WriteThenOpenMapped) {
     SafeTensors moved = SafeTensors::open(path);
     SafeTensors other = std::move(moved);
     check_sample(other);
+  }
+  // write() streams the tensors one by one: the file must be bytes(), byte for byte.
+  {
+    const std::vector<std::byte> want = sample_writer().bytes();
+    std::ifstream in(path, std::ios::binary);
+    const std::string got((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    ASSERT_EQ(got.size(), want.size());
+    EXPECT_EQ(std::memcmp(got.data(), want.data(), want.size()), 0);
   }
   std::filesystem::remove(path);
   EXPECT_ERROR(sample_writer().write("/nonexistent-dir/x.safetensors"), "/nonexistent-dir/x.safetensors",

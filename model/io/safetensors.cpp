@@ -514,7 +514,7 @@ void SafeTensorsWriter::add_i32(const std::string& name, std::vector<int64_t> sh
 
 void SafeTensorsWriter::set_metadata(const std::string& key, const std::string& value) { metadata_[key] = value; }
 
-std::vector<std::byte> SafeTensorsWriter::bytes() const {
+std::string SafeTensorsWriter::header() const {
   json header = json::object();
   if (!metadata_.empty()) header["__metadata__"] = metadata_;
   size_t offset = 0;
@@ -530,7 +530,14 @@ std::vector<std::byte> SafeTensorsWriter::bytes() const {
     throw Error("SafeTensorsWriter: cannot encode the header: " + escaped(e.what()));
   }
   text.append((8 - text.size() % 8) % 8, ' ');
-  std::vector<std::byte> out(8 + text.size() + offset);
+  return text;
+}
+
+std::vector<std::byte> SafeTensorsWriter::bytes() const {
+  const std::string text = header();
+  size_t data = 0;
+  for (const auto& [_, e] : tensors_) data += e.data.size();
+  std::vector<std::byte> out(8 + text.size() + data);
   const uint64_t n = text.size();
   std::memcpy(out.data(), &n, 8);
   std::memcpy(out.data() + 8, text.data(), text.size());
@@ -543,10 +550,15 @@ std::vector<std::byte> SafeTensorsWriter::bytes() const {
 }
 
 void SafeTensorsWriter::write(const std::string& path) const {
-  const std::vector<std::byte> b = bytes();
+  // Written piece by piece, not through bytes(): a long sequence's outputs are not held
+  // a second time (1 h at 60 Hz of `imutext run` outputs is ≈ 300 MB).
+  const std::string text = header();
+  const uint64_t n = text.size();
   std::FILE* f = std::fopen(path.c_str(), "wb");
   if (!f) throw Error(path + ": cannot write: " + std::strerror(errno));
-  const bool ok = std::fwrite(b.data(), 1, b.size(), f) == b.size();
+  bool ok = std::fwrite(&n, 1, 8, f) == 8 && std::fwrite(text.data(), 1, text.size(), f) == text.size();
+  for (const auto& [_, e] : tensors_)
+    if (ok && !e.data.empty()) ok = std::fwrite(e.data.data(), 1, e.data.size(), f) == e.data.size();
   const int saved = errno;
   if (std::fclose(f) != 0 || !ok) {
     throw Error(path + ": cannot write: " + std::strerror(ok ? errno : saved));

@@ -102,6 +102,7 @@ class SafeTensorsWriter {
     std::vector<int64_t> shape;
     std::vector<std::byte> data;
   };
+  std::string header() const;  // the JSON header, padded to a multiple of 8
   std::map<std::string, Entry> tensors_;
   std::map<std::string, std::string> metadata_;
 };
