@@ -12,6 +12,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <set>
 #include <utility>
@@ -533,32 +534,33 @@ std::string SafeTensorsWriter::header() const {
   return text;
 }
 
-std::vector<std::byte> SafeTensorsWriter::bytes() const {
+// The file as its pieces in order (length, header, each tensor's data): what bytes()
+// gathers and write() streams.
+void SafeTensorsWriter::pieces(const std::function<void(const void*, size_t)>& put) const {
   const std::string text = header();
-  size_t data = 0;
-  for (const auto& [_, e] : tensors_) data += e.data.size();
-  std::vector<std::byte> out(8 + text.size() + data);
   const uint64_t n = text.size();
-  std::memcpy(out.data(), &n, 8);
-  std::memcpy(out.data() + 8, text.data(), text.size());
-  std::byte* p = out.data() + 8 + text.size();
-  for (const auto& [_, e] : tensors_) {
-    if (!e.data.empty()) std::memcpy(p, e.data.data(), e.data.size());
-    p += e.data.size();
-  }
+  put(&n, 8);
+  put(text.data(), text.size());
+  for (const auto& [_, e] : tensors_)
+    if (!e.data.empty()) put(e.data.data(), e.data.size());
+}
+
+std::vector<std::byte> SafeTensorsWriter::bytes() const {
+  std::vector<std::byte> out;
+  pieces([&](const void* p, size_t n) {
+    const auto* b = static_cast<const std::byte*>(p);
+    out.insert(out.end(), b, b + n);
+  });
   return out;
 }
 
 void SafeTensorsWriter::write(const std::string& path) const {
-  // Written piece by piece, not through bytes(): a long sequence's outputs are not held
-  // a second time (1 h at 60 Hz of `imutext run` outputs is ≈ 300 MB).
-  const std::string text = header();
-  const uint64_t n = text.size();
+  // Streamed, not through bytes(): a long sequence's outputs are not held a second time
+  // (1 h at 60 Hz of `imutext run` outputs is ≈ 300 MB).
   std::FILE* f = std::fopen(path.c_str(), "wb");
   if (!f) throw Error(path + ": cannot write: " + std::strerror(errno));
-  bool ok = std::fwrite(&n, 1, 8, f) == 8 && std::fwrite(text.data(), 1, text.size(), f) == text.size();
-  for (const auto& [_, e] : tensors_)
-    if (ok && !e.data.empty()) ok = std::fwrite(e.data.data(), 1, e.data.size(), f) == e.data.size();
+  bool ok = true;
+  pieces([&](const void* p, size_t n) { ok = ok && std::fwrite(p, 1, n, f) == n; });
   const int saved = errno;
   if (std::fclose(f) != 0 || !ok) {
     throw Error(path + ": cannot write: " + std::strerror(ok ? errno : saved));

@@ -6,6 +6,7 @@
 // bounds.
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <span>
@@ -103,6 +104,7 @@ class SafeTensorsWriter {
     std::vector<std::byte> data;
   };
   std::string header() const;  // the JSON header, padded to a multiple of 8
+  void pieces(const std::function<void(const void*, size_t)>& put) const;
   std::map<std::string, Entry> tensors_;
   std::map<std::string, std::string> metadata_;
 };
