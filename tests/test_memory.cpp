@@ -99,6 +99,27 @@ TEST(Memory, PlanHoldsNoPointerIntoTheWeightsFile) {
   }
 }
 
+// Loading scans every tensor and packing reads every weight, both out of the file
+// (SafeTensors::read): neither makes a page of the mapping resident. Read through the
+// mapping, one touch can map far more than its page (a whole large folio).
+TEST(Memory, LoadingAndReadingMapNoPageOfTheFile) {
+  for (const char* stem : {"tiny_online_stress", "tiny_offline_stress"}) {
+    const F32Model f(stem);
+    const void* base = f.model.params.source().data();
+    EXPECT_EQ(resident_bytes(base), 0) << stem << ": Model::load left pages resident";
+    std::vector<float> scratch;
+    const size_t n = f.model.params.size("head.fc1.weight");
+    const std::vector<float> read = [&] {
+      const auto r = f.model.params.read("head.fc1.weight", 0, n, scratch);
+      return std::vector<float>(r.begin(), r.end());
+    }();
+    EXPECT_EQ(resident_bytes(base), 0) << stem << ": Params::read went through the mapping";
+    const auto view = f.model.params.get("head.fc1.weight");  // the mapping itself
+    EXPECT_TRUE(std::equal(read.begin(), read.end(), view.begin(), view.end())) << stem;
+    EXPECT_GT(resident_bytes(base), 0) << stem << ": reading the view did not fault a page in";
+  }
+}
+
 // After compile the file is not resident; running windows does not bring it back;
 // the fast and the plain engine both still match the PyTorch golden.
 TEST(Memory, ReleasedFileStaysReleasedAndMatchesGolden) {

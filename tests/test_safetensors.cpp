@@ -127,6 +127,21 @@ TEST(SafeTensors, WriteThenOpenMapped) {
                "cannot write");
 }
 
+// add_f32_view writes the caller's floats where they are: the same file as add_f32,
+// and a change made before write() shows in the file (no copy was taken).
+TEST(SafeTensors, AddF32ViewWritesTheCallersFloats) {
+  std::vector<float> v{1.5f, -2.f, 3.25f, 0.f, -0.f, 1e-30f};
+  SafeTensorsWriter copy, view;
+  copy.add_f32("t", {2, 3}, v);
+  view.add_f32_view("t", {2, 3}, v);
+  EXPECT_EQ(copy.bytes(), view.bytes());
+  v[4] = 7.f;
+  EXPECT_EQ(parse(copy.bytes()).to_f32("t")[4], -0.f);
+  EXPECT_EQ(parse(view.bytes()).to_f32("t")[4], 7.f);
+  EXPECT_ERROR(view.add_f32_view("t", {6}, v), "'t'", "added twice");
+  EXPECT_ERROR(view.add_f32_view("u", {4}, v), "'u'");
+}
+
 TEST(SafeTensors, OpenRejectsMissingEmptyAndTinyFiles) {
   const std::string dir = ::testing::TempDir();
   EXPECT_ERROR(SafeTensors::open(dir + "does-not-exist.safetensors"), "does-not-exist.safetensors", "cannot open");
@@ -157,6 +172,40 @@ Bytes u16_file(const char* dtype, const std::vector<uint16_t>& v) {
   return assemble(std::string(R"({"h":{"dtype":")") + dtype + R"(","shape":[)" + n + R"(],"data_offsets":[0,)" +
                       std::to_string(2 * v.size()) + "]}}",
                   raw_of(v));
+}
+
+// A mapped file's to_f32 / read copy with pread, not through the mapping: against the
+// same bytes parsed in memory (memcpy), at offsets crossing the 16-bit block size; a
+// range past the tensor and a file cut short after open name the tensor.
+TEST(SafeTensors, MappedReadsEqualInMemoryReads) {
+  std::vector<uint16_t> h(65536 + 37);
+  for (size_t i = 0; i < h.size(); ++i) h[i] = static_cast<uint16_t>(i * 40503u);
+  const std::string path = ::testing::TempDir() + "imutext_pread.safetensors";
+  for (const char* dtype : {"F16", "BF16"}) {
+    const Bytes b = u16_file(dtype, h);
+    { std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(b.data()), b.size()); }
+    const SafeTensors mapped = SafeTensors::open(path), mem = parse(b);
+    const auto want = mem.to_f32("h");
+    const auto got = mapped.to_f32("h");
+    ASSERT_EQ(got.size(), want.size());
+    int bad = 0;
+    for (size_t i = 0; i < got.size(); ++i) bad += std::memcmp(&got[i], &want[i], 4) != 0;
+    EXPECT_EQ(bad, 0) << dtype;
+    for (const size_t at : {size_t{1}, size_t{4095}, size_t{4096}, size_t{61000}}) {
+      std::vector<float> part(4500);
+      const size_t n = std::min(part.size(), h.size() - at);
+      mapped.to_f32("h", at, n, part.data());
+      EXPECT_EQ(std::memcmp(part.data(), want.data() + at, 4 * n), 0) << dtype << " at " << at;
+    }
+    Bytes raw(101);
+    mapped.read("h", 3, raw);
+    EXPECT_EQ(std::memcmp(raw.data(), mapped.raw("h").data() + 3, raw.size()), 0) << dtype;
+    EXPECT_ERROR(mapped.read("h", 2 * h.size() - 100, raw), path, "'h'", "past its");
+    std::filesystem::resize_file(path, b.size() / 2);
+    std::vector<float> ten(10);
+    EXPECT_ERROR(mapped.to_f32("h", h.size() - 10, 10, ten.data()), path, "'h'", "shorter than when it was opened");
+  }
+  std::filesystem::remove(path);
 }
 
 TEST(SafeTensors, F16DecodesExactly) {

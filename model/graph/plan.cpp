@@ -132,9 +132,8 @@ PackedGemm Builder::pack(const std::string& weight, const std::string& bias, int
                                 " is past the bf16 GEMM's limit of " + std::to_string(kGemmBf16MaxK));
   float* dst = take(gemm_packed_floats(N, K, isa_, precision_));
   if (dst && p_) {
-    // Panels are independent: packed 64 K weights at a time (16-bit files converted per
-    // chunk), each chunk's file pages released once packed: the peak stays near the
-    // packed size.
+    // Panels are independent: packed 64 K weights at a time, each read out of the file
+    // (16-bit files converted per chunk): the peak stays near the packed size.
     const int nr = gemm_nr(isa_), rows = std::max(nr, (65536 / std::max(K, 1)) / nr * nr);
     std::vector<float> ws, bs;
     for (int n0 = 0; n0 < N; n0 += rows) {
@@ -143,7 +142,6 @@ PackedGemm Builder::pack(const std::string& weight, const std::string& bias, int
       const float* b = bias.empty() ? nullptr : p_->read(bias, n0, n, bs).data();
       gemm_pack(p_->read(weight, at, len, ws).data(), b, n, K, isa_, dst + gemm_packed_floats(n0, K, isa_, precision_),
                 precision_);
-      p_->release(weight, at, len);
     }
   }
   return gemm_packed(dst, N, K, isa_, precision_);
@@ -273,7 +271,7 @@ Plan build(const Params* params, Isa isa, Precision precision, AlignedFloats& pa
     fill.base_ = packed.data();
   }
   spec(fill);
-  if (params) params->release_all();  // the rest: small tensors folded into tables
+  if (params) params->release_all();  // pages the tables built from get()'s views mapped
   fill.plan_.isa = isa;
   fill.plan_.precision = precision;
   fill.plan_.units = fill.units_;

@@ -45,14 +45,11 @@ class SpecList {
 
 bool is_clip(std::string_view name) { return name.starts_with(kClipPrefix); }
 
-// Load-time passes over a mapped tensor go 1 MB at a time, releasing each chunk after
-// it (SafeTensors::release), so loading never holds a whole large tensor resident.
-constexpr size_t kChunkBytes = size_t{1} << 20;
-template <class F>
-void for_chunks(std::span<const std::byte> bytes, F&& f) {
-  for (size_t at = 0; at < bytes.size(); at += kChunkBytes)
-    f(bytes.subspan(at, std::min(kChunkBytes, bytes.size() - at)));
-}
+// Load-time passes over a mapped tensor read it 64 KB at a time (SafeTensors::read, not
+// through the mapping), so loading never holds a large tensor resident. 64 KB stays
+// under malloc's mmap threshold: a larger buffer, mmapped and freed, raises glibc's
+// thresholds, and the next ones stay resident on the heap after load (+0.5 MB peak, `imutext info` of base online).
+constexpr size_t kChunkBytes = size_t{1} << 16;
 
 // "'a', 'b', 'c' and 7 more": lists in error messages stay readable.
 std::string name_list(const std::vector<std::string>& names, size_t cap = 10) {
@@ -203,6 +200,7 @@ Params Params::bind_impl(const SafeTensors& file, const Config& cfg, bool view) 
 
   Params p;
   p.has_clip_ = with_clip;
+  std::vector<float> scratch(kChunkBytes / sizeof(float));
   for (const auto& spec : expected) {
     Tensor& t = p.tensors_[spec.name];
     const TensorInfo& info = file.info(spec.name);
@@ -221,22 +219,12 @@ Params Params::bind_impl(const SafeTensors& file, const Config& cfg, bool view) 
       check_finite(t.view, file.path(), spec.name);
       continue;
     }
-    // Scanned and released a chunk at a time: a 100 MB table is never all resident, and
-    // a 16-bit one is not converted for good.
-    std::vector<float> scratch;
-    const size_t chunk = kChunkBytes / t.elem;
-    for (size_t at = 0; at < t.n; at += chunk) {
-      const size_t k = std::min(chunk, t.n - at);
-      std::span<const float> f;
-      if (t.lazy) {
-        scratch.resize(k);
-        file.to_f32(spec.name, at, k, scratch.data());
-        f = scratch;
-      } else {
-        f = t.view.subspan(at, k);
-      }
+    // Scanned a chunk at a time: a 100 MB table is never all resident, and a 16-bit one
+    // is not converted for good.
+    for (size_t at = 0; at < t.n; at += scratch.size()) {
+      const std::span<float> f(scratch.data(), std::min(scratch.size(), t.n - at));
+      file.to_f32(spec.name, at, f.size(), f.data());
       if (first_nonfinite(f) != f.size()) check_finite(file.to_f32(spec.name), file.path(), spec.name);  // names it
-      file.release(raw.data() + at * t.elem, k * t.elem);
     }
   }
   return p;
@@ -251,12 +239,6 @@ Params Params::bind(std::shared_ptr<const SafeTensors> file, const Config& cfg) 
 }
 
 std::span<const std::byte> Params::source() const { return file_ ? file_->mapping() : std::span<const std::byte>{}; }
-
-void Params::release(std::string_view name, size_t offset, size_t n) const {
-  const Tensor& t = find(name);
-  if (file_ && !t.raw.empty() && offset <= t.n && n <= t.n - offset)
-    file_->release(t.raw.data() + offset * t.elem, n * t.elem);
-}
 
 void Params::release_all() const {
   if (file_) file_->release_all();
@@ -279,7 +261,7 @@ std::span<const float> Params::read(std::string_view name, size_t offset, size_t
   if (offset > t.n || n > t.n - offset)
     throw Error("parameter " + quote(name) + ": elements [" + std::to_string(offset) + ", +" + std::to_string(n) +
                 ") past its " + std::to_string(t.n));
-  if (!t.lazy) return t.view.subspan(offset, n);
+  if (t.raw.empty()) return t.view.subspan(offset, n);  // a copy
   scratch.resize(n);
   file_->to_f32(name, offset, n, scratch.data());
   return scratch;
@@ -317,12 +299,15 @@ Model bind_model(const SafeTensors& file, std::shared_ptr<const SafeTensors> kee
   m.params = keep ? Params::bind(std::move(keep), m.config) : Params::bind(file, m.config);
   if (m.params.has_clip()) {
     Sha256 h;
+    std::vector<std::byte> part(kChunkBytes);
     for (const auto& n : file.names()) {  // sorted by name, as SPEC §5 asks
       if (!is_clip(n)) continue;
-      for_chunks(file.raw(n), [&](std::span<const std::byte> part) {
-        h.update(part);
-        file.release(part.data(), part.size());
-      });
+      const TensorInfo& t = file.info(n);
+      for (size_t at = 0; at < t.end - t.begin; at += part.size()) {
+        const std::span<std::byte> p(part.data(), std::min(part.size(), t.end - t.begin - at));
+        file.read(n, at, p);
+        h.update(p);
+      }
     }
     m.clip_digest = h.hex_digest();
   }
@@ -334,8 +319,7 @@ Model bind_model(const SafeTensors& file, std::shared_ptr<const SafeTensors> kee
 Model Model::load(const std::string& path) {
   auto file = std::make_shared<const SafeTensors>(SafeTensors::open(path));
   Model m = bind_model(*file, file);
-  // Binding read every page (finiteness, CLIP digest); what runs reads them again: the
-  // fast engine once, to pack, the plain engine each window (from the page cache).
+  // open() parsed the header through the mapping; the tensors were read out of the file.
   m.params.release_all();
   return m;
 }

@@ -34,7 +34,7 @@ class Params {
   // The same on a mapped file the Params keeps: F32 tensors at a 4-byte aligned offset
   // are views into the mapping (no copy; little-endian hosts); F16 and BF16 tensors are
   // converted to F32 the first time get() asks for one (the plain engine), on the heap,
-  // and kept; read() converts a range without keeping it (what the fast engine packs).
+  // and kept; read() copies a range out without keeping it (what the fast engine packs).
   static Params bind(std::shared_ptr<const SafeTensors> file, const Config& cfg);
 
   Params() = default;
@@ -47,8 +47,9 @@ class Params {
   // tensor is converted once).
   std::span<const float> get(std::string_view name) const;
   size_t size(std::string_view name) const;  // elements
-  // Elements [offset, offset + n) of `name` as F32: a span into get()'s storage, or,
-  // for a 16-bit tensor not converted for good, converted into `scratch`.
+  // Elements [offset, offset + n) of `name` as F32: a span into a copy, or, for a
+  // tensor of a mapped file, read from the file into `scratch` (SafeTensors::read:
+  // no page of the mapping becomes resident).
   std::span<const float> read(std::string_view name, size_t offset, size_t n, std::vector<float>& scratch) const;
   size_t converted_bytes() const;  // heap F32 copies made so far (16-bit tensors, unaligned F32)
   const float* ptr(std::string_view name) const { return get(name).data(); }
@@ -58,11 +59,10 @@ class Params {
 
   // The mapped file the views point into (empty when every tensor is a copy).
   std::span<const std::byte> source() const;
-  // Drops the resident pages of the file under part of a tensor, or under every tensor
-  // (SafeTensors::release): the fast engine calls these once it has packed what it
-  // runs from. Views stay valid (a read faults the page back in from the page cache),
-  // so the plain engine still runs; copies are not touched.
-  void release(std::string_view name, size_t offset, size_t n) const;  // its elements [offset, offset + n)
+  // Drops the resident pages of the file (SafeTensors::release_all): the fast engine
+  // calls it once it has built what it runs from. Views stay valid (a read faults the
+  // page back in from the page cache), so the plain engine still runs; copies are not
+  // touched.
   void release_all() const;
 
  private:

@@ -142,6 +142,7 @@ struct SafeTensors::Impl {
   std::string path;
   void* map = nullptr;  // mmap'd file (open), or
   size_t map_size = 0;
+  int fd = -1;                      // the mapped file, for read()
   std::vector<std::byte> owned;     // copied bytes (from_bytes)
   const std::byte* data = nullptr;  // start of the data section
   size_t data_size = 0;
@@ -153,6 +154,7 @@ struct SafeTensors::Impl {
   Impl& operator=(const Impl&) = delete;
   ~Impl() {
     if (map) munmap(map, map_size);
+    if (fd >= 0) ::close(fd);
   }
 
   [[noreturn]] void fail(const std::string& msg) const { throw Error(path + ": " + msg); }
@@ -348,10 +350,7 @@ SafeTensors SafeTensors::open(const std::string& path) {
   impl->path = path;
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) impl->fail(std::string("cannot open: ") + std::strerror(errno));
-  struct FdGuard {
-    int fd;
-    ~FdGuard() { ::close(fd); }
-  } guard{fd};
+  impl->fd = fd;  // closed with impl, also when a check below throws
   struct stat st {};
   if (fstat(fd, &st) != 0) impl->fail(std::string("cannot stat: ") + std::strerror(errno));
   if (!S_ISREG(st.st_mode)) impl->fail("not a regular file");
@@ -403,16 +402,6 @@ std::span<const std::byte> SafeTensors::mapping() const {
   return {static_cast<const std::byte*>(impl_->map), impl_->map_size};
 }
 
-void SafeTensors::release(const void* p, size_t n) const {
-  const auto lo = reinterpret_cast<uintptr_t>(impl_->map), hi = lo + impl_->map_size;
-  const auto page = static_cast<uintptr_t>(sysconf(_SC_PAGESIZE));
-  const uintptr_t b = std::max(lo, (reinterpret_cast<uintptr_t>(p) + page - 1) & ~(page - 1));
-  const uintptr_t e = std::min(hi, (reinterpret_cast<uintptr_t>(p) + n) & ~(page - 1));
-  if (!impl_->map || e <= b) return;
-  // Advice only: a failure leaves the pages resident, which is still correct.
-  (void)madvise(reinterpret_cast<void*>(b), e - b, MADV_DONTNEED);
-}
-
 void SafeTensors::release_all() const {
   if (impl_->map) (void)madvise(impl_->map, impl_->map_size, MADV_DONTNEED);
 }
@@ -423,22 +412,51 @@ std::vector<float> SafeTensors::to_f32(std::string_view name) const {
   return out;
 }
 
+void SafeTensors::read(std::string_view name, size_t offset, std::span<std::byte> dst) const {
+  const TensorInfo& t = impl_->get(name);
+  const size_t size = t.end - t.begin;
+  if (offset > size || dst.size() > size - offset)
+    impl_->fail(t.name, "bytes [" + std::to_string(offset) + ", +" + std::to_string(dst.size()) + ") past its " +
+                            std::to_string(size));
+  if (impl_->fd < 0) {  // from_bytes
+    if (!dst.empty()) std::memcpy(dst.data(), impl_->data + t.begin + offset, dst.size());
+    return;
+  }
+  const size_t at = static_cast<size_t>(impl_->data - static_cast<const std::byte*>(impl_->map)) + t.begin + offset;
+  for (size_t done = 0; done < dst.size();) {
+    const ssize_t r = ::pread(impl_->fd, dst.data() + done, dst.size() - done, static_cast<off_t>(at + done));
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0)  // 0: the file shrank since it was opened
+      impl_->fail(t.name, "cannot read bytes [" + std::to_string(offset + done) + ", +" +
+                              std::to_string(dst.size() - done) +
+                              "): " + (r < 0 ? std::strerror(errno) : "the file is shorter than when it was opened"));
+    done += static_cast<size_t>(r);
+  }
+}
+
 void SafeTensors::to_f32(std::string_view name, size_t offset, size_t n, float* dst) const {
   const TensorInfo& t = impl_->get(name);
   if (offset > static_cast<size_t>(t.numel()) || n > static_cast<size_t>(t.numel()) - offset)
     impl_->fail(t.name, "elements [" + std::to_string(offset) + ", +" + std::to_string(n) + ") past its " +
                             std::to_string(t.numel()));
-  const std::byte* p = impl_->data + t.begin;
   switch (t.dtype) {
-    case DType::F32:
-      if (n) std::memcpy(dst, p + 4 * offset, n * 4);
-      break;
+    case DType::F32: read(name, 4 * offset, std::as_writable_bytes(std::span(dst, n))); break;
     case DType::F16:
-      for (size_t i = 0; i < n; ++i) dst[i] = f16_to_f32(load_le<uint16_t>(p + 2 * (offset + i)));
+    case DType::BF16: {
+      // Read a block of 16-bit values, then widen it.
+      const bool f16 = t.dtype == DType::F16;
+      std::byte block[8192];
+      for (size_t i = 0; i < n;) {
+        const size_t k = std::min(n - i, sizeof(block) / 2);
+        read(name, 2 * (offset + i), std::span(block, 2 * k));
+        for (size_t j = 0; j < k; ++j) {
+          const auto v = load_le<uint16_t>(block + 2 * j);
+          dst[i + j] = f16 ? f16_to_f32(v) : bf16_to_float(v);
+        }
+        i += k;
+      }
       break;
-    case DType::BF16:
-      for (size_t i = 0; i < n; ++i) dst[i] = bf16_to_float(load_le<uint16_t>(p + 2 * (offset + i)));
-      break;
+    }
     default: impl_->fail(t.name, "has dtype " + std::string(dtype_name(t.dtype)) + ", expected F32, F16 or BF16");
   }
 }
@@ -501,16 +519,25 @@ void writer_check(const std::string& name, const std::vector<int64_t>& shape, si
 
 }  // namespace
 
+void SafeTensorsWriter::add(const std::string& name, DType dtype, std::vector<int64_t> shape,
+                            std::span<const std::byte> data, bool copy) {
+  writer_check(name, shape, data.size() / dtype_size(dtype), tensors_.contains(name));
+  Entry& e = tensors_[name];
+  e.dtype = dtype, e.shape = std::move(shape);
+  if (copy) e.owned.assign(data.begin(), data.end()), data = e.owned;
+  e.data = data;
+}
+
 void SafeTensorsWriter::add_f32(const std::string& name, std::vector<int64_t> shape, std::span<const float> data) {
-  writer_check(name, shape, data.size(), tensors_.contains(name));
-  auto b = std::as_bytes(data);
-  tensors_[name] = Entry{DType::F32, std::move(shape), {b.begin(), b.end()}};
+  add(name, DType::F32, std::move(shape), std::as_bytes(data), true);
+}
+
+void SafeTensorsWriter::add_f32_view(const std::string& name, std::vector<int64_t> shape, std::span<const float> data) {
+  add(name, DType::F32, std::move(shape), std::as_bytes(data), false);
 }
 
 void SafeTensorsWriter::add_i32(const std::string& name, std::vector<int64_t> shape, std::span<const int32_t> data) {
-  writer_check(name, shape, data.size(), tensors_.contains(name));
-  auto b = std::as_bytes(data);
-  tensors_[name] = Entry{DType::I32, std::move(shape), {b.begin(), b.end()}};
+  add(name, DType::I32, std::move(shape), std::as_bytes(data), true);
 }
 
 void SafeTensorsWriter::set_metadata(const std::string& key, const std::string& value) { metadata_[key] = value; }

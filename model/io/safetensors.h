@@ -64,15 +64,21 @@ class SafeTensors {
   // The mapped file (empty for from_bytes): the address range Params views and the
   // fast engine must not point into.
   std::span<const std::byte> mapping() const;
-  // Drops this process's resident pages of [p, p + n) (the whole pages inside it) or of
-  // the whole mapping: madvise(MADV_DONTNEED). The mapping is PROT_READ and
-  // MAP_PRIVATE, so it never holds a private (copied-on-write) page: a later read maps
-  // the file's page again from the page cache (a minor fault, a disk read if the cache
-  // evicted it) and sees the same bytes. Only residency changes, never contents, so
-  // every view stays valid. A no-op for from_bytes and for ranges outside the mapping.
-  void release(const void* p, size_t n) const;
+  // Drops this process's resident pages of the whole mapping: madvise(MADV_DONTNEED).
+  // The mapping is PROT_READ and MAP_PRIVATE, so it never holds a private
+  // (copied-on-write) page: a later read maps the file's page again from the page cache
+  // (a minor fault, a disk read if the cache evicted it) and sees the same bytes. Only
+  // residency changes, never contents, so every view stays valid. A no-op for
+  // from_bytes.
   void release_all() const;
-  // Converted copies. to_f32 accepts F32, F16 and BF16 (F16 with subnormals, Inf and
+  // Bytes [offset, offset + dst.size()) of `name` copied into dst. A mapped file is
+  // read with pread, not through the mapping: copying out never makes a page of the
+  // mapping resident. (Read through the mapping, one touch can map far more than its
+  // page: packing 256 KB chunks, each released once packed, held up to 1.5 MB of the
+  // file resident, 2 MB above the packed buffer at the peak.) Throws
+  // Error naming the file and tensor for a range past the tensor or a failed read.
+  void read(std::string_view name, size_t offset, std::span<std::byte> dst) const;
+  // Converted copies (read as above). to_f32 accepts F32, F16 and BF16 (F16 with subnormals, Inf and
   // NaN as IEEE); to_i32 accepts I32 and I64 (range-checked). Wrong dtype throws.
   std::vector<float> to_f32(std::string_view name) const;
   // Elements [offset, offset + n) of `name` converted into dst (F32, F16, BF16).
@@ -91,7 +97,15 @@ class SafeTensors {
 // written in name order, header padded with spaces to a multiple of 8.
 class SafeTensorsWriter {
  public:
+  SafeTensorsWriter() = default;
+  SafeTensorsWriter(SafeTensorsWriter&&) noexcept = default;  // std::map: entries stay put
+  SafeTensorsWriter& operator=(SafeTensorsWriter&&) noexcept = default;
+  SafeTensorsWriter(const SafeTensorsWriter&) = delete;  // a copy's spans would point into this one
+  SafeTensorsWriter& operator=(const SafeTensorsWriter&) = delete;
   void add_f32(const std::string& name, std::vector<int64_t> shape, std::span<const float> data);
+  // The same without a copy: `data` must stay alive and unchanged until the last
+  // bytes() / write() (a long sequence's outputs are not held twice).
+  void add_f32_view(const std::string& name, std::vector<int64_t> shape, std::span<const float> data);
   void add_i32(const std::string& name, std::vector<int64_t> shape, std::span<const int32_t> data);
   void set_metadata(const std::string& key, const std::string& value);
   std::vector<std::byte> bytes() const;
@@ -101,8 +115,11 @@ class SafeTensorsWriter {
   struct Entry {
     DType dtype;
     std::vector<int64_t> shape;
-    std::vector<std::byte> data;
+    std::vector<std::byte> owned;
+    std::span<const std::byte> data;  // `owned`, or the caller's (add_f32_view)
   };
+  void add(const std::string& name, DType dtype, std::vector<int64_t> shape, std::span<const std::byte> data,
+           bool copy);
   std::string header() const;  // the JSON header, padded to a multiple of 8
   void pieces(const std::function<void(const void*, size_t)>& put) const;
   std::map<std::string, Entry> tensors_;

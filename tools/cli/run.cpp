@@ -142,7 +142,7 @@ int cmd_run(const Args& a) {
     joints += std::to_string(cfg.joints[j]);
   }
   w.set_metadata("imutext.joints", joints + "]");
-  for (const auto& t : outputs) w.add_f32(t.name, t.shape, t.data);
+  for (const auto& t : outputs) w.add_f32_view(t.name, t.shape, t.data);
   w.write(out_path);
 
   std::printf("model     %s (%s)\n", model.path.c_str(), cfg.offline() ? "offline" : "online");
