@@ -160,11 +160,18 @@ struct PyBank {
   std::shared_ptr<const Model> model;
 };
 
+void check_spin(int spin_us) {
+  if (spin_us < 0 || spin_us > 1000000) throw py::value_error("spin_us: expected 0..1000000 (microseconds)");
+}
+
 class PySession {
  public:
-  PySession(const PyModel& m, int threads, const std::string& precision) : m_(m) {
+  PySession(const PyModel& m, int threads, const std::string& precision, int spin_us, bool adapt_threads,
+            bool clip_tower, bool reuse_text)
+      : m_(m) {
     const Precision p = precision_from(precision);
     if (threads < 1 || threads > 256) throw py::value_error("threads: expected 1..256");
+    check_spin(spin_us);
     // The model is compiled for fp32 at load; bf16 compiles its own plan (same ISA).
     std::shared_ptr<const CompiledModel> cm = m.cm;
     if (p != m.cm->precision()) {
@@ -174,7 +181,11 @@ class PySession {
         throw py::value_error(std::string("precision: ") + e.what());
       }
     }
-    s_ = std::make_unique<Session>(cm, SessionOptions{.threads = threads});
+    s_ = std::make_unique<Session>(cm, SessionOptions{.threads = threads,
+                                                      .spin_us = spin_us,
+                                                      .adapt_threads = adapt_threads,
+                                                      .clip_tower = clip_tower,
+                                                      .reuse_text = reuse_text});
   }
 
   py::dict run(const py::handle& imu, const std::optional<py::dict>& labels) {
@@ -228,11 +239,14 @@ class PySession {
 // SPEC §8 streaming; push() returns the poses the frames completed.
 class PyStream {
  public:
-  PyStream(const PyModel& m, int threads) : m_(m) {
+  PyStream(const PyModel& m, int threads, int spin_us, bool adapt_threads) : m_(m) {
     if (m.cfg().offline()) throw py::value_error("model: streaming needs an online model (SPEC §8)");
     if (threads < 1 || threads > 256) throw py::value_error("threads: expected 1..256");
+    check_spin(spin_us);
     StreamOptions o;
     o.threads = threads;
+    o.spin_us = spin_us;
+    o.adapt_threads = adapt_threads;
     o.on_pose = [this](const StreamPose& p) {
       const Config& c = m_.cfg();
       frame_.push_back(p.frame);
@@ -340,8 +354,14 @@ PYBIND11_MODULE(imutext, m) {
            "joints [L,24,3] world positions, global_rotmat [L,24,3,3].");
 
   py::class_<PySession>(m, "Session")
-      .def(py::init<const PyModel&, int, const std::string&>(), py::arg("model"), py::arg("threads") = 2,
-           py::arg("precision") = "fp32")
+      .def(py::init<const PyModel&, int, const std::string&, int, bool, bool, bool>(), py::arg("model"),
+           py::arg("threads") = 2, py::arg("precision") = "fp32", py::kw_only(),
+           py::arg("spin_us") = team::kDefaultSpinUs, py::arg("adapt_threads") = true, py::arg("clip_tower") = true,
+           py::arg("reuse_text") = true,
+           "spin_us: a waiting thread spins this long, then sleeps (0: never spins); adapt_threads: run on "
+           "all threads or the caller alone, whichever is faster; clip_tower: offline models with CLIP "
+           "weights get their own tower (token labels), False: CLIP features only; reuse_text: a window "
+           "whose labels equal the previous window's reuses its text encoding. Same bits either way.")
       .def("run", &PySession::run, py::arg("imu"), py::arg("labels") = py::none(),
            "One window: imu float32 [T, 6, 12] normalised; offline models take labels "
            "{'group', 'time', 'tokens' | 'clip'}. Returns the SPEC §9 outputs.")
@@ -351,7 +371,9 @@ PYBIND11_MODULE(imutext, m) {
            "(a list of dicts as the --labels file) and smoothing.");
 
   py::class_<PyStream>(m, "Stream")
-      .def(py::init<const PyModel&, int>(), py::arg("model"), py::arg("threads") = 1)
+      .def(py::init<const PyModel&, int, int, bool>(), py::arg("model"), py::arg("threads") = 1, py::kw_only(),
+           py::arg("spin_us") = team::kDefaultSpinUs, py::arg("adapt_threads") = true,
+           "spin_us, adapt_threads: as Session's (same bits either way).")
       .def("push", &PyStream::push, py::arg("frames"), py::arg("normalized") = false,
            "Raw frames [n, 6, 12] or [6, 12]; returns the poses emitted "
            "{'frame', 'head_out', 'rotmat', 'sigma'}.")

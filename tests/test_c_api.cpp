@@ -2,6 +2,7 @@
 // stream in poll mode against the stream reference.
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -116,6 +117,93 @@ TEST(CApi, OfflineWindowWithLabelsMatchesGolden) {
   const auto ds = compare_tensor("sim", {}, &out.sim, sim.data(), 1);
   EXPECT_TRUE(ds.ok) << "sim " << out.sim << " vs " << sim[0];
   imutext_session_destroy(s);
+  imutext_model_free(m);
+}
+
+// imutext_session_options: no spinning, no adapting, no text reuse give the default
+// session's bits (window after window with the same labels: the reuse path against
+// encoding each time); no tower refuses token labels and takes CLIP features; fields
+// out of range are argument errors naming the field; the stream's options likewise.
+TEST(CApi, SessionOptionsGiveTheSameBits) {
+  imutext_model* m = nullptr;
+  ASSERT_EQ(imutext_model_load((kDir + "/tiny_offline_stress.safetensors").c_str(), &m), IMUTEXT_OK)
+      << imutext_last_error();
+  const imutext_session_options d = imutext_session_options_default();
+  EXPECT_EQ(d.threads, 2);
+  EXPECT_EQ(d.spin_us, 100);
+  EXPECT_EQ(d.adapt_threads + d.clip_tower + d.reuse_text, 3);
+  imutext_session_options quiet = d;
+  quiet.spin_us = 0, quiet.adapt_threads = 0, quiet.reuse_text = 0;
+  imutext_session *a = nullptr, *b = nullptr, *c = nullptr;
+  ASSERT_EQ(imutext_session_create_ex(m, nullptr, &a), IMUTEXT_OK) << imutext_last_error();
+  ASSERT_EQ(imutext_session_create_ex(m, &quiet, &b), IMUTEXT_OK) << imutext_last_error();
+  const SafeTensors g = SafeTensors::open(kDir + "/tiny_offline_stress.golden.safetensors");
+  const auto imu = g.to_f32("imu");
+  const auto tokens = g.to_i32("label_tokens");
+  const auto group = g.to_i32("label_group");
+  const auto time = g.to_f32("label_time");
+  const auto clip = g.to_f32("text.clip.out");
+  const int n = static_cast<int>(group.size());
+  const imutext_labels by_tokens{n, nullptr, tokens.data(), group.data(), time.data()};
+  const imutext_labels by_clip{n, clip.data(), nullptr, group.data(), time.data()};
+  std::vector<float> ha(80 * 138), hb(80 * 138);
+  for (int w = 0; w < 3; ++w) {
+    imutext_window_out oa{nullptr, ha.data(), nullptr, NAN}, ob{nullptr, hb.data(), nullptr, NAN};
+    ASSERT_EQ(imutext_session_run(a, imu.data(), &by_tokens, &oa), IMUTEXT_OK) << imutext_last_error();
+    ASSERT_EQ(imutext_session_run(b, imu.data(), &by_tokens, &ob), IMUTEXT_OK) << imutext_last_error();
+    EXPECT_EQ(std::memcmp(ha.data(), hb.data(), ha.size() * 4), 0) << "window " << w;
+    EXPECT_EQ(std::bit_cast<uint32_t>(oa.sim), std::bit_cast<uint32_t>(ob.sim)) << "window " << w;
+  }
+  imutext_session_options towerless = d;
+  towerless.clip_tower = 0;
+  ASSERT_EQ(imutext_session_create_ex(m, &towerless, &c), IMUTEXT_OK) << imutext_last_error();
+  imutext_window_out oc{nullptr, hb.data(), nullptr, NAN};
+  EXPECT_EQ(imutext_session_run(c, imu.data(), &by_tokens, &oc), IMUTEXT_ERROR);
+  EXPECT_NE(std::string(imutext_last_error()).find("without its CLIP tower"), std::string::npos)
+      << imutext_last_error();
+  ASSERT_EQ(imutext_session_run(c, imu.data(), &by_clip, &oc), IMUTEXT_OK) << imutext_last_error();
+  imutext_window_out oa{nullptr, ha.data(), nullptr, NAN};
+  ASSERT_EQ(imutext_session_run(a, imu.data(), &by_clip, &oa), IMUTEXT_OK) << imutext_last_error();
+  EXPECT_EQ(std::memcmp(ha.data(), hb.data(), ha.size() * 4), 0);
+  using Edit = void (*)(imutext_session_options&);
+  const std::pair<const char*, Edit> edits[] = {{"threads", [](imutext_session_options& o) { o.threads = 0; }},
+                                                {"spin_us", [](imutext_session_options& o) { o.spin_us = -1; }},
+                                                {"reuse_text", [](imutext_session_options& o) { o.reuse_text = 2; }}};
+  for (const auto& [field, bad] : edits) {
+    imutext_session_options o = d;
+    bad(o);
+    imutext_session* s = reinterpret_cast<imutext_session*>(1);
+    EXPECT_EQ(imutext_session_create_ex(m, &o, &s), IMUTEXT_ERROR_ARGUMENT) << field;
+    EXPECT_EQ(s, nullptr) << field;
+    EXPECT_NE(std::string(imutext_last_error()).find(field), std::string::npos) << imutext_last_error();
+  }
+  for (imutext_session* s : {a, b, c}) imutext_session_destroy(s);
+  imutext_model_free(m);
+  // A stream of two threads that never spin: the one-thread default stream's poses.
+  ASSERT_EQ(imutext_model_load((kDir + "/tiny_online_default.safetensors").c_str(), &m), IMUTEXT_OK);
+  const auto raw = SafeTensors::open(kDir + "/sample_imu.safetensors").to_f32("imu_raw");
+  std::vector<float> rot[2];
+  for (int v = 0; v < 2; ++v) {
+    const imutext_stream_options opt{v ? 2 : 1, 0, nullptr, nullptr};
+    imutext_stream* st = nullptr;
+    ASSERT_EQ(imutext_stream_create_ex(m, &opt, v ? &quiet : nullptr, &st), IMUTEXT_OK) << imutext_last_error();
+    imutext_pose p;
+    int got = 0;
+    for (size_t f = 0; f < 120; ++f) {
+      ASSERT_EQ(imutext_stream_push(st, raw.data() + f * 72), IMUTEXT_OK) << imutext_last_error();
+      while (imutext_stream_poll(st, &p, &got) == IMUTEXT_OK && got)
+        rot[v].insert(rot[v].end(), p.rotmat, p.rotmat + 135);
+    }
+    imutext_stream_destroy(st);
+  }
+  ASSERT_FALSE(rot[0].empty());
+  EXPECT_EQ(rot[0], rot[1]);
+  imutext_session_options bad = d;
+  bad.spin_us = 2000000;
+  const imutext_stream_options opt{1, 0, nullptr, nullptr};
+  imutext_stream* st = nullptr;
+  EXPECT_EQ(imutext_stream_create_ex(m, &opt, &bad, &st), IMUTEXT_ERROR_ARGUMENT);
+  EXPECT_NE(std::string(imutext_last_error()).find("spin_us"), std::string::npos) << imutext_last_error();
   imutext_model_free(m);
 }
 

@@ -86,6 +86,23 @@ typedef struct imutext_window_out { /* caller buffers, each may be NULL */
 } imutext_window_out;
 
 imutext_status imutext_session_create(const imutext_model* model, int threads, imutext_session** out);
+/* How a session (or a stream's windows) runs. Start from imutext_session_options_default();
+ * every choice gives the same bits. */
+typedef struct imutext_session_options {
+  int threads;       /* 1..256 (default 2) */
+  int spin_us;       /* a waiting thread spins this long, then sleeps: 0..1000000 µs (default
+                        100); 0 never spins (no busy cycles between windows or at barriers) */
+  int adapt_threads; /* 1 (default): time all threads against the caller alone, run the faster */
+  int clip_tower;    /* offline models with CLIP weights: 1 (default) the session's own tower, for
+                        token labels; 0 none (saves its packed weights and arena): CLIP features only */
+  int reuse_text;    /* offline: 1 (default) a window whose labels equal the previous window's
+                        reuses its text encoding; 0 encodes every window */
+} imutext_session_options;
+imutext_session_options imutext_session_options_default(void);
+/* imutext_session_create with options (NULL: the defaults). Out-of-range fields are an
+ * IMUTEXT_ERROR_ARGUMENT naming the field. */
+imutext_status imutext_session_create_ex(const imutext_model* model, const imutext_session_options* opt,
+                                         imutext_session** out);
 /* imu: [T][6][12] normalised; labels NULL for online models. */
 imutext_status imutext_session_run(imutext_session* s, const float* imu, const imutext_labels* labels,
                                    imutext_window_out* out);
@@ -109,6 +126,11 @@ typedef struct imutext_stream_options {
 
 imutext_status imutext_stream_create(const imutext_model* model, const imutext_stream_options* opt,
                                      imutext_stream** out);
+/* The same, the windows run as `run` says (NULL: the defaults): its spin_us and
+ * adapt_threads; the thread count stays opt->threads, and clip_tower / reuse_text do not
+ * apply (a stream's model is online). */
+imutext_status imutext_stream_create_ex(const imutext_model* model, const imutext_stream_options* opt,
+                                        const imutext_session_options* run, imutext_stream** out);
 /* One raw frame [6][12]; a rejected frame leaves the stream unchanged. */
 imutext_status imutext_stream_push(imutext_stream* s, const float* raw);
 imutext_status imutext_stream_push_normalized(imutext_stream* s, const float* imu);

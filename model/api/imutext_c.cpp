@@ -2,6 +2,7 @@
 #include <cstring>
 #include <memory>
 #include <new>
+#include <stdexcept>
 #include <string>
 
 #include "model/api/imutext.h"
@@ -28,10 +29,17 @@ imutext_status fail(imutext_status s, const std::string& msg) {
   return s;
 }
 
+// A bad argument found inside a guarded call (IMUTEXT_ERROR_ARGUMENT).
+struct ArgumentError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 template <class F>
 imutext_status guard(F&& f) {
   try {
     return f();
+  } catch (const ArgumentError& e) {
+    return fail(IMUTEXT_ERROR_ARGUMENT, e.what());
   } catch (const QueueFull& e) {
     return fail(IMUTEXT_ERROR_QUEUE_FULL, e.what());
   } catch (const Error& e) {
@@ -136,14 +144,46 @@ imutext_status imutext_normalize(const imutext_model* model, const float* raw, i
   });
 }
 
+namespace {
+
+// The C options as SessionOptions; an out-of-range field throws ArgumentError naming it.
+SessionOptions session_options(const imutext_session_options& o, const char* fn) {
+  const auto need = [fn](bool ok, const char* what) {
+    if (!ok) throw ArgumentError(std::string(fn) + ": " + what);
+  };
+  need(o.threads >= 1 && o.threads <= 256, "threads must be 1..256");
+  need(o.spin_us >= 0 && o.spin_us <= 1000000, "spin_us must be 0..1000000");
+  need(o.adapt_threads == 0 || o.adapt_threads == 1, "adapt_threads must be 0 or 1");
+  need(o.clip_tower == 0 || o.clip_tower == 1, "clip_tower must be 0 or 1");
+  need(o.reuse_text == 0 || o.reuse_text == 1, "reuse_text must be 0 or 1");
+  return {.threads = o.threads,
+          .spin_us = o.spin_us,
+          .adapt_threads = o.adapt_threads == 1,
+          .clip_tower = o.clip_tower == 1,
+          .reuse_text = o.reuse_text == 1};
+}
+
+}  // namespace
+
+imutext_session_options imutext_session_options_default(void) {
+  const SessionOptions d;
+  return {d.threads, d.spin_us, d.adapt_threads ? 1 : 0, d.clip_tower ? 1 : 0, d.reuse_text ? 1 : 0};
+}
+
 imutext_status imutext_session_create(const imutext_model* model, int threads, imutext_session** out) {
+  imutext_session_options o = imutext_session_options_default();
+  o.threads = threads;
+  return imutext_session_create_ex(model, &o, out);
+}
+
+imutext_status imutext_session_create_ex(const imutext_model* model, const imutext_session_options* opt,
+                                         imutext_session** out) {
   IMUTEXT_NEED(model);
   IMUTEXT_NEED(out);
   *out = nullptr;
-  if (threads < 1 || threads > 256)
-    return fail(IMUTEXT_ERROR_ARGUMENT, "imutext_session_create: threads must be 1..256");
   return guard([&] {
-    *out = new imutext_session{model->m, std::make_unique<Session>(model->m->cm, SessionOptions{.threads = threads})};
+    const SessionOptions so = session_options(opt ? *opt : imutext_session_options_default(), "imutext_session_create");
+    *out = new imutext_session{model->m, std::make_unique<Session>(model->m->cm, so)};
     return IMUTEXT_OK;
   });
 }
@@ -191,6 +231,11 @@ imutext_status imutext_session_destroy(imutext_session* s) {
 
 imutext_status imutext_stream_create(const imutext_model* model, const imutext_stream_options* opt,
                                      imutext_stream** out) {
+  return imutext_stream_create_ex(model, opt, nullptr, out);
+}
+
+imutext_status imutext_stream_create_ex(const imutext_model* model, const imutext_stream_options* opt,
+                                        const imutext_session_options* run, imutext_stream** out) {
   IMUTEXT_NEED(model);
   IMUTEXT_NEED(out);
   *out = nullptr;
@@ -205,6 +250,11 @@ imutext_status imutext_stream_create(const imutext_model* model, const imutext_s
     StreamOptions so;
     so.threads = o.threads ? o.threads : 1;
     so.queue_capacity = o.queue_capacity;
+    imutext_session_options r = run ? *run : imutext_session_options_default();
+    r.threads = so.threads;  // the stream's own count
+    const SessionOptions ro = session_options(r, "imutext_stream_create");
+    so.spin_us = ro.spin_us;
+    so.adapt_threads = ro.adapt_threads;
     if (o.on_pose) {
       imutext_stream* raw = st.get();
       so.on_pose = [raw](const StreamPose& p) {

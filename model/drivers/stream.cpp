@@ -113,7 +113,7 @@ bool StreamCore::pad() {
 Stream::Stream(std::shared_ptr<const CompiledModel> cm, StreamOptions opt)
     : cm_(std::move(cm)),
       opt_(std::move(opt)),
-      session_(cm_, {.threads = opt_.threads}),
+      session_(cm_, {.threads = opt_.threads, .spin_us = opt_.spin_us, .adapt_threads = opt_.adapt_threads}),
       core_(cm_->config()),
       norm_(kFrame),
       enc_out_(static_cast<size_t>(cm_->config().frames) * cm_->config().dim),

@@ -100,6 +100,12 @@ using PoseCallback = std::function<void(const StreamPose&)>;
 
 struct StreamOptions {
   int threads = 1;
+  // How the windows run (SessionOptions): a waiting thread's spin before it sleeps (0:
+  // never spin, what a battery-powered device with two threads may want: each hop's
+  // waits then sleep), and whether the session times all threads against the caller
+  // alone and runs the faster. Same bits either way.
+  int spin_us = team::kDefaultSpinUs;
+  bool adapt_threads = true;
   // Poses are delivered to `on_pose` when set; otherwise they wait in a queue of
   // `queue_capacity` frames (0: T + stream_hop, enough for everything finish() emits).
   PoseCallback on_pose;

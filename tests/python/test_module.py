@@ -132,6 +132,27 @@ class BadArguments(unittest.TestCase):
         with self.assertRaisesRegex(imutext.Error, "no_such_file.safetensors"):
             imutext.Model.load("no_such_file.safetensors")
 
+    def test_session_options_give_the_same_bits(self):
+        # reuse_text off (every window encodes its labels), no spinning, no adapting:
+        # the golden's window twice, the same bits as the default session; clip_tower
+        # False refuses token labels with the reason and takes CLIP features.
+        model = imutext.Model.load(str(WEIGHTS / "tiny_offline_stress.safetensors"))
+        g = load("tiny_offline_stress.golden.safetensors")
+        labels = {"tokens": g["label_tokens"].numpy(), "group": g["label_group"].numpy(),
+                  "time": g["label_time"].numpy()}
+        base = imutext.Session(model, threads=1)
+        plain = imutext.Session(model, threads=2, spin_us=0, adapt_threads=False, reuse_text=False)
+        for _ in range(2):
+            a, b = base.run(g["imu"].numpy(), labels), plain.run(g["imu"].numpy(), labels)
+            for n in ("head.out", "sim", "sigma"):
+                np.testing.assert_array_equal(a[n], b[n], n)
+        towerless = imutext.Session(model, threads=1, clip_tower=False)
+        with self.assertRaisesRegex(imutext.Error, "without its CLIP tower"):
+            towerless.run(g["imu"].numpy(), labels)
+        feats = {"clip": g["text.clip.out"].numpy(), "group": labels["group"], "time": labels["time"]}
+        np.testing.assert_array_equal(towerless.run(g["imu"].numpy(), feats)["head.out"],
+                                      base.run(g["imu"].numpy(), feats)["head.out"])
+
     def test_offline_labels_checked(self):
         model = imutext.Model.load(str(WEIGHTS / "tiny_offline_stress.safetensors"))
         g = load("tiny_offline_stress.golden.safetensors")
@@ -176,6 +197,22 @@ class StreamAgainstCpp(unittest.TestCase):
         # run_sequence on an online model is the same SPEC §8 streaming.
         seq = imutext.Session(model, threads=1).run_sequence(raw.numpy(), raw=True)
         np.testing.assert_array_equal(seq["head.out"], got["head_out"])
+
+    def test_run_options_give_the_same_bits(self):
+        # Two threads that never spin and a fixed thread count against the default
+        # one-thread stream: the same bits (the options change only how threads wait).
+        model = imutext.Model.load(str(WEIGHTS / "tiny_online_default.safetensors"))
+        raw = load("sample_imu.safetensors")["imu_raw"][:120].numpy()
+        base = imutext.Stream(model, threads=1)
+        quiet = imutext.Stream(model, threads=2, spin_us=0, adapt_threads=False)
+        a = [base.push(raw), base.finish()]
+        b = [quiet.push(raw), quiet.finish()]
+        for k in ("frame", "head_out", "rotmat", "sigma"):
+            np.testing.assert_array_equal(np.concatenate([p[k] for p in a]), np.concatenate([p[k] for p in b]), k)
+        with self.assertRaisesRegex(ValueError, "spin_us"):
+            imutext.Stream(model, spin_us=-1)
+        with self.assertRaisesRegex(ValueError, "spin_us"):
+            imutext.Session(model, spin_us=2000000)
 
     def test_offline_model_refused(self):
         with self.assertRaisesRegex(ValueError, "online model"):

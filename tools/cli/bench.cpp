@@ -89,7 +89,8 @@ int cmd_bench(const Args& a) {
     const Model model = Model::load(a.need("weights"));
     const int hops = int_option(a, "hops", 10000, 1, 100000000);
     const int rt = int_option(a, "realtime", 10, 0, 100000);
-    return bench_stream(model, int_option(a, "threads", 1, 1, 256), hops, rt, compile_options(a));
+    return bench_stream(model, int_option(a, "threads", 1, 1, 256), hops, rt,
+                        int_option(a, "spin-us", team::kDefaultSpinUs, 0, 10000000), compile_options(a));
   }
   const Model model = Model::load(a.need("weights"));
   const Config& cfg = model.config;

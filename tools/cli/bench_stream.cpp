@@ -52,7 +52,7 @@ double pct(const std::vector<double>& v, double p) {  // v sorted
 }
 }  // namespace
 
-int bench_stream(const Model& model, int threads, int hops, double realtime_s, CompileOptions opt) {
+int bench_stream(const Model& model, int threads, int hops, double realtime_s, int spin_us, CompileOptions opt) {
   const Config& cfg = model.config;
   if (cfg.offline()) throw Error(model.path + ": bench --stream needs an online model");
   const auto cm = CompiledModel::compile(model, opt.isa, opt.precision);
@@ -62,7 +62,7 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s, C
   // Median window time of the graph alone (the reference for the per-hop p99).
   std::vector<double> win, win_cpu;  // wall and process CPU time per window
   {
-    Session s(cm, {.threads = threads});
+    Session s(cm, {.threads = threads, .spin_us = spin_us});
     std::vector<float> imu(static_cast<size_t>(cfg.frames) * cfg.imu_floats());
     normalize_imu(raw.data(), cfg.frames, cfg.acc_scale, imu.data());
     const int runs = std::max(200, std::min(2000, hops / 5));
@@ -79,7 +79,8 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s, C
   }
 
   double sink = 0;
-  Stream st(cm, {.threads = threads, .on_pose = [&](const StreamPose& p) { sink += p.head_out[0]; }});
+  Stream st(cm,
+            {.threads = threads, .spin_us = spin_us, .on_pose = [&](const StreamPose& p) { sink += p.head_out[0]; }});
   const int64_t total = static_cast<int64_t>(hops) * cfg.stream_hop + cfg.frames;
   std::vector<double> hop_ms, other_ms, hop_cpu_ms;
   hop_ms.reserve(hops + cfg.frames);
@@ -110,7 +111,8 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s, C
   double rt_cpu = 0, rt_wall = 0;
   int64_t late = 0;
   if (realtime_s > 0) {
-    Stream rt(cm, {.threads = threads, .on_pose = [&](const StreamPose& p) { sink += p.head_out[0]; }});
+    Stream rt(cm,
+              {.threads = threads, .spin_us = spin_us, .on_pose = [&](const StreamPose& p) { sink += p.head_out[0]; }});
     const int64_t n = static_cast<int64_t>(realtime_s * 60);
     const auto start = std::chrono::steady_clock::now();
     const double rc0 = cpu_seconds();
@@ -125,8 +127,8 @@ int bench_stream(const Model& model, int threads, int hops, double realtime_s, C
   }
 
   const double med = pct(h, 0.5), p99 = pct(h, 0.99), mx = h.back(), wmed = pct(win, 0.5);
-  std::printf("model      %s (online), isa %s, precision %s, threads %d\n", model.path.c_str(),
-              std::string(isa_name(cm->isa())).c_str(), precision_name(cm->precision()), threads);
+  std::printf("model      %s (online), isa %s, precision %s, threads %d (spin %d us)\n", model.path.c_str(),
+              std::string(isa_name(cm->isa())).c_str(), precision_name(cm->precision()), threads, spin_us);
   std::printf("window     graph alone: median %.4f ms over %zu runs (process CPU time: median %.4f ms)\n", wmed,
               win.size(), pct(win_cpu, 0.5));
   std::printf("hops       %zu timed (%zu warm-up dropped), every %d frames\n", h.size(), warm, cfg.stream_hop);

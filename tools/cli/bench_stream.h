@@ -6,6 +6,7 @@
 
 namespace imutext {
 // hops: timed hops (≥ 1); realtime_s: seconds of 60 Hz paced input for the CPU-time
-// measurement (0: skip). Prints a report; the last line is machine-readable.
-int bench_stream(const Model& model, int threads, int hops, double realtime_s, CompileOptions opt);
+// measurement (0: skip); spin_us: SessionOptions::spin_us of every session and stream it
+// makes. Prints a report; the last line is machine-readable.
+int bench_stream(const Model& model, int threads, int hops, double realtime_s, int spin_us, CompileOptions opt);
 }  // namespace imutext

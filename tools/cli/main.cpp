@@ -79,10 +79,11 @@ const char* const kUsage = R"(usage:
       from), each thread's barrier wait after it, and the GEMM time per shape.
       --spin-us: how long a waiting thread spins before it sleeps (default 100).
   imutext bench --stream --weights W.safetensors [--threads N] [--hops H] [--realtime S] [--isa I] [--precision P]
+                [--spin-us U]
       SPEC §8 streaming of a synthetic 60 Hz sequence (online models): per-hop latency
       (median, p99, max over H hops, default 10000, frames pushed back to back) and
       process CPU time per second of input, back to back and paced in real time for
-      S seconds (default 10; 0 skips).
+      S seconds (default 10; 0 skips). --spin-us as above (0: threads never spin).
 )";
 
 }  // namespace imutext::cli
