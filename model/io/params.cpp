@@ -48,7 +48,8 @@ bool is_clip(std::string_view name) { return name.starts_with(kClipPrefix); }
 // Load-time passes over a mapped tensor read it 64 KB at a time (SafeTensors::read, not
 // through the mapping), so loading never holds a large tensor resident. 64 KB stays
 // under malloc's mmap threshold: a larger buffer, mmapped and freed, raises glibc's
-// thresholds, and the next ones stay resident on the heap after load (+0.5 MB peak, `imutext info` of base online).
+// thresholds, and the next ones stay resident on the heap after load (1 MB chunks:
+// +0.5 MB peak in `imutext info` of base online).
 constexpr size_t kChunkBytes = size_t{1} << 16;
 
 // "'a', 'b', 'c' and 7 more": lists in error messages stay readable.
