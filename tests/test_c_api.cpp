@@ -31,6 +31,11 @@ TEST(CApi, ErrorsAreStatusesWithMessages) {
   EXPECT_EQ(imutext_model_load(nullptr, &m), IMUTEXT_ERROR_ARGUMENT);
   EXPECT_EQ(imutext_stream_push(nullptr, nullptr), IMUTEXT_ERROR_ARGUMENT);
   EXPECT_EQ(imutext_model_free(nullptr), IMUTEXT_OK);
+  imutext_session* s = nullptr;
+  EXPECT_EQ(imutext_session_create(nullptr, 2, &s), IMUTEXT_ERROR_ARGUMENT);
+  EXPECT_EQ(std::string(imutext_last_error()), "imutext_session_create: model is NULL");
+  EXPECT_EQ(imutext_session_create_ex(nullptr, nullptr, &s), IMUTEXT_ERROR_ARGUMENT);
+  EXPECT_EQ(std::string(imutext_last_error()), "imutext_session_create_ex: model is NULL");
   int64_t shape[8];
   int nd = 0;
   EXPECT_EQ(imutext_read_f32((kDir + "/sample_imu.safetensors").c_str(), "nope", nullptr, 0, shape, &nd),

@@ -170,22 +170,32 @@ imutext_session_options imutext_session_options_default(void) {
   return {d.threads, d.spin_us, d.adapt_threads ? 1 : 0, d.clip_tower ? 1 : 0, d.reuse_text ? 1 : 0};
 }
 
+namespace {
+
+// Both create functions, errors named after the one the caller called.
+imutext_status create_session(const imutext_model* model, const imutext_session_options& opt, imutext_session** out,
+                              const char* fn) {
+  if (!model || !out)
+    return fail(IMUTEXT_ERROR_ARGUMENT, std::string(fn) + ": " + (model ? "out" : "model") + " is NULL");
+  *out = nullptr;
+  return guard([&] {
+    const SessionOptions so = session_options(opt, fn);
+    *out = new imutext_session{model->m, std::make_unique<Session>(model->m->cm, so)};
+    return IMUTEXT_OK;
+  });
+}
+
+}  // namespace
+
 imutext_status imutext_session_create(const imutext_model* model, int threads, imutext_session** out) {
   imutext_session_options o = imutext_session_options_default();
   o.threads = threads;
-  return imutext_session_create_ex(model, &o, out);
+  return create_session(model, o, out, "imutext_session_create");
 }
 
 imutext_status imutext_session_create_ex(const imutext_model* model, const imutext_session_options* opt,
                                          imutext_session** out) {
-  IMUTEXT_NEED(model);
-  IMUTEXT_NEED(out);
-  *out = nullptr;
-  return guard([&] {
-    const SessionOptions so = session_options(opt ? *opt : imutext_session_options_default(), "imutext_session_create");
-    *out = new imutext_session{model->m, std::make_unique<Session>(model->m->cm, so)};
-    return IMUTEXT_OK;
-  });
+  return create_session(model, opt ? *opt : imutext_session_options_default(), out, "imutext_session_create_ex");
 }
 
 imutext_status imutext_session_run(imutext_session* s, const float* imu, const imutext_labels* labels,
@@ -252,7 +262,7 @@ imutext_status imutext_stream_create_ex(const imutext_model* model, const imutex
     so.queue_capacity = o.queue_capacity;
     imutext_session_options r = run ? *run : imutext_session_options_default();
     r.threads = so.threads;  // the stream's own count
-    const SessionOptions ro = session_options(r, "imutext_stream_create");
+    const SessionOptions ro = session_options(r, run ? "imutext_stream_create_ex" : "imutext_stream_create");
     so.spin_us = ro.spin_us;
     so.adapt_threads = ro.adapt_threads;
     if (o.on_pose) {
