@@ -71,8 +71,12 @@ int main(int argc, char** argv) {
          info.offline ? "offline" : "online");
 
   imutext_stream_options opt = {1, 0, on_pose, &st};
+  /* A device that paces its input has nothing to do between hops: its threads sleep at
+   * once instead of spinning (same poses; README "Streaming"). */
+  imutext_session_options run = imutext_session_options_default();
+  run.spin_us = 0;
   imutext_stream* stream = NULL;
-  CHECK(imutext_stream_create(model, &opt, &stream));
+  CHECK(imutext_stream_create_ex(model, &opt, &run, &stream));
   CHECK(imutext_model_free(model)); /* the stream keeps what it needs */
   for (long long f = 0; f < L; ++f) CHECK(imutext_stream_push(stream, raw + f * 72));
   CHECK(imutext_stream_finish(stream));
