@@ -161,7 +161,8 @@ struct PyBank {
 };
 
 void check_spin(int spin_us) {
-  if (spin_us < 0 || spin_us > 1000000) throw py::value_error("spin_us: expected 0..1000000 (microseconds)");
+  if (spin_us < 0 || spin_us > team::kMaxSpinUs)
+    throw py::value_error("spin_us: expected 0.." + std::to_string(team::kMaxSpinUs) + " (microseconds)");
 }
 
 class PySession {

@@ -148,11 +148,11 @@ namespace {
 
 // The C options as SessionOptions; an out-of-range field throws ArgumentError naming it.
 SessionOptions session_options(const imutext_session_options& o, const char* fn) {
-  const auto need = [fn](bool ok, const char* what) {
+  const auto need = [fn](bool ok, const std::string& what) {
     if (!ok) throw ArgumentError(std::string(fn) + ": " + what);
   };
   need(o.threads >= 1 && o.threads <= 256, "threads must be 1..256");
-  need(o.spin_us >= 0 && o.spin_us <= 1000000, "spin_us must be 0..1000000");
+  need(o.spin_us >= 0 && o.spin_us <= team::kMaxSpinUs, "spin_us must be 0.." + std::to_string(team::kMaxSpinUs));
   need(o.adapt_threads == 0 || o.adapt_threads == 1, "adapt_threads must be 0 or 1");
   need(o.clip_tower == 0 || o.clip_tower == 1, "clip_tower must be 0 or 1");
   need(o.reuse_text == 0 || o.reuse_text == 1, "reuse_text must be 0 or 1");

@@ -43,6 +43,9 @@ inline Range share(int n, int tid, int nt) {
 // window is ≈ 1–2 ms, so 100 µs keeps every in-window wait spinning while bounding
 // what a wait for a descheduled thread costs the core (bench/RESULTS.md).
 constexpr int kDefaultSpinUs = 100;
+// The longest spin the C API and the Python module accept: a second of busy waiting is
+// a mistaken unit, not a choice.
+constexpr int kMaxSpinUs = 1000000;
 // A run starts with every thread checked in, the caller spinning up to this long for
 // workers that slept between runs (their wake-up is late on a VM whose idle vCPU has
 // halted). A run that started without them had the threads' barrier waits outlast the
