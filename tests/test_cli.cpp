@@ -103,6 +103,37 @@ TEST(Cli, ErrorsNameTheProblem) {
   EXPECT_NE(r.out.find("missing option --input"), std::string::npos) << r.out;
 }
 
+// Every command takes only its own options: one it does not read is an error naming
+// the command (it used to be ignored: `info --runs 5` ran, `run --spin-us 0` spun).
+TEST(Cli, OptionsBelongToTheirCommand) {
+  if (!have("sample_imu.ref.tiny_online_default.safetensors")) GTEST_SKIP() << "no sample reference";
+  const std::string w = kDir + "/tiny_online_default.safetensors";
+  const std::string run = "run --weights " + w + " --input " + kDir + "/sample_imu.safetensors --output ";
+  const auto fails = [](const std::string& args, const std::string& message) {
+    const Result r = sh(args);
+    EXPECT_EQ(r.code, 2) << args << "\n" << r.out;
+    EXPECT_NE(r.out.find(message), std::string::npos) << args << "\n" << r.out;
+  };
+  fails("info --weights " + w + " --runs 5", "--runs is not an option of `imutext info` (it takes --weights");
+  fails("tokenize --weights " + w + " walk", "--weights is not an option of `imutext tokenize`");
+  fails("validate --weights " + w + " --golden g --spin-us 0", "--spin-us is not an option of `imutext validate`");
+  fails("bench --weights " + w + " --hops 5", "--hops is for --stream");
+  fails("bench --stream --weights " + w + " --profile", "--profile is for window benchmarks, not --stream");
+  fails(run + tmp("x.safetensors") + " --engine plain --spin-us 0", "--spin-us is how the fast engine's threads wait");
+  fails(run + tmp("x.safetensors") + " --spin-us 2000000", "--spin-us must be an integer in [0, 1000000]");
+  fails("run --frobnicate 1", "unknown option --frobnicate");
+  // --spin-us changes how threads wait, not what they compute: the same bytes as the
+  // default spin, both against the PyTorch reference.
+  const std::string a = tmp("spin_default.safetensors"), b = tmp("spin_0.safetensors");
+  const std::string ref = " --threads 2 --reference " + kDir + "/sample_imu.ref.tiny_online_default.safetensors";
+  const Result ra = sh(run + a + ref), rb = sh(run + b + ref + " --spin-us 0");
+  ASSERT_EQ(ra.code, 0) << ra.out;
+  ASSERT_EQ(rb.code, 0) << rb.out;
+  const SafeTensors oa = SafeTensors::open(a), ob = SafeTensors::open(b);
+  ASSERT_EQ(oa.names(), ob.names());
+  for (const std::string& n : oa.names()) EXPECT_EQ(oa.to_f32(n), ob.to_f32(n)) << n;
+}
+
 TEST(Cli, BenchPrintsMachineReadableLastLine) {
   if (!have("tiny_online_default.safetensors")) GTEST_SKIP() << "no tiny model";
   const Result r = sh("bench --weights " + kDir + "/tiny_online_default.safetensors --runs 20 --threads 1");

@@ -85,12 +85,16 @@ Roofline measure_roofline(const CompiledModel& cm, int threads) {
 }  // namespace
 
 int cmd_bench(const Args& a) {
+  // The two modes' own options: one given to the other mode is an error, not ignored.
+  for (const char* o : {"runs", "labels", "profile"})
+    if (a.has("stream") && a.has(o)) throw Error(std::string("--") + o + " is for window benchmarks, not --stream");
+  for (const char* o : {"hops", "realtime"})
+    if (!a.has("stream") && a.has(o)) throw Error(std::string("--") + o + " is for --stream");
   if (a.has("stream")) {  // SPEC §8 streaming: per-hop latency, CPU per second of input
     const Model model = Model::load(a.need("weights"));
     const int hops = int_option(a, "hops", 10000, 1, 100000000);
     const int rt = int_option(a, "realtime", 10, 0, 100000);
-    return bench_stream(model, int_option(a, "threads", 1, 1, 256), hops, rt,
-                        int_option(a, "spin-us", team::kDefaultSpinUs, 0, 10000000), compile_options(a));
+    return bench_stream(model, int_option(a, "threads", 1, 1, 256), hops, rt, spin_option(a), compile_options(a));
   }
   const Model model = Model::load(a.need("weights"));
   const Config& cfg = model.config;
@@ -99,7 +103,7 @@ int cmd_bench(const Args& a) {
   const int nl = int_option(a, "labels", 8, 0, cfg.max_labels);
   const CompileOptions opt = compile_options(a);
   const auto cm = CompiledModel::compile(model, opt.isa, opt.precision);
-  const int spin = int_option(a, "spin-us", team::kDefaultSpinUs, 0, 10000000);
+  const int spin = spin_option(a);
   // The timed session computes every window whole (its labels are the same every window,
   // which reuse_text would skip); an offline model's text reuse is timed after it.
   Session s(cm, {.threads = threads, .spin_us = spin, .reuse_text = false});

@@ -21,15 +21,51 @@ const std::string& Args::need(const std::string& k) const {
   return it->second;
 }
 
+namespace {
+
+// Every option of the program: flags take no value.
+constexpr const char* kFlags[] = {"dump", "profile", "stream", "truncate", "no-labels"};
+bool is_flag(const std::string& s) { return std::find(std::begin(kFlags), std::end(kFlags), s) != std::end(kFlags); }
+
+// The options each command reads (its usage lines in main.cpp): any other known option
+// is an error naming the command, never silently ignored.
+struct CommandOptions {
+  const char* cmd;
+  std::vector<std::string> options;
+};
+const std::vector<CommandOptions>& command_options() {
+  static const std::vector<CommandOptions> k = {
+      {"run",
+       {"weights", "input", "output", "mode", "labels", "bank", "vocab", "dump", "reference", "engine", "threads",
+        "isa", "precision", "spin-us", "calibrate-tpose", "acc-unit", "acc-frame"}},
+      {"eval",
+       {"weights", "input", "truth", "labels", "bank", "vocab", "no-labels", "calibrate-tpose", "precision", "threads",
+        "isa", "spin-us"}},
+      {"validate", {"weights", "golden", "engine", "threads", "isa", "precision"}},
+      {"info", {"weights", "isa", "precision"}},
+      {"bench",
+       {"weights", "threads", "runs", "labels", "profile", "isa", "precision", "spin-us", "stream", "hops",
+        "realtime"}},
+      {"tokenize", {"vocab", "truncate"}},
+      {"bank", {"weights", "labels", "output", "vocab", "threads"}},
+      {"export", {"poses", "format", "output"}},
+  };
+  return k;
+}
+
+}  // namespace
+
 Args parse(int argc, char** argv) {
   if (argc < 2) throw Error(std::string("no command given\n") + kUsage);
   Args a;
   a.cmd = argv[1];
-  static const char* kFlags[] = {"dump", "profile", "stream", "truncate", "no-labels"};
-  static const char* kValued[] = {"weights",  "input",     "output",    "golden", "reference", "threads",
-                                  "isa",      "runs",      "labels",    "engine", "mode",      "hops",
-                                  "realtime", "bank",      "vocab",     "poses",  "format",    "calibrate-tpose",
-                                  "acc-unit", "acc-frame", "precision", "truth",  "spin-us"};
+  const auto& commands = command_options();
+  const auto command = std::find_if(commands.begin(), commands.end(), [&](const auto& c) { return a.cmd == c.cmd; });
+  const auto known = [&](const std::string& s) {
+    return std::any_of(commands.begin(), commands.end(), [&](const auto& c) {
+      return std::find(c.options.begin(), c.options.end(), s) != c.options.end();
+    });
+  };
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];
     if (s.rfind("--", 0) != 0) {  // positional: `tokenize` texts, `bank build`
@@ -37,13 +73,18 @@ Args parse(int argc, char** argv) {
       continue;
     }
     s = s.substr(2);
-    if (std::find(std::begin(kFlags), std::end(kFlags), s) != std::end(kFlags)) {
+    if (!known(s)) throw Error("unknown option --" + s + "\n" + kUsage);
+    if (command != commands.end() &&
+        std::find(command->options.begin(), command->options.end(), s) == command->options.end()) {
+      std::string takes;
+      for (const auto& o : command->options) takes += " --" + o;
+      throw Error("--" + s + " is not an option of `imutext " + a.cmd + "` (it takes" + takes + ")");
+    }
+    if (is_flag(s)) {
       a.opt[s] = "1";
-    } else if (std::find(std::begin(kValued), std::end(kValued), s) != std::end(kValued)) {
+    } else {
       if (i + 1 >= argc) throw Error("option --" + s + " needs a value");
       a.opt[s] = argv[++i];
-    } else {
-      throw Error("unknown option --" + s + "\n" + kUsage);
     }
   }
   return a;
@@ -59,6 +100,8 @@ int int_option(const Args& a, const std::string& k, int def, int lo, int hi) {
                 v + "'");
   return static_cast<int>(x);
 }
+
+int spin_option(const Args& a) { return int_option(a, "spin-us", team::kDefaultSpinUs, 0, team::kMaxSpinUs); }
 
 std::string engine_option(const Args& a) {
   const std::string engine = a.has("engine") ? a.opt.at("engine") : "fast";

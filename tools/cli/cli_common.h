@@ -37,6 +37,9 @@ Args parse(int argc, char** argv);
 
 // --k as an integer in [lo, hi], def when absent; throws Error naming the option.
 int int_option(const Args& a, const std::string& k, int def, int lo, int hi);
+// --spin-us: SessionOptions::spin_us, default team::kDefaultSpinUs, at most
+// team::kMaxSpinUs (the bound the C API and the Python module check).
+int spin_option(const Args& a);
 // --engine: "fast" (default) or "plain"; throws Error on anything else.
 std::string engine_option(const Args& a);
 // --isa: the ISA every kernel of the compiled model runs (scalar | avx2 | avx512);

@@ -131,7 +131,9 @@ int cmd_eval(const Args& a) {
 
   const int threads = int_option(a, "threads", 2, 1, 256);
   const auto cm = CompiledModel::compile(model, opt.isa, opt.precision);
-  Session session(cm, SessionOptions{.threads = threads, .clip_tower = false});  // the driver gives it features
+  Session session(
+      cm, SessionOptions{
+              .threads = threads, .spin_us = spin_option(a), .clip_tower = false});  // the driver gives it features
   SequenceOutputs s;
   size_t n_labels = 0;
   if (cfg.offline()) {

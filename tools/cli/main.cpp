@@ -14,7 +14,7 @@ const char* const kUsage = R"(usage:
   imutext run --weights W.safetensors --input IN.safetensors|REC.csv --output OUT.safetensors
               [--mode window|stream|offline] [--labels LABELS.json [--bank B] [--vocab V]] [--dump]
               [--reference REF.safetensors] [--engine fast|plain] [--threads N] [--isa I] [--precision P]
-              [--calibrate-tpose SECONDS] [--acc-unit g|m/s2] [--acc-frame global|sensor]
+              [--spin-us U] [--calibrate-tpose SECONDS] [--acc-unit g|m/s2] [--acc-frame global|sensor]
       IN holds `imu` [L,6,12] (normalised, SPEC §1) or `imu_raw` [L,6,12] (raw; normalised
       here), any L >= 1. Modes: window (L = T, one window; offline models read
       label_tokens [N,77] I32, label_group [N] I32, label_time [N] F32), stream (SPEC §8
@@ -30,13 +30,17 @@ const char* const kUsage = R"(usage:
       frame,sensor,qw,qx,qy,qz (or r00..r22),ax,ay,az (README "Recordings in"); raw
       inputs are calibrated with --calibrate-tpose SECONDS (the first SECONDS are a still
       T-pose), --acc-unit (default m/s2) and --acc-frame (default global).
-      --isa scalar|avx2|avx512|neon (run, validate, info, bench): the instruction set every
+      --isa scalar|avx2|avx512|neon (run, eval, validate, info, bench): the instruction set every
       kernel of the fast engine runs; default the widest this machine has, or the
       IMUTEXT_ISA environment variable. An ISA the machine lacks is an error.
-      --precision fp32|bf16 (run, validate, info, bench; fast engine): SPEC §10. bf16
+      --precision fp32|bf16 (run, eval, validate, info, bench; fast engine): SPEC §10. bf16
       rounds every Linear's weights and inputs to bf16 (float32 sums; the rest stays
       float32); default fp32. Every --isa has a bf16 GEMM (vdpbf16ps on AVX512-BF16,
       elsewhere bf16 widened to float32: the same numbers within the bf16 tolerance).
+      --spin-us U (run, eval, bench; fast engine): how long a thread waiting for the
+      others or for the next window spins before it sleeps, 0..1000000 (default 100; 0
+      never spins: a device pacing windows at 60 Hz saves CPU). Same outputs either way.
+      Each command takes only the options its usage line shows; another is an error.
   imutext export --poses OUT.safetensors --format bvh|smpl --output FILE
       A 24-joint SMPL motion from what `run` wrote (offline: the smoothed pose): the
       regressed global rotations made local down the SMPL tree, the pelvis from its
@@ -46,7 +50,7 @@ const char* const kUsage = R"(usage:
       (pelvis position) and joints [L,24,3] (world positions).
   imutext eval --weights W.safetensors --input IMU.safetensors --truth TRUTH.safetensors
                [--labels LABELS.json [--bank B] [--vocab V] | --no-labels] [--calibrate-tpose S]
-               [--precision fp32|bf16] [--threads N] [--isa I]
+               [--precision fp32|bf16] [--threads N] [--isa I] [--spin-us U]
       Runs the model over the sequence (online: SPEC §8 streaming; offline: the SPEC §8
       offline driver, smoothed output, with the labels or none) and compares it with the
       ground truth of tools/reference/motion.py (rot6d, pos [L,15,*], kind [L]): per
@@ -59,7 +63,9 @@ const char* const kUsage = R"(usage:
       CLIP BPE ids of each TEXT, one line each, SOT … EOT, unpadded. A text over the
       77-token context is an error unless --truncate (then it ends with EOT, as CLIP).
   imutext bank build --weights W.safetensors --labels labels.txt --output bank.safetensors [--vocab V]
-      A SPEC §5 label bank: one label per line through the tokenizer and the CLIP tower.
+                     [--threads N]
+      A SPEC §5 label bank: one label per line through the tokenizer and the CLIP tower
+      (on N threads, default 2).
   imutext validate --weights W.safetensors --golden G.safetensors [--engine fast|plain] [--threads N] [--isa I] [--precision P]
       Runs the golden's inputs (on the optimised graph, or the plain engine) and prints, per tensor, shape, max abs error and relative
       error max|a-b|/max|ref|; exits 1 when any exceeds the SPEC §9 tolerance (SPEC §10

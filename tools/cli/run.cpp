@@ -58,6 +58,10 @@ int cmd_run(const Args& a) {
   // --dump needs the named intermediates, which only the plain engine traces.
   const bool plain = engine == "plain" || a.has("dump");
   const int threads = int_option(a, "threads", 2, 1, 256);
+  if (plain && a.has("spin-us"))
+    throw Error(std::string("--spin-us is how the fast engine's threads wait; ") +
+                (a.has("dump") ? "--dump runs" : "--engine plain is") + " the plain engine: one thread, no waiting");
+  const int spin = spin_option(a);
   std::shared_ptr<const CompiledModel> cm;
   std::unique_ptr<Session> session;
   if (!plain) {
@@ -65,7 +69,8 @@ int cmd_run(const Args& a) {
     cm = CompiledModel::compile(model, opt.isa, opt.precision);
     // Only a window's token labels run the session's tower; offline sequences give it
     // features (run_sequence encodes token labels once, with a tower of its own).
-    session = std::make_unique<Session>(cm, SessionOptions{.threads = threads, .clip_tower = mode == "window"});
+    session = std::make_unique<Session>(
+        cm, SessionOptions{.threads = threads, .spin_us = spin, .clip_tower = mode == "window"});
   }
   const auto run_window = [&](const float* win, const WindowLabels* lb, const TraceFn& trace) {
     return plain ? run_window_plain(model, win, lb, trace) : session->run(win, lb);
