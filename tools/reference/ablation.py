@@ -7,6 +7,9 @@ Markdown table (like the paper's Table 3).
     python3 ablation.py --cli build/imutext --seeds 1-8 --seconds 40 --work /tmp/ablation
 
 Weights default to weights/trained_online.safetensors and trained_offline(.bank).
+--precisions fp32,bf16 runs every model in both SPEC §10 precisions on the same
+sequences and adds a table of the bf16 − float32 differences (issue 14: angular error
+within 0.5°, position error within 2 %).
 """
 import argparse
 import re
@@ -48,13 +51,19 @@ def main(argv=None):
     ap.add_argument("--bank", default=str(ROOT / "weights/trained_offline.bank.safetensors"))
     ap.add_argument("--work", required=True)
     ap.add_argument("--threads", default="2")
+    ap.add_argument("--precisions", default="fp32", help="comma-separated: fp32, bf16")
     a = ap.parse_args(argv)
+    precisions = a.precisions.split(",")
+    if not precisions or any(p not in ("fp32", "bf16") for p in precisions):
+        ap.error(f"--precisions: expected fp32 and/or bf16, got {a.precisions!r}")
     lo, hi = (int(x) for x in a.seeds.split("-"))
     if hi >= 1000:
         ap.error("held-out seeds must be below 1000 (training uses 1000 and up)")
-    runs = {"offline, labels": ["--weights", a.offline, "--labels", "{d}/labels.json", "--bank", a.bank],
-            "offline, no labels": ["--weights", a.offline, "--no-labels"],
-            "online (no text)": ["--weights", a.online]}
+    models = {"offline, labels": ["--weights", a.offline, "--labels", "{d}/labels.json", "--bank", a.bank],
+              "offline, no labels": ["--weights", a.offline, "--no-labels"],
+              "online (no text)": ["--weights", a.online]}
+    runs = {(name if p == "fp32" else f"{name}, bf16"): [*args, "--precision", p]
+            for name, args in models.items() for p in precisions}
     sums = {name: {} for name in runs}
     for seed in range(lo, hi + 1):
         d = Path(a.work) / f"seed{seed}"
@@ -84,6 +93,16 @@ def main(argv=None):
                 continue
             n = acc[0]
             print(f"| {kind} | {n} | {name} | {acc[1] / n:.2f} | {acc[2] / n:.2f} | {acc[3] / n:.2f} | {acc[4] / n:.0f} |")
+    if "fp32" in precisions and "bf16" in precisions:
+        print("\nbf16 − float32, all frames (issue 14: |Δ angular| ≤ 0.5°, |Δ position| ≤ 2 %):\n")
+        print("| model | SIP err (deg) fp32 → bf16 | ang err (deg) fp32 → bf16 (Δ) | pos err (cm) fp32 → bf16 (Δ %) |")
+        print("|---|---:|---:|---:|")
+        for name in models:
+            f, b = sums[name]["all"], sums[f"{name}, bf16"]["all"]
+            fs, fa, fp = (f[i] / f[0] for i in (1, 2, 3))
+            bs, ba, bp = (b[i] / b[0] for i in (1, 2, 3))
+            print(f"| {name} | {fs:.3f} → {bs:.3f} | {fa:.3f} → {ba:.3f} ({ba - fa:+.3f}) | "
+                  f"{fp:.3f} → {bp:.3f} ({100 * (bp - fp) / fp:+.2f} %) |")
 
 
 if __name__ == "__main__":
