@@ -8,7 +8,9 @@
 // transposed once into Kt[j / W][d][j % W] (blocks of one register of keys), so the
 // logits of a query are a vector over keys, Σ_d q[d]·Kt[·][d][:] (broadcast-FMA, no
 // horizontal reduction per key); the softmax runs on that logit vector in registers'
-// width (softmax_rows, the row kernel of kernels/softmax/softmax_impl.h); P·V is a
+// width (softmax_passes, the row kernel of kernels/softmax/softmax_impl.h: on the
+// logits still in registers when every key fits one chunk of kCh registers, else on
+// S in memory); P·V is a
 // vector over the head width, skipping keys whose weight is exactly 0. UGSA instead
 // puts frames on the SIMD axis (6 keys only): W frames' rows of the [T·6, 3c] layout
 // transposed into lanes (columns: in registers on AVX-512, gathers elsewhere),
@@ -89,12 +91,10 @@ struct Attention {
       f(std::false_type{});
   }
 
-  // Logits of rows r < NR for keys [c0, c0 + NB·W) into S_r (scale·q_r·k_j + add_r[j],
-  // −inf past nk[r]).
+  // acc[r][b] = Σ_d q_r[d]·Kt[·][d][:] for the NB key blocks from block c0 / W: the
+  // logits' dot products, a vector over keys (broadcast-FMA, no horizontal reduction).
   template <int NR, int NB>
-  static void logits(const float* const* q, const float* Kt, int dh, const int* nk, float scale,
-                     const float* const* add, int c0, float* S) {
-    R acc[NR][NB];
+  static void dots(const float* const* q, const float* Kt, int dh, int c0, R (&acc)[NR][NB]) {
 #pragma GCC unroll 4
     for (int r = 0; r < NR; ++r)
 #pragma GCC unroll 4
@@ -111,21 +111,60 @@ struct Attention {
         for (int b = 0; b < NB; ++b) acc[r][b] = V::fmadd(qd, k[b], acc[r][b]);
       }
     }
+  }
+
+  // The logits of keys [j0, j0 + W) of a row seeing nk keys: scale·dot + add[j] (add may
+  // be null), −inf past nk.
+  static R logit(R dot, R scale, const float* add, int j0, int nk) {
+    const int rem = nk - j0;
+    if (rem <= 0) return V::set1(kNegInf);
+    const R a = add ? (rem >= W ? V::load(add + j0) : V::load_n(add + j0, rem)) : V::zero();
+    const R v = V::fmadd(dot, scale, a);
+    return rem >= W ? v : V::keep_n(v, rem, kNegInf);
+  }
+
+  // Logits of rows r < NR for keys [c0, c0 + NB·W) into S_r (scale·q_r·k_j + add_r[j],
+  // −inf past nk[r]).
+  template <int NR, int NB>
+  static void logits(const float* const* q, const float* Kt, int dh, const int* nk, float scale,
+                     const float* const* add, int c0, float* S) {
+    R acc[NR][NB];
+    dots<NR, NB>(q, Kt, dh, c0, acc);
     const R sc = V::set1(scale);
 #pragma GCC unroll 4
     for (int r = 0; r < NR; ++r)
 #pragma GCC unroll 4
-      for (int b = 0; b < NB; ++b) {
-        const int j0 = c0 + b * W, rem = nk[r] - j0;
-        float* sr = S + r * kMaxKeysPad + j0;
-        if (rem <= 0) {
-          V::store(sr, V::set1(kNegInf));
-          continue;
-        }
-        const R a = add[r] ? (rem >= W ? V::load(add[r] + j0) : V::load_n(add[r] + j0, rem)) : V::zero();
-        V::store(sr, V::fmadd(acc[r][b], sc, a));
-        if (rem < W) V::store_n(sr + rem, V::set1(kNegInf), W - rem);
-      }
+      for (int b = 0; b < NB; ++b)
+        V::store(S + r * kMaxKeysPad + c0 + b * W, logit(acc[r][b], sc, add[r], c0 + b * W, nk[r]));
+  }
+
+  // Keys of one chunk (NB·W ≥ every row's count; window attention always, text and
+  // cross-attention mostly): the logits, their softmax and the zero-weight check of P·V
+  // in registers, e into S_r and 1/Σe into inv. The operations and their order are
+  // logits', softmax_rows' and attend's check on S, so the bits are the same as that
+  // path's, without the store and reloads of S between them and with every loop's count
+  // known (AVX-512 window attention 0.88–0.91× the time, cross-attention 0.79–0.93×;
+  // bench/RESULTS.md). Returns whether some weight of a key j < nk_max is exactly 0.
+  template <int NR, int NB>
+  static bool logits_softmax(const float* const* q, const float* Kt, int dh, const int* nk, float scale,
+                             const float* const* add, int nk_max, float* S, float* inv) {
+    R acc[NR][NB];
+    dots<NR, NB>(q, Kt, dh, 0, acc);
+    const R sc = V::set1(scale);
+#pragma GCC unroll 4
+    for (int r = 0; r < NR; ++r)
+#pragma GCC unroll 4
+      for (int b = 0; b < NB; ++b) acc[r][b] = logit(acc[r][b], sc, add[r], b * W, nk[r]);
+    bool zero = false;
+    softmax_passes<V, NR>(
+        NB, false, [&](int r, int b) { return acc[r][b]; },
+        [&](int r, int b, R e) {
+          V::store(S + r * kMaxKeysPad + b * W, e);
+          const int live = nk_max - b * W;  // keys P·V visits in this block
+          if (live > 0) zero |= V::any_zero(live >= W ? e : V::keep_n(e, live, 1.f));
+        },
+        inv);
+    return zero;
   }
 
   // out_r[d0, d0 + rem∧NB·W) = inv_r · Σ_{j < nk} e_rj v_j[d0, …), e_rj in S_r; NZ:
@@ -175,24 +214,30 @@ struct Attention {
     int nk_max = 0;
     for (int r = 0; r < NR; ++r) nk_max = std::max(nk_max, nk[r]);
     const int nkp = round_up(nk_max);
-    for (int c0 = 0; c0 < nkp; c0 += kCh * W)
-      with_blocks(std::min(kCh, (nkp - c0) / W),
-                  [&](auto nb) { logits<NR, decltype(nb)::value>(q, Kt, dh, nk, scale, add, c0, S); });
-    // softmax of each row over S_r[0, nkp) (kernels/softmax/softmax_impl.h): e stored,
-    // the 1/Σe scale applied in P·V; every key excluded → zeros (as softmax_ref's).
     float invf[NR];
-    softmax_rows<V, NR>(S, kMaxKeysPad, nkp, invf);
+    bool zero = false;
+    if (nkp > 0 && nkp <= kCh * W) {  // one chunk (no keys: the general path's zeros)
+      with_blocks(nkp / W, [&](auto nb) {
+        zero = logits_softmax<NR, decltype(nb)::value>(q, Kt, dh, nk, scale, add, nk_max, S, invf);
+      });
+    } else {
+      for (int c0 = 0; c0 < nkp; c0 += kCh * W)
+        with_blocks(std::min(kCh, (nkp - c0) / W),
+                    [&](auto nb) { logits<NR, decltype(nb)::value>(q, Kt, dh, nk, scale, add, c0, S); });
+      // softmax of each row over S_r[0, nkp) (kernels/softmax/softmax_impl.h): e stored,
+      // the 1/Σe scale applied in P·V; every key excluded → zeros (as softmax_ref's).
+      softmax_rows<V, NR>(S, kMaxKeysPad, nkp, invf);
+      // Keys of weight exactly 0 are skipped (fmadd_nz, a compare per key and row). Most
+      // row groups have none (an excluded key has weight 0: shifted windows' other
+      // regions, causal and padded keys), and then a plain FMA is the same operation.
+      for (int r = 0; r < NR; ++r)
+        for (int j0 = 0; j0 < nk_max; j0 += W) {
+          const float* e = S + r * kMaxKeysPad + j0;
+          zero |= V::any_zero(nk_max - j0 >= W ? V::load(e) : V::load_n(e, nk_max - j0, 1.f));
+        }
+    }
     R inv[NR];
     for (int r = 0; r < NR; ++r) inv[r] = V::set1(invf[r]);
-    // Keys of weight exactly 0 are skipped (fmadd_nz, a compare per key and row). Most
-    // row groups have none (an excluded key has weight 0: shifted windows' other
-    // regions, causal and padded keys), and then a plain FMA is the same operation.
-    bool zero = false;
-    for (int r = 0; r < NR; ++r)
-      for (int j0 = 0; j0 < nk_max; j0 += W) {
-        const float* e = S + r * kMaxKeysPad + j0;
-        zero |= V::any_zero(nk_max - j0 >= W ? V::load(e) : V::load_n(e, nk_max - j0, 1.f));
-      }
     // out_r = inv_r · Σ_j e_rj v_j, a vector over d in chunks of kCh registers
     for (int d0 = 0; d0 < dh; d0 += kCh * W) {
       const int rem = dh - d0;

@@ -46,6 +46,8 @@ struct VecAvx512 {
     return _mm512_mask_loadu_ps(_mm512_set1_ps(fill), mask(n), p);
   }
   static void store_n(float* p, R v, int n) { _mm512_mask_storeu_ps(p, mask(n), v); }
+  // Lanes [0, n) of v, the others `fill`; 0 ≤ n ≤ W.
+  static R keep_n(R v, int n, float fill) { return _mm512_mask_mov_ps(_mm512_set1_ps(fill), mask(n), v); }
   static R add(R a, R b) { return _mm512_add_ps(a, b); }
   static R sub(R a, R b) { return _mm512_sub_ps(a, b); }
   static R mul(R a, R b) { return _mm512_mul_ps(a, b); }
@@ -137,6 +139,9 @@ struct VecAvx2 {
     return _mm256_blendv_ps(_mm256_set1_ps(fill), _mm256_maskload_ps(p, m), _mm256_castsi256_ps(m));
   }
   static void store_n(float* p, R v, int n) { _mm256_maskstore_ps(p, mask(n), v); }
+  static R keep_n(R v, int n, float fill) {
+    return _mm256_blendv_ps(_mm256_set1_ps(fill), v, _mm256_castsi256_ps(mask(n)));
+  }
   static R add(R a, R b) { return _mm256_add_ps(a, b); }
   static R sub(R a, R b) { return _mm256_sub_ps(a, b); }
   static R mul(R a, R b) { return _mm256_mul_ps(a, b); }
@@ -190,6 +195,10 @@ struct VecNeon {
     vst1q_f32(t, v);
     for (int i = 0; i < n; ++i) p[i] = t[i];
   }
+  static R keep_n(R v, int n, float fill) {
+    const uint32_t lane[W] = {0, 1, 2, 3};
+    return vbslq_f32(vcltq_u32(vld1q_u32(lane), vdupq_n_u32(static_cast<uint32_t>(n))), v, vdupq_n_f32(fill));
+  }
   static R add(R a, R b) { return vaddq_f32(a, b); }
   static R sub(R a, R b) { return vsubq_f32(a, b); }
   static R mul(R a, R b) { return vmulq_f32(a, b); }
@@ -224,6 +233,7 @@ struct VecScalar {
   static void store_n(float* p, R v, int n) {
     if (n > 0) *p = v;
   }
+  static R keep_n(R v, int n, float fill) { return n > 0 ? v : fill; }
   static R add(R a, R b) { return a + b; }
   static R sub(R a, R b) { return a - b; }
   static R mul(R a, R b) { return a * b; }
