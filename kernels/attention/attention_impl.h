@@ -300,24 +300,34 @@ struct Attention {
     }
   }
 
-  static void self(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid, float* out,
-                   int q_begin, int q_end) {
-    const int dh = w / heads, ld = 3 * w;
-    const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
+  // The stack buffers of self- and cross-attention (up to kAttnMaxKeys keys): transposed
+  // keys, logits, key offsets and the additive row of a key mask.
+  struct KeyScratch {
     alignas(64) float Kt[kAttnMaxHeadDim * kMaxKeysPad];
     alignas(64) float S[kRows * kMaxKeysPad];
     alignas(64) float madd[kMaxKeysPad];
     alignas(64) int32_t off[kMaxKeysPad];
-    if (key_valid)
-      for (int j = 0; j < L; ++j) madd[j] = key_valid[j] ? 0.f : kNegInf;
-    const float* add = key_valid ? madd : nullptr;
+    // key_valid [n] (0 = padded) as an additive row (0 or −inf), or null for no mask.
+    const float* mask(const uint8_t* key_valid, int n) {
+      if (!key_valid) return nullptr;
+      for (int j = 0; j < n; ++j) madd[j] = key_valid[j] ? 0.f : kNegInf;
+      return madd;
+    }
+  };
+
+  static void self(const float* qkv, int L, int w, int heads, bool causal, const uint8_t* key_valid, float* out,
+                   int q_begin, int q_end) {
+    const int dh = w / heads, ld = 3 * w;
+    const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
+    KeyScratch ks;
+    const float* add = ks.mask(key_valid, L);
     const int nk_all = causal ? q_end : L;  // keys any query of the range can see
     for (int h = 0; h < heads; ++h) {
       const float* vbase = qkv + 2 * w + h * dh;
-      for (int j = 0; j < nk_all; ++j) off[j] = j * ld;
-      transpose_keys(qkv + w + h * dh, off, nk_all, dh, Kt);
+      for (int j = 0; j < nk_all; ++j) ks.off[j] = j * ld;
+      transpose_keys(qkv + w + h * dh, ks.off, nk_all, dh, ks.Kt);
       attend_all(
-          q_end - q_begin, Kt, dh, scale,
+          q_end - q_begin, ks.Kt, dh, scale,
           [&](int r, const float*& q, int& nk, const float*& a, float*& o) {
             const int i = q_begin + r;
             q = qkv + static_cast<int64_t>(i) * ld + h * dh;
@@ -325,7 +335,7 @@ struct Attention {
             a = add;
             o = out + static_cast<int64_t>(i) * w + h * dh;
           },
-          [&](int j) { return vbase + static_cast<int64_t>(j) * ld; }, S);
+          [&](int j) { return vbase + static_cast<int64_t>(j) * ld; }, ks.S);
     }
   }
 
@@ -334,19 +344,14 @@ struct Attention {
     (void)T;
     const int dh = C / heads;
     const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(dh)));
-    alignas(64) float Kt[kAttnMaxHeadDim * kMaxKeysPad];
-    alignas(64) float S[kRows * kMaxKeysPad];
-    alignas(64) float madd[kMaxKeysPad];
-    alignas(64) int32_t off[kMaxKeysPad];
-    if (key_valid)
-      for (int j = 0; j < Nk; ++j) madd[j] = key_valid[j] ? 0.f : kNegInf;
-    const float* add = key_valid ? madd : nullptr;
+    KeyScratch ks;
+    const float* add = ks.mask(key_valid, Nk);
     for (int h = 0; h < heads; ++h) {
       const float* vbase = kv + C + h * dh;
-      for (int j = 0; j < Nk; ++j) off[j] = j * 2 * C;
-      transpose_keys(kv + h * dh, off, Nk, dh, Kt);
+      for (int j = 0; j < Nk; ++j) ks.off[j] = j * 2 * C;
+      transpose_keys(kv + h * dh, ks.off, Nk, dh, ks.Kt);
       attend_all(
-          t_end - t_begin, Kt, dh, scale,
+          t_end - t_begin, ks.Kt, dh, scale,
           [&](int r, const float*& qr, int& nk, const float*& a, float*& o) {
             const int t = t_begin + r;
             qr = q + static_cast<int64_t>(t) * C + h * dh;
@@ -354,7 +359,7 @@ struct Attention {
             a = add;
             o = out + static_cast<int64_t>(t) * C + h * dh;
           },
-          [&](int j) { return vbase + static_cast<int64_t>(j) * 2 * C; }, S);
+          [&](int j) { return vbase + static_cast<int64_t>(j) * 2 * C; }, ks.S);
     }
   }
 
