@@ -95,6 +95,34 @@ TEST(Team, AdaptingRunsTheFasterMode) {
   EXPECT_EQ(whole_slow.solo_runs(), static_cast<uint64_t>(a.solo));
 }
 
+// Two threads fast but every third run 5 ms late (what another process holding a core
+// does to a window), one thread a steady 1 ms: the median prefers two threads, the tail
+// (and p99) one. The team must run alone: a tail triggers a probe, which wins on the
+// mean, and trials of two threads end at their first late run. The median rule this
+// replaced kept two threads for all 300 runs (solo = the 2 probes).
+struct Tail {
+  Team* team;
+  int runs_whole = 0, solo = 0;
+};
+void tail_job(void* c, int tid) {
+  Tail& s = *static_cast<Tail*>(c);
+  if (tid != 0) return;
+  if (s.team->active() == 1) {
+    ++s.solo;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  } else if (++s.runs_whole % 3 == 0) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
+TEST(Team, AdaptingAvoidsAModeWithATail) {
+  Team team(2, 100, true);
+  Tail t{&team};
+  for (int r = 0; r < 300; ++r) team.run(tail_job, &t);
+  EXPECT_GE(t.solo, 250) << "two threads' every third run is 5 ms late: alone after the first tail";
+  EXPECT_LE(t.runs_whole, 50) << "whole runs: the first 8–16 and short trials after probes";
+}
+
 TEST(Team, OneThreadRunsOnTheCaller) {
   Team team(1);
   struct Ctx {

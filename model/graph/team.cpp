@@ -77,7 +77,8 @@ void Team::run(void (*fn)(void*, int), void* ctx) {
   if (nt_ == 1) return fn(ctx, 0);
   // The mode this run: the current one, the other on a probe run.
   const uint64_t n = ++runs_;
-  const bool probe = adapt_ && (n == 16 || n % kProbeRuns == 0);
+  const bool probe = adapt_ && (n == 16 || n % kProbeRuns == 0 || probe_next_);
+  probe_next_ = false;
   const bool alone = adapt_ && (alone_ != probe);
   const auto t0 = std::chrono::steady_clock::now();
   if (alone) {
@@ -95,30 +96,50 @@ void Team::run(void (*fn)(void*, int), void* ctx) {
   }
   if (!adapt_) return;
   const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
-  auto median = [this] {
-    std::array<double, 8> r = recent_;
-    const size_t k = std::min<size_t>(recent_n_, r.size());
-    std::nth_element(r.begin(), r.begin() + k / 2, r.begin() + k);
-    return k ? r[k / 2] : 0.0;
+  const auto mean = [this] {  // of the current mode's last (up to 8) runs
+    const size_t k = std::min<size_t>(recent_n_, recent_.size());
+    double s = 0;
+    for (size_t i = 0; i < k; ++i) s += recent_[i];
+    return k ? s / static_cast<double>(k) : 0.0;
   };
-  if (!probe) {
-    recent_[recent_n_++ % recent_.size()] = ns;
-    // 8 runs after a switch: back to the old mode if the new one's median is worse
-    // than the old one's was (the probe that won was a lucky run).
-    if (recent_n_ == recent_.size() && before_ > 0 && median() > before_) {
-      alone_ = !alone_;
-      recent_n_ = 0;
+  if (probe) {
+    // The probe against the current mode's mean of its last runs (its first, cold runs
+    // age out): only a probe 10 % faster switches. The mean, not the median: a mode
+    // whose runs are fast but every few a time slice late (two threads while another
+    // process holds a core) has a good median and a bad tail, and the tail is what p99
+    // sees (bench/RESULTS.md, "Adaptive threads: the mean").
+    const double m = mean();
+    if (m > 0 && ns < 0.9 * m) {
+      alone_ = alone;
+      before_ = other_ = m;
+    } else {
+      other_ = ns;
     }
-    if (recent_n_ >= recent_.size()) before_ = 0;
+    recent_n_ = 0;  // the next decision waits for 8 runs of the mode it keeps
     return;
   }
-  // The current mode's median of its last runs (its first, cold runs age out), against
-  // the probe: only a probe 10 % faster switches, and one slow run cannot.
-  const double m = median();
-  if (m > 0 && ns < 0.9 * m) {
-    alone_ = alone;
-    before_ = m;
-    recent_n_ = 0;
+  recent_[recent_n_++ % recent_.size()] = ns;
+  const size_t full = std::min<size_t>(recent_n_, recent_.size());
+  if (before_ > 0) {
+    // Trying the mode a probe switched to: back at once after a run twice the old
+    // mode's mean, or after 8 runs whose mean is worse than it (the probe was lucky).
+    if (ns > 2 * before_ || (full == recent_.size() && mean() > before_)) {
+      other_ = mean();
+      alone_ = !alone_;
+      recent_n_ = 0;
+      before_ = 0;
+    } else if (full == recent_.size()) {
+      before_ = 0;  // kept
+    }
+    return;
+  }
+  // A tail: the last 8 runs' mean more than twice their median, and worse than the other
+  // mode's last time. Try the other mode at the next run rather than at the next
+  // periodic probe, up to kProbeRuns runs away.
+  if (full == recent_.size() && other_ > 0 && mean() > other_) {
+    std::array<double, 8> r = recent_;
+    std::nth_element(r.begin(), r.begin() + 4, r.end());
+    if (mean() > 2 * r[4]) probe_next_ = true;
   }
 }
 

@@ -54,9 +54,12 @@ constexpr int kMaxSpinUs = 1000000;
 // (bench/RESULTS.md, "Waking the team").
 constexpr int kStartSpinUs = 2000;
 // adapt: the team times its runs on all threads and on the caller's thread alone and
-// keeps to the faster: it tries the other at run 16 and then every kProbeRuns runs, and
-// switches when that probe beats the median of the current mode's last 8 runs by 10 %
-// (and back, if the new mode's first 8 runs then have the worse median). Both
+// keeps to the faster: it tries the other at run 16, every kProbeRuns runs, and at once
+// when the current mode's last 8 runs have a tail (mean > 2 × median) and a mean worse
+// than the other mode's last time, and switches
+// when that probe beats the mean of the current mode's last 8 runs by 10 % (and back
+// after a run of the new mode twice that mean, or when its first 8 runs have the
+// worse mean). Both
 // give the same bits (tests/test_session.cpp), so only the time changes: when another
 // process holds a core, two threads that wait for each other lose to one
 // (bench/RESULTS.md, "Two threads").
@@ -105,7 +108,9 @@ class Team {
   bool alone_ = false;              // the current mode: the caller's thread alone
   std::array<double, 8> recent_{};  // the current mode's last run times, ns
   size_t recent_n_ = 0;
-  double before_ = 0;  // the previous mode's median, for 8 runs after a switch
+  double before_ = 0;        // the previous mode's mean, for 8 runs after a switch
+  double other_ = 0;         // the other mode's last known time: a probe's, or its mean
+  bool probe_next_ = false;  // a tail in the current mode: probe at the next run
   // Own cache lines: the counters are hammered by every thread.
   alignas(64) std::atomic<uint32_t> job_{0};  // generation of run() calls
   alignas(64) std::atomic<uint32_t> arrived_{0};
