@@ -69,8 +69,9 @@ struct SessionOptions {
   // sleeps (model/graph/team.h): long enough for a window's waits on idle cores, short
   // enough that a wait for a descheduled thread gives its core away.
   int spin_us = team::kDefaultSpinUs;
-  // Time windows on all threads and on the calling thread alone, and run the faster
-  // (trying the other every team::kProbeRuns windows): same bits either way; on shared
+  // Time windows on all threads and on the calling thread alone, and run the faster by
+  // the mean of the last windows (trying the other every team::kProbeRuns windows, and
+  // at once when the current mode's windows have a tail; team.h): same bits either way; on shared
   // cores, where another process may hold one, one thread is often faster than two.
   bool adapt_threads = true;
   // Offline models with CLIP weights: the session's own tower, for run() with token-id
