@@ -141,6 +141,17 @@ TEST(Cli, BenchPrintsMachineReadableLastLine) {
   const auto last = r.out.substr(r.out.rfind("median_ms="));
   EXPECT_NE(last.find("p99_ms="), std::string::npos) << r.out;
   EXPECT_NE(last.find("gflops="), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("timed windows ran on one thread"), std::string::npos) << "1 thread: no adaptive line";
+  // 2 threads: how many timed windows the adaptive team ran alone (the team's own count)
+  const Result r2 = sh("bench --weights " + kDir + "/tiny_online_default.safetensors --runs 20 --threads 2");
+  ASSERT_EQ(r2.code, 0) << r2.out;
+  unsigned long solo = 1000;
+  int timed = 0;
+  const size_t at = r2.out.find("threads  ");
+  ASSERT_NE(at, std::string::npos) << r2.out;
+  ASSERT_EQ(std::sscanf(r2.out.c_str() + at, "threads  %lu of the %d timed windows", &solo, &timed), 2) << r2.out;
+  EXPECT_EQ(timed, 20);
+  EXPECT_LE(solo, 20u);
 }
 
 const std::string kClip = std::string(IMUTEXT_SHARED_DIR) + "/data/clip";

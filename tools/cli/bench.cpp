@@ -118,18 +118,23 @@ int cmd_bench(const Args& a) {
   }
   const WindowLabels* lb = cfg.offline() ? &labels : nullptr;
   // `runs` timed windows after a warm-up, sorted (ms)
+  // (and how many of them the adaptive team ran on the caller's thread alone)
+  uint64_t solo = 0;
   auto time_windows = [&](Session& session) {
     for (int i = 0; i < std::min(50, runs); ++i) session.run(imu.data(), lb);
+    const uint64_t solo0 = session.team().solo_runs();
     std::vector<double> t(runs);
     for (int i = 0; i < runs; ++i) {
       const auto t0 = std::chrono::steady_clock::now();
       session.run(imu.data(), lb);
       t[i] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     }
+    solo = session.team().solo_runs() - solo0;
     std::sort(t.begin(), t.end());
     return t;
   };
   const std::vector<double> ms = time_windows(s);
+  const uint64_t timed_solo = solo;
   const double med = ms[ms.size() / 2], p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
   double reuse_med = 0;  // offline: windows with the previous window's labels (SessionOptions::reuse_text)
   if (cfg.offline()) {
@@ -210,6 +215,9 @@ int cmd_bench(const Args& a) {
               cfg.offline() ? std::to_string(nl).c_str() : "");
   std::printf("isa      %s, precision %s, threads %d (spin %d us), runs %d\n", std::string(isa_name(cm->isa())).c_str(),
               precision_name(cm->precision()), threads, spin, runs);
+  if (threads > 1)  // the adaptive team's choice (SessionOptions::adapt_threads, model/graph/team.h)
+    std::printf("threads  %lu of the %d timed windows ran on one thread (adaptive), the rest on %d\n",
+                static_cast<unsigned long>(timed_solo), runs, threads);
   std::printf("work     %.1f MFLOP per window\n", flops / 1e6);
   std::printf("window   median %.3f ms, p99 %.3f ms, min %.3f ms\n", med, p99, ms.front());
   if (cfg.offline())

@@ -76,7 +76,8 @@ const char* const kUsage = R"(usage:
   imutext bench --weights W.safetensors [--threads N] [--runs R] [--labels K] [--profile] [--isa I] [--precision P]
                 [--spin-us U]
       Times the planned window graph in-process on a fixed input (offline models: K
-      bank-style labels, default 8) and prints median and p99 ms per window; the last
+      bank-style labels, default 8) and prints median and p99 ms per window (and, on N > 1
+      threads, how many timed windows the adaptive team ran on one); the last
       line is `median_ms=<x> p99_ms=<y> gflops=<z>`. --profile adds a per-op-kind
       breakdown (GEMM, attention, layernorm, element-wise, barrier wait), the time of
       every op of the plan (its weights' name, M x K -> N, GFLOP/s, GB/s read) against
