@@ -1,6 +1,7 @@
 // The imutext command-line program, run as a user would: exit codes, messages, files.
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -132,6 +133,35 @@ TEST(Cli, OptionsBelongToTheirCommand) {
   const SafeTensors oa = SafeTensors::open(a), ob = SafeTensors::open(b);
   ASSERT_EQ(oa.names(), ob.names());
   for (const std::string& n : oa.names()) EXPECT_EQ(oa.to_f32(n), ob.to_f32(n)) << n;
+}
+
+// The usage text and the commands' option lists agree: every option a command's
+// synopsis shows (`imutext help`) is one the command takes.
+TEST(Cli, EveryOptionTheUsageShowsIsTaken) {
+  const Result help = sh("help");
+  ASSERT_EQ(help.code, 0) << help.out;
+  std::istringstream in(help.out);
+  std::string line, cmd;
+  int checked = 0;
+  while (std::getline(in, line)) {
+    const bool synopsis = line.rfind("  imutext ", 0) == 0;
+    const size_t first = line.find_first_not_of(' ');
+    if (synopsis)
+      cmd = line.substr(10, line.find(' ', 10) - 10);
+    else if (cmd.empty() || first == std::string::npos || first < 10 || (line[first] != '[' && line[first] != '-'))
+      cmd.clear();  // past the synopsis: the description
+    if (cmd.empty()) continue;
+    for (size_t at = line.find("--"); at != std::string::npos; at = line.find("--", at + 2)) {
+      size_t end = at + 2;
+      while (end < line.size() && (std::isalnum(static_cast<unsigned char>(line[end])) || line[end] == '-')) ++end;
+      const std::string opt = line.substr(at, end - at);
+      const Result r = sh(cmd + " " + opt + " 1");
+      EXPECT_EQ(r.out.find("is not an option of"), std::string::npos) << "imutext " << cmd << " " << opt << ":\n"
+                                                                      << r.out;
+      ++checked;
+    }
+  }
+  EXPECT_GE(checked, 50) << help.out;
 }
 
 TEST(Cli, BenchPrintsMachineReadableLastLine) {
