@@ -138,6 +138,10 @@ struct Attention {
         V::store(S + r * kMaxKeysPad + c0 + b * W, logit(acc[r][b], sc, add[r], c0 + b * W, nk[r]));
   }
 
+  // Whether a weight of the `live` keys of e (its first lanes; none when live ≤ 0) is
+  // exactly 0: P·V then skips keys by weight (fmadd_nz). Both paths of attend ask it.
+  static bool zero_weight(R e, int live) { return live > 0 && V::any_zero(live >= W ? e : V::keep_n(e, live, 1.f)); }
+
   // Keys of one chunk (NB·W ≥ every row's count; window attention always, text and
   // cross-attention mostly): the logits, their softmax and the zero-weight check of P·V
   // in registers, e into S_r and 1/Σe into inv. The operations and their order are
@@ -160,8 +164,7 @@ struct Attention {
         NB, false, [&](int r, int b) { return acc[r][b]; },
         [&](int r, int b, R e) {
           V::store(S + r * kMaxKeysPad + b * W, e);
-          const int live = nk_max - b * W;  // keys P·V visits in this block
-          if (live > 0) zero |= V::any_zero(live >= W ? e : V::keep_n(e, live, 1.f));
+          zero |= zero_weight(e, nk_max - b * W);  // the keys P·V visits in this block
         },
         inv);
     return zero;
@@ -230,11 +233,8 @@ struct Attention {
       // Keys of weight exactly 0 are skipped (fmadd_nz, a compare per key and row). Most
       // row groups have none (an excluded key has weight 0: shifted windows' other
       // regions, causal and padded keys), and then a plain FMA is the same operation.
-      for (int r = 0; r < NR; ++r)
-        for (int j0 = 0; j0 < nk_max; j0 += W) {
-          const float* e = S + r * kMaxKeysPad + j0;
-          zero |= V::any_zero(nk_max - j0 >= W ? V::load(e) : V::load_n(e, nk_max - j0, 1.f));
-        }
+      for (int r = 0; r < NR; ++r)  // S_r is padded to nkp ≥ j0 + W: whole loads
+        for (int j0 = 0; j0 < nk_max; j0 += W) zero |= zero_weight(V::load(S + r * kMaxKeysPad + j0), nk_max - j0);
     }
     R inv[NR];
     for (int r = 0; r < NR; ++r) inv[r] = V::set1(invf[r]);

@@ -54,12 +54,11 @@ constexpr int kMaxSpinUs = 1000000;
 // (bench/RESULTS.md, "Waking the team").
 constexpr int kStartSpinUs = 2000;
 // adapt: the team times its runs on all threads and on the caller's thread alone and
-// keeps to the faster: it tries the other at run 16, every kProbeRuns runs, and at once
+// keeps to the faster. It tries the other at run 16, every kProbeRuns runs, and at once
 // when the current mode's last 8 runs have a tail (mean > 2 × median) and a mean worse
-// than the other mode's last time, and switches
-// when that probe beats the mean of the current mode's last 8 runs by 10 % (and back
-// after a run of the new mode twice that mean, or when its first 8 runs have the
-// worse mean). Both
+// than the other mode's last time; it switches when that probe beats the mean of the
+// current mode's last 8 runs by 10 %, and back after a run of the new mode twice that
+// mean or when the new mode's first 8 runs have the worse mean. Both
 // give the same bits (tests/test_session.cpp), so only the time changes: when another
 // process holds a core, two threads that wait for each other lose to one
 // (bench/RESULTS.md, "Two threads").

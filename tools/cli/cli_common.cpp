@@ -23,7 +23,7 @@ const std::string& Args::need(const std::string& k) const {
 
 namespace {
 
-// Every option of the program: flags take no value.
+// The options that take no value (flags); every other option takes one.
 constexpr const char* kFlags[] = {"dump", "profile", "stream", "truncate", "no-labels"};
 bool is_flag(const std::string& s) { return std::find(std::begin(kFlags), std::end(kFlags), s) != std::end(kFlags); }
 
