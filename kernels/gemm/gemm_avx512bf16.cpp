@@ -12,6 +12,8 @@
 // clang-format on
 #include <immintrin.h>
 
+#include <cstring>
+
 #include "kernels/gemm/gemm.h"
 #include "kernels/gemm/gemm_avx512_tile.h"
 #include "kernels/gemm/gemm_driver.h"
@@ -45,6 +47,66 @@ struct DotTile {
       }
     };
     detail::for_pair_steps<C>(pairs, step);
+    avx512::store_acc(acc, y, ldy, e, cols);
+  }
+};
+
+// A narrow panel (≤ 16 live columns: N = 16, 48, the tails of 72, 138) would give each
+// row one accumulator, one broadcast of x per vdpbf16ps; on Zen 5 that broadcast takes
+// the shuffle slot of the FP pipes the dot product runs on, and such a tile ran at
+// ~half the dot peak. Here two pair steps q, q + 1 share one 64-bit broadcast of x:
+// interleaving the panel's rows q and q + 1 (unpack) gives lanes (column, q) and
+// (column, q + 1) for 8 columns per vector, two vectors for the 16 columns, so a row
+// has two accumulators and one broadcast per two vdpbf16ps, as the MR×32 tile. Each
+// output sums its even pair steps (with the bias) and its odd ones in separate lanes,
+// added at the end; every narrow panel takes this tile whatever M or the row block,
+// so rows keep their bits (gemm.h).
+template <int MR, bool PF>
+struct DotTile<MR, 1, PF> {
+  static void run(int pairs, const uint32_t* __restrict x, int64_t ldx, const float* __restrict panel,
+                  float* __restrict y, int64_t ldy, Epilogue e, int cols) {
+    static_assert(avx512::kPartials<MR, 1> == 1, "two accumulators a row need no partial sums");
+    const __m512 zero = _mm512_setzero_ps(), bias = _mm512_load_ps(panel);
+    // lo: columns 4g, 4g + 1 of each 128-bit group g; hi: 4g + 2, 4g + 3 (unpack's order)
+    __m512 lo[MR], hi[MR];
+    const __m512 blo = _mm512_unpacklo_ps(bias, zero), bhi = _mm512_unpackhi_ps(bias, zero);
+#pragma GCC unroll 24
+    for (int r = 0; r < MR; ++r) lo[r] = blo, hi[r] = bhi;
+    const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + kNr);
+    int q = 0;
+    for (; q + 2 <= pairs; q += 2) {
+      if constexpr (PF) {
+        avx512::prefetch_panel_row(w + q * kNr, kPrefetch);
+        avx512::prefetch_panel_row(w + (q + 1) * kNr, kPrefetch);
+      }
+      const __m512i r0 = _mm512_load_si512(w + q * kNr), r1 = _mm512_load_si512(w + (q + 1) * kNr);
+      const __m512bh wlo = (__m512bh)_mm512_unpacklo_epi32(r0, r1), whi = (__m512bh)_mm512_unpackhi_epi32(r0, r1);
+#pragma GCC unroll 24
+      for (int r = 0; r < MR; ++r) {
+        uint64_t two;  // pair words q, q + 1 of row r
+        std::memcpy(&two, x + r * ldx + q, sizeof two);
+        const __m512bh xb = (__m512bh)_mm512_set1_epi64(static_cast<long long>(two));
+        lo[r] = _mm512_dpbf16_ps(lo[r], xb, wlo);
+        hi[r] = _mm512_dpbf16_ps(hi[r], xb, whi);
+      }
+    }
+    if (q < pairs) {
+      // An odd count: the last pair step alone, step q + 1 zero in both x and the
+      // weights (so the odd lanes add 0·0 even when x is infinite). Not a masked
+      // vdpbf16ps: GCC 12 loads its 16-bit mask with kmovb and drops lanes 8–15.
+      const __m512i r0 = _mm512_load_si512(w + q * kNr), z = _mm512_setzero_si512();
+      const __m512bh wlo = (__m512bh)_mm512_unpacklo_epi32(r0, z), whi = (__m512bh)_mm512_unpackhi_epi32(r0, z);
+#pragma GCC unroll 24
+      for (int r = 0; r < MR; ++r) {
+        const __m512bh xb = (__m512bh)_mm512_set1_epi64(static_cast<long long>(x[r * ldx + q]));
+        lo[r] = _mm512_dpbf16_ps(lo[r], xb, wlo);
+        hi[r] = _mm512_dpbf16_ps(hi[r], xb, whi);
+      }
+    }
+    __m512 acc[1][MR][1];  // even + odd lanes, back in column order
+#pragma GCC unroll 24
+    for (int r = 0; r < MR; ++r)
+      acc[0][r][0] = _mm512_add_ps(_mm512_shuffle_ps(lo[r], hi[r], 0x88), _mm512_shuffle_ps(lo[r], hi[r], 0xDD));
     avx512::store_acc(acc, y, ldy, e, cols);
   }
 };
