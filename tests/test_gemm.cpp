@@ -273,7 +273,7 @@ TEST_P(Gemm, StridesAndColumnBlocks) {
   for (Epilogue e : kEpilogues) {
     check(v, {.M = 14, .N = 37, .K = 21, .ldx = 27, .ldy = 47, .y_col0 = 3, .e = e});
     check(v, {.M = 5, .N = 64, .K = 64, .ldx = 193, .ldy = 131, .y_col0 = 1, .e = e});
-    // small weights: bf16 rounds x in chunks of rows (gemm_driver.h), here five of them
+    // small weights: the vdpbf16ps variant rounds x in chunks of rows (gemm_driver.h), here five
     check(v, {.M = 100, .N = 20, .K = 64, .ldx = 67, .ldy = 23, .y_col0 = 2, .e = e});
   }
 }

@@ -27,6 +27,8 @@ constexpr int kNr = 32;
 // bench/RESULTS.md): 8 KB 0.94× the 2 KB window on 1 thread (median of the rounds'
 // ratios; faster in 4 of 6), 1.00× on 2.
 constexpr int kPrefetch = 2048;
+// x rounded in chunks of about 4 KB when the weights fit L1 (gemm_driver.h).
+constexpr size_t kSmallChunk = 4 * 1024;
 
 template <int MR, int NV, bool PF>
 struct DotTile {
@@ -131,7 +133,7 @@ void round_rows(const float* x, int rows, int64_t ldx, int K, uint16_t* dst) {
 
 constexpr GemmVariant kVariants[] = {
     {"bf16-gemm-12x32-avx512bf16", GemmIsa::kAvx512, 12, kNr,
-     detail::gemm_panels_bf16<DotTile, 12, kNr, true, round_rows>, true, GemmType::kBf16, true},
+     detail::gemm_panels_bf16<DotTile, 12, kNr, true, round_rows, kSmallChunk>, true, GemmType::kBf16, true},
 };
 
 }  // namespace

@@ -104,9 +104,9 @@ using Bf16RoundFnT = void (*)(const float* x, int rows, int64_t ldx, int K, X* d
 using Bf16RoundFn = Bf16RoundFnT<uint16_t>;
 void bf16_round_rows_scalar(const float* x, int rows, int64_t ldx, int K, uint16_t* dst);
 
-// gemm_panels_bf16's chunk of rows when the weights are at most kGemmBf16L1WeightBytes
-// (the best of 2, 4, 8 and 16 KB, RESULTS.md "bf16 sensor shapes").
-inline constexpr size_t kGemmBf16L1WeightBytes = 32 * 1024, kGemmBf16SmallChunkBytes = 4 * 1024;
+// gemm_panels_bf16: weights of at most this many bytes stay in L1, where a variant may
+// round x in small chunks (its SmallChunk argument).
+inline constexpr size_t kGemmBf16L1WeightBytes = 32 * 1024;
 
 template <class X>
 X bf16_round_dst(Bf16RoundFnT<X>);  // the element a Round writes (unevaluated only)
@@ -114,7 +114,7 @@ X bf16_round_dst(Bf16RoundFnT<X>);  // the element a Round writes (unevaluated o
 // kBf16: x rounded once per chunk of rows that fits the stack buffer (every GEMM of the
 // base window is one chunk, so the panels stream once), then the panel loop on the
 // rounded rows (pair words or floats, as Round writes them).
-template <template <int, int, bool> class Tile, int MR, int NR, bool kPrefetch, auto Round>
+template <template <int, int, bool> class Tile, int MR, int NR, bool kPrefetch, auto Round, size_t SmallChunk = 0>
 void gemm_panels_bf16(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin,
                       int n_end) {
   using Dst = decltype(bf16_round_dst(Round));
@@ -127,13 +127,15 @@ void gemm_panels_bf16(const PackedGemm& w, const float* x, int M, int ldx, float
   constexpr int kWords = kGemmBf16StackBytes / 4 * (std::is_same_v<X, float> ? 2 : 1);
   alignas(64) X buf[kWords];
   int chunk = std::max(1, kWords / row);  // gemm() refuses K > kGemmBf16MaxK
-  // Weights that stay in L1 (the K ≤ 128, N ≤ 72 sensor GEMMs): x in chunks of whole row
-  // blocks of about kGemmBf16SmallChunkBytes, so that the tiles read the rounded rows
-  // from L1 (all 480 rows at K = 64 are 61 KB, past a 48 KB L1) and the rounding of
-  // one chunk overlaps the dot products of the last (bench/RESULTS.md: 480×64→16 0.84×).
+  // SmallChunk > 0 and weights that stay in L1 (the sensor GEMMs): x in chunks of whole
+  // row blocks of about SmallChunk bytes, so that the tiles read the rounded rows from
+  // L1 (all 480 rows at K = 64 are 61 KB, past a 48 KB L1) and the rounding of one chunk
+  // overlaps the dot products of the last. Pays only where the tile is fast enough for
+  // the rounding to matter: vdpbf16ps (480×64→16 0.84× at 4 KB, the best of 2–16 KB);
+  // the widening tiles ran 4–17 % slower with it (bench/RESULTS.md).
   const size_t panels = static_cast<size_t>((n_end - n_begin + NR - 1) / NR);
-  if (panels * NR * (pairs + 1) * 4 <= kGemmBf16L1WeightBytes)
-    chunk = std::min(chunk, std::max(MR, static_cast<int>(kGemmBf16SmallChunkBytes / 4) / row / MR * MR));
+  if (SmallChunk > 0 && panels * NR * (pairs + 1) * 4 <= kGemmBf16L1WeightBytes)
+    chunk = std::min(chunk, std::max(MR, static_cast<int>(SmallChunk / 4) / row / MR * MR));
   for (int m0 = 0; m0 < M; m0 += chunk) {
     const int rows = std::min(chunk, M - m0);
     const float* xr = x + static_cast<int64_t>(m0) * ldx;
