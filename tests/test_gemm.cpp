@@ -273,8 +273,9 @@ TEST_P(Gemm, StridesAndColumnBlocks) {
   for (Epilogue e : kEpilogues) {
     check(v, {.M = 14, .N = 37, .K = 21, .ldx = 27, .ldy = 47, .y_col0 = 3, .e = e});
     check(v, {.M = 5, .N = 64, .K = 64, .ldx = 193, .ldy = 131, .y_col0 = 1, .e = e});
-    // small weights: the vdpbf16ps variant rounds x in chunks of rows (gemm_driver.h), here five
-    check(v, {.M = 100, .N = 20, .K = 64, .ldx = 67, .ldy = 23, .y_col0 = 2, .e = e});
+    // small weights: the vdpbf16ps variant rounds x in chunks of rows (gemm_driver.h), here
+    // five, through a full and a narrow panel
+    check(v, {.M = 100, .N = 45, .K = 64, .ldx = 67, .ldy = 50, .y_col0 = 2, .e = e});
   }
 }
 

@@ -54,15 +54,15 @@ struct DotTile {
 };
 
 // A narrow panel (≤ 16 live columns: N = 16, 48, the tails of 72, 138) would give each
-// row one accumulator, one broadcast of x per vdpbf16ps; on Zen 5 that broadcast takes
-// the shuffle slot of the FP pipes the dot product runs on, and such a tile ran at
-// ~half the dot peak. Here two pair steps q, q + 1 share one 64-bit broadcast of x:
-// interleaving the panel's rows q and q + 1 (unpack) gives lanes (column, q) and
-// (column, q + 1) for 8 columns per vector, two vectors for the 16 columns, so a row
-// has two accumulators and one broadcast per two vdpbf16ps, as the MR×32 tile. Each
-// output sums its even pair steps (with the bias) and its odd ones in separate lanes,
-// added at the end; every narrow panel takes this tile whatever M or the row block,
-// so rows keep their bits (gemm.h).
+// row one accumulator, one broadcast of x per vdpbf16ps; on Zen 5 a broadcast takes a
+// slot of the FP pipes the dot product runs on (a 20×16 tile of that kind ran at 70 % of
+// the dot peak where the 12×32 one runs at 96 %: bench/RESULTS.md). Here two pair steps
+// q, q + 1 share one 64-bit broadcast of x: interleaving the panel's rows q and q + 1
+// (unpack) gives lanes (column, q) and (column, q + 1) for 8 columns a vector, two
+// vectors for the 16 columns, so a row has two accumulators and one broadcast per two
+// vdpbf16ps, as in the MR×32 tile. Each output sums its even pair steps (with the bias)
+// and its odd ones in separate lanes, added at the end; every narrow panel takes this
+// tile whatever M or the row block, so rows keep their bits (gemm.h).
 template <int MR, bool PF>
 struct DotTile<MR, 1, PF> {
   static void run(int pairs, const uint32_t* __restrict x, int64_t ldx, const float* __restrict panel,
@@ -75,36 +75,33 @@ struct DotTile<MR, 1, PF> {
 #pragma GCC unroll 24
     for (int r = 0; r < MR; ++r) lo[r] = blo, hi[r] = bhi;
     const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + kNr);
+    // weight rows r0, r1 interleaved, against x's 64-bit word xword(r) of each row
+    const auto step = [&](__m512i r0, __m512i r1, auto xword) {
+      const __m512bh wlo = (__m512bh)_mm512_unpacklo_epi32(r0, r1), whi = (__m512bh)_mm512_unpackhi_epi32(r0, r1);
+#pragma GCC unroll 24
+      for (int r = 0; r < MR; ++r) {
+        const __m512bh xb = (__m512bh)_mm512_set1_epi64(static_cast<long long>(xword(r)));
+        lo[r] = _mm512_dpbf16_ps(lo[r], xb, wlo);
+        hi[r] = _mm512_dpbf16_ps(hi[r], xb, whi);
+      }
+    };
     int q = 0;
     for (; q + 2 <= pairs; q += 2) {
       if constexpr (PF) {
         avx512::prefetch_panel_row(w + q * kNr, kPrefetch);
         avx512::prefetch_panel_row(w + (q + 1) * kNr, kPrefetch);
       }
-      const __m512i r0 = _mm512_load_si512(w + q * kNr), r1 = _mm512_load_si512(w + (q + 1) * kNr);
-      const __m512bh wlo = (__m512bh)_mm512_unpacklo_epi32(r0, r1), whi = (__m512bh)_mm512_unpackhi_epi32(r0, r1);
-#pragma GCC unroll 24
-      for (int r = 0; r < MR; ++r) {
+      step(_mm512_load_si512(w + q * kNr), _mm512_load_si512(w + (q + 1) * kNr), [&](int r) {
         uint64_t two;  // pair words q, q + 1 of row r
         std::memcpy(&two, x + r * ldx + q, sizeof two);
-        const __m512bh xb = (__m512bh)_mm512_set1_epi64(static_cast<long long>(two));
-        lo[r] = _mm512_dpbf16_ps(lo[r], xb, wlo);
-        hi[r] = _mm512_dpbf16_ps(hi[r], xb, whi);
-      }
+        return two;
+      });
     }
-    if (q < pairs) {
-      // An odd count: the last pair step alone, step q + 1 zero in both x and the
-      // weights (so the odd lanes add 0·0 even when x is infinite). Not a masked
-      // vdpbf16ps: GCC 12 loads its 16-bit mask with kmovb and drops lanes 8–15.
-      const __m512i r0 = _mm512_load_si512(w + q * kNr), z = _mm512_setzero_si512();
-      const __m512bh wlo = (__m512bh)_mm512_unpacklo_epi32(r0, z), whi = (__m512bh)_mm512_unpackhi_epi32(r0, z);
-#pragma GCC unroll 24
-      for (int r = 0; r < MR; ++r) {
-        const __m512bh xb = (__m512bh)_mm512_set1_epi64(static_cast<long long>(x[r * ldx + q]));
-        lo[r] = _mm512_dpbf16_ps(lo[r], xb, wlo);
-        hi[r] = _mm512_dpbf16_ps(hi[r], xb, whi);
-      }
-    }
+    // An odd count: the last pair step alone, step q + 1 zero in both x and the weights
+    // (so the odd lanes add 0·0 even when x is infinite). Not a masked vdpbf16ps: GCC 12
+    // loads the 16-bit mask of _mm512_mask_dpbf16_ps with kmovb and drops lanes 8–15.
+    if (q < pairs)
+      step(_mm512_load_si512(w + q * kNr), _mm512_setzero_si512(), [&](int r) { return uint64_t{x[r * ldx + q]}; });
     __m512 acc[1][MR][1];  // even + odd lanes, back in column order
 #pragma GCC unroll 24
     for (int r = 0; r < MR; ++r)
