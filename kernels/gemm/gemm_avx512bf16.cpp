@@ -98,8 +98,9 @@ struct DotTile<MR, 1, PF> {
       });
     }
     // An odd count: the last pair step alone, step q + 1 zero in both x and the weights
-    // (so the odd lanes add 0·0 even when x is infinite). Not a masked vdpbf16ps: GCC 12
-    // loads the 16-bit mask of _mm512_mask_dpbf16_ps with kmovb and drops lanes 8–15.
+    // (so the odd lanes add 0·0 even when x is infinite). Not a masked vdpbf16ps: GCC
+    // (12 here, still in 16) gives its writemask 8 bits, loads the __mmask16 with kmovb
+    // and drops lanes 8–15 (a known bug: simd-everywhere/simde PR 1419 works around it).
     if (q < pairs)
       step(_mm512_load_si512(w + q * kNr), _mm512_setzero_si512(), [&](int r) { return uint64_t{x[r * ldx + q]}; });
     __m512 acc[1][MR][1];  // even + odd lanes, back in column order
