@@ -107,8 +107,9 @@ inline PackedGemm gemm_packed(const float* data, int N, int K, GemmIsa isa, Gemm
 // is a pointer offset with the wider ld.
 //
 // A kBf16 call rounds x to bf16 once, into a stack buffer (kGemmBf16StackBytes; rows
-// in chunks that fit it: every GEMM of the base window is one chunk, so its weights
-// stream once), then runs the tiles on the rounded rows (bf16 pairs, or on AVX2 and
+// in chunks that fit it: every GEMM of the base window whose weights stream from
+// memory is one chunk, so they stream once; small weights that stay in L1 may take
+// smaller chunks, gemm_driver.h), then runs the tiles on the rounded rows (bf16 pairs, or on AVX2 and
 // NEON the rounded values as floats: gemm_driver.h).
 void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin = 0,
           int n_end = -1);

@@ -112,8 +112,9 @@ template <class X>
 X bf16_round_dst(Bf16RoundFnT<X>);  // the element a Round writes (unevaluated only)
 
 // kBf16: x rounded once per chunk of rows that fits the stack buffer (every GEMM of the
-// base window is one chunk, so the panels stream once), then the panel loop on the
-// rounded rows (pair words or floats, as Round writes them).
+// base window is one chunk, so the panels stream once; SmallChunk below cuts smaller
+// ones when the weights stay in L1), then the panel loop on the rounded rows (pair
+// words or floats, as Round writes them).
 template <template <int, int, bool> class Tile, int MR, int NR, bool kPrefetch, auto Round, size_t SmallChunk = 0>
 void gemm_panels_bf16(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin,
                       int n_end) {
