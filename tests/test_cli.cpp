@@ -303,6 +303,81 @@ TEST(Cli, BenchProfilePrintsEachOpsRoofline) {
   EXPECT_GE(gemms, 10) << r.out;
 }
 
+// bench --no-adapt: the team never runs a window alone (its own count), where the
+// adaptive team does at least at its periodic probe (run 256 of these 350); the same
+// count is what bench prints.
+TEST(Cli, BenchNoAdaptKeepsEveryThread) {
+  if (!have("tiny_online_default.safetensors")) GTEST_SKIP() << "no tiny model";
+  const std::string b = "bench --weights " + kDir + "/tiny_online_default.safetensors --runs 300 --threads 2";
+  const auto solo = [](const Result& r, const char* how) {
+    unsigned long n = 1000;
+    int timed = 0;
+    const size_t at = r.out.find("threads  ");
+    EXPECT_NE(at, std::string::npos) << r.out;
+    if (at == std::string::npos) return n;
+    const std::string fmt = std::string("threads  %lu of the %d timed windows ran on one thread (") + how;
+    EXPECT_EQ(std::sscanf(r.out.c_str() + at, fmt.c_str(), &n, &timed), 2) << r.out;
+    EXPECT_EQ(timed, 300);
+    return n;
+  };
+  const Result fixed = sh(b + " --no-adapt"), adaptive = sh(b);
+  ASSERT_EQ(fixed.code, 0) << fixed.out;
+  ASSERT_EQ(adaptive.code, 0) << adaptive.out;
+  EXPECT_EQ(solo(fixed, "--no-adapt"), 0u);
+  EXPECT_GE(solo(adaptive, "adaptive"), 1u);
+}
+
+// bench --precision fp32,bf16: both precisions timed in one run, each its median and
+// lone-thread count, bf16's ratio to fp32 (the blocks' median inside their printed
+// range, the whole runs' ratio that of the printed medians), and the last line with
+// both; a list elsewhere, a repeated or unknown precision, or a list with --profile are
+// errors.
+TEST(Cli, BenchComparesPrecisionsInOneRun) {
+  if (!have("tiny_online_default.safetensors")) GTEST_SKIP() << "no tiny model";
+  const std::string w = kDir + "/tiny_online_default.safetensors";
+  const Result r = sh("bench --weights " + w + " --runs 200 --threads 2 --no-adapt --precision fp32,bf16");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("200 windows per precision in 10 alternating blocks"), std::string::npos) << r.out;
+  double f = 0, bf = 0, ratio = 0, lo = 0, hi = 0, whole = 0;
+  ASSERT_EQ(std::sscanf(r.out.c_str() + r.out.find("window   fp32"), "window   fp32 median %lf", &f), 1) << r.out;
+  ASSERT_EQ(std::sscanf(r.out.c_str() + r.out.find("window   bf16"), "window   bf16 median %lf", &bf), 1) << r.out;
+  const size_t at = r.out.find("ratio    bf16 / fp32 ");
+  ASSERT_NE(at, std::string::npos) << r.out;
+  ASSERT_EQ(std::sscanf(r.out.c_str() + at,
+                        "ratio    bf16 / fp32 %lf (median of the 10 blocks' ratios, %lf\xe2\x80\x93%lf; of the whole "
+                        "runs' medians %lf)",
+                        &ratio, &lo, &hi, &whole),
+            4)
+      << r.out;
+  EXPECT_LE(lo, ratio);
+  EXPECT_LE(ratio, hi);
+  EXPECT_NEAR(whole, bf / f, 0.002 + 0.0006 * bf / f / f) << r.out;  // printed to 3 decimals
+  size_t n = 0;
+  for (size_t p = r.out.find("timed windows ran on one thread (--no-adapt)"); p != std::string::npos;
+       p = r.out.find("timed windows ran on one thread (--no-adapt)", p + 1))
+    ++n;
+  EXPECT_EQ(n, 2u) << r.out;
+  const std::string last = r.out.substr(r.out.rfind('\n', r.out.size() - 2) + 1);  // the last line
+  double lf = 0, lb = 0, lr = 0;
+  ASSERT_EQ(
+      std::sscanf(last.c_str(), "median_ms=%lf p99_ms=%*f gflops=%*f bf16_median_ms=%lf bf16_ratio=%lf", &lf, &lb, &lr),
+      3)
+      << last;
+  EXPECT_NEAR(lf, f, 6e-4);
+  EXPECT_NEAR(lb, bf, 6e-4);
+  EXPECT_NEAR(lr, ratio, 6e-4);
+  const auto fails = [](const std::string& args, const std::string& message) {
+    const Result e = sh(args);
+    EXPECT_EQ(e.code, 2) << args << "\n" << e.out;
+    EXPECT_NE(e.out.find(message), std::string::npos) << args << "\n" << e.out;
+  };
+  fails("bench --weights " + w + " --precision bf16,bf16", "--precision bf16,bf16 names bf16 twice");
+  fails("bench --weights " + w + " --precision fp32,fp16", "--precision must be fp32 or bf16, got 'fp16'");
+  fails("bench --weights " + w + " --precision fp32,bf16 --profile", "--profile times one precision, not a list");
+  fails("info --weights " + w + " --precision fp32,bf16", "--precision must be fp32 or bf16, got 'fp32,bf16'");
+  fails("bench --stream --weights " + w + " --no-adapt", "--no-adapt is for window benchmarks, not --stream");
+}
+
 // --precision bf16 (SPEC §10) on every command that compiles the fast engine: validate
 // passes against the bf16 golden (and says what it compared), info shows the precision
 // and fewer prepacked bytes (on AVX2 too), bench says what it timed; a bad value or

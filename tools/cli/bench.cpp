@@ -82,11 +82,135 @@ Roofline measure_roofline(const CompiledModel& cm, int threads) {
   return r;
 }
 
+// An offline model's bank-style labels: fixed pseudo-random CLIP features.
+struct BenchLabels {
+  WindowLabels labels;
+  bool offline;
+  BenchLabels(const Config& cfg, int nl) : offline(cfg.offline()) {
+    if (!offline) return;
+    labels.n = nl;
+    labels.clip.resize(static_cast<size_t>(nl) * cfg.text->width);
+    for (size_t i = 0; i < labels.clip.size(); ++i) labels.clip[i] = std::sin(0.37f * i);
+    for (int i = 0; i < nl; ++i) labels.group.push_back(i % 2), labels.time.push_back(10.f * i);
+  }
+  const WindowLabels* get() const { return offline ? &labels : nullptr; }
+};
+
+void warm_up(Session& s, const std::vector<float>& imu, const WindowLabels* lb, int runs) {
+  for (int i = 0; i < std::min(50, runs); ++i) s.run(imu.data(), lb);
+}
+// n timed windows of s appended to t (ms).
+void time_into(Session& s, const std::vector<float>& imu, const WindowLabels* lb, int n, std::vector<double>& t) {
+  for (int i = 0; i < n; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    s.run(imu.data(), lb);
+    t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+}
+
+double median_of(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// The team's count of windows it ran on the caller's thread alone (model/graph/team.h).
+void print_solo(uint64_t solo, int runs, int threads, bool adapt) {
+  std::printf("threads  %lu of the %d timed windows ran on one thread (%s), the rest on %d\n",
+              static_cast<unsigned long>(solo), runs, adapt ? "adaptive" : "--no-adapt", threads);
+}
+
+// --precision P[,P…]: one precision (compile_options checks it), or a list that
+// `bench` times in one run: each named once.
+std::vector<Precision> precision_list(const Args& a) {
+  std::vector<Precision> out;
+  if (!a.has("precision")) return {Precision::kF32};
+  const std::string& v = a.opt.at("precision");
+  if (v.find(',') == std::string::npos) return {compile_options(a).precision};
+  size_t at = 0;
+  while (at <= v.size()) {
+    const size_t end = std::min(v.find(',', at), v.size());
+    const Precision p = parse_precision(v.substr(at, end - at), "--precision");
+    if (std::find(out.begin(), out.end(), p) != out.end())
+      throw Error("--precision " + v + " names " + precision_name(p) + " twice");
+    out.push_back(p);
+    at = end + 1;
+  }
+  return out;
+}
+
+// Several precisions in one run: each compiled, warmed up, then timed in kBlocks blocks
+// of runs / kBlocks windows, the precisions alternating within a block and their order
+// reversed block by block, so that a slow minute of a shared machine lands on every
+// precision alike. Prints each one's median, p99 and lone-thread windows, and its
+// ratio to the first: the median of the blocks' ratios of medians (with their range)
+// and the ratio of the whole runs' medians.
+int bench_precisions(const Model& model, int threads, int runs, int nl, int spin, bool adapt, Isa isa,
+                     const std::vector<Precision>& precisions) {
+  constexpr int kBlocks = 10;
+  const Config& cfg = model.config;
+  const size_t np = precisions.size();
+  std::vector<std::shared_ptr<const CompiledModel>> cms;
+  std::vector<std::unique_ptr<Session>> sessions;
+  for (Precision p : precisions) {
+    cms.push_back(CompiledModel::compile(model, isa, p));
+    sessions.push_back(std::make_unique<Session>(
+        cms.back(), SessionOptions{.threads = threads, .spin_us = spin, .adapt_threads = adapt, .reuse_text = false}));
+  }
+  const std::vector<float> imu = bench_window(cfg);
+  const BenchLabels bl(cfg, nl);
+  const int blocks = std::min(kBlocks, runs), per = runs / blocks;
+  std::vector<std::vector<double>> all(np), block_med(np);
+  std::vector<uint64_t> solo(np);
+  for (size_t i = 0; i < np; ++i) {
+    warm_up(*sessions[i], imu, bl.get(), runs);
+    solo[i] = sessions[i]->team().solo_runs();
+  }
+  for (int b = 0; b < blocks; ++b)
+    for (size_t k = 0; k < np; ++k) {
+      const size_t i = b % 2 == 0 ? k : np - 1 - k;
+      std::vector<double> t;
+      t.reserve(per);
+      time_into(*sessions[i], imu, bl.get(), per, t);
+      block_med[i].push_back(median_of(t));
+      all[i].insert(all[i].end(), t.begin(), t.end());
+    }
+  std::printf("model    %s (%s%s)\n", model.path.c_str(), cfg.offline() ? "offline, labels " : "online",
+              cfg.offline() ? std::to_string(nl).c_str() : "");
+  std::printf("isa      %s, threads %d (spin %d us), %d windows per precision in %d alternating blocks\n",
+              std::string(isa_name(isa)).c_str(), threads, spin, per * blocks, blocks);
+  std::string last;
+  for (size_t i = 0; i < np; ++i) {
+    std::vector<double>& t = all[i];
+    std::sort(t.begin(), t.end());
+    const double med = t[t.size() / 2], p99 = t[std::min(t.size() - 1, t.size() * 99 / 100)];
+    const char* name = precision_name(precisions[i]);
+    std::printf("window   %s median %.3f ms, p99 %.3f ms, min %.3f ms\n", name, med, p99, t.front());
+    if (threads > 1) print_solo(sessions[i]->team().solo_runs() - solo[i], per * blocks, threads, adapt);
+    char kv[96];
+    if (i == 0) {
+      std::snprintf(kv, sizeof kv, "median_ms=%.4f p99_ms=%.4f gflops=%.1f", med, p99,
+                    cms[0]->window_flops(cfg.offline() ? nl : 0) / (med * 1e6));
+      last = kv;
+      continue;
+    }
+    std::vector<double> r;
+    for (int b = 0; b < blocks; ++b) r.push_back(block_med[i][b] / block_med[0][b]);
+    const double whole = med / (all[0][all[0].size() / 2]);
+    const auto [lo, hi] = std::minmax_element(r.begin(), r.end());
+    std::printf("ratio    %s / %s %.3f (median of the %d blocks' ratios, %.3f–%.3f; of the whole runs' medians %.3f)\n",
+                name, precision_name(precisions[0]), median_of(r), blocks, *lo, *hi, whole);
+    std::snprintf(kv, sizeof kv, " %s_median_ms=%.4f %s_ratio=%.4f", name, med, name, median_of(r));
+    last += kv;
+  }
+  std::printf("%s\n", last.c_str());
+  return 0;
+}
+
 }  // namespace
 
 int cmd_bench(const Args& a) {
   // The two modes' own options: one given to the other mode is an error, not ignored.
-  for (const char* o : {"runs", "labels", "profile"})
+  for (const char* o : {"runs", "labels", "profile", "no-adapt"})
     if (a.has("stream") && a.has(o)) throw Error(std::string("--") + o + " is for window benchmarks, not --stream");
   for (const char* o : {"hops", "realtime"})
     if (!a.has("stream") && a.has(o)) throw Error(std::string("--") + o + " is for --stream");
@@ -101,34 +225,30 @@ int cmd_bench(const Args& a) {
   const int threads = int_option(a, "threads", 2, 1, 256);
   const int runs = int_option(a, "runs", 1000, 1, 10000000);
   const int nl = int_option(a, "labels", 8, 0, cfg.max_labels);
+  const bool adapt = !a.has("no-adapt");
+  const std::vector<Precision> precisions = precision_list(a);
+  if (precisions.size() > 1) {
+    if (a.has("profile"))
+      throw Error("--profile times one precision, not a list (--precision " + a.opt.at("precision") + ")");
+    return bench_precisions(model, threads, runs, nl, spin_option(a), adapt, isa_option(a), precisions);
+  }
   const CompileOptions opt = compile_options(a);
   const auto cm = CompiledModel::compile(model, opt.isa, opt.precision);
   const int spin = spin_option(a);
   // The timed session computes every window whole (its labels are the same every window,
   // which reuse_text would skip); an offline model's text reuse is timed after it.
-  Session s(cm, {.threads = threads, .spin_us = spin, .reuse_text = false});
-  Session prof(cm, {.threads = threads, .profile = true, .spin_us = spin});
+  Session s(cm, {.threads = threads, .spin_us = spin, .adapt_threads = adapt, .reuse_text = false});
+  Session prof(cm, {.threads = threads, .profile = true, .spin_us = spin, .adapt_threads = adapt});
   const std::vector<float> imu = bench_window(cfg);
-  WindowLabels labels;
-  if (cfg.offline()) {  // bank-style labels: fixed pseudo-random CLIP features
-    labels.n = nl;
-    labels.clip.resize(static_cast<size_t>(nl) * cfg.text->width);
-    for (size_t i = 0; i < labels.clip.size(); ++i) labels.clip[i] = std::sin(0.37f * i);
-    for (int i = 0; i < nl; ++i) labels.group.push_back(i % 2), labels.time.push_back(10.f * i);
-  }
-  const WindowLabels* lb = cfg.offline() ? &labels : nullptr;
-  // `runs` timed windows after a warm-up, sorted (ms)
-  // (and how many of them the adaptive team ran on the caller's thread alone)
-  uint64_t solo = 0;
+  const BenchLabels bl(cfg, nl);
+  const WindowLabels* lb = bl.get();
+  uint64_t solo = 0;  // how many timed windows the adaptive team ran on the caller's thread alone
   auto time_windows = [&](Session& session) {
-    for (int i = 0; i < std::min(50, runs); ++i) session.run(imu.data(), lb);
+    warm_up(session, imu, lb, runs);
     const uint64_t solo0 = session.team().solo_runs();
-    std::vector<double> t(runs);
-    for (int i = 0; i < runs; ++i) {
-      const auto t0 = std::chrono::steady_clock::now();
-      session.run(imu.data(), lb);
-      t[i] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    }
+    std::vector<double> t;
+    t.reserve(runs);
+    time_into(session, imu, lb, runs, t);
     solo = session.team().solo_runs() - solo0;
     std::sort(t.begin(), t.end());
     return t;
@@ -138,7 +258,7 @@ int cmd_bench(const Args& a) {
   const double med = ms[ms.size() / 2], p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
   double reuse_med = 0;  // offline: windows with the previous window's labels (SessionOptions::reuse_text)
   if (cfg.offline()) {
-    Session r(cm, {.threads = threads, .spin_us = spin});
+    Session r(cm, {.threads = threads, .spin_us = spin, .adapt_threads = adapt});
     const std::vector<double> rm = time_windows(r);
     reuse_med = rm[rm.size() / 2];
   }
@@ -215,9 +335,7 @@ int cmd_bench(const Args& a) {
               cfg.offline() ? std::to_string(nl).c_str() : "");
   std::printf("isa      %s, precision %s, threads %d (spin %d us), runs %d\n", std::string(isa_name(cm->isa())).c_str(),
               precision_name(cm->precision()), threads, spin, runs);
-  if (threads > 1)  // the adaptive team's choice (SessionOptions::adapt_threads, model/graph/team.h)
-    std::printf("threads  %lu of the %d timed windows ran on one thread (adaptive), the rest on %d\n",
-                static_cast<unsigned long>(timed_solo), runs, threads);
+  if (threads > 1) print_solo(timed_solo, runs, threads, adapt);
   std::printf("work     %.1f MFLOP per window\n", flops / 1e6);
   std::printf("window   median %.3f ms, p99 %.3f ms, min %.3f ms\n", med, p99, ms.front());
   if (cfg.offline())

@@ -24,7 +24,7 @@ const std::string& Args::need(const std::string& k) const {
 namespace {
 
 // The options that take no value (flags); every other option takes one.
-constexpr const char* kFlags[] = {"dump", "profile", "stream", "truncate", "no-labels"};
+constexpr const char* kFlags[] = {"dump", "profile", "stream", "truncate", "no-labels", "no-adapt"};
 bool is_flag(const std::string& s) { return std::find(std::begin(kFlags), std::end(kFlags), s) != std::end(kFlags); }
 
 // The options each command reads (its usage lines in main.cpp): any other known option
@@ -44,7 +44,7 @@ const std::vector<CommandOptions>& command_options() {
       {"validate", {"weights", "golden", "engine", "threads", "isa", "precision"}},
       {"info", {"weights", "isa", "precision"}},
       {"bench",
-       {"weights", "threads", "runs", "labels", "profile", "isa", "precision", "spin-us", "stream", "hops",
+       {"weights", "threads", "runs", "labels", "profile", "isa", "precision", "spin-us", "no-adapt", "stream", "hops",
         "realtime"}},
       {"tokenize", {"vocab", "truncate"}},
       {"bank", {"weights", "labels", "output", "vocab", "threads"}},
