@@ -27,6 +27,13 @@ using cli::have;
 using cli::sh;
 std::string tmp(const std::string& name) { return cli::tmp("imutext_cli_", name); }
 
+// `imutext args` exits 2 (a usage error) with `message` in its output.
+void fails(const std::string& args, const std::string& message) {
+  const Result r = sh(args);
+  EXPECT_EQ(r.code, 2) << args << "\n" << r.out;
+  EXPECT_NE(r.out.find(message), std::string::npos) << args << "\n" << r.out;
+}
+
 TEST(Cli, ValidatePassesOnGolden) {
   if (!have("tiny_offline_stress.golden.safetensors")) GTEST_SKIP() << "no tiny golden";
   const Result r = sh("validate --weights " + kDir + "/tiny_offline_stress.safetensors --golden " + kDir +
@@ -110,11 +117,6 @@ TEST(Cli, OptionsBelongToTheirCommand) {
   if (!have("sample_imu.ref.tiny_online_default.safetensors")) GTEST_SKIP() << "no sample reference";
   const std::string w = kDir + "/tiny_online_default.safetensors";
   const std::string run = "run --weights " + w + " --input " + kDir + "/sample_imu.safetensors --output ";
-  const auto fails = [](const std::string& args, const std::string& message) {
-    const Result r = sh(args);
-    EXPECT_EQ(r.code, 2) << args << "\n" << r.out;
-    EXPECT_NE(r.out.find(message), std::string::npos) << args << "\n" << r.out;
-  };
   fails("info --weights " + w + " --runs 5", "--runs is not an option of `imutext info` (it takes --weights");
   fails("tokenize --weights " + w + " walk", "--weights is not an option of `imutext tokenize`");
   fails("validate --weights " + w + " --golden g --spin-us 0", "--spin-us is not an option of `imutext validate`");
@@ -366,11 +368,6 @@ TEST(Cli, BenchComparesPrecisionsInOneRun) {
   EXPECT_NEAR(lf, f, 6e-4);
   EXPECT_NEAR(lb, bf, 6e-4);
   EXPECT_NEAR(lr, ratio, 6e-4);
-  const auto fails = [](const std::string& args, const std::string& message) {
-    const Result e = sh(args);
-    EXPECT_EQ(e.code, 2) << args << "\n" << e.out;
-    EXPECT_NE(e.out.find(message), std::string::npos) << args << "\n" << e.out;
-  };
   fails("bench --weights " + w + " --precision bf16,bf16", "--precision bf16,bf16 names bf16 twice");
   fails("bench --weights " + w + " --precision fp32,fp16", "--precision must be fp32 or bf16, got 'fp16'");
   fails("bench --weights " + w + " --precision fp32,bf16 --profile", "--profile times one precision, not a list");
