@@ -79,14 +79,15 @@ const char* const kUsage = R"(usage:
       bank-style labels, default 8) and prints median and p99 ms per window (and, on N > 1
       threads, how many timed windows the adaptive team ran on one; --no-adapt: always N);
       the last line is `median_ms=<x> p99_ms=<y> gflops=<z>`. --precision fp32,bf16 (a
-      list) times each precision in the same run, R windows each in 10 blocks that
-      alternate them, and prints each one's median and its ratio to the first (the median
-      of the blocks' ratios); the last line adds `<p>_median_ms=` and `<p>_ratio=`. --profile adds a per-op-kind
-      breakdown (GEMM, attention, layernorm, element-wise, barrier wait), the time of
-      every op of the plan (its weights' name, M x K -> N, GFLOP/s, GB/s read) against
-      its roofline bound (FLOPs at the measured FMA peak, or its bytes at the measured
-      read bandwidth of L2 for activations and of the level the packed weights stream
-      from), each thread's barrier wait after it, and the GEMM time per shape.
+      list) times each precision in the same run, R windows each (down to a multiple of
+      10) in 10 blocks that alternate them, and prints each one's median and its ratio to
+      the first (the median of the blocks' ratios); the last line adds `<p>_median_ms=`
+      and `<p>_ratio=`. --profile adds a per-op-kind breakdown (GEMM, attention,
+      layernorm, element-wise, barrier wait), the time of every op of the plan (its
+      weights' name, M x K -> N, GFLOP/s, GB/s read) against its roofline bound (FLOPs at
+      the measured FMA peak, or its bytes at the measured read bandwidth of L2 for
+      activations and of the level the packed weights stream from), each thread's barrier
+      wait after it, and the GEMM time per shape.
       --spin-us: how long a waiting thread spins before it sleeps (default 100).
   imutext bench --stream --weights W.safetensors [--threads N] [--hops H] [--realtime S] [--isa I] [--precision P]
                 [--spin-us U]
