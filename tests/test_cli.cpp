@@ -308,7 +308,7 @@ TEST(Cli, BenchProfilePrintsEachOpsRoofline) {
 // bench --no-adapt: the team never runs a window alone (its own count), where the
 // adaptive team does at least at its periodic probe (run 256 of these 350); the same
 // count is what bench prints.
-TEST(Cli, BenchNoAdaptKeepsEveryThread) {
+TEST(Cli, BenchNoAdaptNeverRunsAlone) {
   if (!have("tiny_online_default.safetensors")) GTEST_SKIP() << "no tiny model";
   const std::string b = "bench --weights " + kDir + "/tiny_online_default.safetensors --runs 300 --threads 2";
   const auto solo = [](const Result& r, const char* how) {
