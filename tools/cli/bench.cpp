@@ -113,6 +113,27 @@ double median_of(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
+// Median, p99 and minimum of window times already sorted (ms).
+struct Times {
+  double med, p99, min;
+};
+Times times_of(const std::vector<double>& sorted) {
+  return {sorted[sorted.size() / 2], sorted[std::min(sorted.size() - 1, sorted.size() * 99 / 100)], sorted.front()};
+}
+
+void print_model(const Model& model, int nl) {
+  const Config& cfg = model.config;
+  std::printf("model    %s (%s%s)\n", model.path.c_str(), cfg.offline() ? "offline, labels " : "online",
+              cfg.offline() ? std::to_string(nl).c_str() : "");
+}
+
+// The machine-readable last line's first fields.
+std::string summary_fields(const Times& t, double flops) {
+  char kv[96];
+  std::snprintf(kv, sizeof kv, "median_ms=%.4f p99_ms=%.4f gflops=%.1f", t.med, t.p99, flops / (t.med * 1e6));
+  return kv;
+}
+
 // The team's count of windows it ran on the caller's thread alone (model/graph/team.h).
 void print_solo(uint64_t solo, int runs, int threads, bool adapt) {
   std::printf("threads  %lu of the %d timed windows ran on one thread (%s), the rest on %d\n",
@@ -174,25 +195,23 @@ int bench_precisions(const Model& model, int threads, int runs, int nl, int spin
       block_med[i].push_back(median_of(t));
       all[i].insert(all[i].end(), t.begin(), t.end());
     }
-  std::printf("model    %s (%s%s)\n", model.path.c_str(), cfg.offline() ? "offline, labels " : "online",
-              cfg.offline() ? std::to_string(nl).c_str() : "");
+  print_model(model, nl);
   std::printf("isa      %s, threads %d (spin %d us), %d windows per precision in %d alternating blocks\n",
               std::string(isa_name(isa)).c_str(), threads, spin, per * blocks, blocks);
   std::string last;
   for (size_t i = 0; i < np; ++i) {
     std::vector<double>& t = all[i];
     std::sort(t.begin(), t.end());
-    const double med = t[t.size() / 2], p99 = t[std::min(t.size() - 1, t.size() * 99 / 100)];
+    const Times tm = times_of(t);
+    const double med = tm.med;
     const char* name = precision_name(precisions[i]);
-    std::printf("window   %s median %.3f ms, p99 %.3f ms, min %.3f ms\n", name, med, p99, t.front());
+    std::printf("window   %s median %.3f ms, p99 %.3f ms, min %.3f ms\n", name, med, tm.p99, tm.min);
     if (threads > 1) print_solo(sessions[i]->team().solo_runs() - solo[i], per * blocks, threads, adapt);
-    char kv[96];
     if (i == 0) {
-      std::snprintf(kv, sizeof kv, "median_ms=%.4f p99_ms=%.4f gflops=%.1f", med, p99,
-                    cms[0]->window_flops(cfg.offline() ? nl : 0) / (med * 1e6));
-      last = kv;
+      last = summary_fields(tm, cms[0]->window_flops(cfg.offline() ? nl : 0));
       continue;
     }
+    char kv[96];
     std::vector<double> r;
     for (int b = 0; b < blocks; ++b) r.push_back(block_med[i][b] / block_med[0][b]);
     const double whole = med / (all[0][all[0].size() / 2]);
@@ -255,12 +274,13 @@ int cmd_bench(const Args& a) {
   };
   const std::vector<double> ms = time_windows(s);
   const uint64_t timed_solo = solo;
-  const double med = ms[ms.size() / 2], p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+  const Times tm = times_of(ms);
+  const double med = tm.med;
   double reuse_med = 0;  // offline: windows with the previous window's labels (SessionOptions::reuse_text)
   if (cfg.offline()) {
     Session r(cm, {.threads = threads, .spin_us = spin, .adapt_threads = adapt});
     const std::vector<double> rm = time_windows(r);
-    reuse_med = rm[rm.size() / 2];
+    reuse_med = times_of(rm).med;
   }
   const double flops = cm->window_flops(cfg.offline() ? nl : 0);
   if (a.has("profile")) {  // a separate session, so the timed runs carry no clock reads
@@ -331,16 +351,15 @@ int cmd_bench(const Args& a) {
                   1e3 * g.ms / p.windows, 2.0 * g.M * g.K * g.N / (per_call_ms * 1e6));
     }
   }
-  std::printf("model    %s (%s%s)\n", model.path.c_str(), cfg.offline() ? "offline, labels " : "online",
-              cfg.offline() ? std::to_string(nl).c_str() : "");
+  print_model(model, nl);
   std::printf("isa      %s, precision %s, threads %d (spin %d us), runs %d\n", std::string(isa_name(cm->isa())).c_str(),
               precision_name(cm->precision()), threads, spin, runs);
   if (threads > 1) print_solo(timed_solo, runs, threads, adapt);
   std::printf("work     %.1f MFLOP per window\n", flops / 1e6);
-  std::printf("window   median %.3f ms, p99 %.3f ms, min %.3f ms\n", med, p99, ms.front());
+  std::printf("window   median %.3f ms, p99 %.3f ms, min %.3f ms\n", med, tm.p99, tm.min);
   if (cfg.offline())
     std::printf("reuse    median %.3f ms with the previous window's labels (text encoder skipped)\n", reuse_med);
-  std::printf("median_ms=%.4f p99_ms=%.4f gflops=%.1f\n", med, p99, flops / (med * 1e6));
+  std::printf("%s\n", summary_fields(tm, flops).c_str());
   return 0;
 }
 
