@@ -14,12 +14,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
 BUILD=${IMUTEXT_ARM64_BUILD:-$ROOT/build-arm64}
-for tool in aarch64-linux-gnu-g++ aarch64-linux-gnu-objdump qemu-aarch64; do
-  command -v "$tool" > /dev/null || {
-    echo "arm64.sh: $tool missing (tools/quickstart.sh --setup installs it)" >&2
-    exit 2
-  }
-done
+# On first use: the cross toolchain, the emulator, GoogleTest's sources and the cross
+# build's libraries (multiarch arm64 packages).
+source "$ROOT/tools/packages.sh"
+need_arch arm64
+need_packages "${IMUTEXT_BUILD_PACKAGES[@]}" g++-aarch64-linux-gnu binutils-aarch64-linux-gnu \
+  qemu-user googletest zlib1g-dev:arm64 libxsimd-dev:arm64
 
 echo "== cross-build ($BUILD)"
 cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release \

@@ -16,6 +16,9 @@ shift || true
 B=$ROOT/build-fuzz
 JOBS=${IMUTEXT_JOBS:-2}
 
+source "$ROOT/tools/packages.sh"
+need_packages "${IMUTEXT_BUILD_PACKAGES[@]}" clang-14 libclang-rt-14-dev
+
 echo "== fuzz build ($B, clang-14)"
 cmake -S "$ROOT" -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \

@@ -9,38 +9,18 @@ cd "$(dirname "$0")/.."
 ROOT=$PWD
 BUILD=${IMUTEXT_BUILD:-$ROOT/build}
 
-PACKAGES=(build-essential cmake ninja-build pkg-config git
-          libeigen3-dev libxsimd-dev nlohmann-json3-dev libgtest-dev libgmock-dev
-          libbenchmark-dev libdnnl-dev libxnnpack-dev libpthreadpool-dev  # kernel bench peers
-          zlib1g-dev python3-torch python3-numpy python3-matplotlib
-          clang-14 libclang-rt-14-dev libomp-14-dev  # sanitizers and fuzzing
-          clang-format-14                           # the format check of command 2
-          pybind11-dev python3-pybind11 python3-dev  # the Python module
-          g++-aarch64-linux-gnu binutils-aarch64-linux-gnu qemu-user googletest  # tools/arm64.sh
-          zlib1g-dev:arm64 libxsimd-dev:arm64)      # the cross build's libraries (multiarch)
-# Installed without recommends (Blender's pull in desktop packages a batch check needs
-# none of): Blender loads the exported BVH in command 2 (ctest blender_bvh).
-LEAN_PACKAGES=(blender)
-missing=() missing_lean=()
-installed() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
-for p in "${PACKAGES[@]}"; do installed "$p" || missing+=("$p"); done
-for p in "${LEAN_PACKAGES[@]}"; do installed "$p" || missing_lean+=("$p"); done
-SUDO=; [[ $(id -u) -ne 0 ]] && SUDO=sudo
-if ! dpkg --print-foreign-architectures | grep -qx arm64; then
-  echo "== dpkg --add-architecture arm64 (multiarch arm64 libraries for the cross build)"
-  $SUDO dpkg --add-architecture arm64
-fi
-if ((${#missing[@]} + ${#missing_lean[@]})); then
-  echo "== apt-get install ${missing[*]} ${missing_lean[*]}"
-  $SUDO apt-get update -q
-  if ((${#missing[@]})); then DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q "${missing[@]}"; fi
-  if ((${#missing_lean[@]})); then
-    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends "${missing_lean[@]}"
-  fi
-fi
+# What building and the main job need (tools/packages.sh); command 2 installs the test
+# tooling on its first run.
+source tools/packages.sh
+need_packages "${IMUTEXT_BUILD_PACKAGES[@]}"
 
 echo "== build ($BUILD)"
-cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release > /dev/null
+# The library, the CLI and the examples; command 2 (tools/test.sh) turns the tests, the
+# kernel benchmarks and the Python module on in the same build directory, and a build
+# directory configured before keeps what it has.
+first=(); [[ -e $BUILD/CMakeCache.txt ]] ||
+  first=(-DIMUTEXT_BUILD_TESTS=OFF -DIMUTEXT_BUILD_BENCH=OFF -DIMUTEXT_BUILD_PYTHON=OFF)
+cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release "${first[@]}" > /dev/null
 cmake --build "$BUILD" -j"$(nproc)"
 
 echo "== default model files (base, fixed seeds; tiny ones are committed)"

@@ -27,6 +27,9 @@ steps=("$@")
 # counts; raise them when tests are added).
 TSAN_TESTS=('Team.*>=6' 'Session.*>=9' 'All/SessionGolden.*tiny*>=24' 'Stream.*>=6' '*Thread*>=3' '*Concurren*>=1')
 ((${#steps[@]})) || steps=(asan tsan)
+source "$ROOT/tools/packages.sh"
+[[ " ${steps[*]} " == *" asan "* || " ${steps[*]} " == *" tsan "* ]] &&
+  need_packages "${IMUTEXT_BUILD_PACKAGES[@]}" libgtest-dev libgmock-dev clang-14 libclang-rt-14-dev
 
 run_asan() {
   local B=$ROOT/build-asan

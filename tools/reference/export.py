@@ -28,10 +28,20 @@ INPUTS = ("imu_raw", "imu", "label_tokens", "label_group", "label_time")
 TOL, TOL_ROTMAT = 1e-5, 1e-4
 # bf16 goldens (SPEC §10): float32 and float64 round their activations to bf16 at
 # every Linear, and an activation within an ulp of a bf16 rounding boundary can round
-# differently in the two, so the self-check can only ask for bf16-level agreement: the
-# 5e-3 of SPEC §10. Stress inits (large, nearly cancelling activations) exceed it
-# (9.5e-3 on tiny_online_stress) and get no bf16 golden.
+# differently in the two (or under another BLAS's summation order), so the self-check
+# asks what SPEC §10 asks of any engine: 5e-3 on tiny models; on base-size ones 1.5×
+# the golden's own distance from the float32 golden, tensor by tensor, at least 5e-3
+# (a deep random model's rounding flips move a tensor by about that much). Stress
+# inits (large, nearly cancelling activations) exceed 5e-3 (9.5e-3 on
+# tiny_online_stress) and get no bf16 golden.
 TOL_BF16 = 5e-3
+
+
+def bf16_tolerance(config, name, dist_fp32):
+    """SPEC §10's tolerance of a bf16 golden's tensor `name` (rotmat* exempt)."""
+    if name.startswith("rotmat"):
+        return math.inf
+    return TOL_BF16 if config == "tiny" else max(TOL_BF16, 1.5 * dist_fp32.get(name, 0.0))
 
 # Label texts for models with CLIP's vocabulary: frame labels, then sequence labels.
 FRAME_TEXTS = ["walk", "turn left", "pick up something with the right hand", "stand",
@@ -170,28 +180,28 @@ def rel_diff(a, ref):
     return float(err / scale) if scale > 0 else float(err)
 
 
-def self_check(model, inputs, golden, cfg, precision="fp32", spread=None):
+def self_check(model, inputs, golden, cfg, precision="fp32", spread=None, tolerance=None):
     """float64 copy of the model on the same (float32) inputs; returns failures, and
-    fills `spread` with each tensor's relative f32-f64 difference."""
+    fills `spread` with each tensor's relative f32-f64 difference. `tolerance(name)`
+    replaces the float32 tolerances (bf16 goldens)."""
     m64 = copy.deepcopy(model).double()
     in64 = {k: (v.double() if v.is_floating_point() else v) for k, v in inputs.items()}
     ref = run(m64, in64, precision=precision)
     ref["imu"] = M.normalize_imu(inputs["imu_raw"].double(), cfg["acc_scale"])
     failures, worst = [], 0.0
-    print(f"{'tensor':36s} {'shape':18s} {'max|ref|':>10s} {'rel f32-f64':>12s}")
+    print(f"{'tensor':36s} {'shape':18s} {'max|ref|':>10s} {'rel f32-f64':>12s} {'tolerance':>9s}")
     for name, t in golden.items():
         if name in INPUTS and name != "imu":
             continue
         d = rel_diff(t, ref[name])
         if spread is not None:
             spread[name] = float(f"{d:.3e}")
-        tol = TOL_ROTMAT if name.startswith("rotmat") else TOL
-        if precision == "bf16":  # rotmat* reported, not judged: SPEC §10
-            tol = math.inf if name.startswith("rotmat") else TOL_BF16
+        tol = tolerance(name) if tolerance else TOL_ROTMAT if name.startswith("rotmat") else TOL
         flag = "" if d <= tol else f"  > {tol:g} FAIL"
         if not name.startswith("rotmat"):
             worst = max(worst, d)
-        print(f"{name:36s} {str(list(t.shape)):18s} {float(ref[name].abs().max()):10.3e} {d:12.3e}{flag}")
+        tol_col = f" {tol:9.2e}" if math.isfinite(tol) else f" {'exempt':>9s}"
+        print(f"{name:36s} {str(list(t.shape)):18s} {float(ref[name].abs().max()):10.3e} {d:12.3e}{tol_col}{flag}")
         if flag:
             failures.append(name)
     rot = max(rel_diff(golden[k], ref[k]) for k in golden if k.startswith("rotmat"))
@@ -245,8 +255,13 @@ def export(a):
     probs = {}
     golden = {**inputs, **run(model, inputs, probs, a.precision)}
 
-    selfcheck = {}
-    failures = self_check(model, inputs, golden, cfg, a.precision, selfcheck)
+    selfcheck, dist_fp32, tolerance = {}, {}, None
+    if a.precision == "bf16":  # SPEC §10: the distance from the float32 golden sets the tolerance
+        fp32 = run(model, inputs)
+        dist_fp32 = {k: float(f"{rel_diff(v, fp32[k]):.3e}") for k, v in golden.items()
+                     if k not in INPUTS and k in fp32}
+        tolerance = lambda name: bf16_tolerance(a.config, name, dist_fp32)  # noqa: E731
+    failures = self_check(model, inputs, golden, cfg, a.precision, selfcheck, tolerance)
     attention_stats(probs)
     u = golden["sensor.u"]
     spread = float(u.max() / u.min())
@@ -265,8 +280,9 @@ def export(a):
     gmeta["imutext.golden"] = json.dumps({"config": a.config, "variant": a.variant, "init": a.init,
                                           "seed": a.seed, "weights_dtype": a.dtype, "labels": texts,
                                           "precision": a.precision})
-    if a.precision == "bf16":  # how well the golden reproduces itself (float32 vs float64)
-        gmeta["imutext.selfcheck"] = json.dumps(selfcheck, sort_keys=True)
+    if a.precision == "bf16":  # how well the golden reproduces itself (float32 vs float64),
+        gmeta["imutext.selfcheck"] = json.dumps(selfcheck, sort_keys=True)  # and its distance
+        gmeta["imutext.bf16_vs_fp32"] = json.dumps(dist_fp32, sort_keys=True)  # from float32
     safetensors_io.save(a.out_golden, golden, gmeta)
     print(f"wrote {a.out_weights or '(no weights)'} and {a.out_golden} in {time.time() - t0:.1f} s")
     return 0

@@ -4,7 +4,8 @@
 #   tools/reference/make_defaults.sh           tiny files (committed, except
 #                                              tiny_offline_default.*, see weights/README.md)
 #   tools/reference/make_defaults.sh --base    also the base files (not committed)
-#   add --force to rebuild files that are already newer than the scripts
+#   add --force to rebuild files that are already newer than the scripts, and the
+#                                              committed ones (a plain run leaves those alone)
 #   add --out DIR to write the files to DIR instead of weights/ (check_regen.sh)
 #
 # Every step is deterministic, so re-running gives byte-identical files. A file is
@@ -13,7 +14,8 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 ROOT=$(cd "$here/../.." && pwd)
 W=$ROOT/weights
-PY=${PYTHON:-/usr/bin/python3}
+# The reference on Debian's reference BLAS (python.sh): the same bits on every machine.
+PY=${PYTHON:-$here/python.sh}
 base=0 force=0
 while [ $# -gt 0 ]; do
   case $1 in
@@ -28,9 +30,27 @@ mkdir -p "$W"
 W=$(cd "$W" && pwd)
 newest=$(ls -t "$here"/*.py "$here"/make_defaults.sh | head -n 1)
 
-fresh() {  # all given files exist and are newer than the newest script
+# The files git tracks in weights/ (none with --out, or outside a clone).
+tracked=
+[ "$W" = "$ROOT/weights" ] && tracked=$(git -C "$ROOT" ls-files weights 2> /dev/null || true)
+is_tracked() { [ -n "$tracked" ] && grep -qxF "weights/${1#"$ROOT"/weights/}" <<< "$tracked"; }
+
+# fresh OUT... [-- DEP...]: every OUT exists and is newer than the newest script and
+# every DEP. A committed OUT is fresh whenever it exists: command 1 never rewrites what
+# the clone holds (a clone's mtimes are checkout order, not history); check_regen.sh
+# proves those files byte for byte, and --force remakes them.
+fresh() {
   [ "$force" = 0 ] || return 1
-  for f in "$@"; do [ -e "$f" ] && [ "$f" -nt "$newest" ] || return 1; done
+  local outs=() deps=() f d
+  while [ $# -gt 0 ] && [ "$1" != -- ]; do outs+=("$1"); shift; done
+  [ $# -gt 0 ] && shift
+  deps=("$@")
+  for f in "${outs[@]}"; do
+    [ -e "$f" ] || return 1
+    is_tracked "$f" && continue
+    [ "$f" -nt "$newest" ] || return 1
+    for d in "${deps[@]+"${deps[@]}"}"; do [ "$f" -nt "$d" ] || return 1; done
+  done
 }
 
 export_model() {  # name, then export.py arguments
@@ -44,14 +64,14 @@ export_model() {  # name, then export.py arguments
 bf16_golden() {  # name, then the export.py arguments of its weights: SPEC §10 golden, not committed
   local name=$1; shift
   local g="$W/$name.bf16.golden.safetensors"
-  if fresh "$g" && [ "$g" -nt "$W/$name.safetensors" ]; then echo "$name.bf16.golden: up to date"; return; fi
+  if fresh "$g" -- "$W/$name.safetensors"; then echo "$name.bf16.golden: up to date"; return; fi
   echo "$name.bf16.golden: $PY export.py $* --precision bf16"
   "$PY" "$here/export.py" "$@" --precision bf16 --out-golden "$g" | grep -E "self-check|FAIL|wrote"
 }
 
 stream_ref() {  # model name
   local ref="$W/sample_imu.ref.$1.safetensors"
-  if fresh "$ref" && [ "$ref" -nt "$W/sample_imu.safetensors" ] && [ "$ref" -nt "$W/$1.safetensors" ]; then echo "sample_imu.ref.$1: up to date"; return; fi
+  if fresh "$ref" -- "$W/sample_imu.safetensors" "$W/$1.safetensors"; then echo "sample_imu.ref.$1: up to date"; return; fi
   "$PY" "$here/stream.py" --weights "$W/$1.safetensors" --input "$W/sample_imu.safetensors" --out "$ref"
 }
 
@@ -80,7 +100,7 @@ stream_ref tiny_online_default
 
 # The offline sequence golden (run_sequence over 167 frames, 25 token labels).
 seq="$W/sequence.ref.tiny_offline_stress.safetensors"
-if fresh "$seq" && [ "$seq" -nt "$W/tiny_offline_stress.safetensors" ]; then echo "sequence.ref.tiny_offline_stress: up to date"
+if fresh "$seq" -- "$W/tiny_offline_stress.safetensors"; then echo "sequence.ref.tiny_offline_stress: up to date"
 else
   "$PY" "$here/sequence.py" --weights "$W/tiny_offline_stress.safetensors" --golden-demo --frames 167 --seed 11 \
     --out "$seq" | tail -n 1
@@ -99,7 +119,7 @@ else "$PY" "$here/motion.py" --seed 7 --seconds 20 --mounting --out "$W/heldout"
 # from weights/ even with --out.
 tw="$ROOT/weights/trained_offline.safetensors" tb="$ROOT/weights/trained_offline.bank.safetensors"
 tref="$W/sequence.ref.trained_offline.safetensors"
-if fresh "$tref" && [ "$tref" -nt "$tw" ] && [ "$tref" -nt "$tb" ] && [ "$tref" -nt "$W/heldout/imu.safetensors" ]; then
+if fresh "$tref" -- "$tw" "$tb" "$W/heldout/imu.safetensors"; then
   echo "sequence.ref.trained_offline: up to date"
 else
   "$PY" "$here/sequence.py" --weights "$tw" --bank "$tb" --input "$W/heldout/imu.safetensors" \
@@ -116,7 +136,7 @@ if [ "$base" = 1 ]; then
   bank="$W/base_offline.bank.safetensors"
   vocab="$ROOT/../shared/data/clip/bpe_simple_vocab_16e6.txt.gz"
   if [ ! -e "$vocab" ]; then echo "base_offline.bank: skipped, no CLIP vocabulary at $vocab"
-  elif fresh "$bank" && [ "$bank" -nt "$W/base_offline.safetensors" ] && [ "$bank" -nt "$ROOT/weights/sample_labels.txt" ]; then
+  elif fresh "$bank" -- "$W/base_offline.safetensors" "$ROOT/weights/sample_labels.txt"; then
     echo "base_offline.bank: up to date"
   else
     "$PY" "$here/build_bank.py" --weights "$W/base_offline.safetensors" --labels "$ROOT/weights/sample_labels.txt" \

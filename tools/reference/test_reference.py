@@ -495,5 +495,30 @@ class CommittedFiles(unittest.TestCase):
             self.assertLess(export.rel_diff(got[k], want[k]), 1e-6, k)
 
 
+class ReferenceBlas(unittest.TestCase):
+    """python.sh runs the reference on Debian's reference BLAS and LAPACK whatever the
+    machine's libblas.so.3 alternative is (here or in tools/fresh_root.sh's roots)."""
+
+    def test_python_sh_loads_the_reference_blas(self):
+        probe = ("import torch; a = torch.randn(32, 32, dtype=torch.float64); (a @ a).sum(); "
+                 "torch.linalg.inv(a + 32 * torch.eye(32, dtype=torch.float64)); "
+                 "print('\\n'.join(sorted({l.split()[-1] for l in open('/proc/self/maps') "
+                 "if 'blas' in l or 'lapack' in l})))")
+        out = subprocess.run([str(HERE / "python.sh"), "-c", probe], check=True, capture_output=True,
+                             text=True).stdout.split()
+        self.assertTrue(any("/blas/libblas.so.3" in f for f in out), out)
+        self.assertTrue(any("/lapack/liblapack.so.3" in f for f in out), out)
+        self.assertFalse([f for f in out if "openblas" in f], out)
+
+    def test_bf16_tolerance_is_spec_10(self):
+        # SPEC §10: 5e-3 on tiny models; base: 1.5 × the distance from float32, at least 5e-3.
+        d = {"pos": 1e-2, "sigma": 1e-3}
+        self.assertEqual(export.bf16_tolerance("tiny", "pos", d), 5e-3)
+        self.assertAlmostEqual(export.bf16_tolerance("base", "pos", d), 1.5e-2)
+        self.assertEqual(export.bf16_tolerance("base", "sigma", d), 5e-3)
+        self.assertEqual(export.bf16_tolerance("base", "htt.out", d), 5e-3)
+        self.assertEqual(export.bf16_tolerance("base", "rotmat", d), math.inf)
+
+
 if __name__ == "__main__":
     unittest.main(verbosity=2)
