@@ -39,8 +39,8 @@ source "$ROOT/tools/packages.sh"
 need_packages debootstrap git
 
 # The host's Debian archive (the first deb URI its apt lists).
-mirror=$(grep -hsE '^(URIs:|deb )' /etc/apt/sources.list.d/*.sources /etc/apt/sources.list |
-  head -n 1 | awk '{print $2}')
+mirror=$(cat /etc/apt/sources.list.d/*.sources /etc/apt/sources.list 2> /dev/null |
+  grep -E '^(URIs:|deb )' | head -n 1 | awk '{print $2}' || true)
 [[ -n $mirror ]] || { echo "fresh_root.sh: no Debian archive in the host's apt sources" >&2; exit 2; }
 
 work=$(mktemp -d "${TMPDIR:-/var/tmp}/imutext-fresh.XXXXXX")
