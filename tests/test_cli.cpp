@@ -83,6 +83,31 @@ TEST(Cli, RunWindowWritesEveryOutput) {
   EXPECT_EQ(shape_string(o.info("rotmat").shape), "[80, 15, 3, 3]");
 }
 
+// --dump writes every traced intermediate once, and each equals the PyTorch golden's
+// tensor of the same name (the plain engine: 1e-4, rotmat* 1e-3).
+TEST(Cli, RunDumpWritesEveryGoldenTensor) {
+  for (const std::string stem : {"tiny_online_default", "tiny_offline_stress"}) {
+    const std::string golden = kDir + "/" + stem + ".golden.safetensors", out = tmp(stem + "_dump.safetensors");
+    const Result r =
+        sh("run --weights " + kDir + "/" + stem + ".safetensors --input " + golden + " --output " + out + " --dump");
+    ASSERT_EQ(r.code, 0) << r.out;
+    const SafeTensors o = SafeTensors::open(out), g = SafeTensors::open(golden);
+    int compared = 0;
+    for (const std::string& n : g.names()) {
+      if (n == "imu" || n == "imu_raw" || n.starts_with("label_")) continue;
+      ASSERT_TRUE(o.has(n)) << stem << ": the dump lacks " << n;
+      ASSERT_EQ(o.info(n).shape, g.info(n).shape) << n;
+      const std::vector<float> a = o.to_f32(n), b = g.to_f32(n);
+      double err = 0, scale = 0;
+      for (size_t i = 0; i < a.size(); ++i)
+        err = std::max(err, std::fabs(double(a[i]) - b[i])), scale = std::max(scale, std::fabs(double(b[i])));
+      EXPECT_LE(err, (n.starts_with("rotmat") ? 1e-3 : 1e-4) * std::max(scale, 1e-30)) << stem << ": " << n;
+      ++compared;
+    }
+    EXPECT_GT(compared, 20) << stem;
+  }
+}
+
 TEST(Cli, RunStreamsSampleAgainstReference) {
   if (!have("sample_imu.ref.tiny_online_default.safetensors")) GTEST_SKIP() << "no sample reference";
   const std::string out = tmp("stream_out.safetensors");

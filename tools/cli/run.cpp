@@ -101,7 +101,10 @@ int cmd_run(const Args& a) {
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     windows = 1;
     outputs = window_output_tensors(cfg, o);
-    for (auto& d : dumped) outputs.push_back(std::move(d));
+    // The trace also names some outputs (head.out): each tensor is written once.
+    for (auto& d : dumped)
+      if (std::none_of(outputs.begin(), outputs.end(), [&](const NamedTensor& t) { return t.name == d.name; }))
+        outputs.push_back(std::move(d));
   } else {
     SequenceOutputs s;
     if (mode == "stream") {
