@@ -17,7 +17,7 @@ B=$ROOT/build-fuzz
 JOBS=${IMUTEXT_JOBS:-2}
 
 source "$ROOT/tools/packages.sh"
-need_packages "${IMUTEXT_BUILD_PACKAGES[@]}" clang-14 libclang-rt-14-dev
+need_packages "${IMUTEXT_BUILD_PACKAGES[@]}" clang-14 libclang-rt-14-dev llvm-14  # llvm-14: the symbolizer
 
 echo "== fuzz build ($B, clang-14)"
 cmake -S "$ROOT" -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \

@@ -29,7 +29,8 @@ TSAN_TESTS=('Team.*>=6' 'Session.*>=9' 'All/SessionGolden.*tiny*>=24' 'Stream.*>
 ((${#steps[@]})) || steps=(asan tsan)
 source "$ROOT/tools/packages.sh"
 [[ " ${steps[*]} " == *" asan "* || " ${steps[*]} " == *" tsan "* ]] &&
-  need_packages "${IMUTEXT_BUILD_PACKAGES[@]}" libgtest-dev libgmock-dev clang-14 libclang-rt-14-dev
+  need_packages "${IMUTEXT_BUILD_PACKAGES[@]}" libgtest-dev libgmock-dev clang-14 libclang-rt-14-dev \
+    llvm-14  # llvm-symbolizer: reports with file and line
 
 run_asan() {
   local B=$ROOT/build-asan

@@ -9,6 +9,7 @@ BUILD=${IMUTEXT_BUILD:-$ROOT/build}
 source tools/packages.sh
 TEST_PACKAGES=(libgtest-dev libgmock-dev                  # the GoogleTest suite
   libbenchmark-dev libdnnl-dev libxnnpack-dev libpthreadpool-dev  # kernel benchmarks and peers (built here)
+  ocl-icd-opencl-dev                                        # oneDNN's CMake package looks for OpenCL
   clang-format-14                                           # the format check
   pybind11-dev python3-pybind11 python3-dev                 # the Python module and its tests
   blender)                                                  # ctest blender_bvh loads the exported BVH
