@@ -326,7 +326,7 @@ TEST(CApi, SequencesAgainstTheReferenceDrivers) {
   imutext_session* s = nullptr;
   ASSERT_EQ(imutext_session_create(m, 1, &s), IMUTEXT_OK);
   std::vector<float> head(L * 138), head_s(L * 138), rot_s(L * 135), sigma(L * 72), sim(windows, NAN);
-  imutext_sequence_out out{sigma.data(), head.data(), nullptr, head_s.data(), rot_s.data(), sim.data(), 0};
+  imutext_sequence_out out{sigma.data(), head.data(), nullptr, head_s.data(), rot_s.data(), sim.data(), 0, L, windows};
   ASSERT_EQ(imutext_session_run_sequence(s, imu.data(), L, labels.data(), static_cast<int>(labels.size()), nullptr,
                                          nullptr, &out),
             IMUTEXT_OK)
@@ -363,7 +363,7 @@ TEST(CApi, SequencesAgainstTheReferenceDrivers) {
   std::vector<float> simu(sraw.size()), srot(SL * 135), ssig(SL * 72);
   ASSERT_EQ(imutext_normalize(m, sraw.data(), SL, simu.data()), IMUTEXT_OK);
   ASSERT_EQ(imutext_session_create(m, 1, &s), IMUTEXT_OK);
-  imutext_sequence_out so{ssig.data(), nullptr, srot.data(), nullptr, nullptr, nullptr, 0};
+  imutext_sequence_out so{ssig.data(), nullptr, srot.data(), nullptr, nullptr, nullptr, 0, SL, 0};
   ASSERT_EQ(imutext_session_run_sequence(s, simu.data(), SL, nullptr, 0, nullptr, nullptr, &so), IMUTEXT_OK)
       << imutext_last_error();
   const auto want_sig = sref.to_f32("sigma");
@@ -444,7 +444,7 @@ TEST(CApi, TokenizerBanksAndTextLabels) {
   imutext_sequence_label by_text[2] = {{"walk", 1, 10, 90, nullptr, nullptr}, {"sit", 0, -1, -1, nullptr, nullptr}};
   imutext_sequence_label by_clip[2] = {{"walk", 1, 10, 90, feats.data(), nullptr},
                                        {"sit", 0, -1, -1, feats.data() + w, nullptr}};
-  imutext_sequence_out oa{nullptr, a.data(), nullptr, nullptr, nullptr, nullptr, 0}, ob = oa;
+  imutext_sequence_out oa{nullptr, a.data(), nullptr, nullptr, nullptr, nullptr, 0, L, 0}, ob = oa;
   ob.head_out = b.data();
   ASSERT_EQ(imutext_session_run_sequence(s, imu.data(), L, by_text, 2, bank, nullptr, &oa), IMUTEXT_OK)
       << imutext_last_error();

@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
   float* sim = malloc((size_t)windows * sizeof(float));
   imutext_session* s;
   CHECK(imutext_session_create(m, 1, &s));
-  imutext_sequence_out out = {NULL, head, NULL, smoothed, NULL, sim, 0};
+  imutext_sequence_out out = {NULL, head, NULL, smoothed, NULL, sim, 0, L, windows}; /* capacities */
   CHECK(imutext_session_run_sequence(s, imu, L, labels, nl, bank, tok, &out));
 
   int finite = 1;

@@ -4,7 +4,11 @@
  * message (per thread, valid until the next failing call on that thread) naming the
  * file, tensor, frame or sensor at fault. Handles are opaque. A model handle may be
  * freed while sessions and streams made from it live (they keep what they need).
- * A session or stream is used by one thread at a time; several may share one model.
+ * Threads: a model is immutable and shared freely; a session or stream is used by one
+ * thread at a time, and a stream is not called from inside its own on_pose callback.
+ * A call made while another call on the same handle runs (a second thread, or the
+ * callback re-entering push, finish, poll or destroy) returns IMUTEXT_ERROR_BUSY at
+ * once and changes nothing.
  *
  * Frames are [6][12] floats per SPEC §1: per sensor (root, left lower leg, right lower
  * leg, left wrist, right wrist, head) acceleration (3, m/s², world frame, gravity
@@ -28,7 +32,8 @@ typedef enum imutext_status {
   IMUTEXT_ERROR_QUEUE_FULL = 3, /* stream poll queue full: poll, then retry the push/finish */
   IMUTEXT_ERROR_BUFFER = 4,     /* a caller buffer is too small */
   IMUTEXT_ERROR_MEMORY = 5,
-  IMUTEXT_ERROR_INTERNAL = 6
+  IMUTEXT_ERROR_INTERNAL = 6,
+  IMUTEXT_ERROR_BUSY = 7 /* the session or stream is in use by another call (see Threads above) */
 } imutext_status;
 
 typedef struct imutext_model imutext_model;
@@ -169,21 +174,24 @@ typedef struct imutext_sequence_label {
   const int32_t* tokens; /* [label_context] token ids, or NULL */
 } imutext_sequence_label;
 
-typedef struct imutext_sequence_out { /* caller buffers of `frames` frames, each may be NULL */
+typedef struct imutext_sequence_out { /* caller buffers, each may be NULL */
   float* sigma;                       /* [L][72] */
   float* head_out;                    /* [L][138] */
   float* rotmat;                      /* [L][15][3][3] */
   float* head_out_smoothed;           /* offline: SPEC §7 smoothing over the stitched sequence */
   float* rotmat_smoothed;
-  float* sim;      /* offline: [windows], imutext_sequence_windows() */
-  int64_t windows; /* set: graph runs */
+  float* sim;           /* offline: [windows], imutext_sequence_windows() */
+  int64_t windows;      /* set: graph runs */
+  int64_t capacity;     /* frames each per-frame buffer above holds: must be >= frames */
+  int64_t sim_capacity; /* windows sim holds (when sim is given): must be >= the windows */
 } imutext_sequence_out;
 
 /* The windows the offline driver runs over `frames` frames (the length of sim). */
 imutext_status imutext_sequence_windows(const imutext_model* model, int64_t frames, int64_t* windows);
 /* A whole sequence imu [frames][6][12] (normalised): SPEC §8 streaming for online models
  * (labels must be NULL), the offline driver with §5 label selection and §7 smoothing for
- * offline ones. bank and tok resolve labels given as text (may be NULL). */
+ * offline ones. bank and tok resolve labels given as text (may be NULL). Buffers shorter
+ * than out->capacity / out->sim_capacity say are IMUTEXT_ERROR_BUFFER, before anything runs. */
 imutext_status imutext_session_run_sequence(imutext_session* s, const float* imu, int64_t frames,
                                             const imutext_sequence_label* labels, int n_labels,
                                             const imutext_bank* bank, const imutext_tokenizer* tok,

@@ -1,4 +1,5 @@
 // The C API of model/api/imutext.h over Model, Session and Stream.
+#include <atomic>
 #include <cstring>
 #include <memory>
 #include <new>
@@ -7,6 +8,7 @@
 
 #include "model/api/imutext.h"
 #include "model/drivers/calibration.h"
+#include "model/drivers/exclusive.h"
 #include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
 #include "model/drivers/stream.h"
@@ -57,6 +59,19 @@ imutext_status guard(F&& f) {
 
 #define IMUTEXT_NEED(p) \
   if (!(p)) return fail(IMUTEXT_ERROR_ARGUMENT, std::string(__func__) + ": " #p " is NULL")
+
+// Holds handle h for the rest of the call, or refuses it (model/drivers/exclusive.h).
+#define IMUTEXT_EXCLUSIVE(h, what)              \
+  const ExclusiveCall exclusive_call_(h->busy); \
+  if (!exclusive_call_.held()) return fail(IMUTEXT_ERROR_BUSY, busy_message(__func__, what))
+
+// destroy: refused while a call runs; otherwise the flag stays taken until the delete.
+#define IMUTEXT_DESTROY(h, what)                                   \
+  if (!h) return IMUTEXT_OK;                                       \
+  if (h->busy.exchange(true, std::memory_order_acquire))           \
+    return fail(IMUTEXT_ERROR_BUSY, busy_message(__func__, what)); \
+  delete h;                                                        \
+  return IMUTEXT_OK
 }  // namespace
 
 struct imutext_model {
@@ -65,6 +80,7 @@ struct imutext_model {
 struct imutext_session {
   std::shared_ptr<Loaded> m;
   std::unique_ptr<Session> s;
+  std::atomic<bool> busy{false};
 };
 struct imutext_tokenizer {
   ClipTokenizer t;
@@ -81,6 +97,7 @@ struct imutext_stream {
   std::unique_ptr<Stream> s;
   imutext_pose_fn fn = nullptr;
   void* user = nullptr;
+  std::atomic<bool> busy{false};
 };
 
 extern "C" {
@@ -203,6 +220,7 @@ imutext_status imutext_session_run(imutext_session* s, const float* imu, const i
   IMUTEXT_NEED(s);
   IMUTEXT_NEED(imu);
   IMUTEXT_NEED(out);
+  IMUTEXT_EXCLUSIVE(s, "session");
   return guard([&] {
     const Config& c = s->m->model.config;
     for (int f = 0; f < c.frames; ++f) check_frame(imu + f * 72, f);
@@ -234,10 +252,7 @@ imutext_status imutext_session_run(imutext_session* s, const float* imu, const i
   });
 }
 
-imutext_status imutext_session_destroy(imutext_session* s) {
-  delete s;
-  return IMUTEXT_OK;
-}
+imutext_status imutext_session_destroy(imutext_session* s) { IMUTEXT_DESTROY(s, "session"); }
 
 imutext_status imutext_stream_create(const imutext_model* model, const imutext_stream_options* opt,
                                      imutext_stream** out) {
@@ -281,6 +296,7 @@ imutext_status imutext_stream_create_ex(const imutext_model* model, const imutex
 imutext_status imutext_stream_push(imutext_stream* s, const float* raw) {
   IMUTEXT_NEED(s);
   IMUTEXT_NEED(raw);
+  IMUTEXT_EXCLUSIVE(s, "stream");
   return guard([&] {
     s->s->push(raw);
     return IMUTEXT_OK;
@@ -290,6 +306,7 @@ imutext_status imutext_stream_push(imutext_stream* s, const float* raw) {
 imutext_status imutext_stream_push_normalized(imutext_stream* s, const float* imu) {
   IMUTEXT_NEED(s);
   IMUTEXT_NEED(imu);
+  IMUTEXT_EXCLUSIVE(s, "stream");
   return guard([&] {
     s->s->push_normalized(imu);
     return IMUTEXT_OK;
@@ -298,6 +315,7 @@ imutext_status imutext_stream_push_normalized(imutext_stream* s, const float* im
 
 imutext_status imutext_stream_finish(imutext_stream* s) {
   IMUTEXT_NEED(s);
+  IMUTEXT_EXCLUSIVE(s, "stream");
   return guard([&] {
     s->s->finish();
     return IMUTEXT_OK;
@@ -308,6 +326,7 @@ imutext_status imutext_stream_poll(imutext_stream* s, imutext_pose* pose, int* g
   IMUTEXT_NEED(s);
   IMUTEXT_NEED(pose);
   IMUTEXT_NEED(got);
+  IMUTEXT_EXCLUSIVE(s, "stream");
   if (s->fn) return fail(IMUTEXT_ERROR, "imutext_stream_poll: the stream delivers through its callback");
   StreamPose p;
   *got = s->s->poll(p) ? 1 : 0;
@@ -315,10 +334,7 @@ imutext_status imutext_stream_poll(imutext_stream* s, imutext_pose* pose, int* g
   return IMUTEXT_OK;
 }
 
-imutext_status imutext_stream_destroy(imutext_stream* s) {
-  delete s;
-  return IMUTEXT_OK;
-}
+imutext_status imutext_stream_destroy(imutext_stream* s) { IMUTEXT_DESTROY(s, "stream"); }
 
 imutext_status imutext_read_f32(const char* path, const char* name, float* buf, size_t capacity, int64_t shape[8],
                                 int* ndim) {
@@ -417,7 +433,7 @@ imutext_status imutext_sequence_windows(const imutext_model* model, int64_t fram
   IMUTEXT_NEED(windows);
   if (frames < 1) return fail(IMUTEXT_ERROR_ARGUMENT, "imutext_sequence_windows: frames must be >= 1");
   const int64_t T = model->m->model.config.frames;
-  *windows = frames <= T ? 1 : frames / T + (frames % T ? 1 : 0);  // SPEC §8: hop T, one right-aligned
+  *windows = offline_window_count(T, frames);
   return IMUTEXT_OK;
 }
 
@@ -429,11 +445,29 @@ imutext_status imutext_session_run_sequence(imutext_session* s, const float* imu
   IMUTEXT_NEED(imu);
   IMUTEXT_NEED(out);
   if (frames < 1) return fail(IMUTEXT_ERROR_ARGUMENT, "imutext_session_run_sequence: frames must be >= 1");
-  if (n_labels < 0 || (n_labels > 0 && !labels))
-    return fail(IMUTEXT_ERROR_ARGUMENT, "imutext_session_run_sequence: labels[n_labels] needed");
+  if (n_labels < 0)
+    return fail(IMUTEXT_ERROR_ARGUMENT,
+                "imutext_session_run_sequence: n_labels is " + std::to_string(n_labels) + ", must be >= 0");
+  if (n_labels > 0 && !labels)
+    return fail(IMUTEXT_ERROR_ARGUMENT,
+                "imutext_session_run_sequence: labels is NULL with n_labels = " + std::to_string(n_labels));
+  IMUTEXT_EXCLUSIVE(s, "session");
   return guard([&] {
     const Model& m = s->m->model;
     const Config& c = m.config;
+    // Every buffer the call writes, checked before anything runs.
+    const bool per_frame = out->sigma || out->head_out || out->rotmat || out->head_out_smoothed || out->rotmat_smoothed;
+    if (per_frame && out->capacity < frames)
+      return fail(IMUTEXT_ERROR_BUFFER, "imutext_session_run_sequence: out->capacity is " +
+                                            std::to_string(out->capacity) + " frames, the sequence has " +
+                                            std::to_string(frames));
+    if (out->sim && c.offline()) {
+      const auto windows = offline_window_count(c.frames, frames);
+      if (out->sim_capacity < windows)
+        return fail(IMUTEXT_ERROR_BUFFER, "imutext_session_run_sequence: out->sim_capacity is " +
+                                              std::to_string(out->sim_capacity) + ", the sequence runs " +
+                                              std::to_string(windows) + " windows");
+    }
     if (n_labels && !c.offline()) throw Error(m.path + ": an online model takes no labels");
     std::vector<SequenceLabel> lbs(static_cast<size_t>(n_labels));
     for (int i = 0; i < n_labels; ++i) {

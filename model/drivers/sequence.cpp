@@ -59,6 +59,14 @@ SequenceOutputs run_stream(const Config& cfg, const float* imu, int64_t L, const
   return out;
 }
 
+std::vector<int64_t> offline_window_starts(int64_t T, int64_t L) {
+  std::vector<int64_t> starts;
+  if (L <= T) return {0};
+  for (int64_t t0 = 0; t0 + T <= L; t0 += T) starts.push_back(t0);
+  if (L % T) starts.push_back(L - T);
+  return starts;
+}
+
 bool span_frames(double start_s, double end_s, int64_t& start, int64_t& end) {
   start = static_cast<int64_t>(std::floor(start_s * 60.0 + 0.5));
   end = static_cast<int64_t>(std::floor(end_s * 60.0 + 0.5));
@@ -210,14 +218,7 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L, co
   }
   SequenceOutputs out;
   alloc_outputs(out, cfg, L);
-  // Window starts: 0, T, 2T, … while the window fits, then one right-aligned at L−T.
-  std::vector<int64_t> starts;
-  if (L <= T) {
-    starts.push_back(0);
-  } else {
-    for (int64_t t0 = 0; t0 + T <= L; t0 += T) starts.push_back(t0);
-    if (L % T) starts.push_back(L - T);
-  }
+  const std::vector<int64_t> starts = offline_window_starts(T, L);
   std::vector<float> window(static_cast<size_t>(T) * F);
   WindowLabels lb;
   for (const int64_t t0 : starts) {

@@ -35,6 +35,12 @@ struct SequenceOutputs {
   std::vector<double> window_ms;         // wall time of each graph run
 };
 
+// The window starts of the offline driver over L frames (SPEC §8): 0, T, 2T, … while
+// the window fits, then one right-aligned at L − T (one window at 0 when L <= T).
+std::vector<int64_t> offline_window_starts(int64_t T, int64_t L);
+// How many there are (any L >= 1, nothing allocated).
+inline int64_t offline_window_count(int64_t T, int64_t L) { return L <= T ? 1 : L / T + (L % T ? 1 : 0); }
+
 // SPEC §8 online streaming over a whole recorded sequence: imu [L, 6, 12] normalised
 // readings (SPEC §1 is per frame, so normalising first is the same). The schedule is
 // StreamCore's (model/drivers/stream.h), the one implementation of the emission rule. Every
