@@ -4,6 +4,7 @@
 // they are float32/int32 C-contiguous arrays of the expected shape; anything else is
 // refused with an exception naming the argument and the expected shape and dtype
 // (no silent conversion). Library errors (imutext::Error) raise imutext.Error.
+#include <atomic>
 #include <memory>
 #include <optional>
 #include <string>
@@ -13,6 +14,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "model/drivers/exclusive.h"
 #include "model/drivers/golden.h"
 #include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
@@ -190,6 +192,8 @@ class PySession {
   }
 
   py::dict run(const py::handle& imu, const std::optional<py::dict>& labels) {
+    const ExclusiveCall hold(busy_);
+    if (!hold.held()) throw std::runtime_error(busy_message("Session.run", "Session"));
     const Config& c = m_.cfg();
     const float* x = f32_arg(imu, "imu", {c.frames, 6, 12});
     WindowLabels lb;
@@ -210,6 +214,8 @@ class PySession {
   // (text, group, start/end frames or start_s/end_s seconds, tokens).
   py::dict run_sequence(const py::handle& imu, bool raw, const py::object& labels, const PyBank* bank,
                         const PyTokenizer* tokenizer) {
+    const ExclusiveCall hold(busy_);
+    if (!hold.held()) throw std::runtime_error(busy_message("Session.run_sequence", "Session"));
     const Config& c = m_.cfg();
     int64_t L = 0;
     std::vector<float> storage;
@@ -235,6 +241,7 @@ class PySession {
  private:
   PyModel m_;
   std::unique_ptr<Session> s_;
+  std::atomic<bool> busy_{false};  // one call at a time (the GIL is released while it runs)
 };
 
 // SPEC §8 streaming; push() returns the poses the frames completed.
@@ -260,6 +267,8 @@ class PyStream {
 
   // frames: [n, 6, 12] or [6, 12] float32, raw (default) or normalised readings.
   py::dict push(const py::handle& frames, bool normalized) {
+    const ExclusiveCall hold(busy_);
+    if (!hold.held()) throw std::runtime_error(busy_message("Stream.push", "Stream"));
     const char* arg = normalized ? "frames (normalised)" : "frames (raw)";
     const auto a = py::isinstance<py::array>(frames) ? py::reinterpret_borrow<py::array>(frames) : py::array();
     std::vector<int64_t> s;
@@ -273,6 +282,8 @@ class PyStream {
     return take();
   }
   py::dict finish() {
+    const ExclusiveCall hold(busy_);
+    if (!hold.held()) throw std::runtime_error(busy_message("Stream.finish", "Stream"));
     {
       py::gil_scoped_release nogil;
       s_->finish();
@@ -296,6 +307,7 @@ class PyStream {
   }
   PyModel m_;
   std::unique_ptr<Stream> s_;
+  std::atomic<bool> busy_{false};  // one call at a time (the GIL is released while it runs)
   std::vector<int64_t> frame_;
   std::vector<float> head_, rot_, sigma_;
 };
@@ -354,7 +366,10 @@ PYBIND11_MODULE(imutext, m) {
            "24-joint SMPL motion (as `imutext export`): pose [L,24,3] axis-angle, trans [L,3], "
            "joints [L,24,3] world positions, global_rotmat [L,24,3,3].");
 
-  py::class_<PySession>(m, "Session")
+  py::class_<PySession>(m, "Session",
+                        "Runs windows and sequences of a Model. One thread at a time: a call while another "
+                        "runs on the same Session raises RuntimeError (the GIL is released while it runs); "
+                        "give each thread its own Session. A Model is shared freely.")
       .def(py::init<const PyModel&, int, const std::string&, int, bool, bool, bool>(), py::arg("model"),
            py::arg("threads") = 2, py::arg("precision") = "fp32", py::kw_only(),
            py::arg("spin_us") = team::kDefaultSpinUs, py::arg("adapt_threads") = true, py::arg("clip_tower") = true,
@@ -371,7 +386,7 @@ PYBIND11_MODULE(imutext, m) {
            "A sequence [L, 6, 12]: SPEC §8 streaming (online) or the offline driver with labels "
            "(a list of dicts as the --labels file) and smoothing.");
 
-  py::class_<PyStream>(m, "Stream")
+  py::class_<PyStream>(m, "Stream", "SPEC §8 streaming of an online Model. One thread at a time, as Session.")
       .def(py::init<const PyModel&, int, int, bool>(), py::arg("model"), py::arg("threads") = 1, py::kw_only(),
            py::arg("spin_us") = team::kDefaultSpinUs, py::arg("adapt_threads") = true,
            "spin_us, adapt_threads: as Session's (same bits either way).")

@@ -14,9 +14,8 @@ namespace imutext {
 // The rule, for the messages of every front end.
 inline std::string busy_message(const std::string& call, const char* what) {
   return call + ": the " + what +
-         " is in use by another call (a second thread, or its own on_pose callback): a session or stream is used "
-         "by one thread at a time, and not from inside its callback; give each thread its own (a model is shared "
-         "freely)";
+         " is in use by another call: a session or stream is used by one thread at a time, and not from inside "
+         "its own on_pose callback; give each thread its own (a model is shared freely)";
 }
 
 // Held for the duration of one call; `held()` is false when another call holds the flag.

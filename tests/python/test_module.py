@@ -338,5 +338,64 @@ class Smpl(unittest.TestCase):
         np.testing.assert_allclose(got["joints"], p, atol=1e-6)
 
 
+class Threads(unittest.TestCase):
+    """A Session or Stream is used by one thread at a time (the module releases the GIL
+    while it runs): a second thread's call meanwhile raises RuntimeError naming the rule,
+    and every call that runs returns the single-thread result bit for bit. Before the
+    rule, threads=1 gave wrong windows and threads=2 hung."""
+
+    def hammer(self, call, want, n=150):
+        import threading
+        wrong, busy, ok, other = [], [], [], []
+
+        def worker(i):
+            for _ in range(n):
+                try:
+                    got = call(i)
+                except RuntimeError as e:
+                    busy.append(str(e))
+                    continue
+                except Exception as e:  # noqa: BLE001 - counted, reported below
+                    other.append(repr(e))
+                    continue
+                (ok if got is None and want[i] is None or np.array_equal(got, want[i]) else wrong).append(1)
+        ts = [threading.Thread(target=worker, args=(i,)) for i in range(2)]
+        for t in ts:
+            t.start()
+        for t in ts:
+            t.join(timeout=120)
+            self.assertFalse(t.is_alive(), "a thread hung")
+        self.assertEqual(wrong, [])
+        self.assertEqual(other, [])
+        self.assertEqual(len(ok) + len(busy), 2 * n)
+        self.assertGreater(len(ok), 0)
+        for m in busy:
+            self.assertIn("used by one thread at a time", m)
+        return busy
+
+    def test_session_from_two_threads(self):
+        model = imutext.Model.load(str(WEIGHTS / "tiny_online_default.safetensors"))
+        raw = load("sample_imu.safetensors")["imu_raw"].numpy()
+        imu = [M.normalize_imu(torch.from_numpy(raw[a:a + 80])).numpy() for a in (0, 100)]
+        for threads in (1, 2):
+            s = imutext.Session(model, threads=threads)
+            want = [s.run(x)["rotmat"] for x in imu]
+            self.hammer(lambda i: s.run(imu[i])["rotmat"], want)
+
+    def test_stream_from_two_threads(self):
+        model = imutext.Model.load(str(WEIGHTS / "tiny_online_default.safetensors"))
+        raw = load("sample_imu.safetensors")["imu_raw"].numpy()
+        st = imutext.Stream(model, threads=1)
+        emitted = []
+
+        def push(i):
+            emitted.append(st.push(raw[(i * 7 + len(emitted)) % raw.shape[0]])["frame"])
+            return None
+        busy = self.hammer(push, [None, None], n=100)
+        self.assertEqual(st.frames_in, 200 - len(busy))  # a refused push added no frame
+        emitted.append(st.finish()["frame"])
+        frames = np.sort(np.concatenate(emitted))
+        np.testing.assert_array_equal(frames, np.arange(st.frames_in))  # each frame once
+
 if __name__ == "__main__":
     unittest.main()
