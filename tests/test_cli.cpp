@@ -108,6 +108,57 @@ TEST(Cli, RunDumpWritesEveryGoldenTensor) {
   }
 }
 
+// No control byte of what the user typed reaches the terminal: every byte outside
+// printable ASCII is escaped (\xNN) in a message (the usage text is UTF-8 of ours), whatever they typed: the path, an
+// option's value, an option's name, the command (issue 33 item 9).
+TEST(Cli, UserSuppliedBytesAreEscaped) {
+  const std::string esc = "\x1b[31m", w = kDir + "/tiny_online_default.safetensors";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"info --weights 'w/evil" + esc + "name\n.safetensors'", "w/evil\\x1b[31mname\\x0a.safetensors"},
+      {"run --weights " + w + " --input " + kDir + "/sample_imu.safetensors --output /tmp/x.safetensors --threads '2" +
+           esc + "'",
+       "got '2\\x1b[31m'"},
+      {"'ru" + esc + "n'", "unknown command 'ru\\x1b[31mn'"},
+      {"run '--x" + esc + "'", "unknown option --x\\x1b[31m"},
+      {"run --weights " + w + " --input '/no/such" + esc + ".csv' --output /tmp/x.safetensors",
+       "/no/such\\x1b[31m.csv"},
+      {"run --weights " + w + " --input " + kDir + "/sample_imu.safetensors --output /tmp/x.safetensors --mode '" +
+           esc + "'",
+       "got '\\x1b[31m'"},
+  };
+  for (const auto& [args, want] : cases) {
+    const Result r = sh(args);
+    EXPECT_EQ(r.code, 2) << args;
+    for (size_t i = 0; i < r.out.size(); ++i) {
+      const auto c = static_cast<unsigned char>(r.out[i]);
+      ASSERT_TRUE(c == '\n' || (c >= 0x20 && c != 0x7f)) << args << ": raw control byte " << int(c) << " at " << i;
+    }
+    EXPECT_NE(r.out.find(want), std::string::npos) << args << "\n" << r.out;
+  }
+}
+
+// A file with both 'imu' and 'imu_raw' is read as 'imu' only when the two are the same
+// readings (a golden); otherwise which one is meant is unknown, and it is refused.
+TEST(Cli, InputWithDisagreeingImuAndImuRawIsRefused) {
+  const std::string golden = kDir + "/tiny_online_default.golden.safetensors";
+  const SafeTensors g = SafeTensors::open(golden);
+  SafeTensorsWriter w;
+  std::vector<float> imu = g.to_f32("imu");
+  imu[5 * 72 + 1] += 0.25f;  // frame 5, the root's acceleration (y)
+  w.add_f32("imu", g.info("imu").shape, imu);
+  w.add_f32("imu_raw", g.info("imu_raw").shape, g.to_f32("imu_raw"));
+  const std::string bad = tmp("imu_and_raw.safetensors");
+  w.write(bad);
+  const std::string cmd = "run --weights " + kDir + "/tiny_online_default.safetensors --output " +
+                          tmp("imu_and_raw_out.safetensors") + " --input ";
+  const Result r = sh(cmd + bad);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("holds both 'imu' and 'imu_raw', and frame 5 of 'imu' is not the normalised 'imu_raw'"),
+            std::string::npos)
+      << r.out;
+  EXPECT_EQ(sh(cmd + golden).code, 0);  // a golden's two agree
+}
+
 TEST(Cli, RunStreamsSampleAgainstReference) {
   if (!have("sample_imu.ref.tiny_online_default.safetensors")) GTEST_SKIP() << "no sample reference";
   const std::string out = tmp("stream_out.safetensors");

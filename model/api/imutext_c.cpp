@@ -13,6 +13,7 @@
 #include "model/drivers/sequence.h"
 #include "model/drivers/stream.h"
 #include "model/graph/session.h"
+#include "model/io/quote.h"
 #include "model/io/recording.h"
 #include "model/text/text.h"
 
@@ -344,16 +345,16 @@ imutext_status imutext_read_f32(const char* path, const char* name, float* buf, 
   IMUTEXT_NEED(ndim);
   return guard([&] {
     const SafeTensors st = SafeTensors::open(path);
-    if (!st.has(name)) throw Error(std::string(path) + ": no tensor '" + name + "'");
+    if (!st.has(name)) throw Error(st.path() + ": no tensor " + quote(name));
     const auto& info = st.info(name);
-    if (info.shape.size() > 8) throw Error(std::string(path) + ": tensor '" + name + "' has more than 8 dimensions");
+    if (info.shape.size() > 8) throw Error(st.path() + ": tensor " + quote(name) + " has more than 8 dimensions");
     size_t count = 1;
     *ndim = static_cast<int>(info.shape.size());
     for (size_t i = 0; i < info.shape.size(); ++i)
       shape[i] = info.shape[i], count *= static_cast<size_t>(info.shape[i]);
     if (!buf) return IMUTEXT_OK;
     if (capacity < count)
-      return fail(IMUTEXT_ERROR_BUFFER, std::string("imutext_read_f32: '") + name + "' has " + std::to_string(count) +
+      return fail(IMUTEXT_ERROR_BUFFER, "imutext_read_f32: " + quote(name) + " has " + std::to_string(count) +
                                             " elements, the buffer " + std::to_string(capacity));
     const auto v = st.to_f32(name);
     std::memcpy(buf, v.data(), v.size() * sizeof(float));
@@ -538,7 +539,7 @@ imutext_status imutext_read_recording_csv(const char* path, float* buf, size_t c
     *frames = r.frames;
     if (!buf) return IMUTEXT_OK;
     if (capacity < r.raw.size())
-      return fail(IMUTEXT_ERROR_BUFFER, std::string(path) + ": " + std::to_string(r.raw.size()) +
+      return fail(IMUTEXT_ERROR_BUFFER, display_path(path) + ": " + std::to_string(r.raw.size()) +
                                             " floats, the buffer " + std::to_string(capacity));
     std::memcpy(buf, r.raw.data(), r.raw.size() * sizeof(float));
     return IMUTEXT_OK;

@@ -2,6 +2,7 @@
 #include "model/api/imutext.hpp"
 #include "model/drivers/stream.h"
 #include "model/graph/session.h"
+#include "model/io/quote.h"
 
 namespace imutext::api {
 
@@ -24,7 +25,8 @@ imutext::Isa resolve(Isa isa) {
 
 Model Model::load(const std::string& path, Isa isa, Precision precision) {
   const imutext::Isa i = resolve(isa);
-  if (!isa_supported(i)) throw Error(path + ": this machine cannot run " + std::string(isa_name(i)) + " code");
+  if (!isa_supported(i))
+    throw Error(display_path(path) + ": this machine cannot run " + std::string(isa_name(i)) + " code");
   Model m;
   auto impl = std::make_shared<Impl>();
   const imutext::Precision p = precision == Precision::kBf16 ? imutext::Precision::kBf16 : imutext::Precision::kF32;
@@ -32,7 +34,7 @@ Model Model::load(const std::string& path, Isa isa, Precision precision) {
     impl->cm = CompiledModel::compile(std::make_shared<const imutext::Model>(imutext::Model::load(path)),
                                       {.isa = i, .precision = p});
   } catch (const std::invalid_argument& e) {  // no kernels here for this ISA and precision
-    throw Error(path + ": " + e.what());
+    throw Error(display_path(path) + ": " + e.what());
   }
   m.impl_ = std::move(impl);
   return m;

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "model/api/error.h"
+#include "model/io/quote.h"
 
 namespace imutext {
 
@@ -71,7 +72,7 @@ void write_bvh(const std::string& path, const smpl::Motion& motion) {
   const std::string text = bvh_text(motion);
   std::ofstream f(path, std::ios::binary);
   if (!f || !f.write(text.data(), static_cast<std::streamsize>(text.size())) || !f.flush())
-    throw Error(path + ": cannot write the BVH file");
+    throw Error(display_path(path) + ": cannot write the BVH file");
 }
 
 }  // namespace imutext

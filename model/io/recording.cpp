@@ -203,9 +203,9 @@ Recording parse_recording_csv(std::string_view text, const std::string& source) 
 
 Recording read_recording_csv(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
-  if (!f) throw Error(path + ": cannot open the recording");
+  if (!f) throw Error(display_path(path) + ": cannot open the recording");
   const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  return parse_recording_csv(text, path);
+  return parse_recording_csv(text, display_path(path));
 }
 
 }  // namespace imutext

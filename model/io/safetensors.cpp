@@ -347,7 +347,7 @@ SafeTensors::~SafeTensors() = default;
 
 SafeTensors SafeTensors::open(const std::string& path) {
   auto impl = std::make_unique<Impl>();
-  impl->path = path;
+  impl->path = display_path(path);  // path() is for messages: escaped once here
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) impl->fail(std::string("cannot open: ") + std::strerror(errno));
   impl->fd = fd;  // closed with impl, also when a check below throws
@@ -366,7 +366,7 @@ SafeTensors SafeTensors::open(const std::string& path) {
 
 SafeTensors SafeTensors::from_bytes(std::span<const std::byte> bytes, const std::string& label) {
   auto impl = std::make_unique<Impl>();
-  impl->path = label;
+  impl->path = display_path(label);
   impl->owned.assign(bytes.begin(), bytes.end());
   impl->validate(impl->owned.data(), impl->owned.size());
   return SafeTensors(std::move(impl));
@@ -585,12 +585,12 @@ void SafeTensorsWriter::write(const std::string& path) const {
   // Streamed, not through bytes(): a long sequence's outputs are not held a second time
   // (1 h at 60 Hz of `imutext run` outputs is ≈ 300 MB).
   std::FILE* f = std::fopen(path.c_str(), "wb");
-  if (!f) throw Error(path + ": cannot write: " + std::strerror(errno));
+  if (!f) throw Error(display_path(path) + ": cannot write: " + std::strerror(errno));
   bool ok = true;
   pieces([&](const void* p, size_t n) { ok = ok && std::fwrite(p, 1, n, f) == n; });
   const int saved = errno;
   if (std::fclose(f) != 0 || !ok) {
-    throw Error(path + ": cannot write: " + std::strerror(ok ? errno : saved));
+    throw Error(display_path(path) + ": cannot write: " + std::strerror(ok ? errno : saved));
   }
 }
 

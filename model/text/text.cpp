@@ -120,10 +120,10 @@ constexpr double kMaxSpanFrames = 1e9;  // 193 days at 60 Hz
 
 std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector<std::string>* warnings, int context) {
   std::ifstream f(path);
-  if (!f) throw Error(path + ": cannot open the labels file");
+  if (!f) throw Error(display_path(path) + ": cannot open the labels file");
   std::stringstream ss;
   ss << f.rdbuf();
-  return parse_labels_json(ss.str(), path, warnings, context);
+  return parse_labels_json(ss.str(), display_path(path), warnings, context);  // `path`: for messages
 }
 
 std::vector<SequenceLabel> parse_labels_json(std::string_view text, const std::string& path,

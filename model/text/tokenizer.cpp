@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "model/api/error.h"
+#include "model/io/quote.h"
 
 namespace imutext {
 
@@ -514,7 +515,7 @@ ClipTokenizer ClipTokenizer::from_merges(std::string_view merges_text) {
 
 ClipTokenizer ClipTokenizer::from_gz(const std::string& path) {
   gzFile f = gzopen(path.c_str(), "rb");
-  if (f == nullptr) throw Error("cannot open CLIP vocabulary " + path);
+  if (f == nullptr) throw Error("cannot open CLIP vocabulary " + display_path(path));
   std::string text;
   char buf[1 << 16];
   for (;;) {
@@ -523,7 +524,7 @@ ClipTokenizer ClipTokenizer::from_gz(const std::string& path) {
       int code = 0;
       const std::string msg = gzerror(f, &code);
       gzclose(f);
-      throw Error("cannot read CLIP vocabulary " + path + ": " + msg);
+      throw Error("cannot read CLIP vocabulary " + display_path(path) + ": " + escaped(msg));
     }
     if (got == 0) break;
     text.append(buf, static_cast<std::size_t>(got));
@@ -532,7 +533,7 @@ ClipTokenizer ClipTokenizer::from_gz(const std::string& path) {
   try {
     return from_merges(text);
   } catch (const Error& e) {
-    throw Error("CLIP vocabulary " + path + ": " + e.what());
+    throw Error("CLIP vocabulary " + display_path(path) + ": " + e.what());
   }
 }
 

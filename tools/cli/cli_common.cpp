@@ -1,6 +1,7 @@
 #include "tools/cli/cli_common.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <iterator>
@@ -9,6 +10,7 @@
 #include "model/api/error.h"
 #include "model/drivers/preprocess.h"
 #include "model/drivers/stream.h"
+#include "model/io/quote.h"
 #include "model/text/bank.h"
 #include "model/text/text.h"
 #include "model/text/tokenizer.h"
@@ -17,7 +19,7 @@ namespace imutext::cli {
 
 const std::string& Args::need(const std::string& k) const {
   auto it = opt.find(k);
-  if (it == opt.end()) throw Error("missing option --" + k + "\n" + kUsage);
+  if (it == opt.end()) throw Error("missing option --" + k + "\n" + kUsage);  // k: ours, not the user's
   return it->second;
 }
 
@@ -58,7 +60,7 @@ const std::vector<CommandOptions>& command_options() {
 Args parse(int argc, char** argv) {
   if (argc < 2) throw Error(std::string("no command given\n") + kUsage);
   Args a;
-  a.cmd = argv[1];
+  a.cmd = argv[1];  // quoted with escaped() wherever a message shows it
   const auto& commands = command_options();
   const auto command = std::find_if(commands.begin(), commands.end(), [&](const auto& c) { return a.cmd == c.cmd; });
   const auto known = [&](const std::string& s) {
@@ -73,12 +75,12 @@ Args parse(int argc, char** argv) {
       continue;
     }
     s = s.substr(2);
-    if (!known(s)) throw Error("unknown option --" + s + "\n" + kUsage);
+    if (!known(s)) throw Error("unknown option --" + escaped(s) + "\n" + kUsage);
     if (command != commands.end() &&
         std::find(command->options.begin(), command->options.end(), s) == command->options.end()) {
       std::string takes;
       for (const auto& o : command->options) takes += " --" + o;
-      throw Error("--" + s + " is not an option of `imutext " + a.cmd + "` (it takes" + takes + ")");
+      throw Error("--" + s + " is not an option of `imutext " + escaped(a.cmd) + "` (it takes" + takes + ")");
     }
     if (is_flag(s)) {
       a.opt[s] = "1";
@@ -96,8 +98,8 @@ int int_option(const Args& a, const std::string& k, int def, int lo, int hi) {
   char* end = nullptr;
   const long x = std::strtol(v.c_str(), &end, 10);
   if (v.empty() || *end || x < lo || x > hi)
-    throw Error("--" + k + " must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" +
-                v + "'");
+    throw Error("--" + k + " must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " +
+                quote(v));
   return static_cast<int>(x);
 }
 
@@ -105,7 +107,7 @@ int spin_option(const Args& a) { return int_option(a, "spin-us", team::kDefaultS
 
 std::string engine_option(const Args& a) {
   const std::string engine = a.has("engine") ? a.opt.at("engine") : "fast";
-  if (engine != "fast" && engine != "plain") throw Error("--engine must be fast or plain, got '" + engine + "'");
+  if (engine != "fast" && engine != "plain") throw Error("--engine must be fast or plain, got " + quote(engine));
   return engine;
 }
 
@@ -114,10 +116,10 @@ Isa isa_option(const Args& a) {
   const std::string& v = a.opt.at("isa");
   for (Isa i : kAllIsas) {
     if (v != isa_name(i)) continue;
-    if (!isa_supported(i)) throw Error("--isa " + v + ": this machine cannot run " + v + " code");
+    if (!isa_supported(i)) throw Error("--isa " + v + ": this machine cannot run " + v + " code");  // v: a known name
     return i;
   }
-  throw Error("--isa must be scalar, avx2, avx512 or neon, got '" + v + "'");
+  throw Error("--isa must be scalar, avx2, avx512 or neon, got " + quote(v));
 }
 
 CompileOptions compile_options(const Args& a) {
@@ -146,10 +148,31 @@ std::vector<float> read_frames(const SafeTensors& in, const std::string& name, c
 
 }  // namespace
 
+void check_imu_matches_raw(const SafeTensors& f, const Config& cfg, const std::vector<float>& imu,
+                           const std::string& src) {
+  const auto& ri = f.info("imu_raw");
+  const int64_t L = static_cast<int64_t>(imu.size()) / cfg.imu_floats();
+  if (ri.shape.size() != 3 || ri.shape[0] != L || ri.shape[1] != 6 || ri.shape[2] != 12)
+    throw Error(src + ": holds 'imu' " + shape_string(std::vector<int64_t>{L, 6, 12}) + " and 'imu_raw' " +
+                shape_string(ri.shape) + ": give one of them");
+  const std::vector<float> raw = f.to_f32("imu_raw");
+  std::vector<float> norm(raw.size());
+  for (int64_t t = 0; t < L; ++t) check_frame(raw.data() + t * cfg.imu_floats(), t, (src + ": imu_raw").c_str());
+  normalize_imu(raw.data(), L, cfg.acc_scale, norm.data());
+  for (int64_t t = 0; t < L; ++t)
+    for (int64_t k = 0; k < cfg.imu_floats(); ++k) {
+      const size_t i = static_cast<size_t>(t * cfg.imu_floats() + k);
+      if (std::fabs(norm[i] - imu[i]) > 1e-4f * (1 + std::fabs(norm[i])))
+        throw Error(src + ": holds both 'imu' and 'imu_raw', and frame " + std::to_string(t) +
+                    " of 'imu' is not the normalised 'imu_raw' (SPEC §1): give one of them");
+    }
+}
+
 std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L) {
   const bool raw = !in.has("imu") && in.has("imu_raw");
   if (!raw && !in.has("imu")) throw Error(in.path() + ": needs a tensor 'imu' or 'imu_raw' [L,6,12]");
   std::vector<float> x = read_frames(in, raw ? "imu_raw" : "imu", cfg, L);
+  if (!raw && in.has("imu_raw")) check_imu_matches_raw(in, cfg, x, in.path());
   if (!raw) return x;
   std::vector<float> n(x.size());
   normalize_imu(x.data(), L, cfg.acc_scale, n.data());

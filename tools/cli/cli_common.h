@@ -69,6 +69,10 @@ struct ImuInput {
   std::vector<float> imu;  // [frames, 6, 12] normalised
 };
 ImuInput read_imu_input(const Args& a, const Config& cfg, const std::string& path);
+// A file with both 'imu' and 'imu_raw' (a golden) is read as 'imu': the two must be the
+// same readings (SPEC §1 normalisation of imu_raw), or which one is meant is unknown.
+void check_imu_matches_raw(const SafeTensors& f, const Config& cfg, const std::vector<float>& imu,
+                           const std::string& src);
 
 // imu or imu_raw [L, 6, 12] from an input file, every frame validated (check_frame),
 // normalised (SPEC §1) when raw; sets L. Throws naming the file, tensor and shape.

@@ -39,13 +39,14 @@ Truth read_truth(const std::string& path, const Config& cfg, int64_t L) {
   const SafeTensors f = SafeTensors::open(path);
   const int64_t J = cfg.num_joints();
   const auto need = [&](const std::string& name, std::vector<int64_t> shape) {
-    if (!f.has(name)) throw Error(path + ": needs a tensor '" + name + "' " + shape_string(shape));
+    if (!f.has(name)) throw Error(f.path() + ": needs a tensor '" + name + "' " + shape_string(shape));
     const auto& s = f.info(name).shape;
     if (!s.empty() && s[0] != L)
-      throw Error(path + ": tensor '" + name + "' has " + std::to_string(s[0]) + " frames, the input has " +
+      throw Error(f.path() + ": tensor '" + name + "' has " + std::to_string(s[0]) + " frames, the input has " +
                   std::to_string(L) + " (truth and input must be the same sequence)");
     if (s != shape)
-      throw Error(path + ": tensor '" + name + "' has shape " + shape_string(s) + ", expected " + shape_string(shape));
+      throw Error(f.path() + ": tensor '" + name + "' has shape " + shape_string(s) + ", expected " +
+                  shape_string(shape));
   };
   need("rot6d", {L, J, 6});
   need("pos", {L, J, 3});
@@ -61,9 +62,9 @@ Truth read_truth(const std::string& path, const Config& cfg, int64_t L) {
   for (int32_t k : t.kind) max_kind = std::max(max_kind, k);
   if (it != f.metadata().end()) {
     const auto j = nlohmann::json::parse(it->second, nullptr, false);
-    if (!j.is_array()) throw Error(path + ": metadata imutext.kinds is not a JSON array: " + quote(it->second));
+    if (!j.is_array()) throw Error(f.path() + ": metadata imutext.kinds is not a JSON array: " + quote(it->second));
     for (const auto& s : j) {
-      if (!s.is_string()) throw Error(path + ": metadata imutext.kinds holds a non-string: " + quote(it->second));
+      if (!s.is_string()) throw Error(f.path() + ": metadata imutext.kinds holds a non-string: " + quote(it->second));
       t.kinds.push_back(s.get<std::string>());
     }
   }
@@ -71,7 +72,7 @@ Truth read_truth(const std::string& path, const Config& cfg, int64_t L) {
     t.kinds.push_back("kind " + std::to_string(k));
   for (int64_t i = 0; i < L; ++i)
     if (t.kind[i] < 0)
-      throw Error(path + ": tensor 'kind' frame " + std::to_string(i) + " is " + std::to_string(t.kind[i]) +
+      throw Error(f.path() + ": tensor 'kind' frame " + std::to_string(i) + " is " + std::to_string(t.kind[i]) +
                   ", expected >= 0");
   return t;
 }
@@ -96,7 +97,7 @@ int64_t tpose_frames(const Args& a, int64_t L) {
   char* end = nullptr;
   const double s = std::strtod(v.c_str(), &end);
   if (v.empty() || *end || !(s > 0) || s > 1e6)
-    throw Error("--calibrate-tpose must be a positive number of seconds, got '" + v + "'");
+    throw Error("--calibrate-tpose must be a positive number of seconds, got " + quote(v));
   const int64_t n = static_cast<int64_t>(std::floor(s * 60 + 0.5));
   if (n < 1 || n >= L)
     throw Error("--calibrate-tpose " + v + " is " + std::to_string(n) + " frames; the input has " + std::to_string(L) +

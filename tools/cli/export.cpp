@@ -10,6 +10,7 @@
 #include "model/drivers/smpl.h"
 #include "model/io/bvh.h"
 #include "model/io/config.h"
+#include "model/io/quote.h"
 #include "model/io/safetensors.h"
 #include "tools/cli/cli_common.h"
 
@@ -59,7 +60,7 @@ smpl::Motion read_motion(const std::string& path) {
 
 int cmd_export(const Args& a) {
   const std::string in = a.need("poses"), out = a.need("output"), format = a.need("format");
-  if (format != "bvh" && format != "smpl") throw Error("--format must be bvh or smpl, got '" + format + "'");
+  if (format != "bvh" && format != "smpl") throw Error("--format must be bvh or smpl, got " + quote(format));
   const smpl::Motion m = read_motion(in);
   if (format == "bvh") {
     write_bvh(out, m);

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "model/api/error.h"
+#include "model/io/quote.h"
 #include "tools/cli/cli_common.h"
 
 namespace imutext::cli {
@@ -105,7 +106,7 @@ int main(int argc, char** argv) {
   try {
     const Args a = parse(argc, argv);
     if (!a.pos.empty() && a.cmd != "tokenize" && a.cmd != "bank")
-      throw Error("unexpected argument '" + a.pos[0] + "'\n" + kUsage);
+      throw Error("unexpected argument " + quote(a.pos[0]) + "\n" + kUsage);
     if (a.cmd == "run") return cmd_run(a);
     if (a.cmd == "eval") return cmd_eval(a);
     if (a.cmd == "validate") return cmd_validate(a);
@@ -118,7 +119,7 @@ int main(int argc, char** argv) {
       std::fputs(kUsage, stdout);
       return 0;
     }
-    throw Error("unknown command '" + a.cmd + "'\n" + kUsage);
+    throw Error("unknown command " + quote(a.cmd) + "\n" + kUsage);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "imutext: error: %s\n", e.what());
     return 2;

@@ -14,6 +14,7 @@
 #include "model/graph/plain_graph.h"
 #include "model/graph/session.h"
 #include "model/io/params.h"
+#include "model/io/quote.h"
 #include "model/io/safetensors.h"
 #include "model/text/clip.h"
 #include "model/text/text.h"
@@ -45,7 +46,7 @@ int cmd_run(const Args& a) {
                      : cfg.offline()   ? "offline"
                                        : "stream";
   if (mode != "window" && mode != "stream" && mode != "offline")
-    throw Error("--mode must be window, stream or offline, got '" + mode + "'");
+    throw Error("--mode must be window, stream or offline, got " + quote(mode));
   if (mode == "window" && L != cfg.frames)
     throw Error("--mode window needs exactly " + std::to_string(cfg.frames) + " frames; the input has " +
                 std::to_string(L) + " (use --mode " + (cfg.offline() ? "offline" : "stream") + ")");
