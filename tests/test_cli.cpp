@@ -6,8 +6,10 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 #include <string>
+#include <thread>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -157,6 +159,43 @@ TEST(Cli, InputWithDisagreeingImuAndImuRawIsRefused) {
             std::string::npos)
       << r.out;
   EXPECT_EQ(sh(cmd + golden).code, 0);  // a golden's two agree
+}
+
+// --output naming an input file (the same path, another spelling of it, a link to it)
+// is refused before anything is written: the model file stays as it was.
+TEST(Cli, OutputNamingAnInputIsRefused) {
+  const std::string w = tmp("own_weights.safetensors"), link = tmp("own_weights_link.safetensors");
+  std::filesystem::copy_file(kDir + "/tiny_online_default.safetensors", w,
+                             std::filesystem::copy_options::overwrite_existing);
+  std::filesystem::remove(link);
+  std::filesystem::create_symlink(w, link);
+  const std::string in = " --input " + kDir + "/sample_imu.safetensors";
+  const std::string parent = std::filesystem::path(w).parent_path().string();
+  const std::string other_spelling = parent + "/../" + std::filesystem::path(parent).filename().string() + "/" +
+                                     std::filesystem::path(w).filename().string();
+  for (const std::string& out : {w, other_spelling, link}) {
+    fails("run --weights " + w + in + " --output " + out, "is the --weights file: it would be overwritten");
+    fails("run --weights " + kDir + "/tiny_online_default.safetensors --input " + w + " --output " + out,
+          "is the --input file");
+  }
+  const Result same = sh("info --weights " + w);
+  EXPECT_EQ(same.code, 0) << same.out;  // still a model file
+  std::ifstream a(w, std::ios::binary), b(kDir + "/tiny_online_default.safetensors", std::ios::binary);
+  EXPECT_TRUE(std::equal(std::istreambuf_iterator<char>(a), {}, std::istreambuf_iterator<char>(b)));
+}
+
+// More threads than cores run on the cores, with a note (a 256-thread team on two
+// cores took 16 s of wall time for a 0.15 ms window).
+TEST(Cli, ThreadsAboveTheCoresRunOnTheCores) {
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const Result r = sh("run --weights " + kDir + "/tiny_online_default.safetensors --input " + kDir +
+                      "/sample_imu.safetensors --output " + tmp("many_threads.safetensors") + " --threads 256");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("--threads 256 is more than the " + std::to_string(cores) + " cores here; running " +
+                       std::to_string(cores)),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find(std::to_string(cores) + (cores == 1 ? " thread)" : " threads)")), std::string::npos) << r.out;
 }
 
 TEST(Cli, RunStreamsSampleAgainstReference) {

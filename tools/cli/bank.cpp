@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "model/io/params.h"
+#include "model/io/quote.h"
 #include "model/io/safetensors.h"
 #include "model/text/text.h"
 #include "model/text/tokenizer.h"
@@ -19,12 +20,13 @@ namespace imutext::cli {
 // tower into a SPEC §5 bank file, with the model's CLIP digest.
 int cmd_bank(const Args& a) {
   if (a.pos.size() != 1 || a.pos[0] != "build") throw Error(std::string("usage: imutext bank build …\n") + kUsage);
+  const std::string out_path = output_option(a);
   const Model model = Model::load(a.need("weights"));
   if (!model.config.offline()) throw Error(model.path + ": an online model has no text encoder, so no bank");
   const std::string vocab = a.has("vocab") ? a.opt.at("vocab") : "../shared/data/clip/bpe_simple_vocab_16e6.txt.gz";
   const ClipTokenizer tok = ClipTokenizer::from_gz(vocab);
   std::ifstream f(a.need("labels"));
-  if (!f) throw Error(a.opt.at("labels") + ": cannot open the labels file");
+  if (!f) throw Error(display_path(a.opt.at("labels")) + ": cannot open the labels file");
   std::vector<std::string> texts;
   for (std::string line; std::getline(f, line);) {
     const size_t b = line.find_first_not_of(" \t\r"), e = line.find_last_not_of(" \t\r");
@@ -32,8 +34,8 @@ int cmd_bank(const Args& a) {
     const std::string t = line.substr(b, e - b + 1);
     if (std::find(texts.begin(), texts.end(), t) == texts.end()) texts.push_back(t);
   }
-  if (texts.empty()) throw Error(a.opt.at("labels") + ": no labels");
-  LabelEncoder enc(model, &tok, nullptr, int_option(a, "threads", 2, 1, 256), 0);
+  if (texts.empty()) throw Error(display_path(a.opt.at("labels")) + ": no labels");
+  LabelEncoder enc(model, &tok, nullptr, threads_option(a, 2), 0);
   const int w = model.config.text->width;
   std::vector<float> feats(texts.size() * static_cast<size_t>(w));
   enc.encode(texts, feats.data());
@@ -42,8 +44,8 @@ int cmd_bank(const Args& a) {
   out.set_metadata("imutext.format", "1");
   out.set_metadata("imutext.bank_labels", nlohmann::json(texts).dump());
   if (!model.clip_digest.empty()) out.set_metadata("imutext.clip_digest", model.clip_digest);
-  out.write(a.need("output"));
-  std::printf("wrote %s: bank.features [%zu, %d]\n", a.opt.at("output").c_str(), texts.size(), w);
+  out.write(out_path);
+  std::printf("wrote %s: bank.features [%zu, %d]\n", display_path(out_path).c_str(), texts.size(), w);
   return 0;
 }
 

@@ -237,11 +237,11 @@ int cmd_bench(const Args& a) {
     const Model model = Model::load(a.need("weights"));
     const int hops = int_option(a, "hops", 10000, 1, 100000000);
     const int rt = int_option(a, "realtime", 10, 0, 100000);
-    return bench_stream(model, int_option(a, "threads", 1, 1, 256), hops, rt, spin_option(a), compile_options(a));
+    return bench_stream(model, threads_option(a, 1), hops, rt, spin_option(a), compile_options(a));
   }
   const Model model = Model::load(a.need("weights"));
   const Config& cfg = model.config;
-  const int threads = int_option(a, "threads", 2, 1, 256);
+  const int threads = threads_option(a, 2);
   const int runs = int_option(a, "runs", 1000, 1, 10000000);
   const int nl = int_option(a, "labels", 8, 0, cfg.max_labels);
   const bool adapt = !a.has("no-adapt");

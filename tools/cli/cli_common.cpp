@@ -4,8 +4,10 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <iterator>
 #include <memory>
+#include <thread>
 
 #include "model/api/error.h"
 #include "model/drivers/preprocess.h"
@@ -101,6 +103,30 @@ int int_option(const Args& a, const std::string& k, int def, int lo, int hi) {
     throw Error("--" + k + " must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " +
                 quote(v));
   return static_cast<int>(x);
+}
+
+int threads_option(const Args& a, int def) {
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (!a.has("threads")) return std::min(def, cores);
+  const int t = int_option(a, "threads", def, 1, 256);
+  if (t <= cores) return t;
+  // A team larger than the machine only waits on itself (--threads 256 on 2 cores: 16 s).
+  std::fprintf(stderr, "imutext: note: --threads %d is more than the %d cores here; running %d\n", t, cores, cores);
+  return cores;
+}
+
+const std::string& output_option(const Args& a) {
+  const std::string& out = a.need("output");
+  for (const char* k : {"weights", "input", "reference", "labels", "bank", "vocab", "poses"}) {
+    if (!a.has(k)) continue;
+    std::error_code ec;
+    const std::string& in = a.opt.at(k);
+    const bool same = std::filesystem::exists(out, ec)
+                          ? std::filesystem::equivalent(out, in, ec)
+                          : std::filesystem::weakly_canonical(out, ec) == std::filesystem::weakly_canonical(in, ec);
+    if (same) throw Error("--output " + display_path(out) + " is the --" + k + " file: it would be overwritten");
+  }
+  return out;
 }
 
 int spin_option(const Args& a) { return int_option(a, "spin-us", team::kDefaultSpinUs, 0, team::kMaxSpinUs); }

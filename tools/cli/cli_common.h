@@ -40,6 +40,10 @@ int int_option(const Args& a, const std::string& k, int def, int lo, int hi);
 // --spin-us: SessionOptions::spin_us, default team::kDefaultSpinUs, at most
 // team::kMaxSpinUs (the bound the C API and the Python module check).
 int spin_option(const Args& a);
+// --threads (1..256, default def): more than the machine's cores runs on the cores, with a note.
+int threads_option(const Args& a, int def);
+// --output, refused when it names the same file as an input option (--weights, --input, …).
+const std::string& output_option(const Args& a);
 // --engine: "fast" (default) or "plain"; throws Error on anything else.
 std::string engine_option(const Args& a);
 // --isa: the ISA every kernel of the compiled model runs (scalar | avx2 | avx512);

@@ -130,7 +130,7 @@ int cmd_eval(const Args& a) {
   if (!cfg.offline() && (a.has("labels") || a.has("no-labels")))
     throw Error(model.path + " is an online model (no text encoder): --labels / --no-labels are for offline models");
 
-  const int threads = int_option(a, "threads", 2, 1, 256);
+  const int threads = threads_option(a, 2);
   const auto cm = CompiledModel::compile(model, opt.isa, opt.precision);
   Session session(
       cm, SessionOptions{

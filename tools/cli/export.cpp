@@ -59,7 +59,7 @@ smpl::Motion read_motion(const std::string& path) {
 }  // namespace
 
 int cmd_export(const Args& a) {
-  const std::string in = a.need("poses"), out = a.need("output"), format = a.need("format");
+  const std::string in = a.need("poses"), out = output_option(a), format = a.need("format");
   if (format != "bvh" && format != "smpl") throw Error("--format must be bvh or smpl, got " + quote(format));
   const smpl::Motion m = read_motion(in);
   if (format == "bvh") {

@@ -33,10 +33,12 @@ double median(std::vector<double> v) {
 }  // namespace
 
 int cmd_run(const Args& a) {
-  const Model model = Model::load(a.need("weights"));
+  const std::string& weights = a.need("weights");
+  const std::string& in_path = a.need("input");
+  const std::string out_path = output_option(a);  // before anything is read
+  const Model model = Model::load(weights);
   const Config& cfg = model.config;
-  ImuInput input = read_imu_input(a, cfg, a.need("input"));
-  const std::string out_path = a.need("output");
+  ImuInput input = read_imu_input(a, cfg, in_path);
   const std::string engine = engine_option(a);
   const int64_t L = input.frames;
   std::vector<float>& imu = input.imu;
@@ -58,7 +60,7 @@ int cmd_run(const Args& a) {
   if (a.has("labels") && mode != "offline") throw Error("--labels is for --mode offline");
   // --dump needs the named intermediates, which only the plain engine traces.
   const bool plain = engine == "plain" || a.has("dump");
-  const int threads = int_option(a, "threads", 2, 1, 256);
+  const int threads = threads_option(a, 2);
   if (plain && a.has("spin-us"))
     throw Error(std::string("--spin-us is how the fast engine's threads wait; ") +
                 (a.has("dump") ? "--dump runs" : "--engine plain is") + " the plain engine: one thread, no waiting");

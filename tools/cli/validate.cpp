@@ -40,9 +40,8 @@ int cmd_validate(const Args& a) {
   const SafeTensors golden = SafeTensors::open(a.need("golden"));
   const std::string engine = engine_option(a);
   const CompileOptions opt = compile_options(a);
-  const auto diffs = engine == "plain"
-                         ? validate_plain(model, golden)
-                         : validate_session(model, golden, int_option(a, "threads", 2, 1, 256), opt.isa, opt.precision);
+  const auto diffs = engine == "plain" ? validate_plain(model, golden)
+                                       : validate_session(model, golden, threads_option(a, 2), opt.isa, opt.precision);
   std::printf("engine: %s, precision %s; golden computed in %s\n",
               engine == "plain" ? "plain (scalar references)" : "fast (planned graph, optimised kernels)",
               precision_name(opt.precision), precision_name(golden_precision(golden)));
