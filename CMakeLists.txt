@@ -102,6 +102,7 @@ add_executable(imutext_cli ${IMUTEXT_CLI_SOURCES} ${CMAKE_SOURCE_DIR}/bench/mach
 set_target_properties(imutext_cli PROPERTIES OUTPUT_NAME imutext)
 target_compile_options(imutext_cli PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
 target_link_libraries(imutext_cli PRIVATE imutext nlohmann_json::nlohmann_json)
+target_compile_definitions(imutext_cli PRIVATE IMUTEXT_VERSION="${PROJECT_VERSION}")
 
 # The C example of the C API (model/imutext.h): streams a recorded sequence.
 add_executable(imutext_stream_example tools/stream_example.c)

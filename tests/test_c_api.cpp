@@ -28,6 +28,8 @@ TEST(CApi, ErrorsAreStatusesWithMessages) {
   EXPECT_EQ(imutext_model_load("/nonexistent.safetensors", &m), IMUTEXT_ERROR);
   EXPECT_EQ(m, nullptr);
   EXPECT_NE(std::string(imutext_last_error()).find("/nonexistent.safetensors"), std::string::npos);
+  EXPECT_EQ(imutext_model_load("", &m), IMUTEXT_ERROR);  // said ": cannot open"
+  EXPECT_EQ(std::string(imutext_last_error()).rfind("(empty path): cannot open", 0), 0u) << imutext_last_error();
   EXPECT_EQ(imutext_model_load(nullptr, &m), IMUTEXT_ERROR_ARGUMENT);
   EXPECT_EQ(imutext_stream_push(nullptr, nullptr), IMUTEXT_ERROR_ARGUMENT);
   EXPECT_EQ(imutext_model_free(nullptr), IMUTEXT_OK);

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -196,6 +197,45 @@ TEST(Cli, ThreadsAboveTheCoresRunOnTheCores) {
             std::string::npos)
       << r.out;
   EXPECT_NE(r.out.find(std::to_string(cores) + (cores == 1 ? " thread)" : " threads)")), std::string::npos) << r.out;
+}
+
+// A usage error is one line naming the problem and the nearest name, never the whole
+// usage text; --help and --version answer (issue 33 item 12).
+TEST(Cli, UsageErrorsAreOneLineAndSuggest) {
+  const std::string w = kDir + "/tiny_online_default.safetensors";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"runn", "unknown command 'runn' (did you mean run?)"},
+      {"run --wieghts " + w, "unknown option --wieghts (did you mean --weights?)"},
+      {"bench --weights " + w + " --threds 2", "unknown option --threds (did you mean --threads?)"},
+      {"run --weights " + w, "missing option --input"},
+      {"frobnicate", "unknown command 'frobnicate';"},
+      {"", "no command given"},
+  };
+  for (const auto& [args, want] : cases) {
+    const Result r = sh(args);
+    EXPECT_EQ(r.code, 2) << args;
+    EXPECT_NE(r.out.find(want), std::string::npos) << args << "\n" << r.out;
+    EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << args << "\n" << r.out;
+    EXPECT_NE(r.out.find("`imutext help`"), std::string::npos) << r.out;
+  }
+  EXPECT_EQ(sh("frobnicate").out.find("did you mean"), std::string::npos);  // nothing near
+  for (const std::string args : {"help", "--help", "-h", "run --help", "bench -h"}) {
+    const Result r = sh(args);
+    EXPECT_EQ(r.code, 0) << args;
+    EXPECT_EQ(r.out.rfind("usage:", 0), 0u) << args << "\n" << r.out;
+  }
+  for (const std::string args : {"--version", "version"}) {
+    const Result r = sh(args);
+    EXPECT_EQ(r.code, 0) << args;
+    EXPECT_TRUE(std::regex_match(r.out, std::regex("imutext [0-9]+\\.[0-9]+\\.[0-9]+\n"))) << r.out;
+  }
+  if (have("trained_offline.safetensors")) {  // bank-only: no CLIP tower to build a bank with
+    const std::string labels = tmp("bank_labels.txt");
+    std::ofstream(labels) << "walk\n";
+    fails("bank build --weights " + kDir + "/trained_offline.safetensors --labels " + labels + " --output " +
+              tmp("bank_out.safetensors"),
+          "a bank-only model (no text.clip.* weights)");
+  }
 }
 
 TEST(Cli, RunStreamsSampleAgainstReference) {

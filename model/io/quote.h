@@ -32,8 +32,9 @@ inline std::string escaped(std::string_view s, size_t max = 256) {
   return out;
 }
 
-// A path (or any user-supplied name) as a message shows it: escaped, cut at 1024 bytes.
-inline std::string display_path(std::string_view path) { return escaped(path, 1024); }
+// A path (or any user-supplied name) as a message shows it: escaped, cut at 1024 bytes
+// (an empty one says so, rather than a message that starts with ": ").
+inline std::string display_path(std::string_view path) { return path.empty() ? "(empty path)" : escaped(path, 1024); }
 
 // The same in single quotes, cut at 64 bytes: how messages quote file content.
 inline std::string quote(std::string_view s, size_t max = 64) {

@@ -19,10 +19,14 @@ namespace imutext::cli {
 // imutext bank build: label texts (one per line) through the tokenizer and the CLIP
 // tower into a SPEC §5 bank file, with the model's CLIP digest.
 int cmd_bank(const Args& a) {
-  if (a.pos.size() != 1 || a.pos[0] != "build") throw Error(std::string("usage: imutext bank build …\n") + kUsage);
+  if (a.pos.size() != 1 || a.pos[0] != "build")
+    throw Error(std::string("usage: imutext bank build --weights W --labels TEXTS.txt --output B (") + kHelpHint + ")");
   const std::string out_path = output_option(a);
   const Model model = Model::load(a.need("weights"));
   if (!model.config.offline()) throw Error(model.path + ": an online model has no text encoder, so no bank");
+  if (!model.params.has_clip())
+    throw Error(model.path + ": a bank-only model (no text.clip.* weights): a bank is built with the CLIP tower of "
+                             "the model it is for");
   const std::string vocab = a.has("vocab") ? a.opt.at("vocab") : "../shared/data/clip/bpe_simple_vocab_16e6.txt.gz";
   const ClipTokenizer tok = ClipTokenizer::from_gz(vocab);
   std::ifstream f(a.need("labels"));

@@ -21,8 +21,38 @@ namespace imutext::cli {
 
 const std::string& Args::need(const std::string& k) const {
   auto it = opt.find(k);
-  if (it == opt.end()) throw Error("missing option --" + k + "\n" + kUsage);  // k: ours, not the user's
+  if (it == opt.end()) throw Error("missing option --" + k + " (" + kHelpHint + ")");  // k: ours, not the user's
   return it->second;
+}
+
+const char* const kHelpHint = "`imutext help` shows every command and its options";
+
+namespace {
+
+// Levenshtein distance, for "did you mean".
+size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<size_t> row(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    size_t diag = row[0];
+    row[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j) {
+      const size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] != b[j - 1] ? 1 : 0)});
+      diag = up;
+    }
+  }
+  return row[b.size()];
+}
+
+}  // namespace
+
+std::string did_you_mean(const std::string& s, const std::vector<std::string>& names, const std::string& prefix) {
+  const std::string* best = nullptr;
+  size_t d = std::max<size_t>(2, s.size() / 3) + 1;  // farther than this is no suggestion
+  for (const auto& n : names)
+    if (const size_t e = edit_distance(s, n); e < d) d = e, best = &n;
+  return best ? " (did you mean " + prefix + *best + "?)" : "";
 }
 
 namespace {
@@ -60,9 +90,11 @@ const std::vector<CommandOptions>& command_options() {
 }  // namespace
 
 Args parse(int argc, char** argv) {
-  if (argc < 2) throw Error(std::string("no command given\n") + kUsage);
+  if (argc < 2) throw Error(std::string("no command given (") + kHelpHint + ")");
   Args a;
-  a.cmd = argv[1];  // quoted with escaped() wherever a message shows it
+  a.cmd = argv[1];
+  if (a.cmd == "--help" || a.cmd == "-h") a.cmd = "help";
+  if (a.cmd == "--version" || a.cmd == "-V") a.cmd = "version";  // quoted with escaped() wherever a message shows it
   const auto& commands = command_options();
   const auto command = std::find_if(commands.begin(), commands.end(), [&](const auto& c) { return a.cmd == c.cmd; });
   const auto known = [&](const std::string& s) {
@@ -72,12 +104,24 @@ Args parse(int argc, char** argv) {
   };
   for (int i = 2; i < argc; ++i) {
     std::string s = argv[i];
+    if (s == "-h") s = "--help";
     if (s.rfind("--", 0) != 0) {  // positional: `tokenize` texts, `bank build`
       a.pos.push_back(s);
       continue;
     }
     s = s.substr(2);
-    if (!known(s)) throw Error("unknown option --" + escaped(s) + "\n" + kUsage);
+    if (s == "help" || s == "version") {  // `imutext run --help`, `imutext --version` anywhere
+      a.cmd = s;
+      return a;
+    }
+    if (!known(s)) {
+      std::vector<std::string> all;
+      if (command != commands.end())
+        all = command->options;
+      else
+        for (const auto& c : commands) all.insert(all.end(), c.options.begin(), c.options.end());
+      throw Error("unknown option --" + escaped(s) + did_you_mean(s, all, "--") + "; " + kHelpHint);
+    }
     if (command != commands.end() &&
         std::find(command->options.begin(), command->options.end(), s) == command->options.end()) {
       std::string takes;

@@ -20,6 +20,9 @@ namespace imutext::cli {
 
 // The usage text (main.cpp); errors about arguments end with it.
 extern const char* const kUsage;
+extern const char* const kHelpHint;  // where a usage error points the user
+// " (did you mean <prefix><name>?)" for the name nearest s, or "" when none is near.
+std::string did_you_mean(const std::string& s, const std::vector<std::string>& names, const std::string& prefix);
 
 struct Args {
   std::string cmd;

@@ -105,8 +105,16 @@ int main(int argc, char** argv) {
   using namespace imutext::cli;
   try {
     const Args a = parse(argc, argv);
+    if (a.cmd == "help") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
+    if (a.cmd == "version") {
+      std::printf("imutext %s\n", IMUTEXT_VERSION);
+      return 0;
+    }
     if (!a.pos.empty() && a.cmd != "tokenize" && a.cmd != "bank")
-      throw Error("unexpected argument " + quote(a.pos[0]) + "\n" + kUsage);
+      throw Error("unexpected argument " + quote(a.pos[0]) + " (" + kHelpHint + ")");
     if (a.cmd == "run") return cmd_run(a);
     if (a.cmd == "eval") return cmd_eval(a);
     if (a.cmd == "validate") return cmd_validate(a);
@@ -115,11 +123,9 @@ int main(int argc, char** argv) {
     if (a.cmd == "tokenize") return cmd_tokenize(a);
     if (a.cmd == "bank") return cmd_bank(a);
     if (a.cmd == "export") return cmd_export(a);
-    if (a.cmd == "--help" || a.cmd == "help" || a.cmd == "-h") {
-      std::fputs(kUsage, stdout);
-      return 0;
-    }
-    throw Error("unknown command " + quote(a.cmd) + "\n" + kUsage);
+    throw Error("unknown command " + quote(a.cmd) +
+                did_you_mean(a.cmd, {"run", "eval", "validate", "info", "bench", "tokenize", "bank", "export"}, "") +
+                "; " + kHelpHint);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "imutext: error: %s\n", e.what());
     return 2;

@@ -11,7 +11,7 @@
 namespace imutext::cli {
 
 int cmd_tokenize(const Args& a) {
-  if (a.pos.empty()) throw Error(std::string("tokenize needs at least one TEXT\n") + kUsage);
+  if (a.pos.empty()) throw Error(std::string("tokenize needs at least one TEXT (") + kHelpHint + ")");
   const ClipTokenizer tok = ClipTokenizer::from_gz(a.need("vocab"));
   for (const std::string& text : a.pos) {
     std::vector<int32_t> ids = tok.tokenize(text, 77, a.has("truncate"));  // throws when too long
