@@ -25,8 +25,9 @@ int cmd_bank(const Args& a) {
   const Model model = Model::load(a.need("weights"));
   if (!model.config.offline()) throw Error(model.path + ": an online model has no text encoder, so no bank");
   if (!model.params.has_clip())
-    throw Error(model.path + ": a bank-only model (no text.clip.* weights): a bank is built with the CLIP tower of "
-                             "the model it is for");
+    throw Error(model.path +
+                ": a bank-only model (no text.clip.* weights): a bank is built with the CLIP tower of "
+                "the model it is for");
   const std::string vocab = a.has("vocab") ? a.opt.at("vocab") : "../shared/data/clip/bpe_simple_vocab_16e6.txt.gz";
   const ClipTokenizer tok = ClipTokenizer::from_gz(vocab);
   std::ifstream f(a.need("labels"));
