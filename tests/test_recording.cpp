@@ -36,6 +36,46 @@ std::string frame_rows(int f, const std::string& odd_row = "") {
   return odd_row.empty() ? s : s + odd_row;
 }
 
+// A quaternion about a general axis (every component non-zero, every sensor its own)
+// against the matrix of Rodrigues' formula, R = I + sin θ K + (1 − cos θ) K², computed
+// here from the axis and angle; and two hand cases: 90° about x and about y (a reader
+// with qx and qy swapped passed every test before).
+TEST(Recording, QuaternionReaderMatchesRodrigues) {
+  struct AxisAngle {
+    double x, y, z, theta;
+  };
+  const AxisAngle cases[6] = {{1, 0, 0, M_PI / 2},   {0, 1, 0, M_PI / 2},    {0.3, -0.5, 0.8, 1.1},
+                              {-0.7, 0.2, 0.4, 2.5}, {0.1, 0.9, -0.3, -0.6}, {0.6, 0.6, 0.5, 3.0}};
+  std::string csv = "frame,sensor,qw,qx,qy,qz,ax,ay,az\n";
+  double want[6][9];
+  for (int k = 0; k < 6; ++k) {
+    const AxisAngle c = cases[k];
+    const double n = std::sqrt(c.x * c.x + c.y * c.y + c.z * c.z), u[3] = {c.x / n, c.y / n, c.z / n};
+    const double K[9] = {0, -u[2], u[1], u[2], 0, -u[0], -u[1], u[0], 0};
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) {
+        double k2 = 0;
+        for (int l = 0; l < 3; ++l) k2 += K[i * 3 + l] * K[l * 3 + j];
+        want[k][i * 3 + j] = (i == j) + std::sin(c.theta) * K[i * 3 + j] + (1 - std::cos(c.theta)) * k2;
+      }
+    char row[256];
+    const double h = c.theta / 2;
+    std::snprintf(row, sizeof row, "0,%d,%.17g,%.17g,%.17g,%.17g,0,0,0\n", k, std::cos(h), std::sin(h) * u[0],
+                  std::sin(h) * u[1], std::sin(h) * u[2]);
+    csv += row;
+  }
+  const Recording r = parse_recording_csv(csv, "general.csv");
+  ASSERT_EQ(r.frames, 1);
+  for (int k = 0; k < 6; ++k)
+    for (int i = 0; i < 9; ++i) EXPECT_NEAR(r.raw[k * 12 + 3 + i], want[k][i], 1e-6) << "sensor " << k << " R" << i;
+  // By hand: 90° about x maps y to z, 90° about y maps z to x.
+  const double rx[9] = {1, 0, 0, 0, 0, -1, 0, 1, 0}, ry[9] = {0, 0, 1, 0, 1, 0, -1, 0, 0};
+  for (int i = 0; i < 9; ++i) {
+    EXPECT_NEAR(r.raw[0 * 12 + 3 + i], rx[i], 1e-6) << i;
+    EXPECT_NEAR(r.raw[1 * 12 + 3 + i], ry[i], 1e-6) << i;
+  }
+}
+
 TEST(Recording, QuaternionsMatricesNamesAndIgnoredColumns) {
   // Quaternion (cos 45°, 0, 0, sin 45°): 90° about z, R = [0 -1 0; 1 0 0; 0 0 1].
   const double h = std::sqrt(0.5);
