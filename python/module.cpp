@@ -193,7 +193,7 @@ class PySession {
 
   py::dict run(const py::handle& imu, const std::optional<py::dict>& labels) {
     const ExclusiveCall hold(busy_);
-    if (!hold.held()) throw std::runtime_error(busy_message("Session.run", "Session"));
+    if (!hold.held()) throw Error(busy_message("Session.run", "Session"));
     const Config& c = m_.cfg();
     const float* x = f32_arg(imu, "imu", {c.frames, 6, 12});
     WindowLabels lb;
@@ -215,7 +215,7 @@ class PySession {
   py::dict run_sequence(const py::handle& imu, bool raw, const py::object& labels, const PyBank* bank,
                         const PyTokenizer* tokenizer) {
     const ExclusiveCall hold(busy_);
-    if (!hold.held()) throw std::runtime_error(busy_message("Session.run_sequence", "Session"));
+    if (!hold.held()) throw Error(busy_message("Session.run_sequence", "Session"));
     const Config& c = m_.cfg();
     int64_t L = 0;
     std::vector<float> storage;
@@ -235,7 +235,12 @@ class PySession {
       py::gil_scoped_release nogil;
       s = c.offline() ? imutext::run_sequence(*s_, x, L, lbs) : run_stream(*s_, x, L);
     }
-    return tensors_dict(sequence_output_tensors(c, s));
+    py::dict d = tensors_dict(sequence_output_tensors(c, s));
+    // The pelvis sensor's rotation, as the CLI's file has it (SPEC §1 keeps R_root).
+    std::vector<float> root(static_cast<size_t>(L) * 9);
+    for (int64_t f = 0; f < L; ++f) std::copy_n(x + f * c.imu_floats() + 3, 9, root.data() + f * 9);
+    d["root_rotmat"] = to_numpy<float>({L, 3, 3}, root.data());
+    return d;
   }
 
  private:
@@ -268,7 +273,7 @@ class PyStream {
   // frames: [n, 6, 12] or [6, 12] float32, raw (default) or normalised readings.
   py::dict push(const py::handle& frames, bool normalized) {
     const ExclusiveCall hold(busy_);
-    if (!hold.held()) throw std::runtime_error(busy_message("Stream.push", "Stream"));
+    if (!hold.held()) throw Error(busy_message("Stream.push", "Stream"));
     const char* arg = normalized ? "frames (normalised)" : "frames (raw)";
     const auto a = py::isinstance<py::array>(frames) ? py::reinterpret_borrow<py::array>(frames) : py::array();
     std::vector<int64_t> s;
@@ -283,7 +288,7 @@ class PyStream {
   }
   py::dict finish() {
     const ExclusiveCall hold(busy_);
-    if (!hold.held()) throw std::runtime_error(busy_message("Stream.finish", "Stream"));
+    if (!hold.held()) throw Error(busy_message("Stream.finish", "Stream"));
     {
       py::gil_scoped_release nogil;
       s_->finish();
@@ -299,7 +304,7 @@ class PyStream {
     const int64_t k = static_cast<int64_t>(frame_.size());
     py::dict d;
     d["frame"] = to_numpy<int64_t>({k}, frame_.data());
-    d["head_out"] = to_numpy<float>({k, c.head_out()}, head_.data());
+    d["head.out"] = to_numpy<float>({k, c.head_out()}, head_.data());  // SPEC §9's name, as Session's
     d["rotmat"] = to_numpy<float>({k, c.num_joints(), 3, 3}, rot_.data());
     d["sigma"] = to_numpy<float>({k, c.sigma_floats()}, sigma_.data());
     frame_.clear(), head_.clear(), rot_.clear(), sigma_.clear();
@@ -381,18 +386,21 @@ PYBIND11_MODULE(imutext, m) {
       .def("run", &PySession::run, py::arg("imu"), py::arg("labels") = py::none(),
            "One window: imu float32 [T, 6, 12] normalised; offline models take labels "
            "{'group', 'time', 'tokens' | 'clip'}. Returns the SPEC §9 outputs.")
-      .def("run_sequence", &PySession::run_sequence, py::arg("imu"), py::arg("raw") = false,
+      .def("run_sequence", &PySession::run_sequence, py::arg("imu"), py::kw_only(), py::arg("raw"),
            py::arg("labels") = py::none(), py::arg("bank") = nullptr, py::arg("tokenizer") = nullptr,
            "A sequence [L, 6, 12]: SPEC §8 streaming (online) or the offline driver with labels "
-           "(a list of dicts as the --labels file) and smoothing.");
+           "(a list of dicts as the --labels file) and smoothing. raw (required): True for sensor "
+           "readings (SPEC §1 normalises them), False for normalised ones. Returns the outputs of "
+           "`imutext run`'s file: sigma, head.out, rot6d, rotmat, pos, root_vel, root_rotmat (the "
+           "pelvis sensor's rotation, for smpl()), offline also *_smoothed and sim.");
 
   py::class_<PyStream>(m, "Stream", "SPEC §8 streaming of an online Model. One thread at a time, as Session.")
       .def(py::init<const PyModel&, int, int, bool>(), py::arg("model"), py::arg("threads") = 1, py::kw_only(),
            py::arg("spin_us") = team::kDefaultSpinUs, py::arg("adapt_threads") = true,
            "spin_us, adapt_threads: as Session's (same bits either way).")
       .def("push", &PyStream::push, py::arg("frames"), py::arg("normalized") = false,
-           "Raw frames [n, 6, 12] or [6, 12]; returns the poses emitted "
-           "{'frame', 'head_out', 'rotmat', 'sigma'}.")
+           "Raw frames [n, 6, 12] or [6, 12] (normalized=True: normalised ones); returns the poses "
+           "emitted {'frame', 'head.out', 'rotmat', 'sigma'}.")
       .def("finish", &PyStream::finish, "Pads to the end; returns the remaining poses.")
       .def_property_readonly("frames_in", &PyStream::frames_in)
       .def_property_readonly("frames_out", &PyStream::frames_out);

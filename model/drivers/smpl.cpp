@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 #include <string>
 
 #include "model/api/error.h"
+#include "model/drivers/stream.h"
 
 namespace imutext::smpl {
 
@@ -60,6 +62,26 @@ Motion build_motion(const Config& cfg, const float* rotmat, const float* root, c
   for (int k = 0; k < J; ++k)
     if (cfg.joints[k] < 1 || cfg.joints[k] >= kJoints)
       throw Error("smpl: config joint " + std::to_string(cfg.joints[k]) + " is not an SMPL joint 1..23");
+  // The inputs as every entry point checks readings: rotations orthonormal (a NaN or zero
+  // one made NaN poses), velocities finite; the message names frame and joint.
+  const auto check_rotation = [](const float* R, int64_t t, const std::string& what) {
+    double worst = 0, det = 0;
+    if (!rotation_ok(R, worst, det)) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, ": not a rotation (max|R^T R - I| = %.3g, det = %.3g; need <= %.0e and > 0)",
+                    worst, det, static_cast<double>(kRotationTolerance));
+      throw Error("smpl: frame " + std::to_string(t) + ", " + what + buf);
+    }
+  };
+  for (int64_t t = 0; t < L; ++t) {
+    check_rotation(root + t * 9, t, "root_rotmat");
+    for (int k = 0; k < J; ++k)
+      check_rotation(rotmat + (t * J + k) * 9, t,
+                     "rotmat joint " + std::to_string(k) + " (SMPL " + std::to_string(cfg.joints[k]) + ")");
+    for (int i = 0; i < 3; ++i)
+      if (!std::isfinite(root_vel[t * 3 + i]))
+        throw Error("smpl: frame " + std::to_string(t) + ", root_vel[" + std::to_string(i) + "] is not finite");
+  }
   Motion m;
   m.frames = L;
   m.local.assign(static_cast<size_t>(L) * kJoints * 9, 0.0);

@@ -178,25 +178,32 @@ class StreamAgainstCpp(unittest.TestCase):
         parts.append(st.finish())
         frames = np.concatenate([p["frame"] for p in parts])
         np.testing.assert_array_equal(frames, np.arange(raw.shape[0]))
-        got = {k: np.concatenate([p[k] for p in parts]) for k in ("head_out", "rotmat", "sigma")}
+        got = {k: np.concatenate([p[k] for p in parts]) for k in ("head.out", "rotmat", "sigma")}
         with tempfile.TemporaryDirectory() as d:
             out = Path(d) / "cpp.safetensors"
             subprocess.run([CLI, "run", "--mode", "stream", "--threads", "1", "--weights", str(weights),
                             "--input", str(WEIGHTS / "sample_imu.safetensors"), "--output", str(out)],
                            check=True, capture_output=True)
             cpp, _ = safetensors_io.load(str(out))
-        np.testing.assert_array_equal(got["head_out"], cpp["head.out"].numpy())
+        np.testing.assert_array_equal(got["head.out"], cpp["head.out"].numpy())
         np.testing.assert_array_equal(got["rotmat"], cpp["rotmat"].numpy())
         np.testing.assert_array_equal(got["sigma"], cpp["sigma"].numpy())
         ref, _ = M.load_model(str(weights))
         want = ref_stream.stream(ref, raw)
         L = raw.shape[0]
         head = np.concatenate([want[n].numpy().reshape(L, -1) for n in ("rot6d", "pos", "root_vel")], axis=1)
-        self.assertLessEqual(rel_err(got["head_out"], head), 1e-4)
+        self.assertLessEqual(rel_err(got["head.out"], head), 1e-4)
         self.assertLessEqual(rel_err(got["sigma"], want["sigma"].numpy().reshape(L, -1)), 1e-4)
         # run_sequence on an online model is the same SPEC §8 streaming.
         seq = imutext.Session(model, threads=1).run_sequence(raw.numpy(), raw=True)
-        np.testing.assert_array_equal(seq["head.out"], got["head_out"])
+        np.testing.assert_array_equal(seq["head.out"], got["head.out"])
+        # The same tensors, by the same names, as the CLI's file (issue 33 item 5).
+        self.assertEqual(sorted(seq), sorted(k for k in cpp if k != "joints"))
+        for k in cpp:
+            np.testing.assert_array_equal(seq[k], cpp[k].numpy(), err_msg=k)
+        np.testing.assert_array_equal(seq["root_rotmat"], raw.numpy()[:, 0, 3:].reshape(-1, 3, 3))
+        with self.assertRaises(TypeError):  # the input kind is said, never assumed
+            imutext.Session(model, threads=1).run_sequence(raw.numpy())
 
     def test_run_options_give_the_same_bits(self):
         # Two threads that never spin and a fixed thread count against the default
@@ -207,7 +214,7 @@ class StreamAgainstCpp(unittest.TestCase):
         quiet = imutext.Stream(model, threads=2, spin_us=0, adapt_threads=False)
         a = [base.push(raw), base.finish()]
         b = [quiet.push(raw), quiet.finish()]
-        for k in ("frame", "head_out", "rotmat", "sigma"):
+        for k in ("frame", "head.out", "rotmat", "sigma"):
             np.testing.assert_array_equal(np.concatenate([p[k] for p in a]), np.concatenate([p[k] for p in b]), k)
         with self.assertRaisesRegex(ValueError, "spin_us"):
             imutext.Stream(model, spin_us=-1)
@@ -301,6 +308,18 @@ class Smpl(unittest.TestCase):
         out = imutext.Session(model, threads=1).run_sequence(raw, raw=True)
         root = np.ascontiguousarray(imu[:, 0, 3:].reshape(-1, 3, 3))
         got = model.smpl(out["rotmat"], root, out["root_vel"])
+        # NaN or zero rotations, a non-finite velocity: refused naming frame and joint.
+        for name, bad, where in (("rotmat", np.nan, "frame 3, rotmat joint 2"), ("rotmat", 0.0, "frame 3, rotmat joint 2"),
+                                 ("root", 0.0, "frame 3, root_rotmat"), ("vel", np.inf, r"frame 3, root_vel\[1\]")):
+            r, q, v = out["rotmat"].copy(), root.copy(), out["root_vel"].copy()
+            if name == "rotmat":
+                r[3, 2] = bad
+            elif name == "root":
+                q[3] = bad
+            else:
+                v[3, 1] = bad
+            with self.assertRaisesRegex(imutext.Error, where):
+                model.smpl(r, q, v)
         parents = imutext.SMPL_PARENTS
         L = raw.shape[0]
         glb = np.tile(np.eye(3), (L, 24, 1, 1))
