@@ -178,6 +178,68 @@ TEST(Recording, CliCsvEqualsSafetensorsInput) {
   EXPECT_NE(r.out.find("are for raw readings"), std::string::npos) << r.out;
 }
 
+// The same recording as spreadsheets and old exporters write it: a UTF-8 byte order
+// mark, CRLF or lone-CR line ends, upper-case column and sensor names, a value beyond
+// float range named by line and column (issue 33 item 10).
+TEST(Recording, BomLineEndsCaseAndFloatRange) {
+  std::string plain = "frame,sensor,qw,qx,qy,qz,ax,ay,az\n";
+  for (int f = 0; f < 2; ++f) plain += frame_rows(f);
+  const Recording want = parse_recording_csv(plain, "plain.csv");
+  const auto replace_all = [](std::string t, const std::string& a, const std::string& b) {
+    for (size_t i = t.find(a); i != std::string::npos; i = t.find(a, i + b.size())) t.replace(i, a.size(), b);
+    return t;
+  };
+  std::string upper = replace_all(plain, "frame,sensor,qw,qx,qy,qz,ax,ay,az", "FRAME,Sensor,QW,QX,QY,QZ,AX,AY,AZ");
+  upper = replace_all(upper, ",0,1,0,0,0,", ",PELVIS,1,0,0,0,");  // sensor 0 by name, upper case
+  const std::vector<std::pair<std::string, std::string>> variants = {
+      {"bom", "\xEF\xBB\xBF" + plain},
+      {"crlf", replace_all(plain, "\n", "\r\n")},
+      {"cr", replace_all(plain, "\n", "\r")},
+      {"upper", upper},
+  };
+  for (const auto& [name, text] : variants) {
+    const Recording r = parse_recording_csv(text, name + ".csv");
+    EXPECT_EQ(r.frames, want.frames) << name;
+    EXPECT_EQ(r.raw, want.raw) << name;
+  }
+  EXPECT_TRUE(throws_with(
+      [&] {
+        parse_recording_csv("frame,sensor,qw,qx,qy,qz,ax,ay,az\r" + frame_rows(0).substr(0, 12) + "1e39,0,0\r",
+                            "big.csv");
+      },
+      {"big.csv line 2, column 7 (ax): '1e39' is beyond float range"}));
+}
+
+// A recording is told by its content, not its name: rec.CSV and a name without a
+// suffix read as CSV (rec.CSV read as safetensors: "header length 7162256266204356643
+// runs past the end"), and `eval` takes a CSV as `run` does.
+TEST(Recording, CliReadsCsvByContentAndEvalTakesIt) {
+  const SafeTensors in = SafeTensors::open(kDir + "/sample_imu.safetensors");
+  const auto raw = in.to_f32("imu_raw");
+  const int64_t L = in.info("imu_raw").shape[0];
+  const std::string w = kDir + "/tiny_online_default.safetensors";
+  auto r = sh("run --threads 1 --weights " + w + " --input " + kDir + "/sample_imu.safetensors --output " +
+              tmp("ref_by_name.safetensors"));
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto want = SafeTensors::open(tmp("ref_by_name.safetensors")).to_f32("head.out");
+  for (const std::string name : {"rec.CSV", "recording"}) {
+    write_csv(tmp(name), raw, L);
+    r = sh("run --threads 1 --weights " + w + " --input " + tmp(name) + " --output " + tmp(name + ".out"));
+    ASSERT_EQ(r.code, 0) << name << "\n" << r.out;
+    EXPECT_EQ(SafeTensors::open(tmp(name + ".out")).to_f32("head.out"), want) << name;
+  }
+  if (!have("heldout/truth.safetensors")) return;
+  const SafeTensors h = SafeTensors::open(kDir + "/heldout/imu.safetensors");
+  write_csv(tmp("heldout.csv"), h.to_f32("imu_raw"), h.info("imu_raw").shape[0]);
+  const std::string eval = "eval --threads 1 --weights " + kDir + "/trained_online.safetensors --truth " + kDir +
+                           "/heldout/truth.safetensors --calibrate-tpose 1 --input ";
+  const CliResult a = sh(eval + tmp("heldout.csv")), b = sh(eval + kDir + "/heldout/imu.safetensors");
+  ASSERT_EQ(a.code, 0) << a.out;
+  ASSERT_EQ(b.code, 0) << b.out;
+  const auto last = [](const std::string& out) { return out.substr(out.rfind("sip_deg=")); };
+  EXPECT_EQ(last(a.out), last(b.out));
+}
+
 using R3 = std::array<double, 9>;
 R3 rodrigues(double x, double y, double z) {
   const double t = std::sqrt(x * x + y * y + z * z);

@@ -2,11 +2,13 @@
 
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <sstream>
 
 #include "model/api/error.h"
@@ -49,13 +51,20 @@ struct Columns {
   size_t count = 0;
 };
 
+// Column and sensor names match in any case ("AX", "Pelvis"), as spreadsheets write them.
+bool same_name(std::string_view a, std::string_view b) {
+  return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](char x, char y) {
+           return std::tolower(static_cast<unsigned char>(x)) == std::tolower(static_cast<unsigned char>(y));
+         });
+}
+
 Columns header(const std::vector<std::string_view>& f, const std::string& where) {
   Columns c;
   c.count = f.size();
   const auto find = [&](const char* name) {
     int at = -1;
     for (size_t i = 0; i < f.size(); ++i)
-      if (f[i] == name) {
+      if (same_name(f[i], name)) {
         if (at >= 0) throw Error(where + ": column '" + name + "' appears twice");
         at = static_cast<int>(i);
       }
@@ -103,11 +112,14 @@ Recording parse_recording_csv(std::string_view text, const std::string& source) 
     rec.raw.insert(rec.raw.end(), frame.begin(), frame.end());
     ++rec.frames;
   };
+  // A UTF-8 byte order mark (spreadsheets write one) is no part of the header.
+  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
   size_t pos = 0;
   while (pos <= text.size()) {
-    const size_t end = std::min(text.find('\n', pos), text.size());
+    // Lines end in \n, \r\n or a lone \r (old Mac exports).
+    const size_t end = std::min(text.find_first_of("\r\n", pos), text.size());
     const std::string_view line = trim(text.substr(pos, end - pos));
-    pos = end + 1;
+    pos = end + 1 + (end + 1 < text.size() && text[end] == '\r' && text[end + 1] == '\n' ? 1 : 0);
     ++line_no;
     if (line.empty() || line.front() == '#') {
       if (end == text.size()) break;
@@ -133,6 +145,8 @@ Recording parse_recording_csv(std::string_view text, const std::string& source) 
       if (r.ec != std::errc() || r.ptr != v.data() + v.size())
         throw Error(at(c, name) + ": " + quote(v) + " is not a number");
       if (!std::isfinite(x)) throw Error(at(c, name) + ": " + quote(v) + " is not finite");
+      if (std::abs(x) > std::numeric_limits<float>::max())  // readings are float32
+        throw Error(at(c, name) + ": " + quote(v) + " is beyond float range (|x| <= 3.4e38)");
       return x;
     };
     // frame
@@ -144,7 +158,7 @@ Recording parse_recording_csv(std::string_view text, const std::string& source) 
     const std::string_view sv = f[static_cast<size_t>(cols.sensor)];
     int s = -1;
     for (int k = 0; k < 6; ++k)
-      if (sv == kSensorKeys[k] || sv == std::to_string(k) || (k == 0 && sv == "root")) s = k;
+      if (same_name(sv, kSensorKeys[k]) || sv == std::to_string(k) || (k == 0 && same_name(sv, "root"))) s = k;
     if (s < 0)
       throw Error(at(cols.sensor, "sensor") + ": " + quote(sv) +
                   " is no sensor (0..5, pelvis, left_lower_leg, right_lower_leg, left_wrist, right_wrist, head)");

@@ -9,10 +9,11 @@
 //     or r00, r01, …, r22          quaternion (Hamilton, w first), or a row-major matrix
 //   ax, ay, az                     acceleration, gravity removed; its unit (g or m/s²)
 //                                  and frame (global or sensor) are the reader's options
-// Lines that are empty or start with '#' are skipped. Each frame has each sensor once,
+// Names match in any case; a UTF-8 byte order mark is skipped; lines end in \n, \r\n or
+// \r. Lines that are empty or start with '#' are skipped. Each frame has each sensor once,
 // its rows together. A row with a missing field, a value that is not a finite number, a
-// quaternion whose norm is not 1 within 1e-2 (it is then normalised) or a matrix that is
-// not a rotation (max|RᵀR − I| ≤ 1e-2, det > 0) is refused: Error
+// value beyond float range, a quaternion whose norm is not 1 within 1e-2 (it is then
+// normalised) or a matrix that is not a rotation (max|RᵀR − I| ≤ 1e-2, det > 0) is refused: Error
 // "<file> line L, column C (name): …".
 #include <cstdint>
 #include <string>

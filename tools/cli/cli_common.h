@@ -63,16 +63,16 @@ CompileOptions compile_options(const Args& a);
 // recording's accelerations are given. Throws Error naming the option.
 CalibrationOptions calibration_options(const Args& a);
 
-// The sequence input of `run` (and `eval`): a CSV recording (path ending in .csv,
-// model/io/recording.h) or a safetensors file with `imu` [L,6,12] (normalised) or
-// `imu_raw` [L,6,12]. Raw readings pass through calibrate_recording() when the file is
-// a recording or any of --calibrate-tpose SECONDS (the first SECONDS·60 frames are the
-// T-pose), --acc-unit, --acc-frame is given, then SPEC §1 normalisation. Every frame is
-// validated (naming file, frame and sensor).
+// The sequence input of `run` and `eval`: a CSV recording (model/io/recording.h; told
+// from safetensors by its content, whatever the file is called) or a safetensors file with `imu` [L,6,12] (normalised)
+// or `imu_raw` [L,6,12]. Raw readings pass through calibrate_recording() when the file is a recording or any of
+// --calibrate-tpose SECONDS (the first SECONDS·60 frames are the T-pose), --acc-unit, --acc-frame is given, then SPEC
+// §1 normalisation. Every frame is validated (naming file, frame and sensor).
 struct ImuInput {
   std::string source;               // the path
   std::optional<SafeTensors> file;  // the safetensors input (labels may come from it)
   int64_t frames = 0;
+  int64_t tpose = 0;       // --calibrate-tpose frames at the start (0: none)
   std::vector<float> imu;  // [frames, 6, 12] normalised
 };
 ImuInput read_imu_input(const Args& a, const Config& cfg, const std::string& path);

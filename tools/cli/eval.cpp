@@ -77,52 +77,21 @@ Truth read_truth(const std::string& path, const Config& cfg, int64_t L) {
   return t;
 }
 
-// --calibrate-tpose S: the first frames (S seconds) are a still T-pose, as
-// `motion.py --mounting` makes them. Its devices report in the body world itself, so the
-// world alignment is the identity; the T-pose gives the device-to-bone offsets
-// (model/drivers/calibration.h). Returns the model input [L, 6, 12].
-std::vector<float> calibrated_input(const std::vector<float>& raw, int64_t L, int64_t tpose, float acc_scale) {
-  Calibration cal;
-  const float eye[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
-  cal.align_world(eye, eye);
-  cal.calibrate_tpose(raw.data(), tpose);
-  std::vector<float> out(raw.size());
-  for (int64_t t = 0; t < L; ++t) cal.to_model(raw.data() + t * 72, acc_scale, out.data() + t * 72, t);
-  return out;
-}
-
-int64_t tpose_frames(const Args& a, int64_t L) {
-  if (!a.has("calibrate-tpose")) return 0;
-  const std::string& v = a.opt.at("calibrate-tpose");
-  char* end = nullptr;
-  const double s = std::strtod(v.c_str(), &end);
-  if (v.empty() || *end || !(s > 0) || s > 1e6)
-    throw Error("--calibrate-tpose must be a positive number of seconds, got " + quote(v));
-  const int64_t n = static_cast<int64_t>(std::floor(s * 60 + 0.5));
-  if (n < 1 || n >= L)
-    throw Error("--calibrate-tpose " + v + " is " + std::to_string(n) + " frames; the input has " + std::to_string(L) +
-                " (the T-pose must be at least one frame and leave frames to evaluate)");
-  return n;
-}
-
 }  // namespace
 
 int cmd_eval(const Args& a) {
   const CompileOptions opt = compile_options(a);  // SPEC §10 bf16 or fp32; bad values named
   const Model model = Model::load(a.need("weights"));
   const Config& cfg = model.config;
-  const SafeTensors in = SafeTensors::open(a.need("input"));
   const std::string truth_path = a.need("truth");
-  int64_t L = 0;
-  std::vector<float> imu;
-  int64_t first = 0;
-  if (a.has("calibrate-tpose")) {
-    const std::vector<float> raw = read_imu_raw(in, cfg, L);
-    first = tpose_frames(a, L);
-    imu = calibrated_input(raw, L, first, cfg.acc_scale);
-  } else {
-    imu = read_imu(in, cfg, L);
-  }
+  // The same input as `run` reads: safetensors or a CSV recording, calibrated from its
+  // T-pose with --calibrate-tpose (the frames left out of the metrics).
+  ImuInput input = read_imu_input(a, cfg, a.need("input"));
+  const int64_t L = input.frames, first = input.tpose;
+  const std::vector<float>& imu = input.imu;
+  if (first >= L)
+    throw Error("--calibrate-tpose " + a.opt.at("calibrate-tpose") + " is " + std::to_string(first) +
+                " frames; the input has " + std::to_string(L) + " (the T-pose must leave frames to evaluate)");
   const Truth truth = read_truth(truth_path, cfg, L);
   if (cfg.offline() && a.has("labels") == a.has("no-labels"))
     throw Error(model.path +

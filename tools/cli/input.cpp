@@ -2,6 +2,7 @@
 // calibrated and normalised (cli_common.h, read_imu_input).
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -29,13 +30,26 @@ CalibrationOptions calibration_options(const Args& a) {
   return o;
 }
 
+namespace {
+
+// A safetensors file starts with its 8-byte header length and then '{' (SPEC §9); a CSV
+// recording is text. A file that cannot be read is left to SafeTensors::open to name.
+bool looks_like_safetensors(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return true;
+  char head[9] = {};
+  return f.read(head, sizeof head) && head[8] == '{';
+}
+
+}  // namespace
+
 ImuInput read_imu_input(const Args& a, const Config& cfg, const std::string& path) {
   ImuInput in;
   in.source = display_path(path);  // for messages
   const std::string& src = in.source;
   const bool calibrate = a.has("calibrate-tpose") || a.has("acc-unit") || a.has("acc-frame");
   std::vector<float> raw;
-  const bool csv = path.size() >= 4 && path.compare(path.size() - 4, 4, ".csv") == 0;
+  const bool csv = !looks_like_safetensors(path);
   if (csv) {
     Recording r = read_recording_csv(path);
     in.frames = r.frames;
@@ -73,6 +87,7 @@ ImuInput read_imu_input(const Args& a, const Config& cfg, const std::string& pat
       if (v.empty() || *end || !(sec > 0) || sec > 1e6)
         throw Error("--calibrate-tpose must be a number of seconds > 0, got " + quote(v));
       tpose = static_cast<int64_t>(std::floor(sec * 60 + 0.5));
+      in.tpose = tpose;
       if (tpose < 1 || tpose > in.frames)
         throw Error("--calibrate-tpose " + v + ": " + std::to_string(tpose) + " T-pose frames, " + src + " has " +
                     std::to_string(in.frames));
