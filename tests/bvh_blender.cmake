@@ -5,8 +5,8 @@
 #   cmake -DCLI=<imutext> -DBLENDER=<blender> -DPOSES=<run output> -DOUT=<dir> -DSRC=<source> -P bvh_blender.cmake
 foreach(fmt bvh smpl)
   set(ext ${fmt})
-  if(fmt STREQUAL "smpl")
-    set(ext safetensors)
+  if(fmt STREQUAL "smpl")  # not sample_poses.safetensors: that is the input (--poses)
+    set(ext smpl.safetensors)
   endif()
   execute_process(COMMAND ${CLI} export --poses ${POSES} --format ${fmt} --output ${OUT}/sample_poses.${ext}
                   RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
@@ -16,7 +16,7 @@ foreach(fmt bvh smpl)
   endif()
 endforeach()
 execute_process(COMMAND ${BLENDER} -b --factory-startup --python-exit-code 1 -P ${SRC}/tools/blender_bvh_check.py --
-                        ${OUT}/sample_poses.bvh ${OUT}/sample_poses.safetensors
+                        ${OUT}/sample_poses.bvh ${OUT}/sample_poses.smpl.safetensors
                 RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 message(STATUS "${out}${err}")
 if(NOT rc EQUAL 0 OR NOT out MATCHES "BVH check passed")

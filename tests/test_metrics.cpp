@@ -195,7 +195,14 @@ TEST(EvalCli, Errors) {
   EXPECT_NE(r.out.find("online model"), std::string::npos) << r.out;
   r = sh(base + full + " --calibrate-tpose 6");  // 360 frames of 317
   EXPECT_EQ(r.code, 2) << r.out;
-  EXPECT_NE(r.out.find("--calibrate-tpose 6 is 360 frames; the input has 317"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("--calibrate-tpose 6: 360 T-pose frames, " + kDir + "/sample_imu.safetensors has 317"),
+            std::string::npos)
+      << r.out;                                       // run's message: eval reads its input as run does
+  r = sh(base + full + " --calibrate-tpose 5.2833");  // 317 frames of 317: none left to evaluate
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("is 317 frames; the input has 317 (the T-pose must leave frames to evaluate)"),
+            std::string::npos)
+      << r.out;
   r = sh(base + kDir + "/sample_imu.safetensors");  // no rot6d in it
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("needs a tensor 'rot6d'"), std::string::npos) << r.out;

@@ -98,7 +98,8 @@ TEST(Text, CacheIsBoundedLeastRecentlyUsed) {
   enc.encode(std::vector<std::string>{"walk"}, f.data());  // evicted first: tower again
   EXPECT_EQ(enc.stats().tower_labels, 4);
   LabelEncoder none(m, nullptr, nullptr, 1);
-  EXPECT_ERROR(none.encode(std::vector<std::string>{"jump"}, f.data()), "'jump'", "not in the label bank");
+  EXPECT_ERROR(none.encode(std::vector<std::string>{"jump"}, f.data()), "'jump'", "no label bank was given",
+               "no CLIP tokenizer");
 }
 
 std::string write_json(const std::string& name, const std::string& body) {

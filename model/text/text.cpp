@@ -58,10 +58,11 @@ void LabelEncoder::encode(std::span<const std::string> texts, float* out) {
   }
   if (misses.empty()) return;
   if (!model_.params.has_clip() || !tokenizer_)
-    throw Error(
-        "label " + quote(texts[misses[0]]) + (bank_ ? " is not in the label bank" : " has no label bank") + ", and " +
-        (!model_.params.has_clip() ? model_.path + " has no CLIP weights (text.clip.*) to encode it"
-                                   : std::string("no CLIP tokenizer (its vocabulary file) was given to encode it")));
+    throw Error("label " + quote(texts[misses[0]]) +
+                (bank_ ? " is not in the label bank" : " cannot be encoded: no label bank was given") + ", and " +
+                (!model_.params.has_clip()
+                     ? model_.path + " has no CLIP weights (text.clip.*) to encode it"
+                     : std::string("no CLIP tokenizer (its vocabulary file) was given to encode it")));
   if (!tower_) tower_ = std::make_unique<ClipTower>(model_, threads_);
   // One tower batch (at most max_labels per run) for every miss.
   const size_t batch = static_cast<size_t>(model_.config.max_labels);
