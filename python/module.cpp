@@ -226,6 +226,7 @@ class PySession {
       const std::string json = py::module_::import("json").attr("dumps")(labels).cast<std::string>();
       std::vector<std::string> warnings;
       lbs = parse_labels_json(json, "labels", &warnings, c.text->context);
+      for (auto& w : spans_outside(lbs, L)) warnings.push_back(std::move(w));
       for (const auto& w : warnings) PyErr_WarnEx(PyExc_UserWarning, w.c_str(), 1);
       resolve_label_texts(*m_.model, lbs, tokenizer ? tokenizer->tok.get() : nullptr, bank ? bank->bank.get() : nullptr,
                           s_->threads());

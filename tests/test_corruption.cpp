@@ -308,6 +308,7 @@ Body fuzz_body(const std::string& target) {
   if (target == "session") return fuzz::session_outcome;
   if (target == "tokenizer") return fuzz::tokenizer_outcome;
   if (target == "labels") return fuzz::labels_outcome;
+  if (target == "recording") return fuzz::recording_outcome;
   return nullptr;
 }
 

@@ -2,11 +2,15 @@
 // matches the PyTorch export with real CLIP text; labels files as users write them.
 #include <filesystem>
 #include <fstream>
+#include <string>
+#include <string_view>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "model/drivers/golden.h"
+#include "model/drivers/sequence.h"
 #include "model/graph/session.h"
 #include "model/text/text.h"
 #include "tests/test_util.h"
@@ -163,6 +167,48 @@ TEST(Text, LabelsFileHostileInput) {
   const auto ok = parse(R"([{"text": "w", "group": 1, "start": 0, "end": 1000000000}])");
   ASSERT_EQ(ok.size(), 1u);
   EXPECT_EQ(ok[0].end, 1000000000);
+}
+
+// One strict reader (issue 33 item 11): each case has one rule, the same as the
+// label_span tensor's and the C API's.
+TEST(Text, LabelsFileOneRulePerCase) {
+  auto parse = [](std::string_view text, std::vector<std::string>* w = nullptr) {
+    return parse_labels_json(text, "l.json", w, 77);
+  };
+  using namespace std::string_literals;
+  // A NUL byte (the parser stopped there and took the rest for nothing).
+  EXPECT_ERROR(parse("[{\"text\": \"walk\", \"group\": 0}]\0garbage"s), "l.json", "byte 30 is NUL");
+  // A key twice: refused, not the last taken (also inside BABEL's objects).
+  EXPECT_ERROR(parse(R"([{"text": "walk", "text": "run", "group": 0}])"), "l.json", "key 'text' appears twice");
+  EXPECT_ERROR(parse(R"({"seq_ann": {"labels": [], "labels": [{"raw_label": "a"}]}})"), "key 'labels' appears twice");
+  // An unknown key (a typo would drop the span silently).
+  EXPECT_ERROR(parse(R"([{"text": "walk", "group": 1, "strat": 0, "end": 9}])"), "label 0", "unknown key 'strat'");
+  // Inverted spans are errors, in frames and in seconds (a warning before, an error as a tensor).
+  EXPECT_ERROR(parse(R"([{"text": "walk", "group": 1, "start": 9, "end": 3}])"), "label 0", "\"end\" = 3 is before");
+  EXPECT_ERROR(parse(R"([{"text": "walk", "group": 1, "start_s": 2, "end_s": 1}])"), "label 0", "before");
+  // Seconds and frames both: refused (seconds won silently).
+  EXPECT_ERROR(parse(R"([{"text": "walk", "group": 1, "start": 0, "end": 9, "start_s": 0, "end_s": 1}])"), "in frames",
+               "or in seconds", "not both");
+  // tokens without text: a label (README allows it).
+  const auto tok = parse(R"([{"group": 0, "tokens": [49406, 1, 49407]}])");
+  ASSERT_EQ(tok.size(), 1u);
+  EXPECT_TRUE(tok[0].text.empty());
+  EXPECT_EQ(tok[0].tokens.size(), 77u);
+  EXPECT_ERROR(parse(R"([{"group": 0}])"), "label 0", "needs a string \"text\" or \"tokens\"");
+  // An empty span is dropped with a warning (it selects nothing, as in a tensor); a span
+  // wholly outside the sequence is kept and warned of where the length is known.
+  std::vector<std::string> w;
+  const auto l = parse(R"([{"text": "a", "group": 1, "start": 5, "end": 5},
+                           {"text": "b", "group": 1, "start": 400, "end": 500}])",
+                       &w);
+  ASSERT_EQ(l.size(), 1u);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_NE(w[0].find("empty span, dropped"), std::string::npos) << w[0];
+  const auto out = spans_outside(l, 317);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_NE(out[0].find("label 0 ('b'): span [400, 500) lies outside the sequence's 317 frames"), std::string::npos)
+      << out[0];
+  EXPECT_TRUE(spans_outside(l, 401).empty());
 }
 
 }  // namespace

@@ -479,9 +479,9 @@ imutext_status imutext_session_run_sequence(imutext_session* s, const float* imu
       l.group = in.group;
       l.text = in.text ? in.text : "";
       if (!(in.start == -1 && in.end == -1)) {
-        if (in.start < 0 || in.end <= in.start || in.end > 1000000000)
+        if (in.start < 0 || in.end < in.start || in.end > 1000000000)  // empty: selects nothing, as a tensor's
           throw Error(where + ": span [" + std::to_string(in.start) + ", " + std::to_string(in.end) +
-                      ") is not 0 <= start < end <= 1e9 (or -1, -1)");
+                      ") is not 0 <= start <= end <= 1e9 (or -1, -1)");
         l.has_span = true, l.start = in.start, l.end = in.end;
       }
       if (in.clip)

@@ -9,6 +9,7 @@
 
 #include "kernels/pose/pose.h"
 #include "model/drivers/stream.h"
+#include "model/io/quote.h"
 #include "model/text/clip.h"
 
 namespace imutext {
@@ -57,6 +58,18 @@ SequenceOutputs run_stream(const Config& cfg, const float* imu, int64_t L, const
   core.finish();
   while (core.pad()) deliver();
   return out;
+}
+
+std::vector<std::string> spans_outside(const std::vector<SequenceLabel>& labels, int64_t L) {
+  std::vector<std::string> w;
+  for (size_t i = 0; i < labels.size(); ++i) {
+    const SequenceLabel& l = labels[i];
+    if (l.has_span && l.end > l.start && (l.start >= L || l.end <= 0))
+      w.push_back("label " + std::to_string(i) + (l.text.empty() ? "" : " (" + quote(l.text) + ")") + ": span [" +
+                  std::to_string(l.start) + ", " + std::to_string(l.end) + ") lies outside the sequence's " +
+                  std::to_string(L) + " frames and selects nothing");
+  }
+  return w;
 }
 
 std::vector<int64_t> offline_window_starts(int64_t T, int64_t L) {

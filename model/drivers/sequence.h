@@ -59,6 +59,11 @@ struct SequenceLabel {
   std::vector<float> clip;      // [width] (from a bank), or empty
 };
 
+// A warning for each label whose span lies wholly outside the L frames: it selects
+// nothing (SPEC §5), and such a span is most often a mistake (frames given for seconds,
+// another recording's labels). The front ends print them; the driver ignores the labels.
+std::vector<std::string> spans_outside(const std::vector<SequenceLabel>& labels, int64_t L);
+
 // [floor(start_s·60 + 0.5), floor(end_s·60 + 0.5)); false when empty after rounding
 // (SPEC §5: the label is then dropped with a warning, the caller's to print).
 bool span_frames(double start_s, double end_s, int64_t& start, int64_t& end);

@@ -118,6 +118,9 @@ double number(const nlohmann::json& o, const char* key, double max, const std::s
 
 constexpr double kMaxSpanFrames = 1e9;  // 193 days at 60 Hz
 
+// The keys a label of the list form may have; any other is a typo to name, not to skip.
+constexpr const char* kLabelKeys[] = {"text", "group", "start", "end", "start_s", "end_s", "tokens"};
+
 }  // namespace
 
 std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector<std::string>* warnings, int context) {
@@ -130,14 +133,34 @@ std::vector<SequenceLabel> read_labels_json(const std::string& path, std::vector
 
 std::vector<SequenceLabel> parse_labels_json(std::string_view text, const std::string& path,
                                              std::vector<std::string>* warnings, int context) {
+  // JSON text has no NUL: one means a binary or truncated file (the parser stopped there).
+  if (const size_t nul = text.find('\0'); nul != std::string_view::npos)
+    throw Error(path + ": byte " + std::to_string(nul) + " is NUL: not a JSON text file");
   nlohmann::json j;
+  // A key twice in one object is refused (the parser would keep the last), as the
+  // safetensors reader refuses a tensor twice.
+  std::vector<std::vector<std::string>> keys;  // per open object
+  const nlohmann::json::parser_callback_t unique_keys = [&](int, nlohmann::json::parse_event_t ev,
+                                                            nlohmann::json& parsed) {
+    using E = nlohmann::json::parse_event_t;
+    if (ev == E::object_start) keys.emplace_back();
+    if (ev == E::object_end && !keys.empty()) keys.pop_back();
+    if (ev == E::key && !keys.empty()) {
+      const std::string k = parsed.get<std::string>();
+      if (std::find(keys.back().begin(), keys.back().end(), k) != keys.back().end())
+        throw Error(path + ": key " + quote(k) + " appears twice in one object");
+      keys.back().push_back(k);
+    }
+    return true;
+  };
   try {
-    j = nlohmann::json::parse(text);
+    j = nlohmann::json::parse(text, unique_keys);
   } catch (const nlohmann::json::exception& e) {
     throw Error(path + ": not valid JSON: " + escaped(e.what()));
   }
+  const bool babel = j.is_object() && (j.contains("seq_ann") || j.contains("frame_ann"));
   // Normalise BABEL's object to the list form.
-  if (j.is_object() && (j.contains("seq_ann") || j.contains("frame_ann"))) {
+  if (babel) {
     nlohmann::json list = nlohmann::json::array();
     auto take = [&](const char* ann, const char* group) {
       if (!j.contains(ann) || j[ann].is_null()) return;
@@ -162,14 +185,25 @@ std::vector<SequenceLabel> parse_labels_json(std::string_view text, const std::s
   for (size_t i = 0; i < j.size(); ++i) {
     const std::string where = path + ": label " + std::to_string(i);
     const auto& e = j[i];
-    if (!e.is_object() || !e.contains("text") || !e["text"].is_string())
-      throw Error(where + ": needs a string \"text\"");
+    if (!e.is_object()) throw Error(where + ": must be an object {\"text\", \"group\", …}, got " + quote(e.dump()));
+    if (!babel)
+      for (const auto& [k, v] : e.items())
+        if (std::find(std::begin(kLabelKeys), std::end(kLabelKeys), k) == std::end(kLabelKeys))
+          throw Error(where + ": unknown key " + quote(k) +
+                      " (a label has text, group, start/end frames or start_s/end_s seconds, tokens)");
+    // A label is its text, or its token ids (README: tokens without text are fine).
+    if (e.contains("text") && !e["text"].is_string()) throw Error(where + ": \"text\" must be a string");
+    if (!e.contains("text") && !e.contains("tokens")) throw Error(where + ": needs a string \"text\" or \"tokens\"");
     SequenceLabel l;
-    l.text = e["text"].get<std::string>();
-    if (l.text.empty()) throw Error(where + ": empty text");
+    l.text = e.value("text", std::string());
+    if (e.contains("text") && l.text.empty()) throw Error(where + ": empty text");
     l.group = parse_group(e.value("group", nlohmann::json("frame")), where);
     // "start"/"end" are frames (integers), "start_s"/"end_s" seconds (SPEC §5 rounding).
     const bool secs = e.contains("start_s") || e.contains("end_s");
+    if (secs && (e.contains("start") || e.contains("end")))
+      throw Error(where +
+                  ": give the span in frames (\"start\", \"end\") or in seconds (\"start_s\", \"end_s\"), "
+                  "not both");
     const char* k0 = secs ? "start_s" : "start";
     const char* k1 = secs ? "end_s" : "end";
     if (e.contains(k0) != e.contains(k1))
@@ -177,6 +211,8 @@ std::vector<SequenceLabel> parse_labels_json(std::string_view text, const std::s
     if (e.contains(k0)) {
       const double max = secs ? kMaxSpanFrames / 60 : kMaxSpanFrames;
       const double s = number(e, k0, max, where), t = number(e, k1, max, where);
+      if (t < s)  // inverted: an error here as in a label_span tensor and the C API
+        throw Error(where + ": \"" + k1 + "\" = " + e.at(k1).dump() + " is before \"" + k0 + "\" = " + e.at(k0).dump());
       l.has_span = true;
       if (!secs) {
         l.start = static_cast<int64_t>(s), l.end = static_cast<int64_t>(t);

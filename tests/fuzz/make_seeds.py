@@ -9,6 +9,7 @@ big is committed): tools/fuzz.sh runs `make_seeds.py <corpus dir>` before fuzzin
   session/      windows: mode byte + the goldens' imu as raw floats, and scaled bytes
   tokenizer/    the lines of weights/sample_labels.txt and a few awkward texts
   labels/       labels files: the list form (frames, seconds, tokens) and BABEL's form
+  recording/    CSV recordings: quaternion and matrix layouts, a BOM with CRLF lines
 """
 import json
 import os
@@ -124,6 +125,15 @@ def main(out):
         "frame_ann": {"labels": [{"raw_label": "turn left", "start_t": 0.5, "end_t": 1.25},
                                  {"proc_label": "stand", "start_t": 2, "end_t": 2.001}]}}))
     put(d, "empty.json", "[]")
+    put(d, "tokens_only.json", json.dumps([{"group": 0, "tokens": [49406, 320, 49407]}]))
+    # recording (parse_recording_csv): README's CSV in both layouts, a BOM and CRLF
+    d = os.path.join(out, "recording")
+    rows = "".join(f"{f},{s},0.7071,0,0,0.7071,0.1,-0.2,9.8\n" for f in range(2) for s in range(6))
+    put(d, "quat.csv", "frame,sensor,qw,qx,qy,qz,ax,ay,az\n" + rows)
+    names = ["pelvis", "left_lower_leg", "right_lower_leg", "left_wrist", "right_wrist", "head"]
+    mat = "".join(f"0,{n},0,-1,0,1,0,0,0,0,1,1,2,3\n" for n in names)
+    put(d, "matrix.csv", "frame,sensor,r00,r01,r02,r10,r11,r12,r20,r21,r22,ax,ay,az\n" + mat)
+    put(d, "bom_crlf.csv", ("\ufeffFRAME,SENSOR,QW,QX,QY,QZ,AX,AY,AZ\n" + rows).replace("\n", "\r\n"))
     print("seeds in", out)
 
 

@@ -25,6 +25,7 @@
 #include "model/graph/session.h"
 #include "model/io/config.h"
 #include "model/io/params.h"
+#include "model/io/recording.h"
 #include "model/io/safetensors.h"
 #include "model/text/bank.h"
 #include "model/text/text.h"
@@ -151,7 +152,7 @@ inline Outcome labels_outcome(const uint8_t* d, size_t n) {
     return o;
   }
   for (const SequenceLabel& l : labels) {
-    if (l.text.empty()) finding("labels: a label with an empty text");
+    if (l.text.empty() && l.tokens.empty()) finding("labels: a label with neither text nor tokens");
     if (l.group != 0 && l.group != 1) finding("labels: group not 0 or 1");
     if (l.group == 1 && !l.has_span) finding("labels: a frame label without a span");
     if (l.has_span && !(0 <= l.start && l.start < l.end)) finding("labels: span not 0 <= start < end");
@@ -161,6 +162,33 @@ inline Outcome labels_outcome(const uint8_t* d, size_t n) {
 }
 inline int labels_one(const uint8_t* d, size_t n) {
   (void)labels_outcome(d, n);
+  return 0;
+}
+
+// fuzz_recording: parse_recording_csv, the CSV recording reader (run and eval inputs).
+inline Outcome recording_outcome(const uint8_t* d, size_t n) {
+  const std::string_view text(reinterpret_cast<const char*>(d), n);
+  Outcome o;
+  Recording r;
+  try {
+    r = parse_recording_csv(text, "fuzz.csv");
+  } catch (const Error& e) {
+    o.refuse(e);
+    return o;
+  }
+  if (r.frames < 1 || r.raw.size() != static_cast<size_t>(r.frames) * 72)
+    finding("recording: frames and data disagree");
+  for (int64_t k = 0; k < r.frames * 6; ++k) {
+    const float* x = r.raw.data() + k * 12;
+    for (int i = 0; i < 12; ++i)
+      if (!std::isfinite(x[i])) finding("recording: an accepted value is not finite");
+    double worst = 0, det = 0;
+    if (!rotation_ok(x + 3, worst, det)) finding("recording: an accepted rotation is not one");
+  }
+  return o;
+}
+inline int recording_one(const uint8_t* d, size_t n) {
+  (void)recording_outcome(d, n);
   return 0;
 }
 

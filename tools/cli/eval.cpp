@@ -110,6 +110,7 @@ int cmd_eval(const Args& a) {
     std::vector<std::string> warnings;
     std::vector<SequenceLabel> labels;
     if (a.has("labels")) labels = read_labels_json(a.opt.at("labels"), &warnings, cfg.text->context);
+    for (auto& w : spans_outside(labels, L)) warnings.push_back(std::move(w));
     for (const auto& w : warnings) std::fprintf(stderr, "imutext: warning: %s\n", w.c_str());
     resolve_label_features(model, a, labels, threads);
     n_labels = labels.size();

@@ -123,6 +123,7 @@ int cmd_run(const Args& a) {
                                               ? read_labels_json(a.opt.at("labels"), &warnings, cfg.text->context)
                                           : input.file ? read_sequence_labels(cfg, *input.file)
                                                        : std::vector<SequenceLabel>{};
+      for (auto& wmsg : spans_outside(labels, L)) warnings.push_back(std::move(wmsg));
       for (const auto& wmsg : warnings) std::fprintf(stderr, "imutext: warning: %s\n", wmsg.c_str());
       resolve_label_features(model, a, labels, threads);
       // Labels given as tokens: the CLIP tower of the chosen engine, once per label.
