@@ -176,6 +176,59 @@ TEST(EvalCli, TruthEqualToTheReferencePredictionGivesZeroErrors) {
   EXPECT_NE(r.out.find("all "), std::string::npos) << r.out;
 }
 
+// imutext eval end to end against errors known by construction: the truth is the
+// reference prediction with the four SIP joints' rotations turned by 8°, 16°, 24° and
+// 32° (both 6D vectors rotated by one rotation: Gram–Schmidt is equivariant, so the
+// relative angle is exactly that, whatever the 6D convention) and three joints moved
+// by 3 cm. Then SIP = 20°, angular = 80°/15, position = 9 cm/15, up to the engine's
+// rounding against the reference (< 0.05°). A SIP mean over three of the four joints
+// (16°) or a mean over the wrong count fails it.
+TEST(EvalCli, ErrorsKnownByConstruction) {
+  if (!cli::have("sample_imu.ref.tiny_online_default.safetensors")) GTEST_SKIP() << "no stream reference";
+  const SafeTensors ref = SafeTensors::open(kDir + "/sample_imu.ref.tiny_online_default.safetensors");
+  const int64_t L = ref.info("rot6d").shape[0];
+  const Config cfg = Config::from_json(
+      SafeTensors::open(kDir + "/tiny_online_default.safetensors").metadata().at("imutext.config"), "tiny");
+  ASSERT_EQ(cfg.num_joints(), J);
+  std::vector<float> r6 = ref.to_f32("rot6d"), pos = ref.to_f32("pos");
+  const int sip_smpl[4] = {1, 2, 16, 17};
+  const double deg[4] = {8, 16, 24, 32};
+  for (int k = 0; k < 4; ++k) {
+    const int j = static_cast<int>(std::find(cfg.joints.begin(), cfg.joints.end(), sip_smpl[k]) - cfg.joints.begin());
+    ASSERT_LT(j, J) << "SMPL joint " << sip_smpl[k];
+    const double th = deg[k] * kPi / 180, n = std::sqrt(0.2 * 0.2 + 0.5 * 0.5 + 0.7 * 0.7);
+    const double u[3] = {0.2 / n, -0.5 / n, 0.7 / n}, c = std::cos(th), s = std::sin(th), C = 1 - c;
+    const double Q[9] = {c + u[0] * u[0] * C,        u[0] * u[1] * C - u[2] * s, u[0] * u[2] * C + u[1] * s,
+                         u[1] * u[0] * C + u[2] * s, c + u[1] * u[1] * C,        u[1] * u[2] * C - u[0] * s,
+                         u[2] * u[0] * C - u[1] * s, u[2] * u[1] * C + u[0] * s, c + u[2] * u[2] * C};
+    for (int64_t t = 0; t < L; ++t)
+      for (int v = 0; v < 2; ++v) {
+        float* a = r6.data() + (t * J + j) * 6 + v * 3;
+        const double x[3] = {a[0], a[1], a[2]};
+        for (int r = 0; r < 3; ++r)
+          a[r] = static_cast<float>(Q[r * 3] * x[0] + Q[r * 3 + 1] * x[1] + Q[r * 3 + 2] * x[2]);
+      }
+  }
+  for (int64_t t = 0; t < L; ++t)
+    for (int j : {0, 7, 14}) pos[(t * J + j) * 3 + 1] += 0.03f;  // 3 cm in y
+  SafeTensorsWriter w;
+  w.add_f32("rot6d", {L, J, 6}, r6);
+  w.add_f32("pos", {L, J, 3}, pos);
+  w.add_i32("kind", {L}, std::vector<int32_t>(L, 0));
+  const std::string truth = tmp("known_truth.safetensors");
+  w.write(truth);
+  const auto r = sh("eval --weights " + kDir + "/tiny_online_default.safetensors --input " + kDir +
+                    "/sample_imu.safetensors --truth " + truth + " --threads 1");
+  ASSERT_EQ(r.code, 0) << r.out;
+  double sip = -1, ang = -1, p = -1, jit = -1;
+  const auto last = r.out.substr(r.out.rfind("sip_deg="));
+  ASSERT_EQ(std::sscanf(last.c_str(), "sip_deg=%lf ang_deg=%lf pos_cm=%lf jitter=%lf", &sip, &ang, &p, &jit), 4)
+      << r.out;
+  EXPECT_NEAR(sip, 20.0, 0.05) << r.out;
+  EXPECT_NEAR(ang, 80.0 / 15, 0.05) << r.out;
+  EXPECT_NEAR(p, 9.0 / 15, 2e-3) << r.out;
+}
+
 TEST(EvalCli, Errors) {
   if (!cli::have("sample_imu.ref.tiny_online_default.safetensors")) GTEST_SKIP() << "no stream reference";
   const SafeTensors ref = SafeTensors::open(kDir + "/sample_imu.ref.tiny_online_default.safetensors");
