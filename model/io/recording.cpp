@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <iterator>
 #include <limits>
 #include <sstream>
@@ -94,8 +95,57 @@ Columns header(const std::vector<std::string_view>& f, const std::string& where)
 
 }  // namespace
 
-Recording parse_recording_csv(std::string_view text, const std::string& source) {
-  Recording rec;
+namespace {
+
+// Lines of a text that arrives in blocks (`more` appends the next block and returns
+// false at the end; null: `buf` is the whole text). Lines end in \n, \r\n or a lone \r
+// (old Mac exports); a line longer than kMaxLine is an error, so a file without line
+// ends cannot grow the buffer without bound.
+class LineSplitter {
+ public:
+  static constexpr size_t kMaxLine = 1 << 20;
+  LineSplitter(std::string_view text, std::function<bool(std::string&)> more)
+      : buf_(text), more_(std::move(more)), eof_(!more_) {}
+  bool next(std::string_view& line, const std::string& source, int64_t line_no) {
+    for (;;) {
+      const std::string_view b = view();
+      const size_t e = b.find_first_of("\r\n", pos_);
+      // A \r last in the block may be the first half of \r\n: read on before deciding.
+      if (e != std::string_view::npos && (b[e] == '\n' || e + 1 < b.size() || eof_)) {
+        line = b.substr(pos_, e - pos_);
+        pos_ = e + 1 + (b[e] == '\r' && e + 1 < b.size() && b[e + 1] == '\n' ? 1 : 0);
+        return true;
+      }
+      if (b.size() - pos_ > kMaxLine)
+        throw Error(source + " line " + std::to_string(line_no) + ": longer than " + std::to_string(kMaxLine) +
+                    " bytes (not a CSV recording?)");
+      if (eof_) {
+        if (pos_ >= b.size()) return false;
+        line = b.substr(pos_), pos_ = b.size();
+        return true;
+      }
+      if (!owned_) own_.assign(buf_), owned_ = true;
+      own_.erase(0, pos_), pos_ = 0;
+      eof_ = !more_(own_);
+    }
+  }
+
+ private:
+  std::string_view view() const { return owned_ ? std::string_view(own_) : buf_; }
+  std::string_view buf_;
+  std::string own_;
+  bool owned_ = false;
+  std::function<bool(std::string&)> more_;
+  size_t pos_ = 0;
+  bool eof_;
+};
+
+// The parser over any line source: every complete frame [6][12] goes to on_frame.
+int64_t parse_lines(LineSplitter& lines, const std::string& source, const std::function<void(const float*)>& on_frame,
+                    int64_t& first_frame) {
+  struct {
+    int64_t frames = 0, first_frame = 0;
+  } rec;
   Columns cols;
   bool have_header = false;
   int64_t line_no = 0, cur = 0;
@@ -109,22 +159,16 @@ Recording parse_recording_csv(std::string_view text, const std::string& source) 
     return m;
   };
   const auto flush = [&] {
-    rec.raw.insert(rec.raw.end(), frame.begin(), frame.end());
+    on_frame(frame.data());
     ++rec.frames;
   };
-  // A UTF-8 byte order mark (spreadsheets write one) is no part of the header.
-  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
-  size_t pos = 0;
-  while (pos <= text.size()) {
-    // Lines end in \n, \r\n or a lone \r (old Mac exports).
-    const size_t end = std::min(text.find_first_of("\r\n", pos), text.size());
-    const std::string_view line = trim(text.substr(pos, end - pos));
-    pos = end + 1 + (end + 1 < text.size() && text[end] == '\r' && text[end + 1] == '\n' ? 1 : 0);
+  std::string_view raw_line;
+  while (lines.next(raw_line, source, line_no + 1)) {
     ++line_no;
-    if (line.empty() || line.front() == '#') {
-      if (end == text.size()) break;
-      continue;
-    }
+    // A UTF-8 byte order mark (spreadsheets write one) is no part of the header.
+    if (line_no == 1 && raw_line.substr(0, 3) == "\xEF\xBB\xBF") raw_line.remove_prefix(3);
+    const std::string_view line = trim(raw_line);
+    if (line.empty() || line.front() == '#') continue;
     const std::string where = source + " line " + std::to_string(line_no);
     const auto f = split(line);
     if (!have_header) {
@@ -204,7 +248,6 @@ Recording parse_recording_csv(std::string_view text, const std::string& source) 
         throw Error(where + ", columns r00 … r22" + buf);
       }
     }
-    if (end == text.size()) break;
   }
   if (!have_header) throw Error(source + ": no header line (frame, sensor, qw, qx, qy, qz, ax, ay, az)");
   if (seen == 0) throw Error(source + ": no readings after the header");
@@ -212,14 +255,41 @@ Recording parse_recording_csv(std::string_view text, const std::string& source) 
     throw Error(source + ": the file ends before frame " + std::to_string(cur) + " (line " + std::to_string(cur_line) +
                 ") has every sensor (missing: " + missing(seen) + ")");
   flush();
+  first_frame = rec.first_frame;
+  return rec.frames;
+}
+
+}  // namespace
+
+Recording parse_recording_csv(std::string_view text, const std::string& source) {
+  Recording rec;
+  LineSplitter lines(text, nullptr);
+  rec.frames = parse_lines(
+      lines, source, [&](const float* f) { rec.raw.insert(rec.raw.end(), f, f + 72); }, rec.first_frame);
   return rec;
 }
 
-Recording read_recording_csv(const std::string& path) {
+int64_t stream_recording_csv(const std::string& path, const std::function<void(const float*)>& on_frame,
+                             int64_t* first_frame) {
   std::ifstream f(path, std::ios::binary);
   if (!f) throw Error(display_path(path) + ": cannot open the recording");
-  const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  return parse_recording_csv(text, display_path(path));
+  LineSplitter lines({}, [&](std::string& buf) {
+    char block[1 << 16];
+    f.read(block, sizeof block);
+    buf.append(block, static_cast<size_t>(f.gcount()));
+    return f.gcount() > 0;
+  });
+  int64_t first = 0;
+  const int64_t n = parse_lines(lines, display_path(path), on_frame, first);
+  if (first_frame) *first_frame = first;
+  return n;
+}
+
+Recording read_recording_csv(const std::string& path) {
+  Recording rec;
+  rec.frames = stream_recording_csv(
+      path, [&](const float* f) { rec.raw.insert(rec.raw.end(), f, f + 72); }, &rec.first_frame);
+  return rec;
 }
 
 }  // namespace imutext

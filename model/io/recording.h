@@ -16,6 +16,7 @@
 // normalised) or a matrix that is not a rotation (max|RᵀR − I| ≤ 1e-2, det > 0) is refused: Error
 // "<file> line L, column C (name): …".
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -31,6 +32,11 @@ struct Recording {
 };
 
 Recording read_recording_csv(const std::string& path);
+// The same in bounded memory: the file is read in blocks and every frame [6][12] goes
+// to on_frame as soon as it is complete (an error may come after some frames went);
+// returns the frame count, *first_frame (optional) the first row's frame index.
+int64_t stream_recording_csv(const std::string& path, const std::function<void(const float*)>& on_frame,
+                             int64_t* first_frame = nullptr);
 // The same on the file's text; `source` names it in errors.
 Recording parse_recording_csv(std::string_view text, const std::string& source);
 

@@ -542,14 +542,23 @@ void SafeTensorsWriter::add_i32(const std::string& name, std::vector<int64_t> sh
 
 void SafeTensorsWriter::set_metadata(const std::string& key, const std::string& value) { metadata_[key] = value; }
 
-std::string SafeTensorsWriter::header() const {
+namespace {
+
+struct HeaderEntry {
+  DType dtype;
+  const std::vector<int64_t>* shape;
+  size_t bytes;
+};
+
+// The JSON header of tensors laid out in name order, padded with spaces to a multiple of 8.
+std::string header_text(const std::map<std::string, std::string>& metadata,
+                        const std::map<std::string, HeaderEntry>& tensors) {
   json header = json::object();
-  if (!metadata_.empty()) header["__metadata__"] = metadata_;
+  if (!metadata.empty()) header["__metadata__"] = metadata;
   size_t offset = 0;
-  for (const auto& [name, e] : tensors_) {  // std::map: name order
-    header[name] = {
-        {"dtype", dtype_name(e.dtype)}, {"shape", e.shape}, {"data_offsets", {offset, offset + e.data.size()}}};
-    offset += e.data.size();
+  for (const auto& [name, e] : tensors) {  // std::map: name order
+    header[name] = {{"dtype", dtype_name(e.dtype)}, {"shape", *e.shape}, {"data_offsets", {offset, offset + e.bytes}}};
+    offset += e.bytes;
   }
   std::string text;
   try {
@@ -559,6 +568,97 @@ std::string SafeTensorsWriter::header() const {
   }
   text.append((8 - text.size() % 8) % 8, ' ');
   return text;
+}
+
+}  // namespace
+
+std::string SafeTensorsWriter::header() const {
+  std::map<std::string, HeaderEntry> t;
+  for (const auto& [name, e] : tensors_) t[name] = {e.dtype, &e.shape, e.data.size()};
+  return header_text(metadata_, t);
+}
+
+struct SafeTensorsRowWriter::Impl {
+  struct Tensor {
+    size_t offset = 0, row_floats = 0;  // file offset of row 0; floats per row
+    int64_t rows = 0, written = 0;
+    int64_t buf_row = 0;  // the first row in buf
+    std::vector<float> buf;
+  };
+  std::string path;  // for messages
+  int fd = -1;
+  std::map<std::string, Tensor> tensors;
+  static constexpr size_t kBufBytes = 1 << 16;
+  void fail(const std::string& what) const {
+    throw Error(path + ": cannot write: " + what + ": " + std::strerror(errno));
+  }
+  void flush(Tensor& t) {
+    const size_t bytes = t.buf.size() * sizeof(float);
+    const size_t at = t.offset + static_cast<size_t>(t.buf_row) * t.row_floats * sizeof(float);
+    for (size_t done = 0; done < bytes;) {
+      const ssize_t n =
+          ::pwrite(fd, reinterpret_cast<const char*>(t.buf.data()) + done, bytes - done, static_cast<off_t>(at + done));
+      if (n <= 0) fail("pwrite");
+      done += static_cast<size_t>(n);
+    }
+    t.buf.clear();
+  }
+};
+
+SafeTensorsRowWriter::SafeTensorsRowWriter(const std::string& path, const Shapes& tensors,
+                                           const std::map<std::string, std::string>& metadata)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  m.path = display_path(path);
+  std::map<std::string, HeaderEntry> entries;
+  for (const auto& [name, shape] : tensors) {
+    if (shape.empty() || shape[0] < 0) throw Error("SafeTensorsRowWriter: tensor " + quote(name) + " has no rows");
+    size_t row = 1;
+    for (size_t i = 1; i < shape.size(); ++i) row *= static_cast<size_t>(shape[i]);
+    entries[name] = {DType::F32, &shape, row * static_cast<size_t>(shape[0]) * sizeof(float)};
+    m.tensors[name] = {0, row, shape[0], 0, 0, {}};
+  }
+  const std::string text = header_text(metadata, entries);
+  size_t offset = 8 + text.size();
+  for (auto& [name, t] : m.tensors) t.offset = offset, offset += entries[name].bytes;
+  m.fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (m.fd < 0) m.fail("open");
+  const uint64_t n = text.size();
+  if (::pwrite(m.fd, &n, 8, 0) != 8 || ::pwrite(m.fd, text.data(), text.size(), 8) != static_cast<ssize_t>(text.size()))
+    m.fail("the header");
+  if (::ftruncate(m.fd, static_cast<off_t>(offset)) != 0) m.fail("ftruncate");
+}
+
+SafeTensorsRowWriter::~SafeTensorsRowWriter() {
+  if (impl_ && impl_->fd >= 0) ::close(impl_->fd);
+}
+
+void SafeTensorsRowWriter::put(const std::string& name, int64_t row, const float* data) {
+  Impl& m = *impl_;
+  const auto it = m.tensors.find(name);
+  if (it == m.tensors.end()) throw Error("SafeTensorsRowWriter: no tensor " + quote(name));
+  Impl::Tensor& t = it->second;
+  if (row < 0 || row >= t.rows)
+    throw Error("SafeTensorsRowWriter: row " + std::to_string(row) + " of " + quote(name) + " outside [0, " +
+                std::to_string(t.rows) + ")");
+  const int64_t buffered = static_cast<int64_t>(t.buf.size() / std::max<size_t>(t.row_floats, 1));
+  if (!t.buf.empty() && (row != t.buf_row + buffered || t.buf.size() * sizeof(float) >= Impl::kBufBytes)) m.flush(t);
+  if (t.buf.empty()) t.buf_row = row;
+  t.buf.insert(t.buf.end(), data, data + t.row_floats);
+  ++t.written;
+}
+
+void SafeTensorsRowWriter::close() {
+  Impl& m = *impl_;
+  for (auto& [name, t] : m.tensors) {
+    if (!t.buf.empty()) m.flush(t);
+    if (t.written != t.rows)
+      throw Error(m.path + ": tensor " + quote(name) + " got " + std::to_string(t.written) + " of its " +
+                  std::to_string(t.rows) + " rows");
+  }
+  const int fd = m.fd;
+  m.fd = -1;
+  if (::close(fd) != 0) m.fail("close");
 }
 
 // The file as its pieces in order (length, header, each tensor's data): what bytes()

@@ -126,4 +126,26 @@ class SafeTensorsWriter {
   std::map<std::string, std::string> metadata_;
 };
 
+// An F32 file written row by row (rows along the first dimension), for outputs larger
+// than memory (`imutext run --mode stream` of any length): every shape is known up
+// front, so the header goes first and the file is sized; put() places a row, buffered
+// per tensor (rows in order are written in blocks); close() writes the rest and checks
+// that every row came. The layout is SafeTensorsWriter's (names sorted, header padded
+// to 8). The destructor closes the file without checking (an error path).
+class SafeTensorsRowWriter {
+ public:
+  using Shapes = std::map<std::string, std::vector<int64_t>>;
+  SafeTensorsRowWriter(const std::string& path, const Shapes& tensors,
+                       const std::map<std::string, std::string>& metadata = {});
+  ~SafeTensorsRowWriter();
+  SafeTensorsRowWriter(const SafeTensorsRowWriter&) = delete;
+  SafeTensorsRowWriter& operator=(const SafeTensorsRowWriter&) = delete;
+  void put(const std::string& name, int64_t row, const float* data);
+  void close();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
 }  // namespace imutext

@@ -201,57 +201,14 @@ CompileOptions compile_options(const Args& a) {
   return o;
 }
 
-namespace {
-
-// Tensor `name` as [L, 6, 12] with L >= 1; finite values and orthonormal rotations
-// (check_frame, model/drivers/stream.h), naming frame and sensor.
-std::vector<float> read_frames(const SafeTensors& in, const std::string& name, const Config& cfg, int64_t& L) {
-  const auto& info = in.info(name);
-  if (info.shape.size() != 3 || info.shape[0] < 1 || info.shape[1] != 6 || info.shape[2] != 12)
-    throw Error(in.path() + ": tensor '" + name + "' has shape " + shape_string(info.shape) +
-                ", expected [L, 6, 12] with L >= 1");
-  L = info.shape[0];
-  std::vector<float> x = in.to_f32(name);
-  for (int64_t f = 0; f < L; ++f) check_frame(x.data() + f * cfg.imu_floats(), f, (in.path() + ": " + name).c_str());
-  return x;
-}
-
-}  // namespace
-
-void check_imu_matches_raw(const SafeTensors& f, const Config& cfg, const std::vector<float>& imu,
-                           const std::string& src) {
-  const auto& ri = f.info("imu_raw");
-  const int64_t L = static_cast<int64_t>(imu.size()) / cfg.imu_floats();
-  if (ri.shape.size() != 3 || ri.shape[0] != L || ri.shape[1] != 6 || ri.shape[2] != 12)
-    throw Error(src + ": holds 'imu' " + shape_string(std::vector<int64_t>{L, 6, 12}) + " and 'imu_raw' " +
-                shape_string(ri.shape) + ": give one of them");
-  const std::vector<float> raw = f.to_f32("imu_raw");
-  std::vector<float> norm(raw.size());
-  for (int64_t t = 0; t < L; ++t) check_frame(raw.data() + t * cfg.imu_floats(), t, (src + ": imu_raw").c_str());
-  normalize_imu(raw.data(), L, cfg.acc_scale, norm.data());
-  for (int64_t t = 0; t < L; ++t)
-    for (int64_t k = 0; k < cfg.imu_floats(); ++k) {
-      const size_t i = static_cast<size_t>(t * cfg.imu_floats() + k);
-      if (std::fabs(norm[i] - imu[i]) > 1e-4f * (1 + std::fabs(norm[i])))
-        throw Error(src + ": holds both 'imu' and 'imu_raw', and frame " + std::to_string(t) +
-                    " of 'imu' is not the normalised 'imu_raw' (SPEC §1): give one of them");
-    }
-}
-
-std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L) {
-  const bool raw = !in.has("imu") && in.has("imu_raw");
-  if (!raw && !in.has("imu")) throw Error(in.path() + ": needs a tensor 'imu' or 'imu_raw' [L,6,12]");
-  std::vector<float> x = read_frames(in, raw ? "imu_raw" : "imu", cfg, L);
-  if (!raw && in.has("imu_raw")) check_imu_matches_raw(in, cfg, x, in.path());
-  if (!raw) return x;
-  std::vector<float> n(x.size());
-  normalize_imu(x.data(), L, cfg.acc_scale, n.data());
-  return n;
-}
-
-std::vector<float> read_imu_raw(const SafeTensors& in, const Config& cfg, int64_t& L) {
-  if (!in.has("imu_raw")) throw Error(in.path() + ": needs a tensor 'imu_raw' [L,6,12] (raw readings)");
-  return read_frames(in, "imu_raw", cfg, L);
+void check_imu_matches_raw(const Config& cfg, const float* imu, const float* raw, int64_t t, const std::string& src) {
+  std::vector<float> norm(cfg.imu_floats());
+  check_frame(raw, t, (src + ": imu_raw").c_str());
+  normalize_imu(raw, 1, cfg.acc_scale, norm.data());
+  for (int k = 0; k < cfg.imu_floats(); ++k)
+    if (std::fabs(norm[k] - imu[k]) > 1e-4f * (1 + std::fabs(norm[k])))
+      throw Error(src + ": holds both 'imu' and 'imu_raw', and frame " + std::to_string(t) +
+                  " of 'imu' is not the normalised 'imu_raw' (SPEC §1): give one of them");
 }
 
 void resolve_label_features(const Model& model, const Args& a, std::vector<SequenceLabel>& labels, int threads) {

@@ -3,6 +3,7 @@
 // helpers, and one entry point per command (one file each: run.cpp, validate.cpp,
 // info.cpp, bench.cpp, tokenize.cpp, bank.cpp; main.cpp dispatches).
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <optional>
 #include <string>
@@ -64,28 +65,35 @@ CompileOptions compile_options(const Args& a);
 CalibrationOptions calibration_options(const Args& a);
 
 // The sequence input of `run` and `eval`: a CSV recording (model/io/recording.h; told
-// from safetensors by its content, whatever the file is called) or a safetensors file with `imu` [L,6,12] (normalised)
-// or `imu_raw` [L,6,12]. Raw readings pass through calibrate_recording() when the file is a recording or any of
-// --calibrate-tpose SECONDS (the first SECONDS·60 frames are the T-pose), --acc-unit, --acc-frame is given, then SPEC
-// §1 normalisation. Every frame is validated (naming file, frame and sensor).
+// from safetensors by its content, whatever the file is called) or a safetensors file
+// with `imu` [L,6,12] (normalised) or `imu_raw` [L,6,12]. Raw readings pass through the
+// calibration of calibrate_recording() when the file is a recording or any of
+// --calibrate-tpose SECONDS (the first SECONDS·60 frames are the T-pose), --acc-unit,
+// --acc-frame is given, then SPEC §1 normalisation. Every frame is validated (naming
+// file, frame and sensor).
 struct ImuInput {
-  std::string source;               // the path
+  std::string path, source;         // as given; as messages show it
   std::optional<SafeTensors> file;  // the safetensors input (labels may come from it)
+  bool csv = false, raw = false, calibrate = false;
+  std::string name;  // the safetensors tensor read: imu or imu_raw
+  CalibrationOptions calibration;
   int64_t frames = 0;
   int64_t tpose = 0;       // --calibrate-tpose frames at the start (0: none)
-  std::vector<float> imu;  // [frames, 6, 12] normalised
+  std::vector<float> imu;  // [frames, 6, 12] normalised (read_imu_input)
 };
+// The whole input in memory.
 ImuInput read_imu_input(const Args& a, const Config& cfg, const std::string& path);
-// A file with both 'imu' and 'imu_raw' (a golden) is read as 'imu': the two must be the
-// same readings (SPEC §1 normalisation of imu_raw), or which one is meant is unknown.
-void check_imu_matches_raw(const SafeTensors& f, const Config& cfg, const std::vector<float>& imu,
-                           const std::string& src);
+// The same in bounded memory: open_imu_input checks the file and counts its frames (a
+// CSV is read through once for that, every row checked); for_each_input_frame then
+// gives each normalised frame [6, 12] in order, holding only the T-pose frames a
+// calibration needs before its first conversion.
+ImuInput open_imu_input(const Args& a, const Config& cfg, const std::string& path);
+void for_each_input_frame(const ImuInput& in, const Config& cfg,
+                          const std::function<void(int64_t t, const float* imu)>& fn);
+// A file with both 'imu' and 'imu_raw' (a golden) is read as 'imu': frame t of the two
+// must be the same reading (SPEC §1 normalisation of imu_raw), or which is meant is unknown.
+void check_imu_matches_raw(const Config& cfg, const float* imu, const float* raw, int64_t t, const std::string& src);
 
-// imu or imu_raw [L, 6, 12] from an input file, every frame validated (check_frame),
-// normalised (SPEC §1) when raw; sets L. Throws naming the file, tensor and shape.
-std::vector<float> read_imu(const SafeTensors& in, const Config& cfg, int64_t& L);
-// imu_raw [L, 6, 12] as it is (validated the same way), for calibration before SPEC §1.
-std::vector<float> read_imu_raw(const SafeTensors& in, const Config& cfg, int64_t& L);
 // Labels without tokens get CLIP features from --bank, else the tokenizer (--vocab) and
 // the model's CLIP tower, through one LabelEncoder (cache: each text encoded once).
 void resolve_label_features(const Model& model, const Args& a, std::vector<SequenceLabel>& labels, int threads);
