@@ -137,6 +137,7 @@ const float* sequence_imu(const Config& cfg, const py::handle& h, bool raw, int6
   std::vector<int64_t> s;
   const float* x = f32_arg(h, raw ? "imu_raw" : "imu", {-1, 6, 12}, &s);
   L = s[0];
+  check_sequence_length(cfg, L, raw ? "imu_raw" : "imu");
   for (int64_t f = 0; f < L; ++f) check_frame(x + f * cfg.imu_floats(), f, raw ? "imu_raw" : "imu");
   if (!raw) return x;
   storage.resize(static_cast<size_t>(L) * cfg.imu_floats());

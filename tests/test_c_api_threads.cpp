@@ -203,6 +203,14 @@ TEST(CApiThreads, RunSequenceChecksCapacities) {
   EXPECT_EQ(imutext_session_run_sequence(sess, imu.data(), s.L, nullptr, -1, nullptr, nullptr, &out),
             IMUTEXT_ERROR_ARGUMENT);
   EXPECT_NE(std::string(imutext_last_error()).find("n_labels is -1"), std::string::npos) << imutext_last_error();
+  // A whole sequence past the documented cap is refused with the figures, before a byte
+  // of it is read (so a short buffer stands in for 2^20 + 1 frames here).
+  imutext_sequence_out none{nullptr, nullptr, nullptr, nullptr, nullptr, nullptr, 0, 0, 0};
+  EXPECT_EQ(imutext_session_run_sequence(sess, imu.data(), (int64_t{1} << 20) + 1, nullptr, 0, nullptr, nullptr, &none),
+            IMUTEXT_ERROR);
+  const std::string cap = imutext_last_error();
+  EXPECT_NE(cap.find("1048577 frames would hold about"), std::string::npos) << cap;
+  EXPECT_NE(cap.find("at most 1048576 frames"), std::string::npos) << cap;
   imutext_session_destroy(sess);
   imutext_model_free(m);
 

@@ -187,7 +187,7 @@ TEST(Cli, OutputNamingAnInputIsRefused) {
 
 // More threads than cores run on the cores, with a note (a 256-thread team on two
 // cores took 16 s of wall time for a 0.15 ms window).
-TEST(Cli, ThreadsAboveTheCoresRunOnTheCores) {
+TEST(Cli, TeamLargerThanTheCoresRunsOnTheCores) {
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const Result r = sh("run --weights " + kDir + "/tiny_online_default.safetensors --input " + kDir +
                       "/sample_imu.safetensors --output " + tmp("many_threads.safetensors") + " --threads 256");

@@ -66,7 +66,7 @@ run_tsan() {
   local filter
   filter=$(bash "$ROOT/tools/gtest_filter.sh" "$B/imutext_tests" "${TSAN_TESTS[@]}")
   TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1:history_size=4 \
-    "$B/imutext_tests" --gtest_filter="$filter"
+    "$B/imutext_tests" --gtest_filter="$filter-*Cli*"  # the TSan build has no CLI binary: no CLI test
 }
 
 run_filters() {

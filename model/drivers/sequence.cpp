@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <numeric>
 #include <string>
@@ -36,8 +37,21 @@ void copy_frames(const Config& cfg, const WindowOutputs& w, int pos, int64_t fra
 }
 }  // namespace
 
+void check_sequence_length(const Config& cfg, int64_t L, const std::string& what) {
+  if (L <= kMaxSequenceFrames) return;
+  const int per_frame = cfg.imu_floats() + cfg.sigma_floats() + cfg.head_out() + cfg.rotmat_floats();
+  const double bytes = static_cast<double>(L) * per_frame * sizeof(float) * (cfg.offline() ? 1.7 : 1.0);
+  char buf[256];
+  std::snprintf(buf, sizeof buf,
+                ": %lld frames would hold about %.1f GB in memory; a whole sequence is at most %lld frames (4 h 51 min "
+                "at 60 Hz): stream an online model (run --mode stream, Stream) or split the sequence",
+                static_cast<long long>(L), bytes / 1e9, static_cast<long long>(kMaxSequenceFrames));
+  throw Error(what + buf);
+}
+
 SequenceOutputs run_stream(const Config& cfg, const float* imu, int64_t L, const WindowRunner& run) {
   if (L < 1) throw Error("stream: the sequence has no frames");
+  check_sequence_length(cfg, L, "stream");
   if (cfg.offline()) throw Error("stream: SPEC §8 streaming is for online models");
   const int F = cfg.imu_floats();
   SequenceOutputs out;
@@ -184,6 +198,7 @@ SequenceOutputs run_sequence(const Model& model, const float* imu, int64_t L, co
   const Config& cfg = model.config;
   if (!cfg.offline()) throw Error(model.path + ": the offline sequence driver needs an offline model");
   if (L < 1) throw Error("sequence: the sequence has no frames");
+  check_sequence_length(cfg, L, "sequence");
   const int F = cfg.imu_floats();
   for (int64_t f = 0; f < L; ++f) check_frame(imu + f * F, f);
   const int T = cfg.frames, w = cfg.text->width, ctx = cfg.text->context;

@@ -59,6 +59,17 @@ struct SequenceLabel {
   std::vector<float> clip;      // [width] (from a bank), or empty
 };
 
+// A whole sequence in memory (run_sequence, run_stream here; the CLI's offline and
+// window modes, Python's run_sequence, the C API's) holds its input and every output:
+// about 2.8 KB a frame here (inputs 288 B, sigma, head.out, rotmat and for offline
+// models their smoothed copies), 7 KB in `imutext run` with its output tensors. Past
+// kMaxSequenceFrames (2^20 frames, 4 h 51 min at 60 Hz, ~3 GB here, ~7.5 GB in the CLI)
+// a call is refused with the figures: stream online models instead (`run --mode stream`,
+// Stream), which hold one window whatever the length, or split the sequence.
+constexpr int64_t kMaxSequenceFrames = int64_t{1} << 20;
+// Throws Error naming L, its estimated bytes and the cap when L > kMaxSequenceFrames.
+void check_sequence_length(const Config& cfg, int64_t L, const std::string& what);
+
 // A warning for each label whose span lies wholly outside the L frames: it selects
 // nothing (SPEC §5), and such a span is most often a mistake (frames given for seconds,
 // another recording's labels). The front ends print them; the driver ignores the labels.

@@ -90,6 +90,8 @@ ImuInput read_imu_input(const Args& a, const Config& cfg, const std::string& pat
 ImuInput open_imu_input(const Args& a, const Config& cfg, const std::string& path);
 void for_each_input_frame(const ImuInput& in, const Config& cfg,
                           const std::function<void(int64_t t, const float* imu)>& fn);
+// Every frame of an opened input into in.imu.
+void load_imu(ImuInput& in, const Config& cfg);
 // A file with both 'imu' and 'imu_raw' (a golden) is read as 'imu': frame t of the two
 // must be the same reading (SPEC §1 normalisation of imu_raw), or which is meant is unknown.
 void check_imu_matches_raw(const Config& cfg, const float* imu, const float* raw, int64_t t, const std::string& src);
@@ -99,6 +101,9 @@ void check_imu_matches_raw(const Config& cfg, const float* imu, const float* raw
 void resolve_label_features(const Model& model, const Args& a, std::vector<SequenceLabel>& labels, int threads);
 
 int cmd_run(const Args& a);
+// run --mode stream on the fast engine in bounded memory (run_stream.cpp).
+int run_streamed(const Args& a, const Model& model, std::shared_ptr<const CompiledModel> cm, const ImuInput& input,
+                 const std::string& out_path, int threads, int spin);
 int cmd_eval(const Args& a);
 int cmd_validate(const Args& a);
 int cmd_info(const Args& a);

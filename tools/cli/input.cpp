@@ -155,12 +155,16 @@ void for_each_input_frame(const ImuInput& in, const Config& cfg,
   }
 }
 
-ImuInput read_imu_input(const Args& a, const Config& cfg, const std::string& path) {
-  ImuInput in = open_imu_input(a, cfg, path);
+void load_imu(ImuInput& in, const Config& cfg) {
   in.imu.resize(static_cast<size_t>(in.frames) * cfg.imu_floats());
   for_each_input_frame(in, cfg, [&](int64_t t, const float* x) {
     std::copy_n(x, cfg.imu_floats(), in.imu.data() + t * cfg.imu_floats());
   });
+}
+
+ImuInput read_imu_input(const Args& a, const Config& cfg, const std::string& path) {
+  ImuInput in = open_imu_input(a, cfg, path);
+  load_imu(in, cfg);
   return in;
 }
 

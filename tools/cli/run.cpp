@@ -38,7 +38,7 @@ int cmd_run(const Args& a) {
   const std::string out_path = output_option(a);  // before anything is read
   const Model model = Model::load(weights);
   const Config& cfg = model.config;
-  ImuInput input = read_imu_input(a, cfg, in_path);
+  ImuInput input = open_imu_input(a, cfg, in_path);  // checked and counted, not read yet
   const std::string engine = engine_option(a);
   const int64_t L = input.frames;
   std::vector<float>& imu = input.imu;
@@ -70,11 +70,15 @@ int cmd_run(const Args& a) {
   if (!plain) {
     const CompileOptions opt = compile_options(a);
     cm = CompiledModel::compile(model, opt.isa, opt.precision);
+    // Streaming on the fast engine holds no more than a window, whatever L is.
+    if (mode == "stream") return run_streamed(a, model, cm, input, out_path, threads, spin);
     // Only a window's token labels run the session's tower; offline sequences give it
     // features (run_sequence encodes token labels once, with a tower of its own).
     session = std::make_unique<Session>(
         cm, SessionOptions{.threads = threads, .spin_us = spin, .clip_tower = mode == "window"});
   }
+  check_sequence_length(cfg, L, input.source);  // before the whole sequence is read into memory
+  load_imu(input, cfg);                         // the other modes: the whole sequence in memory
   const auto run_window = [&](const float* win, const WindowLabels* lb, const TraceFn& trace) {
     return plain ? run_window_plain(model, win, lb, trace) : session->run(win, lb);
   };
