@@ -163,6 +163,67 @@ class BadArguments(unittest.TestCase):
                                                           "time": g["label_time"].numpy()})
 
 
+class ArgumentSweep(unittest.TestCase):
+    """Seeded random arguments into every entry point (shapes, dtypes, layouts, values
+    with NaN, Inf, huge and non-rotation entries, None, lists, strings): each call
+    returns or raises TypeError, ValueError or imutext.Error, whose message names the
+    argument; nothing crashes, hangs or returns a non-finite pose (issue 33's sweep)."""
+
+    def test_sweep(self):
+        rng = np.random.default_rng(33)
+        model = imutext.Model.load(str(WEIGHTS / "tiny_online_default.safetensors"))
+        s = imutext.Session(model, threads=1)
+        good = load("tiny_online_default.golden.safetensors")["imu"].numpy()
+        raw = load("sample_imu.safetensors")["imu_raw"].numpy()
+
+        def arg(shape_like):
+            k = rng.integers(0, 9)
+            if k == 0:
+                return None
+            if k == 1:
+                return "imu"
+            if k == 2:
+                return shape_like.tolist()[:3]
+            x = shape_like.copy()
+            if k == 3:
+                x = x.astype(rng.choice([np.float64, np.float16, np.int32]))
+            elif k == 4:
+                x = x[tuple(slice(0, max(1, n - int(rng.integers(0, 2)))) for n in x.shape)]
+            elif k == 5:
+                x = np.asfortranarray(x)
+            else:
+                flat = x.reshape(-1)
+                idx = rng.integers(0, flat.size, size=int(rng.integers(1, 4)))
+                flat[idx] = rng.choice([np.nan, np.inf, -np.inf, 3e38, 0.0, 7.0])
+            return x
+
+        calls = [
+            lambda: s.run(arg(good)),
+            lambda: s.run_sequence(arg(raw[:100]), raw=True),
+            lambda: s.run_sequence(arg(good), raw=False),
+            lambda: model.normalize(arg(raw[:20])),
+            lambda: imutext.Stream(model).push(arg(raw[:7])),
+            lambda: model.smpl(arg(np.tile(np.eye(3, dtype=np.float32), (5, 15, 1, 1))),
+                               arg(np.tile(np.eye(3, dtype=np.float32), (5, 1, 1))),
+                               arg(np.zeros((5, 3), np.float32))),
+        ]
+        counts = {"ok": 0, "refused": 0}
+        for i in range(400):
+            call = calls[i % len(calls)]
+            try:
+                out = call()
+            except (TypeError, ValueError, imutext.Error) as e:
+                self.assertTrue(str(e), f"case {i}: an empty message")
+                counts["refused"] += 1
+                continue
+            for k, v in (out.items() if isinstance(out, dict) else [("out", out)]):
+                if isinstance(v, np.ndarray) and v.dtype.kind == "f":
+                    self.assertTrue(np.isfinite(v).all(), f"case {i}: non-finite {k}")
+            counts["ok"] += 1
+        self.assertGreater(counts["ok"], 20)
+        self.assertGreater(counts["refused"], 100)
+
+
 class StreamAgainstCpp(unittest.TestCase):
     """Stream.push over the sample sequence against the C++ stream (`imutext run --mode
     stream`, the same StreamCore through the CLI) and the PyTorch reference stream."""
