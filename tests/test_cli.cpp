@@ -46,6 +46,21 @@ TEST(Cli, ValidatePassesOnGolden) {
   EXPECT_NE(r.out.find("fusion.blocks.1.out"), std::string::npos) << r.out;
 }
 
+// Another model's golden is named as such, in one line, not as a table of FAIL lines
+// (23 of them before): other weights of the same configuration by the digest export.py
+// records (computed again here from the file: Python's and C++'s digests agree, or the
+// first validate would fail), another configuration by imutext.config.
+TEST(Cli, ValidateNamesAGoldenOfOtherWeights) {
+  const std::string g = kDir + "/tiny_online_default.golden.safetensors";
+  EXPECT_EQ(sh("validate --weights " + kDir + "/tiny_online_default.safetensors --golden " + g).code, 0);
+  fails("validate --weights " + kDir + "/tiny_online_stress.safetensors --golden " + g,
+        "a golden of other weights: its imutext.weights_digest");
+  fails("validate --weights " + kDir + "/tiny_offline_stress.safetensors --golden " + g,
+        "a golden of another configuration than");
+  const Result r = sh("validate --weights " + kDir + "/tiny_online_stress.safetensors --golden " + g);
+  EXPECT_EQ(r.out.find("FAIL"), std::string::npos) << r.out;
+}
+
 TEST(Cli, ValidateFailsOnPerturbedGolden) {
   if (!have("tiny_online_default.golden.safetensors")) GTEST_SKIP() << "no tiny golden";
   // Copy the golden with one element of htt.out moved by 1% of the tensor's range.

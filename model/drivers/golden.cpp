@@ -10,6 +10,8 @@
 #include "kernels/pose/pose.h"
 #include "model/drivers/preprocess.h"
 #include "model/graph/session.h"
+#include "model/io/params.h"
+#include "model/io/quote.h"
 
 namespace imutext {
 
@@ -20,6 +22,23 @@ double golden_tolerance(const std::string& name, Precision engine, Precision gol
   // bf16 rounding into 7e-2 … 0.56 relative error in the reference itself.
   if (rotmat) return std::numeric_limits<double>::infinity();
   return engine == golden ? 5e-3 : 3e-2;
+}
+
+void check_golden_for(const SafeTensors& weights, const SafeTensors& golden) {
+  const auto& gm = golden.metadata();
+  const auto& wm = weights.metadata();
+  const auto gc = gm.find("imutext.config"), wc = wm.find("imutext.config");
+  if (gc != gm.end() && wc != wm.end() &&
+      nlohmann::json::parse(gc->second, nullptr, false) != nlohmann::json::parse(wc->second, nullptr, false))
+    throw Error(golden.path() + ": a golden of another configuration than " + weights.path() +
+                " (their imutext.config differ)");
+  const auto gd = gm.find("imutext.weights_digest");
+  if (gd == gm.end()) return;
+  const std::string d = weights_digest(weights);
+  if (gd->second != d)
+    throw Error(golden.path() + ": a golden of other weights: its imutext.weights_digest " +
+                quote(gd->second.substr(0, 16)) + "… is not the digest of " + weights.path() + " (" + d.substr(0, 16) +
+                "…)");
 }
 
 Precision golden_precision(const SafeTensors& golden) {

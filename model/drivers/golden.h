@@ -64,6 +64,12 @@ std::vector<NamedTensor> window_output_tensors(const Config& cfg, const WindowOu
 // taken from out as they are (nothing is smoothed here), and sim [windows].
 std::vector<NamedTensor> sequence_output_tensors(const Config& cfg, const SequenceOutputs& out);
 
+// A golden made for other weights is named as such, not as a table of failures: its
+// configuration (imutext.config) and the digest of its weights (imutext.weights_digest,
+// export.py) against the weights file's. A golden without a digest is checked by
+// configuration only.
+void check_golden_for(const SafeTensors& weights, const SafeTensors& golden);
+
 // Runs an engine on the golden's inputs and compares every tensor in the golden except
 // the inputs (outputs and every traced intermediate); also checks SPEC §1
 // normalisation (imu_raw → imu). A golden tensor the engine did not produce fails.

@@ -52,6 +52,24 @@ bool is_clip(std::string_view name) { return name.starts_with(kClipPrefix); }
 // +0.5 MB peak in `imutext info` of base online).
 constexpr size_t kChunkBytes = size_t{1} << 16;
 
+// SHA-256 of the stored bytes of the tensors `pick` takes, in name order (SPEC §5's
+// CLIP digest; a golden's weights digest), read in chunks so no page stays resident.
+template <class Pick>
+std::string tensors_digest(const SafeTensors& file, Pick pick) {
+  Sha256 h;
+  std::vector<std::byte> part(kChunkBytes);
+  for (const auto& n : file.names()) {  // sorted by name
+    if (!pick(n)) continue;
+    const TensorInfo& t = file.info(n);
+    for (size_t at = 0; at < t.end - t.begin; at += part.size()) {
+      const std::span<std::byte> p(part.data(), std::min(part.size(), t.end - t.begin - at));
+      file.read(n, at, p);
+      h.update(p);
+    }
+  }
+  return h.hex_digest();
+}
+
 // "'a', 'b', 'c' and 7 more": lists in error messages stay readable.
 std::string name_list(const std::vector<std::string>& names, size_t cap = 10) {
   std::string s;
@@ -298,24 +316,15 @@ Model bind_model(const SafeTensors& file, std::shared_ptr<const SafeTensors> kee
   m.path = path;
   m.config = Config::from_json(file.metadata_value("imutext.config"), path);
   m.params = keep ? Params::bind(std::move(keep), m.config) : Params::bind(file, m.config);
-  if (m.params.has_clip()) {
-    Sha256 h;
-    std::vector<std::byte> part(kChunkBytes);
-    for (const auto& n : file.names()) {  // sorted by name, as SPEC §5 asks
-      if (!is_clip(n)) continue;
-      const TensorInfo& t = file.info(n);
-      for (size_t at = 0; at < t.end - t.begin; at += part.size()) {
-        const std::span<std::byte> p(part.data(), std::min(part.size(), t.end - t.begin - at));
-        file.read(n, at, p);
-        h.update(p);
-      }
-    }
-    m.clip_digest = h.hex_digest();
-  }
+  if (m.params.has_clip()) m.clip_digest = tensors_digest(file, is_clip);
   return m;
 }
 
 }  // namespace
+
+std::string weights_digest(const SafeTensors& file) {
+  return tensors_digest(file, [](const std::string&) { return true; });
+}
 
 Model Model::load(const std::string& path) {
   auto file = std::make_shared<const SafeTensors>(SafeTensors::open(path));

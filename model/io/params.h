@@ -84,6 +84,10 @@ class Params {
 // A loaded weights file: checks "imutext.format" == "1", parses "imutext.config",
 // binds the parameters, and keeps the SHA-256 digest of the raw text.clip.* bytes
 // (name order) for bank checks (SPEC §5). Read-only after load: sessions share it.
+// SHA-256 (hex) of every tensor's stored bytes, in name order: a golden records the one
+// of its weights (export.py's imutext.weights_digest), so another model's is named.
+std::string weights_digest(const SafeTensors& file);
+
 struct Model {
   std::string path;
   Config config;

@@ -38,6 +38,7 @@ void print_diffs(const std::vector<TensorDiff>& diffs) {
 int cmd_validate(const Args& a) {
   const Model model = Model::load(a.need("weights"));
   const SafeTensors golden = SafeTensors::open(a.need("golden"));
+  check_golden_for(SafeTensors::open(a.need("weights")), golden);
   const std::string engine = engine_option(a);
   const CompileOptions opt = compile_options(a);
   const auto diffs = engine == "plain" ? validate_plain(model, golden)

@@ -209,6 +209,19 @@ def self_check(model, inputs, golden, cfg, precision="fp32", spread=None, tolera
     return failures
 
 
+def weights_digest(state_dict, dtype):
+    """SHA-256 (hex) of every tensor's bytes as the weights file stores them (`dtype`,
+    little-endian), in name order: what `imutext validate` recomputes from the file to
+    tell a golden of other weights (model/io/params.h, weights_digest)."""
+    h = hashlib.sha256()
+    for name in sorted(state_dict):
+        t = state_dict[name].detach().to(dtype).contiguous()
+        if dtype == torch.bfloat16:
+            t = t.view(torch.int16)
+        h.update(t.numpy().tobytes())
+    return h.hexdigest()
+
+
 def attention_stats(probs):
     """Per attention module: mean normalised entropy H/log(n) over query rows (n =
     keys with non-zero weight; rows with n = 1 skipped) and mean max weight."""
@@ -277,6 +290,7 @@ def export(a):
     if a.out_weights:
         safetensors_io.save(a.out_weights, {k: v.to(wdtype) for k, v in model.state_dict().items()}, meta)
     gmeta = dict(meta)
+    gmeta["imutext.weights_digest"] = weights_digest(model.state_dict(), wdtype)
     gmeta["imutext.golden"] = json.dumps({"config": a.config, "variant": a.variant, "init": a.init,
                                           "seed": a.seed, "weights_dtype": a.dtype, "labels": texts,
                                           "precision": a.precision})
