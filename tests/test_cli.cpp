@@ -253,6 +253,18 @@ TEST(Cli, UsageErrorsAreOneLineAndSuggest) {
   }
 }
 
+// A label the bank lacks, with no tokenizer to encode it: the message names the labels
+// file as well as the label (issue 33 item 12).
+TEST(Cli, LabelErrorsNameTheLabelsFile) {
+  if (!have("trained_offline.safetensors") || !have("heldout/imu.safetensors")) GTEST_SKIP() << "no trained files";
+  const std::string labels = tmp("unknown_label.json");
+  std::ofstream(labels) << R"([{"text": "juggle three balls", "group": 0}])";
+  fails("run --mode offline --weights " + kDir + "/trained_offline.safetensors --bank " + kDir +
+            "/trained_offline.bank.safetensors --input " + kDir + "/heldout/imu.safetensors --output " +
+            tmp("unknown_label_out.safetensors") + " --labels " + labels,
+        labels + ": label 'juggle three balls' is not in the label bank");
+}
+
 TEST(Cli, RunStreamsSampleAgainstReference) {
   if (!have("sample_imu.ref.tiny_online_default.safetensors")) GTEST_SKIP() << "no sample reference";
   const std::string out = tmp("stream_out.safetensors");

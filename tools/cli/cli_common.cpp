@@ -219,7 +219,13 @@ void resolve_label_features(const Model& model, const Args& a, std::vector<Seque
   std::unique_ptr<ClipTokenizer> tok;
   if (a.has("bank")) bank = std::make_unique<LabelBank>(LabelBank::load(a.opt.at("bank"), model));
   if (a.has("vocab")) tok = std::make_unique<ClipTokenizer>(ClipTokenizer::from_gz(a.opt.at("vocab")));
-  const LabelEncoder::Stats st = resolve_label_texts(model, labels, tok.get(), bank.get(), threads);
+  LabelEncoder::Stats st;
+  try {
+    st = resolve_label_texts(model, labels, tok.get(), bank.get(), threads);
+  } catch (const Error& e) {  // the labels' file, when they came from one
+    if (!a.has("labels")) throw;
+    throw Error(display_path(a.opt.at("labels")) + ": " + e.what());
+  }
   std::printf("labels    %zu texts: %ld from the bank, %ld through the CLIP tower\n", texts,
               static_cast<long>(st.bank_hits), static_cast<long>(st.tower_labels));
 }
