@@ -22,6 +22,7 @@
 #include "model/drivers/stream.h"
 #include "model/graph/session.h"
 #include "model/io/params.h"
+#include "model/io/quote.h"
 #include "model/text/bank.h"
 #include "model/text/text.h"
 #include "model/text/tokenizer.h"
@@ -88,19 +89,19 @@ struct PyModel {
 
 Isa isa_from(const std::optional<std::string>& name) {
   if (!name) return best_isa();
-  for (Isa i : {Isa::kScalar, Isa::kAvx2, Isa::kAvx512})
-    if (*name == isa_name(i)) {
-      if (!isa_supported(i)) throw py::value_error("isa: this machine cannot run " + *name + " code");
-      return i;
-    }
-  throw py::value_error("isa: expected 'scalar', 'avx2' or 'avx512', got '" + *name + "'");
+  const auto i = parse_isa(*name);
+  if (!i) throw py::value_error(std::string("isa: expected ") + kIsaNames + ", got " + quote(*name));
+  if (!isa_supported(*i)) throw py::value_error("isa: this machine cannot run " + *name + " code");  // a known name
+  return *i;
 }
 
 // "fp32" | "bf16" (SPEC §10), else ValueError naming the argument.
 Precision precision_from(const std::string& p) {
-  if (p == "fp32") return Precision::kF32;
-  if (p == "bf16") return Precision::kBf16;
-  throw py::value_error("precision: expected 'fp32' or 'bf16', got '" + p + "'");
+  try {
+    return parse_precision(p, "precision");  // the CLI's parser (model/graph/plan.h)
+  } catch (const Error& e) {
+    throw py::value_error(e.what());
+  }
 }
 
 // Offline window labels from a dict {"group": int32 [N], "time": float32 [N], and

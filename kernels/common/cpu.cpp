@@ -66,6 +66,12 @@ std::string_view isa_name(Isa isa) {
   return "?";
 }
 
+std::optional<Isa> parse_isa(std::string_view name) {
+  for (Isa i : kAllIsas)
+    if (name == isa_name(i)) return i;
+  return std::nullopt;
+}
+
 namespace {
 
 Isa widest() {
@@ -78,15 +84,12 @@ Isa choose() {
   const Isa w = widest();
   const char* env = std::getenv("IMUTEXT_ISA");
   if (!env || !*env) return w;
-  const std::string_view s = env;
-  for (Isa i : kAllIsas) {
-    if (s != isa_name(i)) continue;
-    if (isa_supported(i)) return i;
+  if (const auto i = parse_isa(env)) {
+    if (isa_supported(*i)) return *i;
     std::fprintf(stderr, "imutext: IMUTEXT_ISA=%s is not supported here, using %s\n", env, isa_name(w).data());
     return w;
   }
-  std::fprintf(stderr, "imutext: unknown IMUTEXT_ISA=%s (scalar|avx2|avx512|neon), using %s\n", env,
-               isa_name(w).data());
+  std::fprintf(stderr, "imutext: unknown IMUTEXT_ISA (%s), using %s\n", kIsaNames, isa_name(w).data());
   return w;
 }
 

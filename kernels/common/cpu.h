@@ -6,6 +6,7 @@
 // model chooses one Isa (best_isa() by default) and resolves <family>_variant(isa) once
 // per op; isa_supported() says whether a variant may run on this machine.
 #include <cstdint>
+#include <optional>
 #include <string_view>
 
 namespace imutext {
@@ -46,5 +47,9 @@ bool has_avx512_bf16();
 Isa best_isa();
 
 std::string_view isa_name(Isa isa);  // "scalar", "avx2", "avx512", "neon"
+// The Isa of that name, or nullopt: the one parser of --isa (CLI), isa= (Python) and
+// IMUTEXT_ISA. kIsaNames lists the names for messages.
+std::optional<Isa> parse_isa(std::string_view name);
+inline constexpr const char* kIsaNames = "scalar, avx2, avx512 or neon";
 
 }  // namespace imutext

@@ -127,8 +127,15 @@ class BadArguments(unittest.TestCase):
             err = np.abs(out[name] - ref).max() / np.abs(ref).max()
             self.assertLess(err, 5e-3, name)
         self.assertFalse(np.array_equal(out["head.out"], fp["head.out"]))  # it is not the fp32 run
-        with self.assertRaisesRegex(ValueError, "precision"):
+        with self.assertRaisesRegex(ValueError, "precision must be fp32 or bf16, got 'fp64'"):
             imutext.Session(self.model, precision="fp64")
+        # The one ISA parser (kernels/common/cpu.h) the CLI and IMUTEXT_ISA use: neon is a
+        # name it knows (this machine may not run it), a typo lists every name.
+        with self.assertRaisesRegex(ValueError, r"isa: expected scalar, avx2, avx512 or neon, got 'avx5l2'"):
+            imutext.Model.load(str(WEIGHTS / "tiny_online_default.safetensors"), isa="avx5l2")
+        if imutext.Model.load(str(WEIGHTS / "tiny_online_default.safetensors")).isa != "neon":
+            with self.assertRaisesRegex(ValueError, "this machine cannot run neon code"):
+                imutext.Model.load(str(WEIGHTS / "tiny_online_default.safetensors"), isa="neon")
         with self.assertRaisesRegex(imutext.Error, "no_such_file.safetensors"):
             imutext.Model.load("no_such_file.safetensors")
 

@@ -184,12 +184,10 @@ std::string engine_option(const Args& a) {
 Isa isa_option(const Args& a) {
   if (!a.has("isa")) return best_isa();
   const std::string& v = a.opt.at("isa");
-  for (Isa i : kAllIsas) {
-    if (v != isa_name(i)) continue;
-    if (!isa_supported(i)) throw Error("--isa " + v + ": this machine cannot run " + v + " code");  // v: a known name
-    return i;
-  }
-  throw Error("--isa must be scalar, avx2, avx512 or neon, got " + quote(v));
+  const auto i = parse_isa(v);
+  if (!i) throw Error(std::string("--isa must be ") + kIsaNames + ", got " + quote(v));
+  if (!isa_supported(*i)) throw Error("--isa " + v + ": this machine cannot run " + v + " code");  // a known name
+  return *i;
 }
 
 CompileOptions compile_options(const Args& a) {
