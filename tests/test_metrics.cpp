@@ -153,6 +153,26 @@ std::string write_truth(const std::string& name, const SafeTensors& ref, int64_t
   return path;
 }
 
+// imutext eval of the tiny online model on the sample against `truth`: its last line.
+struct EvalLine {
+  double sip = -1, ang = -1, pos = -1, jitter = -1;
+  std::string out;
+};
+EvalLine eval_sample(const std::string& truth) {
+  const auto r = sh("eval --weights " + kDir + "/tiny_online_default.safetensors --input " + kDir +
+                    "/sample_imu.safetensors --truth " + truth + " --threads 1");
+  EvalLine e;
+  e.out = r.out;
+  EXPECT_EQ(r.code, 0) << r.out;
+  const size_t at = r.out.rfind("sip_deg=");
+  if (at == std::string::npos) return e;
+  EXPECT_EQ(std::sscanf(r.out.c_str() + at, "sip_deg=%lf ang_deg=%lf pos_cm=%lf jitter=%lf", &e.sip, &e.ang, &e.pos,
+                        &e.jitter),
+            4)
+      << r.out;
+  return e;
+}
+
 TEST(EvalCli, TruthEqualToTheReferencePredictionGivesZeroErrors) {
   if (!cli::have("sample_imu.ref.tiny_online_default.safetensors")) GTEST_SKIP() << "no stream reference";
   // The PyTorch stream driver's output for the sample sequence, taken as the truth: the
@@ -160,13 +180,9 @@ TEST(EvalCli, TruthEqualToTheReferencePredictionGivesZeroErrors) {
   const SafeTensors ref = SafeTensors::open(kDir + "/sample_imu.ref.tiny_online_default.safetensors");
   const int64_t L = ref.info("rot6d").shape[0];
   const std::string truth = write_truth("ref_truth.safetensors", ref, L);
-  const auto r = sh("eval --weights " + kDir + "/tiny_online_default.safetensors --input " + kDir +
-                    "/sample_imu.safetensors --truth " + truth + " --threads 1");
-  ASSERT_EQ(r.code, 0) << r.out;
-  double sip = -1, ang = -1, pos = -1, jit = -1;
-  const auto last = r.out.substr(r.out.rfind("sip_deg="));
-  ASSERT_EQ(std::sscanf(last.c_str(), "sip_deg=%lf ang_deg=%lf pos_cm=%lf jitter=%lf", &sip, &ang, &pos, &jit), 4)
-      << r.out;
+  const EvalLine e = eval_sample(truth);
+  const double sip = e.sip, ang = e.ang, pos = e.pos, jit = e.jitter;
+  const auto& r = e;
   EXPECT_LT(sip, 0.05) << r.out;
   EXPECT_LT(ang, 0.05) << r.out;
   EXPECT_LT(pos, 1e-3) << r.out;
@@ -217,16 +233,10 @@ TEST(EvalCli, ErrorsKnownByConstruction) {
   w.add_i32("kind", {L}, std::vector<int32_t>(L, 0));
   const std::string truth = tmp("known_truth.safetensors");
   w.write(truth);
-  const auto r = sh("eval --weights " + kDir + "/tiny_online_default.safetensors --input " + kDir +
-                    "/sample_imu.safetensors --truth " + truth + " --threads 1");
-  ASSERT_EQ(r.code, 0) << r.out;
-  double sip = -1, ang = -1, p = -1, jit = -1;
-  const auto last = r.out.substr(r.out.rfind("sip_deg="));
-  ASSERT_EQ(std::sscanf(last.c_str(), "sip_deg=%lf ang_deg=%lf pos_cm=%lf jitter=%lf", &sip, &ang, &p, &jit), 4)
-      << r.out;
-  EXPECT_NEAR(sip, 20.0, 0.05) << r.out;
-  EXPECT_NEAR(ang, 80.0 / 15, 0.05) << r.out;
-  EXPECT_NEAR(p, 9.0 / 15, 2e-3) << r.out;
+  const EvalLine e = eval_sample(truth);
+  EXPECT_NEAR(e.sip, 20.0, 0.05) << e.out;
+  EXPECT_NEAR(e.ang, 80.0 / 15, 0.05) << e.out;
+  EXPECT_NEAR(e.pos, 9.0 / 15, 2e-3) << e.out;
 }
 
 TEST(EvalCli, Errors) {
