@@ -228,6 +228,23 @@ TEST(Recording, CliReadsCsvByContentAndEvalTakesIt) {
     ASSERT_EQ(r.code, 0) << name << "\n" << r.out;
     EXPECT_EQ(SafeTensors::open(tmp(name + ".out")).to_f32("head.out"), want) << name;
   }
+  // A reading refused midway (frame 200's rotation is no rotation): named by line and
+  // column in a CSV (its rows are all checked before any output is made), by frame in a
+  // safetensors input, found while streaming: no half-written output is left behind.
+  std::vector<float> bad = raw;
+  bad[(200 * 6 + 2) * 12 + 3] = 5;
+  write_csv(tmp("bad_midway.csv"), bad, L);
+  SafeTensorsWriter bw;
+  bw.add_f32("imu_raw", {L, 6, 12}, bad);
+  bw.write(tmp("bad_midway.safetensors"));
+  for (const std::string in : {"bad_midway.csv", "bad_midway.safetensors"}) {
+    std::filesystem::remove(tmp("bad_midway.out"));
+    r = sh("run --threads 1 --weights " + w + " --input " + tmp(in) + " --output " + tmp("bad_midway.out"));
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_NE(r.out.find(in.ends_with(".csv") ? "line 1204, columns r00" : "frame 200, sensor 2"), std::string::npos)
+        << r.out;  // the header, then 6 rows a frame
+    EXPECT_FALSE(std::filesystem::exists(tmp("bad_midway.out"))) << in;
+  }
   if (!have("heldout/truth.safetensors")) return;
   const SafeTensors h = SafeTensors::open(kDir + "/heldout/imu.safetensors");
   write_csv(tmp("heldout.csv"), h.to_f32("imu_raw"), h.info("imu_raw").shape[0]);

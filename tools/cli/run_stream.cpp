@@ -133,12 +133,19 @@ int run_streamed(const Args& a, const Model& model, std::shared_ptr<const Compil
     const int64_t ran = stream.windows() - before;
     for (int64_t k = 0; k < ran; ++k) times.add(ms / static_cast<double>(ran));
   };
-  for_each_input_frame(input, cfg, [&](int64_t t, const float* imu) {
-    put(root, t, imu + 3);  // the pelvis sensor's rotation (SPEC §1 keeps R_root), for `export`
-    timed([&] { stream.push_normalized(imu); });
-  });
-  timed([&] { stream.finish(); });
-  file.close();
+  try {
+    for_each_input_frame(input, cfg, [&](int64_t t, const float* imu) {
+      put(root, t, imu + 3);  // the pelvis sensor's rotation (SPEC §1 keeps R_root), for `export`
+      timed([&] { stream.push_normalized(imu); });
+    });
+    timed([&] { stream.finish(); });
+    file.close();
+  } catch (...) {
+    // A bad frame found midway (the CSV counting pass checks rows, not every reading):
+    // no half-written file, whose unwritten rows would read as zeros, is left behind.
+    std::remove(out_path.c_str());
+    throw;
+  }
 
   std::printf("model     %s (online)\n", model.path.c_str());
   std::printf("frames    %ld\n", static_cast<long>(L));
