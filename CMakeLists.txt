@@ -133,6 +133,7 @@ if(IMUTEXT_BUILD_PYTHON)
   set_target_properties(imutext_python PROPERTIES OUTPUT_NAME imutext LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
   target_compile_options(imutext_python PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
   target_link_libraries(imutext_python PRIVATE imutext)
+  target_compile_definitions(imutext_python PRIVATE IMUTEXT_VERSION="${PROJECT_VERSION}")
   # Debian's python3 looks in <prefix>/lib/python3/dist-packages (e.g. /usr/local).
   install(TARGETS imutext_python LIBRARY DESTINATION lib/python3/dist-packages)
 else()

@@ -341,6 +341,7 @@ py::dict smpl_pose(const PyModel& m, const py::handle& rotmat, const py::handle&
 
 PYBIND11_MODULE(imutext, m) {
   m.doc() = "imutext: sparse-IMU motion reconstruction (SPEC.md), numpy in and out";
+  m.attr("__version__") = IMUTEXT_VERSION;  // CMakeLists.txt's project version, as `imutext --version`
   py::register_exception<Error>(m, "Error", PyExc_RuntimeError);
 
   py::class_<PyModel>(m, "Model")

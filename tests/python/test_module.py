@@ -170,6 +170,12 @@ class BadArguments(unittest.TestCase):
                                                           "time": g["label_time"].numpy()})
 
 
+class Version(unittest.TestCase):
+    def test_version_is_the_clis(self):
+        out = subprocess.run([CLI, "--version"], check=True, capture_output=True, text=True).stdout
+        self.assertEqual(out.strip(), f"imutext {imutext.__version__}")
+
+
 class ArgumentSweep(unittest.TestCase):
     """Seeded random arguments into every entry point (shapes, dtypes, layouts, values
     with NaN, Inf, huge and non-rotation entries, None, lists, strings): each call
