@@ -245,6 +245,13 @@ TEST(Recording, CliReadsCsvByContentAndEvalTakesIt) {
         << r.out;  // the header, then 6 rows a frame
     EXPECT_FALSE(std::filesystem::exists(tmp("bad_midway.out"))) << in;
   }
+  // /dev/null takes a streamed output, and a midway error leaves it alone (only a file
+  // the run made is removed).
+  r = sh("run --threads 1 --weights " + w + " --input " + kDir + "/sample_imu.safetensors --output /dev/null");
+  EXPECT_EQ(r.code, 0) << r.out;
+  r = sh("run --threads 1 --weights " + w + " --input " + tmp("bad_midway.safetensors") + " --output /dev/null");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(std::filesystem::is_character_file("/dev/null"));
   if (!have("heldout/truth.safetensors")) return;
   const SafeTensors h = SafeTensors::open(kDir + "/heldout/imu.safetensors");
   write_csv(tmp("heldout.csv"), h.to_f32("imu_raw"), h.info("imu_raw").shape[0]);

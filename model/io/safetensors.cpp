@@ -590,7 +590,9 @@ struct SafeTensorsRowWriter::Impl {
   std::map<std::string, Tensor> tensors;
   static constexpr size_t kBufBytes = 1 << 16;
   void fail(const std::string& what) const {
-    throw Error(path + ": cannot write: " + what + ": " + std::strerror(errno));
+    const int e = errno;
+    throw Error(path + ": cannot write: " + what + ": " + std::strerror(e) +
+                (e == ESPIPE ? " (rows are written in place: give a file, not a pipe)" : ""));
   }
   void flush(Tensor& t) {
     const size_t bytes = t.buf.size() * sizeof(float);
@@ -626,7 +628,10 @@ SafeTensorsRowWriter::SafeTensorsRowWriter(const std::string& path, const Shapes
   const uint64_t n = text.size();
   if (::pwrite(m.fd, &n, 8, 0) != 8 || ::pwrite(m.fd, text.data(), text.size(), 8) != static_cast<ssize_t>(text.size()))
     m.fail("the header");
-  if (::ftruncate(m.fd, static_cast<off_t>(offset)) != 0) m.fail("ftruncate");
+  // Sized up front when it is a file (/dev/null, say, is written as it is).
+  struct stat st {};
+  if (::fstat(m.fd, &st) == 0 && S_ISREG(st.st_mode) && ::ftruncate(m.fd, static_cast<off_t>(offset)) != 0)
+    m.fail("ftruncate");
 }
 
 SafeTensorsRowWriter::~SafeTensorsRowWriter() {

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 #include <random>
 #include <string>
@@ -142,8 +143,10 @@ int run_streamed(const Args& a, const Model& model, std::shared_ptr<const Compil
     file.close();
   } catch (...) {
     // A bad frame found midway (the CSV counting pass checks rows, not every reading):
-    // no half-written file, whose unwritten rows would read as zeros, is left behind.
-    std::remove(out_path.c_str());
+    // no half-written file, whose unwritten rows would read as zeros, is left behind
+    // (a file only: --output /dev/null stays).
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(out_path, ec)) std::filesystem::remove(out_path, ec);
     throw;
   }
 
