@@ -28,6 +28,13 @@ Sample sample() {
   return {in.to_f32("imu_raw"), in.info("imu_raw").shape[0]};
 }
 
+// Frames [first, first + n) of the sample, normalised by the C API.
+std::vector<float> normalized(const imutext_model* m, const Sample& s, int64_t first, int64_t n) {
+  std::vector<float> imu(static_cast<size_t>(n) * 72);
+  EXPECT_EQ(imutext_normalize(m, s.raw.data() + first * 72, n, imu.data()), IMUTEXT_OK) << imutext_last_error();
+  return imu;
+}
+
 bool says_the_rule(const char* msg) {
   return std::string(msg).find("used by one thread at a time") != std::string::npos;
 }
@@ -140,10 +147,7 @@ TEST(CApiThreads, TwoThreadsOnOneSessionNeverGetAWrongWindow) {
   imutext_model* m = nullptr;
   ASSERT_EQ(imutext_model_load((kDir + "/tiny_online_default.safetensors").c_str(), &m), IMUTEXT_OK);
   const Sample s = sample();
-  std::vector<float> imu(80 * 72);
-  ASSERT_EQ(imutext_normalize(m, s.raw.data(), 80, imu.data()), IMUTEXT_OK);
-  std::vector<float> imu2(80 * 72);
-  ASSERT_EQ(imutext_normalize(m, s.raw.data() + 100 * 72, 80, imu2.data()), IMUTEXT_OK);
+  const std::vector<float> imu = normalized(m, s, 0, 80), imu2 = normalized(m, s, 100, 80);
   for (int threads : {1, 2}) {
     imutext_session* sess = nullptr;
     ASSERT_EQ(imutext_session_create(m, threads, &sess), IMUTEXT_OK);
@@ -182,8 +186,7 @@ TEST(CApiThreads, RunSequenceChecksCapacities) {
   imutext_model* m = nullptr;
   ASSERT_EQ(imutext_model_load((kDir + "/tiny_online_default.safetensors").c_str(), &m), IMUTEXT_OK);
   const Sample s = sample();
-  std::vector<float> imu(s.raw.size());
-  ASSERT_EQ(imutext_normalize(m, s.raw.data(), s.L, imu.data()), IMUTEXT_OK);
+  const std::vector<float> imu = normalized(m, s, 0, s.L);
   imutext_session* sess = nullptr;
   ASSERT_EQ(imutext_session_create(m, 1, &sess), IMUTEXT_OK);
   std::vector<float> head(80 * 138 + 1, -7.f);  // room for 80 frames (and a sentinel)
