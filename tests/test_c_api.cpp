@@ -541,6 +541,22 @@ TEST(CApi, RecordingsAndCalibration) {
   EXPECT_NEAR(body[0], (a[0] + 0.f) * 9.80665f, 1e-4);
   EXPECT_EQ(imutext_calibrate_recording(raw.data(), 3, IMUTEXT_ACC_MS2, IMUTEXT_ACC_GLOBAL, 4, nullptr, whole.data()),
             IMUTEXT_ERROR);
+  // A vendor's world (SPEC §7): ENU with the subject facing north (90° from east) takes
+  // north to W's forward +z, up (+z) to +y and west (the subject's left) to +x.
+  float Rw[9];
+  ASSERT_EQ(imutext_vendor_world("enu", 90, Rw), IMUTEXT_OK);
+  const float want_w[9] = {-1, 0, 0, 0, 0, 1, 0, 1, 0};
+  for (int i = 0; i < 9; ++i) EXPECT_NEAR(Rw[i], want_w[i], 1e-7) << i;
+  // NED facing east: 90° counterclockwise from north seen from above is west, so facing
+  // east is −90°; east (+y) becomes +z, up (−z) +y, north (the left) +x.
+  ASSERT_EQ(imutext_vendor_world("ned", -90, Rw), IMUTEXT_OK);
+  const float want_ned[9] = {1, 0, 0, 0, 0, -1, 0, 1, 0};
+  for (int i = 0; i < 9; ++i) EXPECT_NEAR(Rw[i], want_ned[i], 1e-7) << i;
+  EXPECT_EQ(imutext_vendor_world("xyz\n", 0, Rw), IMUTEXT_ERROR);
+  EXPECT_NE(std::string(imutext_last_error()).find("world frame 'xyz\\x0a' is not one of w, enu, nwu, ned"),
+            std::string::npos)
+      << imutext_last_error();
+  EXPECT_EQ(imutext_vendor_world("enu", std::nan(""), Rw), IMUTEXT_ERROR);
   imutext_calibration* bad = nullptr;
   EXPECT_EQ(imutext_calibration_create(7, IMUTEXT_ACC_GLOBAL, &bad), IMUTEXT_ERROR);
   EXPECT_EQ(bad, nullptr);

@@ -118,6 +118,8 @@ TEST(CApiNull, EveryRequiredPointerIsChecked) {
       {"imutext_calibrate_recording", "body",
        [&] { return imutext_calibrate_recording(F, 1, 0, 0, 0, nullptr, nullptr); }},
       {"imutext_calibration_create", "out", [&] { return imutext_calibration_create(0, 0, nullptr); }},
+      {"imutext_vendor_world", "world", [&] { return imutext_vendor_world(nullptr, 0, O); }},
+      {"imutext_vendor_world", "R_wi", [&] { return imutext_vendor_world("enu", 0, nullptr); }},
       {"imutext_calibration_align_world", "c", [&] { return imutext_calibration_align_world(nullptr, F + 3, F + 3); }},
       {"imutext_calibration_align_world", "R_is", [&] { return imutext_calibration_align_world(cal, nullptr, F + 3); }},
       {"imutext_calibration_align_world", "R_ws_known",

@@ -336,6 +336,89 @@ TEST(Recording, CliCalibrateTposeRecoversTheBodyFrames) {
   EXPECT_GT(compare_tensor("head.out", {L, 138}, u.data(), y.data(), static_cast<int64_t>(y.size())).rel_err, 1e-2);
 }
 
+// SPEC §7: a recording's world enters W only through the world alignment. The held-out
+// sequence (W: y up, its T-pose facing +z, random device mountings) re-expressed in a
+// vendor's z-up world with the subject facing an arbitrary direction — every device
+// orientation R_IS = R_IW · R_WS and every free acceleration a_I = R_IW · a_W, written
+// as a CSV — must give, through the CSV reader, --world/--facing and --calibrate-tpose,
+// the outputs of the W-frame input (within 1e-4). R_IW is written here column by column
+// from the frame's definition (W's left, up, forward in I), not by vendor_world.
+TEST(Recording, VendorWorldWithAnyHeadingEqualsTheWFrameInput) {
+  if (!have("heldout/imu.safetensors")) GTEST_SKIP() << "no heldout";
+  const SafeTensors h = SafeTensors::open(kDir + "/heldout/imu.safetensors");
+  const auto raw = h.to_f32("imu_raw");
+  const int64_t L = h.info("imu_raw").shape[0];
+  const std::string wt = kDir + "/trained_online.safetensors";
+  auto r = sh("run --threads 1 --weights " + wt + " --input " + kDir +
+              "/heldout/imu.safetensors --calibrate-tpose 1 --output " + tmp("w.safetensors"));
+  ASSERT_EQ(r.code, 0) << r.out;
+  const SafeTensors want = SafeTensors::open(tmp("w.safetensors"));
+  struct Case {
+    const char* world;
+    double facing;  // degrees, counterclockwise seen from above, from the frame's x axis
+  };
+  for (const Case c : {Case{"enu", 123.0}, Case{"nwu", -41.5}, Case{"ned", 207.0}}) {
+    const double a = c.facing * M_PI / 180, ca = std::cos(a), sa = std::sin(a);
+    // z up (enu, nwu): forward (cos, sin, 0), left = up × forward = (−sin, cos, 0).
+    // z down (ned; counterclockwise from above is toward −y): forward (cos, −sin, 0),
+    // up (0, 0, −1), left = up × forward = (−sin, −cos, 0).
+    const bool down = std::string(c.world) == "ned";
+    const double left[3] = {-sa, down ? -ca : ca, 0}, up[3] = {0, 0, down ? -1.0 : 1.0},
+                 fwd[3] = {ca, down ? -sa : sa, 0};
+    double R_iw[9];  // columns: W's x (left), y (up), z (forward) in I
+    for (int i = 0; i < 3; ++i) R_iw[i * 3] = left[i], R_iw[i * 3 + 1] = up[i], R_iw[i * 3 + 2] = fwd[i];
+    std::vector<float> vendor(raw.size());
+    for (int64_t k = 0; k < L * 6; ++k) {
+      const float* x = raw.data() + k * 12;
+      float* v = vendor.data() + k * 12;
+      for (int i = 0; i < 3; ++i) {
+        double acc = 0;
+        for (int j = 0; j < 3; ++j) acc += R_iw[i * 3 + j] * x[j];
+        v[i] = static_cast<float>(acc);
+        for (int col = 0; col < 3; ++col) {
+          double e = 0;
+          for (int j = 0; j < 3; ++j) e += R_iw[i * 3 + j] * x[3 + j * 3 + col];
+          v[3 + i * 3 + col] = static_cast<float>(e);
+        }
+      }
+    }
+    const std::string csv = tmp(std::string("vendor_") + c.world + ".csv");
+    write_csv(csv, vendor, L);
+    const std::string run = "run --threads 1 --weights " + wt + " --input " + csv + " --calibrate-tpose 1 --world " +
+                            c.world + " --output " + tmp("vendor.safetensors");
+    char facing[32];
+    std::snprintf(facing, sizeof facing, " --facing %.17g", c.facing);
+    r = sh(run + facing);
+    ASSERT_EQ(r.code, 0) << r.out;
+    const SafeTensors got = SafeTensors::open(tmp("vendor.safetensors"));
+    for (const char* nm : {"head.out", "rotmat", "sigma", "root_rotmat"}) {
+      const auto x = got.to_f32(nm), y = want.to_f32(nm);
+      const auto d = compare_tensor(nm, want.info(nm).shape, x.data(), y.data(), static_cast<int64_t>(y.size()));
+      EXPECT_LT(d.rel_err, 1e-4) << c.world << " " << nm;
+    }
+    // Taking the vendor's world as W, or the right frame facing the wrong way, gives a
+    // body the model never saw: the outputs differ by far more than the tolerance.
+    for (const std::string wrong : {std::string(" --facing 0"), std::string(facing) + " --world w"}) {
+      r = sh(run + wrong);
+      ASSERT_EQ(r.code, 0) << r.out;
+      const auto x = SafeTensors::open(tmp("vendor.safetensors")).to_f32("head.out"), y = want.to_f32("head.out");
+      EXPECT_GT(compare_tensor("head.out", want.info("head.out").shape, x.data(), y.data(),
+                               static_cast<int64_t>(y.size())).rel_err, 1e-2) << c.world << wrong;
+    }
+  }
+  // What the options refuse, naming the problem.
+  r = sh("run --threads 1 --weights " + wt + " --input " + tmp("vendor_enu.csv") +
+         " --calibrate-tpose 1 --world 'e<n>u' --output " + tmp("x.safetensors"));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("world frame 'e<n>u' is not one of w, enu, nwu, ned"), std::string::npos) << r.out;
+  r = sh("run --threads 1 --weights " + wt + " --input " + tmp("vendor_enu.csv") +
+         " --calibrate-tpose 1 --world enu --facing north --output " + tmp("x.safetensors"));
+  EXPECT_NE(r.out.find("--facing must be a number of degrees, got 'north'"), std::string::npos) << r.out;
+  r = sh("run --threads 1 --weights " + wt + " --input " + tmp("vendor_enu.csv") + " --world enu --output " +
+         tmp("x.safetensors"));
+  EXPECT_NE(r.out.find("give --calibrate-tpose too"), std::string::npos) << r.out;
+}
+
 // SMPL motion on hand-made cases: one regressed joint rotated, the rest identity.
 TEST(Smpl, HandComputedPoseTranslationAndBvh) {
   Config cfg;
@@ -357,13 +440,36 @@ TEST(Smpl, HandComputedPoseTranslationAndBvh) {
   for (int j : {1, 2, 3}) EXPECT_NEAR(std::abs(aa[j * 3]) + std::abs(aa[j * 3 + 1]) + std::abs(aa[j * 3 + 2]), 0, 1e-9);
   for (int j : {7, 8, 10, 11, 20, 21, 22, 23})  // unobserved: identity relative to the parent
     for (int i = 0; i < 3; ++i) EXPECT_EQ(aa[j * 3 + i], 0.f) << j;
-  // Translation: p(1) = R_root(0) · (0.6, 0, 0) / 60 = (0, 0, −0.01).
+  // Start: the pelvis at the rest height over the origin; SMPL's lowest rest joint is the
+  // right foot, 0.09051332 + 0.38368791 + 0.4200455 + 0.06210566 m below it (kOffset's
+  // y column; the left foot is 0.9559 m down). Translation: p(1) = p(0) + R_root(0) ·
+  // (0.6, 0, 0) / 60 = p(0) + (0, 0, −0.01).
+  EXPECT_NEAR(m.trans[1], 0.95635239, 1e-8);
+  EXPECT_EQ(m.trans[0], 0);
   EXPECT_NEAR(m.trans[3], 0, 1e-12);
+  EXPECT_NEAR(m.trans[4], m.trans[1], 1e-12);
   EXPECT_NEAR(m.trans[5], -0.01, 1e-8);  // 0.6f is not 0.6
+  // A given skeleton and start: every bone twice as long, p(0) given; the pelvis frame
+  // turned 90° about y maps the knee's rest offset (x, y, z) to (z, y, −x).
+  smpl::Skeleton twice = smpl::kOffset;
+  for (auto& o : twice)
+    for (double& v : o) v *= 2;
+  const double start[3] = {1, 2, 3};
+  const smpl::Motion m2 = smpl::build_motion(cfg, rotmat.data(), root.data(), vel.data(), L, twice, start);
+  const auto p2 = smpl::positions(m2);
+  EXPECT_NEAR(p2[1 * 3 + 0], 1 + 2 * smpl::kOffset[1][2], 1e-6);
+  EXPECT_NEAR(p2[1 * 3 + 1], 2 + 2 * smpl::kOffset[1][1], 1e-6);
+  EXPECT_NEAR(p2[1 * 3 + 2], 3 - 2 * smpl::kOffset[1][0], 1e-6);
+  EXPECT_NE(bvh_text(m2).find("JOINT L_Hip\n  {\n    OFFSET 0.11716270 -0.16456008 -0.03532816\n"), std::string::npos);
+  smpl::Skeleton bad = smpl::kOffset;
+  bad[5][1] = std::nan("");
+  EXPECT_TRUE(throws_with([&] { smpl::build_motion(cfg, rotmat.data(), root.data(), vel.data(), L, bad); },
+                          {"skeleton offset of joint 5 (R_Knee)"}));
   // Forward kinematics: the left knee sits at R_root · offset_hip + R_root · offset_knee.
   const auto p = smpl::positions(m);
   const auto& oh = smpl::kOffset[1];
   const auto& ok = smpl::kOffset[4];
+  EXPECT_NEAR(p[4 * 3 + 1], m.trans[1] + oh[1] + ok[1], 1e-6);
   EXPECT_NEAR(p[4 * 3 + 0], oh[2] + ok[2], 1e-6);  // Ry maps (x,y,z) to (z, y, −x)
   EXPECT_NEAR(p[4 * 3 + 2], -(oh[0] + ok[0]), 1e-6);
   // Axis-angle of a rotation by 179.99° and by 180° keeps its axis.
@@ -414,6 +520,34 @@ TEST(Smpl, ExportCliWritesBothFormatsAndRefusesBadInput) {
   EXPECT_NE(r.out.find("no tensor 'rotmat'"), std::string::npos) << r.out;
   r = sh("export --poses " + kDir + "/tiny_online_default.golden.safetensors --format bvh --output " + tmp("q.bvh"));
   EXPECT_NE(r.out.find("root_rotmat"), std::string::npos) << r.out;
+  r = sh("export --poses " + tmp("p.safetensors") + " --skeleton " + kDir + "/sample_imu.safetensors --format bvh " +
+         "--output " + tmp("q.bvh"));
+  EXPECT_NE(r.out.find("sample_imu.safetensors: no tensor 'offsets'"), std::string::npos) << r.out;
+  // motion.py's truth on its own subject's skeleton (the file's offsets): the pelvis
+  // follows root_pos and each regressed joint sits at root_pos + R_root · pos, both
+  // motion.py's own positions, within 1 mm on every frame (the export builds them from
+  // rot6d, the offsets and the integrated root_vel instead).
+  if (!have("heldout/truth.safetensors")) return;
+  const SafeTensors t = SafeTensors::open(kDir + "/heldout/truth.safetensors");
+  r = sh("export --poses " + kDir + "/heldout/truth.safetensors --format smpl --output " + tmp("truth.smpl"));
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto joints = SafeTensors::open(tmp("truth.smpl")).to_f32("joints");
+  const auto root_pos = t.to_f32("root_pos"), R = t.to_f32("root_rotmat"), pos = t.to_f32("pos");
+  const int64_t L = t.info("pos").shape[0];
+  const std::vector<int> regressed = Config{}.joints;
+  double worst = 0;
+  for (int64_t f = 0; f < L; ++f) {
+    const float* p0 = root_pos.data() + f * 3;
+    for (int i = 0; i < 3; ++i) worst = std::max(worst, std::abs(joints[f * 72 + i] - double(p0[i])));
+    for (size_t k = 0; k < regressed.size(); ++k)
+      for (int i = 0; i < 3; ++i) {
+        double w = p0[i];
+        for (int c = 0; c < 3; ++c) w += R[f * 9 + i * 3 + c] * double(pos[(f * 15 + k) * 3 + c]);
+        worst = std::max(worst, std::abs(joints[f * 72 + regressed[k] * 3 + i] - w));
+      }
+  }
+  EXPECT_LT(worst, 1e-3) << "metres";
+  std::printf("truth export vs motion.py positions: max %.3g mm over %ld frames\n", worst * 1e3, long(L));
 }
 
 }  // namespace

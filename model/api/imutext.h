@@ -216,6 +216,14 @@ imutext_status imutext_read_recording_csv(const char* path, float* buf, size_t c
  * alignment R_wi [9] (NULL: identity), T-pose from the first tpose_frames frames (0: none). */
 imutext_status imutext_calibrate_recording(const float* raw, int64_t frames, int unit, int frame, int64_t tpose_frames,
                                            const float* R_wi, float* body);
+/* SPEC §7: a recording's world enters the model's W (y up, the T-pose facing +z) only
+ * through R_wi. The R_wi [9] of a vendor's world: world "w" (already W), "enu" (x east,
+ * y north, z up), "nwu" (x north, y west, z up) or "ned" (x north, y east, z down), and
+ * facing_deg, where the subject faces in the T-pose (degrees about the up axis,
+ * counterclockwise seen from above, from the frame's x axis; for "w" from +z). Pass it to
+ * imutext_calibrate_recording, or as R_ws_known with an identity R_is to
+ * imutext_calibration_align_world. */
+imutext_status imutext_vendor_world(const char* world, double facing_deg, float* R_wi);
 /* Step by step (live capture): */
 imutext_status imutext_calibration_create(int unit, int frame, imutext_calibration** out);
 imutext_status imutext_calibration_free(imutext_calibration* c); /* NULL is fine */

@@ -557,6 +557,16 @@ imutext_status imutext_calibrate_recording(const float* raw, int64_t frames, int
   });
 }
 
+imutext_status imutext_vendor_world(const char* world, double facing_deg, float* R_wi) {
+  IMUTEXT_NEED(world);
+  IMUTEXT_NEED(R_wi);
+  return guard([&] {
+    const auto R = vendor_world(world, facing_deg);
+    std::copy(R.begin(), R.end(), R_wi);
+    return IMUTEXT_OK;
+  });
+}
+
 imutext_status imutext_calibration_create(int unit, int frame, imutext_calibration** out) {
   IMUTEXT_NEED(out);
   *out = nullptr;

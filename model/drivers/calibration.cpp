@@ -1,10 +1,12 @@
 #include "model/drivers/calibration.h"
 
+#include <cmath>
 #include <string>
 
 #include <Eigen/Dense>
 
 #include "model/api/error.h"
+#include "model/io/quote.h"
 #include "model/drivers/preprocess.h"
 #include "model/drivers/stream.h"
 
@@ -109,6 +111,27 @@ void Calibration::to_model(const float* raw, float acc_scale, float* out, int64_
   float body[Config::imu_floats()];
   to_body(raw, body, frame_index);
   normalize_imu(body, 1, acc_scale, out);
+}
+
+const char* const kVendorWorlds = "w, enu, nwu, ned";
+
+std::array<float, 9> vendor_world(const std::string& world, double facing_deg) {
+  // Each world by its up axis u and the horizontal axis r the facing is measured from.
+  Eigen::Vector3d u, r;
+  if (world == "w")
+    u = {0, 1, 0}, r = {0, 0, 1};
+  else if (world == "enu" || world == "nwu")
+    u = {0, 0, 1}, r = {1, 0, 0};
+  else if (world == "ned")
+    u = {0, 0, -1}, r = {1, 0, 0};
+  else
+    throw Error("world frame " + quote(world) + " is not one of " + kVendorWorlds);
+  if (!std::isfinite(facing_deg)) throw Error("the facing direction must be a finite number of degrees");
+  const double a = facing_deg * M_PI / 180;
+  const Eigen::Vector3d f = std::cos(a) * r + std::sin(a) * u.cross(r), left = u.cross(f);
+  std::array<float, 9> R;  // rows: W's x (left), y (up), z (forward) in I
+  for (int j = 0; j < 3; ++j) R[j] = float(left[j]), R[3 + j] = float(u[j]), R[6 + j] = float(f[j]);
+  return R;
 }
 
 std::vector<float> calibrate_recording(const float* raw, int64_t L, CalibrationOptions opt, int64_t tpose_frames,

@@ -4,7 +4,9 @@
 // conversion raw sensor reading → body-frame (a, R) → SPEC §1 normalisation.
 //
 // Frames: I is a sensor's own world ("inertial") frame, S the device frame, B the bone
-// the device is strapped to, W the body world frame of the model (SMPL: y up).
+// the device is strapped to, W the body world frame of the model (SPEC §7: SMPL's own,
+// right-handed, y up, the T-pose facing +z with the body's left at +x). A recording's
+// world I enters W only through R_WI (a vendor's z-up ENU or NWU world: vendor_world).
 // A device reports R_IS (S → I) and an acceleration, gravity removed, either in I
 // ("free acceleration", AccelFrame::World) or in S (AccelFrame::Device), in m/s² or in
 // g (AccelUnit::G, × 9.80665). All six devices share one I (same vendor, same fusion).
@@ -23,6 +25,7 @@
 // then (a_W, R_WB) is the raw frame of SPEC §1 and normalize_imu() gives the model input.
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace imutext {
@@ -74,6 +77,17 @@ class Calibration {
   std::array<Vec3, 6> b_{};
   bool aligned_ = false, tposed_ = false;
 };
+
+// The world alignment R_WI (row-major) of a vendor's world frame I: `world` names its
+// axes, "w" (I is W already), "enu" (x east, y north, z up), "nwu" (x north, y west,
+// z up) or "ned" (x north, y east, z down); facing_deg is the direction the subject
+// faces in the T-pose, in degrees about the up axis counterclockwise seen from above,
+// from I's x axis (from +z for "w"). R_WI takes that direction to +z and up to +y, so
+// the T-pose is SPEC §7's. (The facing cannot come from the readings: a device's
+// mounting on its bone is unknown until the T-pose, so any heading fits them.) Throws
+// Error naming an unknown world or a facing that is not finite.
+std::array<float, 9> vendor_world(const std::string& world, double facing_deg);
+extern const char* const kVendorWorlds;  // "w, enu, nwu, ned" for messages
 
 // A whole recording of raw readings [L, 6, 12] (acceleration as recorded, R_IS; e.g.
 // read_recording_csv) → SPEC §1's raw input [L, 6, 12] (a_W in m/s², R_WB): world

@@ -17,7 +17,7 @@ const std::array<const char*, kJoints> kName = {
     "Pelvis",     "L_Hip",      "R_Hip",   "Spine1",  "L_Knee",  "R_Knee",   "Spine2",   "L_Ankle",
     "R_Ankle",    "Spine3",     "L_Foot",  "R_Foot",  "Neck",    "L_Collar", "R_Collar", "Head",
     "L_Shoulder", "R_Shoulder", "L_Elbow", "R_Elbow", "L_Wrist", "R_Wrist",  "L_Hand",   "R_Hand"};
-const std::array<std::array<double, 3>, kJoints> kOffset = {{
+const Skeleton kOffset = {{
     {0.0, 0.0, 0.0},
     {0.05858135, -0.08228004, -0.01766408},
     {-0.06030973, -0.09051332, -0.01354254},
@@ -57,7 +57,14 @@ void mul(const double* a, const double* b, double* c, bool ta = false) {
 constexpr double kIdentity[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
 }  // namespace
 
-Motion build_motion(const Config& cfg, const float* rotmat, const float* root, const float* root_vel, int64_t L) {
+double rest_height(const Skeleton& offset) {
+  double y[kJoints] = {0}, lowest = 0;
+  for (int j = 1; j < kJoints; ++j) y[j] = y[kParent[j]] + offset[j][1], lowest = std::min(lowest, y[j]);
+  return -lowest;
+}
+
+Motion build_motion(const Config& cfg, const float* rotmat, const float* root, const float* root_vel, int64_t L,
+                    const Skeleton& skeleton, const double* start) {
   const int J = cfg.num_joints();
   for (int k = 0; k < J; ++k)
     if (cfg.joints[k] < 1 || cfg.joints[k] >= kJoints)
@@ -82,11 +89,24 @@ Motion build_motion(const Config& cfg, const float* rotmat, const float* root, c
       if (!std::isfinite(root_vel[t * 3 + i]))
         throw Error("smpl: frame " + std::to_string(t) + ", root_vel[" + std::to_string(i) + "] is not finite");
   }
+  for (int j = 0; j < kJoints; ++j)
+    for (int i = 0; i < 3; ++i)
+      if (!std::isfinite(skeleton[j][i]) || std::abs(skeleton[j][i]) > 10)
+        throw Error("smpl: skeleton offset of joint " + std::to_string(j) + " (" + kName[j] +
+                    ") is not a finite length within 10 m");
+  if (start)
+    for (int i = 0; i < 3; ++i)
+      if (!std::isfinite(start[i])) throw Error("smpl: the start position is not finite");
   Motion m;
   m.frames = L;
+  m.offset = skeleton;
   m.local.assign(static_cast<size_t>(L) * kJoints * 9, 0.0);
   m.global.assign(m.local.size(), 0.0);
   m.trans.assign(static_cast<size_t>(L) * 3, 0.0);
+  if (start)
+    std::copy_n(start, 3, m.trans.begin());
+  else
+    m.trans[1] = rest_height(skeleton);
   for (int64_t t = 0; t < L; ++t) {
     // Rotations in the pelvis frame: identity for the pelvis, the regressed ones, and
     // for the rest their parent's (identity local).
@@ -122,13 +142,13 @@ Motion build_motion(const Config& cfg, const float* rotmat, const float* root, c
   return m;
 }
 
-void forward_kinematics(const double* global, const double* trans, double* pos) {
+void forward_kinematics(const double* global, const double* trans, const Skeleton& offset, double* pos) {
   for (int i = 0; i < 3; ++i) pos[i] = trans[i];
   for (int j = 1; j < kJoints; ++j) {
     const int p = kParent[j];
     for (int i = 0; i < 3; ++i) {
       double s = pos[p * 3 + i];
-      for (int k = 0; k < 3; ++k) s += global[p * 9 + i * 3 + k] * kOffset[j][k];
+      for (int k = 0; k < 3; ++k) s += global[p * 9 + i * 3 + k] * offset[j][k];
       pos[j * 3 + i] = s;
     }
   }
@@ -197,7 +217,7 @@ std::vector<float> positions(const Motion& m) {
   std::vector<float> out(static_cast<size_t>(m.frames) * kJoints * 3);
   for (int64_t t = 0; t < m.frames; ++t) {
     double p[kJoints * 3];
-    forward_kinematics(m.global.data() + t * kJoints * 9, m.trans.data() + t * 3, p);
+    forward_kinematics(m.global.data() + t * kJoints * 9, m.trans.data() + t * 3, m.offset, p);
     for (int i = 0; i < kJoints * 3; ++i) out[t * kJoints * 3 + i] = static_cast<float>(p[i]);
   }
   return out;

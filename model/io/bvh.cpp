@@ -17,16 +17,16 @@ std::string fmt(const char* f, double a, double b, double c) {
   return buf;
 }
 
-void joint(std::string& s, int j, int depth) {
+void joint(std::string& s, const smpl::Skeleton& skeleton, int j, int depth) {
   const std::string ind(2 * depth, ' ');
-  const auto& o = smpl::kOffset[j];
+  const auto& o = skeleton[j];
   s += ind + (j == 0 ? "ROOT " : "JOINT ") + smpl::kName[j] + "\n" + ind + "{\n";
   s += ind + fmt("  OFFSET %.8f %.8f %.8f\n", o[0], o[1], o[2]);
   s += ind + (j == 0 ? "  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation\n"
                      : "  CHANNELS 3 Zrotation Yrotation Xrotation\n");
   bool leaf = true;
   for (int c = 1; c < smpl::kJoints; ++c)
-    if (smpl::kParent[c] == j) leaf = false, joint(s, c, depth + 1);
+    if (smpl::kParent[c] == j) leaf = false, joint(s, skeleton, c, depth + 1);
   if (leaf) {
     const double n = std::sqrt(o[0] * o[0] + o[1] * o[1] + o[2] * o[2]);
     s += ind + "  End Site\n" + ind + "  {\n";
@@ -47,7 +47,7 @@ void order(int j, std::vector<int>& out) {
 
 std::string bvh_text(const smpl::Motion& m) {
   std::string s = "HIERARCHY\n";
-  joint(s, 0, 0);
+  joint(s, m.offset, 0, 0);
   s += "MOTION\nFrames: " + std::to_string(m.frames) + "\n";
   char buf[64];
   std::snprintf(buf, sizeof buf, "Frame Time: %.8f\n", 1.0 / smpl::kFps);

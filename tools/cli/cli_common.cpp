@@ -71,10 +71,10 @@ const std::vector<CommandOptions>& command_options() {
   static const std::vector<CommandOptions> k = {
       {"run",
        {"weights", "input", "output", "mode", "labels", "bank", "vocab", "dump", "reference", "engine", "threads",
-        "isa", "precision", "spin-us", "calibrate-tpose", "acc-unit", "acc-frame"}},
+        "isa", "precision", "spin-us", "calibrate-tpose", "acc-unit", "acc-frame", "world", "facing"}},
       {"eval",
-       {"weights", "input", "truth", "labels", "bank", "vocab", "no-labels", "calibrate-tpose", "precision", "threads",
-        "isa", "spin-us"}},
+       {"weights", "input", "truth", "labels", "bank", "vocab", "no-labels", "calibrate-tpose", "world", "facing", "precision",
+        "threads", "isa", "spin-us"}},
       {"validate", {"weights", "golden", "engine", "threads", "isa", "precision"}},
       {"info", {"weights", "isa", "precision"}},
       {"bench",
@@ -82,7 +82,7 @@ const std::vector<CommandOptions>& command_options() {
         "realtime"}},
       {"tokenize", {"vocab", "truncate"}},
       {"bank", {"weights", "labels", "output", "vocab", "threads"}},
-      {"export", {"poses", "format", "output"}},
+      {"export", {"poses", "format", "output", "skeleton"}},
   };
   return k;
 }

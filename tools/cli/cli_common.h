@@ -1,4 +1,5 @@
 #pragma once
+#include <array>
 // Shared parts of the imutext command-line program: the parsed arguments, option
 // helpers, and one entry point per command (one file each: run.cpp, validate.cpp,
 // info.cpp, bench.cpp, tokenize.cpp, bank.cpp; main.cpp dispatches).
@@ -69,7 +70,7 @@ CalibrationOptions calibration_options(const Args& a);
 // with `imu` [L,6,12] (normalised) or `imu_raw` [L,6,12]. Raw readings pass through the
 // calibration of calibrate_recording() when the file is a recording or any of
 // --calibrate-tpose SECONDS (the first SECONDS·60 frames are the T-pose), --acc-unit,
-// --acc-frame is given, then SPEC §1 normalisation. Every frame is validated (naming
+// --acc-frame, --world, --facing is given, then SPEC §1 normalisation. Every frame is validated (naming
 // file, frame and sensor).
 struct ImuInput {
   std::string path, source;         // as given; as messages show it
@@ -79,6 +80,7 @@ struct ImuInput {
   CalibrationOptions calibration;
   int64_t frames = 0;
   int64_t tpose = 0;       // --calibrate-tpose frames at the start (0: none)
+  std::array<float, 9> world{1, 0, 0, 0, 1, 0, 0, 0, 1};  // R_WI of --world/--facing (vendor_world)
   std::vector<float> imu;  // [frames, 6, 12] normalised (read_imu_input)
 };
 // The whole input in memory.

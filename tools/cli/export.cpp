@@ -1,5 +1,6 @@
-// imutext export: the poses `imutext run` wrote as a 24-joint SMPL motion
-// (model/drivers/smpl.h), written as BVH (model/io/bvh.h) or as SMPL parameters.
+// imutext export: the poses `imutext run` wrote (or motion.py's ground truth) as a
+// 24-joint SMPL motion (model/drivers/smpl.h), written as BVH (model/io/bvh.h) or as
+// SMPL parameters, in SPEC §7's world (y up, as both formats expect).
 #include <algorithm>
 #include <cstdio>
 #include <string>
@@ -7,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "kernels/pose/pose.h"
 #include "model/drivers/smpl.h"
 #include "model/io/bvh.h"
 #include "model/io/config.h"
@@ -30,19 +32,43 @@ std::vector<float> need(const SafeTensors& f, const std::string& name, const std
 }  // namespace
 
 namespace {
-smpl::Motion read_motion(const std::string& path) {
+// The skeleton: `offsets` [24,3] (metres, W) of a file (motion.py's truth has its
+// subject's), checked like every tensor read.
+smpl::Skeleton read_skeleton(const SafeTensors& f) {
+  const auto o = need(f, "offsets", {smpl::kJoints, 3});
+  smpl::Skeleton k;
+  for (int j = 0; j < smpl::kJoints; ++j)
+    for (int i = 0; i < 3; ++i) k[j][i] = o[j * 3 + i];
+  return k;
+}
+
+// What `imutext run` wrote, or motion.py's truth (rot6d instead of rotmat, with the
+// subject's root_rotmat, root_pos and offsets).
+smpl::Motion read_motion(const std::string& path, const std::string& skeleton_path) {
   const SafeTensors f = SafeTensors::open(path);
   // Offline runs also wrote the SPEC §7 smoothed pose: that is the one to animate.
   const std::string sfx = f.has("rotmat_smoothed") ? "_smoothed" : "";
-  if (!f.has("rotmat" + sfx))
-    throw Error(path + ": no tensor 'rotmat' [L,15,3,3] (export reads what `imutext run` writes)");
-  const auto& shape = f.info("rotmat" + sfx).shape;
-  if (shape.size() != 4 || shape[0] < 1 || shape[2] != 3 || shape[3] != 3)
-    throw Error(path + ": tensor 'rotmat" + sfx + "' has shape " + shape_string(shape) + ", expected [L, J, 3, 3]");
-  const int64_t L = shape[0];
-  const auto rotmat = need(f, "rotmat" + sfx, shape);
+  const bool six = !f.has("rotmat" + sfx) && f.has("rot6d");
+  const std::string rot = six ? "rot6d" : "rotmat" + sfx;
+  if (!f.has(rot))
+    throw Error(path + ": no tensor 'rotmat' [L,15,3,3] (export reads what `imutext run` writes) nor 'rot6d' " +
+                "[L,15,6] (motion.py's truth)");
+  const auto& shape = f.info(rot).shape;
+  if (six ? (shape.size() != 3 || shape[0] < 1 || shape[2] != 6)
+          : (shape.size() != 4 || shape[0] < 1 || shape[2] != 3 || shape[3] != 3))
+    throw Error(path + ": tensor '" + rot + "' has shape " + shape_string(shape) + ", expected " +
+                (six ? "[L, J, 6]" : "[L, J, 3, 3]"));
+  const int64_t L = shape[0], J = shape[1];
+  std::vector<float> rotmat;
+  if (six) {  // SPEC §7's Gram–Schmidt, as the engine makes rotmat
+    const auto r6 = need(f, rot, shape);
+    rotmat.resize(static_cast<size_t>(L * J) * 9);
+    for (int64_t i = 0; i < L * J; ++i) rot6d_to_rotmat_ref(r6.data() + i * 6, rotmat.data() + i * 9);
+  } else {
+    rotmat = need(f, rot, shape);
+  }
   const auto root = need(f, "root_rotmat", {L, 3, 3});
-  const auto vel = need(f, "root_vel" + sfx, {L, 3});
+  const auto vel = need(f, "root_vel" + (six ? std::string() : sfx), {L, 3});
   // The joints the model regressed: `run` stores the model's list (SPEC §2 "joints").
   Config cfg;
   if (f.metadata().count("imutext.joints")) {
@@ -51,17 +77,30 @@ smpl::Motion read_motion(const std::string& path) {
       throw Error(path + ": metadata imutext.joints is not a list of joint indices");
     cfg.joints = j.get<std::vector<int>>();
   }
-  if (static_cast<int64_t>(cfg.joints.size()) != shape[1])
-    throw Error(path + ": rotmat has " + std::to_string(shape[1]) + " joints, the joint list " +
+  if (static_cast<int64_t>(cfg.joints.size()) != J)
+    throw Error(path + ": " + rot + " has " + std::to_string(J) + " joints, the joint list " +
                 std::to_string(cfg.joints.size()));
-  return smpl::build_motion(cfg, rotmat.data(), root.data(), vel.data(), L);
+  // The skeleton: --skeleton's offsets, else the file's own, else SMPL's mean body. The
+  // start: the file's root_pos (a truth's pelvis path), else build_motion's rest height.
+  smpl::Skeleton skeleton = smpl::kOffset;
+  if (!skeleton_path.empty())
+    skeleton = read_skeleton(SafeTensors::open(skeleton_path));
+  else if (f.has("offsets"))
+    skeleton = read_skeleton(f);
+  std::vector<double> start;
+  if (f.has("root_pos")) {
+    const auto p = need(f, "root_pos", {L, 3});
+    start.assign(p.begin(), p.begin() + 3);
+  }
+  return smpl::build_motion(cfg, rotmat.data(), root.data(), vel.data(), L, skeleton,
+                            start.empty() ? nullptr : start.data());
 }
 }  // namespace
 
 int cmd_export(const Args& a) {
   const std::string in = a.need("poses"), out = output_option(a), format = a.need("format");
   if (format != "bvh" && format != "smpl") throw Error("--format must be bvh or smpl, got " + quote(format));
-  const smpl::Motion m = read_motion(in);
+  const smpl::Motion m = read_motion(in, a.has("skeleton") ? a.opt.at("skeleton") : std::string());
   if (format == "bvh") {
     write_bvh(out, m);
   } else {

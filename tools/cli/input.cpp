@@ -73,9 +73,24 @@ ImuInput open_imu_input(const Args& a, const Config& cfg, const std::string& pat
                     ": give one of them");
     }
   }
-  in.calibrate = a.has("calibrate-tpose") || a.has("acc-unit") || a.has("acc-frame");
+  in.calibrate = a.has("calibrate-tpose") || a.has("acc-unit") || a.has("acc-frame") || a.has("world") ||
+                 a.has("facing");
   if (!in.raw && in.calibrate)
-    throw Error(src + ": --calibrate-tpose, --acc-unit and --acc-frame are for raw readings (imu_raw or a .csv)");
+    throw Error(src + ": --calibrate-tpose, --acc-unit, --acc-frame, --world and --facing are for raw readings " +
+                "(imu_raw or a .csv)");
+  if (a.has("facing") || a.has("world")) {
+    double facing = 0;
+    if (a.has("facing")) {
+      const std::string& v = a.opt.at("facing");
+      char* end = nullptr;
+      facing = std::strtod(v.c_str(), &end);
+      if (v.empty() || *end || !std::isfinite(facing))
+        throw Error("--facing must be a number of degrees, got " + quote(v));
+    }
+    in.world = vendor_world(a.has("world") ? a.opt.at("world") : "w", facing);
+    if (!a.has("calibrate-tpose"))
+      throw Error("--world and --facing say where the T-pose of --calibrate-tpose faces: give --calibrate-tpose too");
+  }
   in.calibrate = in.calibrate || in.csv;  // a recording's unit and frame always pass through calibration
   if (a.has("calibrate-tpose")) {
     const std::string& v = a.opt.at("calibrate-tpose");
@@ -102,7 +117,7 @@ void for_each_input_frame(const ImuInput& in, const Config& cfg,
   static const float kI[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
   Calibration cal(in.calibration);
   if (in.calibrate) {
-    cal.align_world(kI, kI);
+    cal.align_world(kI, in.world.data());  // R_WI = world · Iᵀ
     if (in.tpose == 0) cal.skip_tpose();
   }
   std::vector<float> held;  // the T-pose frames until the calibration has them

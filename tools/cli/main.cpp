@@ -16,6 +16,7 @@ const char* const kUsage = R"(usage:
               [--mode window|stream|offline] [--labels LABELS.json [--bank B] [--vocab V]] [--dump]
               [--reference REF.safetensors] [--engine fast|plain] [--threads N] [--isa I] [--precision P]
               [--spin-us U] [--calibrate-tpose SECONDS] [--acc-unit g|m/s2] [--acc-frame global|sensor]
+              [--world w|enu|nwu|ned] [--facing DEG]
       IN holds `imu` [L,6,12] (normalised, SPEC §1) or `imu_raw` [L,6,12] (raw; normalised
       here), any L >= 1. Modes: window (L = T, one window; offline models read
       label_tokens [N,77] I32, label_group [N] I32, label_time [N] F32), stream (SPEC §8
@@ -30,7 +31,12 @@ const char* const kUsage = R"(usage:
       (for `export`). REC.csv: raw readings, one row per frame and sensor, header
       frame,sensor,qw,qx,qy,qz (or r00..r22),ax,ay,az (README "Recordings in"); raw
       inputs are calibrated with --calibrate-tpose SECONDS (the first SECONDS are a still
-      T-pose), --acc-unit (default m/s2) and --acc-frame (default global).
+      T-pose), --acc-unit (default m/s2) and --acc-frame (default global). --world names
+      the axes of the devices' world frame (w: SPEC §7's, y up, the default; enu: x east,
+      y north, z up; nwu: x north, y west, z up; ned: x north, y east, z down) and
+      --facing DEG where the subject faces in the T-pose (degrees about the up axis,
+      counterclockwise seen from above, from that frame's x axis; for w from +z;
+      default 0): both need --calibrate-tpose, which then takes the T-pose to SPEC §7's.
       --isa scalar|avx2|avx512|neon (run, eval, validate, info, bench): the instruction set every
       kernel of the fast engine runs; default the widest this machine has, or the
       IMUTEXT_ISA environment variable. An ISA the machine lacks is an error.
@@ -42,16 +48,20 @@ const char* const kUsage = R"(usage:
       others or for the next window spins before it sleeps, 0..1000000 (default 100; 0
       never spins: a device pacing windows at 60 Hz saves CPU). Same outputs either way.
       Each command takes only the options its usage line shows; another is an error.
-  imutext export --poses OUT.safetensors --format bvh|smpl --output FILE
-      A 24-joint SMPL motion from what `run` wrote (offline: the smoothed pose): the
-      regressed global rotations made local down the SMPL tree, the pelvis from its
-      sensor (root_rotmat), the other joints identity, the pelvis position integrated
-      from root_vel. bvh: SMPL hierarchy and rest offsets (metres), 60 fps, ZYX Euler
+  imutext export --poses OUT.safetensors --format bvh|smpl --output FILE [--skeleton S.safetensors]
+      A 24-joint SMPL motion from what `run` wrote (offline: the smoothed pose) or from
+      motion.py's truth.safetensors (rot6d): the regressed global rotations made local
+      down the SMPL tree, the pelvis from its sensor (root_rotmat), the other joints
+      identity, the pelvis position integrated from root_vel, starting at the file's
+      root_pos if it has one, else at the rest height over the origin. The skeleton:
+      offsets [24,3] of --skeleton S (e.g. a truth file: its subject's), else of the
+      poses file, else SMPL's mean body. World frame SPEC §7's (y up, facing +z, as BVH
+      and SMPL expect). bvh: SMPL hierarchy and rest offsets (metres), 60 fps, ZYX Euler
       channels. smpl: safetensors with pose [L,24,3] (axis-angle, local), trans [L,3]
       (pelvis position) and joints [L,24,3] (world positions).
   imutext eval --weights W.safetensors --input IMU.safetensors --truth TRUTH.safetensors
                [--labels LABELS.json [--bank B] [--vocab V] | --no-labels] [--calibrate-tpose S]
-               [--precision fp32|bf16] [--threads N] [--isa I] [--spin-us U]
+               [--world w|enu|nwu|ned] [--facing DEG] [--precision fp32|bf16] [--threads N] [--isa I] [--spin-us U]
       Runs the model over the sequence (online: SPEC §8 streaming; offline: the SPEC §8
       offline driver, smoothed output, with the labels or none) and compares it with the
       ground truth of tools/reference/motion.py (rot6d, pos [L,15,*], kind [L]): per
@@ -59,7 +69,8 @@ const char* const kUsage = R"(usage:
       15 joints), position error (cm, root-aligned) and jitter (m/s³, TransPose's). The
       last line is `sip_deg=<a> ang_deg=<b> pos_cm=<c> jitter=<d>`. --calibrate-tpose S:
       the first S seconds are a still T-pose; calibrate the sensor mounting from them
-      (model/drivers/calibration.h) and leave them out of the metrics. --precision bf16: SPEC §10.
+      (model/drivers/calibration.h) and leave them out of the metrics; --world and
+      --facing as for run. --precision bf16: SPEC §10.
   imutext tokenize --vocab bpe_simple_vocab_16e6.txt.gz [--truncate] TEXT…
       CLIP BPE ids of each TEXT, one line each, SOT … EOT, unpadded. A text over the
       77-token context is an error unless --truncate (then it ends with EOT, as CLIP).

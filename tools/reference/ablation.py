@@ -4,7 +4,7 @@ model with its labels, the same model without labels, and the online model; the
 frame-weighted means over all sequences, overall and on the ambiguous kinds, as a
 Markdown table (like the paper's Table 3).
 
-    python3 ablation.py --cli build/imutext --seeds 1-8 --seconds 40 --work /tmp/ablation
+    python3 ablation.py --cli build/imutext --seeds 1-8 --seconds 40 --work /tmp/ablation [--models offline,online]
 
 Weights default to weights/trained_online.safetensors and trained_offline(.bank).
 --precisions fp32,bf16 runs every model in both SPEC §10 precisions on the same
@@ -27,7 +27,7 @@ FOCUS = ["all", "sit still", "stand still", "sit down", "stand up"]
 
 
 def parse(out):
-    """Rows of `imutext eval`'s table: kind -> (frames, sip, ang, pos, jitter)."""
+    """Rows of `imutext eval`'s table: kind -> (frames, sip, ang, pos, jitter, true jitter)."""
     rows = {}
     started = False
     for line in out.splitlines():
@@ -37,7 +37,8 @@ def parse(out):
         if started and not line.startswith("sip_deg="):
             m = ROW.match(line.strip())
             if m:
-                rows[m["kind"]] = (int(m["frames"]), float(m["sip"]), float(m["ang"]), float(m["pos"]), float(m["jit"]))
+                rows[m["kind"]] = (int(m["frames"]), float(m["sip"]), float(m["ang"]), float(m["pos"]),
+                                   float(m["jit"]), float(m["jt"]))
     return rows
 
 
@@ -52,16 +53,23 @@ def main(argv=None):
     ap.add_argument("--work", required=True)
     ap.add_argument("--threads", default="2")
     ap.add_argument("--precisions", default="fp32", help="comma-separated: fp32, bf16")
+    ap.add_argument("--models", default="offline,online", help="comma-separated: offline, online")
     a = ap.parse_args(argv)
+    which = a.models.split(",")
+    if not which or any(m not in ("offline", "online") for m in which):
+        ap.error(f"--models: expected offline and/or online, got {a.models!r}")
     precisions = a.precisions.split(",")
     if not precisions or any(p not in ("fp32", "bf16") for p in precisions):
         ap.error(f"--precisions: expected fp32 and/or bf16, got {a.precisions!r}")
     lo, hi = (int(x) for x in a.seeds.split("-"))
     if hi >= 1000:
         ap.error("held-out seeds must be below 1000 (training uses 1000 and up)")
-    models = {"offline, labels": ["--weights", a.offline, "--labels", "{d}/labels.json", "--bank", a.bank],
-              "offline, no labels": ["--weights", a.offline, "--no-labels"],
-              "online (no text)": ["--weights", a.online]}
+    models = {}
+    if "offline" in which:
+        models["offline, labels"] = ["--weights", a.offline, "--labels", "{d}/labels.json", "--bank", a.bank]
+        models["offline, no labels"] = ["--weights", a.offline, "--no-labels"]
+    if "online" in which:
+        models["online (no text)"] = ["--weights", a.online]
     runs = {(name if p == "fp32" else f"{name}, bf16"): [*args, "--precision", p]
             for name, args in models.items() for p in precisions}
     sums = {name: {} for name in runs}
@@ -76,23 +84,49 @@ def main(argv=None):
             if r.returncode:
                 sys.exit(f"{' '.join(cmd)} failed:\n{r.stdout}{r.stderr}")
             for kind, (n, *vals) in parse(r.stdout).items():
-                acc = sums[name].setdefault(kind, [0, 0.0, 0.0, 0.0, 0.0])
+                acc = sums[name].setdefault(kind, [0, 0.0, 0.0, 0.0, 0.0, 0.0])
                 acc[0] += n
                 for i, v in enumerate(vals):
                     acc[1 + i] += n * v
         print(f"seed {seed}: done", file=sys.stderr)
-    kinds = FOCUS + sorted(k for k in sums["online (no text)"] if k not in FOCUS)
+    first = next(iter(sums.values()))
+    kinds = FOCUS + sorted(k for k in first if k not in FOCUS)
     print(f"Held-out motion.py seeds {lo}-{hi}, {a.seconds:g} s each; frame-weighted means "
-          "(jitter: frames with three predecessors, weighted the same).\n")
-    print("| kind | frames | model | SIP err (deg) | ang err (deg) | pos err (cm) | jitter (m/s³) |")
-    print("|---|---:|---|---:|---:|---:|---:|")
+          "(jitter: frames with three predecessors, weighted the same; true jitter: the ground truth's).\n")
+    print("| kind | frames | model | SIP err (deg) | ang err (deg) | pos err (cm) | jitter (m/s³) | true jitter (m/s³) |")
+    print("|---|---:|---|---:|---:|---:|---:|---:|")
+    mean = {}
     for kind in kinds:
         for name in runs:
             acc = sums[name].get(kind)
             if not acc:
                 continue
             n = acc[0]
-            print(f"| {kind} | {n} | {name} | {acc[1] / n:.2f} | {acc[2] / n:.2f} | {acc[3] / n:.2f} | {acc[4] / n:.0f} |")
+            mean[name, kind] = [v / n for v in acc[1:]]
+            print(f"| {kind} | {n} | {name} | {acc[1] / n:.2f} | {acc[2] / n:.2f} | {acc[3] / n:.2f} | "
+                  f"{acc[4] / n:.0f} | {acc[5] / n:.1f} |")
+    if "offline, labels" in runs and "offline, no labels" in runs:
+        # Issue 32's "text never hurts": labels at or below no labels in SIP, angular and
+        # positional error overall, and in positional error within 5 % on every kind.
+        print("\nLabels − no labels (offline model):\n")
+        print("| kind | SIP err (deg) | ang err (deg) | pos err (cm) | pos Δ |")
+        print("|---|---:|---:|---:|---:|")
+        worse = []
+        for kind in kinds:
+            if ("offline, labels", kind) not in mean:
+                continue
+            w, o = mean["offline, labels", kind], mean["offline, no labels", kind]
+            dp = 100 * (w[2] - o[2]) / o[2]
+            print(f"| {kind} | {w[0]:.2f} vs {o[0]:.2f} | {w[1]:.2f} vs {o[1]:.2f} | {w[2]:.2f} vs {o[2]:.2f} | "
+                  f"{dp:+.1f} % |")
+            if kind == "all":
+                worse += [f"all {n}" for n, i in (("SIP", 0), ("angular", 1), ("position", 2)) if w[i] > o[i]]
+            elif dp > 5:
+                worse.append(f"{kind} position {dp:+.1f} %")
+        print(f"\ntext never hurts: {'yes' if not worse else 'no (' + '; '.join(worse) + ')'}")
+    if "online (no text)" in runs:
+        j = mean["online (no text)", "all"][3]
+        print(f"online jitter {j:.0f} m/s³ (target <= 400): {'met' if j <= 400 else 'not met'}")
     if "fp32" in precisions and "bf16" in precisions:
         print("\nbf16 − float32, all frames (issue 14: |Δ angular| ≤ 0.5°, |Δ position| ≤ 2 %):\n")
         print("| model | SIP err (deg) fp32 → bf16 | ang err (deg) fp32 → bf16 (Δ) | pos err (cm) fp32 → bf16 (Δ %) |")

@@ -4,13 +4,15 @@ procedural clips of 13 kinds with text labels, and the six IMUs synthesised from
 Not a recording: every sequence is made here from a seed. The skeleton has SMPL's 24
 joints and parents with adult rest offsets (OFFSETS, metres, T-pose: every global
 rotation is the identity), scaled per subject by U(0.9, 1.1) overall times U(0.97,
-1.03) per limb segment (left and right alike). World frame: z up, x the body's left
-in the T-pose, y forward (right-handed), 60 Hz.
+1.03) per limb segment (left and right alike). World frame W of SPEC §7: SMPL's own,
+right-handed, y up, metres, 60 Hz; the rest T-pose faces +z with the body's left at
++x (left × up = forward). The joint angles of the clips are anatomical (`euler`), so
+no clip is written in any other frame.
 
 A sequence is a chain of clips (KINDS; sitting is entered by "sit down" and left by
 "stand up"), each with random duration, speed, amplitude, heading and style, and a
 0.4 s smoothstep cross-fade of the joint angles between consecutive clips. Joint
-local rotations are Rz(γ)·Rx(α)·Ry(β) of three angles per joint; the pelvis height
+local rotations are anatomical angles (α, β, γ) per joint (`euler`); the pelvis height
 keeps the lowest foot on the floor (a soft minimum with 1 cm temperature, so it
 is smooth), plus the flight of a jump; the pelvis moves along its heading.
 
@@ -27,17 +29,19 @@ per axis (axis-angle).
 
 `--mounting`: every sensor gets a fixed uniformly random mounting rotation (device
 to bone, R_IS = R_WB · R_SBᵀ, device world = body world) and the sequence starts
-with one second of still T-pose facing +y (bone rotations identity, as
+with one second of still T-pose facing +z (bone rotations identity, as
 model/drivers/calibration.h's T-pose step expects); its frames have kind "t-pose".
 
 Ground truth (SPEC §7 meaning, R_root = the true pelvis rotation): `rot6d [L,15,6]`
 the first two columns of R_rootᵀ R_j, `pos [L,15,3]` = R_rootᵀ (p_j − p_root) in m,
 `root_vel [L,3]` = R_rootᵀ (p_root(t+1) − p_root(t))·60, `kind [L]` I32 (metadata
-`imutext.kinds`: the names, in index order). Labels (`labels.json`, the list form
+`imutext.kinds`: the names, in index order), and the whole motion: `root_rotmat
+[L,3,3]` (R_root), `root_pos [L,3]` (p_root, m), `offsets [24,3]` (the subject's rest
+offsets), with --joints also `joints [L,24,3]` (every joint's world position). Labels (`labels.json`, the list form
 `imutext run --labels` reads): one frame label per clip, span [start, end) in
 frames, text = the kind's name; one sequence label, the kind with the most frames.
 
-    python3 motion.py --seed N --seconds S [--mounting] [--acc-noise A] [--rot-noise D] --out DIR
+    python3 motion.py --seed N --seconds S [--mounting] [--acc-noise A] [--rot-noise D] [--joints] --out DIR
 """
 import argparse
 import json
@@ -55,26 +59,26 @@ ACC_N = 2          # second-difference half width (frames)
 BLEND = 24         # cross-fade frames between clips (0.4 s)
 
 PARENTS = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21]
-# Rest (T-pose) offset of each joint from its parent, metres, z up, x left, y forward.
+# Rest (T-pose) offset of each joint from its parent, metres, in W: x left, y up, z forward.
 OFFSETS = np.array([
     [0, 0, 0],            # 0 pelvis
-    [0.06, -0.01, -0.09],  # 1 left hip
-    [-0.06, -0.01, -0.09],  # 2 right hip
-    [0, -0.02, 0.11],     # 3 spine1
-    [0.04, 0, -0.38],     # 4 left knee
-    [-0.04, 0, -0.38],    # 5 right knee
-    [0, 0.01, 0.135],     # 6 spine2
-    [0, -0.04, -0.40],    # 7 left ankle
-    [0, -0.04, -0.40],    # 8 right ankle
-    [0, 0, 0.055],        # 9 spine3
-    [0, 0.12, -0.06],     # 10 left foot
-    [0, 0.12, -0.06],     # 11 right foot
-    [0, -0.03, 0.21],     # 12 neck
-    [0.08, -0.01, 0.12],  # 13 left collar
-    [-0.08, -0.01, 0.12],  # 14 right collar
-    [0, 0.05, 0.09],      # 15 head
-    [0.12, -0.01, 0.04],  # 16 left shoulder
-    [-0.12, -0.01, 0.04],  # 17 right shoulder
+    [0.06, -0.09, -0.01],  # 1 left hip
+    [-0.06, -0.09, -0.01],  # 2 right hip
+    [0, 0.11, -0.02],     # 3 spine1
+    [0.04, -0.38, 0],     # 4 left knee
+    [-0.04, -0.38, 0],    # 5 right knee
+    [0, 0.135, 0.01],     # 6 spine2
+    [0, -0.40, -0.04],    # 7 left ankle
+    [0, -0.40, -0.04],    # 8 right ankle
+    [0, 0.055, 0],        # 9 spine3
+    [0, -0.06, 0.12],     # 10 left foot
+    [0, -0.06, 0.12],     # 11 right foot
+    [0, 0.21, -0.03],     # 12 neck
+    [0.08, 0.12, -0.01],  # 13 left collar
+    [-0.08, 0.12, -0.01],  # 14 right collar
+    [0, 0.09, 0.05],      # 15 head
+    [0.12, 0.04, -0.01],  # 16 left shoulder
+    [-0.12, 0.04, -0.01],  # 17 right shoulder
     [0.26, 0, 0],         # 18 left elbow
     [-0.26, 0, 0],        # 19 right elbow
     [0.25, 0, 0],         # 20 left wrist
@@ -92,8 +96,8 @@ FEET = [7, 8, 10, 11]
 # Sensor s: the joint whose global rotation is its orientation, and its point in that
 # bone's frame (lower legs at 60 % of the shank, forearms just above the wrist).
 SENSOR_BONE = [0, 4, 5, 18, 19, 15]
-SENSOR_POINT = np.array([[0, -0.10, 0], [0, 0.05, -0.22], [0, 0.05, -0.22],
-                         [0.22, 0, 0.03], [-0.22, 0, 0.03], [0, 0.02, 0.12]])
+SENSOR_POINT = np.array([[0, 0, -0.10], [0, -0.22, 0.05], [0, -0.22, 0.05],
+                         [0.22, 0.03, 0], [-0.22, 0.03, 0], [0, 0.12, 0.02]])
 
 KINDS = ["walk", "jog", "turn in place", "stand still", "sit down", "sit still", "stand up",
          "squat", "wave left hand", "wave right hand", "raise both arms", "bend forward",
@@ -124,8 +128,12 @@ def rot_axis(axis, a):
 
 
 def euler(ang):
-    """Joint local rotation Rz(γ)·Rx(α)·Ry(β) from ang [...,3] = (α, β, γ)."""
-    return rot_axis(2, ang[..., 2]) @ rot_axis(0, ang[..., 0]) @ rot_axis(1, ang[..., 1])
+    """Joint local rotation from anatomical angles ang [...,3] = (α, β, γ): α > 0 swings
+    a limb forward about the left axis (hip flexion), β > 0 lowers a left arm held out
+    (about the forward axis), γ twists about the up axis. In right-handed W (x left,
+    y up, z forward) a forward swing about +x is a negative angle, so the rotation is
+    Ry(−γ)·Rx(−α)·Rz(−β) (the order: twist outermost, then flexion, then abduction)."""
+    return rot_axis(1, -ang[..., 2]) @ rot_axis(0, -ang[..., 0]) @ rot_axis(2, -ang[..., 1])
 
 
 def so3_exp(w):
@@ -409,14 +417,15 @@ def generate(seed, seconds, mounting=False, acc_noise=0.0, rot_noise=0.0):
         ang[sel], speed[sel], yaw_rate[sel], lift[sel] = a, v, y, h
         kind[max(start, 0):min(start + n, L)] = K[name]
         prev_f, prev_start = f, start
+    # heading: the facing direction's angle about +y (up), 0 = facing +z, growing to the left
     heading = (0.0 if mounting else rng.uniform(0, 2 * np.pi)) + np.cumsum(yaw_rate) / FPS
     local = euler(ang)
-    local[:, 0] = rot_axis(2, heading) @ local[:, 0]
+    local[:, 0] = rot_axis(1, heading) @ local[:, 0]
     R, p = forward_kinematics(local, offsets, np.zeros((n_all, 3)))
-    floor = soft_floor(p[:, FEET, 2])
-    fwd = np.stack([-np.sin(heading), np.cos(heading), 0 * heading], -1)
+    floor = soft_floor(p[:, FEET, 1])
+    fwd = np.stack([np.sin(heading), 0 * heading, np.cos(heading)], -1)   # Ry(heading)·(0, 0, 1)
     root = np.cumsum(speed[:, None] * fwd, 0) / FPS
-    root[:, 2] = -floor + lift
+    root[:, 1] = -floor + lift
     p = p + root[:, None]
     return synthesize(R, p, kind, clips, offsets, rng, mounting, acc_noise, rot_noise)
 
@@ -463,16 +472,21 @@ def synthesize(R, p, kind, clips, offsets, rng, mounting, acc_noise, rot_noise):
             "sensor_R": Rs}
 
 
-def write(seq, out, info):
+def write(seq, out, info, joints=False):
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     f32 = lambda a: torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))  # noqa: E731
     meta = {"imutext.format": "1", "imutext.motion": json.dumps(info)}
     safetensors_io.save(str(out / "imu.safetensors"), {"imu_raw": f32(seq["imu_raw"])}, meta)
-    safetensors_io.save(str(out / "truth.safetensors"), {
-        "rot6d": f32(seq["rot6d"]), "pos": f32(seq["pos"]), "root_vel": f32(seq["root_vel"]),
-        "kind": torch.from_numpy(seq["kind"].astype(np.int32))},
-        {**meta, "imutext.kinds": json.dumps(KINDS)})
+    # root_rotmat, root_pos and offsets make the truth a whole motion (`imutext export`
+    # animates it on its own subject's skeleton); joints [L,24,3], every world position,
+    # is what an export of it is checked against.
+    truth = {"rot6d": f32(seq["rot6d"]), "pos": f32(seq["pos"]), "root_vel": f32(seq["root_vel"]),
+             "kind": torch.from_numpy(seq["kind"].astype(np.int32)), "root_rotmat": f32(seq["R"][:, 0]),
+             "root_pos": f32(seq["p"][:, 0]), "offsets": f32(seq["offsets"])}
+    if joints:
+        truth["joints"] = f32(seq["p"])
+    safetensors_io.save(str(out / "truth.safetensors"), truth, {**meta, "imutext.kinds": json.dumps(KINDS)})
     (out / "labels.json").write_text(json.dumps(seq["labels"], indent=1) + "\n")
 
 
@@ -483,6 +497,7 @@ def main(argv=None):
     ap.add_argument("--mounting", action="store_true", help="random sensor mounting + 1 s T-pose first")
     ap.add_argument("--acc-noise", type=float, default=0.0, help="acceleration noise std, m/s^2")
     ap.add_argument("--rot-noise", type=float, default=0.0, help="orientation noise std, degrees per axis")
+    ap.add_argument("--joints", action="store_true", help="truth also holds joints [L,24,3] (world positions)")
     ap.add_argument("--out", required=True)
     a = ap.parse_args(argv)
     if a.seconds * FPS < 1:
@@ -490,7 +505,7 @@ def main(argv=None):
     seq = generate(a.seed, a.seconds, a.mounting, a.acc_noise, a.rot_noise)
     info = {"seed": a.seed, "seconds": a.seconds, "mounting": a.mounting, "acc_noise": a.acc_noise,
             "rot_noise": a.rot_noise, "source": "tools/reference/motion.py (synthetic, not a recording)"}
-    write(seq, a.out, info)
+    write(seq, a.out, info, a.joints)
     L = len(seq["kind"])
     kinds = ", ".join(f"{KINDS[k]} {c}" for k, c in enumerate(np.bincount(seq["kind"], minlength=len(KINDS))) if c)
     print(f"{a.out}: {L} frames, {len(seq['labels']) - 1} clips; frames per kind: {kinds}")

@@ -42,7 +42,7 @@ def draw(ax, pos, color, label):
     for j in range(1, 24):
         q = motion.PARENTS[j]
         if not (np.isnan(p[j]).any() or np.isnan(p[q]).any()):
-            ax.plot([p[q, 1], p[j, 1]], [p[q, 2], p[j, 2]], color=color, lw=2, label=label)
+            ax.plot([p[q, 2], p[j, 2]], [p[q, 1], p[j, 1]], color=color, lw=2, label=label)
             label = None
 
 

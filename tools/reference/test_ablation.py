@@ -31,7 +31,7 @@ class Parse(unittest.TestCase):
                "all                    40     3.00     4.00    5.00     200.5       30.0\n"
                "sip_deg=3.000 ang_deg=4.000 pos_cm=5.000 jitter=200.50\n")
         self.assertEqual(ablation.parse(out),
-                         {"sit down": (12, 1.5, 2.25, 0.75, 10.0), "all": (40, 3.0, 4.0, 5.0, 200.5)})
+                         {"sit down": (12, 1.5, 2.25, 0.75, 10.0, 1.0), "all": (40, 3.0, 4.0, 5.0, 200.5, 30.0)})
 
     def test_bad_precision_is_refused(self):
         with contextlib.redirect_stderr(io.StringIO()), self.assertRaises(SystemExit) as e:

@@ -64,29 +64,46 @@ class Generator(unittest.TestCase):
         self.assertGreater(np.abs(got - want).max(), bound / 10)   # the bound is tight, not vacuous
 
     def test_synthesized_acceleration_of_a_spinning_body(self):
-        # The whole body in its rest pose spins about z at rate w while its root moves
-        # as c(t) = (v t, A sin(u t), 0): sensor s at r_s (rest, relative to the root) has
-        # acceleration c'' − w² (Rz(wt) r_s)_xy, analytically. synthesize() must give it
-        # for every frame 0…L−1 from the frames −n…L+n−1 it is passed.
+        # The whole body in its rest pose spins about the up axis y at rate w while its
+        # root moves as c(t) = (v t, 0, A sin(u t)): sensor s at r_s (rest, relative to the
+        # root) has acceleration c'' − w² (Ry(wt) r_s)_xz, analytically. synthesize() must
+        # give it for every frame 0…L−1 from the frames −n…L+n−1 it is passed.
         n, L, w, v, A, u = motion.ACC_N, 90, 1.3, 0.8, 0.2, 3.0
         t = (np.arange(L + 2 * n) - n) / motion.FPS
-        Rz = motion.rot_axis(2, w * t)
+        Ry = motion.rot_axis(1, w * t)
         _, p_rest = motion.forward_kinematics(np.tile(np.eye(3), (1, 24, 1, 1)), motion.OFFSETS, np.zeros((1, 3)))
-        c = np.stack([v * t, A * np.sin(u * t), 0 * t], -1)
-        R = np.repeat(Rz[:, None], 24, 1)
-        p = c[:, None] + (Rz[:, None] @ p_rest[0][None, :, :, None])[..., 0]
+        c = np.stack([v * t, 0 * t, A * np.sin(u * t)], -1)
+        R = np.repeat(Ry[:, None], 24, 1)
+        p = c[:, None] + (Ry[:, None] @ p_rest[0][None, :, :, None])[..., 0]
         s = motion.synthesize(R, p, np.zeros(L, dtype=np.int32), [("stand still", 0, L)], motion.OFFSETS,
                               np.random.default_rng(0), False, 0.0, 0.0)
         r = p_rest[0, motion.SENSOR_BONE] + motion.SENSOR_POINT            # [6,3]
         tt = t[n:n + L]
-        rot = (motion.rot_axis(2, w * tt)[:, None] @ r[None, :, :, None])[..., 0]
-        want = -w * w * rot * np.array([1, 1, 0])
-        want[..., 1] += -A * u * u * np.sin(u * tt)[:, None]
+        rot = (motion.rot_axis(1, w * tt)[:, None] @ r[None, :, :, None])[..., 0]
+        want = -w * w * rot * np.array([1, 0, 1])
+        want[..., 2] += -A * u * u * np.sin(u * tt)[:, None]
         h = n / motion.FPS
         bound = max(w, u) ** 4 * h * h / 12 * (np.linalg.norm(r, axis=-1).max() + A)
         self.assertLess(np.abs(s["imu_raw"][..., :3] - want).max(), bound)
-        # Orientation: every bone's rotation, so the device reading is Rz(wt).
-        np.testing.assert_allclose(s["imu_raw"][:, 2, 3:].reshape(L, 3, 3), motion.rot_axis(2, w * tt), atol=1e-12)
+        # Orientation: every bone's rotation, so the device reading is Ry(wt).
+        np.testing.assert_allclose(s["imu_raw"][:, 2, 3:].reshape(L, 3, 3), motion.rot_axis(1, w * tt), atol=1e-12)
+
+    def test_right_handed_body_in_w(self):
+        # SPEC §7: left × up = forward. On every frame, (left hip − right hip) × (neck −
+        # pelvis) must point to the toes' side (ankle → foot, both feet): a body whose
+        # offsets were read with two axes swapped is mirrored and gives the opposite sign.
+        for s in (self.seq, self.mounted, motion.generate(11, 60)):
+            p = s["p"]
+            side = np.cross(p[:, 1] - p[:, 2], p[:, 12] - p[:, 0])
+            toes = p[:, 10] - p[:, 7] + p[:, 11] - p[:, 8]
+            cos = (side * toes).sum(-1) / np.linalg.norm(side, axis=-1) / np.linalg.norm(toes, axis=-1)
+            self.assertGreater(cos.min(), 0.1, f"frame {int(np.argmin(cos))}: the body is mirrored")
+        # The T-pose of W: left at +x, up +y, toes +z, and the floor at y = 0.
+        t = self.mounted["p"][0]
+        self.assertGreater(t[1, 0] - t[2, 0], 0.1)
+        self.assertGreater(t[12, 1] - t[0, 1], 0.3)
+        self.assertGreater(t[10, 2] - t[7, 2], 0.05)
+        self.assertAlmostEqual(float(t[[7, 8, 10, 11], 1].min()), 0.0, delta=0.02)
 
     def test_labels_cover_their_spans(self):
         for s in (self.seq, self.mounted):
@@ -163,7 +180,8 @@ class Generator(unittest.TestCase):
         self.assertEqual(tuple(imu["imu_raw"].shape), (1200, 6, 12))
         self.assertEqual(imu["imu_raw"].dtype, torch.float32)
         self.assertEqual({k: tuple(v.shape) for k, v in truth.items()},
-                         {"rot6d": (1200, 15, 6), "pos": (1200, 15, 3), "root_vel": (1200, 3), "kind": (1200,)})
+                         {"rot6d": (1200, 15, 6), "pos": (1200, 15, 3), "root_vel": (1200, 3), "kind": (1200,),
+                          "root_rotmat": (1200, 3, 3), "root_pos": (1200, 3), "offsets": (24, 3)})
         self.assertEqual(truth["kind"].dtype, torch.int32)
         self.assertEqual(json.loads(meta["imutext.kinds"]), motion.KINDS)
         self.assertEqual(labels[0], {"text": "t-pose", "group": 1, "start": 0, "end": 60})
@@ -234,6 +252,50 @@ class Training(unittest.TestCase):
         h2 = sum(s[i][i] - np.log(np.exp(s[0][i]) + np.exp(s[1][i])) for i in range(2))
         self.assertAlmostEqual(float(res["contrastive"]), -0.01 / 4 * (h1 + h2), places=5)
 
+    def test_temporal_loss_on_a_hand_computed_case(self):
+        # One stream pair: the first window's error 0, the second's a constant c on one
+        # position channel. Within each window every difference is 0; the stitched run
+        # streaming shows (2h frames of the first, h of the second) steps by c once: its
+        # second differences are c, −c (of 3h − 2) and third ones c, −2c, c (of 3h − 3),
+        # each weighted by β.
+        cfg = M.make_config("tiny", "online")
+        T, h, c = cfg["frames"], cfg["stream_hop"], 0.01
+        err = torch.zeros(2, T, 138, dtype=torch.float64)
+        err[1, :, 90] = c
+        want = 10 * c * c * (2 / (3 * h - 2) + 6 / (3 * h - 3))
+        self.assertAlmostEqual(float(train.temporal_loss(cfg, err)), want, places=12)
+        # A window whose error is linear in time has no second difference anywhere.
+        err = torch.zeros(2, T, 138, dtype=torch.float64)
+        err[0, :, 0] = torch.arange(T) * c
+        err[1, :, 0] = (torch.arange(T) + h) * c
+        self.assertAlmostEqual(float(train.temporal_loss(cfg, err)), 0.0, places=12)
+
+    def test_text_hinge_on_a_hand_computed_case(self):
+        # Offline pairs (labels, none): the hinge counts only pairs whose labelled window is
+        # worse, by e_labels − e_none, averaged over the labelled pairs.
+        cfg = M.make_config("tiny", "offline")
+        m = train.init_model(cfg, 2).eval()
+        T, w = cfg["frames"], cfg["text"]["width"]
+        g = torch.Generator().manual_seed(3)
+        imu = torch.zeros(4, T, 6, 12)
+        imu[..., 3:] = torch.eye(3).flatten()
+        imu[2:, :, 1, 0] = 0.3
+        bt = {"imu": imu, "y": torch.zeros(4, T, 138), "clip": torch.randn(4, 1, w, generator=g),
+              "group": torch.ones(4, 1, dtype=torch.int32), "time": torch.full((4, 1), 40.0),
+              "valid": torch.tensor([[True], [False], [True], [False]]), "pairs": True}
+        res = train.losses(m, cfg, bt, torch.tensor(np.log(0.1)), resample=False, text_hinge=2.0)
+        with torch.no_grad():
+            e = []
+            for i in range(4):
+                k = 1 if bool(bt["valid"][i, 0]) else 0
+                _, t = m(imu[i], None, bt["group"][i, :k], bt["time"][i, :k], clip_features=bt["clip"][i, :k],
+                         smooth_out=False)
+                y = t["head.out"]
+                e.append(float(((y[:, :90] ** 2).sum(-1) + 10 * (y[:, 90:135] ** 2).sum(-1)).mean()))
+        want = 2.0 * (max(0.0, e[0] - e[1]) + max(0.0, e[2] - e[3])) / 2
+        self.assertAlmostEqual(float(res["text_hinge"]), want, places=4)
+        self.assertNotEqual(e[0], e[1])     # the labels change the output: the case tests something
+
     def test_tiny_training_loss_drops(self):
         # A few dozen steps of the tiny offline model, starting from the mean pose (the
         # head's bias): the total loss drops. (Beating the mean pose takes more steps than
@@ -247,7 +309,8 @@ class Training(unittest.TestCase):
                 {k: i for i, k in enumerate(motion.KINDS)})
         log_tau = torch.nn.Parameter(torch.tensor(np.log(0.07), dtype=torch.float32))
         params = [p for p in model.parameters() if p.requires_grad] + [log_tau]
-        a = argparse.Namespace(steps=60, minutes=1, lr=1e-3, batch=8, label_dropout=0.2, log_every=1000)
+        a = argparse.Namespace(steps=60, minutes=1, lr=1e-3, batch=8, label_dropout=0.2, log_every=1000,
+                               temporal=10.0, text_hinge=1.0, resample="frame")
         hist = train.fit(model, cfg, data, params, a, torch.Generator().manual_seed(0), bank, log_tau)
         self.assertEqual(len(hist), 60)
         self.assertLess(np.mean(hist[-10:]), 0.8 * np.mean(hist[:5]), hist)

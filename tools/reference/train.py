@@ -21,6 +21,19 @@ frames, averaged over the batch:
   contrastive (offline)  −γ/(2B) Σ_i (log softmax_j(s_ij/τ)_i + log softmax_j(s_ji/τ)_i),
          s_ij = cos(F_cls of window i, text CLS M_0 of window j), τ learned (log τ,
          starts at 0.07, kept ≥ 0.01); windows trained without labels are left out.
+  temporal (online)  μ·Σ_{k=2,3} (λ·D(Δᵏq) + β·D(Δᵏp)), Δᵏ the k-th difference over
+         time of the error (prediction − truth), on every window's T frames and on the
+         frames SPEC §8 streaming emits: windows come in pairs h = stream_hop frames
+         apart, and the stitched run of the first's positions emit−h … emit+h−1 and the
+         second's emit … emit+h−1 is what a viewer sees, hop boundary included. Without
+         it the trained online model's streamed joints shook at 3 700–4 200 m/s³ of
+         jitter against the truth's 4–35 (μ: --temporal). The first difference is left
+         out: at μ = 30 it held the model's error up (recon 1.8 against 1.0 by step 700,
+         8-minute pilot), since a lag in a fast motion changes the error every frame.
+  text never hurts (offline)  windows come in pairs, the same window with its labels
+         and without; both are trained (so no-label is a mode the model has), and a
+         hinge η·max(0, e_labels − e_none) with e = λ·D(q) + β·D(p) of the pair (e_none
+         held fixed) penalises a window whose labels make it worse (η: --text-hinge).
 Training resamples x̃ = x + σ·ε (SPEC §3). Adam, learning rate --lr with a 100-step
 warm-up and a cosine decay over the --minutes budget (the paper's 2e-5 is for a
 much longer run; at 1e-3 a smaller model collapsed to the mean pose within 100
@@ -29,9 +42,9 @@ steps and stayed there; the shipped base models used 3e-4), gradient norm clippe
 Offline: the frozen CLIP part is random (export.py --init stress, seeded with
 --seed), so label features mean nothing outside the training vocabulary (KINDS).
 The bank (--out-bank) holds the features of that vocabulary; the weights file is
-written bank-only (no text.clip.*, SPEC §9). A window keeps its labels with
-probability 1 − --label-dropout, otherwise it has none, so running the model without
-labels is a mode it has seen. --config base (the default) is what the shipped files
+written bank-only (no text.clip.*, SPEC §9). The labelled member of a pair keeps
+its labels with probability 1 − --label-dropout (default 0: the pair's other member
+already trains the no-label mode). --config base (the default) is what the shipped files
 use; small (below) is for quick experiments.
 """
 import argparse
@@ -87,21 +100,30 @@ def load_data(cfg, first_seed, n, rng):
 
 
 def batch(cfg, data, B, gen, bank=None, label_dropout=0.0):
-    """B random windows: imu [B,T,6,12], y [B,T,138]; offline also label tensors."""
-    T = cfg["frames"]
+    """B random windows as B/2 pairs (rows 2i, 2i+1): imu [B,T,6,12], y [B,T,138].
+    Online: the second window starts stream_hop frames after the first (two streaming
+    steps). Offline: the same window twice, the first with its labels (label tensors),
+    the second without."""
+    T, h = cfg["frames"], cfg["stream_hop"]
+    if B < 2 or B % 2:
+        raise ValueError(f"batch {B}: windows come in pairs, give an even batch >= 2")
+    offline = bank is not None
     imu, y, sel = [], [], []
-    for _ in range(B):
+    for _ in range(B // 2):
         k = int(torch.randint(len(data), (1,), generator=gen))
         x, t, labels = data[k]
-        t0 = int(torch.randint(x.shape[0] - T + 1, (1,), generator=gen))
-        imu.append(x[t0:t0 + T])
-        y.append(t[t0:t0 + T])
-        if bank is not None:
+        step = 0 if offline else h
+        t0 = int(torch.randint(x.shape[0] - T - step + 1, (1,), generator=gen))
+        for s in (t0, t0 + step):
+            imu.append(x[s:s + T])
+            y.append(t[s:s + T])
+        if offline:
             keep = float(torch.rand(1, generator=gen)) >= label_dropout
             sel.append([(labels[i]["text"], g, tm) for i, g, tm in
                         sequence.select_labels(cfg, labels, x.shape[0], t0)] if keep else [])
-    out = {"imu": torch.stack(imu), "y": torch.stack(y)}
-    if bank is not None:
+            sel.append([])
+    out = {"imu": torch.stack(imu), "y": torch.stack(y), "pairs": True}
+    if offline:
         feats, index = bank
         N = max(1, max(len(s) for s in sel))
         out["clip"] = torch.zeros(B, N, feats.shape[1])
@@ -115,8 +137,29 @@ def batch(cfg, data, B, gen, bank=None, label_dropout=0.0):
     return out
 
 
-def losses(model, cfg, bt, log_tau=None, resample=True):
-    """The paper's losses on one batch: dict of scalars, 'total' their sum."""
+def weighted_sq(e, J):
+    """λ·‖rot6d part‖² + β·‖pos part‖² of e [..., 138] -> [...]."""
+    return LAMBDA * (e[..., :6 * J] ** 2).sum(-1) + BETA * (e[..., 6 * J:9 * J] ** 2).sum(-1)
+
+
+def temporal_loss(cfg, err):
+    """The temporal term (module doc) of err [B,T,138] = prediction − truth, rows in
+    stream pairs: mean over frames of the weighted squared 2nd and 3rd differences over
+    each window and over the stitched frames streaming emits."""
+    J, h, e0 = len(cfg["joints"]), cfg["stream_hop"], cfg["stream_emit"]
+    seen = torch.cat([err[0::2, max(0, e0 - h):e0 + h], err[1::2, e0:e0 + h]], 1)   # [B/2, ≤3h, 138]
+    total = 0
+    for x in (err, seen):
+        d2 = x[:, 2:] - 2 * x[:, 1:-1] + x[:, :-2]
+        d3 = d2[:, 1:] - d2[:, :-1]
+        total = total + weighted_sq(d2, J).mean() + weighted_sq(d3, J).mean()
+    return total
+
+
+def losses(model, cfg, bt, log_tau=None, resample=True, temporal=0.0, text_hinge=0.0):
+    """The paper's losses on one batch, plus (for batches in pairs, bt["pairs"]) the
+    temporal term with weight `temporal` (online) and the text hinge with weight
+    `text_hinge` (offline): dict of scalars, 'total' their sum."""
     J = len(cfg["joints"])
     if model.offline:
         out, trace = model(bt["imu"], None, bt["group"], bt["time"], bt["valid"], clip_features=bt["clip"],
@@ -136,6 +179,17 @@ def losses(model, cfg, bt, log_tau=None, resample=True):
     res["recon"] = LAMBDA * res["rot"] + BETA * res["pos"] + ALPHA * res["vel"]
     res["sigma"] = DELTA * (dq / S2 + dp / S2 + (u ** 2).sum(-1)).mean()
     res["total"] = res["recon"] + res["sigma"]
+    pairs = bt.get("pairs", False)
+    if pairs and not model.offline and temporal > 0:
+        res["temporal"] = temporal * temporal_loss(cfg, y - yt)
+        res["total"] = res["total"] + res["temporal"]
+    if pairs and model.offline and text_hinge > 0:
+        e = weighted_sq(y - yt, J).mean(-1)                                 # [B] per window
+        labelled = bt["valid"][0::2].any(-1)
+        gap = torch.relu(e[0::2] - e[1::2].detach()) * labelled
+        res["text_hinge"] = text_hinge * gap.sum() / max(1, int(labelled.sum()))
+        res["labels_worse"] = (gap > 0).float().sum() / max(1, int(labelled.sum()))
+        res["total"] = res["total"] + res["text_hinge"]
     if model.offline:
         labelled = bt["valid"].any(-1)
         if int(labelled.sum()) >= 2:
@@ -210,7 +264,14 @@ def fit(model, cfg, data, params, a, gen, bank=None, log_tau=None, checkpoint=No
         for g in opt.param_groups:
             g["lr"] = lr_at(step, elapsed, budget if not a.steps else float("inf"), a.lr)
         bt = batch(cfg, data, a.batch, gen, bank, a.label_dropout)
-        res = losses(model, cfg, bt, log_tau)
+        # The temporal term is off for the first 15 % and reaches full weight at 40 %: from
+        # the first step (even ramped from 0) it held the base model at the mean pose
+        # (spread 0.001 at step 300, 8-minute pilot), an output constant in time, before
+        # the model followed its input at all.
+        frac = step / a.steps if a.steps else elapsed / budget
+        ramp = min(1.0, max(0.0, (frac - 0.15) / 0.25))
+        res = losses(model, cfg, bt, log_tau, resample=a.resample == "frame", temporal=a.temporal * ramp,
+                     text_hinge=a.text_hinge)
         opt.zero_grad()
         res["total"].backward()
         torch.nn.utils.clip_grad_norm_(params, 1.0)
@@ -243,7 +304,12 @@ def main(argv=None):
     ap.add_argument("--lr", type=float, default=3e-4)
     ap.add_argument("--minutes", type=float, default=45, help="wall-time budget of the optimisation")
     ap.add_argument("--steps", type=int, default=0, help="stop after this many steps (0: the time budget)")
-    ap.add_argument("--label-dropout", type=float, default=0.2)
+    ap.add_argument("--label-dropout", type=float, default=0.0,
+                    help="offline: chance the labelled member of a pair has no labels")
+    ap.add_argument("--resample", choices=["frame", "off"], default="frame",
+                    help="training inputs x + σ·ε with ε independent per frame (SPEC §3), or x")
+    ap.add_argument("--temporal", type=float, default=10.0, help="online: μ of the temporal term (0: off)")
+    ap.add_argument("--text-hinge", type=float, default=1.0, help="offline: η of the text hinge (0: off)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--log-every", type=int, default=20)
     ap.add_argument("--out", required=True)
