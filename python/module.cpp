@@ -321,14 +321,25 @@ class PyStream {
 };
 
 py::dict smpl_pose(const PyModel& m, const py::handle& rotmat, const py::handle& root_rotmat,
-                   const py::handle& root_vel) {
+                   const py::handle& root_vel, const py::handle& skeleton, const py::handle& start) {
   const Config& c = m.cfg();
   std::vector<int64_t> s;
   const float* r = f32_arg(rotmat, "rotmat", {-1, c.num_joints(), 3, 3}, &s);
   const int64_t L = s[0];
   const float* root = f32_arg(root_rotmat, "root_rotmat", {L, 3, 3});
   const float* v = f32_arg(root_vel, "root_vel", {L, 3});
-  const smpl::Motion mo = smpl::build_motion(c, r, root, v, L);
+  smpl::Skeleton k = smpl::kOffset;
+  if (!skeleton.is_none()) {
+    const float* o = f32_arg(skeleton, "skeleton", {smpl::kJoints, 3});
+    for (int j = 0; j < smpl::kJoints; ++j)
+      for (int i = 0; i < 3; ++i) k[j][i] = o[j * 3 + i];
+  }
+  double p0[3];
+  if (!start.is_none()) {
+    const float* p = f32_arg(start, "start", {3});
+    for (int i = 0; i < 3; ++i) p0[i] = p[i];
+  }
+  const smpl::Motion mo = smpl::build_motion(c, r, root, v, L, k, start.is_none() ? nullptr : p0);
   py::dict d;
   d["pose"] = to_numpy<float>({L, smpl::kJoints, 3}, smpl::axis_angles(mo).data());
   d["trans"] = to_numpy<double>({L, 3}, mo.trans.data());
@@ -372,8 +383,11 @@ PYBIND11_MODULE(imutext, m) {
           },
           py::arg("imu_raw"), "SPEC §1 root-frame normalisation of raw readings [L, 6, 12].")
       .def("smpl", &smpl_pose, py::arg("rotmat"), py::arg("root_rotmat"), py::arg("root_vel"),
-           "24-joint SMPL motion (as `imutext export`): pose [L,24,3] axis-angle, trans [L,3], "
-           "joints [L,24,3] world positions, global_rotmat [L,24,3,3].");
+           py::arg("skeleton") = py::none(), py::arg("start") = py::none(),
+           "24-joint SMPL motion (as `imutext export`) in SPEC §7's world (y up): pose [L,24,3] axis-angle, "
+           "trans [L,3], joints [L,24,3] world positions, global_rotmat [L,24,3,3]. skeleton [24,3]: rest "
+           "offsets (default SMPL_OFFSETS, SMPL's mean body; a motion.py truth's `offsets`); start [3]: the "
+           "pelvis position of frame 0 (default: its rest height over the origin, feet on the floor).");
 
   py::class_<PySession>(m, "Session",
                         "Runs windows and sequences of a Model. One thread at a time: a call while another "

@@ -418,10 +418,23 @@ class Smpl(unittest.TestCase):
             if j not in model.joints and j != 0:
                 self.assertLess(np.abs(got["pose"][:, j]).max(), 1e-6)
         np.testing.assert_allclose(got["global_rotmat"], root[:, None] @ glb, atol=1e-6)
-        # Translation: p(t+1) = p(t) + R_root(t) v(t) / 60, p(0) = 0.
+        # Translation: p(t+1) = p(t) + R_root(t) v(t) / 60 from p(0) = the pelvis's rest
+        # height (minus the lowest rest joint's y, summed down the tree) over the origin.
+        rest_y = np.zeros(24)
+        for j in range(1, 24):
+            rest_y[j] = rest_y[parents[j]] + imutext.SMPL_OFFSETS[j][1]
         v = np.einsum("tij,tj->ti", root.astype(np.float64), out["root_vel"].astype(np.float64)) / 60
-        trans = np.concatenate([np.zeros((1, 3)), np.cumsum(v[:-1], axis=0)])
+        trans = np.concatenate([np.zeros((1, 3)), np.cumsum(v[:-1], axis=0)]) + [0, -rest_y.min(), 0]
         np.testing.assert_allclose(got["trans"], trans, atol=1e-9)
+        # A given skeleton and start: the same motion on bones twice as long, from (1, 2, 3).
+        twice = 2 * np.asarray(imutext.SMPL_OFFSETS, dtype=np.float32)
+        other = model.smpl(out["rotmat"], root, out["root_vel"], skeleton=twice,
+                           start=np.array([1, 2, 3], np.float32))
+        np.testing.assert_allclose(other["trans"], trans - [0, -rest_y.min(), 0] + [1, 2, 3], atol=1e-9)
+        np.testing.assert_allclose(other["joints"] - other["trans"][:, None],
+                                   2 * (got["joints"] - got["trans"][:, None]), atol=1e-5)
+        with self.assertRaisesRegex(ValueError, r"skeleton: expected a numpy float32 array of shape \[24, 3\]"):
+            model.smpl(out["rotmat"], root, out["root_vel"], skeleton=twice[:3])
         # Joint positions: p_j = p_parent + G_parent · offset_j from the pelvis position.
         G = got["global_rotmat"]
         p = np.zeros((L, 24, 3))

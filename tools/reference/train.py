@@ -22,18 +22,30 @@ frames, averaged over the batch:
          s_ij = cos(F_cls of window i, text CLS M_0 of window j), τ learned (log τ,
          starts at 0.07, kept ≥ 0.01); windows trained without labels are left out.
   temporal (online)  μ·Σ_{k=2,3} (λ·D(Δᵏq) + β·D(Δᵏp)), Δᵏ the k-th difference over
-         time of the error (prediction − truth), on every window's T frames and on the
-         frames SPEC §8 streaming emits: windows come in pairs h = stream_hop frames
-         apart, and the stitched run of the first's positions emit−h … emit+h−1 and the
-         second's emit … emit+h−1 is what a viewer sees, hop boundary included. Without
-         it the trained online model's streamed joints shook at 3 700–4 200 m/s³ of
-         jitter against the truth's 4–35 (μ: --temporal). The first difference is left
-         out: at μ = 30 it held the model's error up (recon 1.8 against 1.0 by step 700,
-         8-minute pilot), since a lag in a fast motion changes the error every frame.
+         time of the error (prediction − truth), on the frames SPEC §8 streaming emits:
+         windows come in pairs h = stream_hop frames apart, and the stitched run of the
+         first's positions emit−h … emit+h−1 and the second's emit … emit+h−1 is what a
+         viewer sees, hop boundary included (μ: --temporal; off for the first 15 % of
+         the budget, full from 40 %). Why: the streamed joints of a model trained without
+         it shake (jitter 3 700–5 300 m/s³ against the truth's 4–35), and not because of
+         its input: with the accelerations smoothed or zeroed, or one frame repeated
+         over the whole window, the window's joints still step 14–22 mm (second
+         difference) from frame to frame — SPEC §4's restore makes each of a last-stage
+         token's 2^(S−1) frames from its own weights, so nothing but training makes
+         neighbouring frames agree. 8-minute pilots (base, held-out seeds 1–4; SIP, ang,
+         pos, jitter): μ = 0 11.2°, 4.8°, 3.9 cm, 5270; μ = 10 on each whole window and
+         the stitched frames 16.8°, 8.5°, 4.7 cm, 784; μ = 10 on the stitched frames only
+         14.9°, 7.1°, 4.2 cm, 917. With the first difference too (μ = 30) the error
+         stayed at the mean pose's level, since a lag in a fast motion changes the error
+         every frame.
   text never hurts (offline)  windows come in pairs, the same window with its labels
          and without; both are trained (so no-label is a mode the model has), and a
          hinge η·max(0, e_labels − e_none) with e = λ·D(q) + β·D(p) of the pair (e_none
          held fixed) penalises a window whose labels make it worse (η: --text-hinge).
+         8-minute pilot (base, held-out seeds 1–4): labels at or below no labels in
+         SIP, angular and positional error overall, positional error per kind at most
+         +3.1 % (turn in place, wave right hand); the shipped model before it (label
+         dropout 0.2, no hinge) was +9 % on bend forward and +28 % on jump.
 Training resamples x̃ = x + σ·ε (SPEC §3). Adam, learning rate --lr with a 100-step
 warm-up and a cosine decay over the --minutes budget (the paper's 2e-5 is for a
 much longer run; at 1e-3 a smaller model collapsed to the mean pose within 100
@@ -142,14 +154,14 @@ def weighted_sq(e, J):
     return LAMBDA * (e[..., :6 * J] ** 2).sum(-1) + BETA * (e[..., 6 * J:9 * J] ** 2).sum(-1)
 
 
-def temporal_loss(cfg, err):
+def temporal_loss(cfg, err, within=False):
     """The temporal term (module doc) of err [B,T,138] = prediction − truth, rows in
     stream pairs: mean over frames of the weighted squared 2nd and 3rd differences over
-    each window and over the stitched frames streaming emits."""
+    the stitched frames streaming emits (and with `within` over each whole window)."""
     J, h, e0 = len(cfg["joints"]), cfg["stream_hop"], cfg["stream_emit"]
     seen = torch.cat([err[0::2, max(0, e0 - h):e0 + h], err[1::2, e0:e0 + h]], 1)   # [B/2, ≤3h, 138]
     total = 0
-    for x in (err, seen):
+    for x in (err, seen) if within else (seen,):
         d2 = x[:, 2:] - 2 * x[:, 1:-1] + x[:, :-2]
         d3 = d2[:, 1:] - d2[:, :-1]
         total = total + weighted_sq(d2, J).mean() + weighted_sq(d3, J).mean()
@@ -266,7 +278,7 @@ def fit(model, cfg, data, params, a, gen, bank=None, log_tau=None, checkpoint=No
         bt = batch(cfg, data, a.batch, gen, bank, a.label_dropout)
         # The temporal term is off for the first 15 % and reaches full weight at 40 %: from
         # the first step (even ramped from 0) it held the base model at the mean pose
-        # (spread 0.001 at step 300, 8-minute pilot), an output constant in time, before
+        # (pred_std 0.001 at step 300, 8-minute pilot), an output constant in time, before
         # the model followed its input at all.
         frac = step / a.steps if a.steps else elapsed / budget
         ramp = min(1.0, max(0.0, (frac - 0.15) / 0.25))
@@ -308,7 +320,7 @@ def main(argv=None):
                     help="offline: chance the labelled member of a pair has no labels")
     ap.add_argument("--resample", choices=["frame", "off"], default="frame",
                     help="training inputs x + σ·ε with ε independent per frame (SPEC §3), or x")
-    ap.add_argument("--temporal", type=float, default=10.0, help="online: μ of the temporal term (0: off)")
+    ap.add_argument("--temporal", type=float, default=20.0, help="online: μ of the temporal term (0: off)")
     ap.add_argument("--text-hinge", type=float, default=1.0, help="offline: η of the text hinge (0: off)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--log-every", type=int, default=20)
