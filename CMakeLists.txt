@@ -1,5 +1,16 @@
 cmake_minimum_required(VERSION 3.25)
-project(imutext VERSION 0.1.0 LANGUAGES C CXX)
+# The version is written once, in the C header (IMUTEXT_VERSION_MAJOR/MINOR/PATCH).
+file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/model/api/imutext.h _imutext_version_lines
+     REGEX "^#define IMUTEXT_VERSION_(MAJOR|MINOR|PATCH) [0-9]+$")
+foreach(_line ${_imutext_version_lines})
+  string(REGEX MATCH "IMUTEXT_VERSION_([A-Z]+) ([0-9]+)" _m "${_line}")
+  set(_imutext_version_${CMAKE_MATCH_1} ${CMAKE_MATCH_2})
+endforeach()
+if(NOT DEFINED _imutext_version_MAJOR OR NOT DEFINED _imutext_version_MINOR OR NOT DEFINED _imutext_version_PATCH)
+  message(FATAL_ERROR "model/api/imutext.h lacks #define IMUTEXT_VERSION_MAJOR/MINOR/PATCH")
+endif()
+project(imutext VERSION ${_imutext_version_MAJOR}.${_imutext_version_MINOR}.${_imutext_version_PATCH}
+        LANGUAGES C CXX)
 
 # Release by default: the library is a performance product.
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
@@ -102,7 +113,6 @@ add_executable(imutext_cli ${IMUTEXT_CLI_SOURCES} ${CMAKE_SOURCE_DIR}/bench/mach
 set_target_properties(imutext_cli PROPERTIES OUTPUT_NAME imutext)
 target_compile_options(imutext_cli PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
 target_link_libraries(imutext_cli PRIVATE imutext nlohmann_json::nlohmann_json)
-target_compile_definitions(imutext_cli PRIVATE IMUTEXT_VERSION="${PROJECT_VERSION}")
 
 # The C example of the C API (model/imutext.h): streams a recorded sequence.
 add_executable(imutext_stream_example tools/stream_example.c)
@@ -133,7 +143,6 @@ if(IMUTEXT_BUILD_PYTHON)
   set_target_properties(imutext_python PROPERTIES OUTPUT_NAME imutext LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
   target_compile_options(imutext_python PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
   target_link_libraries(imutext_python PRIVATE imutext)
-  target_compile_definitions(imutext_python PRIVATE IMUTEXT_VERSION="${PROJECT_VERSION}")
   # Debian's python3 looks in <prefix>/lib/python3/dist-packages (e.g. /usr/local).
   install(TARGETS imutext_python LIBRARY DESTINATION lib/python3/dist-packages)
 else()

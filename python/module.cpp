@@ -14,6 +14,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "model/api/imutext.h"
 #include "model/drivers/exclusive.h"
 #include "model/drivers/golden.h"
 #include "model/drivers/preprocess.h"
@@ -352,7 +353,7 @@ py::dict smpl_pose(const PyModel& m, const py::handle& rotmat, const py::handle&
 
 PYBIND11_MODULE(imutext, m) {
   m.doc() = "imutext: sparse-IMU motion reconstruction (SPEC.md), numpy in and out";
-  m.attr("__version__") = IMUTEXT_VERSION;  // CMakeLists.txt's project version, as `imutext --version`
+  m.attr("__version__") = imutext_version();  // model/api/imutext.h's, as `imutext --version`
   py::register_exception<Error>(m, "Error", PyExc_RuntimeError);
 
   py::class_<PyModel>(m, "Model")

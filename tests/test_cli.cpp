@@ -15,6 +15,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "model/api/imutext.h"
 #include "model/drivers/golden.h"
 #include "model/io/safetensors.h"
 #include "tests/test_util.h"
@@ -242,7 +243,7 @@ TEST(Cli, UsageErrorsAreOneLineAndSuggest) {
   for (const std::string args : {"--version", "version"}) {
     const Result r = sh(args);
     EXPECT_EQ(r.code, 0) << args;
-    EXPECT_TRUE(std::regex_match(r.out, std::regex("imutext [0-9]+\\.[0-9]+\\.[0-9]+\n"))) << r.out;
+    EXPECT_EQ(r.out, std::string("imutext ") + IMUTEXT_VERSION_STRING + "\n");  // the header's, one place
   }
   if (have("trained_offline.safetensors")) {  // bank-only: no CLIP tower to build a bank with
     const std::string labels = tmp("bank_labels.txt");

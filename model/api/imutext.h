@@ -21,9 +21,24 @@
 #include <stddef.h>
 #include <stdint.h>
 
+/* The version, written only here: CMakeLists.txt reads these three lines for the
+ * project (and so the CMake package and pkg-config versions), and `imutext --version`
+ * and Python's imutext.__version__ print imutext_version(). */
+#define IMUTEXT_VERSION_MAJOR 0
+#define IMUTEXT_VERSION_MINOR 1
+#define IMUTEXT_VERSION_PATCH 0
+#define IMUTEXT_VERSION_STR_(x) #x
+#define IMUTEXT_VERSION_STR(x) IMUTEXT_VERSION_STR_(x)
+#define IMUTEXT_VERSION_STRING \
+  IMUTEXT_VERSION_STR(IMUTEXT_VERSION_MAJOR) "." IMUTEXT_VERSION_STR(IMUTEXT_VERSION_MINOR) "." IMUTEXT_VERSION_STR(IMUTEXT_VERSION_PATCH)
+
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* The version the library was built as ("MAJOR.MINOR.PATCH"), to compare at run time
+ * with the IMUTEXT_VERSION_STRING a program was compiled against. */
+const char* imutext_version(void);
 
 typedef enum imutext_status {
   IMUTEXT_OK = 0,

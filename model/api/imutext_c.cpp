@@ -557,6 +557,8 @@ imutext_status imutext_calibrate_recording(const float* raw, int64_t frames, int
   });
 }
 
+const char* imutext_version(void) { return IMUTEXT_VERSION_STRING; }
+
 imutext_status imutext_vendor_world(const char* world, double facing_deg, float* R_wi) {
   IMUTEXT_NEED(world);
   IMUTEXT_NEED(R_wi);

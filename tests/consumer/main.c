@@ -2,10 +2,18 @@
 #include <math.h>
 #include <stdio.h>
 
+#include <string.h>
+
 #include "model/api/imutext.h"
 
 int main(int argc, char** argv) {
   if (argc < 2) return 2;
+  /* The installed library is the version of the installed header (one version, one place). */
+  if (strcmp(imutext_version(), IMUTEXT_VERSION_STRING) != 0) {
+    fprintf(stderr, "consumer_c: library %s, header %s\n", imutext_version(), IMUTEXT_VERSION_STRING);
+    return 1;
+  }
+  printf("consumer_c: imutext %s\n", imutext_version());
   imutext_model* m = NULL;
   if (imutext_model_load(argv[1], &m) != IMUTEXT_OK) {
     fprintf(stderr, "consumer_c: %s\n", imutext_last_error());

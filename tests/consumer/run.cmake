@@ -24,6 +24,16 @@ run(${CMAKE_COMMAND} -S ${SRC}/tests/consumer -B ${cbuild} -G Ninja -DCMAKE_PREF
 run(${CMAKE_COMMAND} --build ${cbuild} -j2)
 run(${cbuild}/consumer_cxx ${WEIGHTS})
 run(${cbuild}/consumer_c ${WEIGHTS})
+# The CMake package, pkg-config and the library report the one version of imutext.h.
+file(STRINGS ${SRC}/model/api/imutext.h vlines REGEX "^#define IMUTEXT_VERSION_(MAJOR|MINOR|PATCH) ")
+string(REGEX REPLACE "[^;]*_(MAJOR|MINOR|PATCH) ([0-9]+)" "\\2" vnums "${vlines}")
+string(REPLACE ";" "." want_version "${vnums}")
+file(GLOB_RECURSE version_files ${prefix}/*/imutextConfigVersion.cmake)
+list(GET version_files 0 vf)
+file(READ ${vf} vtext)
+if(NOT vtext MATCHES "set\\(PACKAGE_VERSION \"${want_version}\"\\)")
+  message(FATAL_ERROR "${vf} does not give version ${want_version}")
+endif()
 # pkg-config: required (a missing pkg-config fails the test, it does not skip it), the
 # .pc found under the install's own libdir (multiarch: lib/<triplet>), and the C
 # consumer compiled and linked by the C compiler (CC), so the .pc's Libs must carry

@@ -7,6 +7,7 @@
 
 #include "model/api/error.h"
 #include "model/io/quote.h"
+#include "model/api/imutext.h"
 #include "tools/cli/cli_common.h"
 
 namespace imutext::cli {
@@ -121,7 +122,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (a.cmd == "version") {
-      std::printf("imutext %s\n", IMUTEXT_VERSION);
+      std::printf("imutext %s\n", imutext_version());
       return 0;
     }
     if (!a.pos.empty() && a.cmd != "tokenize" && a.cmd != "bank")
