@@ -402,8 +402,11 @@ TEST(Recording, VendorWorldWithAnyHeadingEqualsTheWFrameInput) {
       r = sh(run + wrong);
       ASSERT_EQ(r.code, 0) << r.out;
       const auto x = SafeTensors::open(tmp("vendor.safetensors")).to_f32("head.out"), y = want.to_f32("head.out");
-      EXPECT_GT(compare_tensor("head.out", want.info("head.out").shape, x.data(), y.data(),
-                               static_cast<int64_t>(y.size())).rel_err, 1e-2) << c.world << wrong;
+      EXPECT_GT(
+          compare_tensor("head.out", want.info("head.out").shape, x.data(), y.data(), static_cast<int64_t>(y.size()))
+              .rel_err,
+          1e-2)
+          << c.world << wrong;
     }
   }
   // What the options refuse, naming the problem.

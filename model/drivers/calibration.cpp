@@ -6,9 +6,9 @@
 #include <Eigen/Dense>
 
 #include "model/api/error.h"
-#include "model/io/quote.h"
 #include "model/drivers/preprocess.h"
 #include "model/drivers/stream.h"
+#include "model/io/quote.h"
 
 namespace imutext {
 

@@ -1,7 +1,6 @@
 /* The C API of an installed imutext: load, stream in poll mode, count poses. */
 #include <math.h>
 #include <stdio.h>
-
 #include <string.h>
 
 #include "model/api/imutext.h"

@@ -79,9 +79,9 @@ struct ImuInput {
   std::string name;  // the safetensors tensor read: imu or imu_raw
   CalibrationOptions calibration;
   int64_t frames = 0;
-  int64_t tpose = 0;       // --calibrate-tpose frames at the start (0: none)
+  int64_t tpose = 0;                                      // --calibrate-tpose frames at the start (0: none)
   std::array<float, 9> world{1, 0, 0, 0, 1, 0, 0, 0, 1};  // R_WI of --world/--facing (vendor_world)
-  std::vector<float> imu;  // [frames, 6, 12] normalised (read_imu_input)
+  std::vector<float> imu;                                 // [frames, 6, 12] normalised (read_imu_input)
 };
 // The whole input in memory.
 ImuInput read_imu_input(const Args& a, const Config& cfg, const std::string& path);

@@ -73,8 +73,8 @@ ImuInput open_imu_input(const Args& a, const Config& cfg, const std::string& pat
                     ": give one of them");
     }
   }
-  in.calibrate = a.has("calibrate-tpose") || a.has("acc-unit") || a.has("acc-frame") || a.has("world") ||
-                 a.has("facing");
+  in.calibrate =
+      a.has("calibrate-tpose") || a.has("acc-unit") || a.has("acc-frame") || a.has("world") || a.has("facing");
   if (!in.raw && in.calibrate)
     throw Error(src + ": --calibrate-tpose, --acc-unit, --acc-frame, --world and --facing are for raw readings " +
                 "(imu_raw or a .csv)");

@@ -6,8 +6,8 @@
 #include <string>
 
 #include "model/api/error.h"
-#include "model/io/quote.h"
 #include "model/api/imutext.h"
+#include "model/io/quote.h"
 #include "tools/cli/cli_common.h"
 
 namespace imutext::cli {

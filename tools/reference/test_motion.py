@@ -310,7 +310,8 @@ class Training(unittest.TestCase):
         log_tau = torch.nn.Parameter(torch.tensor(np.log(0.07), dtype=torch.float32))
         params = [p for p in model.parameters() if p.requires_grad] + [log_tau]
         a = argparse.Namespace(steps=60, minutes=1, lr=1e-3, batch=8, label_dropout=0.2, log_every=1000,
-                               temporal=10.0, text_hinge=1.0, resample="frame")
+                               temporal=10.0, text_hinge=1.0, resample="frame",
+                               temporal_from=0.15, temporal_full=0.4)
         hist = train.fit(model, cfg, data, params, a, torch.Generator().manual_seed(0), bank, log_tau)
         self.assertEqual(len(hist), 60)
         self.assertLess(np.mean(hist[-10:]), 0.8 * np.mean(hist[:5]), hist)

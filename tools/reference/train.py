@@ -276,12 +276,13 @@ def fit(model, cfg, data, params, a, gen, bank=None, log_tau=None, checkpoint=No
         for g in opt.param_groups:
             g["lr"] = lr_at(step, elapsed, budget if not a.steps else float("inf"), a.lr)
         bt = batch(cfg, data, a.batch, gen, bank, a.label_dropout)
-        # The temporal term is off for the first 15 % and reaches full weight at 40 %: from
+        # The temporal term is off for the first 15 % and reaches full weight at 40 % (by
+        # default; --temporal-from, --temporal-full): from
         # the first step (even ramped from 0) it held the base model at the mean pose
         # (pred_std 0.001 at step 300, 8-minute pilot), an output constant in time, before
         # the model followed its input at all.
         frac = step / a.steps if a.steps else elapsed / budget
-        ramp = min(1.0, max(0.0, (frac - 0.15) / 0.25))
+        ramp = min(1.0, max(0.0, (frac - a.temporal_from) / max(1e-9, a.temporal_full - a.temporal_from)))
         res = losses(model, cfg, bt, log_tau, resample=a.resample == "frame", temporal=a.temporal * ramp,
                      text_hinge=a.text_hinge)
         opt.zero_grad()
@@ -321,6 +322,8 @@ def main(argv=None):
     ap.add_argument("--resample", choices=["frame", "off"], default="frame",
                     help="training inputs x + σ·ε with ε independent per frame (SPEC §3), or x")
     ap.add_argument("--temporal", type=float, default=20.0, help="online: μ of the temporal term (0: off)")
+    ap.add_argument("--temporal-from", type=float, default=0.15, help="online: budget fraction where μ starts")
+    ap.add_argument("--temporal-full", type=float, default=0.4, help="online: budget fraction where μ is full")
     ap.add_argument("--text-hinge", type=float, default=1.0, help="offline: η of the text hinge (0: off)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--log-every", type=int, default=20)
