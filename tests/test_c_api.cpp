@@ -1,4 +1,4 @@
-// The C API (model/imutext.h): statuses and messages, a window against a golden, the
+// The C API (model/api/imutext.h): statuses and messages, a window against a golden, the
 // stream in poll mode against the stream reference.
 #include <bit>
 #include <cmath>

@@ -129,7 +129,7 @@ TEST(Cli, RunDumpWritesEveryGoldenTensor) {
 
 // No control byte of what the user typed reaches the terminal: every byte outside
 // printable ASCII is escaped (\xNN) in a message (the usage text is UTF-8 of ours), whatever they typed: the path, an
-// option's value, an option's name, the command (issue 33 item 9).
+// option's value, an option's name, the command.
 TEST(Cli, UserSuppliedBytesAreEscaped) {
   const std::string esc = "\x1b[31m", w = kDir + "/tiny_online_default.safetensors";
   const std::vector<std::pair<std::string, std::string>> cases = {
@@ -216,7 +216,7 @@ TEST(Cli, TeamLargerThanTheCoresRunsOnTheCores) {
 }
 
 // A usage error is one line naming the problem and the nearest name, never the whole
-// usage text; --help and --version answer (issue 33 item 12).
+// usage text; --help and --version answer.
 TEST(Cli, UsageErrorsAreOneLineAndSuggest) {
   const std::string w = kDir + "/tiny_online_default.safetensors";
   const std::vector<std::pair<std::string, std::string>> cases = {
@@ -255,7 +255,7 @@ TEST(Cli, UsageErrorsAreOneLineAndSuggest) {
 }
 
 // A label the bank lacks, with no tokenizer to encode it: the message names the labels
-// file as well as the label (issue 33 item 12).
+// file as well as the label.
 TEST(Cli, LabelErrorsNameTheLabelsFile) {
   if (!have("trained_offline.safetensors") || !have("heldout/imu.safetensors")) GTEST_SKIP() << "no trained files";
   const std::string labels = tmp("unknown_label.json");

@@ -65,7 +65,7 @@ TEST(ClipTower, RejectsBadTokens) {
   EXPECT_EQ(t.last_full_rows(), 2 * tc.context);
 }
 
-// The tower against an independent computation (issue 16 item 5): all `context`
+// The tower against an independent computation: all `context`
 // positions through every block in double precision with plain loops (layernorm,
 // Linear, causal attention, QuickGELU), then the row of the first EOT. The tower (and
 // the plain engine, and the PyTorch reference) compute only the positions up to EOT;

@@ -1,6 +1,6 @@
 // Error messages that quote file content (tensor names, keys, dtype strings, labels)
 // must not copy hostile bytes into a terminal or log: every byte outside printable
-// ASCII comes out escaped (\xNN), and long quotes are cut short (issue 16 item 9).
+// ASCII comes out escaped (\xNN), and long quotes are cut short.
 #include <cstdio>
 #include <cstring>
 #include <functional>

@@ -1,4 +1,4 @@
-// What a fast-engine session keeps resident (issue 13 item 6): the plan runs from its
+// What a fast-engine session keeps resident: the plan runs from its
 // packed buffer alone, so after packing the weights file's pages are released and
 // stay released while windows run; the plain engine still reads the (re-faulted)
 // file. Residency is read from /proc/self/smaps, per mapping.

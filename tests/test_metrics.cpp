@@ -307,7 +307,7 @@ TEST(EvalCli, TposeCalibrationOfTheHeldOutSequence) {
 }
 
 // SPEC §10 on a trained model: bf16 poses are as good as float32 ones on the held-out
-// sequence (issue 14: angular error within 0.5°, position error within 2 %; measured on
+// sequence (the bf16 bar: angular error within 0.5°, position error within 2 %; measured on
 // the models of 2026-12-24: online 4.255 vs 4.259°, 3.056 vs 3.059 cm; offline with
 // labels 1.353 vs 1.361°, 1.414 vs 1.411 cm).
 TEST(EvalCli, Bf16PoseErrorsMatchFloat32OnTheTrainedModels) {

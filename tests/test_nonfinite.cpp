@@ -1,5 +1,5 @@
 // NaN or Inf in a weights file or a label bank is refused at load, naming the file,
-// the tensor and the first bad element (issue 16 item 10): before, it surfaced only
+// the tensor and the first bad element: before, it surfaced only
 // later, as an output error blaming overflow.
 #include <cmath>
 #include <limits>

@@ -180,7 +180,7 @@ TEST(Recording, CliCsvEqualsSafetensorsInput) {
 
 // The same recording as spreadsheets and old exporters write it: a UTF-8 byte order
 // mark, CRLF or lone-CR line ends, upper-case column and sensor names, a value beyond
-// float range named by line and column (issue 33 item 10).
+// float range named by line and column.
 TEST(Recording, BomLineEndsCaseAndFloatRange) {
   std::string plain = "frame,sensor,qw,qx,qy,qz,ax,ay,az\n";
   for (int f = 0; f < 2; ++f) plain += frame_rows(f);

@@ -169,7 +169,7 @@ TEST(Text, LabelsFileHostileInput) {
   EXPECT_EQ(ok[0].end, 1000000000);
 }
 
-// One strict reader (issue 33 item 11): each case has one rule, the same as the
+// One strict reader: each case has one rule, the same as the
 // label_span tensor's and the C API's.
 TEST(Text, LabelsFileOneRulePerCase) {
   auto parse = [](std::string_view text, std::vector<std::string>* w = nullptr) {

@@ -1,4 +1,4 @@
-// Tests of the CLIP tokenizer (model/tokenizer.h). Expected strings of the cleaning and
+// Tests of the CLIP tokenizer (model/text/tokenizer.h). Expected strings of the cleaning and
 // pre-tokenising tests were computed with Python 3.11's html, str.lower() and the `regex`
 // module (CLIP's regex, re.IGNORECASE); the 141 cases of ../shared/data/clip are CLIP's own
 // ids. Tests that need that folder skip when it is absent.

@@ -133,7 +133,7 @@ void require(bool ok, const char* what) {
 }
 void check_heads(int width, int heads, int max_dh) {
   require(heads > 0 && width > 0 && width % heads == 0, "heads must divide the width");
-  require(width / heads <= max_dh, "head width above the limit (kernels/attention.h)");
+  require(width / heads <= max_dh, "head width above the limit (kernels/attention/attention.h)");
 }
 void check_range(int b, int e, int n) { require(0 <= b && b <= e && e <= n, "bad row/item range"); }
 

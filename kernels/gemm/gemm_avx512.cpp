@@ -25,11 +25,10 @@ constexpr int kNr = 32;
 // Software prefetch distance, floats ahead in the packed weights (8 KB, 64 k steps),
 // issued by the first row block of each panel (gemm_driver.h). Why: in the graph the
 // weights are cold (20 MB per base window through a 1–2 MB L2) and the hardware
-// prefetcher alone does not keep up; the distance is the best of those measured
-// (bench/RESULTS.md, "Cold weights and software prefetch": 2 KB on the Intel Xeon of
-// 2026-12-15, 8 KB on the AMD EPYC of 2026-12-16, where 2 KB left 7 % of the 1-thread
-// window). Panels are contiguous, so the address runs on into the next panel; past the
-// end of the buffer a prefetch is harmless (it never faults).
+// prefetcher alone does not keep up; the distance is the best of those measured on
+// both machines this runs on (bench/RESULTS.md, "Cold weights and software prefetch").
+// Panels are contiguous, so the address runs on into the next panel; past the end of
+// the buffer a prefetch is harmless (it never faults).
 constexpr int kPrefetch = 2048;
 
 // One MR×(16·NV) tile: y[0..MR, 0..16·NV) = epilogue(bias + x·panel), `cols` live columns.

@@ -22,10 +22,9 @@ namespace imutext {
 namespace {
 
 constexpr int kNr = 32;
-// Software prefetch distance in 4-byte words: 8 KB ahead, as the f32 tile's. Measured
-// 2026-12-16 (AMD EPYC, base online in bf16, 2 KB / 4 KB / 8 KB interleaved, 6 rounds,
-// bench/RESULTS.md): 8 KB 0.94× the 2 KB window on 1 thread (median of the rounds'
-// ratios; faster in 4 of 6), 1.00× on 2.
+// Software prefetch distance in 4-byte words: 8 KB ahead, as the f32 tile's, the
+// fastest of 2 / 4 / 8 KB on the bf16 window (bench/RESULTS.md, "vdpbf16ps tile
+// prefetch distance").
 constexpr int kPrefetch = 2048;
 // x rounded in chunks of about 4 KB when the weights fit L1 (gemm_driver.h).
 constexpr size_t kSmallChunk = 4 * 1024;

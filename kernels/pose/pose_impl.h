@@ -1,5 +1,5 @@
 #pragma once
-// Templated bodies of the pose family (kernels/pose.h), on a small traits type P below
+// Templated bodies of the pose family (kernels/pose/pose.h), on a small traits type P below
 // (PoseAvx512, PoseAvx2, PoseNeon, PoseScalar). Included only by pose_avx512.cpp,
 // pose_avx2.cpp, pose_neon.cpp and pose.cpp (scalar); each traits type exists only
 // under its unit's flags. vec.h's traits lack sqrt, division and double lanes, hence

@@ -14,7 +14,8 @@ void normalize_imu(const float* raw, int64_t frames, float acc_scale, float* out
 // sinusoid_d(t)[2k] = sin(t / 10000^(2k/d)), [2k+1] = cos(...), in double, rounded to
 // float. d must be even. Adds into out[0..d) when `accumulate`, else writes.
 // `divisors`, when given, are sinusoid_divisors(d): the same values, so the same bits,
-// without a pow per pair (pow was 60 % of a sinusoid's time: 29 → 12 ns a pair).
+// without a pow per pair (pow was most of a sinusoid's time: bench/RESULTS.md, "Label
+// rows without pow").
 void sinusoid(double t, int d, float* out, bool accumulate, const double* divisors = nullptr);
 // 10000^(2k/d) for k < d/2.
 std::vector<double> sinusoid_divisors(int d);

@@ -111,9 +111,9 @@ enum class Split : uint8_t {
 // A GEMM with at least this many rows is split by rows, else by output panels. By rows,
 // every thread streams all the weights but reads only its own rows of x, which the
 // previous row-split op left in its cache; by panels each thread streams its own
-// weights once but reads every row of x, half of them from the other core. Measured
-// (bench/RESULTS.md, 2026-12-16, interleaved): float32 40 (64 → 40: 2 threads 0.97×;
-// 20 costs 1.03×), bf16, whose weights are half the bytes, 20 (0.95× again).
+// weights once but reads every row of x, half of them from the other core. The two
+// thresholds are the fastest measured (bf16 weights are half the bytes, so rows pay
+// from fewer of them): bench/RESULTS.md, "Row split from M = 40 (float32) and M = 20".
 constexpr int gemm_row_split(GemmType type) { return type == GemmType::kBf16 ? 20 : 40; }
 
 struct Trace {

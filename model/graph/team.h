@@ -49,9 +49,8 @@ constexpr int kMaxSpinUs = 1000000;
 // A run starts with every thread checked in, the caller spinning up to this long for
 // workers that slept between runs (their wake-up is late on a VM whose idle vCPU has
 // halted). A run that started without them had the threads' barrier waits outlast the
-// spin in turn, a futex sleep and wake at most barriers: with 10 ms between windows,
-// 2 threads took a median 5.0–5.4 ms against 2.0–2.2 on 1; with the check-in 2.2–2.3
-// (bench/RESULTS.md, "Waking the team").
+// spin in turn, a futex sleep and wake at most barriers, and two threads were slower
+// than one on windows 10 ms apart (bench/RESULTS.md, "Waking the team").
 constexpr int kStartSpinUs = 2000;
 // adapt: the team times its runs on all threads and on the caller's thread alone and
 // keeps to the faster. It tries the other at run 16, every kProbeRuns runs, and at once

@@ -264,6 +264,9 @@ class Training(unittest.TestCase):
         err[1, :, 90] = c
         want = 10 * c * c * (2 / (3 * h - 2) + 6 / (3 * h - 3))
         self.assertAlmostEqual(float(train.temporal_loss(cfg, err)), want, places=12)
+        self.assertAlmostEqual(float(train.temporal_loss(cfg, err, rot=0.1)), want, places=12)  # a position channel
+        err[1, :, 0] = c                        # and a rotation channel, weighted λ·rot
+        self.assertAlmostEqual(float(train.temporal_loss(cfg, err, rot=0.1)), want * 1.01, places=12)
         # A window whose error is linear in time has no second difference anywhere.
         err = torch.zeros(2, T, 138, dtype=torch.float64)
         err[0, :, 0] = torch.arange(T) * c
@@ -311,7 +314,7 @@ class Training(unittest.TestCase):
         params = [p for p in model.parameters() if p.requires_grad] + [log_tau]
         a = argparse.Namespace(steps=60, minutes=1, lr=1e-3, batch=8, label_dropout=0.2, log_every=1000,
                                temporal=10.0, text_hinge=1.0, resample="frame",
-                               temporal_from=0.15, temporal_full=0.4)
+                               temporal_from=0.15, temporal_full=0.4, temporal_rot=1.0)
         hist = train.fit(model, cfg, data, params, a, torch.Generator().manual_seed(0), bank, log_tau)
         self.assertEqual(len(hist), 60)
         self.assertLess(np.mean(hist[-10:]), 0.8 * np.mean(hist[:5]), hist)

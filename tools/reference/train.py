@@ -149,12 +149,12 @@ def batch(cfg, data, B, gen, bank=None, label_dropout=0.0):
     return out
 
 
-def weighted_sq(e, J):
-    """λ·‖rot6d part‖² + β·‖pos part‖² of e [..., 138] -> [...]."""
-    return LAMBDA * (e[..., :6 * J] ** 2).sum(-1) + BETA * (e[..., 6 * J:9 * J] ** 2).sum(-1)
+def weighted_sq(e, J, rot=1.0):
+    """rot·λ·‖rot6d part‖² + β·‖pos part‖² of e [..., 138] -> [...]."""
+    return rot * LAMBDA * (e[..., :6 * J] ** 2).sum(-1) + BETA * (e[..., 6 * J:9 * J] ** 2).sum(-1)
 
 
-def temporal_loss(cfg, err, within=False):
+def temporal_loss(cfg, err, within=False, rot=1.0):
     """The temporal term (module doc) of err [B,T,138] = prediction − truth, rows in
     stream pairs: mean over frames of the weighted squared 2nd and 3rd differences over
     the stitched frames streaming emits (and with `within` over each whole window)."""
@@ -164,11 +164,11 @@ def temporal_loss(cfg, err, within=False):
     for x in (err, seen) if within else (seen,):
         d2 = x[:, 2:] - 2 * x[:, 1:-1] + x[:, :-2]
         d3 = d2[:, 1:] - d2[:, :-1]
-        total = total + weighted_sq(d2, J).mean() + weighted_sq(d3, J).mean()
+        total = total + weighted_sq(d2, J, rot).mean() + weighted_sq(d3, J, rot).mean()
     return total
 
 
-def losses(model, cfg, bt, log_tau=None, resample=True, temporal=0.0, text_hinge=0.0):
+def losses(model, cfg, bt, log_tau=None, resample=True, temporal=0.0, text_hinge=0.0, temporal_rot=1.0):
     """The paper's losses on one batch, plus (for batches in pairs, bt["pairs"]) the
     temporal term with weight `temporal` (online) and the text hinge with weight
     `text_hinge` (offline): dict of scalars, 'total' their sum."""
@@ -193,7 +193,7 @@ def losses(model, cfg, bt, log_tau=None, resample=True, temporal=0.0, text_hinge
     res["total"] = res["recon"] + res["sigma"]
     pairs = bt.get("pairs", False)
     if pairs and not model.offline and temporal > 0:
-        res["temporal"] = temporal * temporal_loss(cfg, y - yt)
+        res["temporal"] = temporal * temporal_loss(cfg, y - yt, rot=temporal_rot)
         res["total"] = res["total"] + res["temporal"]
     if pairs and model.offline and text_hinge > 0:
         e = weighted_sq(y - yt, J).mean(-1)                                 # [B] per window
@@ -284,7 +284,7 @@ def fit(model, cfg, data, params, a, gen, bank=None, log_tau=None, checkpoint=No
         frac = step / a.steps if a.steps else elapsed / budget
         ramp = min(1.0, max(0.0, (frac - a.temporal_from) / max(1e-9, a.temporal_full - a.temporal_from)))
         res = losses(model, cfg, bt, log_tau, resample=a.resample == "frame", temporal=a.temporal * ramp,
-                     text_hinge=a.text_hinge)
+                     text_hinge=a.text_hinge, temporal_rot=a.temporal_rot)
         opt.zero_grad()
         res["total"].backward()
         torch.nn.utils.clip_grad_norm_(params, 1.0)
@@ -322,6 +322,8 @@ def main(argv=None):
     ap.add_argument("--resample", choices=["frame", "off"], default="frame",
                     help="training inputs x + σ·ε with ε independent per frame (SPEC §3), or x")
     ap.add_argument("--temporal", type=float, default=20.0, help="online: μ of the temporal term (0: off)")
+    ap.add_argument("--temporal-rot", type=float, default=1.0,
+                    help="online: weight of the rotations in the temporal term (× λ; positions keep β)")
     ap.add_argument("--temporal-from", type=float, default=0.15, help="online: budget fraction where μ starts")
     ap.add_argument("--temporal-full", type=float, default=0.4, help="online: budget fraction where μ is full")
     ap.add_argument("--text-hinge", type=float, default=1.0, help="offline: η of the text hinge (0: off)")
