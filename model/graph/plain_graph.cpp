@@ -13,7 +13,6 @@
 namespace imutext {
 namespace {
 
-constexpr float kLnEps = 1e-5f;
 using Buf = std::vector<float>;
 
 // The plain engine's view of the weights: Linear and LayerNorm by state_dict prefix.
@@ -38,7 +37,7 @@ class Net {
   void layernorm(const std::string& prefix, const float* x, int rows, float* y) const {
     const auto g = p_.get(prefix + ".weight");
     const int dim = static_cast<int>(g.size());
-    layernorm_ref(x, rows, dim, dim, g.data(), p_.ptr(prefix + ".bias"), kLnEps, y, dim);
+    layernorm_ref(x, rows, dim, dim, g.data(), p_.ptr(prefix + ".bias"), Config::kLayerNormEps, y, dim);
   }
 
   const float* ptr(const std::string& name) const { return p_.ptr(name); }

@@ -447,7 +447,7 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
     case OpCode::kLayerNorm: {
       const Range s = rows(o, M, tid, nt, units);
       if (!s.empty())
-        o.layernorm(B[o.in] + (row0 + s.b) * o.K, s.e - s.b, o.K, o.K, o.c0, o.c1, team::kLnEps,
+        o.layernorm(B[o.in] + (row0 + s.b) * o.K, s.e - s.b, o.K, o.K, o.c0, o.c1, Config::kLayerNormEps,
                     B[o.out] + (row0 + s.b) * o.K, o.K);
       return;
     }

@@ -22,7 +22,6 @@
 
 namespace imutext::team {
 
-constexpr float kLnEps = 1e-5f;
 constexpr size_t kAlign = 16;  // floats: 64 bytes
 
 inline size_t round_up(size_t n) { return (n + kAlign - 1) / kAlign * kAlign; }

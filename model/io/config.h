@@ -55,6 +55,7 @@ struct Config {
   // Config); the joint count is `joints.size()`, which from_json requires to be kJoints.
   static constexpr int kSensors = 6, kSensorChannels = 12;  // per sensor: acceleration 3 | rotation 9
   static constexpr int kJoints = 15;
+  static constexpr float kLayerNormEps = 1e-5f;                             // SPEC: every LN, eps 1e-5
   static constexpr int imu_floats() { return kSensors * kSensorChannels; }  // 72 per frame
   static constexpr int sigma_floats() { return imu_floats(); }              // 72: σ per IMU float
   int num_joints() const { return static_cast<int>(joints.size()); }        // 15
