@@ -26,7 +26,7 @@ if(NOT out MATCHES "within SPEC tolerance")
 endif()
 
 # The accuracy half: `imutext eval` of the trained online model on the held-out sequence.
-set(MAX_ANG_DEG 7)  # measured 4.26 (the model trained in W, 2026-12-24); 5.33 before it
+set(MAX_ANG_DEG 7)  # measured 3.60 (the model trained in W, 2026-12-24); 5.33 before it
 foreach(f trained_online.safetensors heldout/imu.safetensors heldout/truth.safetensors)
   if(NOT EXISTS ${WEIGHTS}/${f})
     message(FATAL_ERROR "${WEIGHTS}/${f} is missing (committed; see weights/README.md)")

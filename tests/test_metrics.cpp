@@ -285,7 +285,7 @@ TEST(EvalCli, TposeCalibrationOfTheHeldOutSequence) {
     GTEST_SKIP() << "no trained files";
   // weights/heldout has random sensor mountings: uncalibrated, the model reads rotated
   // sensors; calibrated from its 1 s T-pose, it reads the bones. The angular error must
-  // show it (measured 27.0° against 4.26°, the model trained in W on 2026-12-24).
+  // show it (measured 30.9° against 3.60°, the model trained in W on 2026-12-24).
   const std::string args = "eval --weights " + kDir + "/trained_online.safetensors --input " + kDir +
                            "/heldout/imu.safetensors --truth " + kDir + "/heldout/truth.safetensors --threads 1";
   const auto ang = [](const std::string& out) {
@@ -308,7 +308,7 @@ TEST(EvalCli, TposeCalibrationOfTheHeldOutSequence) {
 
 // SPEC §10 on a trained model: bf16 poses are as good as float32 ones on the held-out
 // sequence (the bf16 bar: angular error within 0.5°, position error within 2 %; measured on
-// the models of 2026-12-24: online 4.255 vs 4.259°, 3.056 vs 3.059 cm; offline with
+// the models of 2026-12-24: online 3.598 vs 3.598°, 2.897 vs 2.891 cm; offline with
 // labels 1.353 vs 1.361°, 1.414 vs 1.411 cm).
 TEST(EvalCli, Bf16PoseErrorsMatchFloat32OnTheTrainedModels) {
   if (!cli::have("trained_online.safetensors") || !cli::have("heldout/imu.safetensors"))
