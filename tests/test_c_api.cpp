@@ -557,6 +557,11 @@ TEST(CApi, RecordingsAndCalibration) {
             std::string::npos)
       << imutext_last_error();
   EXPECT_EQ(imutext_vendor_world("enu", std::nan(""), Rw), IMUTEXT_ERROR);
+  // Any finite facing is a direction: 90° plus a million turns is 90°, 1e308 is accepted.
+  ASSERT_EQ(imutext_vendor_world("enu", 90 + 360.0 * 1e6, Rw), IMUTEXT_OK);
+  for (int i = 0; i < 9; ++i) EXPECT_NEAR(Rw[i], want_w[i], 1e-7) << i;
+  ASSERT_EQ(imutext_vendor_world("enu", 1e308, Rw), IMUTEXT_OK);
+  for (int i = 0; i < 9; ++i) EXPECT_TRUE(std::isfinite(Rw[i])) << i;
   imutext_calibration* bad = nullptr;
   EXPECT_EQ(imutext_calibration_create(7, IMUTEXT_ACC_GLOBAL, &bad), IMUTEXT_ERROR);
   EXPECT_EQ(bad, nullptr);

@@ -127,7 +127,8 @@ std::array<float, 9> vendor_world(const std::string& world, double facing_deg) {
   else
     throw Error("world frame " + quote(world) + " is not one of " + kVendorWorlds);
   if (!std::isfinite(facing_deg)) throw Error("the facing direction must be a finite number of degrees");
-  const double a = facing_deg * M_PI / 180;
+  // Reduced first: a huge facing (1e308) times π/180 overflowed to inf and gave NaN rows.
+  const double a = std::fmod(facing_deg, 360.0) * M_PI / 180;
   const Eigen::Vector3d f = std::cos(a) * r + std::sin(a) * u.cross(r), left = u.cross(f);
   std::array<float, 9> R;  // rows: W's x (left), y (up), z (forward) in I
   for (int j = 0; j < 3; ++j) R[j] = float(left[j]), R[3 + j] = float(u[j]), R[6 + j] = float(f[j]);
