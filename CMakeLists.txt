@@ -219,7 +219,7 @@ if(IMUTEXT_BUILD_TESTS)
            COMMAND ${CMAKE_COMMAND} -DCLI=$<TARGET_FILE:imutext_cli> -DWEIGHTS=${CMAKE_SOURCE_DIR}/weights
                    -DOUT=${CMAKE_BINARY_DIR}/sample_poses.safetensors -P ${CMAKE_SOURCE_DIR}/tests/main_job.cmake)
   set_tests_properties(readme_main_job PROPERTIES FIXTURES_SETUP main_job_poses)
-  # The main job's poses as BVH, loaded by Blender (Debian's blender; README "Poses out").
+  # The main job's poses as BVH, loaded by Blender (Debian's blender; docs/poses.md).
   find_program(IMUTEXT_BLENDER blender)
   if(IMUTEXT_BLENDER)
     add_test(NAME blender_bvh

@@ -15,7 +15,7 @@
 // the first 256 and last 32 bytes all, 128 evenly spaced in between (so the
 // length, the opening of the JSON, the metadata and the end are always swept);
 // IMUTEXT_CORRUPTION_FULL=1 sweeps every byte of every header (56 k positions).
-// The case counts are printed (README "Robustness" quotes them). Also: resource limits
+// The case counts are printed (docs/robustness.md describes them). Also: resource limits
 // (absurd shapes and config claims are refused before any allocation they imply) and
 // replay of the fuzzers' regression inputs (tests/fuzz/regressions/<target>/*), each
 // checked against its stated outcome (<input>.expect).

@@ -189,7 +189,7 @@ TEST(Text, LabelsFileOneRulePerCase) {
   // Seconds and frames both: refused (seconds won silently).
   EXPECT_ERROR(parse(R"([{"text": "walk", "group": 1, "start": 0, "end": 9, "start_s": 0, "end_s": 1}])"), "in frames",
                "or in seconds", "not both");
-  // tokens without text: a label (README allows it).
+  // tokens without text: a label (docs/streaming.md allows it).
   const auto tok = parse(R"([{"group": 0, "tokens": [49406, 1, 49407]}])");
   ASSERT_EQ(tok.size(), 1u);
   EXPECT_TRUE(tok[0].text.empty());

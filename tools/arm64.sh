@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# ARM64 under emulation (README "ARM64"): cross-builds the library and the test binary
+# ARM64 under emulation (docs/arm64.md): cross-builds the library and the test binary
 # for aarch64-linux-gnu (cmake/aarch64-linux-gnu.cmake, GoogleTest from Debian's
 # /usr/src/googletest) into build-arm64/, runs a subset of the suite under qemu-aarch64,
 # and prints the static profile of the NEON GEMM micro-kernels (tools/neon_report.py;

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# libFuzzer runs (README "Robustness"): builds tests/fuzz/fuzz_* with clang-14
+# libFuzzer runs (docs/robustness.md): builds tests/fuzz/fuzz_* with clang-14
 # (-fsanitize=fuzzer,address,undefined; coverage on the whole library), makes seed
 # corpora from the committed files (tests/fuzz/make_seeds.py), and runs every target
 # for a bounded time. Fails on any crash, leak, timeout, out-of-memory or sanitizer

@@ -4,7 +4,7 @@
  *   imutext_offline_example WEIGHTS IN (--bank BANK | --vocab VOCAB.txt.gz) LABEL...
  *
  * IN is a safetensors file with imu_raw [L,6,12] (e.g. weights/sample_imu.safetensors)
- * or a CSV recording (README "Recordings in"; calibrated with no T-pose here). LABEL is
+ * or a CSV recording (docs/recordings.md; calibrated with no T-pose here). LABEL is
  * "text" (a sequence label) or "text@START-END" (a frame label over frames
  * [START, END)). Texts are looked up in the bank, or tokenized and run through the
  * model's CLIP tower. Prints the agreement score of each window and a few smoothed

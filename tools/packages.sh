@@ -1,6 +1,6 @@
 # shellcheck shell=bash
 # Sourced, not run. Each entry script installs, on first use, the Debian 12 packages it
-# needs and no more (README "Setup"): command 1 what building and the main job need,
+# needs and no more (docs/install.md): command 1 what building and the main job need,
 # command 2 the test tooling, the sanitizer, fuzz, ARM64 and benchmark scripts theirs.
 #   need_packages PKG...   installs the missing ones (without recommends: a batch
 #                          machine needs none of the desktop packages Blender's pull in)

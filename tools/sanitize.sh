@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Sanitizer runs (README "Robustness"):
+# Sanitizer runs (docs/robustness.md):
 #   1. ASan + UBSan (clang-14, RelWithDebInfo, -fno-sanitize-recover): the whole
 #      GoogleTest suite through ctest, leak detection on. (clang: the instrumented
 #      build took 433 s of CPU here; gcc 12's was several times that.)

@@ -72,7 +72,7 @@ int main(int argc, char** argv) {
 
   imutext_stream_options opt = {1, 0, on_pose, &st};
   /* A device that paces its input has nothing to do between hops: its threads sleep at
-   * once instead of spinning (same poses; README "Streaming"). */
+   * once instead of spinning (same poses; docs/streaming.md). */
   imutext_session_options run = imutext_session_options_default();
   run.spin_us = 0;
   imutext_stream* stream = NULL;

@@ -328,18 +328,6 @@ def replace_section(path, text, heading="## Peer comparison"):
     path.write_text(new.rstrip("\n") + "\n")
 
 
-def update_readme(path, table_md, info):
-    """Only the block between the peers markers inside README's own section."""
-    begin, end = "<!-- peers:begin -->", "<!-- peers:end -->"
-    old = path.read_text()
-    if begin not in old or end not in old:
-        print(f"[run] {path.name}: no {begin} block, table not copied there", flush=True)
-        return
-    block = f"{begin}\nMeasured {info['date']} on {info['cpu']} ({info['cores']} cores):\n\n" \
-            f"{table_md.rstrip()}\n{end}"
-    path.write_text(old[:old.index(begin)] + block + old[old.index(end) + len(end):])
-
-
 def chart(rows, path):
     import matplotlib
     matplotlib.use("Agg")
@@ -428,7 +416,7 @@ def main():
     ap.add_argument("--no-merge", action="store_true", help="drop results.json's rows of the "
                     "cases not run now (default: keep them, replace only the cases run)")
     ap.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md, "
-                    "README.md, results.json and results.png alone")
+                    "results.json and results.png alone")
     a = ap.parse_args()
     a.threads = [int(x) for x in a.threads.split(",")]
     if a.runs < 300:
@@ -458,9 +446,8 @@ def main():
         [{k: r[k] for k in JSON_KEYS if k in r} for r in rows], indent=1) + "\n")
     chart(rows, HERE / "results.png")
     replace_section(ROOT / "bench" / "RESULTS.md", md)
-    update_readme(ROOT / "README.md", markdown(rows, info, skipped) + "\n" + ratio_lines(rows), info)
     print("[run] wrote bench/peers/results.json, bench/peers/results.png, bench/RESULTS.md "
-          "(## Peer comparison), README.md (peers block)", flush=True)
+          "(## Peer comparison)", flush=True)
 
 
 if __name__ == "__main__":

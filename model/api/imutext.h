@@ -217,7 +217,7 @@ imutext_status imutext_session_run_sequence(imutext_session* s, const float* imu
 imutext_status imutext_smooth(const imutext_model* model, const float* head_out, int64_t frames,
                               float* head_out_smoothed, float* rotmat_smoothed);
 
-/* -- recordings and calibration (README "Recordings in", "Calibration") ----------------- */
+/* -- recordings and calibration (docs/recordings.md) ----------------- */
 typedef enum imutext_acc_unit { IMUTEXT_ACC_MS2 = 0, IMUTEXT_ACC_G = 1 } imutext_acc_unit;
 typedef enum imutext_acc_frame { IMUTEXT_ACC_GLOBAL = 0, IMUTEXT_ACC_SENSOR = 1 } imutext_acc_frame;
 typedef struct imutext_calibration imutext_calibration;

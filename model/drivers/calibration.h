@@ -1,5 +1,5 @@
 #pragma once
-// Sensor calibration for real suits (README "Calibration" has the formulas): world
+// Sensor calibration for real suits (docs/recordings.md has the formulas): world
 // alignment, T-pose device-to-bone offsets and acceleration offsets, then the per-frame
 // conversion raw sensor reading → body-frame (a, R) → SPEC §1 normalisation.
 //

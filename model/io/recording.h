@@ -1,6 +1,6 @@
 #pragma once
 // Sensor recordings as live-capture tools export them: a CSV of raw readings, one row
-// per frame and sensor (README "Recordings in"). The header names the columns, in any
+// per frame and sensor (docs/recordings.md). The header names the columns, in any
 // order; columns it does not need (timestamps, status) are ignored:
 //   frame, sensor                  frame index (consecutive integers) and sensor: 0..5 or
 //                                  pelvis|root, left_lower_leg, right_lower_leg,

@@ -191,7 +191,7 @@ std::vector<SequenceLabel> parse_labels_json(std::string_view text, const std::s
         if (std::find(std::begin(kLabelKeys), std::end(kLabelKeys), k) == std::end(kLabelKeys))
           throw Error(where + ": unknown key " + quote(k) +
                       " (a label has text, group, start/end frames or start_s/end_s seconds, tokens)");
-    // A label is its text, or its token ids (README: tokens without text are fine).
+    // A label is its text, or its token ids (docs/streaming.md: tokens without text are fine).
     if (e.contains("text") && !e["text"].is_string()) throw Error(where + ": \"text\" must be a string");
     if (!e.contains("text") && !e.contains("tokens")) throw Error(where + ": needs a string \"text\" or \"tokens\"");
     SequenceLabel l;

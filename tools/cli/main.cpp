@@ -30,7 +30,7 @@ const char* const kUsage = R"(usage:
       sim [windows]); --dump adds every intermediate (window mode). --reference
       compares the outputs with a reference export. OUT also holds root_rotmat [L,3,3]
       (for `export`). REC.csv: raw readings, one row per frame and sensor, header
-      frame,sensor,qw,qx,qy,qz (or r00..r22),ax,ay,az (README "Recordings in"); raw
+      frame,sensor,qw,qx,qy,qz (or r00..r22),ax,ay,az (docs/recordings.md); raw
       inputs are calibrated with --calibrate-tpose SECONDS (the first SECONDS are a still
       T-pose), --acc-unit (default m/s2) and --acc-frame (default global). --world names
       the axes of the devices' world frame (w: SPEC §7's, y up, the default; enu: x east,
@@ -60,9 +60,10 @@ const char* const kUsage = R"(usage:
       and SMPL expect). bvh: SMPL hierarchy and rest offsets (metres), 60 fps, ZYX Euler
       channels. smpl: safetensors with pose [L,24,3] (axis-angle, local), trans [L,3]
       (pelvis position) and joints [L,24,3] (world positions).
-  imutext eval --weights W.safetensors --input IMU.safetensors --truth TRUTH.safetensors
+  imutext eval --weights W.safetensors --input IMU.safetensors|REC.csv --truth TRUTH.safetensors
                [--labels LABELS.json [--bank B] [--vocab V] | --no-labels] [--calibrate-tpose S]
-               [--world w|enu|nwu|ned] [--facing DEG] [--precision fp32|bf16] [--threads N] [--isa I] [--spin-us U]
+               [--acc-unit g|m/s2] [--acc-frame global|sensor] [--world w|enu|nwu|ned] [--facing DEG]
+               [--precision fp32|bf16] [--threads N] [--isa I] [--spin-us U]
       Runs the model over the sequence (online: SPEC §8 streaming; offline: the SPEC §8
       offline driver, smoothed output, with the labels or none) and compares it with the
       ground truth of tools/reference/motion.py (rot6d, pos [L,15,*], kind [L]): per
@@ -70,8 +71,8 @@ const char* const kUsage = R"(usage:
       15 joints), position error (cm, root-aligned) and jitter (m/s³, TransPose's). The
       last line is `sip_deg=<a> ang_deg=<b> pos_cm=<c> jitter=<d>`. --calibrate-tpose S:
       the first S seconds are a still T-pose; calibrate the sensor mounting from them
-      (model/drivers/calibration.h) and leave them out of the metrics; --world and
-      --facing as for run. --precision bf16: SPEC §10.
+      (model/drivers/calibration.h) and leave them out of the metrics; the input, --acc-unit,
+      --acc-frame, --world and --facing as for run. --precision bf16: SPEC §10.
   imutext tokenize --vocab bpe_simple_vocab_16e6.txt.gz [--truncate] TEXT…
       CLIP BPE ids of each TEXT, one line each, SOT … EOT, unpadded. A text over the
       77-token context is an error unless --truncate (then it ends with EOT, as CLIP).

@@ -1,4 +1,4 @@
-"""The ablation of README "A trained model": on held-out synthetic sequences (motion.py
+"""The ablation of docs/trained-models.md: on held-out synthetic sequences (motion.py
 seeds other than the training ones, which start at 1000), `imutext eval` of the offline
 model with its labels, the same model without labels, and the online model; the
 frame-weighted means over all sequences, overall and on the ambiguous kinds, as a

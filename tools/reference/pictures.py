@@ -1,4 +1,4 @@
-r"""Pictures of README "A trained model" (matplotlib): predicted and true skeletons side
+r"""Pictures of docs/trained-models.md (matplotlib): predicted and true skeletons side
 by side for chosen frames, the per-sensor uncertainty over time as a heat map (the
 paper's Fig. 7), and an animated GIF of the truth and reconstructions in 3D.
 
