@@ -119,10 +119,13 @@ add_executable(imutext_stream_example tools/stream_example.c)
 target_compile_options(imutext_stream_example PRIVATE -Wall -Wextra)
 target_link_libraries(imutext_stream_example PRIVATE imutext)
 
-# The Python module `imutext` (python/module.cpp, pybind11 from Debian): on by default
-# when pybind11 and the Python headers are found. It is built for /usr/bin/python3 (the
-# interpreter with Debian's numpy and torch), into <build>/python; the library is then
-# compiled position-independent so that it links into the module.
+# The Python package `imutext` (python/imutext/, its compiled part `_imutext` from
+# python/module.cpp, pybind11 from Debian): on by default when pybind11 and the Python
+# headers are found. It is built for /usr/bin/python3 (the interpreter with Debian's numpy
+# and torch) into <build>/python/imutext/, next to copies of the package's Python files,
+# so PYTHONPATH=<build>/python imports it; the library is then compiled
+# position-independent so that it links into the module. `pip install .` (pyproject.toml,
+# setup.py) builds the same target with this file.
 include(GNUInstallDirs)
 if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
   set(Python_EXECUTABLE /usr/bin/python3)
@@ -140,11 +143,31 @@ if(IMUTEXT_BUILD_PYTHON)
   # NO_EXTRAS: no LTO or stripping of the module (the library does the work, and LTO
   # would double the link time on two cores).
   pybind11_add_module(imutext_python MODULE NO_EXTRAS python/module.cpp)
-  set_target_properties(imutext_python PROPERTIES OUTPUT_NAME imutext LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
+  set_target_properties(imutext_python PROPERTIES OUTPUT_NAME _imutext
+                        LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/imutext)
   target_compile_options(imutext_python PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
   target_link_libraries(imutext_python PRIVATE imutext)
+  # The package's Python files beside the module (copied when they change).
+  set(IMUTEXT_PY_FILES __init__.py _imutext.pyi py.typed)
+  set(_imutext_py_out "")
+  foreach(f IN LISTS IMUTEXT_PY_FILES)
+    add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/python/imutext/${f}
+                       COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_SOURCE_DIR}/python/imutext/${f}
+                               ${CMAKE_BINARY_DIR}/python/imutext/${f}
+                       DEPENDS ${CMAKE_SOURCE_DIR}/python/imutext/${f} VERBATIM)
+    list(APPEND _imutext_py_out ${CMAKE_BINARY_DIR}/python/imutext/${f})
+  endforeach()
+  add_custom_target(imutext_python_files ALL DEPENDS ${_imutext_py_out})
+  add_dependencies(imutext_python imutext_python_files)
+  # A build tree from before the package held the module as python/imutext*.so: removed,
+  # so that nothing but the package answers `import imutext`.
+  file(GLOB _imutext_old_module ${CMAKE_BINARY_DIR}/python/imutext.*.so ${CMAKE_BINARY_DIR}/python/imutext.so)
+  if(_imutext_old_module)
+    file(REMOVE ${_imutext_old_module})
+  endif()
   # Debian's python3 looks in <prefix>/lib/python3/dist-packages (e.g. /usr/local).
-  install(TARGETS imutext_python LIBRARY DESTINATION lib/python3/dist-packages)
+  install(TARGETS imutext_python LIBRARY DESTINATION lib/python3/dist-packages/imutext)
+  install(FILES ${_imutext_py_out} DESTINATION lib/python3/dist-packages/imutext)
 else()
   message(STATUS "imutext: Python module off (pybind11-dev / python3-dev not found)")
 endif()

@@ -1,10 +1,14 @@
-// The Python module `imutext` (pybind11): models, sessions (one window or a whole
-// sequence with labels), streams, validation against a golden, the tokenizer, label
-// banks and SMPL poses, with numpy arrays in and out. Inputs are read in place when
+// The compiled part `imutext._imutext` of the Python package `imutext` (pybind11;
+// python/imutext/__init__.py re-exports it, python/imutext/_imutext.pyi is its stub):
+// models, sessions (one window or a whole sequence with labels), streams, validation
+// against a golden, the tokenizer, label banks, SMPL poses and the IMU / output file
+// readers and writer, with numpy arrays in and out. Inputs are read in place when
 // they are float32/int32 C-contiguous arrays of the expected shape; anything else is
 // refused with an exception naming the argument and the expected shape and dtype
 // (no silent conversion). Library errors (imutext::Error) raise imutext.Error.
 #include <atomic>
+#include <fstream>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -24,12 +28,34 @@
 #include "model/graph/session.h"
 #include "model/io/params.h"
 #include "model/io/quote.h"
+#include "model/io/recording.h"
+#include "model/io/safetensors.h"
 #include "model/text/bank.h"
 #include "model/text/text.h"
 #include "model/text/tokenizer.h"
 
 namespace py = pybind11;
 using namespace imutext;
+
+// An array argument: any Python object, taken as it is and checked by array_arg (so a
+// list or a wrong dtype gets the module's own message, not pybind11's "incompatible
+// function arguments"); signatures show it as numpy.ndarray.
+struct ArrayArg {
+  py::object obj;
+  operator const py::handle&() const { return obj; }
+};
+
+namespace pybind11::detail {
+template <>
+struct type_caster<ArrayArg> {
+  PYBIND11_TYPE_CASTER(ArrayArg, const_name("numpy.ndarray"));
+  bool load(handle src, bool) {
+    value.obj = reinterpret_borrow<object>(src);
+    return true;
+  }
+  static handle cast(const ArrayArg& a, return_value_policy, handle) { return a.obj.inc_ref(); }
+};
+}  // namespace pybind11::detail
 
 namespace {
 
@@ -194,7 +220,7 @@ class PySession {
                                                       .reuse_text = reuse_text});
   }
 
-  py::dict run(const py::handle& imu, const std::optional<py::dict>& labels) {
+  py::dict run(const ArrayArg& imu, const std::optional<py::dict>& labels) {
     const ExclusiveCall hold(busy_);
     if (!hold.held()) throw Error(busy_message("Session.run", "Session"));
     const Config& c = m_.cfg();
@@ -215,7 +241,7 @@ class PySession {
   // A whole sequence: SPEC §8 streaming (online models) or the offline driver with §5
   // label selection and §7 smoothing. labels: a list of dicts as the --labels JSON file
   // (text, group, start/end frames or start_s/end_s seconds, tokens).
-  py::dict run_sequence(const py::handle& imu, bool raw, const py::object& labels, const PyBank* bank,
+  py::dict run_sequence(const ArrayArg& imu, bool raw, const std::optional<py::list>& labels, const PyBank* bank,
                         const PyTokenizer* tokenizer) {
     const ExclusiveCall hold(busy_);
     if (!hold.held()) throw Error(busy_message("Session.run_sequence", "Session"));
@@ -224,9 +250,9 @@ class PySession {
     std::vector<float> storage;
     const float* x = sequence_imu(c, imu, raw, L, storage);
     std::vector<SequenceLabel> lbs;
-    if (!labels.is_none()) {
+    if (labels) {
       if (!c.offline()) throw py::value_error("labels: " + m_.model->path + " is an online model (no labels)");
-      const std::string json = py::module_::import("json").attr("dumps")(labels).cast<std::string>();
+      const std::string json = py::module_::import("json").attr("dumps")(*labels).cast<std::string>();
       std::vector<std::string> warnings;
       lbs = parse_labels_json(json, "labels", &warnings, c.text->context);
       for (auto& w : spans_outside(lbs, L)) warnings.push_back(std::move(w));
@@ -275,11 +301,11 @@ class PyStream {
   }
 
   // frames: [n, 6, 12] or [6, 12] float32, raw (default) or normalised readings.
-  py::dict push(const py::handle& frames, bool normalized) {
+  py::dict push(const ArrayArg& frames, bool normalized) {
     const ExclusiveCall hold(busy_);
     if (!hold.held()) throw Error(busy_message("Stream.push", "Stream"));
     const char* arg = normalized ? "frames (normalised)" : "frames (raw)";
-    const auto a = py::isinstance<py::array>(frames) ? py::reinterpret_borrow<py::array>(frames) : py::array();
+    const auto a = py::isinstance<py::array>(frames.obj) ? py::reinterpret_borrow<py::array>(frames.obj) : py::array();
     std::vector<int64_t> s;
     const float* x = a && a.ndim() == 2 ? f32_arg(frames, arg, {6, 12}) : f32_arg(frames, arg, {-1, 6, 12}, &s);
     const int64_t n = s.empty() ? 1 : s[0];
@@ -321,8 +347,8 @@ class PyStream {
   std::vector<float> head_, rot_, sigma_;
 };
 
-py::dict smpl_pose(const PyModel& m, const py::handle& rotmat, const py::handle& root_rotmat,
-                   const py::handle& root_vel, const py::handle& skeleton, const py::handle& start) {
+py::dict smpl_pose(const PyModel& m, const ArrayArg& rotmat, const ArrayArg& root_rotmat, const ArrayArg& root_vel,
+                   const std::optional<ArrayArg>& skeleton, const std::optional<ArrayArg>& start) {
   const Config& c = m.cfg();
   std::vector<int64_t> s;
   const float* r = f32_arg(rotmat, "rotmat", {-1, c.num_joints(), 3, 3}, &s);
@@ -330,17 +356,17 @@ py::dict smpl_pose(const PyModel& m, const py::handle& rotmat, const py::handle&
   const float* root = f32_arg(root_rotmat, "root_rotmat", {L, 3, 3});
   const float* v = f32_arg(root_vel, "root_vel", {L, 3});
   smpl::Skeleton k = smpl::kOffset;
-  if (!skeleton.is_none()) {
-    const float* o = f32_arg(skeleton, "skeleton", {smpl::kJoints, 3});
+  if (skeleton) {
+    const float* o = f32_arg(*skeleton, "skeleton", {smpl::kJoints, 3});
     for (int j = 0; j < smpl::kJoints; ++j)
       for (int i = 0; i < 3; ++i) k[j][i] = o[j * 3 + i];
   }
   double p0[3];
-  if (!start.is_none()) {
-    const float* p = f32_arg(start, "start", {3});
+  if (start) {
+    const float* p = f32_arg(*start, "start", {3});
     for (int i = 0; i < 3; ++i) p0[i] = p[i];
   }
-  const smpl::Motion mo = smpl::build_motion(c, r, root, v, L, k, start.is_none() ? nullptr : p0);
+  const smpl::Motion mo = smpl::build_motion(c, r, root, v, L, k, start ? p0 : nullptr);
   py::dict d;
   d["pose"] = to_numpy<float>({L, smpl::kJoints, 3}, smpl::axis_angles(mo).data());
   d["trans"] = to_numpy<double>({L, 3}, mo.trans.data());
@@ -349,14 +375,133 @@ py::dict smpl_pose(const PyModel& m, const py::handle& rotmat, const py::handle&
   return d;
 }
 
+// imutext.read_imu: what `imutext run --input` takes, without a model. A file is a
+// safetensors file when its 9th byte opens the JSON header (SPEC §9), else a CSV
+// recording (model/io/recording.h), as the CLI tells them apart; a file that cannot be
+// opened is left to SafeTensors::open, whose message names it.
+struct PyImuData {
+  py::array_t<float> data;
+  std::string kind;  // "imu" | "imu_raw" | "csv"
+  std::string path;
+  int64_t first_frame = 0;
+  bool raw() const { return kind != "imu"; }
+  int64_t frames() const { return data.shape(0); }
+};
+
+bool looks_like_safetensors(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return true;
+  char head[9] = {};
+  return f.read(head, sizeof head) && head[8] == '{';
+}
+
+PyImuData read_imu(const std::string& path) {
+  PyImuData r;
+  r.path = path;
+  const std::string src = display_path(path);
+  std::vector<float> x;
+  if (!looks_like_safetensors(path)) {
+    Recording rec = read_recording_csv(path);  // validated row by row, errors name line and column
+    r.kind = "csv";
+    r.first_frame = rec.first_frame;
+    x = std::move(rec.raw);
+  } else {
+    const SafeTensors f = SafeTensors::open(path);
+    r.kind = !f.has("imu") && f.has("imu_raw") ? "imu_raw" : "imu";
+    if (!f.has(r.kind)) throw Error(src + ": needs a tensor 'imu' or 'imu_raw' [L, 6, 12] (or give a .csv recording)");
+    const auto& info = f.info(r.kind);
+    if (info.shape.size() != 3 || info.shape[0] < 1 || info.shape[1] != 6 || info.shape[2] != 12)
+      throw Error(src + ": tensor '" + r.kind + "' has shape " + shape_string(info.shape) +
+                  ", expected [L, 6, 12] with L >= 1");
+    if (r.kind == "imu" && f.has("imu_raw") && f.info("imu_raw").shape != info.shape)
+      throw Error(src + ": holds 'imu' " + shape_string(info.shape) + " and 'imu_raw' " +
+                  shape_string(f.info("imu_raw").shape) + ": give one of them");
+    x = f.to_f32(r.kind);  // F32, F16 or BF16; another dtype is refused naming the tensor
+  }
+  const int64_t L = static_cast<int64_t>(x.size()) / Config::imu_floats();
+  const std::string what = src + ": " + r.kind;
+  for (int64_t t = 0; t < L; ++t) check_frame(x.data() + t * Config::imu_floats(), t, what.c_str());
+  r.data = to_numpy<float>({L, 6, 12}, x.data());
+  return r;
+}
+
+// imutext.write: a dict of float32 / int32 arrays → safetensors (SafeTensorsWriter:
+// names sorted, header padded to 8), with `imutext run`'s metadata when a model is given.
+void write_outputs(const std::string& path, const py::dict& outputs, const PyModel* model,
+                   const std::optional<std::map<std::string, std::string>>& metadata) {
+  SafeTensorsWriter w;
+  std::vector<py::array> keep;  // contiguous copies of strided arrays, alive until written
+  for (const auto& [key, value] : outputs) {
+    if (!py::isinstance<py::str>(key))
+      throw py::type_error("outputs: tensor names must be str, got " + std::string(py::str(py::type::of(key))));
+    const std::string name = key.cast<std::string>();
+    const std::string arg = "outputs[" + quote(name) + "]";
+    if (!py::isinstance<py::array>(value))
+      throw py::type_error(arg + ": expected a numpy float32 or int32 array, got " +
+                           std::string(py::str(py::type::of(value))));
+    auto a = py::reinterpret_borrow<py::array>(value);
+    const bool f32 = a.dtype().is(py::dtype::of<float>()), i32 = a.dtype().is(py::dtype::of<int32_t>());
+    if (!f32 && !i32)
+      throw py::type_error(arg + ": expected a numpy float32 or int32 array, got dtype " +
+                           std::string(py::str(a.dtype())) + " (convert with .astype(np.float32) or np.int32)");
+    if (!(a.flags() & py::array::c_style)) a = py::array::ensure(a, py::array::c_style);
+    keep.push_back(a);
+    std::vector<int64_t> shape(a.shape(), a.shape() + a.ndim());
+    const auto n = static_cast<size_t>(a.size());
+    try {
+      if (f32)
+        w.add_f32_view(name, shape, {static_cast<const float*>(a.data()), n});
+      else
+        w.add_i32(name, shape, {static_cast<const int32_t*>(a.data()), n});
+    } catch (const Error& e) {  // a name the format cannot hold ('' or '__metadata__')
+      throw py::value_error(display_path(path) + ": " + e.what());
+    }
+  }
+  if (model) {
+    std::string joints = "[";
+    for (size_t j = 0; j < model->cfg().joints.size(); ++j)
+      joints += (j ? "," : "") + std::to_string(model->cfg().joints[j]);
+    w.set_metadata("imutext.format", "1");
+    w.set_metadata("imutext.joints", joints + "]");
+  }
+  if (metadata)
+    for (const auto& [k, v] : *metadata) w.set_metadata(k, v);
+  py::gil_scoped_release nogil;
+  w.write(path);  // Error "<path>: cannot write: ..."
+}
+
 }  // namespace
 
-PYBIND11_MODULE(imutext, m) {
-  m.doc() = "imutext: sparse-IMU motion reconstruction (SPEC.md), numpy in and out";
+PYBIND11_MODULE(_imutext, m) {
+  m.doc() = "The compiled part of the imutext package; import imutext, which re-exports everything here.";
+  // Classes, functions and the exception are registered under the package's public name
+  // (imutext.Session, not imutext._imutext.Session): help(), repr() and signatures show
+  // what users import. The module's own name is put back at the end.
+  const py::object own_name = m.attr("__name__");
+  m.attr("__name__") = "imutext";
   m.attr("__version__") = imutext_version();  // model/api/imutext.h's, as `imutext --version`
-  py::register_exception<Error>(m, "Error", PyExc_RuntimeError);
+  py::register_exception<Error>(m, "Error", PyExc_RuntimeError).doc() =
+      "A library error: a file, tensor, shape, frame or option at fault, named in the message (user "
+      "strings escaped). Subclass of RuntimeError. Bad argument types and shapes raise TypeError and "
+      "ValueError instead.";
 
-  py::class_<PyModel>(m, "Model")
+  // Every class first, so that each signature names the others by their public names.
+  py::class_<PyModel> model(m, "Model",
+                            "A weights file (SPEC §9) loaded and compiled once, for one ISA. A Model is immutable "
+                            "and shared freely: by threads, Sessions and Streams.");
+  py::class_<PySession> session(m, "Session",
+                                "Runs windows and whole sequences of a Model. One thread at a time: a call while "
+                                "another runs on the same Session raises RuntimeError (the GIL is released while "
+                                "it runs); give each thread its own Session.");
+  py::class_<PyStream> stream(m, "Stream",
+                              "SPEC §8 streaming of an online Model: push frames, get the poses they complete. "
+                              "One thread at a time, as Session.");
+  py::class_<PyTokenizer> tokenizer(m, "Tokenizer", "CLIP's BPE tokenizer (for offline models' text labels).");
+  py::class_<PyBank> bank(m, "LabelBank",
+                          "Precomputed CLIP features of label texts (`imutext bank`), for one offline Model.");
+  py::class_<PyImuData> imu_data(m, "ImuData", "An IMU input file as imutext.read_imu() read it.");
+
+  model
       .def_static(
           "load",
           [](const std::string& path, std::optional<std::string> isa) {
@@ -365,96 +510,203 @@ PYBIND11_MODULE(imutext, m) {
             pm.cm = CompiledModel::compile(pm.model, CompileOptions{.isa = isa_from(isa)});
             return pm;
           },
-          py::arg("path"), py::arg("isa") = py::none(), "Loads a weights file (SPEC §9) and compiles it.")
-      .def_property_readonly("path", [](const PyModel& p) { return p.model->path; })
-      .def_property_readonly("frames", [](const PyModel& p) { return p.cfg().frames; })
-      .def_property_readonly("offline", [](const PyModel& p) { return p.cfg().offline(); })
-      .def_property_readonly("stream_hop", [](const PyModel& p) { return p.cfg().stream_hop; })
-      .def_property_readonly("stream_emit", [](const PyModel& p) { return p.cfg().stream_emit; })
-      .def_property_readonly("joints", [](const PyModel& p) { return p.cfg().joints; })
-      .def_property_readonly("max_labels", [](const PyModel& p) { return p.cfg().max_labels; })
-      .def_property_readonly("isa", [](const PyModel& p) { return std::string(isa_name(p.cm->isa())); })
+          py::arg("path"), py::arg("isa") = py::none(),
+          "Loads a weights file and compiles it.\n\n"
+          "Args:\n"
+          "    path: a .safetensors weights file (SPEC §9), e.g. weights/base_online.safetensors.\n"
+          "    isa: 'scalar', 'avx2', 'avx512' or 'neon'; None: the widest this machine runs.\n\n"
+          "Raises:\n"
+          "    imutext.Error: the file is missing or malformed (the message names it and the tensor).\n"
+          "    ValueError: an unknown ISA, or one this machine cannot run.")
+      .def("__repr__",
+           [](const PyModel& p) {
+             return "<imutext.Model " + quote(p.model->path, 256) + " " + (p.cfg().offline() ? "offline" : "online") +
+                    ", " + std::to_string(p.cfg().frames) + " frames, " + std::string(isa_name(p.cm->isa())) + ">";
+           })
+      .def_property_readonly(
+          "path", [](const PyModel& p) { return p.model->path; }, "The weights file's path, as given.")
+      .def_property_readonly(
+          "frames", [](const PyModel& p) { return p.cfg().frames; }, "T, the frames of one window (SPEC §2).")
+      .def_property_readonly(
+          "offline", [](const PyModel& p) { return p.cfg().offline(); },
+          "True for an offline model (text labels, whole sequences), False for an online one (streaming).")
+      .def_property_readonly(
+          "stream_hop", [](const PyModel& p) { return p.cfg().stream_hop; },
+          "Frames between two streamed windows (SPEC §8).")
+      .def_property_readonly(
+          "stream_emit", [](const PyModel& p) { return p.cfg().stream_emit; },
+          "The window frame whose pose a streamed window emits (SPEC §8).")
+      .def_property_readonly(
+          "joints", [](const PyModel& p) { return p.cfg().joints; },
+          "The SMPL joint indices the model regresses, in output order (SPEC §2).")
+      .def_property_readonly(
+          "max_labels", [](const PyModel& p) { return p.cfg().max_labels; },
+          "The most labels one window takes (offline models; 0 online).")
+      .def_property_readonly(
+          "isa", [](const PyModel& p) { return std::string(isa_name(p.cm->isa())); },
+          "The ISA the model was compiled for: 'scalar', 'avx2', 'avx512' or 'neon'.")
       .def(
           "normalize",
-          [](const PyModel& p, const py::handle& raw) {
+          [](const PyModel& p, const ArrayArg& raw) {
             int64_t L = 0;
             std::vector<float> x;
             sequence_imu(p.cfg(), raw, true, L, x);
             return to_numpy<float>({L, 6, 12}, x.data());
           },
-          py::arg("imu_raw"), "SPEC §1 root-frame normalisation of raw readings [L, 6, 12].")
+          py::arg("imu_raw"),
+          "SPEC §1 root-frame normalisation of raw readings.\n\n"
+          "Args:\n"
+          "    imu_raw: float32 [L, 6, 12] raw readings (per sensor: acceleration in m/s² in the world "
+          "frame, then the row-major sensor-to-world rotation).\n\n"
+          "Returns:\n"
+          "    float32 [L, 6, 12], the model input.")
       .def("smpl", &smpl_pose, py::arg("rotmat"), py::arg("root_rotmat"), py::arg("root_vel"),
            py::arg("skeleton") = py::none(), py::arg("start") = py::none(),
-           "24-joint SMPL motion (as `imutext export`) in SPEC §7's world (y up): pose [L,24,3] axis-angle, "
-           "trans [L,3], joints [L,24,3] world positions, global_rotmat [L,24,3,3]. skeleton [24,3]: rest "
-           "offsets (default SMPL_OFFSETS, SMPL's mean body; a motion.py truth's `offsets`); start [3]: the "
-           "pelvis position of frame 0 (default: its rest height over the origin, feet on the floor).");
+           "The 24-joint SMPL motion of a sequence's outputs (as `imutext export`), in SPEC §7's world "
+           "(y up).\n\n"
+           "Args:\n"
+           "    rotmat: float32 [L, J, 3, 3], run_sequence()'s (or rotmat_smoothed).\n"
+           "    root_rotmat: float32 [L, 3, 3], the pelvis sensor's rotation (run_sequence()'s).\n"
+           "    root_vel: float32 [L, 3], run_sequence()'s (or root_vel_smoothed).\n"
+           "    skeleton: float32 [24, 3] rest offsets in metres; None: SMPL_OFFSETS (SMPL's mean body).\n"
+           "    start: float32 [3], the pelvis position of frame 0; None: its rest height over the origin "
+           "(feet on the floor).\n\n"
+           "Returns:\n"
+           "    {'pose': float32 [L, 24, 3] axis-angle, 'trans': float64 [L, 3], 'joints': float32 "
+           "[L, 24, 3] world positions, 'global_rotmat': float64 [L, 24, 3, 3]}.");
 
-  py::class_<PySession>(m, "Session",
-                        "Runs windows and sequences of a Model. One thread at a time: a call while another "
-                        "runs on the same Session raises RuntimeError (the GIL is released while it runs); "
-                        "give each thread its own Session. A Model is shared freely.")
+  session
       .def(py::init<const PyModel&, int, const std::string&, int, bool, bool, bool>(), py::arg("model"),
            py::arg("threads") = 2, py::arg("precision") = "fp32", py::kw_only(),
            py::arg("spin_us") = team::kDefaultSpinUs, py::arg("adapt_threads") = true, py::arg("clip_tower") = true,
            py::arg("reuse_text") = true,
-           "spin_us: a waiting thread spins this long, then sleeps (0: never spins); adapt_threads: run on "
-           "all threads or the caller alone, whichever is faster; clip_tower: offline models with CLIP "
-           "weights get their own tower (token labels), False: CLIP features only; reuse_text: a window "
-           "whose labels equal the previous window's reuses its text encoding. Same bits either way.")
+           "A session of a model (its own buffers and threads).\n\n"
+           "Args:\n"
+           "    model: the Model to run.\n"
+           "    threads: 1..256 threads for each call (the caller's included).\n"
+           "    precision: 'fp32', or 'bf16' (SPEC §10: bfloat16 weights and GEMM inputs, float32 "
+           "accumulation; within 5e-3 of fp32).\n"
+           "    spin_us: a waiting thread spins this long, then sleeps (0: never spins).\n"
+           "    adapt_threads: run each step on all threads or the caller alone, whichever measures faster.\n"
+           "    clip_tower: offline models with CLIP weights get their own text tower (token labels); "
+           "False: CLIP features only.\n"
+           "    reuse_text: a window whose labels equal the previous window's reuses its text encoding.\n\n"
+           "spin_us, adapt_threads and reuse_text change speed only: the same bits either way.")
       .def("run", &PySession::run, py::arg("imu"), py::arg("labels") = py::none(),
-           "One window: imu float32 [T, 6, 12] normalised; offline models take labels "
-           "{'group', 'time', 'tokens' | 'clip'}. Returns the SPEC §9 outputs.")
+           "One window.\n\n"
+           "Args:\n"
+           "    imu: float32 [T, 6, 12] normalised input (Model.normalize), T = Model.frames.\n"
+           "    labels: offline models: {'group': int32 [N], 'time': float32 [N], and 'tokens': int32 "
+           "[N, 77] or 'clip': float32 [N, width]}; None: no labels. Online models take none.\n\n"
+           "Returns:\n"
+           "    The SPEC §9 outputs by name (float32 arrays): sigma, head.out, rot6d, rotmat, pos, root_vel; "
+           "offline also sim and *_smoothed.")
       .def("run_sequence", &PySession::run_sequence, py::arg("imu"), py::kw_only(), py::arg("raw"),
            py::arg("labels") = py::none(), py::arg("bank") = nullptr, py::arg("tokenizer") = nullptr,
-           "A sequence [L, 6, 12]: SPEC §8 streaming (online) or the offline driver with labels "
-           "(a list of dicts as the --labels file) and smoothing. raw (required): True for sensor "
-           "readings (SPEC §1 normalises them), False for normalised ones. Returns the outputs of "
-           "`imutext run`'s file: sigma, head.out, rot6d, rotmat, pos, root_vel, root_rotmat (the "
-           "pelvis sensor's rotation, for smpl()), offline also *_smoothed and sim.");
+           "A whole sequence: SPEC §8 streaming (online models) or the offline driver with §5 label "
+           "selection and §7 smoothing.\n\n"
+           "Args:\n"
+           "    imu: float32 [L, 6, 12] readings.\n"
+           "    raw: required: True for raw sensor readings (normalised here, SPEC §1), False for "
+           "normalised ones (read_imu(path).raw says which a file holds).\n"
+           "    labels: offline models: a list of dicts as `imutext run --labels` reads ('text', "
+           "'group', 'start'/'end' frames or 'start_s'/'end_s' seconds, 'tokens'); None: no labels.\n"
+           "    bank: a LabelBank whose features are used for the texts it holds.\n"
+           "    tokenizer: a Tokenizer for texts not in the bank (through the model's CLIP tower).\n\n"
+           "Returns:\n"
+           "    The tensors of `imutext run`'s output file: sigma, head.out, rot6d, rotmat, pos, root_vel, "
+           "root_rotmat (the pelvis sensor's rotation, for Model.smpl), offline also *_smoothed and sim. "
+           "imutext.write() saves them for `imutext export`.");
 
-  py::class_<PyStream>(m, "Stream", "SPEC §8 streaming of an online Model. One thread at a time, as Session.")
+  stream
       .def(py::init<const PyModel&, int, int, bool>(), py::arg("model"), py::arg("threads") = 1, py::kw_only(),
            py::arg("spin_us") = team::kDefaultSpinUs, py::arg("adapt_threads") = true,
-           "spin_us, adapt_threads: as Session's (same bits either way).")
+           "A stream of an online model.\n\n"
+           "Args:\n"
+           "    model: an online Model (ValueError for an offline one).\n"
+           "    threads: 1..256 threads per window.\n"
+           "    spin_us: as Session's.\n"
+           "    adapt_threads: as Session's (the same bits either way).")
       .def("push", &PyStream::push, py::arg("frames"), py::arg("normalized") = false,
-           "Raw frames [n, 6, 12] or [6, 12] (normalized=True: normalised ones); returns the poses "
-           "emitted {'frame', 'head.out', 'rotmat', 'sigma'}.")
-      .def("finish", &PyStream::finish, "Pads to the end; returns the remaining poses.")
-      .def_property_readonly("frames_in", &PyStream::frames_in)
-      .def_property_readonly("frames_out", &PyStream::frames_out);
+           "Adds frames; returns the poses they completed.\n\n"
+           "Args:\n"
+           "    frames: float32 [n, 6, 12] or [6, 12] raw readings.\n"
+           "    normalized: True when the frames are normalised already (SPEC §1).\n\n"
+           "Returns:\n"
+           "    {'frame': int64 [k], 'head.out': float32 [k, out], 'rotmat': float32 [k, J, 3, 3], "
+           "'sigma': float32 [k, 72]} for the k poses emitted (k may be 0).")
+      .def("finish", &PyStream::finish,
+           "Pads the stream to its end; returns the remaining poses (as push()). Every frame pushed has "
+           "then been emitted once.")
+      .def_property_readonly("frames_in", &PyStream::frames_in, "Frames pushed so far.")
+      .def_property_readonly("frames_out", &PyStream::frames_out, "Poses emitted so far.");
 
-  py::class_<PyTokenizer>(m, "Tokenizer")
+  tokenizer
       .def(py::init([](const std::string& vocab) {
              return PyTokenizer{std::make_shared<const ClipTokenizer>(ClipTokenizer::from_gz(vocab))};
            }),
-           py::arg("vocab"))
-      .def("encode", [](const PyTokenizer& t, const std::string& text) { return t.tok->encode(text); })
+           py::arg("vocab"),
+           "Loads a vocabulary.\n\n"
+           "Args:\n"
+           "    vocab: CLIP's bpe_simple_vocab_16e6.txt.gz.")
+      .def(
+          "encode", [](const PyTokenizer& t, const std::string& text) { return t.tok->encode(text); }, py::arg("text"),
+          "The BPE token ids of one text (no SOT/EOT, no padding).\n\n"
+          "Args:\n"
+          "    text: the text (UTF-8).")
       .def("tokenize", &PyTokenizer::tokenize, py::arg("texts"), py::arg("context") = 77, py::arg("truncate") = false,
-           "int32 [N, context]: SOT, BPE ids, EOT, zero padding.");
+           "Token rows as the CLIP tower takes them.\n\n"
+           "Args:\n"
+           "    texts: the texts.\n"
+           "    context: the row length.\n"
+           "    truncate: cut a text too long for the row (else imutext.Error).\n\n"
+           "Returns:\n"
+           "    int32 [len(texts), context]: SOT, BPE ids, EOT, zero padding.");
   m.def(
       "tokenize",
       [](const std::vector<std::string>& texts, const std::string& vocab, int context, bool truncate) {
         return PyTokenizer{std::make_shared<const ClipTokenizer>(ClipTokenizer::from_gz(vocab))}.tokenize(
             texts, context, truncate);
       },
-      py::arg("texts"), py::arg("vocab"), py::arg("context") = 77, py::arg("truncate") = false);
+      py::arg("texts"), py::arg("vocab"), py::arg("context") = 77, py::arg("truncate") = false,
+      "Tokenizer(vocab).tokenize(texts, context, truncate) in one call.\n\n"
+      "Args:\n"
+      "    texts: the texts.\n"
+      "    vocab: CLIP's bpe_simple_vocab_16e6.txt.gz.\n"
+      "    context: the row length.\n"
+      "    truncate: cut a text too long for the row (else imutext.Error).\n\n"
+      "Returns:\n"
+      "    int32 [len(texts), context].");
 
-  py::class_<PyBank>(m, "LabelBank")
-      .def_static(
+  bank.def_static(
           "load",
           [](const std::string& path, const PyModel& model) {
             return PyBank{std::make_shared<const LabelBank>(LabelBank::load(path, *model.model)), model.model};
           },
-          py::arg("path"), py::arg("model"))
-      .def_property_readonly("labels", [](const PyBank& b) { return b.bank->labels(); })
-      .def_property_readonly("width", [](const PyBank& b) { return b.bank->width(); })
-      .def("__len__", [](const PyBank& b) { return b.bank->size(); })
-      .def("find", [](const PyBank& b, const std::string& text) -> py::object {
-        const auto f = b.bank->find(text);
-        if (f.empty()) return py::none();
-        return to_numpy<float>({static_cast<int64_t>(f.size())}, f.data());
-      });
+          py::arg("path"), py::arg("model"),
+          "Loads a bank file and checks it against the model.\n\n"
+          "Args:\n"
+          "    path: a .bank.safetensors file (`imutext bank`).\n"
+          "    model: the offline Model it was made for.")
+      .def_property_readonly(
+          "labels", [](const PyBank& b) { return b.bank->labels(); }, "The texts the bank holds, in its order.")
+      .def_property_readonly(
+          "width", [](const PyBank& b) { return b.bank->width(); }, "The CLIP feature width.")
+      .def(
+          "__len__", [](const PyBank& b) { return b.bank->size(); }, "The number of texts.")
+      .def(
+          "find",
+          [](const PyBank& b, const std::string& text) -> std::optional<py::array_t<float>> {
+            const auto f = b.bank->find(text);
+            if (f.empty()) return std::nullopt;
+            return to_numpy<float>({static_cast<int64_t>(f.size())}, f.data());
+          },
+          py::arg("text"),
+          "The features of one text.\n\n"
+          "Args:\n"
+          "    text: the label text, exactly as banked.\n\n"
+          "Returns:\n"
+          "    float32 [width], or None when the bank lacks it.");
   m.def(
       "encode_labels",
       [](const PyModel& model, const std::vector<std::string>& texts, const PyBank* bank, const PyTokenizer* tok,
@@ -467,7 +719,17 @@ PYBIND11_MODULE(imutext, m) {
         return to_numpy<float>({static_cast<int64_t>(texts.size()), w}, f.data());
       },
       py::arg("model"), py::arg("texts"), py::arg("bank") = nullptr, py::arg("tokenizer") = nullptr,
-      py::arg("threads") = 2, "CLIP features [N, width] of label texts: bank first, then tokenizer + CLIP tower.");
+      py::arg("threads") = 2,
+      "CLIP features of label texts: from the bank when it holds the text, else tokenizer + the "
+      "model's CLIP tower.\n\n"
+      "Args:\n"
+      "    model: an offline Model.\n"
+      "    texts: the label texts.\n"
+      "    bank: a LabelBank, or None.\n"
+      "    tokenizer: a Tokenizer, or None (then every text must be in the bank).\n"
+      "    threads: threads of the CLIP tower.\n\n"
+      "Returns:\n"
+      "    float32 [len(texts), width].");
 
   m.def(
       "validate",
@@ -492,11 +754,67 @@ PYBIND11_MODULE(imutext, m) {
         return rows;
       },
       py::arg("weights"), py::arg("golden"), py::arg("engine") = "fast", py::arg("threads") = 2,
-      "Runs a golden's inputs and compares every tensor: one dict per tensor.");
+      "Runs a golden's inputs and compares every tensor with it (as `imutext validate`).\n\n"
+      "Args:\n"
+      "    weights: the weights file.\n"
+      "    golden: its .golden.safetensors (the reference's inputs and outputs).\n"
+      "    engine: 'fast' (the optimised kernels) or 'plain' (the plain engine).\n"
+      "    threads: threads of the fast engine.\n\n"
+      "Returns:\n"
+      "    One dict per tensor: name, shape, max_abs_err, max_ref, rel_err (max|a-b|/max|ref|), "
+      "tolerance, ok, problem.");
+
+  imu_data
+      .def_readonly("data", &PyImuData::data,
+                    "float32 [L, 6, 12]: normalised input when kind is 'imu', else raw readings.")
+      .def_readonly("kind", &PyImuData::kind,
+                    "'imu' (a safetensors 'imu' tensor: normalised), 'imu_raw' (a safetensors 'imu_raw' "
+                    "tensor: raw) or 'csv' (a CSV recording: raw readings as recorded).")
+      .def_property_readonly("raw", &PyImuData::raw, "True unless kind is 'imu': pass as run_sequence(raw=...).")
+      .def_property_readonly("frames", &PyImuData::frames, "L, the number of frames.")
+      .def_readonly("first_frame", &PyImuData::first_frame,
+                    "The frame index of a CSV recording's first row (0 for safetensors).")
+      .def_readonly("path", &PyImuData::path, "The file's path, as given.")
+      .def("__repr__", [](const PyImuData& d) {
+        return "<imutext.ImuData " + quote(d.path, 256) + " " + d.kind + ", " + std::to_string(d.frames()) + " frames>";
+      });
+  m.def("read_imu", &read_imu, py::arg("path"),
+        "Reads an IMU input as `imutext run --input` does, with the library's validated readers.\n\n"
+        "A safetensors file (told by content, not name) gives its 'imu' tensor [L, 6, 12] (normalised, "
+        "SPEC §1), or when it has none its 'imu_raw' (raw readings); F16 and BF16 are converted to "
+        "float32. Any other file is read as a CSV recording (README \"Recordings in\"): raw readings as "
+        "recorded, per sensor the acceleration (3) then the row-major sensor-to-global rotation (9), "
+        "quaternions converted. They are SPEC §1's raw input when the acceleration is in m/s² in the "
+        "global frame and that frame is the model's world (the CLI's defaults without calibration). "
+        "Every frame is checked: finite values, orthonormal rotations.\n\n"
+        "Args:\n"
+        "    path: a .safetensors or .csv file.\n\n"
+        "Returns:\n"
+        "    ImuData: .data float32 [L, 6, 12], .kind 'imu' | 'imu_raw' | 'csv', .raw, .frames, "
+        ".first_frame, .path.\n\n"
+        "Raises:\n"
+        "    imutext.Error: the file is missing or malformed, has no 'imu'/'imu_raw' tensor, a wrong "
+        "shape or dtype, a bad CSV line (named with line and column) or a bad frame.");
+  m.def("write", &write_outputs, py::arg("path"), py::arg("outputs"), py::kw_only(), py::arg("model") = nullptr,
+        py::arg("metadata") = py::none(),
+        "Writes named arrays to a safetensors file with the library's writer (what `imutext run` "
+        "writes; `imutext export` and read_imu read it).\n\n"
+        "Args:\n"
+        "    path: the file to write (replaced).\n"
+        "    outputs: {name: numpy array}, float32 or int32 of any shape (strided arrays are copied; "
+        "no other dtype is converted: TypeError).\n"
+        "    model: the Model the outputs came from: adds `imutext run`'s metadata (imutext.format, "
+        "imutext.joints), which `imutext export` reads for the joint list.\n"
+        "    metadata: {key: value} strings for the header's __metadata__ (after the model's).\n\n"
+        "Raises:\n"
+        "    TypeError: a name that is not a str, a value that is not a numpy array, another dtype.\n"
+        "    ValueError: a name the format cannot hold ('' or '__metadata__').\n"
+        "    imutext.Error: the file cannot be written.");
 
   m.attr("SMPL_PARENTS") = std::vector<int>(smpl::kParent.begin(), smpl::kParent.end());
   std::vector<std::vector<double>> offsets;
   for (const auto& o : smpl::kOffset) offsets.push_back({o[0], o[1], o[2]});
   m.attr("SMPL_OFFSETS") = offsets;
   m.attr("SMPL_JOINT_NAMES") = std::vector<std::string>(smpl::kName.begin(), smpl::kName.end());
+  m.attr("__name__") = own_name;
 }
