@@ -258,6 +258,12 @@ if(IMUTEXT_BUILD_TESTS)
     add_test(NAME python_module COMMAND ${Python_EXECUTABLE} -m unittest discover -s ${CMAKE_SOURCE_DIR}/tests/python)
     set_tests_properties(python_module PROPERTIES TIMEOUT 600 ENVIRONMENT
                          "PYTHONPATH=${CMAKE_BINARY_DIR}/python;IMUTEXT_CLI=$<TARGET_FILE:imutext_cli>")
+    # `pip wheel .` (pyproject.toml, setup.py) building the module in this tree (already
+    # built: only the target is brought up to date), installed into a fresh venv and
+    # run there with PYTHONPATH unset, outside the source tree (about 3 s).
+    add_test(NAME python_wheel COMMAND ${Python_EXECUTABLE} ${CMAKE_SOURCE_DIR}/tests/python/wheel_check.py
+                                       --build-dir ${CMAKE_BINARY_DIR})
+    set_tests_properties(python_wheel PROPERTIES TIMEOUT 900)
   endif()
   add_test(NAME install_and_consume
            COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DSRC=${CMAKE_SOURCE_DIR}

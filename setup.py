@@ -55,9 +55,16 @@ class CMakeBuild(build_ext):
         shutil.copyfile(built[0], target)
 
 
+# setuptools' own files (build/lib…, bdist…, the egg-info) go under the CMake build
+# directory when one is given, else build/pip (the tree's build*/ directories are ignored
+# by git): never into the source tree.
+_work = os.path.join(os.environ["IMUTEXT_PIP_BUILD_DIR"], "setuptools") if os.environ.get("IMUTEXT_PIP_BUILD_DIR") \
+    else os.path.join("build", "pip")
+os.makedirs(_work, exist_ok=True)
+
 setup(
     version=version(),
     ext_modules=[Extension("imutext._imutext", sources=[])],
     cmdclass={"build_ext": CMakeBuild},
-    options={"build": {"build_base": str(Path("build") / "pip")}, "egg_info": {"egg_base": str(Path("build") / "pip")}},
+    options={"build": {"build_base": _work}, "egg_info": {"egg_base": _work}},
 )
