@@ -250,13 +250,8 @@ class ReadImu(unittest.TestCase):
             p = self.dir / "half.safetensors"
             t = torch.from_numpy(self.raw[:30]).to(dt)
             safetensors_io.save(str(p), {"imu_raw": t})
-            # (the rounding may leave a rotation outside 1e-2: the reader refuses it then)
-            try:
-                got = imutext.read_imu(str(p)).data
-            except imutext.Error as e:
-                self.assertRegex(str(e), r"half.safetensors: imu_raw frame \d+, sensor \d")
-                continue
-            np.testing.assert_array_equal(got, t.float().numpy())
+            # (the rounding, <= 2^-8 relative, keeps these rotations within 1e-2)
+            np.testing.assert_array_equal(imutext.read_imu(str(p)).data, t.float().numpy())
 
     def test_csv_equals_the_safetensors_it_was_written_from(self):
         p = self.dir / "rec.csv"
