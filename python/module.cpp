@@ -58,6 +58,16 @@ struct type_caster<ArrayArg> {
 }  // namespace pybind11::detail
 
 namespace {
+// An optional object argument (None or an instance): signatures show Optional[imutext.X].
+template <class T>
+using OptRef = std::optional<std::reference_wrapper<const T>>;
+template <class T>
+const T* ptr(const OptRef<T>& o) {
+  return o ? &o->get() : nullptr;
+}
+}  // namespace
+
+namespace {
 
 std::string shape_str(const std::vector<int64_t>& s) {
   std::string r = "[";
@@ -241,8 +251,10 @@ class PySession {
   // A whole sequence: SPEC §8 streaming (online models) or the offline driver with §5
   // label selection and §7 smoothing. labels: a list of dicts as the --labels JSON file
   // (text, group, start/end frames or start_s/end_s seconds, tokens).
-  py::dict run_sequence(const ArrayArg& imu, bool raw, const std::optional<py::list>& labels, const PyBank* bank,
-                        const PyTokenizer* tokenizer) {
+  py::dict run_sequence(const ArrayArg& imu, bool raw, const std::optional<py::list>& labels,
+                        const OptRef<PyBank>& bank_arg, const OptRef<PyTokenizer>& tokenizer_arg) {
+    const PyBank* bank = ptr(bank_arg);
+    const PyTokenizer* tokenizer = ptr(tokenizer_arg);
     const ExclusiveCall hold(busy_);
     if (!hold.held()) throw Error(busy_message("Session.run_sequence", "Session"));
     const Config& c = m_.cfg();
@@ -427,8 +439,9 @@ PyImuData read_imu(const std::string& path) {
 
 // imutext.write: a dict of float32 / int32 arrays → safetensors (SafeTensorsWriter:
 // names sorted, header padded to 8), with `imutext run`'s metadata when a model is given.
-void write_outputs(const std::string& path, const py::dict& outputs, const PyModel* model,
+void write_outputs(const std::string& path, const py::dict& outputs, const OptRef<PyModel>& model_arg,
                    const std::optional<std::map<std::string, std::string>>& metadata) {
+  const PyModel* model = ptr(model_arg);
   SafeTensorsWriter w;
   std::vector<py::array> keep;  // contiguous copies of strided arrays, alive until written
   for (const auto& [key, value] : outputs) {
@@ -602,7 +615,7 @@ PYBIND11_MODULE(_imutext, m) {
            "    The SPEC §9 outputs by name (float32 arrays): sigma, head.out, rot6d, rotmat, pos, root_vel; "
            "offline also sim and *_smoothed.")
       .def("run_sequence", &PySession::run_sequence, py::arg("imu"), py::kw_only(), py::arg("raw"),
-           py::arg("labels") = py::none(), py::arg("bank") = nullptr, py::arg("tokenizer") = nullptr,
+           py::arg("labels") = py::none(), py::arg("bank") = py::none(), py::arg("tokenizer") = py::none(),
            "A whole sequence: SPEC §8 streaming (online models) or the offline driver with §5 label "
            "selection and §7 smoothing.\n\n"
            "Args:\n"
@@ -709,8 +722,10 @@ PYBIND11_MODULE(_imutext, m) {
           "    float32 [width], or None when the bank lacks it.");
   m.def(
       "encode_labels",
-      [](const PyModel& model, const std::vector<std::string>& texts, const PyBank* bank, const PyTokenizer* tok,
-         int threads) {
+      [](const PyModel& model, const std::vector<std::string>& texts, const OptRef<PyBank>& bank_arg,
+         const OptRef<PyTokenizer>& tok_arg, int threads) {
+        const PyBank* bank = ptr(bank_arg);
+        const PyTokenizer* tok = ptr(tok_arg);
         if (!model.cfg().offline()) throw py::value_error("model: an online model has no text encoder");
         LabelEncoder enc(*model.model, tok ? tok->tok.get() : nullptr, bank ? bank->bank.get() : nullptr, threads);
         const int w = model.cfg().text->width;
@@ -718,7 +733,7 @@ PYBIND11_MODULE(_imutext, m) {
         enc.encode(texts, f.data());
         return to_numpy<float>({static_cast<int64_t>(texts.size()), w}, f.data());
       },
-      py::arg("model"), py::arg("texts"), py::arg("bank") = nullptr, py::arg("tokenizer") = nullptr,
+      py::arg("model"), py::arg("texts"), py::arg("bank") = py::none(), py::arg("tokenizer") = py::none(),
       py::arg("threads") = 2,
       "CLIP features of label texts: from the bank when it holds the text, else tokenizer + the "
       "model's CLIP tower.\n\n"
@@ -795,7 +810,7 @@ PYBIND11_MODULE(_imutext, m) {
         "Raises:\n"
         "    imutext.Error: the file is missing or malformed, has no 'imu'/'imu_raw' tensor, a wrong "
         "shape or dtype, a bad CSV line (named with line and column) or a bad frame.");
-  m.def("write", &write_outputs, py::arg("path"), py::arg("outputs"), py::kw_only(), py::arg("model") = nullptr,
+  m.def("write", &write_outputs, py::arg("path"), py::arg("outputs"), py::kw_only(), py::arg("model") = py::none(),
         py::arg("metadata") = py::none(),
         "Writes named arrays to a safetensors file with the library's writer (what `imutext run` "
         "writes; `imutext export` and read_imu read it).\n\n"

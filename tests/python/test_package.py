@@ -197,7 +197,7 @@ class Docs(unittest.TestCase):
         self.assertEqual(imutext.Error.__module__, "imutext")
         text = pydoc.render_doc(imutext.Session, renderer=pydoc.plaintext)
         self.assertIn("run_sequence(self: imutext.Session, imu: numpy.ndarray, *, raw: bool", text)
-        self.assertIn("bank: imutext.LabelBank = None", text)
+        self.assertIn("bank: Optional[imutext.LabelBank] = None", text)
 
 
 class Version(unittest.TestCase):
