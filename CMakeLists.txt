@@ -263,7 +263,13 @@ if(IMUTEXT_BUILD_TESTS)
     # run there with PYTHONPATH unset, outside the source tree (about 3 s).
     add_test(NAME python_wheel COMMAND ${Python_EXECUTABLE} ${CMAKE_SOURCE_DIR}/tests/python/wheel_check.py
                                        --build-dir ${CMAKE_BINARY_DIR})
-    set_tests_properties(python_wheel PROPERTIES TIMEOUT 900)
+    set_tests_properties(python_wheel PROPERTIES TIMEOUT 900 RESOURCE_LOCK build_tree)
+    # The docs test: every sh block of README.md and docs/*.md runs (tools/docs_test.py),
+    # docs/cli.md holds this CLI's `imutext help`, every relative link resolves. Its pip
+    # block brings this tree's module up to date, as python_wheel does: never both at once.
+    add_test(NAME docs COMMAND ${Python_EXECUTABLE} ${CMAKE_SOURCE_DIR}/tools/docs_test.py
+                               --build ${CMAKE_BINARY_DIR})
+    set_tests_properties(docs PROPERTIES TIMEOUT 1200 RESOURCE_LOCK build_tree)
   endif()
   add_test(NAME install_and_consume
            COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DSRC=${CMAKE_SOURCE_DIR}

@@ -21,6 +21,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -78,7 +79,8 @@ def scratch(build):
     work = top / "imutext"
     work.mkdir()
     for entry in ROOT.iterdir():
-        if entry.name not in ("build", ".git"):
+        # No build trees: a block must not reconfigure one under the scratch path.
+        if entry.name != ".git" and not entry.name.startswith("build"):
             (work / entry.name).symlink_to(entry)
     (work / "build").symlink_to(build)
     shared = ROOT.parent / "shared"
@@ -177,10 +179,11 @@ def main():
     try:
         for f, where, text in todo:
             # One directory for all, in page order: a block may use an earlier one's files.
+            t0 = time.monotonic()
             r = subprocess.run(["bash", "-e", "-o", "pipefail", "-c", text], cwd=work,
                                capture_output=True, text=True, timeout=BLOCK_TIMEOUT_S)
             status = "ok" if r.returncode == 0 else f"FAILED (exit {r.returncode})"
-            print(f"{status:4} {where}", flush=True)
+            print(f"{status:4} {where} ({time.monotonic() - t0:.1f} s)", flush=True)
             if r.returncode != 0:
                 out = (r.stdout + r.stderr).splitlines()
                 failures.append(f"{where}: exit {r.returncode}\n--- block\n{text}--- output (last 30 lines)\n"

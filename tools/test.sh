@@ -13,6 +13,7 @@ TEST_PACKAGES=(libgtest-dev libgmock-dev                  # the GoogleTest suite
   clang-format-14                                           # the format check
   pybind11-dev python3-pybind11 python3-dev                 # the Python module and its tests
   python3-setuptools python3-wheel python3-pip python3-venv  # ctest python_wheel (pip wheel ., a venv)
+  python3-matplotlib                                        # tools/reference/test_pictures.py (the animation)
   blender)                                                  # ctest blender_bvh loads the exported BVH
 need_packages "${IMUTEXT_BUILD_PACKAGES[@]}" "${TEST_PACKAGES[@]}"
 cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release -DIMUTEXT_BUILD_TESTS=ON \
