@@ -1,13 +1,13 @@
 cmake_minimum_required(VERSION 3.25)
 # The version is written once, in the C header (IMUTEXT_VERSION_MAJOR/MINOR/PATCH).
-file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/model/api/imutext.h _imutext_version_lines
+file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/include/imutext/imutext.h _imutext_version_lines
      REGEX "^#define IMUTEXT_VERSION_(MAJOR|MINOR|PATCH) [0-9]+$")
 foreach(_line ${_imutext_version_lines})
   string(REGEX MATCH "IMUTEXT_VERSION_([A-Z]+) ([0-9]+)" _m "${_line}")
   set(_imutext_version_${CMAKE_MATCH_1} ${CMAKE_MATCH_2})
 endforeach()
 if(NOT DEFINED _imutext_version_MAJOR OR NOT DEFINED _imutext_version_MINOR OR NOT DEFINED _imutext_version_PATCH)
-  message(FATAL_ERROR "model/api/imutext.h lacks #define IMUTEXT_VERSION_MAJOR/MINOR/PATCH")
+  message(FATAL_ERROR "include/imutext/imutext.h lacks #define IMUTEXT_VERSION_MAJOR/MINOR/PATCH")
 endif()
 project(imutext VERSION ${_imutext_version_MAJOR}.${_imutext_version_MINOR}.${_imutext_version_PATCH}
         LANGUAGES C CXX)
@@ -86,27 +86,52 @@ find_package(Threads REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
 
-file(GLOB_RECURSE IMUTEXT_KERNEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/kernels/*.cpp)
-file(GLOB_RECURSE IMUTEXT_MODEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/model/*.cpp)
-list(FILTER IMUTEXT_KERNEL_SOURCES EXCLUDE REGEX "${IMUTEXT_FOREIGN_UNITS}")
-list(FILTER IMUTEXT_MODEL_SOURCES EXCLUDE REGEX "${IMUTEXT_FOREIGN_UNITS}")
-add_library(imutext STATIC ${IMUTEXT_KERNEL_SOURCES} ${IMUTEXT_MODEL_SOURCES})
-target_include_directories(imutext PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}>
-  $<INSTALL_INTERFACE:include>)
-target_compile_options(imutext PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
-# Header-only dependencies only at build time, so the installed package does not need them.
-target_link_libraries(imutext PUBLIC Threads::Threads PRIVATE $<BUILD_INTERFACE:xsimd>
-                      $<BUILD_INTERFACE:nlohmann_json::nlohmann_json> $<BUILD_INTERFACE:Eigen3::Eigen> ZLIB::ZLIB)
-foreach(src IN LISTS IMUTEXT_KERNEL_SOURCES IMUTEXT_MODEL_SOURCES)
-  if(src MATCHES "_avx512\\.cpp$")
-    set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512_FLAGS}")
-  elseif(src MATCHES "_avx512bf16\\.cpp$")
-    set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512BF16_FLAGS}")
-  elseif(src MATCHES "_avx2\\.cpp$")
-    set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX2_FLAGS}")
+# The library in layers, lowest first: kernels, then model/io, graph, text, drivers, api
+# (docs/architecture.md). Each layer is an object library that links only the layers
+# below it; tools/check_layers.py runs before any of them compiles and fails the build
+# on an include of a higher layer (or of tools/, tests/, bench/). libimutext.a holds
+# them all, so a consumer links one library.
+set(IMUTEXT_LAYERS kernels io graph text drivers api)
+file(GLOB_RECURSE IMUTEXT_LAYER_INPUTS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/kernels/*.h ${CMAKE_SOURCE_DIR}/kernels/*.cpp
+     ${CMAKE_SOURCE_DIR}/model/*.h ${CMAKE_SOURCE_DIR}/model/*.cpp ${CMAKE_SOURCE_DIR}/include/imutext/*)
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/layers.ok
+                   COMMAND Python3::Interpreter ${CMAKE_SOURCE_DIR}/tools/check_layers.py --root ${CMAKE_SOURCE_DIR}
+                           --stamp ${CMAKE_BINARY_DIR}/layers.ok
+                   DEPENDS ${CMAKE_SOURCE_DIR}/tools/check_layers.py ${IMUTEXT_LAYER_INPUTS}
+                   COMMENT "Checking the layer order of includes (tools/check_layers.py)")
+add_custom_target(imutext_layers DEPENDS ${CMAKE_BINARY_DIR}/layers.ok)
+set(_below "")
+foreach(layer IN LISTS IMUTEXT_LAYERS)
+  if(layer STREQUAL "kernels")
+    file(GLOB_RECURSE _src CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/kernels/*.cpp)
+  else()
+    file(GLOB_RECURSE _src CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/model/${layer}/*.cpp)
   endif()
+  list(FILTER _src EXCLUDE REGEX "${IMUTEXT_FOREIGN_UNITS}")
+  add_library(imutext_${layer} OBJECT ${_src})
+  add_dependencies(imutext_${layer} imutext_layers)
+  target_include_directories(imutext_${layer} PUBLIC ${CMAKE_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/include)
+  target_compile_options(imutext_${layer} PRIVATE ${IMUTEXT_BASE_FLAGS} -Wall -Wextra)
+  target_link_libraries(imutext_${layer} PUBLIC ${_below} Threads::Threads PRIVATE xsimd nlohmann_json::nlohmann_json
+                        Eigen3::Eigen ZLIB::ZLIB)
+  foreach(src IN LISTS _src)
+    if(src MATCHES "_avx512\\.cpp$")
+      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512_FLAGS}")
+    elseif(src MATCHES "_avx512bf16\\.cpp$")
+      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512BF16_FLAGS}")
+    elseif(src MATCHES "_avx2\\.cpp$")
+      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX2_FLAGS}")
+    endif()
+  endforeach()
+  list(APPEND _below imutext_${layer})
+  list(APPEND IMUTEXT_LAYER_OBJECTS $<TARGET_OBJECTS:imutext_${layer}>)
 endforeach()
+add_library(imutext STATIC ${IMUTEXT_LAYER_OBJECTS})
+target_include_directories(imutext PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}> $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:include>)
+target_link_libraries(imutext PUBLIC Threads::Threads PRIVATE ZLIB::ZLIB)
 
 file(GLOB IMUTEXT_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/cli/*.cpp)
 add_executable(imutext_cli ${IMUTEXT_CLI_SOURCES} ${CMAKE_SOURCE_DIR}/bench/machine.cpp)
@@ -139,7 +164,9 @@ if(IMUTEXT_BUILD_PYTHON)
   if(NOT pybind11_FOUND)
     message(FATAL_ERROR "IMUTEXT_BUILD_PYTHON needs pybind11 and the Python headers: apt install pybind11-dev python3-dev")
   endif()
-  set_target_properties(imutext PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  foreach(layer IN LISTS IMUTEXT_LAYERS)
+    set_target_properties(imutext_${layer} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  endforeach()
   # NO_EXTRAS: no LTO or stripping of the module (the library does the work, and LTO
   # would double the link time on two cores).
   pybind11_add_module(imutext_python MODULE NO_EXTRAS python/module.cpp)
@@ -183,9 +210,9 @@ include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 install(TARGETS imutext EXPORT imutextTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 # Only the public API is installed: the C API, the C++ API and its error type
-# (model/api/). The consumer test (tests/consumer) builds against nothing else.
-install(FILES model/api/imutext.h model/api/imutext.hpp model/api/error.h
-        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/model/api)
+# (include/imutext/). The consumer test (tests/consumer) builds against nothing else.
+install(FILES include/imutext/imutext.h include/imutext/imutext.hpp include/imutext/error.h
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/imutext)
 install(EXPORT imutextTargets NAMESPACE imutext:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/imutext)
 configure_package_config_file(cmake/imutextConfig.cmake.in ${CMAKE_BINARY_DIR}/imutextConfig.cmake
                               INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/imutext)
@@ -271,6 +298,9 @@ if(IMUTEXT_BUILD_TESTS)
                                --build ${CMAKE_BINARY_DIR})
     set_tests_properties(docs PROPERTIES TIMEOUT 1200 RESOURCE_LOCK build_tree)
   endif()
+  # The layer order (tools/check_layers.py, also run before the library compiles): the
+  # tree passes, an include against the order put into a copy fails naming it.
+  add_test(NAME layers COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/tests/tools/test_layers.py)
   add_test(NAME install_and_consume
            COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DSRC=${CMAKE_SOURCE_DIR}
                    -DWEIGHTS=${CMAKE_SOURCE_DIR}/weights/tiny_online_default.safetensors

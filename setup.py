@@ -1,7 +1,7 @@
 """Builds the extension imutext._imutext with the project's CMake (pyproject.toml has the
 rest of the package's description).
 
-The version comes from model/api/imutext.h, the one place it is written (CMake reads it
+The version comes from include/imutext/imutext.h, the one place it is written (CMake reads it
 there too), so the wheel's version, imutext.__version__ and imutext_version() agree.
 
 The CMake build directory: $IMUTEXT_PIP_BUILD_DIR when set, else build/pip/cmake in the
@@ -24,10 +24,10 @@ ROOT = Path(__file__).resolve().parent
 
 
 def version():
-    text = (ROOT / "model" / "api" / "imutext.h").read_text()
+    text = (ROOT / "include" / "imutext" / "imutext.h").read_text()
     parts = [re.search(rf"^#define IMUTEXT_VERSION_{k} ([0-9]+)$", text, re.M) for k in ("MAJOR", "MINOR", "PATCH")]
     if not all(parts):
-        raise RuntimeError("model/api/imutext.h lacks #define IMUTEXT_VERSION_MAJOR/MINOR/PATCH")
+        raise RuntimeError("include/imutext/imutext.h lacks #define IMUTEXT_VERSION_MAJOR/MINOR/PATCH")
     return ".".join(p.group(1) for p in parts)
 
 

@@ -18,13 +18,13 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
-#include "model/api/imutext.h"
+#include "imutext/imutext.h"
 #include "model/drivers/exclusive.h"
 #include "model/drivers/golden.h"
-#include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
 #include "model/drivers/smpl.h"
 #include "model/drivers/stream.h"
+#include "model/graph/preprocess.h"
 #include "model/graph/session.h"
 #include "model/io/params.h"
 #include "model/io/quote.h"
@@ -492,7 +492,7 @@ PYBIND11_MODULE(_imutext, m) {
   // what users import. The module's own name is put back at the end.
   const py::object own_name = m.attr("__name__");
   m.attr("__name__") = "imutext";
-  m.attr("__version__") = imutext_version();  // model/api/imutext.h's, as `imutext --version`
+  m.attr("__version__") = imutext_version();  // include/imutext/imutext.h's, as `imutext --version`
   py::register_exception<Error>(m, "Error", PyExc_RuntimeError).doc() =
       "A library error: a file, tensor, shape, frame or option at fault, named in the message (user "
       "strings escaped). Subclass of RuntimeError. Bad argument types and shapes raise TypeError and "

@@ -6,8 +6,8 @@
 #include <tuple>
 #include <vector>
 
+#include "model/graph/clip.h"
 #include "model/graph/session.h"
-#include "model/text/clip.h"
 #include "tests/base_config.h"
 
 namespace imutext {

@@ -12,9 +12,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "imutext/imutext.h"
+#include "imutext/imutext.hpp"
 #include "kernels/gemm/gemm.h"
-#include "model/api/imutext.h"
-#include "model/api/imutext.hpp"
 #include "model/drivers/golden.h"
 #include "model/graph/session.h"
 #include "tests/test_util.h"

@@ -1,4 +1,4 @@
-// The C API (model/api/imutext.h): statuses and messages, a window against a golden, the
+// The C API (include/imutext/imutext.h): statuses and messages, a window against a golden, the
 // stream in poll mode against the stream reference.
 #include <bit>
 #include <cmath>
@@ -12,7 +12,7 @@
 
 #include <gtest/gtest.h>
 
-#include "model/api/imutext.h"
+#include "imutext/imutext.h"
 #include "model/drivers/golden.h"
 #include "model/drivers/stream.h"
 #include "model/io/safetensors.h"

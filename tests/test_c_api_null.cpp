@@ -1,6 +1,6 @@
 // Every C entry point with each of its required pointer arguments NULL in turn: each
 // call is IMUTEXT_ERROR_ARGUMENT with a message naming the function and the argument,
-// and the free/destroy functions accept NULL (model/api/imutext.h). A mutation that
+// and the free/destroy functions accept NULL (include/imutext/imutext.h). A mutation that
 // made imutext_stream_finish(NULL) return OK failed no test before.
 #include <filesystem>
 #include <functional>
@@ -9,7 +9,7 @@
 
 #include <gtest/gtest.h>
 
-#include "model/api/imutext.h"
+#include "imutext/imutext.h"
 
 namespace imutext {
 namespace {

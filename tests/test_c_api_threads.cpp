@@ -1,4 +1,4 @@
-// The C API's threading contract (model/api/imutext.h "Threads"): a session or stream
+// The C API's threading contract (include/imutext/imutext.h "Threads"): a session or stream
 // is used by one thread at a time and not from inside its own on_pose callback; a call
 // made meanwhile returns IMUTEXT_ERROR_BUSY and changes nothing. And the sequence
 // call's caller buffers are checked against the capacities it is given.
@@ -11,7 +11,7 @@
 
 #include <gtest/gtest.h>
 
-#include "model/api/imutext.h"
+#include "imutext/imutext.h"
 #include "model/io/safetensors.h"
 
 namespace imutext {

@@ -7,9 +7,9 @@
 
 #include <gtest/gtest.h>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 #include "model/drivers/calibration.h"
-#include "model/drivers/preprocess.h"
+#include "model/graph/preprocess.h"
 
 namespace imutext {
 namespace {

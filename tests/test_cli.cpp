@@ -15,7 +15,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "model/api/imutext.h"
+#include "imutext/imutext.h"
 #include "model/drivers/golden.h"
 #include "model/io/safetensors.h"
 #include "tests/test_util.h"

@@ -11,8 +11,8 @@
 
 #include "kernels/pose/pose.h"
 #include "model/drivers/golden.h"
-#include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
+#include "model/graph/preprocess.h"
 #include "model/io/safetensors.h"
 #include "tests/test_util.h"
 

@@ -11,7 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "model/drivers/golden.h"
-#include "model/text/clip.h"
+#include "model/graph/clip.h"
 #include "tests/test_util.h"
 
 namespace imutext {

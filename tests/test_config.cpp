@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 #include "model/io/config.h"
 #include "tests/base_config.h"
 #include "tests/test_util.h"

@@ -6,8 +6,8 @@
 #include <gtest/gtest.h>
 
 #include "model/drivers/golden.h"
-#include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
+#include "model/graph/preprocess.h"
 #include "tests/test_util.h"
 
 namespace imutext {

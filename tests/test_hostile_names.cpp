@@ -9,7 +9,7 @@
 
 #include <gtest/gtest.h>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 #include "model/io/config.h"
 #include "model/io/params.h"
 #include "model/io/quote.h"

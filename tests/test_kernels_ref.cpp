@@ -14,7 +14,7 @@
 #include "kernels/layernorm/layernorm.h"
 #include "kernels/pose/pose.h"
 #include "kernels/softmax/softmax.h"
-#include "model/drivers/preprocess.h"
+#include "model/graph/preprocess.h"
 
 namespace imutext {
 namespace {

@@ -17,8 +17,8 @@
 #include <gtest/gtest.h>
 
 #include "model/drivers/golden.h"
+#include "model/graph/clip.h"
 #include "model/graph/session.h"
-#include "model/text/clip.h"
 
 namespace imutext {
 namespace {

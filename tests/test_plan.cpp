@@ -8,8 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include "model/graph/clip.h"
 #include "model/graph/session.h"
-#include "model/text/clip.h"
 #include "tests/base_config.h"
 #include "tests/test_util.h"
 

@@ -1,5 +1,5 @@
 // Recordings in (model/io/recording.h, `imutext run --input rec.csv`, --calibrate-tpose)
-// and poses out (`imutext export`, model/drivers/smpl.h, model/io/bvh.h): hand-computed
+// and poses out (`imutext export`, model/drivers/smpl.h, model/drivers/bvh.h): hand-computed
 // cases, every refusal naming line and column, and end-to-end runs against the same
 // data given as safetensors.
 #include <cmath>
@@ -13,10 +13,10 @@
 
 #include <gtest/gtest.h>
 
+#include "model/drivers/bvh.h"
 #include "model/drivers/calibration.h"
 #include "model/drivers/golden.h"
 #include "model/drivers/smpl.h"
-#include "model/io/bvh.h"
 #include "model/io/recording.h"
 #include "model/io/safetensors.h"
 #include "tests/test_util.h"

@@ -8,11 +8,11 @@
 #include <gtest/gtest.h>
 
 #include "model/drivers/golden.h"
-#include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
+#include "model/graph/clip.h"
+#include "model/graph/preprocess.h"
 #include "model/graph/session.h"
 #include "model/text/bank.h"
-#include "model/text/clip.h"
 #include "model/text/text.h"
 #include "tests/test_util.h"
 

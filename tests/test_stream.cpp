@@ -11,9 +11,9 @@
 #include <gtest/gtest.h>
 
 #include "model/drivers/golden.h"
-#include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
 #include "model/drivers/stream.h"
+#include "model/graph/preprocess.h"
 #include "tests/test_util.h"
 
 namespace imutext {

@@ -12,7 +12,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 #include "model/text/tokenizer.h"
 
 namespace {

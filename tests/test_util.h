@@ -12,9 +12,9 @@
 
 #include <gtest/gtest.h>
 
+#include "imutext/error.h"
 #include "kernels/common/cpu.h"
 #include "kernels/pose/pose.h"
-#include "model/api/error.h"
 
 namespace imutext {
 

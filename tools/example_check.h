@@ -4,7 +4,7 @@
 #define IMUTEXT_EXAMPLE_CHECK_H
 #include <stdio.h>
 
-#include "model/api/imutext.h"
+#include "imutext/imutext.h"
 
 #define CHECK(call)                                                                  \
   do {                                                                               \

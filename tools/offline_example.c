@@ -14,7 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "model/api/imutext.h"
+#include "imutext/imutext.h"
 #include "tools/example_check.h"
 
 int main(int argc, char** argv) {

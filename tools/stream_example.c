@@ -12,7 +12,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "model/api/imutext.h"
+#include "imutext/imutext.h"
 #include "tools/example_check.h"
 
 struct state {

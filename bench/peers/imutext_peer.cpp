@@ -23,9 +23,9 @@
 #include <string>
 #include <vector>
 
+#include "model/graph/clip.h"
 #include "model/graph/session.h"
 #include "model/io/params.h"
-#include "model/text/clip.h"
 
 namespace {
 

@@ -1,4 +1,4 @@
-// The C API of model/api/imutext.h over Model, Session and Stream.
+// The C API of include/imutext/imutext.h over Model, Session and Stream.
 #include <atomic>
 #include <cstring>
 #include <memory>
@@ -6,12 +6,12 @@
 #include <stdexcept>
 #include <string>
 
-#include "model/api/imutext.h"
+#include "imutext/imutext.h"
 #include "model/drivers/calibration.h"
 #include "model/drivers/exclusive.h"
-#include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
 #include "model/drivers/stream.h"
+#include "model/graph/preprocess.h"
 #include "model/graph/session.h"
 #include "model/io/quote.h"
 #include "model/io/recording.h"

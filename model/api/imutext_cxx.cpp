@@ -1,5 +1,5 @@
-// The public C++ API (model/api/imutext.hpp) on the library's own types.
-#include "model/api/imutext.hpp"
+// The public C++ API (include/imutext/imutext.hpp) on the library's own types.
+#include "imutext/imutext.hpp"
 #include "model/drivers/stream.h"
 #include "model/graph/session.h"
 #include "model/io/quote.h"

@@ -5,9 +5,9 @@
 
 #include <Eigen/Dense>
 
-#include "model/api/error.h"
-#include "model/drivers/preprocess.h"
+#include "imutext/error.h"
 #include "model/drivers/stream.h"
+#include "model/graph/preprocess.h"
 #include "model/io/quote.h"
 
 namespace imutext {

@@ -8,7 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "kernels/pose/pose.h"
-#include "model/drivers/preprocess.h"
+#include "model/graph/preprocess.h"
 #include "model/graph/session.h"
 #include "model/io/params.h"
 #include "model/io/quote.h"

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 
 namespace imutext {
 

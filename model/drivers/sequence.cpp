@@ -10,8 +10,8 @@
 
 #include "kernels/pose/pose.h"
 #include "model/drivers/stream.h"
+#include "model/graph/clip.h"
 #include "model/io/quote.h"
-#include "model/text/clip.h"
 
 namespace imutext {
 
@@ -92,12 +92,6 @@ std::vector<int64_t> offline_window_starts(int64_t T, int64_t L) {
   for (int64_t t0 = 0; t0 + T <= L; t0 += T) starts.push_back(t0);
   if (L % T) starts.push_back(L - T);
   return starts;
-}
-
-bool span_frames(double start_s, double end_s, int64_t& start, int64_t& end) {
-  start = static_cast<int64_t>(std::floor(start_s * 60.0 + 0.5));
-  end = static_cast<int64_t>(std::floor(end_s * 60.0 + 0.5));
-  return start < end;
 }
 
 namespace {

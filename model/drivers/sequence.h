@@ -9,10 +9,11 @@
 #include "model/graph/plain_graph.h"
 #include "model/graph/session.h"
 #include "model/io/safetensors.h"
+#include "model/text/text.h"
 
 namespace imutext {
 
-class ClipTower;  // model/text/clip.h
+class ClipTower;  // model/graph/clip.h
 
 // Runs one normalised T-frame window ([T, 6, 12]) and returns its outputs.
 using WindowRunner = std::function<WindowOutputs(const float* imu)>;
@@ -47,18 +48,6 @@ inline int64_t offline_window_count(int64_t T, int64_t L) { return L <= T ? 1 : 
 // frame is validated (check_frame).
 SequenceOutputs run_stream(const Config& cfg, const float* imu, int64_t L, const WindowRunner& run);
 
-// A label of a sequence (SPEC §5). Spans are [start, end) in frames; span_frames()
-// converts seconds. Two labels have "equal text" when their `text` is equal, or, when
-// both texts are empty, when their token ids are equal (a tokenizer is deterministic).
-struct SequenceLabel {
-  std::string text;
-  int group = 0;          // 0 = sequence label, 1 = frame label
-  bool has_span = false;  // frame labels need one; sequence labels without span cover [0, n)
-  int64_t start = 0, end = 0;
-  std::vector<int32_t> tokens;  // [context], or empty when `clip` is given
-  std::vector<float> clip;      // [width] (from a bank), or empty
-};
-
 // A whole sequence in memory (run_sequence, run_stream here; the CLI's offline and
 // window modes, Python's run_sequence, the C API's) holds its input and every output:
 // about 2.8 KB a frame here (inputs 288 B, sigma, head.out, rotmat and for offline
@@ -74,10 +63,6 @@ void check_sequence_length(const Config& cfg, int64_t L, const std::string& what
 // nothing (SPEC §5), and such a span is most often a mistake (frames given for seconds,
 // another recording's labels). The front ends print them; the driver ignores the labels.
 std::vector<std::string> spans_outside(const std::vector<SequenceLabel>& labels, int64_t L);
-
-// [floor(start_s·60 + 0.5), floor(end_s·60 + 0.5)); false when empty after rounding
-// (SPEC §5: the label is then dropped with a warning, the caller's to print).
-bool span_frames(double start_s, double end_s, int64_t& start, int64_t& end);
 
 // One selected label of a window.
 struct SelectedLabel {

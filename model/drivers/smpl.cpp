@@ -6,7 +6,7 @@
 #include <numbers>
 #include <string>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 #include "model/drivers/stream.h"
 
 namespace imutext::smpl {

@@ -22,19 +22,9 @@
 #include <vector>
 
 #include "model/graph/session.h"
+#include "model/io/frame.h"
 
 namespace imutext {
-
-// Reading validation at every entry point (Stream::push, run_stream, the CLI, the C API).
-// A rotation is accepted when every entry of RᵀR − I is within kRotationTolerance in
-// absolute value and det R > 0.
-constexpr float kRotationTolerance = 1e-2f;
-// One row-major rotation: worst = max|RᵀR − I| (entry-wise), det = det R; true when
-// worst <= kRotationTolerance and det > 0.
-bool rotation_ok(const float* R, double& worst, double& det);
-// Checks one frame [6, 12] (acceleration 3, row-major R 9 per sensor): finite values,
-// orthonormal rotations. Throws Error "<what> frame <f>, sensor <s> (<name>): ...".
-void check_frame(const float* frame, int64_t frame_index, const char* what = "imu");
 
 // Thrown by Stream when the poll queue lacks room (the stream is unchanged: poll, retry).
 class QueueFull : public Error {

@@ -8,7 +8,7 @@
 #include "kernels/gemm/gemm.h"
 #include "kernels/layernorm/layernorm.h"
 #include "kernels/pose/pose.h"
-#include "model/drivers/preprocess.h"
+#include "model/graph/preprocess.h"
 
 namespace imutext {
 namespace {

@@ -8,7 +8,7 @@
 #include <cstring>
 #include <stdexcept>
 
-#include "model/drivers/preprocess.h"
+#include "model/graph/preprocess.h"
 #include "model/graph/team.h"
 #include "model/io/quote.h"
 

@@ -3,7 +3,7 @@
 // with its kernel variant resolved once for the model's ISA, its packed weights, the
 // arena buffers it reads and writes, its shape, its thread split, its SPEC §9 trace
 // names, and its FLOPs and bytes. Built by code that reads like the SPEC (one call
-// per op, in order: model/graph/window_graph.cpp, model/text/clip.cpp); run by one
+// per op, in order: model/graph/window_graph.cpp, model/graph/clip.cpp); run by one
 // loop (run_plan) inside one run of a thread team (model/graph/team.h). Barriers are derived from the buffers the
 // ops touch, never placed by hand; profiling, tracing and FLOP counts are each written
 // once, here, from the plan.

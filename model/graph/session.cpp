@@ -3,7 +3,7 @@
 #include <cstring>
 #include <string>
 
-#include "model/text/clip.h"
+#include "model/graph/clip.h"
 
 namespace imutext {
 

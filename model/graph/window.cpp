@@ -3,7 +3,7 @@
 #include <cmath>
 #include <string>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 
 namespace imutext {
 namespace {

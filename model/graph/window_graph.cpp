@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "model/drivers/preprocess.h"
+#include "model/graph/preprocess.h"
 
 namespace imutext {
 

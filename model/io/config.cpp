@@ -13,7 +13,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 #include "model/io/quote.h"
 
 namespace imutext {

@@ -5,7 +5,7 @@
 #include <string>
 #include <string_view>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 #include "model/io/quote.h"
 
 namespace imutext {

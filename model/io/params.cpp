@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <set>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 #include "model/io/finite.h"
 #include "model/io/quote.h"
 #include "model/io/sha256.h"

@@ -1,5 +1,5 @@
 #pragma once
-// Quoting file content in error messages (model/api/error.h is the exception type).
+// Quoting file content in error messages (include/imutext/error.h is the exception type).
 #include <cstddef>
 #include <string>
 #include <string_view>

@@ -12,8 +12,8 @@
 #include <limits>
 #include <sstream>
 
-#include "model/api/error.h"
-#include "model/drivers/stream.h"
+#include "imutext/error.h"
+#include "model/io/frame.h"
 #include "model/io/quote.h"
 
 namespace imutext {

@@ -14,7 +14,7 @@
 #include <string_view>
 #include <vector>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 
 namespace imutext {
 

@@ -11,6 +11,12 @@
 
 namespace imutext {
 
+bool span_frames(double start_s, double end_s, int64_t& start, int64_t& end) {
+  start = static_cast<int64_t>(std::floor(start_s * 60.0 + 0.5));
+  end = static_cast<int64_t>(std::floor(end_s * 60.0 + 0.5));
+  return start < end;
+}
+
 LabelEncoder::LabelEncoder(const Model& model, const ClipTokenizer* tokenizer, const LabelBank* bank, int threads,
                            size_t cache_capacity)
     : model_(model), tokenizer_(tokenizer), bank_(bank), threads_(threads), capacity_(cache_capacity) {

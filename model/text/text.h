@@ -10,12 +10,27 @@
 #include <unordered_map>
 #include <vector>
 
-#include "model/drivers/sequence.h"
+#include "model/graph/clip.h"
 #include "model/text/bank.h"
-#include "model/text/clip.h"
 #include "model/text/tokenizer.h"
 
 namespace imutext {
+
+// A label of a sequence (SPEC §5). Spans are [start, end) in frames; span_frames()
+// converts seconds. Two labels have "equal text" when their `text` is equal, or, when
+// both texts are empty, when their token ids are equal (a tokenizer is deterministic).
+struct SequenceLabel {
+  std::string text;
+  int group = 0;          // 0 = sequence label, 1 = frame label
+  bool has_span = false;  // frame labels need one; sequence labels without span cover [0, n)
+  int64_t start = 0, end = 0;
+  std::vector<int32_t> tokens;  // [context], or empty when `clip` is given
+  std::vector<float> clip;      // [width] (from a bank), or empty
+};
+
+// [floor(start_s·60 + 0.5), floor(end_s·60 + 0.5)); false when empty after rounding
+// (SPEC §5: the label is then dropped with a warning, the caller's to print).
+bool span_frames(double start_s, double end_s, int64_t& start, int64_t& end);
 
 // Resolves label texts to CLIP features: the bank entry when the text is in the bank
 // (exact match), else the cache, else one CLIP-tower batch for all the misses of a

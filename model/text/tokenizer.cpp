@@ -11,7 +11,7 @@
 #include <unordered_map>
 #include <utility>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 #include "model/io/quote.h"
 
 namespace imutext {

@@ -3,7 +3,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "model/api/imutext.h"
+#include "imutext/imutext.h"
 
 int main(int argc, char** argv) {
   if (argc < 2) return 2;

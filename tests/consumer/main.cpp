@@ -1,10 +1,10 @@
 // Streams a synthetic sequence with the public C++ API of an installed imutext
-// (model/api/imutext.hpp, the only C++ header installed).
+// (include/imutext/imutext.hpp, the only C++ header installed).
 #include <cmath>
 #include <cstdio>
 #include <vector>
 
-#include "model/api/imutext.hpp"
+#include "imutext/imutext.hpp"
 
 int main(int argc, char** argv) {
   if (argc < 2) return 2;

@@ -16,7 +16,7 @@ run(${CMAKE_COMMAND} --install ${BUILD} --prefix ${prefix})
 # Only the public API headers are installed (the consumers below build on them alone).
 file(GLOB_RECURSE headers RELATIVE ${prefix}/include ${prefix}/include/*)
 list(SORT headers)
-if(NOT headers STREQUAL "model/api/error.h;model/api/imutext.h;model/api/imutext.hpp")
+if(NOT headers STREQUAL "imutext/error.h;imutext/imutext.h;imutext/imutext.hpp")
   message(FATAL_ERROR "installed headers are not the public API: ${headers}")
 endif()
 run(${CMAKE_COMMAND} -S ${SRC}/tests/consumer -B ${cbuild} -G Ninja -DCMAKE_PREFIX_PATH=${prefix}
@@ -25,7 +25,7 @@ run(${CMAKE_COMMAND} --build ${cbuild} -j2)
 run(${cbuild}/consumer_cxx ${WEIGHTS})
 run(${cbuild}/consumer_c ${WEIGHTS})
 # The CMake package, pkg-config and the library report the one version of imutext.h.
-file(STRINGS ${SRC}/model/api/imutext.h vlines REGEX "^#define IMUTEXT_VERSION_(MAJOR|MINOR|PATCH) ")
+file(STRINGS ${SRC}/include/imutext/imutext.h vlines REGEX "^#define IMUTEXT_VERSION_(MAJOR|MINOR|PATCH) ")
 string(REGEX REPLACE "[^;]*_(MAJOR|MINOR|PATCH) ([0-9]+)" "\\2" vnums "${vlines}")
 string(REPLACE ";" "." want_version "${vnums}")
 file(GLOB_RECURSE version_files ${prefix}/*/imutextConfigVersion.cmake)

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "model/drivers/stream.h"
+#include "model/graph/plain_graph.h"
 #include "model/graph/session.h"
 #include "model/io/config.h"
 #include "model/io/params.h"

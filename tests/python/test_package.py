@@ -202,7 +202,7 @@ class Docs(unittest.TestCase):
 
 class Version(unittest.TestCase):
     def test_version_from_the_header(self):
-        text = (ROOT / "model" / "api" / "imutext.h").read_text()
+        text = (ROOT / "include" / "imutext" / "imutext.h").read_text()
         want = ".".join(re.search(rf"#define IMUTEXT_VERSION_{k} (\d+)", text).group(1)
                         for k in ("MAJOR", "MINOR", "PATCH"))
         self.assertEqual(imutext.__version__, want)

@@ -75,7 +75,7 @@ print(f"venv: imutext {imutext.__version__} from {where.parent}; {len(names)} ou
 
 
 def header_version():
-    text = (ROOT / "model" / "api" / "imutext.h").read_text()
+    text = (ROOT / "include" / "imutext" / "imutext.h").read_text()
     return ".".join(re.search(rf"^#define IMUTEXT_VERSION_{k} ([0-9]+)$", text, re.M).group(1)
                     for k in ("MAJOR", "MINOR", "PATCH"))
 

@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "bench/machine.h"
-#include "model/drivers/preprocess.h"
+#include "model/graph/preprocess.h"
 #include "model/graph/session.h"
 #include "model/io/params.h"
 #include "tools/cli/bench_stream.h"

@@ -18,8 +18,8 @@
 #include <thread>
 #include <vector>
 
-#include "model/drivers/preprocess.h"
 #include "model/drivers/stream.h"
+#include "model/graph/preprocess.h"
 #include "model/graph/session.h"
 
 namespace imutext {

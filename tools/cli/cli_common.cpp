@@ -9,9 +9,9 @@
 #include <memory>
 #include <thread>
 
-#include "model/api/error.h"
-#include "model/drivers/preprocess.h"
+#include "imutext/error.h"
 #include "model/drivers/stream.h"
+#include "model/graph/preprocess.h"
 #include "model/io/quote.h"
 #include "model/text/bank.h"
 #include "model/text/text.h"

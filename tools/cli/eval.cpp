@@ -9,12 +9,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include "imutext/error.h"
 #include "kernels/pose/pose.h"
-#include "model/api/error.h"
 #include "model/drivers/calibration.h"
 #include "model/drivers/metrics.h"
-#include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
+#include "model/graph/preprocess.h"
 #include "model/graph/session.h"
 #include "model/io/params.h"
 #include "model/io/quote.h"

@@ -1,5 +1,5 @@
 // imutext export: the poses `imutext run` wrote (or motion.py's ground truth) as a
-// 24-joint SMPL motion (model/drivers/smpl.h), written as BVH (model/io/bvh.h) or as
+// 24-joint SMPL motion (model/drivers/smpl.h), written as BVH (model/drivers/bvh.h) or as
 // SMPL parameters, in SPEC §7's world (y up, as both formats expect).
 #include <algorithm>
 #include <cstdio>
@@ -9,8 +9,8 @@
 #include <nlohmann/json.hpp>
 
 #include "kernels/pose/pose.h"
+#include "model/drivers/bvh.h"
 #include "model/drivers/smpl.h"
-#include "model/io/bvh.h"
 #include "model/io/config.h"
 #include "model/io/quote.h"
 #include "model/io/safetensors.h"

@@ -8,10 +8,10 @@
 #include <string>
 #include <vector>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 #include "model/drivers/calibration.h"
-#include "model/drivers/preprocess.h"
 #include "model/drivers/stream.h"
+#include "model/graph/preprocess.h"
 #include "model/io/quote.h"
 #include "model/io/recording.h"
 #include "tools/cli/cli_common.h"

@@ -5,8 +5,8 @@
 #include <exception>
 #include <string>
 
-#include "model/api/error.h"
-#include "model/api/imutext.h"
+#include "imutext/error.h"
+#include "imutext/imutext.h"
 #include "model/io/quote.h"
 #include "tools/cli/cli_common.h"
 

@@ -8,15 +8,15 @@
 #include <vector>
 
 #include "model/drivers/golden.h"
-#include "model/drivers/preprocess.h"
 #include "model/drivers/sequence.h"
 #include "model/drivers/stream.h"
+#include "model/graph/clip.h"
 #include "model/graph/plain_graph.h"
+#include "model/graph/preprocess.h"
 #include "model/graph/session.h"
 #include "model/io/params.h"
 #include "model/io/quote.h"
 #include "model/io/safetensors.h"
-#include "model/text/clip.h"
 #include "model/text/text.h"
 #include "tools/cli/cli_common.h"
 

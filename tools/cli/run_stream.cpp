@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 #include "model/drivers/golden.h"
 #include "model/drivers/stream.h"
 #include "model/io/quote.h"

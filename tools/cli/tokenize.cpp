@@ -4,7 +4,7 @@
 #include <string>
 #include <vector>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 #include "model/text/tokenizer.h"
 #include "tools/cli/cli_common.h"
 

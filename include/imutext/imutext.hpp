@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 
 namespace imutext::api {
 

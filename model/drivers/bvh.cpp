@@ -1,11 +1,11 @@
-#include "model/io/bvh.h"
+#include "model/drivers/bvh.h"
 
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <vector>
 
-#include "model/api/error.h"
+#include "imutext/error.h"
 #include "model/io/quote.h"
 
 namespace imutext {

@@ -1,4 +1,4 @@
-#include "model/drivers/preprocess.h"
+#include "model/graph/preprocess.h"
 
 #include <cmath>
 

@@ -1,8 +1,6 @@
-#include "model/text/clip.h"
+#include "model/graph/clip.h"
 
 #include <string>
-
-#include "model/graph/session.h"
 
 namespace imutext {
 namespace {

@@ -1,6 +1,6 @@
 #pragma once
 // The one exception type of the library. Messages name the file, tensor, shape or
-// frame at fault; the C API (model/api/imutext.h) turns it into IMUTEXT_ERROR and the
+// frame at fault; the C API (include/imutext/imutext.h) turns it into IMUTEXT_ERROR and the
 // message into imutext_last_error().
 #include <stdexcept>
 #include <string>
