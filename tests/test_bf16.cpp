@@ -124,7 +124,7 @@ TEST(Bf16Plan, EveryLinearAndOnlyTheLinearsRunBf16) {
     EXPECT_EQ(v.type, GemmType::kBf16);
     ASSERT_EQ(f32->plan().ops.size(), bf->plan().ops.size());
     size_t w32 = 0, w16 = 0;
-    int gemms = 0;
+    int gemms = 0, embeds = 0;
     for (size_t i = 0; i < bf->plan().ops.size(); ++i) {
       const plan::Op &a = f32->plan().ops[i], &b = bf->plan().ops[i];
       ASSERT_EQ(a.code, b.code);
@@ -133,14 +133,21 @@ TEST(Bf16Plan, EveryLinearAndOnlyTheLinearsRunBf16) {
         EXPECT_EQ(a.attention, b.attention) << b.label;
         continue;
       }
+      EXPECT_EQ(b.w.isa, isa) << b.label;
+      if (b.label.starts_with("sensor.embed.")) {  // E, not a Linear of SPEC §10: float32 in both
+        EXPECT_EQ(b.w.type, GemmType::kF32) << b.label;
+        EXPECT_EQ(b.gemm, a.gemm) << b.label;
+        ++embeds;
+        continue;
+      }
       ++gemms;
       EXPECT_EQ(b.w.type, GemmType::kBf16) << b.label;
-      EXPECT_EQ(b.w.isa, isa) << b.label;
       EXPECT_EQ(b.gemm, v.run) << b.label;
       EXPECT_NE(a.gemm, v.run) << b.label;
       w32 += gemm_packed_floats(a.N, a.K, isa), w16 += gemm_packed_floats(b.N, b.K, isa, b.w.type);
     }
     EXPECT_GT(gemms, 20);
+    EXPECT_EQ(embeds, Config::kSensors);
     EXPECT_LT(static_cast<double>(w16), 0.6 * static_cast<double>(w32));  // K/2 + 1 of K + 1 per panel
     EXPECT_LT(bf->packed_bytes(), f32->packed_bytes());
   }

@@ -74,7 +74,7 @@ std::vector<std::string> pointers_into(const plan::Plan& p, std::span<const std:
   std::vector<std::string> hits;
   for (size_t i = 0; i < p.ops.size(); ++i) {
     const plan::Op& o = p.ops[i];
-    const std::pair<const char*, const void*> ptrs[] = {{"c0", o.c0}, {"c1", o.c1}, {"c2", o.c2}, {"w", o.w.data}};
+    const std::pair<const char*, const void*> ptrs[] = {{"c[0]", o.c[0]}, {"c[1]", o.c[1]}, {"w", o.w.data}};
     for (const auto& [what, ptr] : ptrs)
       if (inside(ptr, file)) hits.push_back("op " + std::to_string(i) + " (" + o.label + ")." + what);
   }
@@ -94,7 +94,7 @@ TEST(Memory, PlanHoldsNoPointerIntoTheWeightsFile) {
     if (f.model.params.has_clip()) {
       // The CLIP token table alone is read from the file, row by row (clip.cpp says why).
       const ClipTower t(f.model, 1);
-      EXPECT_EQ(pointers_into(t.plan(), file), std::vector<std::string>{"op 0 (text.clip.embedding).c0"}) << stem;
+      EXPECT_EQ(pointers_into(t.plan(), file), std::vector<std::string>{"op 0 (text.clip.embedding).c[0]"}) << stem;
     }
   }
 }

@@ -566,15 +566,15 @@ TEST(Session, TwoSessionsOnTwoThreadsShareOneModel) {
 
 // Profiling: every Linear of the SPEC graph is counted once per window under its
 // shape, and the per-shape times add up to the GEMM total. Expected count from the
-// config: σ (2) + sensor blocks (4 each) + HTT blocks (4 each) + merges (stages − 1)
-// + restore (1) + head (2).
+// config: σ (2) + the embedding (one per sensor) + sensor blocks (4 each) + HTT blocks
+// (4 each) + merges (stages − 1) + restore (1) + head (2).
 TEST(Session, ProfileCountsEveryLinearByShape) {
   if (!have("tiny_online_stress")) GTEST_SKIP() << "no tiny golden";
   const Loaded l = load("tiny_online_stress");
   const Config& c = l.model.config;
   int blocks = 0;
   for (int d : c.depths) blocks += d;
-  const long per_window = 2 + 4L * c.sensor_depth + 4L * blocks + (c.stages() - 1) + 1 + 2;
+  const long per_window = 2 + Config::kSensors + 4L * c.sensor_depth + 4L * blocks + (c.stages() - 1) + 1 + 2;
   for (int threads : {1, 2}) {
     Session s(CompiledModel::compile(l.model), {.threads = threads, .profile = true});
     constexpr int kRuns = 5;

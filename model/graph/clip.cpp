@@ -2,14 +2,14 @@
 
 #include <string>
 
+#include "model/graph/ops/ops.h"
+
 namespace imutext {
 namespace {
 
 using plan::Builder;
 using plan::Dim;
 using plan::OpCode;
-using plan::OpKind;
-using plan::Split;
 using plan::Var;
 
 // SPEC §5.1, one builder call per op. Rows are the live positions of all labels
@@ -23,35 +23,36 @@ void build_clip_graph(Builder& g, const Config& cfg, int& features) {
   const int x = g.buffer("x", R * w), n = g.buffer("n", R * w), qkv = g.buffer("qkv", R * 3 * w);
   const int att = g.buffer("att", R * w), hid = g.buffer("hid", R * 4 * w);
   // Embedding of the live positions: token_embedding[id] + positional_embedding[j].
-  plan::Op& e = g.op(OpCode::kClipEmbed, OpKind::kElementwise, Split::kLabels, {}, {x});
+  plan::Op& e = g.op(OpCode::kClipEmbed, {}, {x});
   e.label = "text.clip.embedding";
-  e.out = x, e.K = w;
+  e.io[plan::ops::ClipEmbedIo::x] = x, e.K = w;
   // The token table stays in the weights (a view into the mapped file, SafeTensors:
   // vocab × width, 101 MB in base): a run reads only its labels' rows, so only their
   // pages are resident, where a packed copy would keep all of it. The one op pointer
   // not into the packed buffer (tests/test_memory.cpp checks that it is the only one).
-  e.c0 = g.param("text.clip.token_embedding.weight"), e.c1 = g.constant("text.clip.positional_embedding");
+  e.c[plan::ops::ClipEmbedC::token] = g.param("text.clip.token_embedding.weight");
+  e.c[plan::ops::ClipEmbedC::position] = g.constant("text.clip.positional_embedding");
   for (int l = 0; l < tc.clip_layers; ++l) {
     const std::string pre = "text.clip.transformer.resblocks." + std::to_string(l);
     // x += out_proj(causal MHA(ln_1(x))), heads split per label.
     g.layernorm(pre + ".ln_1", x, n, rows, w);
     g.linear(pre + ".attn.in_proj", n, qkv, rows, w, 3 * w, Epilogue::kBias, true, pre + ".attn.in_proj_weight",
              pre + ".attn.in_proj_bias");
-    plan::Op& a = g.op(OpCode::kClipAttention, OpKind::kAttention, Split::kLabels, {qkv}, {att});
+    plan::Op& a = g.op(OpCode::kClipAttention, {qkv}, {att});
     a.label = pre + ".attn";
-    a.in = qkv, a.out = att, a.K = w, a.heads = tc.heads, a.attention = &attention_variant(g.isa());
+    a.io[plan::ops::ClipAttentionIo::qkv] = qkv, a.io[plan::ops::ClipAttentionIo::out] = att, a.K = w, a.heads = tc.heads, a.attention = &attention_variant(g.isa());
     g.linear(pre + ".attn.out_proj", att, x, rows, w, w, Epilogue::kBiasResidual);
     // x += c_proj(QuickGELU(c_fc(ln_2(x)))).
     g.layernorm(pre + ".ln_2", x, n, rows, w);
     g.linear(pre + ".mlp.c_fc", n, hid, rows, w, 4 * w, Epilogue::kBias);
-    plan::Op& q = g.op(OpCode::kQuickGelu, OpKind::kElementwise, Split::kRows, {hid}, {hid});
+    plan::Op& q = g.op(OpCode::kQuickGelu, {hid}, {hid});
     q.label = pre + ".mlp.gelu";
-    q.in = q.out = hid, q.M = rows, q.N = 4 * w, q.activation = &g.activation();
+    q.io[plan::ops::QuickGeluIo::x] = hid, q.M = rows, q.N = 4 * w, q.activation = &g.activation();
     g.linear(pre + ".mlp.c_proj", hid, x, rows, 4 * w, w, Epilogue::kBiasResidual);
   }
-  plan::Op& o = g.op(OpCode::kClipGather, OpKind::kElementwise, Split::kLabels, {x}, {features});
+  plan::Op& o = g.op(OpCode::kClipGather, {x}, {features});
   o.label = "text.clip.eot";
-  o.in = x, o.out = features, o.K = w;
+  o.io[plan::ops::ClipGatherIo::x] = x, o.io[plan::ops::ClipGatherIo::features] = features, o.K = w;
 }
 
 }  // namespace

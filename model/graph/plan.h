@@ -15,14 +15,9 @@
 #include <string>
 #include <vector>
 
-#include "kernels/activation/activation.h"
-#include "kernels/attention/attention.h"
 #include "kernels/common/cpu.h"
-#include "kernels/gemm/gemm.h"
-#include "kernels/layernorm/layernorm.h"
-#include "kernels/pose/pose.h"
+#include "model/graph/op.h"
 #include "model/graph/team.h"
-#include "model/graph/window.h"
 #include "model/io/params.h"
 
 namespace imutext {
@@ -62,112 +57,6 @@ const char* precision_name(Precision p);  // "fp32", "bf16"
 Precision parse_precision(const std::string& s, const std::string& what);
 
 namespace plan {
-
-// Row counts only known per run: an offline window's labels, the CLIP tower's rows, the
-// frames the per-frame sensor encoder runs on (T for a window; a stream's new frames).
-enum class Var : uint8_t { kNone, kLabels, kTextRows, kClipRows, kFrames, kCount };
-using Vars = std::array<int, static_cast<int>(Var::kCount)>;
-struct Dim {
-  int fixed = 0;
-  Var var = Var::kNone;
-  int per = 1;                  // rows per unit of the var (sensor tokens: 6 per frame)
-  Dim(int n = 0) : fixed(n) {}  // NOLINT: a fixed size reads as a number
-  Dim(Var v, int plus = 0, int times = 1) : fixed(plus), var(v), per(times) {}
-  int at(const Vars& v) const { return fixed + (var == Var::kNone ? 0 : per * v[static_cast<int>(var)]); }
-};
-
-// What kind of work an op is, for the profile.
-enum class OpKind : uint8_t { kGemm, kAttention, kNorm, kElementwise, kBarrier, kCount };
-const char* op_kind_name(OpKind k);
-
-enum class OpCode : uint8_t {
-  kLinear,           // y (=, GELU, +=) x·Wᵀ + b
-  kLayerNorm,        // y = LN(x)
-  kUgsaAttention,    // §3.4
-  kWindowAttention,  // §4, §6 (bias + shift mask table)
-  kSelfAttention,    // §5 text blocks (no mask)
-  kCrossAttention,   // §6
-  kSensorInput,      // §3.1 σ = softplus(·) + floor, u_k = Σσ; §3.3 embedding z
-  kSensorCls,        // cls(mean_t F): one row, thread 0
-  kTextInput,        // §5 CLS | clip + sinusoid + group, by rows
-  kFusionText,       // §6 sim = cos(F_cls, M_0) (row 0's thread), then M += group + sinusoid, by rows
-  kAddTable,         // x[t] += table[t] by rows
-  kPoseOutput,       // §7 σ out, 6D → rotation matrices
-  kClipEmbed,        // §5.1 token + position embedding of the live positions
-  kClipAttention,    // §5.1 causal self-attention per label
-  kQuickGelu,        // in place, by rows
-  kClipGather,       // §5.1 the EOT row of each label
-};
-
-// How an op's work is shared by the team.
-enum class Split : uint8_t {
-  kGemm,     // by rows when M ≥ gemm_row_split(type), else by output panels (team_linear)
-  kRows,     // contiguous rows (whole units of frames when Op::frames is set)
-  kItems,    // contiguous work items (window attention: window × head)
-  kThread0,  // thread 0 alone
-  kLabels,   // label i on thread i mod nt
-};
-
-// A GEMM with at least this many rows is split by rows, else by output panels. By rows,
-// every thread streams all the weights but reads only its own rows of x, which the
-// previous row-split op left in its cache; by panels each thread streams its own
-// weights once but reads every row of x, half of them from the other core. The two
-// thresholds are the fastest measured (bf16 weights are half the bytes, so rows pay
-// from fewer of them): bench/RESULTS.md, "Row split from M = 40 (float32) and M = 20".
-constexpr int gemm_row_split(GemmType type) { return type == GemmType::kBf16 ? 20 : 40; }
-
-struct Trace {
-  std::string name;
-  int buf;
-  std::vector<Dim> shape;
-};
-
-struct Op {
-  OpCode code;
-  OpKind kind;
-  Split split;
-  std::string label;                          // "htt.stages.1.blocks.0.mlp.fc1": the weights' prefix, for profiles
-  int in = -1, in2 = -1, out = -1, aux = -1;  // buffer ids (roles per OpCode, plan.cpp)
-  std::vector<int> reads, writes;             // buffers, for the barrier derivation
-  Dim M;                                      // rows: GEMM M, LayerNorm rows, attention queries, element-wise frames
-  Dim keys;                                   // attention keys (cross-attention: the text rows)
-  int K = 0, N = 0, ldx = 0, ldy = 0;
-  // Kernels, resolved once for the plan's ISA.
-  PackedGemm w;
-  GemmFn gemm = nullptr;
-  Epilogue epilogue = Epilogue::kBias;
-  bool bias = true;  // the Linear has a bias (else zeros at the panel heads)
-  LayerNormFn layernorm = nullptr;
-  const AttentionVariant* attention = nullptr;
-  const ActivationVariant* activation = nullptr;
-  const PoseVariant* pose = nullptr;
-  // Constants (LN γ/β, attention table, embedding tables, …) and small parameters.
-  const float* c0 = nullptr;
-  const float* c1 = nullptr;
-  const float* c2 = nullptr;
-  int heads = 0, window = 0, shift = 0;
-  float f = 0.f;
-  std::vector<double> divisors;  // the op's sinusoid_divisors (§5 text.in, §6 fusion.text_in)
-  bool trace_only = false;       // runs only when tracing (the online sensor CLS)
-  // > 0: a tail op (Builder::tail), its M rows in tail_units equal runs, of which a run
-  // may compute only some (Run::tail_begin/end).
-  int tail_units = 0;
-  bool row_local = true;  // kRows: touches only its own rows of every buffer (not attention over rows)
-  // Derived: the op's M rows cover the window's `frames` frames in `units` equal runs
-  // (Builder::frames) and are split by whole units, so every such op gives a thread the
-  // same frames and two in a row need no barrier.
-  int frames = 0, units = 0;
-  bool barrier_after = false;  // derived: the next op touches what another thread wrote
-  std::vector<Trace> traces;
-
-  int gemm_m(const Vars& v) const { return code == OpCode::kSensorCls ? 1 : M.at(v); }  // GEMM rows
-  double flops(const Vars& v) const;                                                    // multiply-adds × 2
-  double bytes_read(const Vars& v) const;                                               // weights + input activations
-  double weight_bytes() const;                                                          // packed panels (GEMMs)
-  // By-frames ops: the floats of buffer `buf` that one unit's work reads or writes (its
-  // layout of the buffer: unit u owns [u·w, (u+1)·w)); 0 when unknown.
-  size_t unit_floats(int buf) const;
-};
 
 struct Buffer {
   std::string name;
@@ -240,8 +129,12 @@ class Builder {
                         int bias_window, int shift);
   void self_attention(int qkv, int out, Dim L, int w, int heads);
   void cross_attention(int q, int kv, int out, int T, Dim Nk, int C, int heads);
-  // Element-wise and model-specific ops: code, split, buffers read and written.
-  Op& op(OpCode code, OpKind kind, Split split, std::vector<int> reads, std::vector<int> writes);
+  // Any op: its code (kind and split come from the op table), buffers read and written.
+  Op& op(OpCode code, std::vector<int> reads, std::vector<int> writes);
+  // A Linear on given packed weights (not a parameter's): x and y at offsets into their
+  // buffers with their own strides (the sensor embedding's per-sensor GEMMs).
+  void linear_packed(const std::string& label, PackedGemm w, GemmFn gemm, int in, size_t x_off, int ldx, int out,
+                     size_t y_off, int ldy, Dim M, Epilogue e);
   void trace(const std::string& name, int buf, std::vector<Dim> shape);
   Op& last() { return plan_.ops.back(); }
   size_t ops() const { return plan_.ops.size(); }  // ops added so far: where a section ends
@@ -268,21 +161,6 @@ class Builder {
 // Throws std::invalid_argument when no GEMM variant runs `precision` on `isa` here.
 Plan build(const Params* params, Isa isa, Precision precision, AlignedFloats& packed,
            const std::function<void(Builder&)>& spec);
-
-// Per-run bindings of a plan.
-struct Run {
-  std::vector<float*> bufs;  // by buffer id: arena slots, then externals
-  Vars vars{};
-  const WindowLabels* labels = nullptr;
-  WindowOutputs* out = nullptr;     // kFusionText writes out->sim
-  const int32_t* tokens = nullptr;  // CLIP: [labels, context]
-  const int* len = nullptr;         // CLIP: live positions per label
-  const int* off = nullptr;         // CLIP: first row per label
-  int context = 0;
-  // tail_end > tail_begin: the tail ops (Op::tail_units) compute only the rows of units
-  // [tail_begin, tail_end); the other rows of their outputs are left as they were.
-  int tail_begin = 0, tail_end = 0;
-};
 
 // Milliseconds per op kind and per op summed over `windows` runs (thread 0's view),
 // every thread's barrier wait after each op, and the GEMM share split by shape (M×K→N,

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "model/graph/ops/ops.h"
 #include "model/graph/preprocess.h"
 
 namespace imutext {
@@ -14,9 +15,8 @@ namespace imutext {
 using plan::Builder;
 using plan::Dim;
 using plan::OpCode;
-using plan::OpKind;
-using plan::Split;
 using plan::Var;
+using namespace plan::ops;  // the operand names
 
 void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   const int T = cfg.frames, C = cfg.dim, c = cfg.sensor_dim, F = cfg.imu_floats(), S = Config::kSensors;
@@ -80,13 +80,20 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
         gemm_pack(w.data(), bias.data(), c, J, g.isa(), packed + k * per, GemmType::kF32);
       }
     }
-    plan::Op& o = g.op(OpCode::kSensorInput, OpKind::kElementwise, Split::kRows, {b.imu, sigma}, {sigma, u, x});
-    o.label = "sensor.embed";
-    o.in = b.imu, o.in2 = sigma, o.aux = u, o.out = x, o.M = frames, o.K = c;
-    o.w = gemm_packed(packed, c, J, g.isa(), GemmType::kF32), o.f = cfg.sigma_floor;
-    o.gemm = gemm_variant(g.isa(), GemmType::kF32).run;
+    // σ in place and its sums, then the six embedding GEMMs, each on its sensor's 12
+    // columns of the frame and into its rows of the [T·6, c] tokens: by frames, so no
+    // barrier between them.
+    plan::Op& o = g.op(OpCode::kSensorSigma, {sigma}, {sigma, u});
+    o.label = "sensor.unc";
+    o.io[SigmaIo::sigma] = sigma, o.io[SigmaIo::u] = u, o.M = frames, o.f = cfg.sigma_floor;
     o.activation = &g.activation();
     g.trace("sensor.u", u, {frames, S});
+    const GemmFn f32 = gemm_variant(g.isa(), GemmType::kF32).run;
+    for (int k = 0; k < S; ++k) {
+      PackedGemm wk = gemm_packed(packed ? packed + k * per : nullptr, c, J, g.isa(), GemmType::kF32);
+      g.linear_packed("sensor.embed." + std::to_string(k), wk, f32, b.imu, static_cast<size_t>(k) * J, F, x,
+                      static_cast<size_t>(k) * c, S * c, frames, Epilogue::kBias);
+    }
     g.trace("sensor.embed.out", x, {frames, S, c});
   }
   // §3.4 UGSA blocks over the T·6 sensor tokens.
@@ -132,12 +139,12 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   // Sensor CLS, cls(mean_t F): for the agreement score (offline models), or traced.
   const int mean = g.buffer("mean", C), cls = g.buffer("cls", C);
   {
-    const PackedGemm w = g.pack("htt.cls.weight", "htt.cls.bias", C, C);
-    plan::Op& o = g.op(OpCode::kSensorCls, OpKind::kGemm, Split::kThread0, {x}, {mean, cls});
-    o.label = "htt.cls";
-    o.in = x, o.aux = mean, o.out = cls, o.M = T, o.K = C, o.N = C;
-    o.w = w, o.gemm = g.gemm();
+    plan::Op& o = g.op(OpCode::kMeanRows, {x}, {mean});
+    o.label = "htt.mean";
+    o.io[MeanIo::x] = x, o.io[MeanIo::mean] = mean, o.M = T, o.K = C;
     o.trace_only = !cfg.offline();
+    g.linear("htt.cls", mean, cls, 1, C, C, Epilogue::kBias);
+    g.last().trace_only = !cfg.offline();
     g.trace("htt.cls.out", cls, {C});
   }
 
@@ -155,9 +162,10 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
     b.text_begin = g.ops();
     // §5 text: w̄_i = clip_i + sinusoid_w(time_i) + group[g_i], CLS first.
     {
-      plan::Op& o = g.op(OpCode::kTextInput, OpKind::kElementwise, Split::kRows, {b.clip}, {tx});
+      plan::Op& o = g.op(OpCode::kTextInput, {b.clip}, {tx});
       o.label = "text.in";
-      o.in = b.clip, o.out = tx, o.M = rows, o.K = w, o.c0 = g.constant("text.cls"), o.c1 = g.constant("text.group");
+      o.io[TextInputIo::clip] = b.clip, o.io[TextInputIo::out] = tx, o.M = rows, o.K = w;
+      o.c[TextInputC::cls] = g.constant("text.cls"), o.c[TextInputC::group] = g.constant("text.group");
       o.divisors = sinusoid_divisors(w);
       g.trace("text.clip.out", b.clip, {Dim(Var::kLabels), w});
       g.trace("text.in", tx, {rows, w});
@@ -177,13 +185,13 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
     // §6 fusion inputs: sim = cos(F_cls, M_0) before M gets its group and sinusoid;
     // F += sinusoid_C(t) + group[0], folded into one table at load.
     {
-      plan::Op& o = g.op(OpCode::kFusionText, OpKind::kElementwise, Split::kRows, {cls, b.text_out}, {m});
+      plan::Op& o = g.op(OpCode::kFusionText, {cls, b.text_out}, {m});
       o.label = "fusion.text_in";
-      o.in = cls, o.in2 = b.text_out, o.out = m, o.M = rows, o.K = C;
+      o.io[FusionTextIo::cls] = cls, o.io[FusionTextIo::text] = b.text_out, o.io[FusionTextIo::out] = m;
+      o.M = rows, o.K = C;
       o.divisors = sinusoid_divisors(C);
-      o.row_local = false;  // row 0's thread reads all of F_cls
       const float* group = g.constant("fusion.group");
-      o.c0 = group ? group + C : nullptr;
+      o.c[FusionTextC::group] = group ? group + C : nullptr;
     }
     {
       float* add = g.take(R);
@@ -192,9 +200,9 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
           sinusoid(t, C, add + static_cast<size_t>(t) * C, false);
           for (int d = 0; d < C; ++d) add[t * C + d] += g.param("fusion.group")[d];
         }
-      plan::Op& o = g.op(OpCode::kAddTable, OpKind::kElementwise, Split::kRows, {x}, {x});
+      plan::Op& o = g.op(OpCode::kAddTable, {x}, {x});
       o.label = "fusion.in";
-      o.out = x, o.M = T, o.K = C, o.c0 = add;
+      o.io[AddTableIo::x] = x, o.M = T, o.K = C, o.c[AddTableC::table] = add;
       g.trace("fusion.in", x, {T, C});
       g.trace("fusion.text_in", m, {rows, C});
     }
@@ -226,9 +234,10 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
   g.linear("head.fc1", x, n, T, C, C, Epilogue::kBiasGelu);
   g.linear("head.fc2", n, b.head, T, C, Y, Epilogue::kBias);
   g.trace("head.out", b.head, {T, Y});
-  plan::Op& o = g.op(OpCode::kPoseOutput, OpKind::kElementwise, Split::kRows, {b.head, sigma}, {b.rotmat, b.sigma_out});
+  plan::Op& o = g.op(OpCode::kPoseOutput, {b.head, sigma}, {b.rotmat, b.sigma_out});
   o.label = "head.rotmat";
-  o.in = b.head, o.in2 = sigma, o.out = b.rotmat, o.aux = b.sigma_out, o.M = T, o.K = Y, o.N = cfg.num_joints();
+  o.io[PoseIo::head] = b.head, o.io[PoseIo::sigma] = sigma, o.io[PoseIo::rotmat] = b.rotmat;
+  o.io[PoseIo::sigma_out] = b.sigma_out, o.M = T, o.K = Y, o.N = cfg.num_joints();
   o.pose = &g.pose();
   // The rest is per token or per frame: a stream hop computes only its emitted frames' units.
   g.tail(tail);

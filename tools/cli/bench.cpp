@@ -46,7 +46,7 @@ struct Roofline {
 
   // A row-split GEMM has every thread read all its weights; a panel split shares them.
   double weight_traffic(const plan::Op& o, const plan::Vars& v) const {
-    const bool by_rows = o.code == plan::OpCode::kLinear && o.gemm_m(v) >= plan::gemm_row_split(o.w.type);
+    const bool by_rows = o.code == plan::OpCode::kLinear && o.M.at(v) >= plan::gemm_row_split(o.w.type);
     return o.weight_bytes() * (by_rows ? threads : 1);
   }
   bench::Bound bound(const plan::Op& o, const plan::Vars& v) const {
@@ -310,7 +310,7 @@ int cmd_bench(const Args& a) {
       const double us = 1e3 * p.op_ms[i] / p.windows;
       char shape[32] = "";
       if (o.kind == OpKind::kGemm || o.kind == OpKind::kNorm)
-        std::snprintf(shape, sizeof shape, "%d x %d -> %d", o.kind == OpKind::kGemm ? o.gemm_m(vars) : o.M.at(vars),
+        std::snprintf(shape, sizeof shape, "%d x %d -> %d", o.kind == OpKind::kGemm ? o.M.at(vars) : o.M.at(vars),
                       o.K, o.kind == OpKind::kNorm ? o.K : o.N);
       const bench::Bound b = roof.bound(o, vars);
       const double bus = 1e6 * b.seconds();
