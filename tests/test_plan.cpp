@@ -93,9 +93,8 @@ TEST(Plan, BarriersCoverEveryHazardAndNoMore) {
   // 2 uncertainty + σ + 6 embedding GEMMs + 7 per sensor block + sensor norm; 7 per stage-0 and
   // stage-1 block less its attention; the merges' 2 + 1 ops (the second's GEMM by
   // panels); stage 2's 2 LayerNorms per block and the final one; head 2 + pose.
-  EXPECT_EQ(by_frames,
-            3 + Config::kSensors + 7 * cfg.sensor_depth + 1 + 6 * (cfg.depths[0] + cfg.depths[1]) + 3 +
-                2 * cfg.depths[2] + 1 + 3);
+  EXPECT_EQ(by_frames, 3 + Config::kSensors + 7 * cfg.sensor_depth + 1 + 6 * (cfg.depths[0] + cfg.depths[1]) + 3 +
+                           2 * cfg.depths[2] + 1 + 3);
   // bf16, whose GEMMs split by rows from M = 20: stage 2, the merges and the restore by
   // units too, so a window waits only into and out of its window attentions (the
   // online sensor CLS after the restore reads every row, but runs only when tracing,

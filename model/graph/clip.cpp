@@ -40,7 +40,8 @@ void build_clip_graph(Builder& g, const Config& cfg, int& features) {
              pre + ".attn.in_proj_bias");
     plan::Op& a = g.op(OpCode::kClipAttention, {qkv}, {att});
     a.label = pre + ".attn";
-    a.io[plan::ops::ClipAttentionIo::qkv] = qkv, a.io[plan::ops::ClipAttentionIo::out] = att, a.K = w, a.heads = tc.heads, a.attention = &attention_variant(g.isa());
+    a.io[plan::ops::ClipAttentionIo::qkv] = qkv, a.io[plan::ops::ClipAttentionIo::out] = att, a.K = w,
+    a.heads = tc.heads, a.attention = &attention_variant(g.isa());
     g.linear(pre + ".attn.out_proj", att, x, rows, w, w, Epilogue::kBiasResidual);
     // x += c_proj(QuickGELU(c_fc(ln_2(x)))).
     g.layernorm(pre + ".ln_2", x, n, rows, w);

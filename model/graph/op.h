@@ -84,8 +84,8 @@ struct Trace {
 
 struct Op {
   OpCode code;
-  OpKind kind;  // from the table
-  Split split;  // from the table
+  OpKind kind;        // from the table
+  Split split;        // from the table
   std::string label;  // "htt.stages.1.blocks.0.mlp.fc1": the weights' prefix, for profiles
   // Buffer ids by the kind's operand names (ops/ops.h: LinearIo::x, SigmaIo::u, …).
   std::array<int, 4> io{-1, -1, -1, -1};

@@ -24,8 +24,8 @@ constexpr Row kRows[] = {
     {OpCode::kUgsaAttention,
      {"ugsa", OpKind::kAttention, Split::kRows, true, false, ugsa_run, ugsa_flops, qkv_bytes, ugsa_unit_floats}},
     {OpCode::kWindowAttention,
-     {"window-attention", OpKind::kAttention, Split::kItems, true, false, window_attention_run,
-      window_attention_flops, window_attention_bytes, nullptr}},
+     {"window-attention", OpKind::kAttention, Split::kItems, true, false, window_attention_run, window_attention_flops,
+      window_attention_bytes, nullptr}},
     // every query row reads every key row
     {OpCode::kSelfAttention,
      {"self-attention", OpKind::kAttention, Split::kRows, false, false, self_attention_run, keys_attention_flops,
@@ -35,8 +35,7 @@ constexpr Row kRows[] = {
      {"cross-attention", OpKind::kAttention, Split::kRows, false, false, cross_attention_run, keys_attention_flops,
       cross_attention_bytes, nullptr}},
     {OpCode::kSensorSigma,
-     {"sensor-sigma", OpKind::kElementwise, Split::kRows, true, false, sigma_run, nullptr, nullptr,
-      sigma_unit_floats}},
+     {"sensor-sigma", OpKind::kElementwise, Split::kRows, true, false, sigma_run, nullptr, nullptr, sigma_unit_floats}},
     {OpCode::kMeanRows,
      {"mean-rows", OpKind::kElementwise, Split::kThread0, true, false, mean_rows_run, nullptr, nullptr, nullptr}},
     {OpCode::kTextInput,
@@ -98,9 +97,7 @@ double Op::bytes_read(const Vars& v) const {
   const auto f = op_info(code).bytes;
   return f ? f(*this, v) : 0;
 }
-double Op::weight_bytes() const {
-  return code == OpCode::kLinear ? 4.0 * gemm_packed_floats(N, K, w.isa, w.type) : 0;
-}
+double Op::weight_bytes() const { return code == OpCode::kLinear ? 4.0 * gemm_packed_floats(N, K, w.isa, w.type) : 0; }
 bool Op::row_local() const { return op_info(code).row_local; }
 
 size_t Op::unit_floats(int b) const {

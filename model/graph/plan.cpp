@@ -122,8 +122,8 @@ void Builder::linear(const std::string& prefix, int in, int out, Dim M, int K, i
   o.gemm = gemm();
 }
 
-void Builder::linear_packed(const std::string& label, PackedGemm w, GemmFn gemm, int in, size_t x_off, int ldx,
-                            int out, size_t y_off, int ldy, Dim M, Epilogue e) {
+void Builder::linear_packed(const std::string& label, PackedGemm w, GemmFn gemm, int in, size_t x_off, int ldx, int out,
+                            size_t y_off, int ldy, Dim M, Epilogue e) {
   std::vector<int> reads{in};
   if (e == Epilogue::kBiasResidual) reads.push_back(out);
   Op& o = op(OpCode::kLinear, std::move(reads), {out});
@@ -212,8 +212,7 @@ void derive_frames(Plan& p, int T, int units) {
     const bool per_frame = o.M.var == Var::kFrames && o.split != Split::kThread0;
     const bool rows =
         (o.split == Split::kRows && o.row_local()) || (o.split == Split::kGemm && M >= gemm_row_split(o.w.type));
-    if (per_frame || (rows && o.M.var == Var::kNone && M > 0 && M % units == 0))
-      o.frames = T, o.units = units;
+    if (per_frame || (rows && o.M.var == Var::kNone && M > 0 && M % units == 0)) o.frames = T, o.units = units;
   }
 }
 

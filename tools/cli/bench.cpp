@@ -310,8 +310,8 @@ int cmd_bench(const Args& a) {
       const double us = 1e3 * p.op_ms[i] / p.windows;
       char shape[32] = "";
       if (o.kind == OpKind::kGemm || o.kind == OpKind::kNorm)
-        std::snprintf(shape, sizeof shape, "%d x %d -> %d", o.kind == OpKind::kGemm ? o.M.at(vars) : o.M.at(vars),
-                      o.K, o.kind == OpKind::kNorm ? o.K : o.N);
+        std::snprintf(shape, sizeof shape, "%d x %d -> %d", o.kind == OpKind::kGemm ? o.M.at(vars) : o.M.at(vars), o.K,
+                      o.kind == OpKind::kNorm ? o.K : o.N);
       const bench::Bound b = roof.bound(o, vars);
       const double bus = 1e6 * b.seconds();
       sum_us += us, sum_bound += bus;

@@ -7,8 +7,8 @@ namespace imutext::plan::ops {
 
 void ugsa_run(const Op& o, const OpArgs& a) {
   const team::Range s = op_rows(o, a.M, a.tid, a.nt);
-  o.attention->ugsa(a.buf(o.io[UgsaIo::qkv]), a.buf(o.io[UgsaIo::u]), a.M, o.K, o.heads, a.buf(o.io[UgsaIo::out]),
-                    s.b, s.e);
+  o.attention->ugsa(a.buf(o.io[UgsaIo::qkv]), a.buf(o.io[UgsaIo::u]), a.M, o.K, o.heads, a.buf(o.io[UgsaIo::out]), s.b,
+                    s.e);
 }
 double ugsa_flops(const Op& o, const Vars& v) {
   return 2.0 * (2.0 * o.M.at(v) * Config::kSensors * Config::kSensors * o.K);  // sensor pairs per frame
@@ -42,9 +42,7 @@ void cross_attention_run(const Op& o, const OpArgs& a) {
   o.attention->cross(a.buf(o.io[AttentionIo::qkv]), a.buf(o.io[AttentionIo::kv]), a.M, o.keys.at(a.r.vars), o.K,
                      o.heads, nullptr, a.buf(o.io[AttentionIo::out]), s.b, s.e);
 }
-double cross_attention_bytes(const Op& o, const Vars& v) {
-  return 4.0 * (o.M.at(v) * o.K + 2.0 * o.keys.at(v) * o.K);
-}
+double cross_attention_bytes(const Op& o, const Vars& v) { return 4.0 * (o.M.at(v) * o.K + 2.0 * o.keys.at(v) * o.K); }
 
 void clip_attention_run(const Op& o, const OpArgs& a) {
   const int w = o.K;

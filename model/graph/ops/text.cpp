@@ -52,7 +52,8 @@ void clip_embed_run(const Op& o, const OpArgs& a) {
   const Run& r = a.r;
   for (int i = a.tid; i < r.vars[static_cast<int>(Var::kLabels)]; i += a.nt)
     for (int j = 0; j < r.len[i]; ++j) {
-      const float* e = o.c[ClipEmbedC::token] + static_cast<size_t>(r.tokens[static_cast<size_t>(i) * r.context + j]) * w;
+      const float* e =
+          o.c[ClipEmbedC::token] + static_cast<size_t>(r.tokens[static_cast<size_t>(i) * r.context + j]) * w;
       float* row = a.buf(o.io[ClipEmbedIo::x]) + static_cast<size_t>(r.off[i] + j) * w;
       for (int d = 0; d < w; ++d) row[d] = e[d] + o.c[ClipEmbedC::position][j * w + d];
     }
