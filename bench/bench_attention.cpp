@@ -1,10 +1,9 @@
-// Attention kernels at the base shapes (SPEC §2), every supported variant, single
-// thread, whole work range per call. Flops counted as 4·(query·key pairs)·head width
-// (2 for q·k, 2 for p·v; softmax not counted):
-//   window  4·L·I·D          (L/I windows of I² pairs per head)
-//   UGSA    4·T·36·c         (6×6 pairs per frame, all heads)
-//   self    4·pairs·w        (pairs = L² or L(L+1)/2 causal)
-//   cross   4·T·Nk·C
+// Attention kernels at the base model's shapes, taken from the graph's plan (SPEC §2's
+// base configs: online, offline with 0, 8 and 32 labels, the CLIP tower on one
+// full-length label), every supported variant, single thread, whole work range per
+// call. FLOPs are the plan's (Op::flops: 4·(query·key pairs)·head width, softmax not
+// counted); the CLIP tower's causal attention, which the plan does not count (its pairs
+// depend on each run's label lengths), as 4·w·L(L+1)/2 for one label of L positions.
 // Counters: GFLOPs, pct_peak (bench/machine.h).
 #include <cstdint>
 #include <random>
@@ -15,6 +14,9 @@
 
 #include "bench/machine.h"
 #include "kernels/attention/attention.h"
+#include "model/graph/clip.h"
+#include "model/graph/session.h"
+#include "tests/base_config.h"
 
 namespace imutext::bench {
 namespace {
@@ -33,7 +35,7 @@ void flops(benchmark::State& st, double f) {
   st.counters["pct_peak"] = benchmark::Counter(gf * 100.0 / peak_gflops(), benchmark::Counter::kIsRate);
 }
 
-void bm_window(benchmark::State& st, AttentionVariant v, int L, int D, int heads, int I, int shift) {
+void bm_window(benchmark::State& st, AttentionVariant v, int L, int D, int heads, int I, int shift, double f) {
   const auto qkv = rnd(static_cast<size_t>(L) * 3 * D, 1),
              rb = rnd(static_cast<size_t>(2 * I - 1) * heads, 2, -1.f, 1.f);
   std::vector<float> table(window_attention_table_floats(L, heads, I)), out(static_cast<size_t>(L) * D);
@@ -43,10 +45,10 @@ void bm_window(benchmark::State& st, AttentionVariant v, int L, int D, int heads
     benchmark::DoNotOptimize(out.data());
     benchmark::ClobberMemory();
   }
-  flops(st, 4.0 * L * I * D);
+  flops(st, f);
 }
 
-void bm_ugsa(benchmark::State& st, AttentionVariant v, int T, int c, int heads) {
+void bm_ugsa(benchmark::State& st, AttentionVariant v, int T, int c, int heads, double f) {
   const auto qkv = rnd(static_cast<size_t>(T) * 6 * 3 * c, 3), u = rnd(static_cast<size_t>(T) * 6, 4, 0.5f, 3.f);
   std::vector<float> out(static_cast<size_t>(T) * 6 * c);
   for (auto _ : st) {
@@ -54,10 +56,10 @@ void bm_ugsa(benchmark::State& st, AttentionVariant v, int T, int c, int heads) 
     benchmark::DoNotOptimize(out.data());
     benchmark::ClobberMemory();
   }
-  flops(st, 4.0 * T * 36 * c);
+  flops(st, f);
 }
 
-void bm_self(benchmark::State& st, AttentionVariant v, int L, int w, int heads, bool causal, bool pad) {
+void bm_self(benchmark::State& st, AttentionVariant v, int L, int w, int heads, bool causal, bool pad, double f) {
   const auto qkv = rnd(static_cast<size_t>(L) * 3 * w, 5);
   std::vector<uint8_t> valid(L, 1);
   if (pad) valid[L - 1] = 0;
@@ -67,10 +69,10 @@ void bm_self(benchmark::State& st, AttentionVariant v, int L, int w, int heads, 
     benchmark::DoNotOptimize(out.data());
     benchmark::ClobberMemory();
   }
-  flops(st, 4.0 * w * (causal ? L * (L + 1) / 2.0 : double(L) * L));
+  flops(st, f);
 }
 
-void bm_cross(benchmark::State& st, AttentionVariant v, int T, int Nk, int C, int heads) {
+void bm_cross(benchmark::State& st, AttentionVariant v, int T, int Nk, int C, int heads, double f) {
   const auto q = rnd(static_cast<size_t>(T) * C, 6), kv = rnd(static_cast<size_t>(Nk) * 2 * C, 7);
   std::vector<uint8_t> valid(Nk, 1);
   if (Nk > 2) valid[Nk - 1] = 0;
@@ -80,25 +82,49 @@ void bm_cross(benchmark::State& st, AttentionVariant v, int T, int Nk, int C, in
     benchmark::DoNotOptimize(out.data());
     benchmark::ClobberMemory();
   }
-  flops(st, 4.0 * T * Nk * C);
+  flops(st, f);
+}
+
+std::string dims(const plan::OpShape& o) {
+  return "L" + std::to_string(o.M) + "_D" + std::to_string(o.K) + "_h" + std::to_string(o.heads);
 }
 
 struct Register {
   Register() {
+    using plan::OpCode;
+    const Config on = Config::from_json(test::kBaseOnline, "base online");
+    const Config off = Config::from_json(test::base_offline_json().dump(), "base offline");
+    const auto windows = window_op_shapes(on, OpCode::kWindowAttention);
+    const auto ugsa = window_op_shapes(on, OpCode::kUgsaAttention);
+    std::vector<plan::OpShape> self, cross;
+    for (int labels : {0, 8, 32}) {
+      for (const plan::OpShape& o : window_op_shapes(off, OpCode::kSelfAttention, labels)) self.push_back(o);
+      for (const plan::OpShape& o : window_op_shapes(off, OpCode::kCrossAttention, labels)) cross.push_back(o);
+    }
+    const auto clip = clip_op_shapes(off, OpCode::kClipAttention, off.text->context);
     for (const AttentionVariant& v : attention_variants()) {
       if (!v.supported()) continue;
       const std::string n(v.name);
-      benchmark::RegisterBenchmark((n + "/window/htt0_L80_D96_h3").c_str(), bm_window, v, 80, 96, 3, 20, 0);
-      benchmark::RegisterBenchmark((n + "/window/htt0_L80_D96_h3_shift10").c_str(), bm_window, v, 80, 96, 3, 20, 10);
-      benchmark::RegisterBenchmark((n + "/window/htt1_L40_D192_h6").c_str(), bm_window, v, 40, 192, 6, 20, 0);
-      benchmark::RegisterBenchmark((n + "/window/htt1_L40_D192_h6_shift10").c_str(), bm_window, v, 40, 192, 6, 20, 10);
-      benchmark::RegisterBenchmark((n + "/window/htt2_L20_D384_h12").c_str(), bm_window, v, 20, 384, 12, 20, 0);
-      benchmark::RegisterBenchmark((n + "/ugsa/T80_c16_h2").c_str(), bm_ugsa, v, 80, 16, 2);
-      benchmark::RegisterBenchmark((n + "/self/clip_L77_w512_h8_causal").c_str(), bm_self, v, 77, 512, 8, true, false);
-      benchmark::RegisterBenchmark((n + "/self/text_L33_w512_h8_pad").c_str(), bm_self, v, 33, 512, 8, false, true);
-      for (int nk : {1, 9, 33})
-        benchmark::RegisterBenchmark((n + "/cross/T80_C96_h3_Nk" + std::to_string(nk)).c_str(), bm_cross, v, 80, nk, 96,
-                                     3);
+      for (const plan::OpShape& o : windows)
+        benchmark::RegisterBenchmark((n + "/window/" + dims(o) + "_I" + std::to_string(o.window) +
+                                      (o.shift ? "_shift" + std::to_string(o.shift) : ""))
+                                         .c_str(),
+                                     bm_window, v, o.M, o.K, o.heads, o.window, o.shift, o.flops);
+      for (const plan::OpShape& o : ugsa)  // M: frames, K: the sensor width c
+        benchmark::RegisterBenchmark(
+            (n + "/ugsa/T" + std::to_string(o.M) + "_c" + std::to_string(o.K) + "_h" + std::to_string(o.heads)).c_str(),
+            bm_ugsa, v, o.M, o.K, o.heads, o.flops);
+      for (const plan::OpShape& o : self)
+        benchmark::RegisterBenchmark((n + "/self/text_" + dims(o)).c_str(), bm_self, v, o.M, o.K, o.heads, false, false,
+                                     o.flops);
+      for (const plan::OpShape& o : clip)
+        benchmark::RegisterBenchmark((n + "/self/clip_" + dims(o) + "_causal").c_str(), bm_self, v, o.M, o.K, o.heads,
+                                     true, false, 4.0 * o.K * o.M * (o.M + 1) / 2.0);
+      for (const plan::OpShape& o : cross)
+        benchmark::RegisterBenchmark((n + "/cross/T" + std::to_string(o.M) + "_C" + std::to_string(o.K) + "_h" +
+                                      std::to_string(o.heads) + "_Nk" + std::to_string(o.keys))
+                                         .c_str(),
+                                     bm_cross, v, o.M, o.keys, o.K, o.heads, o.flops);
     }
   }
 } const kRegister;

@@ -35,7 +35,7 @@ struct Register {
   Register() {
     for (const LayerNormVariant& v : layernorm_variants()) {
       if (!v.supported()) continue;
-      for (const LnShape& s : kBaseLayerNormShapes)
+      for (const LnShape& s : base_layernorm_shapes())
         benchmark::RegisterBenchmark(
             (std::string(v.name) + "/" + s.what + "/" + std::to_string(s.rows) + "x" + std::to_string(s.dim)).c_str(),
             bm_layernorm, s, v);

@@ -67,7 +67,7 @@ class LayerNorm : public VariantTest<LayerNormVariant> {};
 
 TEST_P(LayerNorm, BaseShapes) {  // tests/layernorm_shapes.h, shared with bench_layernorm.cpp
   unsigned seed = 1;
-  for (const LayerNormShape& s : kBaseLayerNormShapes) check(GetParam(), {s.rows, s.dim}, seed++);
+  for (const LayerNormShape& s : base_layernorm_shapes()) check(GetParam(), {s.rows, s.dim}, seed++);
 }
 
 TEST_P(LayerNorm, TailsStridesInPlace) {

@@ -40,7 +40,7 @@ void build_clip_graph(Builder& g, const Config& cfg, int& features) {
              pre + ".attn.in_proj_bias");
     plan::Op& a = g.op(OpCode::kClipAttention, {qkv}, {att});
     a.label = pre + ".attn";
-    a.io[plan::ops::ClipAttentionIo::qkv] = qkv, a.io[plan::ops::ClipAttentionIo::out] = att, a.K = w,
+    a.io[plan::ops::ClipAttentionIo::qkv] = qkv, a.io[plan::ops::ClipAttentionIo::out] = att, a.M = rows, a.K = w,
     a.heads = tc.heads, a.attention = &attention_variant(g.isa());
     g.linear(pre + ".attn.out_proj", att, x, rows, w, w, Epilogue::kBiasResidual);
     // x += c_proj(QuickGELU(c_fc(ln_2(x)))).
@@ -58,14 +58,27 @@ void build_clip_graph(Builder& g, const Config& cfg, int& features) {
 
 }  // namespace
 
-std::vector<GemmShape> clip_gemm_shapes(const Config& cfg, int rows) {
+namespace {
+plan::Plan shapes_only_clip_plan(const Config& cfg) {
   AlignedFloats none;
   int features = -1;
-  const plan::Plan p = plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
-                                   [&](Builder& g) { build_clip_graph(g, cfg, features); });
+  return plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
+                     [&](Builder& g) { build_clip_graph(g, cfg, features); });
+}
+plan::Vars clip_vars(int rows) {
   plan::Vars v{};
   v[static_cast<int>(Var::kClipRows)] = rows;
-  return plan::gemm_shapes(p, v);
+  v[static_cast<int>(Var::kLabels)] = 1;
+  return v;
+}
+}  // namespace
+
+std::vector<GemmShape> clip_gemm_shapes(const Config& cfg, int rows) {
+  return plan::gemm_shapes(shapes_only_clip_plan(cfg), clip_vars(rows));
+}
+
+std::vector<plan::OpShape> clip_op_shapes(const Config& cfg, plan::OpCode code, int rows) {
+  return plan::op_shapes(shapes_only_clip_plan(cfg), clip_vars(rows), code);
 }
 
 namespace {

@@ -16,6 +16,8 @@ namespace imutext {
 // The tower's GEMMs for a batch of `rows` live positions, from its plan built without
 // weights (for the kernel tests and benchmarks).
 std::vector<GemmShape> clip_gemm_shapes(const Config& cfg, int rows);
+// The same for the CLIP tower's ops of `code` (LayerNorm, its causal attention).
+std::vector<plan::OpShape> clip_op_shapes(const Config& cfg, plan::OpCode code, int rows);
 
 class ClipTower {
  public:

@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
+#include <tuple>
 
 #include "model/graph/ops/ops.h"
 #include "model/graph/team.h"
@@ -310,6 +311,20 @@ std::vector<GemmShape> gemm_shapes(const Plan& p, const Vars& v) {
     bool seen = false;
     for (const GemmShape& s : shapes) seen |= s.M == M && s.K == o.K && s.N == o.N && s.epilogue == o.epilogue;
     if (!seen) shapes.push_back({M, o.K, o.N, o.epilogue, o.bias, o.label});
+  }
+  return shapes;
+}
+
+std::vector<OpShape> op_shapes(const Plan& p, const Vars& v, OpCode code) {
+  std::vector<OpShape> shapes;
+  for (const Op& o : p.ops) {
+    if (o.code != code || o.trace_only) continue;
+    const OpShape s{o.code, o.M.at(v), o.K, o.N, o.keys.at(v), o.heads, o.window, o.shift, o.flops(v), o.label};
+    bool seen = false;
+    for (const OpShape& t : shapes)
+      seen |= std::tie(s.M, s.K, s.N, s.keys, s.heads, s.window, s.shift) ==
+              std::tie(t.M, t.K, t.N, t.keys, t.heads, t.window, t.shift);
+    if (!seen) shapes.push_back(s);
   }
   return shapes;
 }

@@ -85,6 +85,17 @@ struct GemmShape {
 // The plan's GEMMs at `v`, in order, each (M, K, N, epilogue) once; trace-only ops left out.
 std::vector<GemmShape> gemm_shapes(const Plan& p, const Vars& v);
 
+// Any op's shape at `v` (what the kernel tests and benchmarks of LayerNorm and attention
+// run): its code, rows, widths, keys, heads, window and shift, and its FLOPs.
+struct OpShape {
+  OpCode code;
+  int M, K, N, keys, heads, window, shift;
+  double flops;
+  std::string label;  // the first op with this shape
+};
+// The plan's ops of `code` at `v`, in order, each shape once; trace-only ops left out.
+std::vector<OpShape> op_shapes(const Plan& p, const Vars& v, OpCode code);
+
 // Builds a plan: one call per op, in graph order. The spec function is run twice
 // (count, then fill) so that every packed panel and table lands in one buffer sized
 // exactly; with params == nullptr nothing is packed (a shapes-only plan, for tests

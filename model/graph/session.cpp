@@ -35,12 +35,21 @@ plan::Vars CompiledModel::vars(const Config& cfg, int n_labels) {
 
 double CompiledModel::window_flops(int n_labels) const { return plan_.flops(vars(config(), n_labels)); }
 
-std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels) {
+namespace {
+plan::Plan shapes_only_window_plan(const Config& cfg) {
   AlignedFloats none;
   WindowBuffers b;
-  const plan::Plan p = plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
-                                   [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
-  return plan::gemm_shapes(p, CompiledModel::vars(cfg, n_labels));
+  return plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
+                     [&](plan::Builder& g) { build_window_graph(g, cfg, b); });
+}
+}  // namespace
+
+std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels) {
+  return plan::gemm_shapes(shapes_only_window_plan(cfg), CompiledModel::vars(cfg, n_labels));
+}
+
+std::vector<plan::OpShape> window_op_shapes(const Config& cfg, plan::OpCode code, int n_labels) {
+  return plan::op_shapes(shapes_only_window_plan(cfg), CompiledModel::vars(cfg, n_labels), code);
 }
 
 Session::Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt) : cm_(std::move(cm)), opt_(opt) {

@@ -61,6 +61,8 @@ class CompiledModel {
 // The model's GEMMs (M, K, N, epilogue) in graph order, each shape once, from the plan
 // of `cfg` built without weights: what the kernel tests and benchmarks run.
 std::vector<GemmShape> window_gemm_shapes(const Config& cfg, int n_labels = 0);
+// The same for the ops of `code` (LayerNorm, the attentions).
+std::vector<plan::OpShape> window_op_shapes(const Config& cfg, plan::OpCode code, int n_labels = 0);
 
 struct SessionOptions {
   int threads = 2;
