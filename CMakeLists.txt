@@ -243,7 +243,10 @@ if(IMUTEXT_BUILD_TESTS)
     find_package(GTest REQUIRED)
   endif()
   include(GoogleTest)
-  file(GLOB IMUTEXT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*.cpp)
+  # tests/ mirrors the tree: tests/kernels/<family>/, tests/model/<layer>/, tests/tools/,
+  # and tests/support/ (helpers and shape lists); tests/fuzz and tests/consumer build apart.
+  file(GLOB_RECURSE IMUTEXT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/kernels/*.cpp
+       ${CMAKE_SOURCE_DIR}/tests/model/*.cpp ${CMAKE_SOURCE_DIR}/tests/tools/*.cpp ${CMAKE_SOURCE_DIR}/tests/support/*.cpp)
   add_executable(imutext_tests ${IMUTEXT_TEST_SOURCES})
   target_compile_options(imutext_tests PRIVATE ${IMUTEXT_BASE_FLAGS})
   target_link_libraries(imutext_tests PRIVATE imutext GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json)
@@ -267,7 +270,7 @@ if(IMUTEXT_BUILD_TESTS)
                        "frames 317, windows 4, labels 3\n.*all outputs finite")
   add_test(NAME readme_main_job
            COMMAND ${CMAKE_COMMAND} -DCLI=$<TARGET_FILE:imutext_cli> -DWEIGHTS=${CMAKE_SOURCE_DIR}/weights
-                   -DOUT=${CMAKE_BINARY_DIR}/sample_poses.safetensors -P ${CMAKE_SOURCE_DIR}/tests/main_job.cmake)
+                   -DOUT=${CMAKE_BINARY_DIR}/sample_poses.safetensors -P ${CMAKE_SOURCE_DIR}/tests/support/main_job.cmake)
   set_tests_properties(readme_main_job PROPERTIES FIXTURES_SETUP main_job_poses)
   # The main job's poses as BVH, loaded by Blender (Debian's blender; docs/poses.md).
   find_program(IMUTEXT_BLENDER blender)
@@ -275,7 +278,7 @@ if(IMUTEXT_BUILD_TESTS)
     add_test(NAME blender_bvh
              COMMAND ${CMAKE_COMMAND} -DCLI=$<TARGET_FILE:imutext_cli> -DBLENDER=${IMUTEXT_BLENDER}
                      -DPOSES=${CMAKE_BINARY_DIR}/sample_poses.safetensors -DOUT=${CMAKE_BINARY_DIR} -DSRC=${CMAKE_SOURCE_DIR}
-                     -P ${CMAKE_SOURCE_DIR}/tests/bvh_blender.cmake)
+                     -P ${CMAKE_SOURCE_DIR}/tests/support/bvh_blender.cmake)
     set_tests_properties(blender_bvh PROPERTIES FIXTURES_REQUIRED main_job_poses TIMEOUT 300)
   else()
     message(STATUS "imutext: no blender, the ctest blender_bvh is left out (apt install blender)")

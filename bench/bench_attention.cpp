@@ -16,7 +16,7 @@
 #include "kernels/attention/attention.h"
 #include "model/graph/clip.h"
 #include "model/graph/session.h"
-#include "tests/base_config.h"
+#include "tests/support/base_config.h"
 
 namespace imutext::bench {
 namespace {

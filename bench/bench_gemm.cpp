@@ -25,7 +25,7 @@
 #include "kernels/common/cpu.h"
 #include "kernels/gemm/gemm.h"
 #include "oneapi/dnnl/dnnl.hpp"
-#include "tests/gemm_shapes.h"
+#include "tests/support/gemm_shapes.h"
 #include "xnnpack.h"
 
 #define EIGEN_LINEAR_NAME eigen_linear_avx2
@@ -34,7 +34,7 @@
 namespace imutext::bench {
 namespace {
 
-// M×K→N of every Linear in the base model, from the graph's plan: tests/gemm_shapes.h,
+// M×K→N of every Linear in the base model, from the graph's plan: tests/support/gemm_shapes.h,
 // the list test_gemm.cpp checks. The merge has no bias in the model; here every shape runs with a bias, like
 // oneDNN's and Eigen's, to compare like for like.
 using Shape = GemmShape;

@@ -5,7 +5,7 @@
 # for a bounded time. Fails on any crash, leak, timeout, out-of-memory or sanitizer
 # report; the offending input is left in build-fuzz/artifacts/<target>/ (keep it under
 # tests/fuzz/regressions/<target>/ once fixed, with <input>.expect stating "accepted" or
-# "refused: <text of the message>": tests/test_corruption.cpp replays it and checks).
+# "refused: <text of the message>": tests/model/io/test_corruption.cpp replays it and checks).
 #   tools/fuzz.sh [seconds per target (60)] [target...]
 # IMUTEXT_JOBS (default 2) targets run at a time.
 set -euo pipefail

@@ -21,7 +21,7 @@ void quick_gelu_ref(float* x, int n);
 // Variants: in place, any n ≥ 0, no allocation. GELU is the vector erfc-based GELU of
 // kernels/common/vmath.h (the GEMM epilogue's), |err| ≤ 1e-6 absolute; erf is its
 // erf. quick_gelu and softplus use the vector exp of kernels/common/vmath.h. The error
-// bounds are stated and asserted in tests/test_activation.cpp. NaN passes through all.
+// bounds are stated and asserted in tests/kernels/activation/test_activation.cpp. NaN passes through all.
 struct ActivationVariant {
   std::string_view name;  // "f32-vact-avx512"
   Isa isa;

@@ -14,7 +14,7 @@
 // (truncation 7e-9 relative), exp_reduced(). Two ways to multiply by 2^n around it:
 //   exp_v         every x: clamped to [−104, 89] (exp(−104) rounds to 0), ·2^n rounding
 //                 once in the denormal range, x > 88.72 → +inf, NaN → NaN; ≤ 2 ulp
-//                 (asserted: tests/test_activation.cpp ExpError). For exp, softplus,
+//                 (asserted: tests/kernels/activation/test_activation.cpp ExpError). For exp, softplus,
 //                 quick_gelu.
 //   exp_nonpos_v  x ≤ 0 only, clamped at −87: 2^n is always a normal number, so the
 //                 scale is one exponent-field multiply (AVX-512: one scalef) and no
@@ -27,7 +27,7 @@
 // The relative-error form keeps GELU accurate in the left tail, where x·Φ(x) is tiny.
 // Clamping exp's argument at −87 changes erf by less than 1e-37. GELU has its own
 // piecewise polynomial (gelu_v). Bounds asserted over a sweep of the floats in
-// tests/test_activation.cpp (ErfGeluDenseSweep): |erf − erf| ≤ 1e-6 and
+// tests/kernels/activation/test_activation.cpp (ErfGeluDenseSweep): |erf − erf| ≤ 1e-6 and
 // |GELU − GELU| ≤ 4e-7 absolute (the measured maxima are in bench/RESULTS.md).
 #if defined(__x86_64__)
 #include <immintrin.h>

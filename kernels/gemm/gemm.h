@@ -126,7 +126,7 @@ void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy
 // "bf16-gemm-4x8-scalar": every ISA has a bf16 variant. The widening ones round each
 // exact product into the float32 sum in turn; vdpbf16ps adds a pair's two products
 // before one rounding and flushes denormals: they agree within the bf16 tolerance of
-// tests/test_gemm.cpp, not bit for bit.
+// tests/kernels/gemm/test_gemm.cpp, not bit for bit.
 using GemmFn = void (*)(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin,
                         int n_end);
 struct GemmVariant {

@@ -159,7 +159,7 @@ __attribute__((always_inline)) inline void pair_step(__m256 (&acc)[MR][NV], cons
 // the float32 sum in k order (even k, then odd k), as the AVX-512 widening variant
 // does. vdpbf16ps (bf16-gemm-12x32-avx512bf16) adds both products of a pair and then
 // rounds once, and flushes denormal inputs and results to zero: the sums differ in the
-// last bits (within the bf16 tolerance of tests/test_gemm.cpp), not bit for bit.
+// last bits (within the bf16 tolerance of tests/kernels/gemm/test_gemm.cpp), not bit for bit.
 template <int MR, int NV, bool PF>
 struct WidenTile {
   static void run(int pairs, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,

@@ -14,22 +14,30 @@ using plan::Var;
 
 // SPEC §5.1, one builder call per op. Rows are the live positions of all labels
 // (Var::kClipRows); the per-label ops run label i on thread i mod nt.
-void build_clip_graph(Builder& g, const Config& cfg, int& features) {
+struct ClipExternals {
+  int tokens = -1, lengths = -1, offsets = -1, features = -1;
+};
+
+void build_clip_graph(Builder& g, const Config& cfg, ClipExternals& b) {
   const TextConfig& tc = *cfg.text;
   const int w = tc.width;
   const Dim rows(Var::kClipRows);
   const size_t R = static_cast<size_t>(cfg.max_labels) * tc.context;  // worst case: every position live
-  features = g.external("features");
+  b.tokens = g.external("tokens"), b.lengths = g.external("lengths"), b.offsets = g.external("offsets");
+  b.features = g.external("features");
+  const int features = b.features;
   const int x = g.buffer("x", R * w), n = g.buffer("n", R * w), qkv = g.buffer("qkv", R * 3 * w);
   const int att = g.buffer("att", R * w), hid = g.buffer("hid", R * 4 * w);
   // Embedding of the live positions: token_embedding[id] + positional_embedding[j].
-  plan::Op& e = g.op(OpCode::kClipEmbed, {}, {x});
+  using namespace plan::ops;
+  plan::Op& e = g.op(OpCode::kClipEmbed, {b.tokens, b.lengths, b.offsets}, {x});
   e.label = "text.clip.embedding";
-  e.io[plan::ops::ClipEmbedIo::x] = x, e.K = w;
+  e.io[ClipEmbedIo::tokens] = b.tokens, e.io[ClipEmbedIo::lengths] = b.lengths;
+  e.io[ClipEmbedIo::offsets] = b.offsets, e.io[ClipEmbedIo::x] = x, e.K = w, e.N = tc.context;
   // The token table stays in the weights (a view into the mapped file, SafeTensors:
   // vocab × width, 101 MB in base): a run reads only its labels' rows, so only their
   // pages are resident, where a packed copy would keep all of it. The one op pointer
-  // not into the packed buffer (tests/test_memory.cpp checks that it is the only one).
+  // not into the packed buffer (tests/model/graph/test_memory.cpp checks that it is the only one).
   e.c[plan::ops::ClipEmbedC::token] = g.param("text.clip.token_embedding.weight");
   e.c[plan::ops::ClipEmbedC::position] = g.constant("text.clip.positional_embedding");
   for (int l = 0; l < tc.clip_layers; ++l) {
@@ -38,7 +46,8 @@ void build_clip_graph(Builder& g, const Config& cfg, int& features) {
     g.layernorm(pre + ".ln_1", x, n, rows, w);
     g.linear(pre + ".attn.in_proj", n, qkv, rows, w, 3 * w, Epilogue::kBias, true, pre + ".attn.in_proj_weight",
              pre + ".attn.in_proj_bias");
-    plan::Op& a = g.op(OpCode::kClipAttention, {qkv}, {att});
+    plan::Op& a = g.op(OpCode::kClipAttention, {qkv, b.lengths, b.offsets}, {att});
+    a.io[ClipAttentionIo::lengths] = b.lengths, a.io[ClipAttentionIo::offsets] = b.offsets;
     a.label = pre + ".attn";
     a.io[plan::ops::ClipAttentionIo::qkv] = qkv, a.io[plan::ops::ClipAttentionIo::out] = att, a.M = rows, a.K = w,
     a.heads = tc.heads, a.attention = &attention_variant(g.isa());
@@ -51,7 +60,8 @@ void build_clip_graph(Builder& g, const Config& cfg, int& features) {
     q.io[plan::ops::QuickGeluIo::x] = hid, q.M = rows, q.N = 4 * w, q.activation = &g.activation();
     g.linear(pre + ".mlp.c_proj", hid, x, rows, 4 * w, w, Epilogue::kBiasResidual);
   }
-  plan::Op& o = g.op(OpCode::kClipGather, {x}, {features});
+  plan::Op& o = g.op(OpCode::kClipGather, {x, b.lengths, b.offsets}, {features});
+  o.io[ClipGatherIo::lengths] = b.lengths, o.io[ClipGatherIo::offsets] = b.offsets;
   o.label = "text.clip.eot";
   o.io[plan::ops::ClipGatherIo::x] = x, o.io[plan::ops::ClipGatherIo::features] = features, o.K = w;
 }
@@ -61,9 +71,8 @@ void build_clip_graph(Builder& g, const Config& cfg, int& features) {
 namespace {
 plan::Plan shapes_only_clip_plan(const Config& cfg) {
   AlignedFloats none;
-  int features = -1;
-  return plan::build(nullptr, Isa::kScalar, Precision::kF32, none,
-                     [&](Builder& g) { build_clip_graph(g, cfg, features); });
+  ClipExternals b;
+  return plan::build(nullptr, Isa::kScalar, Precision::kF32, none, [&](Builder& g) { build_clip_graph(g, cfg, b); });
 }
 plan::Vars clip_vars(int rows) {
   plan::Vars v{};
@@ -97,14 +106,17 @@ ClipTower::ClipTower(std::shared_ptr<const Model> model, std::shared_ptr<team::T
   if (!cfg.offline() || !model_->params.has_clip())
     throw Error(model_->path + ": no text.clip.* tensors, so no CLIP tower (use a label bank)");
   check_fast_engine_limits(cfg, model_->path);
-  plan_ = plan::build(&model_->params, isa, precision, packed_,
-                      [&](Builder& g) { build_clip_graph(g, cfg, features_buf_); });
+  plan_ = plan::build(&model_->params, isa, precision, packed_, [&](Builder& g) {
+    ClipExternals b;
+    build_clip_graph(g, cfg, b);
+    bufs_ = {b.tokens, b.lengths, b.offsets, b.features};
+  });
   plan::plan_arena(plan_, arena_, run_);
   len_.resize(cfg.max_labels);
   off_.resize(cfg.max_labels);
-  run_.len = len_.data();
-  run_.off = off_.data();
-  run_.context = cfg.text->context;
+  // int32 externals, read as int32 by the ops (plan::Run)
+  run_.bufs[bufs_.lengths] = reinterpret_cast<float*>(len_.data());
+  run_.bufs[bufs_.offsets] = reinterpret_cast<float*>(off_.data());
 }
 
 ClipTower::ClipTower(const Model& model, int threads, Isa isa, Precision precision)
@@ -135,8 +147,8 @@ void ClipTower::run(const int32_t* tokens, int n, float* features) {
   last_rows_ = rows;
   last_full_rows_ = static_cast<int64_t>(n) * tc.context;
   if (n == 0) return;
-  run_.tokens = tokens;
-  run_.bufs[features_buf_] = features;
+  run_.bufs[bufs_.tokens] = reinterpret_cast<float*>(const_cast<int32_t*>(tokens));  // read only
+  run_.bufs[bufs_.features] = features;
   run_.vars = {};
   run_.vars[static_cast<int>(Var::kLabels)] = n;
   run_.vars[static_cast<int>(Var::kClipRows)] = rows;

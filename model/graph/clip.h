@@ -48,8 +48,10 @@ class ClipTower {
   AlignedFloats packed_, arena_;
   plan::Plan plan_;
   plan::Run run_;
-  int tokens_buf_ = -1, features_buf_ = -1;
-  std::vector<int> len_, off_;  // per label: live positions (EOT index + 1), first row
+  struct Buffers {  // the plan's externals
+    int tokens = -1, lengths = -1, offsets = -1, features = -1;
+  } bufs_;
+  std::vector<int32_t> len_, off_;  // per label: live positions (EOT index + 1), first row
   int64_t last_rows_ = 0, last_full_rows_ = 0;
 };
 

@@ -17,7 +17,6 @@
 #include "kernels/layernorm/layernorm.h"
 #include "kernels/pose/pose.h"
 #include "model/graph/team.h"
-#include "model/graph/window.h"
 
 namespace imutext::plan {
 
@@ -88,7 +87,7 @@ struct Op {
   Split split;        // from the table
   std::string label;  // "htt.stages.1.blocks.0.mlp.fc1": the weights' prefix, for profiles
   // Buffer ids by the kind's operand names (ops/ops.h: LinearIo::x, SigmaIo::u, …).
-  std::array<int, 4> io{-1, -1, -1, -1};
+  std::array<int, 5> io{-1, -1, -1, -1, -1};
   std::vector<int> reads, writes;  // buffers, for the barrier derivation
   Dim M;                           // rows: GEMM M, LayerNorm rows, attention queries, element-wise frames
   Dim keys;                        // attention keys (cross-attention: the text rows)
@@ -128,16 +127,12 @@ struct Op {
   size_t unit_floats(int buf) const;
 };
 
-// Per-run bindings of a plan.
+// Per-run bindings of a plan: its buffers (the caller's inputs and outputs are external
+// buffers, so the plan knows no caller's types; an op reads an int32 external, such as
+// label groups or CLIP tokens, as int32) and its row counts.
 struct Run {
   std::vector<float*> bufs;  // by buffer id: arena slots, then externals
   Vars vars{};
-  const WindowLabels* labels = nullptr;
-  WindowOutputs* out = nullptr;     // kFusionText writes out->sim
-  const int32_t* tokens = nullptr;  // CLIP: [labels, context]
-  const int* len = nullptr;         // CLIP: live positions per label
-  const int* off = nullptr;         // CLIP: first row per label
-  int context = 0;
   // tail_end > tail_begin: the tail ops (Op::tail_units) compute only the rows of units
   // [tail_begin, tail_end); the other rows of their outputs are left as they were.
   int tail_begin = 0, tail_end = 0;
@@ -153,6 +148,7 @@ struct OpArgs {
   int units;
   int tid, nt;
   float* buf(int id) const { return B[id]; }
+  const int32_t* ints(int id) const { return reinterpret_cast<const int32_t*>(B[id]); }  // an int32 external
 };
 
 // One row of the op table.

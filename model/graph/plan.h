@@ -18,6 +18,7 @@
 #include "kernels/common/cpu.h"
 #include "model/graph/op.h"
 #include "model/graph/team.h"
+#include "model/graph/trace.h"
 #include "model/io/params.h"
 
 namespace imutext {

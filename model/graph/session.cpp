@@ -77,7 +77,8 @@ Session::Session(std::shared_ptr<const CompiledModel> cm, SessionOptions opt) : 
   run_.bufs[b.head] = out_.head_out.data();
   run_.bufs[b.sigma_out] = out_.sigma.data();
   run_.bufs[b.rotmat] = out_.rotmat.data();
-  run_.out = &out_;
+  if (b.sim >= 0) run_.bufs[b.sim] = &out_.sim;
+  out_.has_sim = cfg.offline();  // every offline window computes it (fusion.text_in)
 }
 
 Session::~Session() = default;
@@ -91,7 +92,10 @@ const WindowOutputs& Session::run(const float* imu, const WindowLabels* labels) 
   check_window_inputs(cfg, imu, labels, source);
   const WindowBuffers& b = cm_->buffers();
   run_.bufs[b.imu] = const_cast<float*>(imu);  // read only: no op writes the input
-  run_.labels = labels;
+  if (labels) {                                // read only; the groups are an int32 external (plan::Run)
+    run_.bufs[b.label_time] = const_cast<float*>(labels->time.data());
+    run_.bufs[b.label_group] = reinterpret_cast<float*>(const_cast<int32_t*>(labels->group.data()));
+  }
   run_.vars = CompiledModel::vars(cfg, labels ? labels->n : 0);
   run_.tail_begin = run_.tail_end = 0;  // every row
   if (labels) {
@@ -153,7 +157,6 @@ Session::SensorRows Session::encode_frames(const float* imu, int frames) {
   check_window_finite(imu, frames, source);
   const WindowBuffers& b = cm_->buffers();
   run_.bufs[b.imu] = const_cast<float*>(imu);  // read only: no op writes the input
-  run_.labels = nullptr;
   run_.vars = CompiledModel::vars(cfg, 0);
   run_.vars[static_cast<int>(plan::Var::kFrames)] = frames;
   run_.tail_begin = run_.tail_end = 0;
@@ -170,7 +173,6 @@ const WindowOutputs& Session::run_encoded(int first, int count) {
     throw Error("session: run_encoded needs frames within [0, " + std::to_string(cfg.frames) + "), got " +
                 std::to_string(first) + " + " + std::to_string(count));
   const plan::Plan& p = cm_->plan();
-  run_.labels = nullptr;
   run_.vars = CompiledModel::vars(cfg, 0);
   // The tail computes only the units holding the frames asked for (every row when
   // profiling or tracing, whose figures and traces are the whole window's).

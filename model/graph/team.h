@@ -57,7 +57,7 @@ constexpr int kStartSpinUs = 2000;
 // than the other mode's last time; it switches when that probe beats the mean of the
 // current mode's last 8 runs by 10 %, and back after a run of the new mode twice that
 // mean or when the new mode's first 8 runs have the worse mean. Both
-// give the same bits (tests/test_session.cpp), so only the time changes: when another
+// give the same bits (tests/model/graph/test_session.cpp), so only the time changes: when another
 // process holds a core, two threads that wait for each other lose to one
 // (bench/RESULTS.md, "Two threads").
 constexpr int kProbeRuns = 256;

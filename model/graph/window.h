@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "model/graph/trace.h"
 #include "model/io/config.h"
 
 namespace imutext {
@@ -30,9 +31,6 @@ struct WindowOutputs {
   bool has_sim = false;
   float sim = 0.f;
 };
-
-// Receives every named intermediate of SPEC §9 (name, data, shape) as it is produced.
-using TraceFn = std::function<void(const std::string& name, const float* data, std::vector<int64_t> shape)>;
 
 // Throws Error("<source>: window frame F, sensor S (<name>): acceleration|rotation
 // value J is not finite") on the first NaN or ±Inf of imu [frames, 72]. Both engines

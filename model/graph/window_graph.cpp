@@ -154,6 +154,7 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
     const size_t nmax = static_cast<size_t>(cfg.max_labels) + 1;
     const Dim rows(Var::kTextRows);  // the labels and the CLS token
     b.clip = g.external("clip");
+    b.label_time = g.external("label.time"), b.label_group = g.external("label.group"), b.sim = g.external("sim");
     const int tx = g.buffer("text.x", nmax * w), tn = g.buffer("text.n", nmax * w);
     const int tqkv = g.buffer("text.qkv", nmax * 3 * w), tatt = g.buffer("text.att", nmax * w);
     const int thid = g.buffer("text.hid", nmax * tc.mlp);
@@ -162,9 +163,10 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
     b.text_begin = g.ops();
     // §5 text: w̄_i = clip_i + sinusoid_w(time_i) + group[g_i], CLS first.
     {
-      plan::Op& o = g.op(OpCode::kTextInput, {b.clip}, {tx});
+      plan::Op& o = g.op(OpCode::kTextInput, {b.clip, b.label_time, b.label_group}, {tx});
       o.label = "text.in";
-      o.io[TextInputIo::clip] = b.clip, o.io[TextInputIo::out] = tx, o.M = rows, o.K = w;
+      o.io[TextInputIo::clip] = b.clip, o.io[TextInputIo::time] = b.label_time;
+      o.io[TextInputIo::group] = b.label_group, o.io[TextInputIo::out] = tx, o.M = rows, o.K = w;
       o.c[TextInputC::cls] = g.constant("text.cls"), o.c[TextInputC::group] = g.constant("text.group");
       o.divisors = sinusoid_divisors(w);
       g.trace("text.clip.out", b.clip, {Dim(Var::kLabels), w});
@@ -185,9 +187,10 @@ void build_window_graph(Builder& g, const Config& cfg, WindowBuffers& b) {
     // §6 fusion inputs: sim = cos(F_cls, M_0) before M gets its group and sinusoid;
     // F += sinusoid_C(t) + group[0], folded into one table at load.
     {
-      plan::Op& o = g.op(OpCode::kFusionText, {cls, b.text_out}, {m});
+      plan::Op& o = g.op(OpCode::kFusionText, {cls, b.text_out, b.label_time}, {m, b.sim});
       o.label = "fusion.text_in";
-      o.io[FusionTextIo::cls] = cls, o.io[FusionTextIo::text] = b.text_out, o.io[FusionTextIo::out] = m;
+      o.io[FusionTextIo::cls] = cls, o.io[FusionTextIo::text] = b.text_out, o.io[FusionTextIo::time] = b.label_time;
+      o.io[FusionTextIo::out] = m, o.io[FusionTextIo::sim] = b.sim;
       o.M = rows, o.K = C;
       o.divisors = sinusoid_divisors(C);
       const float* group = g.constant("fusion.group");

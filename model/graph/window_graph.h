@@ -9,6 +9,8 @@ namespace imutext {
 // sensor.out [T, C] in `sensor_out` and σ [T, 72] in `sigma` for the ops after them.
 struct WindowBuffers {
   int imu = -1, clip = -1, head = -1, sigma_out = -1, rotmat = -1;
+  // Offline models: the labels' times (float [n]) and groups (int32 [n]), and sim (float [1]).
+  int label_time = -1, label_group = -1, sim = -1;
   int sensor_out = -1, sigma = -1;
   size_t sensor_ops = 0;
   // Offline models: ops [text_begin, text_end) are the text encoder (SPEC §5 steps 2–3),

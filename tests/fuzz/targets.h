@@ -1,7 +1,7 @@
 #pragma once
 // The bodies of the libFuzzer targets (tests/fuzz/fuzz_*.cpp), as plain functions so
 // the GoogleTest suite can replay tests/fuzz/regressions/<target>/* through the very
-// same code (tests/test_corruption.cpp). Contract of every body: any input either
+// same code (tests/model/io/test_corruption.cpp). Contract of every body: any input either
 // works or throws imutext::Error; anything else (another exception, a crash, a
 // sanitizer report, a violated invariant -> abort) is a finding. Each <target>_one
 // (the libFuzzer entry, returns 0) wraps <target>_outcome, which says whether the

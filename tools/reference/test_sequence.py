@@ -1,5 +1,5 @@
 """Unit tests of sequence.py: SPEC §5 label selection and the §8 offline window layout
-(the same cases as tests/test_sequence.cpp SelectLabelsRules), and labels from a bank."""
+(the same cases as tests/model/drivers/test_sequence.cpp SelectLabelsRules), and labels from a bank."""
 import sys
 import unittest
 from pathlib import Path

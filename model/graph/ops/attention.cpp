@@ -46,11 +46,11 @@ double cross_attention_bytes(const Op& o, const Vars& v) { return 4.0 * (o.M.at(
 
 void clip_attention_run(const Op& o, const OpArgs& a) {
   const int w = o.K;
-  const Run& r = a.r;
-  for (int i = a.tid; i < r.vars[static_cast<int>(Var::kLabels)]; i += a.nt)
-    o.attention->self(a.buf(o.io[ClipAttentionIo::qkv]) + static_cast<size_t>(r.off[i]) * 3 * w, r.len[i], w, o.heads,
-                      /*causal=*/true, nullptr, a.buf(o.io[ClipAttentionIo::out]) + static_cast<size_t>(r.off[i]) * w,
-                      0, r.len[i]);
+  const int32_t *len = a.ints(o.io[ClipAttentionIo::lengths]), *off = a.ints(o.io[ClipAttentionIo::offsets]);
+  for (int i = a.tid; i < a.r.vars[static_cast<int>(Var::kLabels)]; i += a.nt)
+    o.attention->self(a.buf(o.io[ClipAttentionIo::qkv]) + static_cast<size_t>(off[i]) * 3 * w, len[i], w, o.heads,
+                      /*causal=*/true, nullptr, a.buf(o.io[ClipAttentionIo::out]) + static_cast<size_t>(off[i]) * w, 0,
+                      len[i]);
 }
 
 }  // namespace imutext::plan::ops

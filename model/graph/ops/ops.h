@@ -34,14 +34,16 @@ struct SigmaIo {  // σ [T, 72] in place (pre-activation in, σ out), u [T, 6]; 
 struct MeanIo {  // x [M, K] → mean [K]
   enum : int { x, mean };
 };
-struct TextInputIo {  // clip [n, K] → text rows [n+1, K] (CLS first); c: text.cls, text.group [2, K]
-  enum : int { clip, out };
+struct TextInputIo {  // clip [n, K], times [n], groups int32 [n] → text rows [n+1, K] (CLS first); c: text.cls,
+                      // text.group [2, K]
+  enum : int { clip, time, group, out };
 };
 struct TextInputC {
   enum : int { cls, group };
 };
-struct FusionTextIo {  // F_cls [K], the text encoder's M [n+1, K] → M for the fusion blocks; c: fusion.group[1]
-  enum : int { cls, text, out };
+struct FusionTextIo {  // F_cls [K], the text encoder's M [n+1, K], times [n] → M for the fusion blocks, sim [1]; c:
+                       // fusion.group[1]
+  enum : int { cls, text, time, out, sim };
 };
 struct FusionTextC {
   enum : int { group };
@@ -55,20 +57,21 @@ struct AddTableC {
 struct PoseIo {  // head out [T, K], σ [T, 72] → rotmat [T, N·9], σ out [T, 72]
   enum : int { head, sigma, rotmat, sigma_out };
 };
-struct ClipEmbedIo {  // → x [rows, K]; c: token_embedding, positional_embedding
-  enum : int { x };
+struct ClipEmbedIo {  // tokens int32 [labels, N = context], lengths, offsets int32 [labels] → x [rows, K]; c:
+                      // token_embedding, positional_embedding
+  enum : int { tokens, lengths, offsets, x };
 };
 struct ClipEmbedC {
   enum : int { token, position };
 };
-struct ClipAttentionIo {  // qkv [rows, 3K] → out [rows, K], causal per label
-  enum : int { qkv, out };
+struct ClipAttentionIo {  // qkv [rows, 3K], lengths, offsets int32 [labels] → out [rows, K], causal per label
+  enum : int { qkv, lengths, offsets, out };
 };
 struct QuickGeluIo {  // x [M, N] in place
   enum : int { x };
 };
-struct ClipGatherIo {  // x [rows, K] → features [labels, K] (each label's EOT row)
-  enum : int { x, features };
+struct ClipGatherIo {  // x [rows, K], lengths, offsets int32 [labels] → features [labels, K] (each label's EOT row)
+  enum : int { x, lengths, offsets, features };
 };
 
 // linear.cpp
