@@ -65,12 +65,18 @@ set(IMUTEXT_AVX512_FLAGS -march=x86-64-v3 -mavx512f -mavx512bw -mavx512dq -mavx5
 # *_avx512bf16.cpp: AVX-512 plus the BF16 extension (vdpbf16ps), entered only when
 # the CPU reports avx512bf16 (kernels/common/cpu.h has_avx512_bf16).
 set(IMUTEXT_AVX512BF16_FLAGS ${IMUTEXT_AVX512_FLAGS} -mavx512bf16)
+# The int8 GEMM's dot-product units, each entered only when the CPU reports its
+# extension (kernels/common/cpu.h has_ext): *_avx512vnni.cpp (vpdpbusd on zmm),
+# *_avx2vnni.cpp (AVX-VNNI: vpdpbusd on ymm, VEX), *_neondot.cpp (ARMv8.2 sdot).
+set(IMUTEXT_AVX512VNNI_FLAGS ${IMUTEXT_AVX512_FLAGS} -mavx512vnni)
+set(IMUTEXT_AVX2VNNI_FLAGS ${IMUTEXT_AVX2_FLAGS} -mavxvnni)
+set(IMUTEXT_NEONDOT_FLAGS -march=armv8.2-a+dotprod)
 # Units of the other architectures are left out of the build.
-set(IMUTEXT_FOREIGN_UNITS "_(neon|avx2|avx512|avx512bf16|x86)\\.cpp$")
+set(IMUTEXT_FOREIGN_UNITS "_(neon|neondot|avx2|avx2vnni|avx512|avx512bf16|avx512vnni|x86)\\.cpp$")
 if(IMUTEXT_ARCH STREQUAL "x86")
-  set(IMUTEXT_FOREIGN_UNITS "_neon\\.cpp$")
+  set(IMUTEXT_FOREIGN_UNITS "_(neon|neondot)\\.cpp$")
 elseif(IMUTEXT_ARCH STREQUAL "arm64")
-  set(IMUTEXT_FOREIGN_UNITS "_(avx2|avx512|avx512bf16|x86)\\.cpp$")
+  set(IMUTEXT_FOREIGN_UNITS "_(avx2|avx2vnni|avx512|avx512bf16|avx512vnni|x86)\\.cpp$")
 endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3")
 set(CMAKE_C_FLAGS_RELEASE "-O3")
@@ -103,6 +109,12 @@ foreach(src IN LISTS IMUTEXT_KERNEL_SOURCES IMUTEXT_MODEL_SOURCES)
     set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512_FLAGS}")
   elseif(src MATCHES "_avx512bf16\\.cpp$")
     set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512BF16_FLAGS}")
+  elseif(src MATCHES "_avx512vnni\\.cpp$")
+    set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512VNNI_FLAGS}")
+  elseif(src MATCHES "_avx2vnni\\.cpp$")
+    set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX2VNNI_FLAGS}")
+  elseif(src MATCHES "_neondot\\.cpp$")
+    set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_NEONDOT_FLAGS}")
   elseif(src MATCHES "_avx2\\.cpp$")
     set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX2_FLAGS}")
   endif()

@@ -100,7 +100,7 @@ void bm_ours(benchmark::State& st, Shape s, GemmVariant v, Epilogue e) {
     benchmark::DoNotOptimize(y.get());
     benchmark::ClobberMemory();
   }
-  set_counters(st, s, v.needs_avx512_bf16, gemm_packed_floats(s.N, s.K, v.isa, v.type) * sizeof(float));
+  set_counters(st, s, v.needs == CpuExt::kAvx512Bf16, gemm_packed_floats(s.N, s.K, v.isa, v.type) * sizeof(float));
 }
 
 // A default variant with the weights cold, as in the graph, where a window streams
@@ -124,7 +124,7 @@ void bm_ours_cold(benchmark::State& st, Shape s, GemmVariant v) {
     benchmark::DoNotOptimize(y.get());
     benchmark::ClobberMemory();
   }
-  set_counters(st, s, v.needs_avx512_bf16, floats * sizeof(float), Weights::kCold);
+  set_counters(st, s, v.needs == CpuExt::kAvx512Bf16, floats * sizeof(float), Weights::kCold);
 }
 
 // bf16: oneDNN's bf16 matmul (bf16 source and weights, float32 bias and output). Its

@@ -14,6 +14,16 @@
 // i.e. twice the textbook bound γ_{K+2} with unit roundoff 2^-24 (the +2 covers the
 // bias add and the residual add; y_in is the residual, 0 otherwise), and a = 2e-6 for
 // GELU (the vector GELU's own error, ≤ 1e-6, times its slope ≤ 1.13) else 0.
+//
+// int8 variants run the same cases against gemm_ref in int8 mode (SPEC §11 as written),
+// with tolerance 0 (bit for bit) for kBias and kBiasResidual: the quantization is the
+// same IEEE operations in any order (the absolute maximum is exact whatever the order,
+// then one multiply and a round to nearest even), the int32 sums are exact, and the
+// dequantization is the same three roundings in the same order (s_x·s_w, times
+// float(acc), then + bias; the product is kept out of FMA contraction, gemm.h
+// i8_no_contract). GELU keeps the 2e-6 above: the tiles' vector GELU is not gelu_ref.
+// The quantizer of each int8 variant is checked against i8_quantize_rows_ref bit for
+// bit, and SPEC §11 itself on a case computed by hand (I8Gemm below).
 #include <bit>
 #include <cfloat>
 #include <cmath>
@@ -24,6 +34,7 @@
 #include <memory>
 #include <random>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -114,6 +125,7 @@ void check(const GemmVariant& v, Case c, uint32_t seed = 1) {
   a.type = v.type;
   gemm_ref(a);
   const auto in = [&](float f) { return static_cast<double>(v.type == GemmType::kBf16 ? bf16_round(f) : f); };
+  const bool i8 = v.type == GemmType::kInt8;
 
   const double eps = FLT_EPSILON;
   int bad = 0;
@@ -130,7 +142,7 @@ void check(const GemmVariant& v, Case c, uint32_t seed = 1) {
       for (int k = 0; k < c.K; ++k)
         mag += std::fabs(in(x[static_cast<size_t>(m) * ldx + k]) * in(w[static_cast<size_t>(n) * c.K + k]));
       if (resid) mag += std::fabs(y0[i]);
-      const double tol = (c.K + 2) * eps * mag + (c.e == Epilogue::kBiasGelu ? 2e-6 : 0.0);
+      const double tol = (i8 ? 0.0 : (c.K + 2) * eps * mag) + (c.e == Epilogue::kBiasGelu ? 2e-6 : 0.0);
       const double err = std::fabs(static_cast<double>(y[i]) - ref[i]);
       if (!(err <= tol) && ++bad <= 5)
         ADD_FAILURE() << describe(v, c) << ": m=" << m << " n=" << n << " got " << y[i] << " ref " << ref[i] << " err "
@@ -144,12 +156,15 @@ constexpr Epilogue kEpilogues[] = {Epilogue::kBias, Epilogue::kBiasGelu, Epilogu
 
 TEST(GemmTable, VariantTableIsConsistent) {
   ASSERT_FALSE(gemm_variants().empty());
-  int defaults[std::size(kAllIsas)][2] = {};
+  int defaults[std::size(kAllIsas)][std::size(kAllGemmTypes)] = {};
   for (const GemmVariant& v : gemm_variants()) {
     EXPECT_EQ(v.nr, gemm_nr(v.isa)) << v.name;
     EXPECT_NE(v.name.find(isa_name(v.isa)), std::string_view::npos) << v.name;
     EXPECT_EQ(v.name.substr(0, v.name.find('-')), gemm_type_name(v.type)) << v.name;
-    EXPECT_EQ(v.name.ends_with("bf16"), v.needs_avx512_bf16) << v.name;
+    EXPECT_EQ(v.name.ends_with("bf16"), v.needs == CpuExt::kAvx512Bf16) << v.name;
+    EXPECT_EQ(v.name.ends_with("vnni"), v.needs == CpuExt::kAvx512Vnni || v.needs == CpuExt::kAvxVnni) << v.name;
+    EXPECT_EQ(v.name.ends_with("neondot"), v.needs == CpuExt::kNeonDot) << v.name;
+    EXPECT_EQ(v.type == GemmType::kInt8, v.quantize != nullptr) << v.name;  // int8 brings its quantizer
     defaults[static_cast<int>(v.isa)][static_cast<int>(v.type)] += v.is_default;
   }
   for (Isa isa : kAllIsas) {
@@ -164,7 +179,25 @@ TEST(GemmTable, VariantTableIsConsistent) {
     // every ISA this machine runs has a bf16 GEMM of its own (no fallback to another ISA)
     EXPECT_EQ(gemm_variant(isa, GemmType::kBf16).isa, isa);
     EXPECT_EQ(gemm_variant(isa, GemmType::kBf16).type, GemmType::kBf16);
+    // int8 likewise, but AVX-512 only with AVX512-VNNI (no vpmaddwd variant on zmm: such a
+    // machine runs int8 as avx2)
+    if (isa == Isa::kAvx512 && !has_ext(CpuExt::kAvx512Vnni)) {
+      EXPECT_THROW(gemm_variant(isa, GemmType::kInt8), std::invalid_argument);
+      continue;
+    }
+    EXPECT_EQ(gemm_variant(isa, GemmType::kInt8).isa, isa);
+    EXPECT_EQ(gemm_variant(isa, GemmType::kInt8).type, GemmType::kInt8);
   }
+  // int8: the dot-product variant where the CPU has it, else the plain one
+  EXPECT_EQ(gemm_variant(Isa::kScalar, GemmType::kInt8).name, "i8-gemm-4x8-scalar");
+  if (isa_supported(Isa::kAvx2))
+    EXPECT_EQ(gemm_variant(Isa::kAvx2, GemmType::kInt8).name,
+              has_ext(CpuExt::kAvxVnni) ? "i8-gemm-6x16-avx2vnni" : "i8-gemm-4x16-avx2");
+  if (isa_supported(Isa::kNeon))
+    EXPECT_EQ(gemm_variant(Isa::kNeon, GemmType::kInt8).name,
+              has_ext(CpuExt::kNeonDot) ? "i8-gemm-4x16-neondot" : "i8-gemm-2x16-neon");
+  if (has_ext(CpuExt::kAvx512Vnni))
+    EXPECT_EQ(gemm_variant(Isa::kAvx512, GemmType::kInt8).name, "i8-gemm-12x32-avx512vnni");
   // bf16: scalar, AVX2 and NEON widen; on AVX-512 vdpbf16ps where the CPU has it, else
   // widening.
   EXPECT_EQ(gemm_variant(Isa::kScalar, GemmType::kBf16).name, "bf16-gemm-4x8-scalar");
@@ -174,7 +207,10 @@ TEST(GemmTable, VariantTableIsConsistent) {
     EXPECT_EQ(gemm_variant(Isa::kAvx512, GemmType::kBf16).name,
               has_avx512_bf16() ? "bf16-gemm-12x32-avx512bf16" : "bf16-gemm-12x32-avx512");
   EXPECT_TRUE(isa_supported(best_isa()));
-  std::printf("best_isa: %s, avx512_bf16: %s\n", isa_name(best_isa()).data(), has_avx512_bf16() ? "yes" : "no");
+  std::printf("best_isa: %s, avx512_bf16: %s, avx512_vnni: %s, avx_vnni: %s, neon dotprod: %s\n",
+              isa_name(best_isa()).data(), has_avx512_bf16() ? "yes" : "no",
+              has_ext(CpuExt::kAvx512Vnni) ? "yes" : "no", has_ext(CpuExt::kAvxVnni) ? "yes" : "no",
+              has_ext(CpuExt::kNeonDot) ? "yes" : "no");
 }
 
 TEST(GemmTable, PackedLayout) {
@@ -216,6 +252,36 @@ TEST(GemmTable, PackedLayoutBf16) {
   EXPECT_EQ(bf16_bits(1.00390625f), bf16_bits(1.f));                    // 1 + 2^-8: halfway, to even
   EXPECT_EQ(bf16_bits(1.01171875f), bf16_bits(1.015625f));              // 1 + 3·2^-8: halfway, to even (up)
   EXPECT_EQ(bf16_round(std::nextafter(1.00390625f, 2.f)), 1.0078125f);  // just above halfway: up
+}
+
+// int8 panels (gemm.h): bias, the channels' scales, the sums of q_w, then groups of four
+// k steps of a column per word (byte i = k step 4g + i), zero past K and N. Column 0
+// has max |w| = 2: q = rne(w·63.5), 1 → 63.5 → 64 (a tie, to even), −2 → −127, 0.5 →
+// 31.75 → 32; column 1 is all zero: scale 0, q = 0.
+TEST(GemmTable, PackedLayoutI8) {
+  const int N = 2, K = 5;
+  const float w[N * K] = {1, -2, 0.5f, 0, 2, 0, 0, 0, 0, 0};
+  const float b[N] = {-1, -2};
+  const int8_t q0[K] = {64, -127, 32, 0, 127};
+  for (Isa isa : kAllIsas) {
+    const int nr = gemm_nr(isa);
+    ASSERT_EQ(gemm_packed_floats(N, K, isa, GemmType::kInt8), static_cast<size_t>(nr) * (3 + 2));
+    std::vector<float> p(gemm_packed_floats(N, K, isa, GemmType::kInt8), -99.f);
+    gemm_pack(w, b, N, K, isa, p.data(), GemmType::kInt8);
+    const auto* words = reinterpret_cast<const uint32_t*>(p.data());
+    for (int j = 0; j < nr; ++j) {
+      EXPECT_EQ(p[j], j < N ? b[j] : 0.f);
+      EXPECT_EQ(p[nr + j], j == 0 ? 2.f / 127.f : 0.f) << j;
+      EXPECT_EQ(static_cast<int32_t>(words[2 * nr + j]), j == 0 ? 64 - 127 + 32 + 0 + 127 : 0) << j;
+      uint32_t g0 = 0, g1 = 0;
+      if (j == 0) {
+        for (int i = 0; i < 4; ++i) g0 |= uint32_t{static_cast<uint8_t>(q0[i])} << (8 * i);
+        g1 = static_cast<uint8_t>(q0[4]);  // the last group: one k step, three zero bytes
+      }
+      EXPECT_EQ(words[3 * nr + j], g0) << j;
+      EXPECT_EQ(words[4 * nr + j], g1) << j;
+    }
+  }
 }
 
 // Every variant of gemm_variants(); unsupported ISAs skip (tests/variant_test.h).
@@ -391,7 +457,150 @@ TEST_P(Bf16Gemm, RoundsWeightsAndActivationsNotBias) {
   EXPECT_EQ(y, 2.250244140625f) << v.name;
 }
 
+// ---------------------------------------------------------------------------------
+// int8 (SPEC §11).
+
+class I8Gemm : public VariantTest<GemmVariant> {};
+std::vector<GemmVariant> i8_variants() {
+  std::vector<GemmVariant> r;
+  for (const GemmVariant& v : gemm_variants())
+    if (v.type == GemmType::kInt8) r.push_back(v);
+  return r;
+}
+
+// Rows that reach every rounding point: max |x| = 127 (so 127/a = 1 exactly and x·1 is
+// x) with halves k + 0.5 that round to even (2.5 → 2, 3.5 → 4, −0.5 → −0, 126.5 → 126),
+// just above and below them, ±127 itself; a zero row (scale 0); a row of one nonzero
+// value; tiny (2^-120) and huge (1e38) rows; then random rows.
+std::vector<float> i8_hard_rows(int rows, int K, uint32_t seed) {
+  std::vector<float> x = random_vec(static_cast<size_t>(rows) * K, seed, -3.f, 3.f);
+  const float ties[] = {127.f,
+                        2.5f,
+                        3.5f,
+                        -0.5f,
+                        0.5f,
+                        1.5f,
+                        -1.5f,
+                        126.5f,
+                        -126.5f,
+                        -127.f,
+                        std::nextafter(2.5f, 3.f),
+                        std::nextafter(2.5f, 2.f),
+                        0.f,
+                        -2.5f};
+  for (int r = 0; r < rows; ++r) {
+    float* xr = x.data() + static_cast<size_t>(r) * K;
+    switch (r % 6) {
+      case 0:
+        for (int k = 0; k < K; ++k) xr[k] = ties[k % std::size(ties)];
+        xr[K - 1] = K > 1 ? xr[K - 1] : 127.f;
+        if (K > 1) xr[0] = -127.f;
+        break;
+      case 1: std::fill(xr, xr + K, 0.f); break;
+      case 2:
+        std::fill(xr, xr + K, 0.f);
+        xr[K / 2] = -0.75f;
+        break;
+      case 3:
+        for (int k = 0; k < K; ++k) xr[k] *= 0x1p-120f;
+        break;
+      case 4:
+        for (int k = 0; k < K; ++k) xr[k] *= 3e37f;
+        break;
+      default: break;
+    }
+  }
+  return x;
+}
+
+// The variant's quantizer equals i8_quantize_rows_ref in its form, word for word (the
+// scale's bits included), over K tails, a row stride past K and the rows above.
+TEST_P(I8Gemm, QuantizerMatchesReference) {
+  const GemmVariant& v = GetParam();
+  for (int K : {1, 2, 3, 4, 5, 7, 8, 9, 15, 16, 17, 31, 33, 64, 95, 192, 1536}) {
+    const int rows = 13, ldx = K + 3, words = i8_row_words(K, v.form);
+    const auto x = i8_hard_rows(rows, ldx, static_cast<uint32_t>(K));
+    std::vector<uint32_t> got(static_cast<size_t>(rows) * words + 1, 0xDEADBEEF), want = got;
+    v.quantize(x.data(), rows, ldx, K, got.data());
+    i8_quantize_rows_ref(x.data(), rows, ldx, K, v.form, want.data());
+    EXPECT_EQ(got.back(), 0xDEADBEEF) << v.name << " K=" << K << ": wrote past the rows";
+    for (size_t i = 0; i + 1 < got.size(); ++i)
+      if (got[i] != want[i]) {
+        ADD_FAILURE() << v.name << " K=" << K << " row " << i / words << " word " << i % words << ": got " << std::hex
+                      << got[i] << " want " << want[i];
+        break;
+      }
+  }
+}
+
+// The reference quantizer on the rounding points, by hand: 127/a = 1 here.
+TEST(GemmTable, I8QuantizeRoundsHalfToEven) {
+  const float x[] = {127.f, 2.5f, 3.5f, -0.5f, 0.5f, 1.5f, -2.5f, 126.5f, -127.f, 0.49999997f};
+  const int8_t want[] = {127, 2, 4, 0, 0, 2, -2, 126, -127, 0};
+  int8_t q[std::size(x)];
+  EXPECT_EQ(i8_quantize_ref(x, std::size(x), q), 1.f);
+  for (size_t k = 0; k < std::size(x); ++k) EXPECT_EQ(q[k], want[k]) << x[k];
+  const float zero[3] = {0.f, -0.f, 0.f};
+  EXPECT_EQ(i8_quantize_ref(zero, 3, q), 0.f);  // a = 0: scale 0, q = 0
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(q[k], 0);
+}
+
+// SPEC §11 by hand, 2×3 by 3×2 (W is [N=2, K=3]), bias (0.5, −0.25):
+//   x row 0 (1, −2, 4): a = 4, 127/a = 31.75, q = (31.75 → 32, −63.5 → −64 (tie, even), 127)
+//   x row 1 zero: s_x = 0, q = 0
+//   W row 0 (0.5, 0.25, −1): a = 1, 127/a = 127, q = (63.5 → 64 (tie, even), 31.75 → 32, −127)
+//   W row 1 zero: s_w = 0
+//   acc[0,0] = 32·64 − 64·32 − 127·127 = −16129, every other acc 0
+//   y[0,0] = −16129·((4/127)·(1/127)) + 0.5 ≈ −4 + 0.5 (the float32 product is −4)
+//   y[0,1] = y[1,1] = −0.25 and y[1,0] = 0.5: only the bias
+TEST_P(I8Gemm, HandComputedSpecExample) {
+  const GemmVariant& v = GetParam();
+  const float x[2 * 3] = {1, -2, 4, 0, 0, 0}, w[2 * 3] = {0.5f, 0.25f, -1, 0, 0, 0}, b[2] = {0.5f, -0.25f};
+  const Packed p = pack_for(v, w, b, 2, 3);
+  float y[4] = {9, 9, 9, 9};
+  v.run(p.w, x, 2, 3, y, 2, Epilogue::kBias, 0, 2);
+  // the same float32 operations, in SPEC order (the product kept from FMA contraction)
+  const float s = (4.f / 127.f) * (1.f / 127.f);
+  const float y00 = i8_no_contract(-16129.f * s) + 0.5f;
+  EXPECT_EQ(y[0], y00) << v.name;
+  EXPECT_NEAR(y[0], -3.5f, 1e-6f) << v.name;
+  EXPECT_EQ(y[1], -0.25f) << v.name;
+  EXPECT_EQ(y[2], 0.5f) << v.name;
+  EXPECT_EQ(y[3], -0.25f) << v.name;
+  int8_t q[3];
+  EXPECT_EQ(i8_quantize_ref(x, 3, q), 4.f / 127.f);
+  EXPECT_EQ(q[0], 32);
+  EXPECT_EQ(q[1], -64);
+  EXPECT_EQ(q[2], 127);
+  EXPECT_EQ(i8_quantize_ref(w, 3, q), 1.f / 127.f);
+  EXPECT_EQ(q[0], 64);
+  EXPECT_EQ(q[1], 32);
+  EXPECT_EQ(q[2], -127);
+}
+
+// The rounding points through the whole GEMM, bit for bit against gemm_ref: the hard
+// rows as x, and as W (zero channels, ±127, ties), at tails of every size; kBias and
+// kBiasResidual (GELU is the vector one, checked with its tolerance by Gemm.*).
+TEST_P(I8Gemm, RoundingPointsBitExact) {
+  const GemmVariant& v = GetParam();
+  for (auto [M, N, K] : {std::tuple{13, 37, 1}, {7, 33, 3}, {25, 64, 17}, {12, 96, 128}, {5, 20, 1536}, {1, 1, 4}}) {
+    const auto x = i8_hard_rows(M, K, 1), w = i8_hard_rows(N, K, 2), b = random_vec(N, 3);
+    const Packed p = pack_for(v, w.data(), b.data(), N, K);
+    for (Epilogue e : {Epilogue::kBias, Epilogue::kBiasResidual}) {
+      std::vector<float> y = random_vec(static_cast<size_t>(M) * N, 4), ref = y;
+      v.run(p.w, x.data(), M, K, y.data(), N, e, 0, N);
+      GemmArgs a;
+      a.M = M, a.N = N, a.K = K, a.x = x.data(), a.ldx = K, a.w = w.data(), a.bias = b.data(), a.y = ref.data();
+      a.ldy = N, a.epilogue = e, a.type = GemmType::kInt8;
+      gemm_ref(a);
+      EXPECT_EQ(std::memcmp(y.data(), ref.data(), y.size() * sizeof(float)), 0)
+          << v.name << " M=" << M << " N=" << N << " K=" << K << " e=" << static_cast<int>(e);
+    }
+  }
+}
+
 INSTANTIATE_VARIANTS(Gemm, gemm_variants());
+INSTANTIATE_VARIANTS(I8Gemm, i8_variants());
 INSTANTIATE_VARIANTS(Bf16Gemm, bf16_variants());
 
 }  // namespace

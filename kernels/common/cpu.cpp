@@ -3,6 +3,11 @@
 #include <cstdio>
 #include <cstdlib>
 
+#if IMUTEXT_ARCH_ARM64
+#include <asm/hwcap.h>
+#include <sys/auxv.h>
+#endif
+
 namespace imutext {
 namespace {
 #if IMUTEXT_ARCH_X86
@@ -54,6 +59,28 @@ bool has_avx512_bf16() {
 #else
   return false;
 #endif
+}
+
+bool has_ext(CpuExt e) {
+  switch (e) {
+    case CpuExt::kNone: return true;
+    case CpuExt::kAvx512Bf16: return has_avx512_bf16();
+#if IMUTEXT_ARCH_X86
+    case CpuExt::kAvx512Vnni:
+      __builtin_cpu_init();
+      return isa_supported(Isa::kAvx512) && __builtin_cpu_supports("avx512vnni");
+    case CpuExt::kAvxVnni: __builtin_cpu_init(); return isa_supported(Isa::kAvx2) && __builtin_cpu_supports("avxvnni");
+#else
+    case CpuExt::kAvx512Vnni:
+    case CpuExt::kAvxVnni: return false;
+#endif
+#if IMUTEXT_ARCH_ARM64
+    case CpuExt::kNeonDot: return (getauxval(AT_HWCAP) & HWCAP_ASIMDDP) != 0;
+#else
+    case CpuExt::kNeonDot: return false;
+#endif
+  }
+  return false;
 }
 
 std::string_view isa_name(Isa isa) {

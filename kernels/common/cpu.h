@@ -37,8 +37,15 @@ bool isa_compiled(Isa isa);
 
 // AVX512-BF16 (vdpbf16ps, vcvtne2ps2bf16) on top of kAvx512: not an Isa of its own,
 // because only the bf16 GEMM uses it; its variants are kAvx512 variants that also
-// need this (GemmVariant::needs_avx512_bf16).
+// need this (GemmVariant::needs).
 bool has_avx512_bf16();
+
+// Extensions a variant may need on top of its Isa, none an Isa of its own (only the
+// reduced-precision GEMMs use them): AVX512-BF16 (above), AVX512-VNNI (vpdpbusd on
+// zmm), AVX-VNNI (vpdpbusd on ymm, VEX-encoded: an AVX2-register extension) and the
+// ARMv8.2 dot product (sdot; HWCAP_ASIMDDP).
+enum class CpuExt : uint8_t { kNone, kAvx512Bf16, kAvx512Vnni, kAvxVnni, kNeonDot };
+bool has_ext(CpuExt e);  // kNone: true
 
 // The widest supported ISA, unless the environment variable IMUTEXT_ISA
 // (scalar | avx2 | avx512 | neon) asks for another one (for tests and comparisons). Asking

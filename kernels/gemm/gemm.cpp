@@ -1,10 +1,13 @@
 #include "kernels/gemm/gemm.h"
 
 #include <algorithm>
+#include <bit>
 #include <cassert>
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "kernels/activation/activation.h"
 #include "kernels/common/bf16.h"
@@ -13,9 +16,103 @@
 
 namespace imutext {
 
-const char* gemm_type_name(GemmType t) { return t == GemmType::kBf16 ? "bf16" : "f32"; }
+const char* gemm_type_name(GemmType t) {
+  switch (t) {
+    case GemmType::kF32: return "f32";
+    case GemmType::kBf16: return "bf16";
+    case GemmType::kInt8: return "i8";
+  }
+  return "?";
+}
+
+// ---------------------------------------------------------------------------------
+// SPEC §11 quantization, scalar: the reference and the portable path.
+
+namespace {
+
+float i8_absmax(const float* v, int K) {
+  float a = 0.f;
+  for (int k = 0; k < K; ++k) a = std::max(a, std::fabs(v[k]));
+  return a;
+}
+// q for one value, given 127/a (a > 0)
+int8_t i8_q(float v, float inv) { return static_cast<int8_t>(std::clamp(std::nearbyint(v * inv), -127.f, 127.f)); }
+// SPEC §11's y before the epilogue: float(acc)·(s_x·s_w), rounded, then + bias.
+float i8_dequant(int32_t acc, float sx, float sw, float bias) {
+  return i8_no_contract(static_cast<float>(acc) * (sx * sw)) + bias;
+}
+// Σ of the four int8 products of two group words.
+int32_t i8_dot4(uint32_t a, uint32_t b) {
+  int32_t s = 0;
+  for (int i = 0; i < 32; i += 8) s += static_cast<int8_t>(a >> i) * static_cast<int8_t>(b >> i);
+  return s;
+}
+void gelu_epilogue(float v, float& y, Epilogue e) {
+  switch (e) {
+    case Epilogue::kBias: y = v; break;
+    case Epilogue::kBiasGelu: y = gelu_ref(v); break;
+    case Epilogue::kBiasResidual: y += v; break;
+  }
+}
+
+// gemm_ref's kInt8: SPEC §11 as written (int64 sums: exact whatever K).
+void gemm_ref_i8(const GemmArgs& a) {
+  std::vector<int8_t> qw(static_cast<size_t>(a.N) * a.K), qx(a.K);
+  std::vector<float> sw(a.N);
+  for (int n = 0; n < a.N; ++n) sw[n] = i8_quantize_ref(a.w + static_cast<int64_t>(n) * a.K, a.K, &qw[size_t(n) * a.K]);
+  for (int m = 0; m < a.M; ++m) {
+    const float sx = i8_quantize_ref(a.x + static_cast<int64_t>(m) * a.ldx, a.K, qx.data());
+    float* yr = a.y + static_cast<int64_t>(m) * a.ldy;
+    for (int n = 0; n < a.N; ++n) {
+      int64_t acc = 0;
+      for (int k = 0; k < a.K; ++k) acc += int64_t{qx[k]} * qw[size_t(n) * a.K + k];
+      gelu_epilogue(i8_dequant(static_cast<int32_t>(acc), sx, sw[n], a.bias ? a.bias[n] : 0.f), yr[n], a.epilogue);
+    }
+  }
+}
+
+}  // namespace
+
+float i8_quantize_ref(const float* v, int K, int8_t* q) {
+  const float a = i8_absmax(v, K);
+  if (a == 0.f) {
+    std::fill(q, q + K, int8_t{0});
+    return 0.f;
+  }
+  const float inv = 127.f / a;
+  for (int k = 0; k < K; ++k) q[k] = i8_q(v[k], inv);
+  return a / 127.f;
+}
+
+void i8_quantize_rows_ref(const float* x, int rows, int64_t ldx, int K, I8Form form, uint32_t* dst) {
+  const int groups = (K + 3) / 4;
+  for (int r = 0; r < rows; ++r, x += ldx, dst += i8_row_words(K, form)) {
+    const float a = i8_absmax(x, K), inv = a == 0.f ? 0.f : 127.f / a;
+    dst[0] = std::bit_cast<uint32_t>(a == 0.f ? 0.f : a / 127.f);
+    const auto q = [&](int k) -> int32_t { return k < K && a != 0.f ? i8_q(x[k], inv) : 0; };
+    for (int g = 0; g < groups; ++g) {
+      const int k = 4 * g;
+      switch (form) {
+        case I8Form::kS8:
+        case I8Form::kU8: {
+          const int32_t off = form == I8Form::kU8 ? 128 : 0;
+          uint32_t word = 0;
+          for (int i = 0; i < 4; ++i) word |= static_cast<uint32_t>(static_cast<uint8_t>(q(k + i) + off)) << (8 * i);
+          dst[1 + g] = word;
+          break;
+        }
+        case I8Form::kS16:
+          dst[1 + 2 * g] = static_cast<uint16_t>(q(k)) | static_cast<uint32_t>(static_cast<uint16_t>(q(k + 2))) << 16;
+          dst[2 + 2 * g] = static_cast<uint16_t>(q(k + 1)) | static_cast<uint32_t>(static_cast<uint16_t>(q(k + 3)))
+                                                                 << 16;
+          break;
+      }
+    }
+  }
+}
 
 void gemm_ref(const GemmArgs& a) {
+  if (a.type == GemmType::kInt8) return gemm_ref_i8(a);
   const bool bf16 = a.type == GemmType::kBf16;
   const auto in = [bf16](float v) { return static_cast<double>(bf16 ? bf16_round(v) : v); };
   for (int m = 0; m < a.M; ++m) {
@@ -48,16 +145,49 @@ int gemm_nr(GemmIsa isa) {
   return 8;
 }
 
-// k steps a panel holds: K floats, or ⌈K/2⌉ bf16 pairs.
-int panel_steps(int K, GemmType type) { return type == GemmType::kBf16 ? (K + 1) / 2 : K; }
+// k steps a panel holds: K floats, ⌈K/2⌉ bf16 pairs or ⌈K/4⌉ int8 groups; and the rows
+// of NR words before them (bias; int8: bias, scales, column sums).
+int panel_steps(int K, GemmType type) {
+  return type == GemmType::kBf16 ? (K + 1) / 2 : type == GemmType::kInt8 ? (K + 3) / 4 : K;
+}
+int panel_head(GemmType type) { return type == GemmType::kInt8 ? detail::kGemmI8Head : 1; }
 
 size_t gemm_packed_floats(int N, int K, GemmIsa isa, GemmType type) {
   const size_t nr = gemm_nr(isa);
   const size_t panels = (static_cast<size_t>(N) + nr - 1) / nr;
-  return panels * nr * (static_cast<size_t>(panel_steps(K, type)) + 1);
+  return panels * nr * (static_cast<size_t>(panel_steps(K, type)) + panel_head(type));
 }
 
+namespace {
+// kInt8 panels (gemm.h): each column quantized as SPEC §11 says, its scale, its sum and
+// its bytes in groups of four k steps.
+void pack_i8(const float* w, const float* bias, int N, int K, int nr, float* dst) {
+  const int groups = (K + 3) / 4, panels = (N + nr - 1) / nr;
+  std::vector<int8_t> q(static_cast<size_t>(nr) * K);
+  for (int p = 0; p < panels; ++p) {
+    float* panel = dst + static_cast<size_t>(p) * nr * (groups + detail::kGemmI8Head);
+    auto* sums = reinterpret_cast<int32_t*>(panel + 2 * nr);
+    auto* words = reinterpret_cast<uint32_t*>(panel + 3 * nr);
+    const int n0 = p * nr, cols = std::min(nr, N - n0);
+    for (int j = 0; j < nr; ++j) {
+      int8_t* qj = q.data() + static_cast<size_t>(j) * K;
+      panel[j] = (bias && j < cols) ? bias[n0 + j] : 0.f;
+      panel[nr + j] = j < cols ? i8_quantize_ref(w + static_cast<size_t>(n0 + j) * K, K, qj) : 0.f;
+      if (j >= cols) std::fill(qj, qj + K, int8_t{0});
+      sums[j] = 0;
+      for (int k = 0; k < K; ++k) sums[j] += qj[k];
+      for (int g = 0; g < groups; ++g) {
+        uint32_t word = 0;
+        for (int i = 0; i < 4 && 4 * g + i < K; ++i) word |= uint32_t{static_cast<uint8_t>(qj[4 * g + i])} << (8 * i);
+        words[static_cast<size_t>(g) * nr + j] = word;
+      }
+    }
+  }
+}
+}  // namespace
+
 void gemm_pack(const float* w, const float* bias, int N, int K, GemmIsa isa, float* dst, GemmType type) {
+  if (type == GemmType::kInt8) return pack_i8(w, bias, N, K, gemm_nr(isa), dst);
   const int nr = gemm_nr(isa), steps = panel_steps(K, type);
   const int panels = (N + nr - 1) / nr;
   for (int p = 0; p < panels; ++p) {
@@ -142,12 +272,41 @@ struct ScalarBf16Tile {
   }
 };
 
+// The int8 tile (kS8 rows, gemm.h): exact int32 sums, then SPEC §11's dequantization.
+template <int MR, int NV, bool /*PF: unused*/>
+struct ScalarI8Tile {
+  static void run(int groups, const uint32_t* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
+                  int cols) {
+    int32_t acc[MR][kScalarNr] = {};
+    const auto* pw = reinterpret_cast<const uint32_t*>(panel + detail::kGemmI8Head * kScalarNr);
+    for (int g = 0; g < groups; ++g, pw += kScalarNr)
+      for (int r = 0; r < MR; ++r) {
+        const uint32_t xv = x[r * ldx + 1 + g];
+        for (int j = 0; j < NV * kScalarNr / 2; ++j) acc[r][j] += i8_dot4(xv, pw[j]);
+      }
+    float out[MR][kScalarNr];
+    for (int r = 0; r < MR; ++r) {
+      const float sx = std::bit_cast<float>(x[r * ldx]);
+      for (int j = 0; j < kScalarNr; ++j) out[r][j] = i8_dequant(acc[r][j], sx, panel[kScalarNr + j], panel[j]);
+    }
+    epilogue_scalar(&out[0][0], MR, y, ldy, e, cols);
+  }
+};
+
+template <I8Form F>
+void quantize_rows_scalar(const float* x, int rows, int64_t ldx, int K, uint32_t* dst) {
+  i8_quantize_rows_ref(x, rows, ldx, K, F, dst);
+}
+
 constexpr GemmVariant kScalarVariants[] = {
     {"f32-gemm-4x8-scalar", GemmIsa::kScalar, kScalarMr, kScalarNr,
      detail::gemm_panels<ScalarTile, kScalarMr, kScalarNr>, true},
     {"bf16-gemm-4x8-scalar", GemmIsa::kScalar, kScalarMr, kScalarNr,
      detail::gemm_panels_bf16<ScalarBf16Tile, kScalarMr, kScalarNr, false, detail::bf16_round_rows_scalar>, true,
      GemmType::kBf16},
+    {"i8-gemm-4x8-scalar", GemmIsa::kScalar, kScalarMr, kScalarNr,
+     detail::gemm_panels_i8<ScalarI8Tile, kScalarMr, kScalarNr, false, quantize_rows_scalar<I8Form::kS8>, I8Form::kS8>,
+     true, GemmType::kInt8, CpuExt::kNone, quantize_rows_scalar<I8Form::kS8>, I8Form::kS8},
 };
 
 }  // namespace
@@ -167,8 +326,12 @@ void bf16_round_rows_scalar(const float* x, int rows, int64_t ldx, int K, uint16
 
 std::span<const GemmVariant> gemm_variants() {
 #if IMUTEXT_ARCH_X86
+  return registry::join<GemmVariant>({detail::gemm_variants_avx512bf16(), detail::gemm_variants_avx512vnni(),
+                                      detail::gemm_variants_avx2vnni(),
+                                      IMUTEXT_ISA_TABLES(gemm_variants) detail::gemm_variants_scalar()});
+#elif IMUTEXT_ARCH_ARM64
   return registry::join<GemmVariant>(
-      {detail::gemm_variants_avx512bf16(), IMUTEXT_ISA_TABLES(gemm_variants) detail::gemm_variants_scalar()});
+      {detail::gemm_variants_neondot(), IMUTEXT_ISA_TABLES(gemm_variants) detail::gemm_variants_scalar()});
 #else
   return registry::join<GemmVariant>({IMUTEXT_ISA_TABLES(gemm_variants) detail::gemm_variants_scalar()});
 #endif
@@ -189,10 +352,9 @@ const GemmVariant* find_gemm(Isa isa, GemmType type) {
 const GemmVariant& gemm_variant(Isa isa, GemmType type) {
   // Resolved once per (ISA, type): gemm() calls this per call.
   static const auto table = [] {
-    std::array<std::array<const GemmVariant*, 2>, std::size(kAllIsas)> t{};
+    std::array<std::array<const GemmVariant*, std::size(kAllGemmTypes)>, std::size(kAllIsas)> t{};
     for (Isa i : kAllIsas)
-      for (GemmType ty : {GemmType::kF32, GemmType::kBf16})
-        t[static_cast<int>(i)][static_cast<int>(ty)] = find_gemm(i, ty);
+      for (GemmType ty : kAllGemmTypes) t[static_cast<int>(i)][static_cast<int>(ty)] = find_gemm(i, ty);
     return t;
   }();
   if (const GemmVariant* v = table[static_cast<int>(isa)][static_cast<int>(type)]) return *v;

@@ -1,11 +1,14 @@
 #pragma once
 // GEMM family: y = x·Wᵀ + b (PyTorch nn.Linear layout, W is [N,K]) with the epilogues
-// the model needs fused in: plain bias, bias then GELU, bias then residual add. Two
-// types (XNNPACK's f32-gemm and bf16-gemm): float32, and SPEC §10's bf16 (weights and
+// the model needs fused in: plain bias, bias then GELU, bias then residual add. Three
+// types (XNNPACK's f32-gemm, bf16-gemm, qs8-gemm): float32, SPEC §10's bf16 (weights and
 // activations rounded to bf16, exact products, float32 accumulation; bias and
-// epilogue in float32).
+// epilogue in float32) and SPEC §11's int8 (weights quantized per output channel once,
+// activations per row at run time, exact int32 sums, then dequantized; bias and epilogue
+// in float32).
 //
-//   gemm_ref                 the scalar oracle on unpacked weights (accumulates in double)
+//   gemm_ref                 the scalar oracle on unpacked weights (accumulates in double;
+//                            kInt8: SPEC §11 bit for bit)
 //   gemm_pack / gemm         the fast path: weights packed once at load, then one call per
 //                            run of gemm_variant(packing's ISA)
 //   gemm_variants()          every micro-kernel variant, for tests and benchmarks
@@ -22,8 +25,10 @@ namespace imutext {
 enum class GemmType : uint8_t {
   kF32,   // float32 weights and activations
   kBf16,  // SPEC §10: both rounded to bf16 (nearest even) at the GEMM input
+  kInt8,  // SPEC §11: both quantized to int8 (symmetric, per output channel / per row)
 };
-const char* gemm_type_name(GemmType t);  // "f32", "bf16"
+inline constexpr GemmType kAllGemmTypes[] = {GemmType::kF32, GemmType::kBf16, GemmType::kInt8};
+const char* gemm_type_name(GemmType t);  // "f32", "bf16", "i8"
 
 enum class Epilogue : uint8_t {
   kBias,          // y = x·Wᵀ + b
@@ -48,7 +53,34 @@ struct GemmArgs {
 // Scalar reference: one dot product per output, accumulated in double so that it is
 // the more accurate side of every comparison (for kBf16: of the bf16-rounded x and W,
 // whose products are exact in double as in float). Kept for clarity, not speed.
+// kInt8 is SPEC §11 in its order, float32 where it says so: i8_quantize_ref on every
+// row of W and of x, the int32 dot product, float(acc)·(s_x·s_w), + bias, epilogue
+// (gelu_ref). The optimised int8 variants reproduce it bit for bit except for GELU,
+// whose vector form differs from gelu_ref as in float32.
 void gemm_ref(const GemmArgs& a);
+
+// SPEC §11 symmetric quantization of one vector v[0..K) (a row of W: its output channel;
+// a row of x): a = max|v|; a = 0 gives scale 0 and q = 0, else scale a/127 and
+// q[k] = clamp(rne(v[k]·(127/a)), −127, 127) (round half to even). Returns the scale.
+// v must be finite (the model's activations are; a NaN or Inf row is out of contract).
+float i8_quantize_ref(const float* v, int K, int8_t* q);
+// A value kept out of the optimiser's reach: GCC contracts a·b + c into an FMA wherever
+// the target has one (in ISO C++ mode too, and on every AArch64), and SPEC §11 rounds
+// the dequantizing product before the bias is added. Applied to that product.
+// T: float or a float vector, held in a vector register.
+template <class T>
+inline T i8_no_contract(T v) {
+#if defined(__AVX512F__)
+  __asm__("" : "+v"(v));
+#elif defined(__x86_64__)
+  __asm__("" : "+x"(v));
+#elif defined(__aarch64__)
+  __asm__("" : "+w"(v));
+#elif defined(__GNUC__)
+  __asm__("" : "+g"(v));
+#endif
+  return v;
+}
 
 // ---------------------------------------------------------------------------------
 // Packed weights.
@@ -68,6 +100,17 @@ void gemm_ref(const GemmArgs& a);
 //     for q in 0..⌈K/2⌉:  for j in 0..NR:  bf16(W[p·NR+j, 2q]) | bf16(W[p·NR+j, 2q+1]) << 16
 // (an odd K pads the last pair with a zero), so a panel is NR·(⌈K/2⌉+1) 4-byte words,
 // counted as floats: half the weight bytes. Every ISA's bf16 variants read this layout.
+//
+// kInt8 packs SPEC §11's quantized weights (i8_quantize_ref per row of W) in groups of
+// four k steps per column, the layout vpdpbusd and sdot multiply (one 32-bit word = four
+// int8 of one column, byte i = k step 4g + i):
+//     bias[p·NR .. p·NR+NR)                         NR floats
+//     s_w[p·NR .. p·NR+NR)                          NR floats (the channels' scales)
+//     colsum[p·NR .. p·NR+NR)                       NR int32: Σ_k q_w[n, k]
+//     for g in 0..⌈K/4⌉:  for j in 0..NR:  q_w[p·NR+j, 4g .. 4g+4) as 4 bytes
+// (zero past K and past N): NR·(⌈K/4⌉+3) words, a quarter of the float32 weight bytes.
+// colsum serves the unsigned-by-signed dot products (vpdpbusd): they multiply q_x + 128
+// and subtract 128·colsum, which is exact. Every ISA's int8 variants read this layout.
 int gemm_nr(GemmIsa isa);
 size_t gemm_packed_floats(int N, int K, GemmIsa isa, GemmType type = GemmType::kF32);
 // `w` is [N,K] row-major (nn.Linear.weight), `bias` [N] or nullptr. `dst` holds
@@ -110,7 +153,8 @@ inline PackedGemm gemm_packed(const float* data, int N, int K, GemmIsa isa, Gemm
 // in chunks that fit it: every GEMM of the base window whose weights stream from
 // memory is one chunk, so they stream once; small weights that stay in L1 may take
 // smaller chunks, gemm_driver.h), then runs the tiles on the rounded rows (bf16 pairs, or on AVX2 and
-// NEON the rounded values as floats: gemm_driver.h).
+// NEON the rounded values as floats: gemm_driver.h). A kInt8 call likewise quantizes x
+// (the variant's `quantize`, into its I8Form) in chunks of rows of the same stack bytes.
 void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin = 0,
           int n_end = -1);
 
@@ -127,8 +171,26 @@ void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy
 // exact product into the float32 sum in turn; vdpbf16ps adds a pair's two products
 // before one rounding and flushes denormals: they agree within the bf16 tolerance of
 // tests/test_gemm.cpp, not bit for bit.
+// int8 variants: "i8-gemm-12x32-avx512vnni" (vpdpbusd, u8 x), "i8-gemm-6x16-avx2vnni"
+// (AVX-VNNI's VEX vpdpbusd on ymm), "i8-gemm-4x16-avx2" (vpmaddwd on int16), and
+// "i8-gemm-4x16-neondot" (sdot), "i8-gemm-2x16-neon" (smull + sadalp),
+// "i8-gemm-4x8-scalar". Their int32 sums are exact, so all of them give gemm_ref's bits.
 using GemmFn = void (*)(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin,
                         int n_end);
+
+// The int8 GEMM's activation rows, as its tiles read them: per row, word 0 is s_x (the
+// float's bits), then ⌈K/4⌉ groups of four k steps in one of three forms:
+//   kS8   4 int8 q_x in one word (byte i = k step 4g + i)            sdot, scalar
+//   kU8   the same bytes as uint8 q_x + 128 (1…255)                   vpdpbusd
+//   kS16  two words: int16 pairs (q_4g, q_4g+2), (q_4g+1, q_4g+3)     vpmaddwd (AVX2)
+// past K the values are q = 0 (128 in kU8). i8_quantize_rows_ref writes every form; a
+// variant's `quantize` (its vector form, bit for bit the same) writes its own.
+enum class I8Form : uint8_t { kS8, kU8, kS16 };
+inline int i8_row_words(int K, I8Form f) { return 1 + (f == I8Form::kS16 ? 2 : 1) * ((K + 3) / 4); }
+// Quantizes `rows` rows of x (row stride ldx floats) with SPEC §11 into
+// rows × i8_row_words(K, form) words at dst.
+using I8QuantFn = void (*)(const float* x, int rows, int64_t ldx, int K, uint32_t* dst);
+void i8_quantize_rows_ref(const float* x, int rows, int64_t ldx, int K, I8Form form, uint32_t* dst);
 struct GemmVariant {
   std::string_view name;
   GemmIsa isa;
@@ -136,8 +198,10 @@ struct GemmVariant {
   GemmFn run;  // same contract as gemm(); w must be packed for `isa` and `type`
   bool is_default;
   GemmType type = GemmType::kF32;
-  bool needs_avx512_bf16 = false;  // also needs the AVX512-BF16 extension
-  bool supported() const { return isa_supported(isa) && (!needs_avx512_bf16 || has_avx512_bf16()); }
+  CpuExt needs = CpuExt::kNone;  // an extension on top of `isa` (AVX512-BF16, a dot product)
+  I8QuantFn quantize = nullptr;  // kInt8: the activation quantizer `run` calls (form below)
+  I8Form form = I8Form::kS8;
+  bool supported() const { return isa_supported(isa) && has_ext(needs); }
 };
 std::span<const GemmVariant> gemm_variants();
 // The variant of `isa` and `type` a compiled model runs: the supported one marked
@@ -147,19 +211,24 @@ std::span<const GemmVariant> gemm_variants();
 const GemmVariant& gemm_variant(Isa isa, GemmType type = GemmType::kF32);
 
 // Bytes of stack a kBf16 call uses for its rounded activations as bf16 pairs (twice
-// that as floats, the AVX2/NEON form: gemm_driver.h), and the largest K it takes.
+// that as floats, the AVX2/NEON form: gemm_driver.h), and the largest K it takes (kInt8
+// uses the same bytes for its quantized rows and takes the same K).
 inline constexpr size_t kGemmBf16StackBytes = 64 * 1024;
 inline constexpr int kGemmBf16MaxK = static_cast<int>(kGemmBf16StackBytes / sizeof(float));
 
 namespace detail {
 // The per-ISA variant tables, each defined in its own translation unit (gemm.cpp,
-// gemm_avx2.cpp, gemm_avx512.cpp, gemm_neon.cpp) and joined by gemm_variants(). Returning a table runs
-// no ISA code; a variant's `run` may be called only when supported() is true.
+// gemm_avx2.cpp, gemm_avx512*.cpp, gemm_avx2vnni.cpp, gemm_neon*.cpp) and joined by gemm_variants(). Returning a table
+// runs no ISA code; a variant's `run` may be called only when supported() is true.
 std::span<const GemmVariant> gemm_variants_scalar();
 std::span<const GemmVariant> gemm_variants_avx2();
 std::span<const GemmVariant> gemm_variants_avx512();
 std::span<const GemmVariant> gemm_variants_avx512bf16();
 std::span<const GemmVariant> gemm_variants_neon();  // gemm_neon.cpp (AArch64)
+// int8 units of their own flags: -mavx512vnni, -mavxvnni, -march=armv8.2-a+dotprod
+std::span<const GemmVariant> gemm_variants_avx512vnni();
+std::span<const GemmVariant> gemm_variants_avx2vnni();
+std::span<const GemmVariant> gemm_variants_neondot();
 }  // namespace detail
 
 }  // namespace imutext

@@ -4,12 +4,15 @@
 //
 //   f32-gemm-6x16-avx2    12 accumulators + 2 weight vectors + 1 broadcast = 15 of 16 ymm
 //   bf16-gemm-5x16-avx2   gemm.h's bf16 pair panels widened to float32 (see WidenTile)
+//   i8-gemm-4x16-avx2     gemm.h's int8 panels by vpmaddwd on int16 (see MaddTile)
 #include <immintrin.h>
 
 #include <algorithm>
+#include <bit>
 
 #include "kernels/common/vmath.h"
 #include "kernels/gemm/gemm.h"
+#include "kernels/gemm/gemm_avx2_tile.h"
 #include "kernels/gemm/gemm_driver.h"
 
 namespace imutext {
@@ -21,37 +24,8 @@ constexpr int kNr = 16;
 // reason (cold weights; measured in bench/RESULTS.md).
 constexpr int kPrefetch = 512;
 
-// lanes [0, n) set, n clamped to [0, 8]
-__m256i lane_mask(int n) {
-  const __m256i idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-  return _mm256_cmpgt_epi32(_mm256_set1_epi32(std::clamp(n, 0, 8)), idx);
-}
-
-// y[r, 0..cols) (op)= epilogue(out[r, ·]) for a parked MR×(8·NV) tile.
-__attribute__((noinline)) void epilogue_avx2(const float* out, int rows, int nv, float* y, int64_t ldy, Epilogue e,
-                                             int cols) {
-  const __m256i mask[2] = {lane_mask(cols), lane_mask(cols - 8)};
-  for (int r = 0; r < rows; ++r) {
-    float* yr = y + r * ldy;
-    for (int v = 0; v < nv; ++v) {
-      __m256 a = _mm256_load_ps(out + (r * nv + v) * 8);
-      if (e == Epilogue::kBiasGelu) a = vec::gelu_v<xsimd::fma3<xsimd::avx2>>(a);
-      if (e == Epilogue::kBiasResidual) a = _mm256_add_ps(a, _mm256_maskload_ps(yr + 8 * v, mask[v]));
-      _mm256_maskstore_ps(yr + 8 * v, mask[v], a);
-    }
-  }
-}
-
-// Parks the sums in a stack tile and runs the epilogue from there: with the GELU
-// inlined next to the K loop, GCC 12 otherwise spills every accumulator to the stack
-// on each k step (16 ymm are not enough for both).
-template <int MR, int NV>
-inline void store_tile(const __m256 (&acc)[MR][NV], float* y, int64_t ldy, Epilogue e, int cols) {
-  alignas(32) float out[MR][8 * NV];
-  for (int r = 0; r < MR; ++r)
-    for (int v = 0; v < NV; ++v) _mm256_store_ps(&out[r][8 * v], acc[r][v]);
-  epilogue_avx2(&out[0][0], MR, NV, y, ldy, e, cols);
-}
+using avx2::lane_mask;
+using avx2::store_tile;
 
 template <int MR, int NV, bool PF>
 void tile(int K, const float* __restrict x, int64_t ldx, const float* __restrict panel, float* __restrict y,
@@ -213,10 +187,54 @@ void round_rows(const float* x, int rows, int64_t ldx, int K, float* dst) {
     }
 }
 
+// int8 without VNNI. vpmaddubsw (u8 × s8, pairs summed into int16) would saturate: with
+// x as q + 128 a pair reaches 2·254·127 = 64516 > 32767. Here both operands are int16
+// instead and vpmaddwd sums pairs into int32, where |q_x·q_w + q_x'·q_w'| ≤ 2·127² never
+// saturates (it only can for two (−32768)² products). The weights stay int8 in the
+// panel (gemm.h's groups of four k steps of one column in a 32-bit word) and are
+// sign-extended in registers by shifts: srai16(slli16(w, 8), 8) is (q_k0, q_k2) as two
+// int16, srai16(w, 8) is (q_k1, q_k3); x comes quantized in that pairing already
+// (I8Form::kS16: words (q0, q2) and (q1, q3)), so a group is two broadcasts and two
+// vpmaddwd + two vpaddd per 8 columns. Registers: MR·2 accumulators + 4 extended weights
+// + 2 broadcasts + 1 product = 15 of 16 ymm at MR = 4. int32 sums are exact, so the
+// result is SPEC §11's to the bit.
+template <int MR, int NV, bool PF>
+struct MaddTile {
+  static void run(int groups, const uint32_t* __restrict x, int64_t ldx, const float* __restrict panel,
+                  float* __restrict y, int64_t ldy, Epilogue e, int cols) {
+    __m256i acc[MR][NV];
+    for (int r = 0; r < MR; ++r)
+      for (int v = 0; v < NV; ++v) acc[r][v] = _mm256_setzero_si256();
+    const float* __restrict w = panel + detail::kGemmI8Head * kNr;
+    for (int g = 0; g < groups; ++g, w += kNr) {
+      if constexpr (PF) _mm_prefetch(reinterpret_cast<const char*>(w + kPrefetch), _MM_HINT_T0);
+      __m256i even[NV], odd[NV];
+      for (int v = 0; v < NV; ++v) {
+        const __m256i q = _mm256_castps_si256(_mm256_load_ps(w + 8 * v));
+        even[v] = _mm256_srai_epi16(_mm256_slli_epi16(q, 8), 8);
+        odd[v] = _mm256_srai_epi16(q, 8);
+      }
+      for (int r = 0; r < MR; ++r) {
+        const uint32_t* xr = x + r * ldx + 1 + 2 * g;
+        const __m256i xe = _mm256_set1_epi32(static_cast<int>(xr[0])), xo = _mm256_set1_epi32(static_cast<int>(xr[1]));
+        for (int v = 0; v < NV; ++v) {
+          acc[r][v] = _mm256_add_epi32(acc[r][v], _mm256_madd_epi16(xe, even[v]));
+          acc[r][v] = _mm256_add_epi32(acc[r][v], _mm256_madd_epi16(xo, odd[v]));
+        }
+      }
+    }
+    avx2::store_i8<MR, NV>(acc, x, ldx, panel, y, ldy, e, cols);
+  }
+};
+
 constexpr GemmVariant kVariants[] = {
     {"f32-gemm-6x16-avx2", GemmIsa::kAvx2, 6, kNr, detail::gemm_panels<Tile, 6, kNr, true>, true},
     {"bf16-gemm-5x16-avx2", GemmIsa::kAvx2, 5, kNr, detail::gemm_panels_bf16<WidenTile, 5, kNr, true, round_rows>, true,
      GemmType::kBf16},
+    // not the default: AVX-VNNI's i8-gemm-6x16-avx2vnni is, where the CPU has it
+    {"i8-gemm-4x16-avx2", GemmIsa::kAvx2, 4, kNr,
+     detail::gemm_panels_i8<MaddTile, 4, kNr, true, avx2::quantize_rows<I8Form::kS16>, I8Form::kS16>, false,
+     GemmType::kInt8, CpuExt::kNone, avx2::quantize_rows<I8Form::kS16>, I8Form::kS16},
 };
 
 }  // namespace

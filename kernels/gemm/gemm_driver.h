@@ -20,7 +20,8 @@ namespace imutext::detail {
 
 // y[0..R, 0..cols) = epilogue(bias + x·panel), cols ≤ NV·NR/2 live columns. X is float
 // (kF32: K steps of x; kBf16 on AVX2/NEON: 2⌈K/2⌉ rounded values, `k` counts pairs) or
-// uint32_t (kBf16: ⌈K/2⌉ bf16 pairs of x, `k` counts pairs).
+// uint32_t (kBf16: ⌈K/2⌉ bf16 pairs of x, `k` counts pairs; kInt8: quantized rows of
+// gemm.h's I8Form, s_x first, `k` counts groups of four).
 template <class X>
 using GemmTileFnT = void (*)(int k, const X* x, int64_t ldx, const float* panel, float* y, int64_t ldy, Epilogue e,
                              int cols);
@@ -111,6 +112,22 @@ inline constexpr size_t kGemmBf16L1WeightBytes = 32 * 1024;
 template <class X>
 X bf16_round_dst(Bf16RoundFnT<X>);  // the element a Round writes (unevaluated only)
 
+// x converted chunk by chunk into a stack buffer of kBytes, then the panel loop on each
+// chunk: the part the bf16 and int8 paths share. convert(m0, rows, buf) writes rows
+// [m0, m0 + rows) of x as the tile reads them, `row` X elements each; `steps` is the
+// panel's k steps, `chunk` the rows per chunk (at most kBytes / (row·sizeof(X))).
+template <class X, template <int, int, bool> class Tile, int MR, int NR, bool kPrefetch, size_t kBytes, class Convert>
+void gemm_panels_chunked(const float* packed, size_t panel_floats, int steps, int row, int chunk, int M, float* y,
+                         int ldy, Epilogue e, int n_begin, int n_end, Convert&& convert) {
+  alignas(64) X buf[kBytes / sizeof(X)];
+  for (int m0 = 0; m0 < M; m0 += chunk) {
+    const int rows = std::min(chunk, M - m0);
+    convert(m0, rows, buf);
+    gemm_panel_loop<X, Tile, MR, NR, kPrefetch>(packed, panel_floats, steps, buf, rows, row,
+                                                y + static_cast<int64_t>(m0) * ldy, ldy, e, n_begin, n_end);
+  }
+}
+
 // kBf16: x rounded once per chunk of rows that fits the stack buffer (every GEMM of the
 // base window is one chunk, so the panels stream once; SmallChunk below cuts smaller
 // ones when the weights stay in L1), then the panel loop on the rounded rows (pair
@@ -125,9 +142,8 @@ void gemm_panels_bf16(const PackedGemm& w, const float* x, int M, int ldx, float
   const int row = std::is_same_v<X, float> ? 2 * pairs : pairs;  // X elements per rounded row
   // kGemmBf16StackBytes of pairs, twice that of floats: the same rows per chunk either
   // way, so the base window's largest K (20 × 1536) is one chunk in both forms
-  constexpr int kWords = kGemmBf16StackBytes / 4 * (std::is_same_v<X, float> ? 2 : 1);
-  alignas(64) X buf[kWords];
-  int chunk = std::max(1, kWords / row);  // gemm() refuses K > kGemmBf16MaxK
+  constexpr size_t kBytes = kGemmBf16StackBytes * (std::is_same_v<X, float> ? 2 : 1);
+  int chunk = std::max(1, static_cast<int>(kBytes / 4) / row);  // gemm() refuses K > kGemmBf16MaxK
   // SmallChunk > 0 and weights that stay in L1 (the sensor GEMMs): x in chunks of whole
   // row blocks of about SmallChunk bytes, so that the tiles read the rounded rows from
   // L1 (all 480 rows at K = 64 are 61 KB, past a 48 KB L1) and the rounding of one chunk
@@ -137,18 +153,35 @@ void gemm_panels_bf16(const PackedGemm& w, const float* x, int M, int ldx, float
   const size_t panels = static_cast<size_t>((n_end - n_begin + NR - 1) / NR);
   if (SmallChunk > 0 && panels * NR * (pairs + 1) * 4 <= kGemmBf16L1WeightBytes)
     chunk = std::min(chunk, std::max(MR, static_cast<int>(SmallChunk / 4) / row / MR * MR));
-  for (int m0 = 0; m0 < M; m0 += chunk) {
-    const int rows = std::min(chunk, M - m0);
-    const float* xr = x + static_cast<int64_t>(m0) * ldx;
-    // contiguous rows (and an even K: no pad between them) round as one long row, without
-    // the per-row loop overhead (at K = 16 a third of the call)
-    if (ldx == w.K && w.K % 2 == 0)
-      Round(xr, 1, 0, rows * w.K, reinterpret_cast<Dst*>(buf));
-    else
-      Round(xr, rows, ldx, w.K, reinterpret_cast<Dst*>(buf));
-    gemm_panel_loop<X, Tile, MR, NR, kPrefetch>(w.data, static_cast<size_t>(NR) * (pairs + 1), pairs, buf, rows, row,
-                                                y + static_cast<int64_t>(m0) * ldy, ldy, e, n_begin, n_end);
-  }
+  gemm_panels_chunked<X, Tile, MR, NR, kPrefetch, kBytes>(w.data, static_cast<size_t>(NR) * (pairs + 1), pairs, row,
+                                                          chunk, M, y, ldy, e, n_begin, n_end,
+                                                          [&](int m0, int rows, X* buf) {
+                                                            const float* xr = x + static_cast<int64_t>(m0) * ldx;
+                                                            // contiguous rows (and an even K: no pad between them)
+                                                            // round as one long row, without the per-row loop overhead
+                                                            // (at K = 16 a third of the call)
+                                                            if (ldx == w.K && w.K % 2 == 0)
+                                                              Round(xr, 1, 0, rows * w.K, reinterpret_cast<Dst*>(buf));
+                                                            else
+                                                              Round(xr, rows, ldx, w.K, reinterpret_cast<Dst*>(buf));
+                                                          });
+}
+
+// kInt8: x quantized per row (SPEC §11) by Quant into Form rows (gemm.h), in chunks of
+// kGemmBf16StackBytes (every GEMM of the base window is one chunk: a kU8 row is K + 4
+// bytes, half a bf16 row), then the panel loop on the quantized rows. A panel holds
+// bias, s_w and colsum (3·NR words) before its ⌈K/4⌉ groups.
+inline constexpr int kGemmI8Head = 3;  // header rows of an int8 panel (gemm.h)
+template <template <int, int, bool> class Tile, int MR, int NR, bool kPrefetch, I8QuantFn Quant, I8Form Form>
+void gemm_panels_i8(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin,
+                    int n_end) {
+  if (n_end < 0) n_end = w.N;
+  const int groups = (w.K + 3) / 4, row = i8_row_words(w.K, Form);
+  constexpr size_t kBytes = kGemmBf16StackBytes;
+  const int chunk = std::max(1, static_cast<int>(kBytes / 4) / row);
+  gemm_panels_chunked<uint32_t, Tile, MR, NR, kPrefetch, kBytes>(
+      w.data, static_cast<size_t>(NR) * (groups + kGemmI8Head), groups, row, chunk, M, y, ldy, e, n_begin, n_end,
+      [&](int m0, int rows, uint32_t* buf) { Quant(x + static_cast<int64_t>(m0) * ldx, rows, ldx, w.K, buf); });
 }
 
 }  // namespace imutext::detail

@@ -1,6 +1,8 @@
 // NEON GEMM variants (AArch64 builds only): f32-gemm-5x16-neon, a 5×16 register tile
 // over NR = 16 packed panels of gemm.h, by the shared panel/row-block driver
-// (kernels/gemm/gemm_driver.h), and bf16-gemm-4x16-neon on the bf16 panels (WidenTile).
+// (kernels/gemm/gemm_driver.h), bf16-gemm-4x16-neon on the bf16 panels (WidenTile), and
+// i8-gemm-2x16-neon on the int8 panels for cores without the dot product (MullTile;
+// gemm_neondot.cpp has the sdot one).
 //
 // Why 5×16: AArch64 has 32 128-bit registers (4 floats). Per k step the tile loads the
 // panel's 16 weights (4 q registers, in memory order) and, for each row, x[r, k] (4
@@ -20,53 +22,19 @@
 #include "kernels/common/vmath.h"
 #include "kernels/gemm/gemm.h"
 #include "kernels/gemm/gemm_driver.h"
+#include "kernels/gemm/gemm_neon_tile.h"
 
 namespace imutext {
 namespace {
 
 constexpr int kNr = 16;
 
-// The row, register and partial-sum loops of a tile are unrolled early, so that GCC's
-// scalar replacement turns acc[][] into registers. Left to the late complete unroll
-// (GCC 12, AArch64) the array stays in memory and every accumulator is stored to the
-// stack on each k step (seen in the disassembly; tools/neon_report.py checks for it).
-#define IMUTEXT_UNROLL _Pragma("GCC unroll 16")
 // Software prefetch distance in floats (2 KB, 32 k steps), issued by the first row block
 // of each panel, as on x86 (the weights are cold in the graph). Not tuned: no ARM core
 // to measure on here; 2 KB is the distance measured best on x86 (bench/RESULTS.md).
 constexpr int kPrefetch = 512;
 
-// y[r, 0..cols) (op)= epilogue(out[r, ·]) for a parked MR×(8·NV) tile. Out of line so
-// that the GELU's registers never compete with the K loop's accumulators.
-__attribute__((noinline)) void epilogue_neon(const float* out, int rows, int nv, float* y, int64_t ldy, Epilogue e,
-                                             int cols) {
-  const int width = 8 * nv;
-  for (int r = 0; r < rows; ++r) {
-    float* yr = y + r * ldy;
-    for (int j = 0; j < width && j < cols; j += 4) {
-      float32x4_t a = vld1q_f32(out + r * width + j);
-      if (e == Epilogue::kBiasGelu) a = vec::gelu_v<xsimd::neon64>(a);
-      if (cols - j >= 4) {
-        if (e == Epilogue::kBiasResidual) a = vaddq_f32(a, vld1q_f32(yr + j));
-        vst1q_f32(yr + j, a);
-      } else {  // N tail: only the live columns are read and written
-        float t[4];
-        vst1q_f32(t, a);
-        for (int i = 0; i < cols - j; ++i) yr[j + i] = e == Epilogue::kBiasResidual ? yr[j + i] + t[i] : t[i];
-      }
-    }
-  }
-}
-
-// Parks a tile's sums on the stack for the out-of-line epilogue.
-template <int MR, int NV>
-inline void store_tile(const float32x4_t (&acc)[MR][2 * NV], float* y, int64_t ldy, Epilogue e, int cols) {
-  alignas(16) float out[MR][8 * NV];
-  IMUTEXT_UNROLL
-  for (int r = 0; r < MR; ++r) IMUTEXT_UNROLL
-  for (int q = 0; q < 2 * NV; ++q) vst1q_f32(&out[r][4 * q], acc[r][q]);
-  epilogue_neon(&out[0][0], MR, NV, y, ldy, e, cols);
-}
+using neon::store_tile;
 
 // One MR×(8·NV) tile: NV halves of 8 columns, 2 q registers each.
 template <int MR, int NV, bool PF>
@@ -249,10 +217,55 @@ void round_rows(const float* x, int rows, int64_t ldx, int K, float* dst) {
   }
 }
 
+// int8 on baseline NEON (no sdot before ARMv8.2's dotprod): per group of four k steps
+// (gemm.h: a 32-bit word per column), a q register of weights holds 4 columns × 4 k
+// steps; smull / smull2 by x's group word repeated (vdupq) give the 16 int16 products
+// (|q|² ≤ 16129: exact), and sadalp adds adjacent pairs into int32 lanes (column c,
+// k steps 0+1) and (c, 2+3). Each column's two lanes are summed once, after the K loop
+// (vpaddq): integer sums, so the order changes nothing. Registers: MR·8 accumulators
+// (16 columns × 2 lanes / 4) + 4 weights + MR x + 2 products: 24 of 32 at MR = 2, where
+// 3 rows would need 33.
+template <int MR, int NV, bool PF>
+struct MullTile {
+  static void run(int groups, const uint32_t* __restrict x, int64_t ldx, const float* __restrict panel,
+                  float* __restrict y, int64_t ldy, Epilogue e, int cols) {
+    constexpr int Q = 2 * NV;  // q registers of weights (4 columns each) per group
+    int32x4_t acc[MR][2 * Q];
+    IMUTEXT_UNROLL
+    for (int r = 0; r < MR; ++r) IMUTEXT_UNROLL
+    for (int q = 0; q < 2 * Q; ++q) acc[r][q] = vdupq_n_s32(0);
+    const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + detail::kGemmI8Head * kNr);
+    for (int g = 0; g < groups; ++g, w += kNr) {
+      if constexpr (PF) __builtin_prefetch(w + kPrefetch, 0, 3);
+      int8x16_t wv[Q];
+      IMUTEXT_UNROLL
+      for (int q = 0; q < Q; ++q) wv[q] = vreinterpretq_s8_u32(vld1q_u32(w + 4 * q));
+      IMUTEXT_UNROLL
+      for (int r = 0; r < MR; ++r) {
+        const int8x16_t xq = vreinterpretq_s8_u32(vld1q_dup_u32(x + r * ldx + 1 + g));
+        IMUTEXT_UNROLL
+        for (int q = 0; q < Q; ++q) {
+          acc[r][2 * q] = vpadalq_s16(acc[r][2 * q], vmull_s8(vget_low_s8(wv[q]), vget_low_s8(xq)));
+          acc[r][2 * q + 1] = vpadalq_s16(acc[r][2 * q + 1], vmull_high_s8(wv[q], xq));
+        }
+      }
+    }
+    int32x4_t sums[MR][Q];
+    IMUTEXT_UNROLL
+    for (int r = 0; r < MR; ++r) IMUTEXT_UNROLL
+    for (int q = 0; q < Q; ++q) sums[r][q] = vpaddq_s32(acc[r][2 * q], acc[r][2 * q + 1]);
+    neon::store_i8<MR, NV>(sums, x, ldx, panel, y, ldy, e, cols);
+  }
+};
+
 constexpr GemmVariant kVariants[] = {
     {"f32-gemm-5x16-neon", GemmIsa::kNeon, 5, kNr, detail::gemm_panels<Tile, 5, kNr, true>, true},
     {"bf16-gemm-4x16-neon", GemmIsa::kNeon, 4, kNr, detail::gemm_panels_bf16<WidenTile, 4, kNr, true, round_rows>, true,
      GemmType::kBf16},
+    // not the default: i8-gemm-4x16-neondot is, where the core has the dot product
+    {"i8-gemm-2x16-neon", GemmIsa::kNeon, 2, kNr,
+     detail::gemm_panels_i8<MullTile, 2, kNr, true, neon::quantize_rows_s8, I8Form::kS8>, false, GemmType::kInt8,
+     CpuExt::kNone, neon::quantize_rows_s8, I8Form::kS8},
 };
 
 }  // namespace

@@ -1,0 +1,121 @@
+#pragma once
+// What the AVX2 GEMM tiles share (gemm_avx2.cpp: f32, bf16, int8 by vpmaddwd;
+// gemm_avx2vnni.cpp: int8 by AVX-VNNI): the N-tail mask and the parked epilogue. Only
+// those units include it. Internal linkage (an unnamed namespace): each unit keeps the
+// copy its own flags compiled, so the linker cannot hand the plain AVX2 unit an
+// AVX-VNNI one.
+#include <immintrin.h>
+
+#include <algorithm>
+#include <cstdint>
+
+#include "kernels/common/vmath.h"
+#include "kernels/gemm/gemm.h"
+
+namespace imutext::avx2 {
+namespace {
+
+// lanes [0, n) set, n clamped to [0, 8]
+inline __m256i lane_mask(int n) {
+  const __m256i idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  return _mm256_cmpgt_epi32(_mm256_set1_epi32(std::clamp(n, 0, 8)), idx);
+}
+
+// y[r, 0..cols) (op)= epilogue(out[r, ·]) for a parked MR×(8·NV) tile.
+__attribute__((noinline)) void epilogue(const float* out, int rows, int nv, float* y, int64_t ldy, Epilogue e,
+                                        int cols) {
+  const __m256i mask[2] = {lane_mask(cols), lane_mask(cols - 8)};
+  for (int r = 0; r < rows; ++r) {
+    float* yr = y + r * ldy;
+    for (int v = 0; v < nv; ++v) {
+      __m256 a = _mm256_load_ps(out + (r * nv + v) * 8);
+      if (e == Epilogue::kBiasGelu) a = vec::gelu_v<xsimd::fma3<xsimd::avx2>>(a);
+      if (e == Epilogue::kBiasResidual) a = _mm256_add_ps(a, _mm256_maskload_ps(yr + 8 * v, mask[v]));
+      _mm256_maskstore_ps(yr + 8 * v, mask[v], a);
+    }
+  }
+}
+
+// Parks the sums in a stack tile and runs the epilogue from there: with the GELU
+// inlined next to the K loop, GCC 12 otherwise spills every accumulator to the stack
+// on each k step (16 ymm are not enough for both).
+template <int MR, int NV>
+inline void store_tile(const __m256 (&acc)[MR][NV], float* y, int64_t ldy, Epilogue e, int cols) {
+  alignas(32) float out[MR][8 * NV];
+  for (int r = 0; r < MR; ++r)
+    for (int v = 0; v < NV; ++v) _mm256_store_ps(&out[r][8 * v], acc[r][v]);
+  epilogue(&out[0][0], MR, NV, y, ldy, e, cols);
+}
+
+// The int8 tiles' end (SPEC §11): y = float(acc)·(s_x·s_w), rounded, + bias, then the
+// epilogue. s_x is word 0 of each quantized row (gemm.h), s_w and bias head the panel.
+template <int MR, int NV>
+inline void store_i8(const __m256i (&acc)[MR][NV], const uint32_t* x, int64_t ldx, const float* panel, float* y,
+                     int64_t ldy, Epilogue e, int cols) {
+  constexpr int kNr = 16;
+  __m256 out[MR][NV];
+  for (int r = 0; r < MR; ++r) {
+    const __m256 sx = _mm256_castsi256_ps(_mm256_set1_epi32(static_cast<int>(x[r * ldx])));
+    for (int v = 0; v < NV; ++v) {
+      const __m256 s = _mm256_mul_ps(sx, _mm256_load_ps(panel + kNr + 8 * v));
+      const __m256 p = i8_no_contract(_mm256_mul_ps(_mm256_cvtepi32_ps(acc[r][v]), s));
+      out[r][v] = _mm256_add_ps(p, _mm256_load_ps(panel + 8 * v));
+    }
+  }
+  store_tile<MR, NV>(out, y, ldy, e, cols);
+}
+
+// −128·colsum: the start of a vpdpbusd sum over uint8 q_x + 128, so that it ends at
+// Σ q_x·q_w (gemm.h).
+inline __m256i u8_offset(const float* panel, int v) {
+  const __m256i sum = _mm256_load_si256(reinterpret_cast<const __m256i*>(panel + 2 * 16 + 8 * v));
+  return _mm256_sub_epi32(_mm256_setzero_si256(), _mm256_slli_epi32(sum, 7));
+}
+
+// SPEC §11 quantization of rows of x into gemm.h's I8Form F, 8 floats at a time: the
+// absolute maximum (exact in any order), then rne by vcvtps2dq (the default rounding,
+// nearest even, as std::nearbyint) and the clamp; bit for bit i8_quantize_rows_ref.
+template <I8Form F>
+void quantize_rows(const float* x, int rows, int64_t ldx, int K, uint32_t* dst) {
+  const int groups = (K + 3) / 4, words = i8_row_words(K, F);
+  const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7FFFFFFF));
+  const __m256i lo = _mm256_set1_epi32(-127), hi = _mm256_set1_epi32(127), off = _mm256_set1_epi32(128);
+  // kS16: int16 q0..q7 to (q0, q2, q1, q3, q4, q6, q5, q7)
+  const __m128i s16 = _mm_setr_epi8(0, 1, 4, 5, 2, 3, 6, 7, 8, 9, 12, 13, 10, 11, 14, 15);
+  for (int r = 0; r < rows; ++r, x += ldx, dst += words) {
+    __m256 m = _mm256_setzero_ps();
+    for (int k = 0; k < K; k += 8)
+      m = _mm256_max_ps(m, _mm256_and_ps(_mm256_maskload_ps(x + k, lane_mask(K - k)), abs_mask));
+    __m128 m4 = _mm_max_ps(_mm256_castps256_ps128(m), _mm256_extractf128_ps(m, 1));
+    m4 = _mm_max_ps(m4, _mm_movehl_ps(m4, m4));
+    m4 = _mm_max_ss(m4, _mm_shuffle_ps(m4, m4, 1));
+    const float a = _mm_cvtss_f32(m4);
+    const float scale = a == 0.f ? 0.f : a / 127.f, inv = a == 0.f ? 0.f : 127.f / a;  // inv 0: every q is 0
+    dst[0] = std::bit_cast<uint32_t>(scale);
+    auto* out = reinterpret_cast<char*>(dst + 1);
+    const __m256 iv = _mm256_set1_ps(inv);
+    for (int k = 0; k < 4 * groups; k += 8) {  // past K: loaded as 0, so q = 0
+      __m256i q = _mm256_cvtps_epi32(_mm256_mul_ps(_mm256_maskload_ps(x + k, lane_mask(K - k)), iv));
+      q = _mm256_min_epi32(_mm256_max_epi32(q, lo), hi);
+      if constexpr (F == I8Form::kU8) q = _mm256_add_epi32(q, off);
+      const __m128i q16 = _mm_packs_epi32(_mm256_castsi256_si128(q), _mm256_extracti128_si256(q, 1));
+      const bool two = 4 * groups - k >= 8;  // two groups left, or one
+      if constexpr (F == I8Form::kS16) {
+        const __m128i t = _mm_shuffle_epi8(q16, s16);
+        if (two)
+          _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 2 * k), t);
+        else
+          _mm_storel_epi64(reinterpret_cast<__m128i*>(out + 2 * k), t);
+      } else {
+        const __m128i b = F == I8Form::kU8 ? _mm_packus_epi16(q16, q16) : _mm_packs_epi16(q16, q16);
+        if (two)
+          _mm_storel_epi64(reinterpret_cast<__m128i*>(out + k), b);
+        else
+          _mm_storeu_si32(out + k, b);
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace imutext::avx2

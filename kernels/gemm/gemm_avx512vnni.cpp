@@ -1,0 +1,107 @@
+// int8 GEMM on AVX512-VNNI: vpdpbusd multiplies 64 uint8 by 64 int8 and adds each four
+// products into one of 16 int32 lanes, so one instruction is 64 multiply-adds on a
+// quarter of the float32 weight bytes. gemm.h's int8 panels hold four k steps of a
+// column in a 32-bit word, the operand vpdpbusd wants; x comes quantized per row as
+// uint8 q_x + 128 (I8Form::kU8; vpdpbusd has no signed-by-signed form), and every sum
+// starts at −128·colsum to take the offset back, exactly. The tile is the f32 one's
+// (MR×32, two zmm per row, 24 accumulators for MR = 12): per group two weight loads,
+// per row one broadcast of x's word (a {1to16} memory operand) and two vpdpbusd.
+// Then SPEC §11's dequantization, bias and the shared AVX-512 epilogue. Compiled with
+// -mavx512vnni on top of the AVX-512 flags; entered only when
+// has_ext(CpuExt::kAvx512Vnni) (GemmVariant::supported).
+// clang-format off
+#include "kernels/common/avx512_unit.h"  // first: its pragmas cover the whole unit
+// clang-format on
+#include <immintrin.h>
+
+#include <bit>
+
+#include "kernels/gemm/gemm.h"
+#include "kernels/gemm/gemm_avx512_tile.h"
+#include "kernels/gemm/gemm_driver.h"
+
+namespace imutext {
+namespace {
+
+constexpr int kNr = 32;
+// Software prefetch distance in words, 8 KB ahead, as the f32 and bf16 tiles (a panel
+// row of int8 groups is 128 bytes too: two lines).
+constexpr int kPrefetch = 2048;
+
+template <int MR, int NV, bool PF>
+struct VnniTile {
+  static void run(int groups, const uint32_t* __restrict x, int64_t ldx, const float* __restrict panel,
+                  float* __restrict y, int64_t ldy, Epilogue e, int cols) {
+    __m512i acc[MR][NV];
+    for (int v = 0; v < NV; ++v) {
+      const __m512i sum = _mm512_load_si512(panel + 2 * kNr + 16 * v);
+      const __m512i start = _mm512_sub_epi32(_mm512_setzero_si512(), _mm512_slli_epi32(sum, 7));
+      for (int r = 0; r < MR; ++r) acc[r][v] = start;
+    }
+    const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + detail::kGemmI8Head * kNr);
+#pragma GCC unroll 2
+    for (int g = 0; g < groups; ++g) {
+      if constexpr (PF) avx512::prefetch_panel_row(w + g * kNr, kPrefetch);
+      __m512i wv[NV];
+      for (int v = 0; v < NV; ++v) wv[v] = _mm512_load_si512(w + g * kNr + 16 * v);
+      for (int r = 0; r < MR; ++r) {
+        const __m512i xb = _mm512_set1_epi32(static_cast<int>(x[r * ldx + 1 + g]));
+        for (int v = 0; v < NV; ++v) acc[r][v] = _mm512_dpbusd_epi32(acc[r][v], xb, wv[v]);
+      }
+    }
+    // y = float(acc)·(s_x·s_w), rounded, + bias (SPEC §11), then the epilogue
+    __m512 out[1][MR][NV];
+#pragma GCC unroll 12
+    for (int r = 0; r < MR; ++r) {
+      const __m512 sx = _mm512_castsi512_ps(_mm512_set1_epi32(static_cast<int>(x[r * ldx])));
+#pragma GCC unroll 2
+      for (int v = 0; v < NV; ++v) {
+        const __m512 s = _mm512_mul_ps(sx, _mm512_load_ps(panel + kNr + 16 * v));
+        const __m512 p = i8_no_contract(_mm512_mul_ps(_mm512_cvtepi32_ps(acc[r][v]), s));
+        out[0][r][v] = _mm512_add_ps(p, _mm512_load_ps(panel + 16 * v));
+      }
+    }
+    avx512::store_acc(out, y, ldy, e, cols);
+  }
+};
+
+// SPEC §11 quantization of rows of x into I8Form F (kU8 or kS8), 16 floats at a time:
+// the absolute maximum (exact in any order), then rne by vcvtps2dq (the default
+// rounding, nearest even, as std::nearbyint), the clamp and vpmovdb; bit for bit
+// i8_quantize_rows_ref.
+template <I8Form F>
+void quantize_rows(const float* x, int rows, int64_t ldx, int K, uint32_t* dst) {
+  static_assert(F != I8Form::kS16, "the int16 form is AVX2's");
+  const int bytes = 4 * ((K + 3) / 4), words = i8_row_words(K, F);
+  const __m512i lo = _mm512_set1_epi32(-127), hi = _mm512_set1_epi32(127), off = _mm512_set1_epi32(128);
+  for (int r = 0; r < rows; ++r, x += ldx, dst += words) {
+    __m512 m = _mm512_setzero_ps();
+    for (int k = 0; k < K; k += 16)
+      m = _mm512_max_ps(m, _mm512_abs_ps(_mm512_maskz_loadu_ps(avx512::lanes(K - k), x + k)));
+    const float a = _mm512_reduce_max_ps(m);
+    const float scale = a == 0.f ? 0.f : a / 127.f, inv = a == 0.f ? 0.f : 127.f / a;  // inv 0: every q is 0
+    dst[0] = std::bit_cast<uint32_t>(scale);
+    auto* out = reinterpret_cast<char*>(dst + 1);
+    const __m512 iv = _mm512_set1_ps(inv);
+    for (int k = 0; k < bytes; k += 16) {  // past K: loaded as 0, so q = 0
+      __m512i q = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_maskz_loadu_ps(avx512::lanes(K - k), x + k), iv));
+      q = _mm512_min_epi32(_mm512_max_epi32(q, lo), hi);
+      if constexpr (F == I8Form::kU8) q = _mm512_add_epi32(q, off);
+      _mm_mask_storeu_epi8(out + k, avx512::lanes(bytes - k), _mm512_cvtepi32_epi8(q));
+    }
+  }
+}
+
+constexpr GemmVariant kVariants[] = {
+    {"i8-gemm-12x32-avx512vnni", GemmIsa::kAvx512, 12, kNr,
+     detail::gemm_panels_i8<VnniTile, 12, kNr, true, quantize_rows<I8Form::kU8>, I8Form::kU8>, true, GemmType::kInt8,
+     CpuExt::kAvx512Vnni, quantize_rows<I8Form::kU8>, I8Form::kU8},
+};
+
+}  // namespace
+
+namespace detail {
+std::span<const GemmVariant> gemm_variants_avx512vnni() { return kVariants; }
+}  // namespace detail
+
+}  // namespace imutext
