@@ -3,8 +3,9 @@
 # for aarch64-linux-gnu (cmake/aarch64-linux-gnu.cmake, GoogleTest from Debian's
 # /usr/src/googletest) into build-arm64/, runs a subset of the suite under qemu-aarch64,
 # and prints the static profile of the NEON GEMM micro-kernels (tools/neon_report.py;
-# qemu gives no meaningful timings). The subset: every NEON variant's kernel tests (f32
-# and bf16), the variant tables, the tiny and base online goldens at 1 and 2 threads
+# qemu gives no meaningful timings). The subset: every NEON variant's kernel tests (f32,
+# bf16 and int8: the sdot variant and the plain-NEON one, HWCAP_ASIMDDP being set by
+# qemu's default -cpu max), the variant tables, the tiny and base online goldens at 1 and 2 threads
 # (session and every traced tensor), the tiny offline golden, the bf16 goldens and
 # plans on neon, and 1 vs 2 threads bit-identical. Each
 # pattern states how many tests it must match (tools/gtest_filter.sh), and a skipped
@@ -38,6 +39,7 @@ chmod +x "$RUN"
 TESTS=(
   '*neon*>=64'  # every NEON variant of each family (TEST_P), SessionGolden, PlanIsa, Bf16Golden on neon
   '*bf16_gemm_4x16_neon*>=11'  # the NEON bf16 GEMM's kernel tests (9 Gemm.*, 2 Bf16Gemm.*)
+  '*i8_gemm_4x16_neondot*>=13' '*i8_gemm_2x16_neon*>=13'  # the NEON int8 GEMMs (10 Gemm.*, 3 I8Gemm.*)
   'All/Bf16Golden.*/tiny_*_neon>=6' 'All/Bf16Golden.*/base_online_t2_neon>=1'  # bf16 goldens (5e-3)
   'Bf16Plan.*>=3'  # bf16 plans on scalar and neon, 1 vs 2 threads, the errors
   'GemmTable.*>=3' 'SoftmaxTable.*>=1'
@@ -50,6 +52,8 @@ TESTS=(
 # the 1-thread base online bf16 golden (the 2-thread one runs the same kernels).
 EXCLUDE='-All/SessionGolden.*/base_offline_*:All/SessionGolden.*/base_online_stress_*'
 EXCLUDE+=':All/Bf16Golden.*/base_online_t1_neon'
+# The plain-NEON int8 GEMM is not what neon runs where the core has sdot (qemu's has).
+EXCLUDE+=':All/Gemm.DispatchRunsDefaultVariant/i8_gemm_2x16_neon'
 filter=$(bash "$ROOT/tools/gtest_filter.sh" "$RUN" "${TESTS[@]}")
 echo "== tests under qemu-aarch64"
 log="$BUILD/arm64_tests.log"

@@ -7,7 +7,9 @@ kernels/gemm/gemm_neon.cpp (rows x columns, with or without prefetch) it finds t
 K loop (the backward branch whose body holds the most fmla), and prints per loop
 iteration: k steps, FMAs (fmla .4s = 4), loads and bytes loaded, FMAs per loaded byte,
 stack accesses (spills) and the instruction mix; the bf16 tiles (WidenTile: k steps
-counted singly, two per pair step) likewise. It also prints the instruction mix of
+counted singly, two per pair step) likewise, and the int8 ones (MullTile in
+gemm_neon.cpp: smull/smull2 = 8 multiply-adds, counted as FMAs; DotTile in
+gemm_neondot.cpp: sdot .4s = 16; k steps counted singly, four per group). It also prints the instruction mix of
 every NEON unit of the other families. Exit 1 when a full-width tile's K loop touches
 the stack (a spill: the register budget of gemm_neon.cpp's header is broken) or holds
 fewer fmla than one k step needs.
@@ -57,14 +59,22 @@ def load_bytes(op, args):
     return 0
 
 
+MAC_OPS = ("fmla", "sdot", "smull", "smull2")
+
+
 def fmas(op, args):
+    """Multiply-adds of one instruction (fmla by lanes; sdot 4 per lane; smull 8)."""
+    if op == "sdot":
+        return 16 if ".4s" in args.split(",")[0] else 8
+    if op in ("smull", "smull2"):
+        return 8
     if op != "fmla":
         return 0
     return 4 if ".4s" in args.split(",")[0] else 2 if ".2s" in args.split(",")[0] else 1
 
 
 def k_loop(insns):
-    """The backward branch range [target, branch] with the most fmla."""
+    """The backward branch range [target, branch] with the most multiply-add instructions."""
     best = None
     for i, (addr, op, args) in enumerate(insns):
         if not (op.startswith("b.") or op in ("b", "cbnz", "cbz", "tbnz", "tbz")):
@@ -74,7 +84,7 @@ def k_loop(insns):
             continue
         target = int(m.group(1), 16)
         body = [x for x in insns[: i + 1] if x[0] >= target]
-        n = sum(1 for _, o, _ in body if o == "fmla")
+        n = sum(1 for _, o, _ in body if o in MAC_OPS)
         if best is None or n > best[0]:
             best = (n, body)
     return best[1] if best else []
@@ -84,16 +94,16 @@ def report_gemm(funcs):
     tiles = {}
     for name, insns in funcs.items():
         m = TILE.search(name)
-        if not m or not any(op == "fmla" for _, op, _ in insns):
+        if not m or not any(op in MAC_OPS for _, op, _ in insns):
             continue  # Tile::run that only jumps to tile<>
-        kind = "bf16" if m.group(1) == "Widen" else "f32"
+        kind = {"Widen": "bf16", "Mull": "i8", "Dot": "i8d"}.get(m.group(1), "f32")
         key = (kind, int(m.group(2)), int(m.group(3)), m.group(4) == "true")
         if key not in tiles or len(insns) > len(tiles[key]):
             tiles[key] = insns
     if not tiles:
         sys.exit("neon_report: no GEMM tiles found in the disassembly")
-    print("NEON GEMM micro-kernels (kernels/gemm/gemm_neon.cpp), K loop per iteration:")
-    print(f"{'type':>4} {'tile':>10} {'pf':>3} {'k/it':>4} {'insns':>5} {'fmla':>4} {'FMAs':>5} {'loads':>5} "
+    print("NEON GEMM micro-kernels (kernels/gemm/gemm_neon*.cpp), K loop per iteration:")
+    print(f"{'type':>4} {'tile':>10} {'pf':>3} {'k/it':>4} {'insns':>5} {'MACi':>4} {'FMAs':>5} {'loads':>5} "
           f"{'bytes':>5} {'FMA/B':>5} {'spill':>5}  mix")
     bad = []
     rows_max = {kind: max(r for k, r, _, _ in tiles if k == kind) for kind, _, _, _ in tiles}
@@ -107,8 +117,9 @@ def report_gemm(funcs):
         per_k = rows * 8 * nv  # FMAs of one k step
         ks = f // per_k if per_k else 0
         ratio = f / nbytes if nbytes else 0.0
+        mac = sum(1 for _, op, _ in body if op in MAC_OPS)
         mix_s = " ".join(f"{op}:{n}" for op, n in mix.most_common())
-        print(f"{kind:>4} {rows:>5}x{8 * nv:<4} {'y' if pf else 'n':>3} {ks:>4} {len(body):>5} {mix['fmla']:>4} {f:>5} "
+        print(f"{kind:>4} {rows:>5}x{8 * nv:<4} {'y' if pf else 'n':>3} {ks:>4} {len(body):>5} {mac:>4} {f:>5} "
               f"{len(loads):>5} {nbytes:>5} {ratio:>5.2f} {spills:>5}  {mix_s}")
         if rows == rows_max[kind] and (spills or ks < 1):
             bad.append(f"{kind} {rows}x{8 * nv} pf={pf}: {spills} stack accesses, {ks} k steps in the K loop")
@@ -133,11 +144,14 @@ def main():
     ap.add_argument("build", type=pathlib.Path)
     ap.add_argument("--objdump", default="aarch64-linux-gnu-objdump")
     a = ap.parse_args()
-    objs = sorted(a.build.glob("CMakeFiles/imutext.dir/kernels/*/*_neon.cpp.o"))
-    gemm = [o for o in objs if o.name == "gemm_neon.cpp.o"]
-    if not gemm:
+    objs = sorted(a.build.glob("CMakeFiles/imutext.dir/kernels/*/*_neon*.cpp.o"))
+    gemm = [o for o in objs if o.name in ("gemm_neon.cpp.o", "gemm_neondot.cpp.o")]
+    if not any(o.name == "gemm_neon.cpp.o" for o in gemm):
         sys.exit(f"neon_report: no gemm_neon.cpp.o under {a.build} (cross-build first: tools/arm64.sh)")
-    bad = report_gemm(disassemble(a.objdump, gemm[0]))
+    funcs = {}
+    for o in gemm:
+        funcs.update(disassemble(a.objdump, o))
+    bad = report_gemm(funcs)
     report_mix([o for o in objs if o not in gemm], a.objdump)
     if bad:
         print("\nneon_report: FAILED\n  " + "\n  ".join(bad))

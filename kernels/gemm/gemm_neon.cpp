@@ -219,21 +219,22 @@ void round_rows(const float* x, int rows, int64_t ldx, int K, float* dst) {
 
 // int8 on baseline NEON (no sdot before ARMv8.2's dotprod): per group of four k steps
 // (gemm.h: a 32-bit word per column), a q register of weights holds 4 columns × 4 k
-// steps; smull / smull2 by x's group word repeated (vdupq) give the 16 int16 products
-// (|q|² ≤ 16129: exact), and sadalp adds adjacent pairs into int32 lanes (column c,
-// k steps 0+1) and (c, 2+3). Each column's two lanes are summed once, after the K loop
-// (vpaddq): integer sums, so the order changes nothing. Registers: MR·8 accumulators
-// (16 columns × 2 lanes / 4) + 4 weights + MR x + 2 products: 24 of 32 at MR = 2, where
-// 3 rows would need 33.
+// steps; smull / smull2 by x's group word repeated (ld1r) give the 16 int16 products
+// (|q|² ≤ 16129), addp adds adjacent pairs in int16 (≤ 2·16129 = 32258 < 32767: never
+// saturates), giving (column, k steps 0+1) and (column, 2+3) for the 4 columns, and
+// sadalp adds those pairs into one int32 lane per column: one accumulator per 4
+// columns, as in the sdot tile. Registers: MR·4 accumulators + 4 weights + MR x words +
+// the products GCC issues ahead of their addp (it hoists every smull of a group: 2·4·MR),
+// which fit 32 at MR = 2 (a 2×16 tile of two accumulators per 4 columns spilled one).
 template <int MR, int NV, bool PF>
 struct MullTile {
   static void run(int groups, const uint32_t* __restrict x, int64_t ldx, const float* __restrict panel,
                   float* __restrict y, int64_t ldy, Epilogue e, int cols) {
     constexpr int Q = 2 * NV;  // q registers of weights (4 columns each) per group
-    int32x4_t acc[MR][2 * Q];
+    int32x4_t acc[MR][Q];
     IMUTEXT_UNROLL
     for (int r = 0; r < MR; ++r) IMUTEXT_UNROLL
-    for (int q = 0; q < 2 * Q; ++q) acc[r][q] = vdupq_n_s32(0);
+    for (int q = 0; q < Q; ++q) acc[r][q] = vdupq_n_s32(0);
     const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + detail::kGemmI8Head * kNr);
     for (int g = 0; g < groups; ++g, w += kNr) {
       if constexpr (PF) __builtin_prefetch(w + kPrefetch, 0, 3);
@@ -245,16 +246,12 @@ struct MullTile {
         const int8x16_t xq = vreinterpretq_s8_u32(vld1q_dup_u32(x + r * ldx + 1 + g));
         IMUTEXT_UNROLL
         for (int q = 0; q < Q; ++q) {
-          acc[r][2 * q] = vpadalq_s16(acc[r][2 * q], vmull_s8(vget_low_s8(wv[q]), vget_low_s8(xq)));
-          acc[r][2 * q + 1] = vpadalq_s16(acc[r][2 * q + 1], vmull_high_s8(wv[q], xq));
+          const int16x8_t lo = vmull_s8(vget_low_s8(wv[q]), vget_low_s8(xq)), hi = vmull_high_s8(wv[q], xq);
+          acc[r][q] = vpadalq_s16(acc[r][q], vpaddq_s16(lo, hi));
         }
       }
     }
-    int32x4_t sums[MR][Q];
-    IMUTEXT_UNROLL
-    for (int r = 0; r < MR; ++r) IMUTEXT_UNROLL
-    for (int q = 0; q < Q; ++q) sums[r][q] = vpaddq_s32(acc[r][2 * q], acc[r][2 * q + 1]);
-    neon::store_i8<MR, NV>(sums, x, ldx, panel, y, ldy, e, cols);
+    neon::store_i8<MR, NV>(acc, x, ldx, panel, y, ldy, e, cols);
   }
 };
 
