@@ -2,10 +2,12 @@
 // variant of gemm_variants(), on weights packed once), oneDNN's matmul primitive on
 // weights reordered once into its preferred layout (format_tag::any), XNNPACK's
 // fully_connected_nc_f32 operator (weights packed once, at its creation), and Eigen.
-// fp32 and bf16 (ours: the bf16-gemm variants; oneDNN: "onednn-bf16"), bias included (kBias epilogue; ours also with
-// the fused GELU, ".../gelu"), single thread; ".../cold" is ours (and XNNPACK) with the weights out of cache, as in
-// the graph.
-// Counters: GFLOPs = 2·M·N·K / time, pct_peak = that as a share of the measured FMA peak (bench/machine.h).
+// fp32, bf16 (ours: the bf16-gemm variants; oneDNN: "onednn-bf16") and int8 (ours: the i8-gemm variants, which
+// quantize x inside every call; ".../quantize" times that quantization alone; oneDNN: "onednn-i8", handed x already
+// quantized), bias included (kBias epilogue; ours also with the fused GELU, ".../gelu"), single thread; ".../cold" is
+// ours (and XNNPACK) with the weights out of cache, as in the graph.
+// Counters: GFLOPs = 2·M·N·K / time (GOPs for int8), pct_peak = that as a share of the measured FMA peak, the
+// vdpbf16ps peak (bf16 on AVX512-BF16) or the vpdpbusd peak (int8) (bench/machine.h).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -68,15 +70,24 @@ double weight_bandwidth(size_t weight_bytes, Weights w) {
 }
 
 // pct_peak: of the float32 FMA peak, or for bf16 of the vdpbf16ps peak where the CPU
-// has one (the widening bf16 variant runs float32 FMAs: its peak is the FMA one).
+// has one (the widening bf16 variant runs float32 FMAs: its peak is the FMA one), or
+// for int8 of the vpdpbusd peak (every int8 variant, so that the AVX2 one without VNNI
+// shows what it leaves on the table), with the counter named GOPs.
 // pct_roofline (when the packed weight bytes are given): of the shape's roofline
 // bound, FLOPs at that peak or weights at their level's bandwidth plus activations
 // (x in, y out) at the L2's, whichever takes longer (bench/machine.h).
-void set_counters(benchmark::State& st, const Shape& s, bool bf16_dot = false, size_t weight_bytes = 0,
+enum class Peak { kFma, kBf16Dot, kI8Dot };
+Peak peak_of(const GemmVariant& v) {
+  if (v.type == GemmType::kInt8 && peak_i8_gops() > 0) return Peak::kI8Dot;
+  return v.needs == CpuExt::kAvx512Bf16 ? Peak::kBf16Dot : Peak::kFma;
+}
+void set_counters(benchmark::State& st, const Shape& s, Peak kind = Peak::kFma, size_t weight_bytes = 0,
                   Weights where = Weights::kHot) {
   const double gflop = 2.0 * s.M * s.N * s.K / 1e9 * static_cast<double>(st.iterations());
-  st.counters["GFLOPs"] = benchmark::Counter(gflop, benchmark::Counter::kIsRate);
-  const double peak = bf16_dot ? peak_bf16_gflops() : peak_gflops();
+  st.counters[kind == Peak::kI8Dot ? "GOPs" : "GFLOPs"] = benchmark::Counter(gflop, benchmark::Counter::kIsRate);
+  const double peak = kind == Peak::kBf16Dot ? peak_bf16_gflops()
+                      : kind == Peak::kI8Dot ? peak_i8_gops()
+                                             : peak_gflops();
   st.counters["pct_peak"] = benchmark::Counter(gflop * 100.0 / peak, benchmark::Counter::kIsRate);
   if (weight_bytes == 0) return;
   const double act = 4.0 * (static_cast<double>(s.M) * s.K + static_cast<double>(s.M) * s.N);
@@ -100,7 +111,7 @@ void bm_ours(benchmark::State& st, Shape s, GemmVariant v, Epilogue e) {
     benchmark::DoNotOptimize(y.get());
     benchmark::ClobberMemory();
   }
-  set_counters(st, s, v.needs == CpuExt::kAvx512Bf16, gemm_packed_floats(s.N, s.K, v.isa, v.type) * sizeof(float));
+  set_counters(st, s, peak_of(v), gemm_packed_floats(s.N, s.K, v.isa, v.type) * sizeof(float));
 }
 
 // A default variant with the weights cold, as in the graph, where a window streams
@@ -124,7 +135,22 @@ void bm_ours_cold(benchmark::State& st, Shape s, GemmVariant v) {
     benchmark::DoNotOptimize(y.get());
     benchmark::ClobberMemory();
   }
-  set_counters(st, s, v.needs == CpuExt::kAvx512Bf16, floats * sizeof(float), Weights::kCold);
+  set_counters(st, s, peak_of(v), floats * sizeof(float), Weights::kCold);
+}
+
+// An int8 variant's activation quantization alone (SPEC §11 per row of x: absolute
+// maximum, scale, rne, clamp, into the variant's form), the part of every int8 call
+// that a fusion into LayerNorm would take out. Counter GBs: the float rows read.
+void bm_quantize(benchmark::State& st, Shape s, GemmVariant v) {
+  const auto xs = rnd(static_cast<size_t>(s.M) * s.K, 3);
+  std::vector<uint32_t> q(static_cast<size_t>(s.M) * i8_row_words(s.K, v.form));
+  for (auto _ : st) {
+    v.quantize(xs.data(), s.M, s.K, s.K, q.data());
+    benchmark::DoNotOptimize(q.data());
+    benchmark::ClobberMemory();
+  }
+  st.counters["GBs"] =
+      benchmark::Counter(4.0 * s.M * s.K * static_cast<double>(st.iterations()) / 1e9, benchmark::Counter::kIsRate);
 }
 
 // bf16: oneDNN's bf16 matmul (bf16 source and weights, float32 bias and output). Its
@@ -164,7 +190,76 @@ void bm_onednn(benchmark::State& st, Shape s, bool bf16, bool convert_src) {
     strm.wait();
     benchmark::ClobberMemory();
   }
-  set_counters(st, s, bf16 && peak_bf16_gflops() > 0);
+  set_counters(st, s, bf16 && peak_bf16_gflops() > 0 ? Peak::kBf16Dot : Peak::kFma);
+}
+
+// int8: oneDNN's int8 matmul (oneDNN 2.6) on the same quantized numbers as ours: src
+// uint8 q_x + 128 with a zero point of 128 (so it multiplies q_x, as vpdpbusd with our
+// compensation does), weights int8 q_w reordered once into its layout, float32 bias and
+// output, the dequantization as output scales per column. oneDNN's matmul has no scale
+// per source row (its source scale is one per tensor), so the scales are s_x of row 0
+// times s_w[n]: the same work up to one multiply an output, not the same numbers in other
+// rows. Its source is handed over quantized (outside the loop), while ours quantizes x
+// inside every call: the comparison favours oneDNN by ".../quantize". An untimed run
+// checks row 0 against gemm_ref (tolerance 1e-5 relative), so a misread layout cannot
+// pass.
+void bm_onednn_i8(benchmark::State& st, Shape s) {
+  using namespace dnnl;
+  using dt = memory::data_type;
+  using tag = memory::format_tag;
+  static engine eng(engine::kind::cpu, 0);
+  stream strm(eng);
+  const memory::dim M = s.M, N = s.N, K = s.K;
+  const auto w = rnd(static_cast<size_t>(N) * K, 1), b = rnd(N, 2), x = rnd(static_cast<size_t>(M) * K, 3);
+  // SPEC §11 quantization by the reference, both sides
+  std::vector<int8_t> qw(static_cast<size_t>(N) * K), qx(static_cast<size_t>(M) * K);
+  std::vector<float> sw(N), sx(M);
+  for (int n = 0; n < N; ++n) sw[n] = i8_quantize_ref(w.data() + static_cast<size_t>(n) * K, K, &qw[size_t(n) * K]);
+  for (int m = 0; m < M; ++m) sx[m] = i8_quantize_ref(x.data() + static_cast<size_t>(m) * K, K, &qx[size_t(m) * K]);
+  std::vector<uint8_t> ux(qx.size());
+  for (size_t i = 0; i < qx.size(); ++i) ux[i] = static_cast<uint8_t>(qx[i] + 128);
+  std::vector<float> scales(N);
+  for (int n = 0; n < N; ++n) scales[n] = sx[0] * sw[n];
+  primitive_attr attr;
+  attr.set_output_scales(1 << 1, scales);  // per column of dst [M, N]
+  attr.set_zero_points(DNNL_ARG_SRC, 0, {128});
+  const memory::desc src_md({M, K}, dt::u8, tag::ab), dst_md({M, N}, dt::f32, tag::ab);
+  const memory::desc bias_md({1, N}, dt::f32, tag::ab), w_any({K, N}, dt::s8, tag::any);
+  const matmul::primitive_desc pd(matmul::desc(src_md, w_any, bias_md, dst_md), attr, eng);
+  static bool said = false;
+  if (!said) std::fprintf(stderr, "onednn-i8 implementation: %s\n", pd.impl_info_str()), said = true;
+  const matmul prim(pd);
+  std::vector<float> y(static_cast<size_t>(M) * N);
+  // nn.Linear's W [N,K] row-major is the [K,N] matrix with strides {1,K}: tag::ba.
+  memory w_user({{K, N}, dt::s8, tag::ba}, eng, qw.data()), w_packed(pd.weights_desc(), eng);
+  reorder(w_user, w_packed).execute(strm, w_user, w_packed);
+  // oneDNN 2.6 adds the bias before the output scales (dst = scale·(acc + bias)): hand it
+  // the bias in accumulator units, so that the output is SPEC's float(acc)·s + b
+  std::vector<float> acc_bias(N);
+  for (int n = 0; n < N; ++n) acc_bias[n] = scales[n] != 0.f ? b[n] / scales[n] : 0.f;
+  memory src(src_md, eng, ux.data()), dst(dst_md, eng, y.data()), bias(bias_md, eng, acc_bias.data());
+  const std::unordered_map<int, memory> args = {
+      {DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, w_packed}, {DNNL_ARG_BIAS, bias}, {DNNL_ARG_DST, dst}};
+  prim.execute(strm, args);
+  strm.wait();
+  std::vector<float> ours(static_cast<size_t>(M) * N);
+  GemmArgs a;
+  a.M = s.M, a.N = s.N, a.K = s.K, a.x = x.data(), a.ldx = s.K, a.w = w.data(), a.bias = b.data(), a.y = ours.data();
+  a.ldy = s.N, a.type = GemmType::kInt8;
+  gemm_ref(a);
+  for (int n = 0; n < s.N; ++n)
+    if (std::abs(y[n] - ours[n]) > 1e-5 * (1 + std::abs(ours[n]))) {
+      const std::string e = "oneDNN's int8 output differs from SPEC §11 in row 0 at n=" + std::to_string(n) + ": " +
+                            std::to_string(y[n]) + " vs " + std::to_string(ours[n]) + " (bias " + std::to_string(b[n]) +
+                            ")";
+      return st.SkipWithError(e.c_str());
+    }
+  for (auto _ : st) {
+    prim.execute(strm, args);
+    strm.wait();
+    benchmark::ClobberMemory();
+  }
+  set_counters(st, s, peak_i8_gops() > 0 ? Peak::kI8Dot : Peak::kFma);
 }
 
 // XNNPACK's fully-connected operator (float32, the 2022 API of Debian 12's
@@ -243,13 +338,16 @@ const bool kRegistered = [] {
       // the fused GELU epilogue (the model's fc1 shapes), timed like the plain one
       benchmark::RegisterBenchmark((base + std::string(v.name) + "/gelu").c_str(), bm_ours, s, v, Epilogue::kBiasGelu);
       // cold: what a compiled model runs, per SIMD ISA and type (AVX2's bf16 vs f32 is
-      // the weight-bytes question)
-      if (v.isa != Isa::kScalar && &v == &gemm_variant(v.isa, v.type))
+      // the weight-bytes question), and every SIMD int8 variant
+      const bool i8 = v.type == GemmType::kInt8;
+      if (v.isa != Isa::kScalar && (i8 || &v == &gemm_variant(v.isa, v.type)))
         benchmark::RegisterBenchmark((base + std::string(v.name) + "/cold").c_str(), bm_ours_cold, s, v);
+      if (i8) benchmark::RegisterBenchmark((base + std::string(v.name) + "/quantize").c_str(), bm_quantize, s, v);
     }
     benchmark::RegisterBenchmark((base + "onednn").c_str(), bm_onednn, s, false, false);
     benchmark::RegisterBenchmark((base + "onednn-bf16").c_str(), bm_onednn, s, true, false);
     benchmark::RegisterBenchmark((base + "onednn-bf16-f32src").c_str(), bm_onednn, s, true, true);
+    benchmark::RegisterBenchmark((base + "onednn-i8").c_str(), bm_onednn_i8, s);
     benchmark::RegisterBenchmark((base + "xnnpack").c_str(), bm_xnnpack, s, false);
     benchmark::RegisterBenchmark((base + "xnnpack/cold").c_str(), bm_xnnpack, s, true);
     benchmark::RegisterBenchmark((base + "eigen-avx2").c_str(), bm_eigen, s, false);

@@ -23,6 +23,10 @@ int main(int argc, char** argv) {
     std::printf("BF16 dot peak (single core, vdpbf16ps): %.1f GFLOP/s\n", bf);
     benchmark::AddCustomContext("bf16_peak_gflops", std::to_string(bf));
   }
+  if (const double i8 = imutext::bench::peak_i8_gops(); i8 > 0) {
+    std::printf("INT8 dot peak (single core, vpdpbusd, %s): %.1f GOP/s\n", imutext::bench::peak_i8_isa(), i8);
+    benchmark::AddCustomContext("i8_peak_gops", std::to_string(i8));
+  }
   // Read bandwidth of one core at working sets that live in L2, in L3 and in DRAM (the
   // cold GEMM benchmarks cycle through 64 MB of weights): the roofline's other roof.
   namespace b = imutext::bench;

@@ -66,6 +66,25 @@ __attribute__((target("avx512f,avx512bf16"), noinline)) float run_bf16(long iter
   _mm512_storeu_ps(f, acc[0]);
   return f[0];
 }
+// 16 chains of vpdpbusd (u8 × s8 into int32): 1·1 per byte, so the sums stay small.
+__attribute__((target("avx512f,avx512vnni"), noinline)) float run_vnni512(long iters) {
+  const __m512i a = _mm512_set1_epi8(1), b = a;
+  __m512i acc[16];
+  for (int i = 0; i < 16; ++i) acc[i] = _mm512_setzero_si512();
+  for (long it = 0; it < iters; ++it)
+    for (int i = 0; i < 16; ++i) acc[i] = _mm512_dpbusd_epi32(acc[i], a, b);
+  for (int i = 1; i < 16; ++i) acc[0] = _mm512_add_epi32(acc[0], acc[i]);
+  return static_cast<float>(_mm_cvtsi128_si32(_mm512_castsi512_si128(acc[0])));
+}
+__attribute__((target("avx2,avxvnni"), noinline)) float run_vnni256(long iters) {
+  const __m256i a = _mm256_set1_epi8(1), b = a;
+  __m256i acc[16];
+  for (int i = 0; i < 16; ++i) acc[i] = _mm256_setzero_si256();
+  for (long it = 0; it < iters; ++it)
+    for (int i = 0; i < 16; ++i) acc[i] = _mm256_dpbusd_avx_epi32(acc[i], a, b);
+  for (int i = 1; i < 16; ++i) acc[0] = _mm256_add_epi32(acc[0], acc[i]);
+  return static_cast<float>(_mm_cvtsi128_si32(_mm256_castsi256_si128(acc[0])));
+}
 #elif defined(__aarch64__)
 __attribute__((noinline)) float run_neon(long iters) {
   const float32x4_t a = vdupq_n_f32(0.999999f), b = vdupq_n_f32(1e-7f);
@@ -153,6 +172,22 @@ double peak_bf16_gflops() {
   static const double peak = 0.0;
 #endif
   return peak;
+}
+
+double peak_i8_gops() {
+#if defined(__x86_64__)
+  static const double peak = has_ext(CpuExt::kAvx512Vnni)
+                                 ? measure(run_vnni512, 16 * 4 * 2.0)  // lanes × 4 × (mul + add)
+                             : has_ext(CpuExt::kAvxVnni) ? measure(run_vnni256, 8 * 4 * 2.0)
+                                                         : 0.0;
+#else
+  static const double peak = 0.0;
+#endif
+  return peak;
+}
+
+const char* peak_i8_isa() {
+  return has_ext(CpuExt::kAvx512Vnni) ? "avx512vnni" : has_ext(CpuExt::kAvxVnni) ? "avxvnni" : "none";
 }
 
 const char* peak_isa() {

@@ -17,6 +17,11 @@ const char* peak_isa();  // "avx512", "avx2" or "neon"
 // bf16 products added into float32), counted like the bf16 GEMM's 2·M·N·K; 0 when the
 // CPU has no AVX512-BF16.
 double peak_bf16_gflops();
+// The int8 dot peak in GOP/s: vpdpbusd chains (64 u8 × s8 multiply-adds per zmm
+// instruction with AVX512-VNNI, 32 per ymm one with AVX-VNNI alone), 2 ops per
+// multiply-add, counted like the int8 GEMM's 2·M·N·K; 0 without either.
+double peak_i8_gops();
+const char* peak_i8_isa();  // "avx512vnni", "avxvnni" or "none"
 
 // GB/s of `threads` threads each reading its own `bytes` buffer again and again
 // (vector loads, summed per thread over thread CPU time: time descheduled does not

@@ -49,20 +49,33 @@ inline void store_tile(const __m256 (&acc)[MR][NV], float* y, int64_t ldy, Epilo
 
 // The int8 tiles' end (SPEC §11): y = float(acc)·(s_x·s_w), rounded, + bias, then the
 // epilogue. s_x is word 0 of each quantized row (gemm.h), s_w and bias head the panel.
+// Out of line, on sums parked on the stack: dequantized in registers next to the K loop,
+// the scales and biases crowded the 16 ymm and GCC stored sums to the stack on every
+// group (seen in the disassembly).
+__attribute__((noinline)) void dequantize(const int32_t* acc, int rows, int nv, const uint32_t* x, int64_t ldx,
+                                          const float* panel, float* y, int64_t ldy, Epilogue e, int cols) {
+  constexpr int kNr = 16;
+  alignas(32) float out[8 * 2 * kNr];  // rows ≤ 8 (the AVX2 int8 tiles' MR) × 16 columns
+  for (int r = 0; r < rows; ++r) {
+    const __m256 sx = _mm256_castsi256_ps(_mm256_set1_epi32(static_cast<int>(x[r * ldx])));
+    for (int v = 0; v < nv; ++v) {
+      const int i = (r * nv + v) * 8;
+      const __m256 s = _mm256_mul_ps(sx, _mm256_load_ps(panel + kNr + 8 * v));
+      const __m256i a = _mm256_load_si256(reinterpret_cast<const __m256i*>(acc + i));
+      const __m256 p = i8_no_contract(_mm256_mul_ps(_mm256_cvtepi32_ps(a), s));
+      _mm256_store_ps(out + i, _mm256_add_ps(p, _mm256_load_ps(panel + 8 * v)));
+    }
+  }
+  epilogue(out, rows, nv, y, ldy, e, cols);
+}
 template <int MR, int NV>
 inline void store_i8(const __m256i (&acc)[MR][NV], const uint32_t* x, int64_t ldx, const float* panel, float* y,
                      int64_t ldy, Epilogue e, int cols) {
-  constexpr int kNr = 16;
-  __m256 out[MR][NV];
-  for (int r = 0; r < MR; ++r) {
-    const __m256 sx = _mm256_castsi256_ps(_mm256_set1_epi32(static_cast<int>(x[r * ldx])));
-    for (int v = 0; v < NV; ++v) {
-      const __m256 s = _mm256_mul_ps(sx, _mm256_load_ps(panel + kNr + 8 * v));
-      const __m256 p = i8_no_contract(_mm256_mul_ps(_mm256_cvtepi32_ps(acc[r][v]), s));
-      out[r][v] = _mm256_add_ps(p, _mm256_load_ps(panel + 8 * v));
-    }
-  }
-  store_tile<MR, NV>(out, y, ldy, e, cols);
+  static_assert(MR <= 8, "dequantize's buffer");
+  alignas(32) int32_t parked[MR][NV][8];
+  for (int r = 0; r < MR; ++r)
+    for (int v = 0; v < NV; ++v) _mm256_store_si256(reinterpret_cast<__m256i*>(parked[r][v]), acc[r][v]);
+  dequantize(&parked[0][0][0], MR, NV, x, ldx, panel, y, ldy, e, cols);
 }
 
 // −128·colsum: the start of a vpdpbusd sum over uint8 q_x + 128, so that it ends at

@@ -18,6 +18,14 @@ namespace {
 constexpr int kNr = 16;
 constexpr int kPrefetch = 512;  // words ahead, 2 KB: as the AVX2 tiles (gemm_avx2.cpp)
 
+// acc + the four u8 × s8 products of each lane. By inline asm: with the intrinsic GCC 12
+// kept copying each sum to another register around its vpdpbusd (and storing them to the
+// stack), as for the zmm form (gemm_avx512vnni.cpp); seen in the disassembly.
+inline __m256i dpbusd(__m256i acc, __m256i u8, __m256i s8) {
+  __asm__("%{vex%} vpdpbusd %2, %1, %0" : "+x"(acc) : "x"(u8), "xm"(s8));
+  return acc;
+}
+
 template <int MR, int NV, bool PF>
 struct VnniTile {
   static void run(int groups, const uint32_t* __restrict x, int64_t ldx, const float* __restrict panel,
@@ -34,7 +42,7 @@ struct VnniTile {
       for (int v = 0; v < NV; ++v) wv[v] = _mm256_castps_si256(_mm256_load_ps(w + 8 * v));
       for (int r = 0; r < MR; ++r) {
         const __m256i xb = _mm256_set1_epi32(static_cast<int>(x[r * ldx + 1 + g]));
-        for (int v = 0; v < NV; ++v) acc[r][v] = _mm256_dpbusd_avx_epi32(acc[r][v], xb, wv[v]);
+        for (int v = 0; v < NV; ++v) acc[r][v] = dpbusd(acc[r][v], xb, wv[v]);
       }
     }
     avx2::store_i8<MR, NV>(acc, x, ldx, panel, y, ldy, e, cols);

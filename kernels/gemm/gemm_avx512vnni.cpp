@@ -28,6 +28,15 @@ constexpr int kNr = 32;
 // row of int8 groups is 128 bytes too: two lines).
 constexpr int kPrefetch = 2048;
 
+// acc + the four u8 × s8 products of each lane. By inline asm: GCC 12 gives the
+// intrinsic's destination the register class of the VEX (AVX-VNNI) form, zmm0–15 only,
+// so 24 accumulators did not fit and it copied and spilled sums on every group (seen in
+// the disassembly); here the destination may be any of zmm0–31.
+inline __m512i dpbusd(__m512i acc, __m512i u8, __m512i s8) {
+  __asm__("vpdpbusd %2, %1, %0" : "+v"(acc) : "v"(u8), "v"(s8));
+  return acc;
+}
+
 template <int MR, int NV, bool PF>
 struct VnniTile {
   static void run(int groups, const uint32_t* __restrict x, int64_t ldx, const float* __restrict panel,
@@ -39,14 +48,13 @@ struct VnniTile {
       for (int r = 0; r < MR; ++r) acc[r][v] = start;
     }
     const auto* __restrict w = reinterpret_cast<const uint32_t*>(panel + detail::kGemmI8Head * kNr);
-#pragma GCC unroll 2
     for (int g = 0; g < groups; ++g) {
       if constexpr (PF) avx512::prefetch_panel_row(w + g * kNr, kPrefetch);
       __m512i wv[NV];
       for (int v = 0; v < NV; ++v) wv[v] = _mm512_load_si512(w + g * kNr + 16 * v);
       for (int r = 0; r < MR; ++r) {
         const __m512i xb = _mm512_set1_epi32(static_cast<int>(x[r * ldx + 1 + g]));
-        for (int v = 0; v < NV; ++v) acc[r][v] = _mm512_dpbusd_epi32(acc[r][v], xb, wv[v]);
+        for (int v = 0; v < NV; ++v) acc[r][v] = dpbusd(acc[r][v], xb, wv[v]);
       }
     }
     // y = float(acc)·(s_x·s_w), rounded, + bias (SPEC §11), then the epilogue
