@@ -80,23 +80,28 @@ struct VnniTile {
 template <I8Form F>
 void quantize_rows(const float* x, int rows, int64_t ldx, int K, uint32_t* dst) {
   static_assert(F != I8Form::kS16, "the int16 form is AVX2's");
-  const int bytes = 4 * ((K + 3) / 4), words = i8_row_words(K, F);
+  const int bytes = 4 * ((K + 3) / 4), words = i8_row_words(K, F), k16 = K / 16 * 16;
   const __m512i lo = _mm512_set1_epi32(-127), hi = _mm512_set1_epi32(127), off = _mm512_set1_epi32(128);
+  const __mmask16 tail = avx512::lanes(K - k16);
+  const auto q8 = [&](__m512 v, __m512 iv) {
+    __m512i q = _mm512_cvtps_epi32(_mm512_mul_ps(v, iv));
+    q = _mm512_min_epi32(_mm512_max_epi32(q, lo), hi);
+    if constexpr (F == I8Form::kU8) q = _mm512_add_epi32(q, off);
+    return _mm512_cvtepi32_epi8(q);
+  };
   for (int r = 0; r < rows; ++r, x += ldx, dst += words) {
-    __m512 m = _mm512_setzero_ps();
-    for (int k = 0; k < K; k += 16)
-      m = _mm512_max_ps(m, _mm512_abs_ps(_mm512_maskz_loadu_ps(avx512::lanes(K - k), x + k)));
+    // whole vectors unmasked, the tail once with a mask (loaded as 0 past K: q = 0)
+    __m512 m = _mm512_abs_ps(_mm512_maskz_loadu_ps(tail, x + k16));
+    for (int k = 0; k < k16; k += 16) m = _mm512_max_ps(m, _mm512_abs_ps(_mm512_loadu_ps(x + k)));
     const float a = _mm512_reduce_max_ps(m);
     const float scale = a == 0.f ? 0.f : a / 127.f, inv = a == 0.f ? 0.f : 127.f / a;  // inv 0: every q is 0
     dst[0] = std::bit_cast<uint32_t>(scale);
     auto* out = reinterpret_cast<char*>(dst + 1);
     const __m512 iv = _mm512_set1_ps(inv);
-    for (int k = 0; k < bytes; k += 16) {  // past K: loaded as 0, so q = 0
-      __m512i q = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_maskz_loadu_ps(avx512::lanes(K - k), x + k), iv));
-      q = _mm512_min_epi32(_mm512_max_epi32(q, lo), hi);
-      if constexpr (F == I8Form::kU8) q = _mm512_add_epi32(q, off);
-      _mm_mask_storeu_epi8(out + k, avx512::lanes(bytes - k), _mm512_cvtepi32_epi8(q));
-    }
+    for (int k = 0; k < k16; k += 16)
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(out + k), q8(_mm512_loadu_ps(x + k), iv));
+    if (k16 < bytes)
+      _mm_mask_storeu_epi8(out + k16, avx512::lanes(bytes - k16), q8(_mm512_maskz_loadu_ps(tail, x + k16), iv));
   }
 }
 
