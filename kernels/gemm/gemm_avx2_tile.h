@@ -96,9 +96,12 @@ void quantize_rows(const float* x, int rows, int64_t ldx, int K, uint32_t* dst) 
   // kS16: int16 q0..q7 to (q0, q2, q1, q3, q4, q6, q5, q7)
   const __m128i s16 = _mm_setr_epi8(0, 1, 4, 5, 2, 3, 6, 7, 8, 9, 12, 13, 10, 11, 14, 15);
   for (int r = 0; r < rows; ++r, x += ldx, dst += words) {
-    __m256 m = _mm256_setzero_ps();
-    for (int k = 0; k < K; k += 8)
-      m = _mm256_max_ps(m, _mm256_and_ps(_mm256_maskload_ps(x + k, lane_mask(K - k)), abs_mask));
+    // whole vectors by plain loads, the tail by a masked one (0 past K: q = 0)
+    const int k8 = K / 8 * 8;
+    const __m256i tail = lane_mask(K - k8);
+    const auto load = [&](int k) { return k < k8 ? _mm256_loadu_ps(x + k) : _mm256_maskload_ps(x + k, tail); };
+    __m256 m = _mm256_and_ps(_mm256_maskload_ps(x + k8, tail), abs_mask);
+    for (int k = 0; k < k8; k += 8) m = _mm256_max_ps(m, _mm256_and_ps(_mm256_loadu_ps(x + k), abs_mask));
     __m128 m4 = _mm_max_ps(_mm256_castps256_ps128(m), _mm256_extractf128_ps(m, 1));
     m4 = _mm_max_ps(m4, _mm_movehl_ps(m4, m4));
     m4 = _mm_max_ss(m4, _mm_shuffle_ps(m4, m4, 1));
@@ -107,8 +110,8 @@ void quantize_rows(const float* x, int rows, int64_t ldx, int K, uint32_t* dst) 
     dst[0] = std::bit_cast<uint32_t>(scale);
     auto* out = reinterpret_cast<char*>(dst + 1);
     const __m256 iv = _mm256_set1_ps(inv);
-    for (int k = 0; k < 4 * groups; k += 8) {  // past K: loaded as 0, so q = 0
-      __m256i q = _mm256_cvtps_epi32(_mm256_mul_ps(_mm256_maskload_ps(x + k, lane_mask(K - k)), iv));
+    for (int k = 0; k < 4 * groups; k += 8) {
+      __m256i q = _mm256_cvtps_epi32(_mm256_mul_ps(load(k), iv));
       q = _mm256_min_epi32(_mm256_max_epi32(q, lo), hi);
       if constexpr (F == I8Form::kU8) q = _mm256_add_epi32(q, off);
       const __m128i q16 = _mm_packs_epi32(_mm256_castsi256_si128(q), _mm256_extracti128_si256(q, 1));
