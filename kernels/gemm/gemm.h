@@ -173,8 +173,10 @@ void gemm(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy
 // tests/test_gemm.cpp, not bit for bit.
 // int8 variants: "i8-gemm-12x32-avx512vnni" (vpdpbusd, u8 x), "i8-gemm-6x16-avx2vnni"
 // (AVX-VNNI's VEX vpdpbusd on ymm), "i8-gemm-4x16-avx2" (vpmaddwd on int16), and
-// "i8-gemm-4x16-neondot" (sdot), "i8-gemm-2x16-neon" (smull + sadalp),
-// "i8-gemm-4x8-scalar". Their int32 sums are exact, so all of them give gemm_ref's bits.
+// "i8-gemm-4x16-neondot" (sdot), "i8-gemm-2x16-neon" (smull, addp, sadalp),
+// "i8-gemm-4x8-scalar". Their int32 sums are exact, so all of them give gemm_ref's bits
+// (with GELU, its vector form's). AVX-512 without AVX512-VNNI has no int8 variant:
+// gemm_variant(kAvx512, kInt8) throws there (a model would run its int8 GEMMs as avx2).
 using GemmFn = void (*)(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin,
                         int n_end);
 
