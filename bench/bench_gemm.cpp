@@ -138,6 +138,25 @@ void bm_ours_cold(benchmark::State& st, Shape s, GemmVariant v) {
   set_counters(st, s, peak_of(v), floats * sizeof(float), Weights::kCold);
 }
 
+// An int8 variant on rows quantized once outside the loop (GemmVariant::run_quantized):
+// the GEMM without its quantization, what oneDNN's int8 row is handed.
+void bm_ours_prequantized(benchmark::State& st, Shape s, GemmVariant v) {
+  const auto w = rnd(static_cast<size_t>(s.N) * s.K, 1), b = rnd(s.N, 2), xs = rnd(static_cast<size_t>(s.M) * s.K, 3);
+  Buf packed = alloc(gemm_packed_floats(s.N, s.K, v.isa, v.type));
+  gemm_pack(w.data(), b.data(), s.N, s.K, v.isa, packed.get(), v.type);
+  const PackedGemm pw = gemm_packed(packed.get(), s.N, s.K, v.isa, v.type);
+  const int ldq = i8_row_words(s.K, v.form);
+  std::vector<uint32_t> q(static_cast<size_t>(s.M) * ldq);
+  v.quantize(xs.data(), s.M, s.K, s.K, q.data());
+  Buf y = alloc(static_cast<size_t>(s.M) * s.N);
+  for (auto _ : st) {
+    v.run_quantized(pw, q.data(), s.M, ldq, y.get(), s.N, Epilogue::kBias, 0, s.N);
+    benchmark::DoNotOptimize(y.get());
+    benchmark::ClobberMemory();
+  }
+  set_counters(st, s, peak_of(v), gemm_packed_floats(s.N, s.K, v.isa, v.type) * sizeof(float));
+}
+
 // An int8 variant's activation quantization alone (SPEC §11 per row of x: absolute
 // maximum, scale, rne, clamp, into the variant's form), the part of every int8 call
 // that a fusion into LayerNorm would take out. Counter GBs: the float rows read.
@@ -343,6 +362,9 @@ const bool kRegistered = [] {
       if (v.isa != Isa::kScalar && (i8 || &v == &gemm_variant(v.isa, v.type)))
         benchmark::RegisterBenchmark((base + std::string(v.name) + "/cold").c_str(), bm_ours_cold, s, v);
       if (i8) benchmark::RegisterBenchmark((base + std::string(v.name) + "/quantize").c_str(), bm_quantize, s, v);
+      if (i8)
+        benchmark::RegisterBenchmark((base + std::string(v.name) + "/prequantized").c_str(), bm_ours_prequantized, s,
+                                     v);
     }
     benchmark::RegisterBenchmark((base + "onednn").c_str(), bm_onednn, s, false, false);
     benchmark::RegisterBenchmark((base + "onednn-bf16").c_str(), bm_onednn, s, true, false);

@@ -165,6 +165,7 @@ TEST(GemmTable, VariantTableIsConsistent) {
     EXPECT_EQ(v.name.ends_with("vnni"), v.needs == CpuExt::kAvx512Vnni || v.needs == CpuExt::kAvxVnni) << v.name;
     EXPECT_EQ(v.name.ends_with("neondot"), v.needs == CpuExt::kNeonDot) << v.name;
     EXPECT_EQ(v.type == GemmType::kInt8, v.quantize != nullptr) << v.name;  // int8 brings its quantizer
+    EXPECT_EQ(v.type == GemmType::kInt8, v.run_quantized != nullptr) << v.name;
     defaults[static_cast<int>(v.isa)][static_cast<int>(v.type)] += v.is_default;
   }
   for (Isa isa : kAllIsas) {
@@ -594,6 +595,29 @@ TEST_P(I8Gemm, RoundingPointsBitExact) {
       a.ldy = N, a.epilogue = e, a.type = GemmType::kInt8;
       gemm_ref(a);
       EXPECT_EQ(std::memcmp(y.data(), ref.data(), y.size() * sizeof(float)), 0)
+          << v.name << " M=" << M << " N=" << N << " K=" << K << " e=" << static_cast<int>(e);
+    }
+  }
+}
+
+// run_quantized on rows the variant's quantizer wrote (row stride past the row, a column
+// split) gives run's bits.
+TEST_P(I8Gemm, PrequantizedRowsMatchRun) {
+  const GemmVariant& v = GetParam();
+  for (auto [M, N, K] : {std::tuple{29, 72, 37}, {20, 138, 96}, {3, 33, 1}}) {
+    const auto x = i8_hard_rows(M, K, 5), w = random_vec(static_cast<size_t>(N) * K, 6), b = random_vec(N, 7);
+    const Packed p = pack_for(v, w.data(), b.data(), N, K);
+    const int ldq = i8_row_words(K, v.form) + 3;
+    std::vector<uint32_t> q(static_cast<size_t>(M) * ldq, 0xDEADBEEF);
+    for (int m = 0; m < M; ++m) v.quantize(x.data() + static_cast<size_t>(m) * K, 1, K, K, q.data() + size_t(m) * ldq);
+    const int split = ((N / 2 + v.nr - 1) / v.nr) * v.nr;
+    for (Epilogue e : kEpilogues) {
+      std::vector<float> y1 = random_vec(static_cast<size_t>(M) * N, 8), y2 = y1;
+      v.run(p.w, x.data(), M, K, y1.data(), N, e, 0, N);
+      v.run_quantized(p.w, q.data(), M, ldq, y2.data(), N, e, 0, split);
+      v.run_quantized(p.w, q.data(), M, ldq, y2.data(), N, e, split, N);
+      // bits, not values: the rows scaled to 3e37 overflow, and GELU makes NaN of −Inf
+      EXPECT_EQ(std::memcmp(y1.data(), y2.data(), y1.size() * sizeof(float)), 0)
           << v.name << " M=" << M << " N=" << N << " K=" << K << " e=" << static_cast<int>(e);
     }
   }

@@ -306,7 +306,8 @@ constexpr GemmVariant kScalarVariants[] = {
      GemmType::kBf16},
     {"i8-gemm-4x8-scalar", GemmIsa::kScalar, kScalarMr, kScalarNr,
      detail::gemm_panels_i8<ScalarI8Tile, kScalarMr, kScalarNr, false, quantize_rows_scalar<I8Form::kS8>, I8Form::kS8>,
-     true, GemmType::kInt8, CpuExt::kNone, quantize_rows_scalar<I8Form::kS8>, I8Form::kS8},
+     true, GemmType::kInt8, CpuExt::kNone, quantize_rows_scalar<I8Form::kS8>, I8Form::kS8,
+     detail::gemm_panels_i8_quantized<ScalarI8Tile, kScalarMr, kScalarNr, false>},
 };
 
 }  // namespace

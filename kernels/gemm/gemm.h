@@ -193,6 +193,13 @@ inline int i8_row_words(int K, I8Form f) { return 1 + (f == I8Form::kS16 ? 2 : 1
 // rows × i8_row_words(K, form) words at dst.
 using I8QuantFn = void (*)(const float* x, int rows, int64_t ldx, int K, uint32_t* dst);
 void i8_quantize_rows_ref(const float* x, int rows, int64_t ldx, int K, I8Form form, uint32_t* dst);
+// kInt8 on rows already quantized: q holds M rows in the variant's form, row stride ldq
+// words (≥ i8_row_words(K, form)); otherwise gemm()'s contract. What `run` does after
+// its quantizer, for a caller that quantizes once: a LayerNorm that writes quantized
+// rows, or one quantization shared by the threads of a column split (each `run` call
+// quantizes its x again). Same bits as `run` on the rows q was quantized from.
+using GemmI8Fn = void (*)(const PackedGemm& w, const uint32_t* q, int M, int64_t ldq, float* y, int ldy, Epilogue e,
+                          int n_begin, int n_end);
 struct GemmVariant {
   std::string_view name;
   GemmIsa isa;
@@ -203,6 +210,7 @@ struct GemmVariant {
   CpuExt needs = CpuExt::kNone;  // an extension on top of `isa` (AVX512-BF16, a dot product)
   I8QuantFn quantize = nullptr;  // kInt8: the activation quantizer `run` calls (form below)
   I8Form form = I8Form::kS8;
+  GemmI8Fn run_quantized = nullptr;  // kInt8: `run` on rows `quantize` wrote
   bool supported() const { return isa_supported(isa) && has_ext(needs); }
 };
 std::span<const GemmVariant> gemm_variants();

@@ -234,7 +234,8 @@ constexpr GemmVariant kVariants[] = {
     // not the default: AVX-VNNI's i8-gemm-6x16-avx2vnni is, where the CPU has it
     {"i8-gemm-4x16-avx2", GemmIsa::kAvx2, 4, kNr,
      detail::gemm_panels_i8<MaddTile, 4, kNr, true, avx2::quantize_rows<I8Form::kS16>, I8Form::kS16>, false,
-     GemmType::kInt8, CpuExt::kNone, avx2::quantize_rows<I8Form::kS16>, I8Form::kS16},
+     GemmType::kInt8, CpuExt::kNone, avx2::quantize_rows<I8Form::kS16>, I8Form::kS16,
+     detail::gemm_panels_i8_quantized<MaddTile, 4, kNr, true>},
 };
 
 }  // namespace

@@ -52,7 +52,8 @@ struct VnniTile {
 constexpr GemmVariant kVariants[] = {
     {"i8-gemm-6x16-avx2vnni", GemmIsa::kAvx2, 6, kNr,
      detail::gemm_panels_i8<VnniTile, 6, kNr, true, avx2::quantize_rows<I8Form::kU8>, I8Form::kU8>, true,
-     GemmType::kInt8, CpuExt::kAvxVnni, avx2::quantize_rows<I8Form::kU8>, I8Form::kU8},
+     GemmType::kInt8, CpuExt::kAvxVnni, avx2::quantize_rows<I8Form::kU8>, I8Form::kU8,
+     detail::gemm_panels_i8_quantized<VnniTile, 6, kNr, true>},
 };
 
 }  // namespace

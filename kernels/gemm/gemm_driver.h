@@ -172,6 +172,15 @@ void gemm_panels_bf16(const PackedGemm& w, const float* x, int M, int ldx, float
 // bytes, half a bf16 row), then the panel loop on the quantized rows. A panel holds
 // bias, s_w and colsum (3·NR words) before its ⌈K/4⌉ groups.
 inline constexpr int kGemmI8Head = 3;  // header rows of an int8 panel (gemm.h)
+// GemmVariant::run_quantized: the panel loop on rows quantized by the caller.
+template <template <int, int, bool> class Tile, int MR, int NR, bool kPrefetch>
+void gemm_panels_i8_quantized(const PackedGemm& w, const uint32_t* q, int M, int64_t ldq, float* y, int ldy, Epilogue e,
+                              int n_begin, int n_end) {
+  if (n_end < 0) n_end = w.N;
+  const int groups = (w.K + 3) / 4;
+  gemm_panel_loop<uint32_t, Tile, MR, NR, kPrefetch>(w.data, static_cast<size_t>(NR) * (groups + kGemmI8Head), groups,
+                                                     q, M, ldq, y, ldy, e, n_begin, n_end);
+}
 template <template <int, int, bool> class Tile, int MR, int NR, bool kPrefetch, I8QuantFn Quant, I8Form Form>
 void gemm_panels_i8(const PackedGemm& w, const float* x, int M, int ldx, float* y, int ldy, Epilogue e, int n_begin,
                     int n_end) {

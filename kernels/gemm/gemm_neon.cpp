@@ -262,7 +262,7 @@ constexpr GemmVariant kVariants[] = {
     // not the default: i8-gemm-4x16-neondot is, where the core has the dot product
     {"i8-gemm-2x16-neon", GemmIsa::kNeon, 2, kNr,
      detail::gemm_panels_i8<MullTile, 2, kNr, true, neon::quantize_rows_s8, I8Form::kS8>, false, GemmType::kInt8,
-     CpuExt::kNone, neon::quantize_rows_s8, I8Form::kS8},
+     CpuExt::kNone, neon::quantize_rows_s8, I8Form::kS8, detail::gemm_panels_i8_quantized<MullTile, 2, kNr, true>},
 };
 
 }  // namespace
