@@ -39,7 +39,7 @@ chmod +x "$RUN"
 TESTS=(
   '*neon*>=64'  # every NEON variant of each family (TEST_P), SessionGolden, PlanIsa, Bf16Golden on neon
   '*bf16_gemm_4x16_neon*>=11'  # the NEON bf16 GEMM's kernel tests (9 Gemm.*, 2 Bf16Gemm.*)
-  '*i8_gemm_4x16_neondot*>=13' '*i8_gemm_2x16_neon*>=13'  # the NEON int8 GEMMs (10 Gemm.*, 3 I8Gemm.*)
+  '*i8_gemm_4x16_neondot*>=14' '*i8_gemm_2x16_neon*>=14'  # the NEON int8 GEMMs (10 Gemm.*, 4 I8Gemm.*)
   'All/Bf16Golden.*/tiny_*_neon>=6' 'All/Bf16Golden.*/base_online_t2_neon>=1'  # bf16 goldens (5e-3)
   'Bf16Plan.*>=3'  # bf16 plans on scalar and neon, 1 vs 2 threads, the errors
   'GemmTable.*>=3' 'SoftmaxTable.*>=1'

@@ -62,7 +62,9 @@ void gemm_ref(const GemmArgs& a);
 // SPEC §11 symmetric quantization of one vector v[0..K) (a row of W: its output channel;
 // a row of x): a = max|v|; a = 0 gives scale 0 and q = 0, else scale a/127 and
 // q[k] = clamp(rne(v[k]·(127/a)), −127, 127) (round half to even). Returns the scale.
-// v must be finite (the model's activations are; a NaN or Inf row is out of contract).
+// v must be finite (the model's activations are; a NaN or Inf row is out of contract),
+// and a is 0 or at least 127/FLT_MAX ≈ 3.7e-37 (below it 127/a overflows and SPEC §11's
+// formula has no value: 0·Inf).
 float i8_quantize_ref(const float* v, int K, int8_t* q);
 // A value kept out of the optimiser's reach: GCC contracts a·b + c into an FMA wherever
 // the target has one (in ISO C++ mode too, and on every AArch64), and SPEC §11 rounds

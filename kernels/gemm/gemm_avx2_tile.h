@@ -55,7 +55,7 @@ inline void store_tile(const __m256 (&acc)[MR][NV], float* y, int64_t ldy, Epilo
 __attribute__((noinline)) void dequantize(const int32_t* acc, int rows, int nv, const uint32_t* x, int64_t ldx,
                                           const float* panel, float* y, int64_t ldy, Epilogue e, int cols) {
   constexpr int kNr = 16;
-  alignas(32) float out[8 * 2 * kNr];  // rows ≤ 8 (the AVX2 int8 tiles' MR) × 16 columns
+  alignas(32) float out[8 * kNr];  // rows ≤ 8 (the AVX2 int8 tiles' MR ≤ 6) × 16 columns
   for (int r = 0; r < rows; ++r) {
     const __m256 sx = _mm256_castsi256_ps(_mm256_set1_epi32(static_cast<int>(x[r * ldx])));
     for (int v = 0; v < nv; ++v) {
