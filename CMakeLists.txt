@@ -51,7 +51,9 @@ endif()
 # (kernels/common/cpu.h): *_avx2.cpp (x86-64-v3 flags), *_avx512.cpp (x86-64-v3 plus
 # AVX-512), *_x86.cpp (baseline flags, target attributes inside), *_neon.cpp (AArch64).
 # Another architecture builds the scalar path only.
-if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+if(EMSCRIPTEN)
+  set(IMUTEXT_ARCH wasm)
+elseif(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   set(IMUTEXT_ARCH x86)
 elseif(CMAKE_SYSTEM_PROCESSOR MATCHES "^(aarch64|arm64|ARM64)$")
   set(IMUTEXT_ARCH arm64)
@@ -65,16 +67,23 @@ set(IMUTEXT_AVX512_FLAGS -march=x86-64-v3 -mavx512f -mavx512bw -mavx512dq -mavx5
 # *_avx512bf16.cpp: AVX-512 plus the BF16 extension (vdpbf16ps), entered only when
 # the CPU reports avx512bf16 (kernels/common/cpu.h has_avx512_bf16).
 set(IMUTEXT_AVX512BF16_FLAGS ${IMUTEXT_AVX512_FLAGS} -mavx512bf16)
+# *_wasm.cpp: WebAssembly SIMD128, in the Emscripten build only (tools/web/build.sh).
+set(IMUTEXT_WASM_FLAGS -msimd128)
 # Units of the other architectures are left out of the build.
-set(IMUTEXT_FOREIGN_UNITS "_(neon|avx2|avx512|avx512bf16|x86)\\.cpp$")
+set(IMUTEXT_FOREIGN_UNITS "_(neon|avx2|avx512|avx512bf16|x86|wasm)\\.cpp$")
 if(IMUTEXT_ARCH STREQUAL "x86")
-  set(IMUTEXT_FOREIGN_UNITS "_neon\\.cpp$")
+  set(IMUTEXT_FOREIGN_UNITS "_(neon|wasm)\\.cpp$")
 elseif(IMUTEXT_ARCH STREQUAL "arm64")
-  set(IMUTEXT_FOREIGN_UNITS "_(avx2|avx512|avx512bf16|x86)\\.cpp$")
+  set(IMUTEXT_FOREIGN_UNITS "_(avx2|avx512|avx512bf16|x86|wasm)\\.cpp$")
+elseif(IMUTEXT_ARCH STREQUAL "wasm")
+  set(IMUTEXT_FOREIGN_UNITS "_(neon|avx2|avx512|avx512bf16|x86)\\.cpp$")
 endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3")
 set(CMAKE_C_FLAGS_RELEASE "-O3")
 
+if(EMSCRIPTEN)
+  include(cmake/emscripten-deps.cmake)
+else()
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(xsimd REQUIRED)
 # Debian's xsimd 8.1 package config links a target "xtl" it does not depend on (xsimd
@@ -85,6 +94,7 @@ set_target_properties(xsimd PROPERTIES INTERFACE_LINK_LIBRARIES "")
 find_package(Threads REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
+endif()
 
 file(GLOB_RECURSE IMUTEXT_KERNEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/kernels/*.cpp)
 file(GLOB_RECURSE IMUTEXT_MODEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/model/*.cpp)
@@ -105,8 +115,14 @@ foreach(src IN LISTS IMUTEXT_KERNEL_SOURCES IMUTEXT_MODEL_SOURCES)
     set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX512BF16_FLAGS}")
   elseif(src MATCHES "_avx2\\.cpp$")
     set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX2_FLAGS}")
+  elseif(src MATCHES "_wasm\\.cpp$")
+    set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_WASM_FLAGS}")
   endif()
 endforeach()
+if(EMSCRIPTEN)
+  # The engine as a .wasm with its JS glue, and the test binary run under Node.
+  include(tools/web/engine.cmake)
+endif()
 
 file(GLOB IMUTEXT_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/cli/*.cpp)
 add_executable(imutext_cli ${IMUTEXT_CLI_SOURCES} ${CMAKE_SOURCE_DIR}/bench/machine.cpp)
@@ -211,6 +227,9 @@ if(IMUTEXT_BUILD_TESTS)
   if(IMUTEXT_GTEST_SOURCE)
     set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
     set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+    if(EMSCRIPTEN)
+      set(gtest_disable_pthreads ON CACHE BOOL "" FORCE)  # one thread (docs/web.md)
+    endif()
     add_subdirectory(${IMUTEXT_GTEST_SOURCE} ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL SYSTEM)
   else()
     find_package(GTest REQUIRED)
@@ -226,6 +245,11 @@ if(IMUTEXT_BUILD_TESTS)
     IMUTEXT_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
     IMUTEXT_CLI="$<TARGET_FILE:imutext_cli>"
     IMUTEXT_STREAM_EXAMPLE="$<TARGET_FILE:imutext_stream_example>")
+  if(EMSCRIPTEN)
+    # Run under Node (tools/web/build.sh), which reads weights/ through the real file system.
+    target_link_options(imutext_tests PRIVATE -sNODERAWFS=1 -sALLOW_MEMORY_GROWTH=1 -sINITIAL_MEMORY=134217728)
+    return()  # the ctest entries below run host programs (the CLI, Python, Blender)
+  endif()
   gtest_discover_tests(imutext_tests DISCOVERY_TIMEOUT 60)
   add_test(NAME c_stream_example
            COMMAND imutext_stream_example ${CMAKE_SOURCE_DIR}/weights/tiny_online_default.safetensors

@@ -527,7 +527,7 @@ PYBIND11_MODULE(_imutext, m) {
           "Loads a weights file and compiles it.\n\n"
           "Args:\n"
           "    path: a .safetensors weights file (SPEC §9), e.g. weights/base_online.safetensors.\n"
-          "    isa: 'scalar', 'avx2', 'avx512' or 'neon'; None: the widest this machine runs.\n\n"
+          "    isa: 'scalar', 'avx2', 'avx512', 'neon' or 'wasm'; None: the widest this machine runs.\n\n"
           "Raises:\n"
           "    imutext.Error: the file is missing or malformed (the message names it and the tensor).\n"
           "    ValueError: an unknown ISA, or one this machine cannot run.")
@@ -557,7 +557,7 @@ PYBIND11_MODULE(_imutext, m) {
           "The most labels one window takes (offline models; 0 online).")
       .def_property_readonly(
           "isa", [](const PyModel& p) { return std::string(isa_name(p.cm->isa())); },
-          "The ISA the model was compiled for: 'scalar', 'avx2', 'avx512' or 'neon'.")
+          "The ISA the model was compiled for: 'scalar', 'avx2', 'avx512', 'neon' or 'wasm'.")
       .def(
           "normalize",
           [](const PyModel& p, const ArrayArg& raw) {

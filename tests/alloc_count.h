@@ -4,7 +4,8 @@
 // posix_memalign, memalign, valloc, pvalloc, and every replaceable operator new:
 // plain, array, aligned, nothrow) counts the calls and bytes made while counting is
 // on. Not in sanitizer builds: ASan/TSan own the allocator (memory from __libc_malloc
-// freed through the sanitizer's free is a reported error), so there the overrides
+// freed through the sanitizer's free is a reported error), nor in the Emscripten build
+// (no glibc), so there the overrides
 // are left out, kAllocCounting is false and the tests report themselves skipped.
 #include <atomic>
 #include <cstddef>
@@ -15,6 +16,9 @@
 #endif
 #endif
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__) || defined(IMUTEXT_SANITIZED)
+#define IMUTEXT_NO_ALLOC_COUNT 1
+#endif
+#if defined(__EMSCRIPTEN__)  // no glibc (__libc_*) to forward to: the web build leaves them out too
 #define IMUTEXT_NO_ALLOC_COUNT 1
 #endif
 

@@ -40,6 +40,7 @@ namespace detail {
 std::span<const ActivationVariant> activation_variants_avx512();  // activation_avx512.cpp
 std::span<const ActivationVariant> activation_variants_avx2();    // activation_avx2.cpp
 std::span<const ActivationVariant> activation_variants_neon();    // activation_neon.cpp (AArch64)
+std::span<const ActivationVariant> activation_variants_wasm();    // activation_wasm.cpp (Emscripten)
 }  // namespace detail
 
 }  // namespace imutext

@@ -107,6 +107,7 @@ namespace detail {
 std::span<const AttentionVariant> attention_variants_avx512();  // attention_avx512.cpp
 std::span<const AttentionVariant> attention_variants_avx2();    // attention_avx2.cpp
 std::span<const AttentionVariant> attention_variants_neon();    // attention_neon.cpp (AArch64)
+std::span<const AttentionVariant> attention_variants_wasm();    // attention_wasm.cpp (Emscripten)
 }  // namespace detail
 
 }  // namespace imutext

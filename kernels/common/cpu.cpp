@@ -15,6 +15,11 @@ constexpr bool kArm64 = true;
 #else
 constexpr bool kArm64 = false;
 #endif
+#if IMUTEXT_ARCH_WASM
+constexpr bool kWasm = true;
+#else
+constexpr bool kWasm = false;
+#endif
 }  // namespace
 
 bool isa_supported(Isa isa) {
@@ -32,7 +37,11 @@ bool isa_supported(Isa isa) {
     case Isa::kAvx2:
     case Isa::kAvx512: return false;
 #endif
-    case Isa::kNeon: return kArm64;  // Advanced SIMD is mandatory in ARMv8-A: no run-time check
+    case Isa::kNeon:
+      return kArm64;  // Advanced SIMD is mandatory in ARMv8-A: no run-time check
+    // A module with SIMD128 instructions fails validation on an engine without them, so
+    // one that runs at all has them: no run-time check.
+    case Isa::kWasm: return kWasm;
   }
   return false;
 }
@@ -43,6 +52,7 @@ bool isa_compiled(Isa isa) {
     case Isa::kAvx2:
     case Isa::kAvx512: return kX86;
     case Isa::kNeon: return kArm64;
+    case Isa::kWasm: return kWasm;
   }
   return false;
 }
@@ -62,6 +72,7 @@ std::string_view isa_name(Isa isa) {
     case Isa::kAvx2: return "avx2";
     case Isa::kAvx512: return "avx512";
     case Isa::kNeon: return "neon";
+    case Isa::kWasm: return "wasm";
   }
   return "?";
 }
@@ -75,7 +86,7 @@ std::optional<Isa> parse_isa(std::string_view name) {
 namespace {
 
 Isa widest() {
-  for (Isa i : {Isa::kAvx512, Isa::kAvx2, Isa::kNeon})
+  for (Isa i : {Isa::kAvx512, Isa::kAvx2, Isa::kNeon, Isa::kWasm})
     if (isa_supported(i)) return i;
   return Isa::kScalar;
 }

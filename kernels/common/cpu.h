@@ -1,7 +1,8 @@
 #pragma once
 // Runtime CPU dispatch. Every SIMD kernel family has variants per instruction set, each
 // in its own translation unit compiled with that set's flags (*_avx512.cpp,
-// *_avx2.cpp: x86-64 builds only; *_neon.cpp: AArch64 builds only), listed in
+// *_avx2.cpp: x86-64 builds only; *_neon.cpp: AArch64 builds only; *_wasm.cpp: the
+// Emscripten build only), listed in
 // <family>_variants() (kernels/common/registry.h). A compiled
 // model chooses one Isa (best_isa() by default) and resolves <family>_variant(isa) once
 // per op; isa_supported() says whether a variant may run on this machine.
@@ -16,23 +17,27 @@ enum class Isa : uint8_t {
   kAvx2,    // AVX2 + FMA (x86-64-v3; the *_avx2.cpp units)
   kAvx512,  // AVX-512 F/BW/DQ/VL
   kNeon,    // AArch64 Advanced SIMD (part of every ARMv8-A core)
+  kWasm,    // WebAssembly SIMD128 (the *_wasm.cpp units of the Emscripten build)
 };
 using GemmIsa = Isa;
 // Every Isa, in enum order (tests and option parsing walk it; a build compiles the
 // variants of its own architecture only, isa_supported says which exist here).
-inline constexpr Isa kAllIsas[] = {Isa::kScalar, Isa::kAvx2, Isa::kAvx512, Isa::kNeon};
+inline constexpr Isa kAllIsas[] = {Isa::kScalar, Isa::kAvx2, Isa::kAvx512, Isa::kNeon, Isa::kWasm};
 
 // Which architecture's variant translation units this build compiles.
 #if defined(__x86_64__)
 #define IMUTEXT_ARCH_X86 1
 #elif defined(__aarch64__)
 #define IMUTEXT_ARCH_ARM64 1
+#elif defined(__wasm32__)
+#define IMUTEXT_ARCH_WASM 1
 #endif
 
 // True when this machine can run code compiled for `isa`.
 bool isa_supported(Isa isa);
 // True when this build compiles the variants of `isa` (scalar everywhere; avx2 and
-// avx512 on x86-64; neon on AArch64). isa_supported(isa) implies it.
+// avx512 on x86-64; neon on AArch64; wasm in the Emscripten build). isa_supported(isa)
+// implies it.
 bool isa_compiled(Isa isa);
 
 // AVX512-BF16 (vdpbf16ps, vcvtne2ps2bf16) on top of kAvx512: not an Isa of its own,
@@ -41,15 +46,15 @@ bool isa_compiled(Isa isa);
 bool has_avx512_bf16();
 
 // The widest supported ISA, unless the environment variable IMUTEXT_ISA
-// (scalar | avx2 | avx512 | neon) asks for another one (for tests and comparisons). Asking
+// (scalar | avx2 | avx512 | neon | wasm) asks for another one (for tests and comparisons). Asking
 // for an ISA the machine lacks, or an unknown name, falls back to the widest one
 // with a warning on stderr. Computed once, then cached.
 Isa best_isa();
 
-std::string_view isa_name(Isa isa);  // "scalar", "avx2", "avx512", "neon"
+std::string_view isa_name(Isa isa);  // "scalar", "avx2", "avx512", "neon", "wasm"
 // The Isa of that name, or nullopt: the one parser of --isa (CLI), isa= (Python) and
 // IMUTEXT_ISA. kIsaNames lists the names for messages.
 std::optional<Isa> parse_isa(std::string_view name);
-inline constexpr const char* kIsaNames = "scalar, avx2, avx512 or neon";
+inline constexpr const char* kIsaNames = "scalar, avx2, avx512, neon or wasm";
 
 }  // namespace imutext

@@ -18,12 +18,14 @@
 
 // The per-ISA tables of a family that this build compiles, each followed by a comma:
 // detail::<list>_avx512(), detail::<list>_avx2() on x86-64, detail::<list>_neon() on
-// AArch64, none elsewhere. A family joins them before its scalar table:
+// AArch64, detail::<list>_wasm() in the Emscripten build, none elsewhere. A family joins them before its scalar table:
 //   registry::join<V>({IMUTEXT_ISA_TABLES(layernorm_variants) kScalarVariants})
 #if IMUTEXT_ARCH_X86
 #define IMUTEXT_ISA_TABLES(list) detail::list##_avx512(), detail::list##_avx2(),
 #elif IMUTEXT_ARCH_ARM64
 #define IMUTEXT_ISA_TABLES(list) detail::list##_neon(),
+#elif IMUTEXT_ARCH_WASM
+#define IMUTEXT_ISA_TABLES(list) detail::list##_wasm(),
 #else
 #define IMUTEXT_ISA_TABLES(list)
 #endif

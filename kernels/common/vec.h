@@ -1,18 +1,20 @@
 #pragma once
 // Register traits shared by the element-wise and attention families (layernorm,
 // softmax, activation, attention). Each family's kernels are templates on a traits type
-// V (VecAvx512, VecAvx2, VecNeon, VecScalar) and compiled once per ISA in its own
-// translation unit (*_avx512.cpp with -mavx512*, *_avx2.cpp with -march=x86-64-v3,
-// *_neon.cpp on AArch64, the scalar one in the family's .cpp, plain C++): one source,
-// one truth per family. Each traits type exists only where its unit's flags enable it.
-// The traits are the register operations and the vector exp of kernels/common/vmath.h;
-// what a family adds on top (GELU, softplus, …) lives in that family's *_impl.h.
-// Intrinsics where xsimd 8.1 cannot: FMA on AVX-512, masked tail loads/stores,
-// horizontal reductions, gathers.
+// V (VecAvx512, VecAvx2, VecNeon, VecWasm, VecScalar) and compiled once per ISA in its
+// own translation unit (*_avx512.cpp with -mavx512*, *_avx2.cpp with -march=x86-64-v3,
+// *_neon.cpp on AArch64, *_wasm.cpp with -msimd128 under Emscripten, the scalar one in
+// the family's .cpp, plain C++): one source, one truth per family. Each traits type
+// exists only where its unit's flags enable it. The traits are the register operations
+// and the vector exp of kernels/common/vmath.h; what a family adds on top (GELU,
+// softplus, …) lives in that family's *_impl.h. Intrinsics where xsimd 8.1 cannot: FMA
+// on AVX-512, masked tail loads/stores, horizontal reductions, gathers.
 #if defined(__x86_64__)
 #include <immintrin.h>
 #elif defined(__aarch64__)
 #include <arm_neon.h>
+#elif defined(__wasm_simd128__)
+#include <wasm_simd128.h>
 #endif
 
 #include <cmath>
@@ -213,6 +215,59 @@ struct VecNeon {
   static R gather(const float* base, const int32_t* idx) {
     const float t[W] = {base[idx[0]], base[idx[1]], base[idx[2]], base[idx[3]]};
     return vld1q_f32(t);
+  }
+  static R exp(R x) { return exp_v<arch>(x); }
+  static R exp_softmax(R x) { return exp_softmax_v<arch>(x); }
+};
+#endif
+
+#if defined(__wasm_simd128__)
+// WebAssembly SIMD128: 4 lanes, on the xsimd::wasm128 batches of wasm_batch.h for the
+// vector math. No masked loads or stores: tails go through a stack buffer (as NEON). No
+// FMA in SIMD128: fmadd is mul + add (two roundings; the references' tolerances cover
+// it, the vector math's own fused form is wasm_batch.h's). max is maxps's rule.
+struct VecWasm {
+  using R = v128_t;
+  using arch = xsimd::wasm128;
+  static constexpr int W = 4;
+  static constexpr const char* name = "wasm";
+  static R zero() { return wasm_f32x4_splat(0.f); }
+  static R set1(float f) { return wasm_f32x4_splat(f); }
+  static R load(const float* p) { return wasm_v128_load(p); }
+  static void store(float* p, R v) { wasm_v128_store(p, v); }
+  static R load_n(const float* p, int n, float fill = 0.f) {
+    alignas(16) float t[W] = {fill, fill, fill, fill};
+    for (int i = 0; i < n; ++i) t[i] = p[i];
+    return wasm_v128_load(t);
+  }
+  static void store_n(float* p, R v, int n) {
+    alignas(16) float t[W];
+    wasm_v128_store(t, v);
+    for (int i = 0; i < n; ++i) p[i] = t[i];
+  }
+  static R keep_n(R v, int n, float fill) {
+    return wasm_v128_bitselect(v, wasm_f32x4_splat(fill),
+                               wasm_i32x4_gt(wasm_i32x4_splat(n), wasm_i32x4_make(0, 1, 2, 3)));
+  }
+  static R add(R a, R b) { return wasm_f32x4_add(a, b); }
+  static R sub(R a, R b) { return wasm_f32x4_sub(a, b); }
+  static R mul(R a, R b) { return wasm_f32x4_mul(a, b); }
+  static R div(R a, R b) { return wasm_f32x4_div(a, b); }
+  static R max(R a, R b) { return wasm_f32x4_pmax(b, a); }  // a > b ? a : b
+  static R fmadd(R a, R b, R c) { return wasm_f32x4_add(wasm_f32x4_mul(a, b), c); }
+  // c + p·b, or c itself when p == 0 (so 0·Inf adds nothing).
+  static R fmadd_nz(float p, R b, R c) { return p != 0.f ? fmadd(wasm_f32x4_splat(p), b, c) : c; }
+  static bool any_zero(R v) { return wasm_v128_any_true(wasm_f32x4_eq(v, wasm_f32x4_splat(0.f))); }
+  static float hsum(R v) {
+    const R s = wasm_f32x4_add(v, wasm_i32x4_shuffle(v, v, 2, 3, 0, 1));
+    return wasm_f32x4_extract_lane(wasm_f32x4_add(s, wasm_i32x4_shuffle(s, s, 1, 0, 3, 2)), 0);
+  }
+  static float hmax(R v) {
+    const R s = max(v, wasm_i32x4_shuffle(v, v, 2, 3, 0, 1));
+    return wasm_f32x4_extract_lane(max(s, wasm_i32x4_shuffle(s, s, 1, 0, 3, 2)), 0);
+  }
+  static R gather(const float* base, const int32_t* idx) {
+    return wasm_f32x4_make(base[idx[0]], base[idx[1]], base[idx[2]], base[idx[3]]);
   }
   static R exp(R x) { return exp_v<arch>(x); }
   static R exp_softmax(R x) { return exp_softmax_v<arch>(x); }

@@ -2,12 +2,13 @@
 // Vector math shared by the kernel families, written once on xsimd 8.1 batches and
 // compiled per ISA by the translation unit that instantiates it (fb<xsimd::avx512f> in
 // *_avx512.cpp, fb<xsimd::fma3<xsimd::avx2>> in *_avx2.cpp, fb<xsimd::neon64> in
-// *_neon.cpp). xsimd batches convert to and from the native register (__m512, __m256,
-// float32x4_t), so intrinsics code (the GEMM epilogue) calls these directly. Intrinsics
-// only where xsimd 8.1 cannot: FMA on AVX-512 (its avx512f arch has no fma kernel and
-// would emit mul+add, since -std=c++20 disables contraction) and scalef; on NEON64 the
-// fused z − x·y (xsimd's fnma is mul then sub there) and round-to-nearest (xsimd's
-// generic nearbyint is five instructions, frintn is one).
+// *_neon.cpp, fb<xsimd::wasm128> in *_wasm.cpp: kernels/common/wasm_batch.h). xsimd
+// batches convert to and from the native register (__m512, __m256, float32x4_t), so
+// intrinsics code (the GEMM epilogue) calls these directly. Intrinsics only where xsimd
+// 8.1 cannot: FMA on AVX-512 (its avx512f arch has no fma kernel and would emit
+// mul+add, since -std=c++20 disables contraction) and scalef; on NEON64 the fused z −
+// x·y (xsimd's fnma is mul then sub there) and round-to-nearest (xsimd's generic
+// nearbyint is five instructions, frintn is one).
 //
 // exp: one Cody–Waite reduction x = n·ln2 + r, |r| ≤ ln2/2 (ln2 split in a 16-bit head,
 // so n·ln2_hi is exact), and one degree-7 Taylor polynomial in Horner/FMA form
@@ -40,6 +41,25 @@
 #include <xsimd/xsimd.hpp>
 
 #include "kernels/common/gelu_tables.h"
+#if defined(__wasm_simd128__)
+#include "kernels/common/wasm_batch.h"  // xsimd::wasm128: the batches xsimd 8.1 lacks
+#elif defined(__wasm32__)
+// The wasm build's units without SIMD128 (the scalar paths) instantiate none of the
+// templates below, but their qualified calls must name something: xsimd 8.1 without an
+// arch declares only its scalar functions. Declarations only, never defined.
+namespace xsimd {
+template <class... T>
+void fnma(T...);
+template <class B, class... T>
+B bitwise_cast(T...);
+template <class... T>
+void to_int(T...);
+template <class... T>
+void to_float(T...);
+template <class... T>
+void select(T...);
+}  // namespace xsimd
+#endif
 
 // GCC 12 warns "__Y may be used uninitialized" inside its own _mm512_undefined_ps()
 // (GCC bug 105593), at every call of max/roundscale/scalef; a false positive.

@@ -43,6 +43,7 @@ int gemm_nr(GemmIsa isa) {
     case GemmIsa::kAvx512: return 32;  // two zmm per row
     case GemmIsa::kAvx2: return 16;    // two ymm per row
     case GemmIsa::kNeon: return 16;    // four q registers per row (gemm_neon.cpp)
+    case GemmIsa::kWasm: return 8;     // two v128 per row (gemm_wasm.cpp)
     case GemmIsa::kScalar: return 8;
   }
   return 8;

@@ -160,6 +160,7 @@ std::span<const GemmVariant> gemm_variants_avx2();
 std::span<const GemmVariant> gemm_variants_avx512();
 std::span<const GemmVariant> gemm_variants_avx512bf16();
 std::span<const GemmVariant> gemm_variants_neon();  // gemm_neon.cpp (AArch64)
+std::span<const GemmVariant> gemm_variants_wasm();  // gemm_wasm.cpp (Emscripten)
 }  // namespace detail
 
 }  // namespace imutext

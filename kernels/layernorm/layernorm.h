@@ -37,6 +37,7 @@ namespace detail {
 std::span<const LayerNormVariant> layernorm_variants_avx512();  // layernorm_avx512.cpp
 std::span<const LayerNormVariant> layernorm_variants_avx2();    // layernorm_avx2.cpp
 std::span<const LayerNormVariant> layernorm_variants_neon();    // layernorm_neon.cpp (AArch64)
+std::span<const LayerNormVariant> layernorm_variants_wasm();    // layernorm_wasm.cpp (Emscripten)
 }  // namespace detail
 
 }  // namespace imutext

@@ -47,6 +47,7 @@ namespace detail {
 std::span<const PoseVariant> pose_variants_avx512();  // pose_avx512.cpp
 std::span<const PoseVariant> pose_variants_avx2();    // pose_avx2.cpp
 std::span<const PoseVariant> pose_variants_neon();    // pose_neon.cpp (AArch64)
+std::span<const PoseVariant> pose_variants_wasm();    // pose_wasm.cpp (Emscripten)
 }  // namespace detail
 
 }  // namespace imutext

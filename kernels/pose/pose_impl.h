@@ -1,7 +1,7 @@
 #pragma once
 // Templated bodies of the pose family (kernels/pose/pose.h), on a small traits type P below
-// (PoseAvx512, PoseAvx2, PoseNeon, PoseScalar). Included only by pose_avx512.cpp,
-// pose_avx2.cpp, pose_neon.cpp and pose.cpp (scalar); each traits type exists only
+// (PoseAvx512, PoseAvx2, PoseNeon, PoseWasm, PoseScalar). Included only by pose_avx512.cpp,
+// pose_avx2.cpp, pose_neon.cpp, pose_wasm.cpp and pose.cpp (scalar); each traits type exists only
 // under its unit's flags. vec.h's traits lack sqrt, division and double lanes, hence
 // these. Nothing allocates.
 //
@@ -20,6 +20,8 @@
 #include <immintrin.h>
 #elif defined(__aarch64__)
 #include <arm_neon.h>
+#elif defined(__wasm_simd128__)
+#include <wasm_simd128.h>
 #endif
 
 #include <algorithm>
@@ -133,6 +135,43 @@ struct PoseNeon {
     const R v = vcvt_high_f32_f64(vcvt_f32_f64(vdivq_f64(lo, c)), vdivq_f64(hi, c));
     float t[W];
     vst1q_f32(t, v);
+    for (int i = 0; i < n; ++i) p[i] = t[i];
+  }
+};
+#endif
+
+#if defined(__wasm_simd128__)
+// WebAssembly SIMD128, as PoseNeon: 4 lanes, the double sums in two f64x2 (lanes 0–1,
+// 2–3), tails through a stack buffer. max is maxps's rule (vec.h).
+struct PoseWasm {
+  using R = v128_t;
+  using D = v128_t;
+  static constexpr int W = 4;
+  static R load(const float* p) { return wasm_v128_load(p); }
+  static void store(float* p, R v) { wasm_v128_store(p, v); }
+  static R set1(float f) { return wasm_f32x4_splat(f); }
+  static R add(R a, R b) { return wasm_f32x4_add(a, b); }
+  static R sub(R a, R b) { return wasm_f32x4_sub(a, b); }
+  static R mul(R a, R b) { return wasm_f32x4_mul(a, b); }
+  static R div(R a, R b) { return wasm_f32x4_div(a, b); }
+  static R sqrt(R a) { return wasm_f32x4_sqrt(a); }
+  static R max(R a, R b) { return wasm_f32x4_pmax(b, a); }
+  static void load_d(const float* p, int n, D& lo, D& hi) {
+    alignas(16) float t[W] = {0.f, 0.f, 0.f, 0.f};
+    for (int i = 0; i < n; ++i) t[i] = p[i];
+    const R v = wasm_v128_load(t);
+    lo = wasm_f64x2_promote_low_f32x4(v);
+    hi = wasm_f64x2_promote_low_f32x4(wasm_i32x4_shuffle(v, v, 2, 3, 0, 1));
+  }
+  static D dzero() { return wasm_f64x2_splat(0.0); }
+  static D dadd(D a, D b) { return wasm_f64x2_add(a, b); }
+  static D dsub(D a, D b) { return wasm_f64x2_sub(a, b); }
+  static void store_div(float* p, D lo, D hi, double cnt, int n) {
+    const D c = wasm_f64x2_splat(cnt);
+    const R v = wasm_i32x4_shuffle(wasm_f32x4_demote_f64x2_zero(wasm_f64x2_div(lo, c)),
+                                   wasm_f32x4_demote_f64x2_zero(wasm_f64x2_div(hi, c)), 0, 1, 4, 5);
+    alignas(16) float t[W];
+    wasm_v128_store(t, v);
     for (int i = 0; i < n; ++i) p[i] = t[i];
   }
 };

@@ -29,6 +29,7 @@ namespace detail {
 std::span<const SoftmaxVariant> softmax_variants_avx512();
 std::span<const SoftmaxVariant> softmax_variants_avx2();
 std::span<const SoftmaxVariant> softmax_variants_neon();  // softmax_neon.cpp (AArch64)
+std::span<const SoftmaxVariant> softmax_variants_wasm();  // softmax_wasm.cpp (Emscripten)
 }  // namespace detail
 
 }  // namespace imutext

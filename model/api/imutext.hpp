@@ -17,7 +17,7 @@ namespace imutext::api {
 
 // The instruction set every kernel of a compiled model uses. kDefault: the widest
 // this machine runs, or IMUTEXT_ISA when set (scalar | avx2 | avx512 | neon).
-enum class Isa { kDefault, kScalar, kAvx2, kAvx512, kNeon };
+enum class Isa { kDefault, kScalar, kAvx2, kAvx512, kNeon, kWasm };
 // SPEC §10: every Linear in float32, or bf16 (weights and inputs rounded to bf16,
 // float32 sums; the rest float32).
 enum class Precision { kFp32, kBf16 };
@@ -33,7 +33,7 @@ class Model {
   int frames() const;       // T, the window length
   bool offline() const;     // takes text labels (SPEC §5); streams need online models
   int stream_hop() const;   // frames between two windows of a stream
-  std::string isa() const;        // "scalar" | "avx2" | "avx512" | "neon"
+  std::string isa() const;        // "scalar" | "avx2" | "avx512" | "neon" | "wasm"
   std::string precision() const;  // "fp32" | "bf16"
 
  private:

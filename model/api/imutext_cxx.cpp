@@ -17,6 +17,7 @@ imutext::Isa resolve(Isa isa) {
     case Isa::kAvx2: return imutext::Isa::kAvx2;
     case Isa::kAvx512: return imutext::Isa::kAvx512;
     case Isa::kNeon: return imutext::Isa::kNeon;
+    case Isa::kWasm: return imutext::Isa::kWasm;
     case Isa::kDefault: break;
   }
   return best_isa();

@@ -85,7 +85,10 @@ const float* Builder::constant(const std::string& name) {
   const size_t n = p_->size(name);
   float* dst = take(n);
   std::vector<float> scratch;
-  if (dst) std::ranges::copy(p_->read(name, 0, n, scratch), dst);
+  if (dst) {
+    const auto src = p_->read(name, 0, n, scratch);
+    std::copy(src.begin(), src.end(), dst);
+  }
   return dst;
 }
 

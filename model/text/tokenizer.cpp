@@ -1,7 +1,9 @@
 // CLIP's BPE tokenizer; see model/text/tokenizer.h for the behaviour and its limits.
 #include "model/text/tokenizer.h"
 
+#if !IMUTEXT_NO_ZLIB
 #include <zlib.h>
+#endif
 
 #include <algorithm>
 #include <climits>
@@ -514,6 +516,9 @@ ClipTokenizer ClipTokenizer::from_merges(std::string_view merges_text) {
 }
 
 ClipTokenizer ClipTokenizer::from_gz(const std::string& path) {
+#if IMUTEXT_NO_ZLIB  // the web build (cmake/emscripten-deps.cmake): no zlib
+  throw Error("cannot read CLIP vocabulary " + display_path(path) + ": this build has no gzip reader");
+#else
   gzFile f = gzopen(path.c_str(), "rb");
   if (f == nullptr) throw Error("cannot open CLIP vocabulary " + display_path(path));
   std::string text;
@@ -535,6 +540,7 @@ ClipTokenizer ClipTokenizer::from_gz(const std::string& path) {
   } catch (const Error& e) {
     throw Error("CLIP vocabulary " + display_path(path) + ": " + e.what());
   }
+#endif
 }
 
 std::vector<int32_t> ClipTokenizer::encode(std::string_view text) const {

@@ -13,6 +13,7 @@
 #include "kernels/common/cpu.h"
 #include "model/drivers/calibration.h"
 #include "model/drivers/sequence.h"
+#include "model/drivers/smpl.h"
 #include "model/graph/session.h"
 #include "model/io/config.h"
 #include "model/io/params.h"
@@ -113,5 +114,10 @@ int cmd_bench(const Args& a);
 int cmd_tokenize(const Args& a);
 int cmd_bank(const Args& a);
 int cmd_export(const Args& a);
+
+// What `imutext run` wrote, or motion.py's truth (rot6d instead of rotmat, with the
+// subject's root_rotmat, root_pos and offsets), as `export` animates it (export.cpp;
+// the web engine draws the truth with it). skeleton_path: --skeleton, or "".
+smpl::Motion read_motion(const std::string& path, const std::string& skeleton_path);
 
 }  // namespace imutext::cli

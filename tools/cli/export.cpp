@@ -42,8 +42,8 @@ smpl::Skeleton read_skeleton(const SafeTensors& f) {
   return k;
 }
 
-// What `imutext run` wrote, or motion.py's truth (rot6d instead of rotmat, with the
-// subject's root_rotmat, root_pos and offsets).
+}  // namespace
+
 smpl::Motion read_motion(const std::string& path, const std::string& skeleton_path) {
   const SafeTensors f = SafeTensors::open(path);
   // Offline runs also wrote the SPEC §7 smoothed pose: that is the one to animate.
@@ -95,7 +95,6 @@ smpl::Motion read_motion(const std::string& path, const std::string& skeleton_pa
   return smpl::build_motion(cfg, rotmat.data(), root.data(), vel.data(), L, skeleton,
                             start.empty() ? nullptr : start.data());
 }
-}  // namespace
 
 int cmd_export(const Args& a) {
   const std::string in = a.need("poses"), out = output_option(a), format = a.need("format");

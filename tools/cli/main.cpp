@@ -38,7 +38,7 @@ const char* const kUsage = R"(usage:
       --facing DEG where the subject faces in the T-pose (degrees about the up axis,
       counterclockwise seen from above, from that frame's x axis; for w from +z;
       default 0): both need --calibrate-tpose, which then takes the T-pose to SPEC §7's.
-      --isa scalar|avx2|avx512|neon (run, eval, validate, info, bench): the instruction set every
+      --isa scalar|avx2|avx512|neon|wasm (run, eval, validate, info, bench): the instruction set every
       kernel of the fast engine runs; default the widest this machine has, or the
       IMUTEXT_ISA environment variable. An ISA the machine lacks is an error.
       --precision fp32|bf16 (run, eval, validate, info, bench; fast engine): SPEC §10. bf16
