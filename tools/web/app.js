@@ -37,8 +37,10 @@ window.imutext = state;
 // ---------------------------------------------------------------- files
 const picked = { model: null, input: null, truth: null, labels: null }; // File or {name, bytes}
 
+// A picked File (a Blob: Blob.bytes() is a method in current browsers, not the data) or
+// a fetched default {name, bytes}.
 async function bytesOf(f) {
-  return f.bytes ? f.bytes : await f.arrayBuffer();
+  return f instanceof Blob ? await f.arrayBuffer() : f.bytes;
 }
 
 // A dropped .safetensors goes where its tensors say (the engine validates it anyway).
@@ -83,8 +85,11 @@ document.body.addEventListener('drop', async (e) => {
   e.preventDefault();
   drop.classList.remove('over');
   const files = [...e.dataTransfer.files];
-  if (files.some((f) => /\.(csv|json)$/i.test(f.name))) picked.truth = null; // a new recording
-  for (const f of files) picked[await classify(f)] = f;
+  const slots = [];
+  for (const f of files) slots.push(await classify(f));
+  // a new recording comes without the last one's truth and labels, unless dropped with it
+  if (slots.includes('input')) picked.truth = picked.labels = null;
+  files.forEach((f, i) => (picked[slots[i]] = f));
   showFiles();
   start();
 });

@@ -1,7 +1,9 @@
 // The browser half of tools/web/test.sh: Chromium (headless) loads the page, which
 // streams the held-out sequence in its worker; then every pose the page holds is
 // compared with the native engine's output file, and a screenshot is saved.
-//   node test.mjs --url URL --chromium PATH --native POSES.safetensors --screenshot PNG
+//   node test.mjs --url URL --chromium PATH --native POSES.safetensors --screenshot PNG \
+//                 --bad-csv FILE --bad-csv-error FILE
+// The bad CSV is then picked on the page, whose error must be the CLI's text for it.
 // Prints the comparison per tensor, then: web_vs_native_rel=<x> window_ms=<y> screenshot=<path>
 // (rel: max |web − native| / max |native| over head.out and rotmat, the worse of the two;
 // window_ms: the median of the page's per-window times). Fails past 1e-5.
@@ -98,6 +100,29 @@ try {
   await new Promise((r) => setTimeout(r, 1500));
   const shot = arg('screenshot');
   await page.screenshot({ path: shot });
+
+  // A bad recording chosen on the page: refused with the CLI's words (test.sh ran
+  // `imutext run` on the same file, by the same name, and passes its message).
+  const badCsv = arg('bad-csv'), expected = fs.readFileSync(arg('bad-csv-error'), 'utf8').trim();
+  await (await page.$('#input')).uploadFile(badCsv);
+  await page.evaluate(() => {
+    window.imutext.error = '';
+    document.getElementById('tpose').value = '0';
+    document.getElementById('run').click();
+  });
+  try {
+    await page.waitForFunction(() => window.imutext.error, { timeout: 60000, polling: 100 });
+  } catch (e) {
+    const st = await page.evaluate(() => JSON.stringify({ files: document.getElementById("files").textContent, status: document.getElementById("status").textContent, error: document.getElementById("error").textContent }));
+    throw new Error(`the page showed no error for the bad recording: ${st}\n${logs.join("\n")}`);
+  }
+  const shown = await page.evaluate(() => document.getElementById('error').textContent.trim());
+  console.log(`bad recording: the page shows  ${shown}`);
+  console.log(`               the CLI prints  ${expected}`);
+  if (shown !== expected) {
+    console.log('test.mjs: the page words the error differently from the CLI');
+    code = 1;
+  }
   if (!(worst <= TOLERANCE)) {
     console.log(`test.mjs: the page's poses differ from the native engine's by ${worst} (tolerance ${TOLERANCE})`);
     code = 1;

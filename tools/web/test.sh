@@ -22,6 +22,11 @@ W=$ROOT/weights
 "$CLI" run --weights "$W/trained_online.safetensors" --input "$W/heldout/imu.safetensors" --calibrate-tpose 1 \
   --mode stream --isa scalar --threads 1 --output "$OUT/native_poses.safetensors" | tail -2
 
+# A recording with a bad field: the page must refuse it with the CLI's own message.
+printf 'frame,sensor,qw,qx,qy,qz,ax,ay,az\n0,0,1,0,0,0,0,0,x\n' > "$OUT/bad_recording.csv"
+(cd "$OUT" && ! "$CLI" run --weights "$W/trained_online.safetensors" --input bad_recording.csv \
+  --output /dev/null 2> bad_recording.err > /dev/null)
+
 # A free port: bound by the server itself (port 0), then read back from its log.
 log=$OUT/http.log
 python3 -u -m http.server 0 --bind 127.0.0.1 -d "$OUT" > "$log" 2>&1 &
@@ -37,4 +42,5 @@ done
 
 echo "== Chromium (headless) on http://127.0.0.1:$port/"
 node "$ROOT/tools/web/test.mjs" --url "http://127.0.0.1:$port/?pace=fast" --chromium "$(command -v chromium)" \
-  --native "$OUT/native_poses.safetensors" --screenshot "$OUT/screenshot.png"
+  --native "$OUT/native_poses.safetensors" --screenshot "$OUT/screenshot.png" \
+  --bad-csv "$OUT/bad_recording.csv" --bad-csv-error "$OUT/bad_recording.err"

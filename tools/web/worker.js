@@ -43,14 +43,15 @@ function fail(text) {
   postMessage({ type: 'error', text: 'imutext: error: ' + text });
 }
 
-// A file's bytes at /files/<its name>, the path the engine's messages show.
+// A file's bytes at /files/<its name>, the working directory, so that the engine's
+// messages name the file as the CLI names a file given by its name.
 function put(file) {
   const dir = '/files';
   if (!M.FS.analyzePath(dir).exists) M.FS.mkdir(dir);
+  M.FS.chdir(dir);
   const name = file.name.replace(/[/\0]/g, '_') || 'unnamed';
-  const path = dir + '/' + name;
-  M.FS.writeFile(path, new Uint8Array(file.bytes));
-  return path;
+  M.FS.writeFile(name, new Uint8Array(file.bytes));
+  return name;
 }
 
 // Floats [from*n, to*n) of the engine's buffer at ptr, copied out of its memory.
