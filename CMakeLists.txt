@@ -236,6 +236,15 @@ if(IMUTEXT_BUILD_TESTS)
   endif()
   include(GoogleTest)
   file(GLOB IMUTEXT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*.cpp)
+  if(EMSCRIPTEN)
+    # The web build runs the kernel families, plans, sessions, goldens, streams and the
+    # CSV reader under Node (tools/web/build.sh); the rest drive host programs or
+    # threads. Fewer files, a shorter cold build.
+    set(_web_tests activation attention bf16 gemm golden kernels_ref layernorm plan pose recording session softmax
+                   stream)
+    list(TRANSFORM _web_tests REPLACE "(.+)" "${CMAKE_SOURCE_DIR}/tests/test_\\1.cpp")
+    set(IMUTEXT_TEST_SOURCES ${_web_tests} ${CMAKE_SOURCE_DIR}/tests/alloc_count.cpp)
+  endif()
   add_executable(imutext_tests ${IMUTEXT_TEST_SOURCES})
   target_compile_options(imutext_tests PRIVATE ${IMUTEXT_BASE_FLAGS})
   target_link_libraries(imutext_tests PRIVATE imutext GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json)

@@ -453,7 +453,7 @@ TEST(Cli, IsaOptionCompilesForThatIsa) {
   }
   const Result bad = sh("bench --weights " + w + ".safetensors --isa sse9");
   EXPECT_EQ(bad.code, 2);
-  EXPECT_NE(bad.out.find("--isa must be scalar, avx2, avx512 or neon, got 'sse9'"), std::string::npos) << bad.out;
+  EXPECT_NE(bad.out.find("--isa must be scalar, avx2, avx512, neon or wasm, got 'sse9'"), std::string::npos) << bad.out;
 }
 
 // bench --profile: every op of the plan gets a row with its roofline bound, and a GEMM's

@@ -131,7 +131,7 @@ class BadArguments(unittest.TestCase):
             imutext.Session(self.model, precision="fp64")
         # The one ISA parser (kernels/common/cpu.h) the CLI and IMUTEXT_ISA use: neon is a
         # name it knows (this machine may not run it), a typo lists every name.
-        with self.assertRaisesRegex(ValueError, r"isa: expected scalar, avx2, avx512 or neon, got 'avx5l2'"):
+        with self.assertRaisesRegex(ValueError, r"isa: expected scalar, avx2, avx512, neon or wasm, got 'avx5l2'"):
             imutext.Model.load(str(WEIGHTS / "tiny_online_default.safetensors"), isa="avx5l2")
         if imutext.Model.load(str(WEIGHTS / "tiny_online_default.safetensors")).isa != "neon":
             with self.assertRaisesRegex(ValueError, "this machine cannot run neon code"):
