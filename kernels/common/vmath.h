@@ -37,6 +37,7 @@
 #endif
 
 #include <cstdint>
+#include <type_traits>
 
 #include <xsimd/xsimd.hpp>
 
@@ -104,6 +105,19 @@ inline fb<A> ldexp_full(fb<A> p, fb<A> n) {
   const fb<A> s2 = xsimd::bitwise_cast<fb<A>>((n2 + ib<A>(127)) << 23);
   return (p * s1) * s2;
 }
+// x·y + z where two roundings are as good as one: the polynomial steps of
+// exp_nonpos_v and erfc_nonneg_v, whose callers' bounds hold either way (the rounding
+// errors are ≲ 1e-7 relative against ErfGeluDenseSweep's 1e-6 / 4e-7 absolute and
+// softmax's tolerance). fmadd where the ISA has an FMA (the same instruction, the same
+// bits); on wasm128, which has none and emulates the fused form in double at about 8×
+// the cost, mul then add.
+template <class A>
+inline fb<A> fmadd_poly(fb<A> x, fb<A> y, fb<A> z) {
+#if defined(__wasm_simd128__)
+  if constexpr (std::is_same_v<A, xsimd::wasm128>) return x * y + z;
+#endif
+  return fmadd(x, y, z);
+}
 #if defined(__AVX512F__)
 template <>
 inline fb<xsimd::avx512f> fmadd<xsimd::avx512f>(fb<xsimd::avx512f> x, fb<xsimd::avx512f> y, fb<xsimd::avx512f> z) {
@@ -138,21 +152,23 @@ inline fb<xsimd::neon64> round_even<xsimd::neon64>(fb<xsimd::neon64> x) {
 }
 #endif
 
-// e^r for the reduced r of x = n·ln2 + r (n returned): the one exp polynomial.
-template <class A>
+// e^r for the reduced r of x = n·ln2 + r (n returned): the one exp polynomial. kExact:
+// every step fused (exp_v's 2-ulp bound); else the polynomial by fmadd_poly (exp_nonpos_v).
+template <class A, bool kExact = true>
 inline fb<A> exp_reduced(fb<A> x, fb<A>& n) {
   using B = fb<A>;
+  const auto step = [](B a, B b, B c) { return kExact ? fmadd(a, b, c) : fmadd_poly(a, b, c); };
   n = round_even(x * B(1.44269504088896341f));
   B r = fmadd(n, B(-0.693145751953125f), x);  // exact: n has ≤ 8 bits, ln2_hi 16
   r = fmadd(n, B(-1.428606765330187e-06f), r);
   B p = B(1.f / 5040.f);
-  p = fmadd(p, r, B(1.f / 720.f));
-  p = fmadd(p, r, B(1.f / 120.f));
-  p = fmadd(p, r, B(1.f / 24.f));
-  p = fmadd(p, r, B(1.f / 6.f));
-  p = fmadd(p, r, B(0.5f));
-  p = fmadd(p, r, B(1.f));
-  return fmadd(p, r, B(1.f));
+  p = step(p, r, B(1.f / 720.f));
+  p = step(p, r, B(1.f / 120.f));
+  p = step(p, r, B(1.f / 24.f));
+  p = step(p, r, B(1.f / 6.f));
+  p = step(p, r, B(0.5f));
+  p = step(p, r, B(1.f));
+  return step(p, r, B(1.f));
 }
 
 // exp(x) for all x (see the header comment).
@@ -170,7 +186,7 @@ template <class A>
 inline fb<A> exp_nonpos_v(fb<A> x) {
   using B = fb<A>;
   B n;
-  const B p = exp_reduced(xsimd::max(x, B(kExpNonposMin)), n);
+  const B p = exp_reduced<A, false>(xsimd::max(x, B(kExpNonposMin)), n);
   return ldexp_normal(p, n);
 }
 
@@ -192,15 +208,15 @@ inline fb<A> erfc_nonneg_v(fb<A> z) {
   using B = fb<A>;
   const B t = B(1.f) / fmadd(z, B(0.5f), B(1.f));
   B p = B(0.17087277f);
-  p = fmadd(p, t, B(-0.82215223f));
-  p = fmadd(p, t, B(1.48851587f));
-  p = fmadd(p, t, B(-1.13520398f));
-  p = fmadd(p, t, B(0.27886807f));
-  p = fmadd(p, t, B(-0.18628806f));
-  p = fmadd(p, t, B(0.09678418f));
-  p = fmadd(p, t, B(0.37409196f));
-  p = fmadd(p, t, B(1.00002368f));
-  p = fmadd(p, t, B(-1.26551223f));
+  p = fmadd_poly(p, t, B(-0.82215223f));
+  p = fmadd_poly(p, t, B(1.48851587f));
+  p = fmadd_poly(p, t, B(-1.13520398f));
+  p = fmadd_poly(p, t, B(0.27886807f));
+  p = fmadd_poly(p, t, B(-0.18628806f));
+  p = fmadd_poly(p, t, B(0.09678418f));
+  p = fmadd_poly(p, t, B(0.37409196f));
+  p = fmadd_poly(p, t, B(1.00002368f));
+  p = fmadd_poly(p, t, B(-1.26551223f));
   return t * exp_nonpos_v(fnmadd(z, z, p));  // exp(−z² − 1.2655… + t·P(t))
 }
 

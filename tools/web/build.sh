@@ -28,20 +28,24 @@ cmake --build "$OUT/cmake" -j"$(nproc)" --target imutext_web imutext_tests
 
 echo "== tests under Node (wasm SIMD128)"
 # Every wasm variant of each family (TEST_P against the scalar references), the variant
-# tables, every op on wasm (PlanIsa), the goldens on the fast engine compiled for wasm
-# (tiny and base, one thread), the plain engine's tiny golden.
+# tables, every op of a plan on wasm (PlanIsa), the goldens on the fast engine compiled
+# for wasm (SessionGolden, Bf16Golden, FastGolden: tiny and base, every traced tensor),
+# the plain engine's goldens, the CSV reader (on libcxx_compat.h's from_chars), SPEC §8's
+# schedule, §1 preprocessing and the SMPL motion. Left out: anything with 2 threads (the
+# web build has one, docs/web.md) or that runs the CLI.
 log="$OUT/wasm_tests.log"
-TESTS='*wasm*:GemmTable.*:SoftmaxTable.*:Golden.TinyOnlineDefault'
-# Left out: 2 threads (the web build has one, docs/web.md), the tiny bf16 goldens and
-# tiny_offline_default golden when their generated files are absent (the skip would fail).
-EXCLUDE='-*_t2_wasm'
+TESTS='*wasm*:GemmTable.*:SoftmaxTable.*:Golden.*:All/FastGolden.*threads1*:Recording.Quaternion*'
+TESTS+=':Recording.BadRows*:Recording.Bom*:StreamCore.*:Preprocess.*:Smpl.*'
+EXCLUDE='-*_t2_wasm:Smpl.ExportCli*'
+# Goldens made by tools/reference/make_defaults.sh (command 1's setup): left out when
+# absent, since a skipped test fails the step.
 for f in tiny_online_default tiny_offline_default tiny_online_bf16w; do
   [[ -f $ROOT/weights/$f.bf16.golden.safetensors ]] || EXCLUDE+=":All/Bf16Golden.*/${f}_t1_wasm"
 done
 [[ -f $ROOT/weights/tiny_offline_default.golden.safetensors ]] ||
-  EXCLUDE+=':All/SessionGolden.*/tiny_offline_default_t1_wasm'
+  EXCLUDE+=':All/SessionGolden.*/tiny_offline_default_t1_wasm:Golden.TinyOfflineDefault:All/FastGolden.*/tiny_offline_default_*'
 (cd "$OUT/cmake" && "${NODE[@]}" imutext_tests.js --gtest_filter="$TESTS$EXCLUDE") > "$log" 2>&1 || {
-  grep -E '^\[ +(FAILED) \]' "$log" || tail -30 "$log"
+  grep -a -E "^\[ +FAILED \]" "$log" || tail -30 "$log" | cut -c1-300
   exit 1
 }
 grep -E '^\[==========\]|PASSED|SKIPPED' "$log" | tail -4
