@@ -6,8 +6,8 @@
 // Why 4×8: the engine compiles v128 values to the host's 16 XMM registers (V8 on
 // x86-64 uses no more), so a tile must fit 16: 4 rows × 2 accumulators + 2 weight
 // registers + 1 broadcast x = 11, leaving room for the engine's own temporaries; 6
-// rows (15) leave it none: a 6×8 tile ran the trained online window 1.6× slower under
-// Node 20 (9.1 against 5.5 ms, one thread). SIMD128 has no FMA: each k step is mul then add (two
+// rows (15) leave it none: a 6×8 tile ran the window about 1.6× slower under Node
+// (bench/RESULTS.md, "WebAssembly in Chromium"). SIMD128 has no FMA: each k step is mul then add (two
 // roundings, as the AVX2 reference numbers' tolerance allows: tests/test_gemm.cpp).
 // The model's M (480, 80, 40, 20) are multiples of 4, so row blocks are all full.
 #include <wasm_simd128.h>
