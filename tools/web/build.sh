@@ -53,6 +53,12 @@ if grep -q '^\[  SKIPPED \]' "$log"; then
   echo "build.sh: tests were skipped" >&2
   exit 1
 fi
+# The filter must keep matching what it names (86 with every generated golden present).
+passed=$(sed -n 's/^\[  PASSED  \] \([0-9]*\) tests\?\..*/\1/p' "$log")
+if ((${passed:-0} < 70)); then
+  echo "build.sh: only ${passed:-0} tests ran under Node, expected at least 70" >&2
+  exit 1
+fi
 
 echo "== the page ($OUT)"
 (cd "$ROOT/tools/web" && npm ci --no-audit --no-fund --loglevel=error)
