@@ -51,7 +51,9 @@ endif()
 # (kernels/common/cpu.h): *_avx2.cpp (x86-64-v3 flags), *_avx512.cpp (x86-64-v3 plus
 # AVX-512), *_x86.cpp (baseline flags, target attributes inside), *_neon.cpp (AArch64).
 # Another architecture builds the scalar path only.
-if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+if(EMSCRIPTEN)
+  set(IMUTEXT_ARCH wasm)
+elseif(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   set(IMUTEXT_ARCH x86)
 elseif(CMAKE_SYSTEM_PROCESSOR MATCHES "^(aarch64|arm64|ARM64)$")
   set(IMUTEXT_ARCH arm64)
@@ -71,16 +73,23 @@ set(IMUTEXT_AVX512BF16_FLAGS ${IMUTEXT_AVX512_FLAGS} -mavx512bf16)
 set(IMUTEXT_AVX512VNNI_FLAGS ${IMUTEXT_AVX512_FLAGS} -mavx512vnni)
 set(IMUTEXT_AVX2VNNI_FLAGS ${IMUTEXT_AVX2_FLAGS} -mavxvnni)
 set(IMUTEXT_NEONDOT_FLAGS -march=armv8.2-a+dotprod)
+# *_wasm.cpp: WebAssembly SIMD128, in the Emscripten build only (tools/web/build.sh).
+set(IMUTEXT_WASM_FLAGS -msimd128)
 # Units of the other architectures are left out of the build.
-set(IMUTEXT_FOREIGN_UNITS "_(neon|neondot|avx2|avx2vnni|avx512|avx512bf16|avx512vnni|x86)\\.cpp$")
+set(IMUTEXT_FOREIGN_UNITS "_(neon|neondot|avx2|avx2vnni|avx512|avx512bf16|avx512vnni|x86|wasm)\\.cpp$")
 if(IMUTEXT_ARCH STREQUAL "x86")
-  set(IMUTEXT_FOREIGN_UNITS "_(neon|neondot)\\.cpp$")
+  set(IMUTEXT_FOREIGN_UNITS "_(neon|neondot|wasm)\\.cpp$")
 elseif(IMUTEXT_ARCH STREQUAL "arm64")
-  set(IMUTEXT_FOREIGN_UNITS "_(avx2|avx2vnni|avx512|avx512bf16|avx512vnni|x86)\\.cpp$")
+  set(IMUTEXT_FOREIGN_UNITS "_(avx2|avx2vnni|avx512|avx512bf16|avx512vnni|x86|wasm)\\.cpp$")
+elseif(IMUTEXT_ARCH STREQUAL "wasm")
+  set(IMUTEXT_FOREIGN_UNITS "_(neon|neondot|avx2|avx2vnni|avx512|avx512bf16|avx512vnni|x86)\\.cpp$")
 endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3")
 set(CMAKE_C_FLAGS_RELEASE "-O3")
 
+if(EMSCRIPTEN)
+  include(cmake/emscripten-deps.cmake)
+else()
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(xsimd REQUIRED)
 # Debian's xsimd 8.1 package config links a target "xtl" it does not depend on (xsimd
@@ -91,6 +100,7 @@ set_target_properties(xsimd PROPERTIES INTERFACE_LINK_LIBRARIES "")
 find_package(Threads REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(ZLIB REQUIRED)
+endif()
 
 # The library in layers, lowest first: kernels, then model/io, graph, text, drivers, api
 # (docs/architecture.md). Each layer is an object library that links only the layers
@@ -134,6 +144,8 @@ foreach(layer IN LISTS IMUTEXT_LAYERS)
       set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_NEONDOT_FLAGS}")
     elseif(src MATCHES "_avx2\\.cpp$")
       set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_AVX2_FLAGS}")
+    elseif(src MATCHES "_wasm\\.cpp$")
+      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "${IMUTEXT_WASM_FLAGS}")
     endif()
   endforeach()
   list(APPEND _below imutext_${layer})
@@ -144,6 +156,10 @@ target_include_directories(imutext PUBLIC
   $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}> $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(imutext PUBLIC Threads::Threads PRIVATE ZLIB::ZLIB)
+if(EMSCRIPTEN)
+  # The engine as a .wasm with its JS glue, and the test binary run under Node.
+  include(tools/web/engine.cmake)
+endif()
 
 file(GLOB IMUTEXT_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tools/cli/*.cpp)
 add_executable(imutext_cli ${IMUTEXT_CLI_SOURCES} ${CMAKE_SOURCE_DIR}/bench/machine.cpp)
@@ -250,6 +266,9 @@ if(IMUTEXT_BUILD_TESTS)
   if(IMUTEXT_GTEST_SOURCE)
     set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
     set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+    if(EMSCRIPTEN)
+      set(gtest_disable_pthreads ON CACHE BOOL "" FORCE)  # one thread (docs/web.md)
+    endif()
     add_subdirectory(${IMUTEXT_GTEST_SOURCE} ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL SYSTEM)
   else()
     find_package(GTest REQUIRED)
@@ -259,6 +278,17 @@ if(IMUTEXT_BUILD_TESTS)
   # and tests/support/ (helpers and shape lists); tests/fuzz and tests/consumer build apart.
   file(GLOB_RECURSE IMUTEXT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/kernels/*.cpp
        ${CMAKE_SOURCE_DIR}/tests/model/*.cpp ${CMAKE_SOURCE_DIR}/tests/tools/*.cpp ${CMAKE_SOURCE_DIR}/tests/support/*.cpp)
+  if(EMSCRIPTEN)
+    # The web build runs the kernel families, plans, sessions, goldens, streams and the
+    # CSV reader under Node (tools/web/build.sh); the rest drive host programs or
+    # threads. Fewer files, a shorter cold build.
+    set(_web_tests kernels/activation/test_activation kernels/attention/test_attention kernels/gemm/test_gemm
+                   kernels/layernorm/test_layernorm kernels/pose/test_pose kernels/softmax/test_softmax
+                   kernels/test_kernels_ref model/graph/test_bf16 model/graph/test_golden model/graph/test_plan
+                   model/graph/test_session model/drivers/test_recording model/drivers/test_stream)
+    list(TRANSFORM _web_tests REPLACE "(.+)" "${CMAKE_SOURCE_DIR}/tests/\\1.cpp")
+    set(IMUTEXT_TEST_SOURCES ${_web_tests} ${CMAKE_SOURCE_DIR}/tests/support/alloc_count.cpp)
+  endif()
   add_executable(imutext_tests ${IMUTEXT_TEST_SOURCES})
   target_compile_options(imutext_tests PRIVATE ${IMUTEXT_BASE_FLAGS})
   target_link_libraries(imutext_tests PRIVATE imutext GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json)
@@ -268,6 +298,11 @@ if(IMUTEXT_BUILD_TESTS)
     IMUTEXT_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
     IMUTEXT_CLI="$<TARGET_FILE:imutext_cli>"
     IMUTEXT_STREAM_EXAMPLE="$<TARGET_FILE:imutext_stream_example>")
+  if(EMSCRIPTEN)
+    # Run under Node (tools/web/build.sh), which reads weights/ through the real file system.
+    target_link_options(imutext_tests PRIVATE -sNODERAWFS=1 -sALLOW_MEMORY_GROWTH=1 -sINITIAL_MEMORY=134217728)
+    return()  # the ctest entries below run host programs (the CLI, Python, Blender)
+  endif()
   gtest_discover_tests(imutext_tests DISCOVERY_TIMEOUT 60)
   add_test(NAME c_stream_example
            COMMAND imutext_stream_example ${CMAKE_SOURCE_DIR}/weights/tiny_online_default.safetensors

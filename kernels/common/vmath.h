@@ -2,12 +2,13 @@
 // Vector math shared by the kernel families, written once on xsimd 8.1 batches and
 // compiled per ISA by the translation unit that instantiates it (fb<xsimd::avx512f> in
 // *_avx512.cpp, fb<xsimd::fma3<xsimd::avx2>> in *_avx2.cpp, fb<xsimd::neon64> in
-// *_neon.cpp). xsimd batches convert to and from the native register (__m512, __m256,
-// float32x4_t), so intrinsics code (the GEMM epilogue) calls these directly. Intrinsics
-// only where xsimd 8.1 cannot: FMA on AVX-512 (its avx512f arch has no fma kernel and
-// would emit mul+add, since -std=c++20 disables contraction) and scalef; on NEON64 the
-// fused z − x·y (xsimd's fnma is mul then sub there) and round-to-nearest (xsimd's
-// generic nearbyint is five instructions, frintn is one).
+// *_neon.cpp, fb<xsimd::wasm128> in *_wasm.cpp: kernels/common/wasm_batch.h). xsimd
+// batches convert to and from the native register (__m512, __m256, float32x4_t), so
+// intrinsics code (the GEMM epilogue) calls these directly. Intrinsics only where xsimd
+// 8.1 cannot: FMA on AVX-512 (its avx512f arch has no fma kernel and would emit
+// mul+add, since -std=c++20 disables contraction) and scalef; on NEON64 the fused z −
+// x·y (xsimd's fnma is mul then sub there) and round-to-nearest (xsimd's generic
+// nearbyint is five instructions, frintn is one).
 //
 // exp: one Cody–Waite reduction x = n·ln2 + r, |r| ≤ ln2/2 (ln2 split in a 16-bit head,
 // so n·ln2_hi is exact), and one degree-7 Taylor polynomial in Horner/FMA form
@@ -36,10 +37,30 @@
 #endif
 
 #include <cstdint>
+#include <type_traits>
 
 #include <xsimd/xsimd.hpp>
 
 #include "kernels/common/gelu_tables.h"
+#if defined(__wasm_simd128__)
+#include "kernels/common/wasm_batch.h"  // xsimd::wasm128: the batches xsimd 8.1 lacks
+#elif defined(__wasm32__)
+// The wasm build's units without SIMD128 (the scalar paths) instantiate none of the
+// templates below, but their qualified calls must name something: xsimd 8.1 without an
+// arch declares only its scalar functions. Declarations only, never defined.
+namespace xsimd {
+template <class... T>
+void fnma(T...);
+template <class B, class... T>
+B bitwise_cast(T...);
+template <class... T>
+void to_int(T...);
+template <class... T>
+void to_float(T...);
+template <class... T>
+void select(T...);
+}  // namespace xsimd
+#endif
 
 // GCC 12 warns "__Y may be used uninitialized" inside its own _mm512_undefined_ps()
 // (GCC bug 105593), at every call of max/roundscale/scalef; a false positive.
@@ -84,6 +105,19 @@ inline fb<A> ldexp_full(fb<A> p, fb<A> n) {
   const fb<A> s2 = xsimd::bitwise_cast<fb<A>>((n2 + ib<A>(127)) << 23);
   return (p * s1) * s2;
 }
+// x·y + z where two roundings are as good as one: the polynomial steps of
+// exp_nonpos_v and erfc_nonneg_v, whose callers' bounds hold either way (the rounding
+// errors are ≲ 1e-7 relative against ErfGeluDenseSweep's 1e-6 / 4e-7 absolute and
+// softmax's tolerance). fmadd where the ISA has an FMA (the same instruction, the same
+// bits); on wasm128, which has none and emulates the fused form in double at about 8×
+// the cost, mul then add.
+template <class A>
+inline fb<A> fmadd_poly(fb<A> x, fb<A> y, fb<A> z) {
+#if defined(__wasm_simd128__)
+  if constexpr (std::is_same_v<A, xsimd::wasm128>) return x * y + z;
+#endif
+  return fmadd(x, y, z);
+}
 #if defined(__AVX512F__)
 template <>
 inline fb<xsimd::avx512f> fmadd<xsimd::avx512f>(fb<xsimd::avx512f> x, fb<xsimd::avx512f> y, fb<xsimd::avx512f> z) {
@@ -118,21 +152,23 @@ inline fb<xsimd::neon64> round_even<xsimd::neon64>(fb<xsimd::neon64> x) {
 }
 #endif
 
-// e^r for the reduced r of x = n·ln2 + r (n returned): the one exp polynomial.
-template <class A>
+// e^r for the reduced r of x = n·ln2 + r (n returned): the one exp polynomial. kExact:
+// every step fused (exp_v's 2-ulp bound); else the polynomial by fmadd_poly (exp_nonpos_v).
+template <class A, bool kExact = true>
 inline fb<A> exp_reduced(fb<A> x, fb<A>& n) {
   using B = fb<A>;
+  const auto step = [](B a, B b, B c) { return kExact ? fmadd(a, b, c) : fmadd_poly(a, b, c); };
   n = round_even(x * B(1.44269504088896341f));
   B r = fmadd(n, B(-0.693145751953125f), x);  // exact: n has ≤ 8 bits, ln2_hi 16
   r = fmadd(n, B(-1.428606765330187e-06f), r);
   B p = B(1.f / 5040.f);
-  p = fmadd(p, r, B(1.f / 720.f));
-  p = fmadd(p, r, B(1.f / 120.f));
-  p = fmadd(p, r, B(1.f / 24.f));
-  p = fmadd(p, r, B(1.f / 6.f));
-  p = fmadd(p, r, B(0.5f));
-  p = fmadd(p, r, B(1.f));
-  return fmadd(p, r, B(1.f));
+  p = step(p, r, B(1.f / 720.f));
+  p = step(p, r, B(1.f / 120.f));
+  p = step(p, r, B(1.f / 24.f));
+  p = step(p, r, B(1.f / 6.f));
+  p = step(p, r, B(0.5f));
+  p = step(p, r, B(1.f));
+  return step(p, r, B(1.f));
 }
 
 // exp(x) for all x (see the header comment).
@@ -150,7 +186,7 @@ template <class A>
 inline fb<A> exp_nonpos_v(fb<A> x) {
   using B = fb<A>;
   B n;
-  const B p = exp_reduced(xsimd::max(x, B(kExpNonposMin)), n);
+  const B p = exp_reduced<A, false>(xsimd::max(x, B(kExpNonposMin)), n);
   return ldexp_normal(p, n);
 }
 
@@ -172,15 +208,15 @@ inline fb<A> erfc_nonneg_v(fb<A> z) {
   using B = fb<A>;
   const B t = B(1.f) / fmadd(z, B(0.5f), B(1.f));
   B p = B(0.17087277f);
-  p = fmadd(p, t, B(-0.82215223f));
-  p = fmadd(p, t, B(1.48851587f));
-  p = fmadd(p, t, B(-1.13520398f));
-  p = fmadd(p, t, B(0.27886807f));
-  p = fmadd(p, t, B(-0.18628806f));
-  p = fmadd(p, t, B(0.09678418f));
-  p = fmadd(p, t, B(0.37409196f));
-  p = fmadd(p, t, B(1.00002368f));
-  p = fmadd(p, t, B(-1.26551223f));
+  p = fmadd_poly(p, t, B(-0.82215223f));
+  p = fmadd_poly(p, t, B(1.48851587f));
+  p = fmadd_poly(p, t, B(-1.13520398f));
+  p = fmadd_poly(p, t, B(0.27886807f));
+  p = fmadd_poly(p, t, B(-0.18628806f));
+  p = fmadd_poly(p, t, B(0.09678418f));
+  p = fmadd_poly(p, t, B(0.37409196f));
+  p = fmadd_poly(p, t, B(1.00002368f));
+  p = fmadd_poly(p, t, B(-1.26551223f));
   return t * exp_nonpos_v(fnmadd(z, z, p));  // exp(−z² − 1.2655… + t·P(t))
 }
 

@@ -241,6 +241,7 @@ std::span<const GemmVariant> gemm_variants_neon();  // gemm_neon.cpp (AArch64)
 std::span<const GemmVariant> gemm_variants_avx512vnni();
 std::span<const GemmVariant> gemm_variants_avx2vnni();
 std::span<const GemmVariant> gemm_variants_neondot();
+std::span<const GemmVariant> gemm_variants_wasm();  // gemm_wasm.cpp (Emscripten)
 }  // namespace detail
 
 }  // namespace imutext
