@@ -186,6 +186,11 @@ TEST(GemmTable, VariantTableIsConsistent) {
       EXPECT_THROW(gemm_variant(isa, GemmType::kInt8), std::invalid_argument);
       continue;
     }
+    // WebAssembly has no int8 GEMM (SPEC §11 targets x86 VNNI and ARM dot products): refused.
+    if (isa == Isa::kWasm) {
+      EXPECT_THROW(gemm_variant(isa, GemmType::kInt8), std::invalid_argument);
+      continue;
+    }
     EXPECT_EQ(gemm_variant(isa, GemmType::kInt8).isa, isa);
     EXPECT_EQ(gemm_variant(isa, GemmType::kInt8).type, GemmType::kInt8);
   }
