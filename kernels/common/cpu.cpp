@@ -1,5 +1,9 @@
 #include "kernels/common/cpu.h"
 
+#if defined(__x86_64__)
+#include <cpuid.h>
+#endif
+
 #include <cstdio>
 #include <cstdlib>
 
@@ -79,7 +83,12 @@ bool has_ext(CpuExt e) {
     case CpuExt::kAvx512Vnni:
       __builtin_cpu_init();
       return isa_supported(Isa::kAvx512) && __builtin_cpu_supports("avx512vnni");
-    case CpuExt::kAvxVnni: __builtin_cpu_init(); return isa_supported(Isa::kAvx2) && __builtin_cpu_supports("avxvnni");
+    case CpuExt::kAvxVnni: {
+      // CPUID.(EAX=7, ECX=1):EAX bit 4; read directly, since clang 14's
+      // __builtin_cpu_supports does not know "avxvnni" (the sanitizer build uses it).
+      unsigned a = 0, b = 0, c = 0, d = 0;
+      return isa_supported(Isa::kAvx2) && __get_cpuid_count(7, 1, &a, &b, &c, &d) && (a & (1u << 4)) != 0;
+    }
 #else
     case CpuExt::kAvx512Vnni:
     case CpuExt::kAvxVnni: return false;
