@@ -536,7 +536,9 @@ TEST(Cli, BenchComparesPrecisionsInOneRun) {
       << r.out;
   EXPECT_LE(lo, ratio);
   EXPECT_LE(ratio, hi);
-  EXPECT_NEAR(whole, bf / f, 0.002 + 0.0006 * bf / f / f) << r.out;  // printed to 3 decimals
+  // Every figure is printed to 3 decimals (±0.0005): bf / f from the printed medians is
+  // then within 0.0005·(1 + bf/f)/(f − 0.0005) of the true ratio, `whole` within 0.0005.
+  EXPECT_NEAR(whole, bf / f, 0.0005 + 0.0005 * (1 + bf / f) / (f - 0.0005) + 1e-9) << r.out;
   size_t n = 0;
   for (size_t p = r.out.find("timed windows ran on one thread (--no-adapt)"); p != std::string::npos;
        p = r.out.find("timed windows ran on one thread (--no-adapt)", p + 1))
