@@ -144,7 +144,7 @@ def main():
     ap.add_argument("build", type=pathlib.Path)
     ap.add_argument("--objdump", default="aarch64-linux-gnu-objdump")
     a = ap.parse_args()
-    objs = sorted(a.build.glob("CMakeFiles/imutext.dir/kernels/*/*_neon*.cpp.o"))
+    objs = sorted(a.build.glob("CMakeFiles/*.dir/kernels/*/*_neon*.cpp.o"))
     gemm = [o for o in objs if o.name in ("gemm_neon.cpp.o", "gemm_neondot.cpp.o")]
     if not any(o.name == "gemm_neon.cpp.o" for o in gemm):
         sys.exit(f"neon_report: no gemm_neon.cpp.o under {a.build} (cross-build first: tools/arm64.sh)")
