@@ -79,6 +79,21 @@ void quantize_rows(const float* x, int rows, int64_t ldx, int K, uint32_t* dst) 
     if constexpr (F == I8Form::kU8) q = _mm512_add_epi32(q, off);
     return _mm512_cvtepi32_epi8(q);
   };
+  // 64 floats to 64 bytes: vpackssdw and vpacksswb saturate to int8 (the clamp to 127,
+  // and every int32 below −128 lands on −128, then −127 by vpmaxsb: clamp(q, −127, 127)
+  // as q8 has it), one vpermd puts the four vectors' bytes back in order, and kU8's +128
+  // is a byte xor (q ^ 0x80 = q + 128 for int8 q): 5 vector ops for 64 values where q8
+  // spends 6 per 16 (vpmovdb is two)
+  const __m512i order = _mm512_setr_epi32(0, 4, 8, 12, 1, 5, 9, 13, 2, 6, 10, 14, 3, 7, 11, 15);
+  const __m512i lo8 = _mm512_set1_epi8(-127), off8 = _mm512_set1_epi8(static_cast<char>(0x80));
+  const auto q64 = [&](const float* v, __m512 iv) {
+    const auto c = [&](int j) { return _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_loadu_ps(v + 16 * j), iv)); };
+    // per 128-bit lane L: bytes 4L..4L+3 of vectors 0, 1, 2, 3, in that order
+    const __m512i b = _mm512_packs_epi16(_mm512_packs_epi32(c(0), c(1)), _mm512_packs_epi32(c(2), c(3)));
+    __m512i q = _mm512_max_epi8(_mm512_permutexvar_epi32(order, b), lo8);
+    if constexpr (F == I8Form::kU8) q = _mm512_xor_si512(q, off8);
+    return q;
+  };
   const auto absmax = [&](const float* r) {
     // whole vectors unmasked, the tail once with a mask (loaded as 0 past K: q = 0)
     __m512 m = _mm512_abs_ps(_mm512_maskz_loadu_ps(tail, r + k16));
@@ -111,7 +126,9 @@ void quantize_rows(const float* x, int rows, int64_t ldx, int K, uint32_t* dst) 
       d[0] = std::bit_cast<uint32_t>(scale[i]);
       auto* out = reinterpret_cast<char*>(d + 1);
       const __m512 iv = _mm512_set1_ps(inv[i]);
-      for (int k = 0; k < k16; k += 16)
+      int k = 0;
+      for (; k < k64; k += 64) _mm512_storeu_si512(out + k, q64(xr + k, iv));
+      for (; k < k16; k += 16)
         _mm_storeu_si128(reinterpret_cast<__m128i*>(out + k), q8(_mm512_loadu_ps(xr + k), iv));
       if (k16 < bytes)
         _mm_mask_storeu_epi8(out + k16, avx512::lanes(bytes - k16), q8(_mm512_maskz_loadu_ps(tail, xr + k16), iv));
