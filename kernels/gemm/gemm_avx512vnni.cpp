@@ -128,8 +128,7 @@ void quantize_rows(const float* x, int rows, int64_t ldx, int K, uint32_t* dst) 
       const __m512 iv = _mm512_set1_ps(inv[i]);
       int k = 0;
       for (; k < k64; k += 64) _mm512_storeu_si512(out + k, q64(xr + k, iv));
-      for (; k < k16; k += 16)
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(out + k), q8(_mm512_loadu_ps(xr + k), iv));
+      for (; k < k16; k += 16) _mm_storeu_si128(reinterpret_cast<__m128i*>(out + k), q8(_mm512_loadu_ps(xr + k), iv));
       if (k16 < bytes)
         _mm_mask_storeu_epi8(out + k16, avx512::lanes(bytes - k16), q8(_mm512_maskz_loadu_ps(tail, xr + k16), iv));
     }
