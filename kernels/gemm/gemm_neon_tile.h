@@ -60,22 +60,44 @@ inline int8x8_t quantize8(float32x4_t a, float32x4_t b, float32x4_t inv) {
   return vqmovn_s16(vcombine_s16(vqmovn_s32(qa), vqmovn_s32(qb)));
 }
 void quantize_rows_s8(const float* x, int rows, int64_t ldx, int K, uint32_t* dst) {
-  const int words = i8_row_words(K, I8Form::kS8), k4 = K / 4 * 4;
-  for (int r = 0; r < rows; ++r, x += ldx, dst += words) {
+  const int words = i8_row_words(K, I8Form::kS8), k4 = K / 4 * 4, k8 = K / 8 * 8;
+  // Rows in blocks of 4: their scales and reciprocals from two vector divisions
+  // (vdivq_f32, correctly rounded as i8_row_scale's) instead of two scalar ones a row;
+  // a long row's maximum on two accumulators.
+  const auto absmax = [&](const float* r) {
     float tail[4] = {0.f, 0.f, 0.f, 0.f};
-    for (int k = k4; k < K; ++k) tail[k - k4] = x[k];
-    float32x4_t m = vabsq_f32(vld1q_f32(tail));
-    for (int k = 0; k < k4; k += 4) m = vmaxq_f32(m, vabsq_f32(vld1q_f32(x + k)));
-    const float a = vmaxvq_f32(m);
-    const float inv = i8_row_scale(a, dst[0]);
-    auto* out = reinterpret_cast<int8_t*>(dst + 1);
-    const float32x4_t iv = vdupq_n_f32(inv);
-    int k = 0;
-    for (; k + 8 <= k4; k += 8) vst1_s8(out + k, quantize8(vld1q_f32(x + k), vld1q_f32(x + k + 4), iv));
-    const float32x4_t last = k + 4 <= k4 ? vld1q_f32(x + k) : vld1q_f32(tail);
-    int8_t t[8];
-    vst1_s8(t, quantize8(last, vld1q_f32(tail), iv));
-    for (int i = 0; k + i < 4 * ((K + 3) / 4); ++i) out[k + i] = t[i];
+    for (int k = k4; k < K; ++k) tail[k - k4] = r[k];
+    float32x4_t m = vabsq_f32(vld1q_f32(tail)), m1 = vdupq_n_f32(0.f);
+    for (int k = 0; k < k8; k += 8) {
+      m = vmaxq_f32(m, vabsq_f32(vld1q_f32(r + k)));
+      m1 = vmaxq_f32(m1, vabsq_f32(vld1q_f32(r + k + 4)));
+    }
+    if (k8 < k4) m = vmaxq_f32(m, vabsq_f32(vld1q_f32(r + k8)));
+    return vmaxvq_f32(vmaxq_f32(m, m1));
+  };
+  alignas(16) float amax[4], scale[4], inv[4];
+  for (int r0 = 0; r0 < rows; r0 += 4) {
+    const int n = std::min(4, rows - r0);
+    for (int i = 0; i < 4; ++i) amax[i] = i < n ? absmax(x + (r0 + i) * ldx) : 0.f;
+    const float32x4_t a = vld1q_f32(amax), c127 = vdupq_n_f32(127.f);
+    vst1q_f32(scale, vdivq_f32(a, c127));  // a = 0: scale 0
+    const uint32x4_t nz = vmvnq_u32(vceqzq_f32(a));
+    vst1q_f32(inv, vreinterpretq_f32_u32(vandq_u32(vreinterpretq_u32_f32(vdivq_f32(c127, a)), nz)));
+    for (int j = 0; j < n; ++j) {
+      const float* xr = x + (r0 + j) * ldx;
+      uint32_t* d = dst + static_cast<int64_t>(r0 + j) * words;
+      d[0] = std::bit_cast<uint32_t>(scale[j]);
+      float tail[4] = {0.f, 0.f, 0.f, 0.f};
+      for (int k = k4; k < K; ++k) tail[k - k4] = xr[k];
+      auto* out = reinterpret_cast<int8_t*>(d + 1);
+      const float32x4_t iv = vdupq_n_f32(inv[j]);
+      int k = 0;
+      for (; k + 8 <= k4; k += 8) vst1_s8(out + k, quantize8(vld1q_f32(xr + k), vld1q_f32(xr + k + 4), iv));
+      const float32x4_t last = k + 4 <= k4 ? vld1q_f32(xr + k) : vld1q_f32(tail);
+      int8_t t[8];
+      vst1_s8(t, quantize8(last, vld1q_f32(tail), iv));
+      for (int i = 0; k + i < 4 * ((K + 3) / 4); ++i) out[k + i] = t[i];
+    }
   }
 }
 
