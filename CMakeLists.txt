@@ -368,6 +368,13 @@ if(IMUTEXT_BUILD_TESTS)
   else()
     add_test(NAME quantize_dynamic COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/tests/tools/test_quantize_dynamic.py)
   endif()
+  # bench/peers/run.py's judging of a row (its error column and **WRONG** flag) on hand-made
+  # rows: what each precision leaves out and the bound it is held to.
+  if(EXISTS /usr/bin/python3)
+    add_test(NAME peer_judging COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/tools/test_peer_judging.py)
+  else()
+    add_test(NAME peer_judging COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/tests/tools/test_peer_judging.py)
+  endif()
   add_test(NAME install_and_consume
            COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DSRC=${CMAKE_SOURCE_DIR}
                    -DWEIGHTS=${CMAKE_SOURCE_DIR}/weights/tiny_online_default.safetensors

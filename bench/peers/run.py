@@ -52,7 +52,12 @@ CASE_NOTES = {"clip": "PyTorch eager / TorchScript / ONNX run all 77 positions o
 # is left out of the float32 speed-ups.
 # imutext-int8: SPEC §11 (--precision int8), beside onnxruntime-int8; judged like the
 # int8 goldens against float32 (1.5 × the int8 reference's own distance from float32,
-# 2.6e-2–3.3e-2 on the base models: TOL_INT8), rotmat* exempt.
+# 2.6e-2–3.3e-2 on the base models: TOL_INT8), rotmat* exempt, and so is the offline
+# model's sim (int8 rows only): on these random weights it is a cosine near 0 (|sim| =
+# 0.03) that int8's rounding points scatter, the int8 PyTorch reference itself by 0.105
+# relative between float32 and float64 (2026-12-24), more than 1.5× its own distance
+# from float32 (0.048), so export.py writes no base offline int8 golden and no SPEC §11
+# tolerance exists for it; its error is still shown.
 ENGINES = ["imutext", "pytorch-eager", "torchscript", "onnxruntime", "onnxruntime-int8",
            "imutext-bf16", "imutext-int8"]
 REF = ("pytorch-eager", 1)
@@ -271,7 +276,7 @@ def judged_err(r):
         return max(v for n, v in r["rel_err"].items() if not n.startswith("rotmat")), TOL_BF16
     if r["engine"].endswith("-int8"):
         tol = TOL_INT8 if r["engine"].startswith("imutext") else TOL_INT8_PEER
-        return max(v for n, v in r["rel_err"].items() if not n.startswith("rotmat")), tol
+        return max(v for n, v in r["rel_err"].items() if not n.startswith("rotmat") and n != "sim"), tol
     return r["max_rel_err"], TOL
 
 
@@ -302,7 +307,8 @@ def markdown(rows, info, skipped):
             if r["engine"].endswith("-bf16"):
                 err += " (bf16, rotmat exempt)"
             if r["engine"].endswith("-int8"):
-                err += " (int8, rotmat exempt)"
+                sim = r["rel_err"].get("sim")
+                err += f" (int8, rotmat and sim exempt; sim {sim:.1e})" if sim is not None else " (int8, rotmat exempt)"
             if e > tol:
                 err += " **WRONG**"
             name = f"**{r['engine']}**" if r["engine"] == "imutext" else r["engine"]
