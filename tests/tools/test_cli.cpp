@@ -647,6 +647,8 @@ TEST(Cli, Int8PrecisionOption) {
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--int8-golden"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("lone.int8.golden.safetensors' does not exist"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("export.py --precision int8 writes one, given the export arguments"), std::string::npos)
+      << r.out;  // how to make one
   r = sh("validate --weights " + w + ".safetensors --golden " + lone + " --precision int8 --int8-golden " + w +
          ".int8.golden.safetensors");
   EXPECT_EQ(r.code, 0) << r.out;

@@ -63,10 +63,13 @@ int cmd_validate(const Args& a) {
   if (engine != "plain" && opt.precision == Precision::kInt8 && gp != Precision::kInt8) {
     std::string path = a.has("int8-golden") ? a.need("int8-golden") : int8_golden_beside(a.need("golden"));
     if (path.empty() || !std::filesystem::exists(path))
-      throw Error("validate: an int8 run against " + quote(a.need("golden")) +
-                  " (not an int8 golden) is judged by the int8 golden of the same weights (SPEC §11): give it with "
-                  "--int8-golden" +
-                  (path.empty() ? std::string() : " (" + quote(path) + " does not exist)"));
+      throw Error(
+          "validate: an int8 run against " + quote(a.need("golden")) +
+          " (not an int8 golden) is judged by the int8 golden of the same weights (SPEC §11): give it with "
+          "--int8-golden" +
+          (path.empty() ? std::string() : " (" + quote(path) + " does not exist)") +
+          "; tools/reference/export.py --precision int8 writes one, given the export arguments of these weights "
+          "(docs/numerics.md)");
     int8_golden.emplace(SafeTensors::open(path));
   } else if (a.has("int8-golden")) {
     throw Error("validate: --int8-golden is for --precision int8 against a golden that is not int8");
