@@ -77,6 +77,8 @@ run_root() {  # mode
   fi
   mkdir -p "$r/work"
   git clone -q "$ROOT" "$r/work/imutext"
+  # what this run proves: the commit it cloned (HEAD may move while it runs)
+  echo "== [$mode] cloned $(git -C "$r/work/imutext" -c safe.directory='*' log -1 --format='%h %s' | cut -c1-100)"
   cp -a "$ROOT/../shared" "$r/work/shared"
   chmod -R a-w "$r/work/shared"
   local pkgs=(libopenblas0-pthread)
