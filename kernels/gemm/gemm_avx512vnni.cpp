@@ -67,18 +67,23 @@ using VnniTile = detail::I8Tiles<Ops>::Tile<MR, NV, PF>;
 // come from two vector divisions (correctly rounded, as the scalar ones) instead of two
 // scalar divisions a row, which bound the short rows (K = 16: a row is one vector); a
 // long row's maximum runs on four accumulators, not one chain of dependent vmaxps.
+// 16 values to 16 bytes: rne(v·inv) clamped to ±127 (+128 for kU8), by vpmovdb.
+template <I8Form F>
+inline __m128i quantize16(__m512 v, __m512 inv) {
+  __m512i q = _mm512_cvtps_epi32(_mm512_mul_ps(v, inv));
+  q = _mm512_min_epi32(_mm512_max_epi32(q, _mm512_set1_epi32(-127)), _mm512_set1_epi32(127));
+  if constexpr (F == I8Form::kU8) q = _mm512_add_epi32(q, _mm512_set1_epi32(128));
+  return _mm512_cvtepi32_epi8(q);
+}
+template <I8Form F>
+void quantize_rows_16(const float* x, int rows, int64_t ldx, uint32_t* dst);
 template <I8Form F>
 void quantize_rows(const float* x, int rows, int64_t ldx, int K, uint32_t* dst) {
   static_assert(F != I8Form::kS16, "the int16 form is AVX2's");
+  if (K == 16) return quantize_rows_16<F>(x, rows, ldx, dst);
   const int bytes = 4 * ((K + 3) / 4), words = i8_row_words(K, F), k16 = K / 16 * 16, k64 = K / 64 * 64;
-  const __m512i lo = _mm512_set1_epi32(-127), hi = _mm512_set1_epi32(127), off = _mm512_set1_epi32(128);
   const __mmask16 tail = avx512::lanes(K - k16);
-  const auto q8 = [&](__m512 v, __m512 iv) {
-    __m512i q = _mm512_cvtps_epi32(_mm512_mul_ps(v, iv));
-    q = _mm512_min_epi32(_mm512_max_epi32(q, lo), hi);
-    if constexpr (F == I8Form::kU8) q = _mm512_add_epi32(q, off);
-    return _mm512_cvtepi32_epi8(q);
-  };
+  const auto q8 = [](__m512 v, __m512 iv) { return quantize16<F>(v, iv); };
   // 64 floats to 64 bytes: vpackssdw and vpacksswb saturate to int8 (the clamp to 127,
   // and every int32 below −128 lands on −128, then −127 by vpmaxsb: clamp(q, −127, 127)
   // as q8 has it), one vpermd puts the four vectors' bytes back in order, and kU8's +128
@@ -131,6 +136,36 @@ void quantize_rows(const float* x, int rows, int64_t ldx, int K, uint32_t* dst) 
       for (; k < k16; k += 16) _mm_storeu_si128(reinterpret_cast<__m128i*>(out + k), q8(_mm512_loadu_ps(xr + k), iv));
       if (k16 < bytes)
         _mm_mask_storeu_epi8(out + k16, avx512::lanes(bytes - k16), q8(_mm512_maskz_loadu_ps(tail, xr + k16), iv));
+    }
+  }
+}
+
+// K = 16 (the sensor tokens' width): a row is one vector, so the row loop is written
+// out for it with no inner loops, tails or masks; the same steps and bits.
+template <I8Form F>
+void quantize_rows_16(const float* x, int rows, int64_t ldx, uint32_t* dst) {
+  constexpr int kWords = 5;  // i8_row_words(16, F)
+  const __m512 c127 = _mm512_set1_ps(127.f);
+  alignas(64) float scale[16], inv[16];
+  for (int r0 = 0; r0 < rows; r0 += 16) {
+    const int n = std::min(16, rows - r0);
+    const float* xr = x + r0 * ldx;
+    float m[16];
+#pragma GCC unroll 16
+    for (int i = 0; i < 16; ++i)
+      m[i] = i < n ? _mm512_reduce_max_ps(_mm512_abs_ps(_mm512_loadu_ps(xr + i * ldx))) : 0.f;
+    const __m512 a = _mm512_setr_ps(m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10], m[11], m[12],
+                                    m[13], m[14], m[15]);
+    const __mmask16 nz = _mm512_cmp_ps_mask(a, _mm512_setzero_ps(), _CMP_NEQ_OQ);
+    _mm512_store_ps(scale, _mm512_maskz_div_ps(nz, a, c127));
+    _mm512_store_ps(inv, _mm512_maskz_div_ps(nz, c127, a));
+    uint32_t* d = dst + static_cast<int64_t>(r0) * kWords;
+#pragma GCC unroll 16
+    for (int i = 0; i < 16; ++i) {
+      if (i >= n) break;
+      d[i * kWords] = std::bit_cast<uint32_t>(scale[i]);
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(d + i * kWords + 1),
+                       quantize16<F>(_mm512_loadu_ps(xr + i * ldx), _mm512_set1_ps(inv[i])));
     }
   }
 }
