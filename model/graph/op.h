@@ -148,6 +148,9 @@ struct OpArgs {
   size_t row0;
   int units;
   int tid, nt;
+  // Profiling on thread 0 (else null): an int8 Linear adds the time of its activation
+  // quantization here, timed apart from its GEMM (the same bits either way).
+  double* quant_ms = nullptr;
   float* buf(int id) const { return B[id]; }
   const int32_t* ints(int id) const { return reinterpret_cast<const int32_t*>(B[id]); }  // an int32 external
 };

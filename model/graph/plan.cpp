@@ -315,6 +315,7 @@ void Profile::reset(const Plan& p, int nt) {
   windows = 0;
   threads = nt;
   op_ms.assign(p.ops.size(), 0.0);
+  quant_ms.assign(p.ops.size(), 0.0);
   wait_ms.assign(static_cast<size_t>(nt) * p.ops.size(), 0.0);
   gemms.clear();
   gemms.reserve(p.ops.size());  // at most one shape per op: the run never allocates
@@ -336,7 +337,7 @@ namespace {
 
 // One op on thread tid: its rows this run (a restricted tail: units [tail_begin,
 // tail_end) from row row0), then the table's run function.
-void exec(const Op& o, const Run& r, int tid, int nt) {
+void exec(const Op& o, const Run& r, int tid, int nt, double* quant_ms) {
   int M = o.M.at(r.vars);
   size_t row0 = 0;
   int units = o.units;
@@ -346,7 +347,7 @@ void exec(const Op& o, const Run& r, int tid, int nt) {
     units = r.tail_end - r.tail_begin;
     M = units * per;
   }
-  op_info(o.code).run(o, OpArgs{r.bufs.data(), r, M, row0, units, tid, nt});
+  op_info(o.code).run(o, OpArgs{r.bufs.data(), r, M, row0, units, tid, nt, quant_ms});
 }
 
 // Thread 0's clock: each op's time since the previous lap is charged to its kind, its
@@ -399,7 +400,7 @@ void run_ops(const Plan& p, const Run& r, size_t begin, size_t end, team::Team& 
       if (!tracing) continue;
       team.barrier();  // the derived barriers leave trace-only ops out (derive_barriers)
     }
-    exec(o, r, tid, nt);
+    exec(o, r, tid, nt, profile && tid == 0 ? &profile->quant_ms[i] : nullptr);
     lap.op(o, i, r.vars);
     if (o.barrier_after || o.trace_only) {
       team.barrier();

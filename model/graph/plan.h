@@ -162,8 +162,9 @@ Plan build(const Params* params, Isa isa, Precision precision, AlignedFloats& pa
 // in the order the graph first runs them).
 struct Profile {
   std::array<double, static_cast<int>(OpKind::kCount)> ms{};
-  std::vector<double> op_ms;    // by op index, sized when profiling is turned on
-  std::vector<double> wait_ms;  // [threads][ops]: thread t's wait at the barrier after op i
+  std::vector<double> op_ms;     // by op index, sized when profiling is turned on
+  std::vector<double> wait_ms;   // [threads][ops]: thread t's wait at the barrier after op i
+  std::vector<double> quant_ms;  // by op index: thread 0's int8 activation quantization, inside op_ms
   int threads = 1;
   long windows = 0;
   double wait(int tid, size_t op) const { return wait_ms[static_cast<size_t>(tid) * op_ms.size() + op]; }

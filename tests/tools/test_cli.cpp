@@ -496,6 +496,33 @@ TEST(Cli, BenchProfilePrintsEachOpsRoofline) {
         << line;
   }
   EXPECT_GE(gemms, 10) << r.out;
+  EXPECT_EQ(r.out.find("  quantize "), std::string::npos) << r.out;  // float32: no quantization line
+}
+
+// bench --profile --precision int8: the activations' quantization apart, as a share of
+// the GEMM line it is part of, and per GEMM shape (each at most its shape's time).
+TEST(Cli, BenchProfileShowsInt8Quantization) {
+  const Result r = sh("bench --weights " + kDir +
+                      "/tiny_online_stress.safetensors --runs 20 --threads 2 --profile --precision int8");
+  ASSERT_EQ(r.code, 0) << r.out;
+  double gemm_ms = 0, quant_ms = 0, pct = 0;
+  std::istringstream lines(r.out);
+  std::string line;
+  int shapes = 0;
+  while (std::getline(lines, line)) {
+    std::sscanf(line.c_str(), "  gemm %lf ms", &gemm_ms);
+    if (std::sscanf(line.c_str(), "    quantize %lf ms %lf %% of gemm", &quant_ms, &pct) == 2) continue;
+    int M, K, N;
+    double calls, us, gflops, qus;
+    if (std::sscanf(line.c_str(), " %d x %d -> %d %lf %lf %lf %lf", &M, &K, &N, &calls, &us, &gflops, &qus) == 7) {
+      ++shapes;
+      EXPECT_LE(qus, us + 0.05) << line;  // printed to 0.1 µs
+    }
+  }
+  EXPECT_GT(quant_ms, 0.0) << r.out;
+  EXPECT_LT(quant_ms, gemm_ms) << r.out;
+  EXPECT_NEAR(pct, 100 * quant_ms / gemm_ms, 1.0) << r.out;
+  EXPECT_GE(shapes, 5) << r.out;
 }
 
 // bench --no-adapt: the team never runs a window alone (its own count), where the

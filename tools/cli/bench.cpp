@@ -296,6 +296,16 @@ int cmd_bench(const Args& a) {
     for (int k = 0; k < static_cast<int>(OpKind::kCount); ++k)
       std::printf("  %-13s %7.3f ms  %5.1f %%\n", op_kind_name(static_cast<OpKind>(k)), p.ms[k] / p.windows,
                   100 * p.ms[k] / total);
+    // int8: the activations' quantization (SPEC §11, per row at run time), timed apart
+    // inside each Linear; part of the gemm line above.
+    double quant = 0;
+    for (double v : p.quant_ms) quant += v;
+    const bool int8 = cm->precision() == Precision::kInt8;
+    if (int8)
+      std::printf(
+          "  %-13s %7.3f ms  %5.1f %% of gemm (the int8 activations' per-row quantization)\n", "  quantize",
+          quant / p.windows,
+          p.ms[static_cast<int>(OpKind::kGemm)] > 0 ? 100 * quant / p.ms[static_cast<int>(OpKind::kGemm)] : 0.0);
     // Every op of the plan, in order: where the window's time goes, op by op, against
     // its own roofline bound, and each thread's wait at the barrier after it.
     const plan::Plan& pl = cm->plan();
@@ -348,11 +358,20 @@ int cmd_bench(const Args& a) {
     // GFLOP/s: the whole GEMM's work over thread 0's time in it (with N threads each
     // thread does about 1/N of it; compare 1-thread rows with bench "gemm/…[/cold]").
     std::printf("per GEMM shape (thread 0; GFLOP/s = whole GEMM / thread 0's time):\n");
-    std::printf("  %-16s %6s %10s %8s\n", "M x K -> N", "calls", "us/window", "GFLOP/s");
+    std::printf("  %-16s %6s %10s %8s%s\n", "M x K -> N", "calls", "us/window", "GFLOP/s", int8 ? "  quantize_us" : "");
     for (const SessionProfile::Gemm& g : p.gemms) {
       const double per_call_ms = g.ms / g.calls;
-      std::printf("  %4d x %4d -> %4d %6.1f %10.1f %8.1f\n", g.M, g.K, g.N, static_cast<double>(g.calls) / p.windows,
+      std::printf("  %4d x %4d -> %4d %6.1f %10.1f %8.1f", g.M, g.K, g.N, static_cast<double>(g.calls) / p.windows,
                   1e3 * g.ms / p.windows, 2.0 * g.M * g.K * g.N / (per_call_ms * 1e6));
+      if (int8) {
+        double q = 0;  // the shape's ops' quantization
+        for (size_t i = 0; i < pl.ops.size(); ++i) {
+          const plan::Op& o = pl.ops[i];
+          if (o.kind == OpKind::kGemm && o.M.at(vars) == g.M && o.K == g.K && o.N == g.N) q += p.quant_ms[i];
+        }
+        std::printf(" %12.1f", 1e3 * q / p.windows);
+      }
+      std::printf("\n");
     }
   }
   print_model(model, nl);

@@ -108,7 +108,8 @@ const char* const kUsage = R"(usage:
       weights' name, M x K -> N, GFLOP/s, GB/s read) against its roofline bound (FLOPs at
       the measured FMA peak, or its bytes at the measured read bandwidth of L2 for
       activations and of the level the packed weights stream from), each thread's barrier
-      wait after it, and the GEMM time per shape.
+      wait after it, and the GEMM time per shape; int8 (--precision int8) also the
+      activations' per-row quantization, timed apart inside each GEMM (same outputs).
       --spin-us: how long a waiting thread spins before it sleeps (default 100).
   imutext bench --stream --weights W.safetensors [--threads N] [--hops H] [--realtime S] [--isa I] [--precision P]
                 [--spin-us U]

@@ -596,6 +596,48 @@ TEST(Session, ProfileCountsEveryLinearByShape) {
   }
 }
 
+// Profiling an int8 plan times each Linear's activation quantization apart (quant_ms by
+// op, inside op_ms): present on exactly the Linears that are int8 (every GEMM but the
+// float32 sensor embedding), a part of each one's time, and the window's bits are the
+// unprofiled session's on 1 and 2 threads (the quantizer and run_quantized split of the
+// call changes no row). A float32 plan has none.
+TEST(Session, ProfileTimesInt8QuantizationApartWithTheSameBits) {
+  if (!have("tiny_online_stress")) GTEST_SKIP() << "no tiny golden";
+  const Loaded l = load("tiny_online_stress");
+  for (Precision prec : {Precision::kInt8, Precision::kF32}) {
+    const auto cm = CompiledModel::compile(l.model, best_isa(), prec);
+    for (int threads : {1, 2}) {
+      Session plain(cm, {.threads = threads, .adapt_threads = false});
+      Session prof(cm, {.threads = threads, .profile = true, .adapt_threads = false});
+      for (int i = 0; i < 3; ++i) {
+        const WindowOutputs a = plain.run(l.in.imu.data());
+        const WindowOutputs b = prof.run(l.in.imu.data());
+        EXPECT_EQ(a.head_out, b.head_out) << precision_name(prec) << ", " << threads << " threads";
+        EXPECT_EQ(a.sigma, b.sigma) << precision_name(prec) << ", " << threads << " threads";
+      }
+      const SessionProfile& p = prof.profile();
+      const plan::Plan& pl = cm->plan();
+      ASSERT_EQ(p.quant_ms.size(), pl.ops.size());
+      int timed = 0;
+      for (size_t i = 0; i < pl.ops.size(); ++i) {
+        const plan::Op& o = pl.ops[i];
+        const bool int8 = o.kind == OpKind::kGemm && !o.trace_only && o.w.type == GemmType::kInt8;
+        if (int8) {
+          EXPECT_GT(p.quant_ms[i], 0.0) << o.label;
+          EXPECT_LT(p.quant_ms[i], p.op_ms[i]) << o.label;
+          ++timed;
+        } else {
+          EXPECT_EQ(p.quant_ms[i], 0.0) << o.label;
+        }
+      }
+      if (prec == Precision::kInt8)
+        EXPECT_GE(timed, 10) << threads << " threads";
+      else
+        EXPECT_EQ(timed, 0);
+    }
+  }
+}
+
 TEST(Session, RejectsBadLabels) {
   if (!have("tiny_offline_default")) GTEST_SKIP() << "no tiny golden";
   const Loaded l = load("tiny_offline_default");
