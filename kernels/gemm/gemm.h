@@ -13,6 +13,7 @@
 //                            run of gemm_variant(packing's ISA)
 //   gemm_variants()          every micro-kernel variant, for tests and benchmarks
 //   gemm_variant(isa)        the one a compiled model runs for `isa`
+#include <algorithm>
 #include <bit>
 #include <cstddef>
 #include <cstdint>
@@ -237,6 +238,11 @@ Isa gemm_isa_for(Isa isa, GemmType type, std::span<const GemmVariant> all = gemm
 // uses the same bytes for its quantized rows and takes the same K).
 inline constexpr size_t kGemmBf16StackBytes = 64 * 1024;
 inline constexpr int kGemmBf16MaxK = static_cast<int>(kGemmBf16StackBytes / sizeof(float));
+// Rows of x a kInt8 call quantizes at a time into those bytes (at least one): its run
+// and a caller that quantizes apart (the profile, model/graph/ops/linear.cpp) chunk alike.
+inline int gemm_i8_chunk_rows(int K, I8Form form) {
+  return std::max(1, static_cast<int>(kGemmBf16StackBytes / sizeof(uint32_t)) / i8_row_words(K, form));
+}
 
 namespace detail {
 // The per-ISA variant tables, each defined in its own translation unit (gemm.cpp,

@@ -186,7 +186,7 @@ void gemm_panels_i8(const PackedGemm& w, const float* x, int M, int ldx, float* 
   if (n_end < 0) n_end = w.N;
   const int groups = (w.K + 3) / 4, row = i8_row_words(w.K, Form);
   constexpr size_t kBytes = kGemmBf16StackBytes;
-  const int chunk = std::max(1, static_cast<int>(kBytes / 4) / row);
+  const int chunk = gemm_i8_chunk_rows(w.K, Form);
   gemm_panels_chunked<uint32_t, Tile, MR, NR, kPrefetch, kBytes>(
       w.data, static_cast<size_t>(NR) * (groups + kGemmI8Head), groups, row, chunk, M, y, ldy, e, n_begin, n_end,
       [&](int m0, int rows, uint32_t* buf) { Quant(x + static_cast<int64_t>(m0) * ldx, rows, ldx, w.K, buf); });

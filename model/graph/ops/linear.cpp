@@ -16,7 +16,7 @@ void gemm_i8_timed(const Op& o, const PackedGemm& w, const float* x, int M, floa
   const GemmVariant& v = gemm_variant(w.isa, GemmType::kInt8);
   const int words = i8_row_words(w.K, v.form);
   alignas(64) uint32_t q[kGemmBf16StackBytes / sizeof(uint32_t)];
-  const int chunk = std::max(1, static_cast<int>(std::size(q)) / words);
+  const int chunk = gemm_i8_chunk_rows(w.K, v.form);
   for (int m0 = 0; m0 < M; m0 += chunk) {
     const int rows = std::min(chunk, M - m0);
     const auto t0 = std::chrono::steady_clock::now();
