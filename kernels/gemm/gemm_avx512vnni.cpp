@@ -60,13 +60,6 @@ using Ops = Avx512Vnni;
 template <int MR, int NV, bool PF>
 using VnniTile = detail::I8Tiles<Ops>::Tile<MR, NV, PF>;
 
-// SPEC §11 quantization of rows of x into I8Form F (kU8 or kS8), 16 floats at a time:
-// the absolute maximum (exact in any order), then rne by vcvtps2dq (the default
-// rounding, nearest even, as std::nearbyint), the clamp and vpmovdb; bit for bit
-// i8_quantize_rows_ref. Rows go in blocks of 16 so that their scales and reciprocals
-// come from two vector divisions (correctly rounded, as the scalar ones) instead of two
-// scalar divisions a row, which bound the short rows (K = 16: a row is one vector); a
-// long row's maximum runs on four accumulators, not one chain of dependent vmaxps.
 // 16 values to 16 bytes: rne(v·inv) clamped to ±127 (+128 for kU8), by vpmovdb.
 template <I8Form F>
 inline __m128i quantize16(__m512 v, __m512 inv) {
@@ -77,6 +70,13 @@ inline __m128i quantize16(__m512 v, __m512 inv) {
 }
 template <I8Form F>
 void quantize_rows_16(const float* x, int rows, int64_t ldx, uint32_t* dst);
+// SPEC §11 quantization of rows of x into I8Form F (kU8 or kS8), 64 or 16 floats at a
+// time: the absolute maximum (exact in any order), then rne by vcvtps2dq (the default
+// rounding, nearest even, as std::nearbyint), the clamp and the packs; bit for bit
+// i8_quantize_rows_ref. Rows go in blocks of 16 so that their scales and reciprocals
+// come from two vector divisions (correctly rounded, as the scalar ones) instead of two
+// scalar divisions a row, which bound the short rows (K = 16: a row is one vector); a
+// long row's maximum runs on four accumulators, not one chain of dependent vmaxps.
 template <I8Form F>
 void quantize_rows(const float* x, int rows, int64_t ldx, int K, uint32_t* dst) {
   static_assert(F != I8Form::kS16, "the int16 form is AVX2's");
